@@ -1,0 +1,34 @@
+"""Vehicle tier: parameters, the kinematic bicycle model, and the plant simulation."""
+
+from vehicle.bicycle import CartesianState, FrenetState, Input, KinematicBicycle
+from vehicle.discretization import euler_step, rk4_step
+from vehicle.errors import (
+    InfeasibleError,
+    InvalidInputError,
+    ModelFileError,
+    PlannerError,
+    ScenarioFileError,
+    SolverError,
+)
+from vehicle.params import VehicleParams
+from vehicle.simulation import Plant, PlantSettings, SimulationResult, simulate
+
+__all__ = [
+    "CartesianState",
+    "FrenetState",
+    "InfeasibleError",
+    "Input",
+    "InvalidInputError",
+    "KinematicBicycle",
+    "ModelFileError",
+    "PlannerError",
+    "Plant",
+    "PlantSettings",
+    "ScenarioFileError",
+    "SimulationResult",
+    "SolverError",
+    "VehicleParams",
+    "euler_step",
+    "rk4_step",
+    "simulate",
+]

@@ -1,0 +1,28 @@
+"""Explicit one-step integrators written with arithmetic only.
+
+They accept CasADi expressions and NumPy arrays alike, so the MPC's discrete model and the
+simulation's plant step are literally the same formula.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["euler_step", "rk4_step"]
+
+Rhs = Callable[[Any, Any, Any], Any]
+
+
+def euler_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
+    """One explicit Euler step of ``x' = f(x, u, p)`` (first order, for comparison)."""
+    return x + dt * f(x, u, p)
+
+
+def rk4_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
+    """One classical fourth-order Runge-Kutta step of ``x' = f(x, u, p)``, inputs held."""
+    k1 = f(x, u, p)
+    k2 = f(x + 0.5 * dt * k1, u, p)
+    k3 = f(x + 0.5 * dt * k2, u, p)
+    k4 = f(x + dt * k3, u, p)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
