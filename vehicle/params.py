@@ -125,6 +125,16 @@ class VehicleParams:
                    max_emergency_decel_mps2=11.5, max_speed_mps=41.7, name="vw-vanagon")
 
     @classmethod
+    def from_wheelbase(cls, wheelbase_m: float, lr_fraction: float = 0.55, **fields: float | str
+                       ) -> VehicleParams:
+        """Parameters with a given wheelbase, the centre of gravity ``lr_fraction`` of it ahead of the
+        rear axle; other ``fields`` as keyword arguments."""
+        require_range("wheelbase_m", wheelbase_m, 0.0, 20.0, unit="m")
+        require_range("lr_fraction", lr_fraction, 0.0, 1.0, high_inclusive=False)
+        return cls(lf_m=(1.0 - lr_fraction) * wheelbase_m, lr_m=lr_fraction * wheelbase_m,
+                   **fields)  # type: ignore[arg-type]
+
+    @classmethod
     def preset(cls, name: str) -> VehicleParams:
         """Return a preset by name: ``midsize-sedan``, ``ford-escort``, ``bmw-320i``, ``vw-vanagon``."""
         presets = {

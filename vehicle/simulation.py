@@ -131,11 +131,16 @@ class Plant:
             else:
                 rate = (self._commanded_steer - x[4]) / h
             rate = min(max(rate, -p.max_steer_rate_radps), p.max_steer_rate_radps)
-            # No reversing: braking at standstill leaves the car standing.
             accel = applied[0]
-            if x[3] <= 0.0 and accel < 0.0:
-                accel = 0.0
-            x = self.model.integrate(x, np.array([accel, rate]), h, self.curvature)
+            if accel < 0.0 and x[3] + accel * h < 0.0:
+                # No reversing: integrate exactly up to the stopping time, then stand still.
+                t_stop = x[3] / -accel
+                if t_stop > 0.0:
+                    x = self.model.integrate(x, np.array([accel, rate]), t_stop, self.curvature)
+                x[3] = 0.0
+                x[4] = x[4] + rate * (h - t_stop)
+            else:
+                x = self.model.integrate(x, np.array([accel, rate]), h, self.curvature)
             self._clip_state(x)
         self.state = x
         self.time_s += st.dt_s
