@@ -1,5 +1,104 @@
 """Mid-level tier: demonstrations, key-frame learning, scenario models, envelopes, aggregation."""
 
+from constraints.aggregator import (
+    ConstraintAggregator,
+    ConstraintContext,
+    ConstraintGenerator,
+    RoadLayout,
+    repair_envelope,
+)
+from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
+from constraints.ego_frame import (
+    EgoFrameEnvelope,
+    envelope_in_ego_frame,
+    sub_lane_index,
+    sub_lane_offset_m,
+)
+from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
+from constraints.evaluation import (
+    BinnedEnvelopeModel,
+    EnvelopeScore,
+    LeaveOneDriverOutResult,
+    format_evaluation,
+    leave_one_driver_out,
+)
+from constraints.generator import EnvelopeGenerator, GeneratorSettings, HazardLike, ModelChoice
+from constraints.generators import (
+    LearnedHazardGenerator,
+    OwnLaneAllowanceGenerator,
+    RoadLimitsGenerator,
+    SpeedLimitGenerator,
+    standard_aggregator,
+)
+from constraints.keyframes import KeyframeSettings, extract_keyframes
+from constraints.model import (
+    MODEL_FILE_FORMAT,
+    MODEL_FILE_VERSION,
+    ScenarioModel,
+    ScenarioModelSet,
+    default_models,
+)
+from constraints.multi_hazard import HandOver, HandOverRule, hand_over
+from constraints.plotting import plot_envelope_figure
+from constraints.rule_based import (
+    OcclusionSpeedLimitGenerator,
+    OcclusionSpeedLimitSettings,
+    stopping_speed_limit_mps,
+)
+from constraints.timing import EnvelopeTiming, format_envelope_timing, time_envelope_pipeline
+from constraints.training import TrainingSettings, train_models, train_scenario_model
 
-__all__ = ["Envelope", "EnvelopeFlag"]
+__all__ = [
+    "MODEL_FILE_FORMAT",
+    "MODEL_FILE_VERSION",
+    "BinnedEnvelopeModel",
+    "ClusteredKeyframes",
+    "ConstraintAggregator",
+    "ConstraintContext",
+    "ConstraintGenerator",
+    "EgoFrameEnvelope",
+    "EmergencyGenerator",
+    "EmergencySettings",
+    "Envelope",
+    "EnvelopeFlag",
+    "EnvelopeGenerator",
+    "EnvelopeScore",
+    "EnvelopeTiming",
+    "GeneratorSettings",
+    "HandOver",
+    "HandOverRule",
+    "HazardLike",
+    "KeyframeSettings",
+    "LearnedHazardGenerator",
+    "LeaveOneDriverOutResult",
+    "ModelChoice",
+    "OcclusionSpeedLimitGenerator",
+    "OcclusionSpeedLimitSettings",
+    "OwnLaneAllowanceGenerator",
+    "PedestrianObservation",
+    "RoadLayout",
+    "RoadLimitsGenerator",
+    "ScenarioModel",
+    "ScenarioModelSet",
+    "SpeedLimitGenerator",
+    "TrainingSettings",
+    "cluster_keyframes",
+    "default_models",
+    "dtw_path",
+    "envelope_in_ego_frame",
+    "extract_keyframes",
+    "format_envelope_timing",
+    "format_evaluation",
+    "hand_over",
+    "leave_one_driver_out",
+    "plot_envelope_figure",
+    "repair_envelope",
+    "standard_aggregator",
+    "stopping_speed_limit_mps",
+    "sub_lane_index",
+    "sub_lane_offset_m",
+    "time_envelope_pipeline",
+    "train_models",
+    "train_scenario_model",
+]

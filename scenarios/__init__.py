@@ -1,3 +1,92 @@
 """Scenario tier: roads, hazards, pedestrians, traffic, visibility, simulated drivers, the study."""
 
-__all__: list[str] = []
+from scenarios.analysis import (
+    AnalysisSettings,
+    GroupResult,
+    StudyAnalysis,
+    TestResult,
+    analyze_demonstrations,
+    bin_run,
+    estimate_onset_distance_m,
+    max_curvature_point_m,
+    paper_table1,
+)
+from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
+from scenarios.driver import DriverParams, SimulatedDriver
+from scenarios.episode import EpisodeRecord, drive_episode
+from scenarios.frames import from_hazard_frame, to_hazard_frame
+from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian, hazard_lateral_offset_m
+from scenarios.population import (
+    ParameterDistribution,
+    PopulationConfig,
+    default_population_config,
+    draw_population,
+    load_population_config,
+)
+from scenarios.report import plot_profiles, write_report
+from scenarios.road import SUB_LANE_WIDTH_M, PathSegment, ReferencePath, Road
+from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
+from scenarios.spec import (
+    STUDY_SCENARIO_NAMES,
+    ScenarioSpec,
+    load_scenario,
+    save_scenario,
+    study_scenario,
+)
+from scenarios.study import SIMULATED_NOTE, StudyProtocol, StudyResult, run_study, simulate_runs
+from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
+
+__all__ = [
+    "HAZARD_SIZES_M",
+    "SIMULATED_NOTE",
+    "STUDY_SCENARIO_NAMES",
+    "SUB_LANE_WIDTH_M",
+    "AnalysisSettings",
+    "DemonstrationSet",
+    "DriverParams",
+    "EpisodeRecord",
+    "GroupResult",
+    "Hazard",
+    "ObservedObject",
+    "OncomingVehicle",
+    "ParameterDistribution",
+    "PathSegment",
+    "Pedestrian",
+    "PedestrianState",
+    "PopulationConfig",
+    "ReferencePath",
+    "Road",
+    "RosTopics",
+    "Run",
+    "ScenarioSpec",
+    "SimulatedDriver",
+    "StudyAnalysis",
+    "StudyProtocol",
+    "StudyResult",
+    "TestResult",
+    "World",
+    "analyze_demonstrations",
+    "bin_run",
+    "default_population_config",
+    "draw_population",
+    "drive_episode",
+    "ego_footprint",
+    "estimate_onset_distance_m",
+    "from_hazard_frame",
+    "hazard_lateral_offset_m",
+    "import_rosbag",
+    "import_rosbag_index",
+    "load_demonstrations",
+    "load_population_config",
+    "load_scenario",
+    "max_curvature_point_m",
+    "paper_table1",
+    "plot_profiles",
+    "run_study",
+    "save_scenario",
+    "simulate_runs",
+    "study_scenario",
+    "to_hazard_frame",
+    "write_demonstrations",
+    "write_report",
+]

@@ -1,0 +1,226 @@
+"""Constraint aggregation: every generator that applies, intersected into one safe envelope.
+
+A *constraint generator* is any object with
+
+* ``name: str`` — a label used in the result's ``source``;
+* ``generate(context: ConstraintContext) -> Envelope | None`` — the bounds it imposes, or
+  ``None`` when it does not apply to this situation;
+* optionally ``hard: bool`` (default False) — True for limits that must never be given up
+  (road edges, speed limit); a crossed result is repaired inside the hard limits.
+
+:class:`ConstraintAggregator` asks every registered generator, intersects what they return on
+the union of their knots (restricted to the context's horizon), and repairs crossed knots:
+
+* lateral: where ``lower > upper`` the corridor becomes ``[upper, lower]`` — the narrowest
+  corridor between the two conflicting bounds, the one that gives up least of either — and
+  is then clipped into the intersection of the hard generators' bounds;
+* speed: where ``lower > upper`` the lower bound drops to the upper one (slower is the safe
+  side).
+
+Repaired envelopes carry :attr:`EnvelopeFlag.REPAIRED`; crossed bounds never leave the
+aggregator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from constraints.envelope import Envelope, EnvelopeFlag
+from vehicle._validation import require_finite, require_range
+from vehicle.errors import InvalidInputError
+
+__all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "RoadLayout",
+           "repair_envelope"]
+
+
+@dataclass(frozen=True)
+class RoadLayout:
+    """Lateral layout of a straight road section in the road frame (the shared conventions)."""
+
+    lane_width_m: float = 3.5
+    """Width of one lane [m]."""
+    n_lanes: int = 2
+    """Number of lanes; lane 0 is the ego's, its centre line is d = 0."""
+    road_type: str = "uni"
+    """``"uni"`` (one-way) or ``"bi"`` (two-way, the other lanes carry opposing traffic)."""
+    speed_limit_mps: float = np.inf
+    """Legal speed limit [m/s]."""
+
+    def __post_init__(self) -> None:
+        require_range("lane_width_m", self.lane_width_m, 0.0, 10.0, unit="m")
+        if not isinstance(self.n_lanes, int) or self.n_lanes < 1:
+            raise InvalidInputError(f"n_lanes must be an integer >= 1, got {self.n_lanes!r}")
+        if self.road_type not in ("uni", "bi"):
+            raise InvalidInputError(f"road_type must be 'uni' or 'bi', got {self.road_type!r}")
+        if not self.speed_limit_mps > 0:
+            raise InvalidInputError(f"speed_limit_mps must be > 0, got {self.speed_limit_mps!r}")
+
+    @property
+    def right_edge_d_m(self) -> float:
+        """Right road edge (the curb) [m]."""
+        return -0.5 * self.lane_width_m
+
+    @property
+    def left_edge_d_m(self) -> float:
+        """Left road edge [m]."""
+        return self.right_edge_d_m + self.n_lanes * self.lane_width_m
+
+    @property
+    def own_lane_left_d_m(self) -> float:
+        """Left edge of the ego's lane [m]."""
+        return 0.5 * self.lane_width_m
+
+    @classmethod
+    def from_road(cls, road: Any) -> RoadLayout:
+        """The layout of a ``scenarios.Road``."""
+        return cls(lane_width_m=float(road.lane_width_m), n_lanes=int(road.n_lanes),
+                   road_type=str(road.traffic), speed_limit_mps=float(road.speed_limit_mps))
+
+
+@dataclass(frozen=True)
+class ConstraintContext:
+    """What a generator may look at: ego state in the road frame, the road, hazards, horizon."""
+
+    ego_s_m: float
+    """Ego position along the road [m]."""
+    ego_d_m: float
+    """Ego lateral offset [m], positive left."""
+    ego_heading_rad: float
+    """Ego heading relative to the road's direction [rad]."""
+    ego_speed_mps: float
+    """Ego speed [m/s]."""
+    layout: RoadLayout = field(default_factory=RoadLayout)
+    """Lanes, road type and speed limit."""
+    hazards: tuple[Any, ...] = ()
+    """Perceived hazards (``scenarios.Hazard`` or anything with ``s_m``, ``d_m``, ``length_m``,
+    ``width_m``, ``side``)."""
+    horizon_s: float = 5.0
+    """Time horizon [s]."""
+    min_horizon_m: float = 30.0
+    """Shortest distance horizon [m]."""
+    road: Any | None = None
+    """The full road object when one is known (for generators that need its geometry)."""
+    extras: dict[str, Any] = field(default_factory=dict)
+    """Free slot for generators registered by users (perception outputs and the like)."""
+
+    def __post_init__(self) -> None:
+        require_finite("ego_s_m", self.ego_s_m)
+        require_finite("ego_d_m", self.ego_d_m)
+        require_finite("ego_heading_rad", self.ego_heading_rad)
+        require_range("ego_speed_mps", self.ego_speed_mps, 0.0, 100.0, low_inclusive=True, unit="m/s")
+        require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
+        require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
+        if not isinstance(self.layout, RoadLayout):
+            raise InvalidInputError("layout must be a RoadLayout (use RoadLayout.from_road(road))")
+        object.__setattr__(self, "hazards", tuple(self.hazards))
+
+    @property
+    def horizon_m(self) -> float:
+        """Distance horizon: speed times the time horizon, at least ``min_horizon_m`` [m]."""
+        return max(self.ego_speed_mps * self.horizon_s, self.min_horizon_m)
+
+    @property
+    def s_end_m(self) -> float:
+        """Road position at the end of the distance horizon [m]."""
+        return self.ego_s_m + self.horizon_m
+
+
+@runtime_checkable
+class ConstraintGenerator(Protocol):
+    """A source of bounds (see the module docstring)."""
+
+    name: str
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The bounds this generator imposes in ``context``, or None when it does not apply."""
+        ...
+
+
+def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelope:
+    """Repair crossed knots (see the module docstring); returns ``envelope`` itself when valid."""
+    if envelope.is_valid():
+        return envelope
+    lo, hi = envelope.lateral_lower_m.copy(), envelope.lateral_upper_m.copy()
+    vlo, vhi = envelope.speed_lower_mps.copy(), envelope.speed_upper_mps.copy()
+    crossed = lo > hi
+    lo[crossed], hi[crossed] = envelope.lateral_upper_m[crossed], envelope.lateral_lower_m[crossed]
+    if hard is not None:
+        hard_lo, hard_hi, _, _ = hard.at(envelope.s_m)
+        inside = hard_lo <= hard_hi
+        lo = np.where(crossed & inside, np.clip(lo, hard_lo, hard_hi), lo)
+        hi = np.where(crossed & inside, np.clip(hi, hard_lo, hard_hi), hi)
+    slow = vlo > vhi
+    vlo[slow] = vhi[slow]
+    return replace(envelope, lateral_lower_m=lo, lateral_upper_m=hi, speed_lower_mps=vlo,
+                   speed_upper_mps=vhi, flags=envelope.flags | {EnvelopeFlag.REPAIRED})
+
+
+class ConstraintAggregator:
+    """Intersect the envelopes of registered generators and repair conflicts.
+
+    Parameters
+    ----------
+    generators
+        Initial generators, asked in order.
+    """
+
+    def __init__(self, generators: Sequence[ConstraintGenerator] = ()) -> None:
+        self._generators: list[ConstraintGenerator] = []
+        for generator in generators:
+            self.register(generator)
+
+    @property
+    def generators(self) -> tuple[ConstraintGenerator, ...]:
+        """Registered generators, in order."""
+        return tuple(self._generators)
+
+    def register(self, generator: ConstraintGenerator) -> ConstraintAggregator:
+        """Add a generator (returns the aggregator so calls can be chained)."""
+        if not isinstance(generator, ConstraintGenerator) or not isinstance(generator.name, str):
+            raise InvalidInputError(
+                f"{generator!r} is not a constraint generator: it needs a `name` string and a "
+                "`generate(context)` method")
+        if any(g.name == generator.name for g in self._generators):
+            raise InvalidInputError(f"a generator named {generator.name!r} is already registered")
+        self._generators.append(generator)
+        return self
+
+    def unregister(self, name: str) -> None:
+        """Remove the generator called ``name``."""
+        kept = [g for g in self._generators if g.name != name]
+        if len(kept) == len(self._generators):
+            raise InvalidInputError(f"no generator named {name!r}; registered: "
+                                    f"{[g.name for g in self._generators]}")
+        self._generators = kept
+
+    def aggregate(self, context: ConstraintContext) -> Envelope:
+        """One valid envelope over ``[ego_s_m, s_end_m]`` from every generator that applies."""
+        start, end = context.ego_s_m, context.s_end_m
+        combined = Envelope.unbounded(start, end, source="aggregate")
+        hard = Envelope.unbounded(start, end, source="hard")
+        names = []
+        for generator in self._generators:
+            envelope = generator.generate(context)
+            if envelope is None:
+                continue
+            if not isinstance(envelope, Envelope):
+                raise InvalidInputError(
+                    f"generator {generator.name!r} returned {type(envelope).__name__}, "
+                    "expected Envelope or None")
+            names.append(generator.name)
+            combined = combined.intersect(envelope)
+            if getattr(generator, "hard", False):
+                hard = hard.intersect(envelope)
+        combined = _clip_to(combined, start, end)
+        combined = replace(combined, source="+".join(names) or "unbounded")
+        return repair_envelope(combined, hard)
+
+
+def _clip_to(envelope: Envelope, start: float, end: float) -> Envelope:
+    """The envelope on its knots inside [start, end], with knots added at both ends."""
+    inner = envelope.s_m[(envelope.s_m > start) & (envelope.s_m < end)]
+    return envelope.resample(np.concatenate([[start], inner, [end]]))

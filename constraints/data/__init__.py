@@ -1,0 +1,1 @@
+"""Data files shipped with the constraints package (the default scenario model file)."""

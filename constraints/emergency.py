@@ -1,0 +1,221 @@
+"""Emergency envelope for a pedestrian who has become visible on or towards the ego's path.
+
+Pedestrians reach the generator through ``ConstraintContext.extras["pedestrians"]``: a
+sequence of objects with ``s_m``, ``d_m``, ``vd_mps`` and ``width_m`` (the diameter), such as
+``scenarios.ObservedObject``, or :class:`PedestrianObservation`. Only perceived pedestrians
+count (the generator never sees a hidden one). A pedestrian is a threat when it is on the
+road, or walking towards it, and ahead of the ego's front bumper. For each threat the
+generator
+
+1. asks to **stop** when it can: the speed bound falls to zero at a stop line ``margin_m``
+   before the pedestrian, along the hardest braking profile ``v = sqrt(2 a (s_stop - s_front))``,
+   so the low level brakes as hard as it must and no harder, and the body brakes in a straight
+   line (within ``straight_braking_margin_m`` of where it is; otherwise the low level could
+   "slow down" along ``s`` by turning away);
+2. when stopping is impossible (the required deceleration exceeds ``decel_mps2``), it asks
+   instead to **swerve within the road** at no more than the current speed: over the stretch
+   where the body would meet the pedestrian, the lateral corridor excludes the strip the
+   pedestrian can occupy until the ego has passed, on whichever side leaves room for the body
+   inside the road edges, parked hazards and oncoming cars (the side away from the
+   pedestrian's walking direction first). If neither side has room, the ego brakes as hard
+   as it can in a straight line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from constraints.aggregator import ConstraintContext
+from constraints.envelope import Envelope
+from vehicle._validation import require_range
+
+__all__ = ["EmergencyGenerator", "EmergencySettings", "PedestrianObservation"]
+
+
+@dataclass(frozen=True)
+class PedestrianObservation:
+    """A perceived pedestrian in the road frame."""
+
+    s_m: float
+    """Position along the road [m]."""
+    d_m: float
+    """Lateral position, positive left [m]."""
+    vd_mps: float = 0.0
+    """Lateral velocity, positive left [m/s]."""
+    radius_m: float = 0.3
+    """Radius of its footprint [m]."""
+
+
+@dataclass(frozen=True)
+class EmergencySettings:
+    """Parameters of the emergency generator."""
+
+    decel_mps2: float = 8.0
+    """Deceleration the ego can brake with in an emergency, positive [m/s^2]."""
+    margin_m: float = 1.0
+    """Distance to keep between the front bumper and a pedestrian when stopping [m]."""
+    lateral_margin_m: float = 0.5
+    """Clearance between the body and the pedestrian's strip when swerving [m]."""
+    road_margin_m: float = 0.2
+    """Clearance of the road edges when swerving [m]."""
+    curb_threat_m: float = 0.5
+    """A standing pedestrian counts as a threat within this distance of the road edge [m]."""
+    straight_braking_margin_m: float = 0.4
+    """When stopping, the body stays within this much of where it is now, on either side [m]."""
+    knot_spacing_m: float = 2.0
+    """Spacing of the envelope's knots [m]."""
+
+    def __post_init__(self) -> None:
+        require_range("decel_mps2", self.decel_mps2, 0.0, 30.0, unit="m/s^2")
+        for name in ("margin_m", "lateral_margin_m", "road_margin_m", "curb_threat_m",
+                     "straight_braking_margin_m"):
+            require_range(name, getattr(self, name), 0.0, 20.0, low_inclusive=True, unit="m")
+        require_range("knot_spacing_m", self.knot_spacing_m, 0.0, 50.0, unit="m")
+
+
+class EmergencyGenerator:
+    """Stop-or-swerve envelope for visible pedestrians (see the module docstring).
+
+    Parameters
+    ----------
+    body_front_m
+        Rear axle to front bumper [m].
+    rear_overhang_m
+        Rear axle to rear bumper [m].
+    width_m
+        Ego body width [m].
+    settings
+        Thresholds and margins.
+    """
+
+    name = "emergency"
+
+    def __init__(self, body_front_m: float, rear_overhang_m: float, width_m: float,
+                 settings: EmergencySettings | None = None) -> None:
+        self.body_front_m = require_range("body_front_m", body_front_m, 0.0, 30.0, unit="m")
+        self.rear_overhang_m = require_range("rear_overhang_m", rear_overhang_m, 0.0, 30.0,
+                                             low_inclusive=True, unit="m")
+        self.width_m = require_range("width_m", width_m, 0.0, 10.0, unit="m")
+        self.settings = settings if settings is not None else EmergencySettings()
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The emergency envelope for the pedestrians in ``context.extras["pedestrians"]``."""
+        observed = context.extras.get("pedestrians", ())
+        if not observed:
+            return None
+        pedestrians = [p if isinstance(p, PedestrianObservation) else
+                       PedestrianObservation(float(p.s_m), float(p.d_m), float(p.vd_mps),
+                                             0.5 * float(p.width_m)) for p in observed]
+        layout = context.layout
+        return self.envelope(context.ego_s_m, context.ego_d_m, context.ego_speed_mps, context.s_end_m,
+                             pedestrians, layout.right_edge_d_m, layout.left_edge_d_m,
+                             context.extras.get("all_hazards", context.hazards),
+                             context.extras.get("oncoming", ()))
+
+    def threats(self, ego_s_m: float, pedestrians: Sequence[PedestrianObservation],
+                road_right_m: float, road_left_m: float) -> list[PedestrianObservation]:
+        """The pedestrians ahead that are on the road or walking towards it."""
+        st = self.settings
+        out = []
+        for p in pedestrians:
+            if p.s_m + p.radius_m < ego_s_m + self.body_front_m:
+                continue  # behind the front bumper
+            on_road = road_right_m - st.curb_threat_m <= p.d_m <= road_left_m + st.curb_threat_m
+            towards = (p.d_m < road_right_m and p.vd_mps > 0.0) or (p.d_m > road_left_m and p.vd_mps < 0.0)
+            if on_road or towards:
+                out.append(p)
+        return out
+
+    def envelope(self, ego_s_m: float, ego_d_m: float, ego_speed_mps: float, s_end_m: float,
+                 pedestrians: Sequence[PedestrianObservation], road_right_m: float,
+                 road_left_m: float, hazards: Sequence[Any] = (),
+                 oncoming: Sequence[Any] = ()) -> Envelope | None:
+        """The emergency envelope from ``ego_s_m`` to ``s_end_m``, or None without a threat.
+
+        ``hazards`` (objects with ``s_m``, ``d_m``, ``length_m``, ``width_m``) narrow the room
+        for a swerve: where one stands next to the conflict zone, its flank replaces the road edge;
+        so do ``oncoming`` cars (with ``s_m``, ``d_m``, ``vs_mps``, ``length_m``, ``width_m``) that
+        reach the zone before the ego has passed it.
+        """
+        threats = self.threats(ego_s_m, pedestrians, road_right_m, road_left_m)
+        if not threats:
+            return None
+        st = self.settings
+        n = max(2, int(np.ceil((s_end_m - ego_s_m) / st.knot_spacing_m)) + 1)
+        s_end = max(s_end_m, ego_s_m + 1e-3)
+        s = np.linspace(ego_s_m, s_end, n)
+        # Knots at every stop line and conflict-zone edge, so interpolation keeps them exact.
+        extra = []
+        for p in threats:
+            stop = p.s_m - p.radius_m - st.margin_m - self.body_front_m
+            zone_start = p.s_m - p.radius_m - self.body_front_m
+            zone_end = p.s_m + p.radius_m + self.rear_overhang_m
+            extra += [stop, zone_start - 1e-3, zone_start, zone_end, zone_end + 1e-3]
+        extra_arr = np.asarray(extra)
+        s = np.union1d(s, extra_arr[(extra_arr > ego_s_m) & (extra_arr < s_end)])
+        n = s.size
+        front = s + self.body_front_m
+        speed_hi = np.full(n, np.inf)
+        lower = np.full(n, -np.inf)
+        upper = np.full(n, np.inf)
+        speed = max(float(ego_speed_mps), 0.0)
+        half = 0.5 * self.width_m
+        for p in threats:
+            s_stop = p.s_m - p.radius_m - st.margin_m
+            gap = s_stop - (ego_s_m + self.body_front_m)
+            stop_profile = np.sqrt(2.0 * st.decel_mps2 * np.maximum(s_stop - front, 0.0))
+            if gap > 0.0 and speed * speed / (2.0 * gap) <= st.decel_mps2:
+                # The stop is reachable: brake in a straight line. Without a lateral bound the
+                # low level could "slow down" along s by turning away (s advances at v cos(psi)).
+                speed_hi = np.minimum(speed_hi, stop_profile)
+                lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
+                upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
+                continue
+            # Swerve: the strip the pedestrian can cover until the ego has passed it.
+            t_pass = (p.s_m + p.radius_m + self.rear_overhang_m - ego_s_m) / max(speed, 0.5)
+            reach = p.d_m + p.vd_mps * np.array([0.0, t_pass])
+            strip_lo = float(reach.min()) - p.radius_m - st.lateral_margin_m
+            strip_hi = float(reach.max()) + p.radius_m + st.lateral_margin_m
+            zone_lo = p.s_m - p.radius_m - self.body_front_m - self.rear_overhang_m
+            zone_hi = p.s_m + p.radius_m + self.body_front_m + self.rear_overhang_m
+            right_edge, left_edge = road_right_m, road_left_m
+            for h in hazards:
+                if h.s_m + 0.5 * h.length_m >= zone_lo and h.s_m - 0.5 * h.length_m <= zone_hi:
+                    if h.d_m < p.d_m:
+                        right_edge = max(right_edge, h.d_m + 0.5 * h.width_m)
+                    else:
+                        left_edge = min(left_edge, h.d_m - 0.5 * h.width_m)
+            for car in oncoming:
+                # An oncoming car that reaches the conflict zone before the ego has passed it
+                # closes that side of the road.
+                near_end = car.s_m - 0.5 * car.length_m - abs(car.vs_mps) * t_pass
+                if near_end <= zone_hi and car.s_m + 0.5 * car.length_m >= zone_lo:
+                    if car.d_m > p.d_m:
+                        left_edge = min(left_edge, car.d_m - 0.5 * car.width_m)
+                    else:
+                        right_edge = max(right_edge, car.d_m + 0.5 * car.width_m)
+            room_left = (left_edge - st.road_margin_m) - strip_hi
+            room_right = strip_lo - (right_edge + st.road_margin_m)
+            sides = ["left", "right"] if p.vd_mps <= 0.0 else ["right", "left"]
+            zone = (front >= p.s_m - p.radius_m) & (s - self.rear_overhang_m <= p.s_m + p.radius_m)
+            for side in sides:
+                # A swerve keeps the speed (no faster): braking to a stop half-way through it
+                # would leave the car standing in the other lane.
+                if side == "left" and room_left >= self.width_m:
+                    lower = np.where(zone, np.maximum(lower, strip_hi), lower)
+                    speed_hi = np.minimum(speed_hi, speed)
+                    break
+                if side == "right" and room_right >= self.width_m:
+                    upper = np.where(zone, np.minimum(upper, strip_lo), upper)
+                    speed_hi = np.minimum(speed_hi, speed)
+                    break
+            else:  # no room either side: brake hardest in a straight line
+                speed_hi = np.minimum(speed_hi, stop_profile)
+                lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
+                upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
+        return Envelope(s_m=s, lateral_lower_m=lower, lateral_upper_m=upper, speed_lower_mps=np.zeros(n),
+                        speed_upper_mps=speed_hi, source=self.name)

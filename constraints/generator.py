@@ -1,0 +1,309 @@
+"""Run-time envelope generation from scenario models (the paper's "Constraint Generation").
+
+Inputs are the paper's: the ego's lateral position (sub-lane) and heading, its speed, the
+perceived hazards (position, size, side) and the road type. The output is an
+:class:`~constraints.envelope.Envelope` on a grid in the road frame from the ego's position
+over the distance horizon ``max(speed * horizon_s, min_horizon_m)``.
+
+Per hazard:
+
+* **Model selection** (nearest rule): among the models of the same road type, the one closest
+  in (length, width, intrusion onto the lane), each difference divided by its tolerance
+  (``ood_length_tolerance_m`` ...). When the nearest model differs by more than a tolerance in
+  any of them, or no model of that road type exists (then the nearest of any type is used),
+  the envelope carries :attr:`EnvelopeFlag.OUT_OF_DISTRIBUTION`. No interpolation between
+  models is done: mixing the means of two different behaviours (say, staying in lane and
+  swerving out) gives a behaviour nobody demonstrated.
+* **Placement**: the model's key-frames are placed at ``s = s_hazard + y``; the lateral offset is
+  ``d = d_hazard + x``, mirrored (``d = d_hazard - x``) for a hazard on the left. A hazard
+  wider than the model's is given ``(width - model width) / 2`` more room on its lane side, so
+  the learned clearance to its flank is kept.
+* **Spread**: the centre of the car stays within ``mean +/- k * std``; because an envelope
+  bounds the *body*, the lateral bounds are widened by half the demonstration car's width.
+  Speed bounds are ``mean +/- k * std`` (not below zero).
+* **Extent**: a hazard restricts the road from its D_thresh point to its last key-frame;
+  elsewhere the envelope is unbounded (+/-inf laterally, speed in [0, inf)).
+
+Several hazards follow :mod:`constraints.multi_hazard`; their key-frame sets are joined by one
+natural cubic spline per quantity. Lateral bounds are clipped to the road's edges, and near the
+ego (over ``start_blend_time_s`` of travel) they are relaxed so the car's current lateral
+position and speed are admissible, fading linearly back to the learned bounds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
+from constraints.envelope import Envelope, EnvelopeFlag
+from constraints.model import ScenarioModel, ScenarioModelSet
+from constraints.multi_hazard import hand_over
+from vehicle._validation import require_finite, require_range
+from vehicle.errors import InvalidInputError
+
+__all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice"]
+
+
+class HazardLike(Protocol):
+    """What the generator reads of a perceived hazard (``scenarios.Hazard`` satisfies it)."""
+
+    s_m: float
+    """Centre along the road [m]."""
+    d_m: float
+    """Lateral offset of the centre [m], positive left."""
+    length_m: float
+    """Length along the road [m]."""
+    width_m: float
+    """Width across the road [m]."""
+    side: str
+    """``"right"`` or ``"left"``."""
+
+
+@dataclass(frozen=True)
+class GeneratorSettings:
+    """Settings of :class:`EnvelopeGenerator`."""
+
+    horizon_s: float = 5.0
+    """Time horizon; the distance horizon is speed times this [s]."""
+    min_horizon_m: float = 30.0
+    """Shortest distance horizon (used at low speed) [m]."""
+    grid_points: int = 51
+    """Number of envelope knots over the distance horizon."""
+    k_sigma: float = 1.0
+    """Spread of the envelope in standard deviations."""
+    start_blend_time_s: float = 1.0
+    """Travel time over which the bounds are relaxed to admit the ego's current state [s]."""
+    min_start_blend_m: float = 3.0
+    """Shortest relaxation distance [m]."""
+    lane_width_m: float = 3.5
+    """Lane width used for the road edges when no road is given [m]."""
+    n_lanes: int = 2
+    """Number of lanes used for the road edges when no road is given."""
+    ood_length_tolerance_m: float = 1.0
+    """Length difference to the nearest model beyond which a hazard is out of distribution [m]."""
+    ood_width_tolerance_m: float = 0.3
+    """Width difference beyond which a hazard is out of distribution [m]."""
+    ood_intrusion_tolerance_m: float = 0.3
+    """Difference in intrusion onto the lane beyond which a hazard is out of distribution [m]."""
+    overlap_limit: float = 0.5
+    """Box overlap (fraction of the shorter box) beyond which OVERLAP_LIMIT is flagged."""
+
+    def __post_init__(self) -> None:
+        require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
+        require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
+        if not isinstance(self.grid_points, int) or self.grid_points < 2:
+            raise InvalidInputError(f"grid_points must be an integer >= 2, got {self.grid_points!r}")
+        require_range("k_sigma", self.k_sigma, 0.0, 10.0, low_inclusive=True)
+        require_range("start_blend_time_s", self.start_blend_time_s, 0.0, 10.0, low_inclusive=True, unit="s")
+        require_range("min_start_blend_m", self.min_start_blend_m, 0.0, 100.0, low_inclusive=True, unit="m")
+        require_range("lane_width_m", self.lane_width_m, 0.0, 10.0, unit="m")
+        if not isinstance(self.n_lanes, int) or self.n_lanes < 1:
+            raise InvalidInputError(f"n_lanes must be an integer >= 1, got {self.n_lanes!r}")
+        for name in ("ood_length_tolerance_m", "ood_width_tolerance_m", "ood_intrusion_tolerance_m"):
+            require_range(name, getattr(self, name), 0.0, 100.0, unit="m")
+        require_range("overlap_limit", self.overlap_limit, 0.0, 1.0, low_inclusive=True)
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """Which model a hazard was matched to."""
+
+    model: ScenarioModel
+    """The selected model."""
+    out_of_distribution: bool
+    """True when the hazard differs from the model beyond the tolerances."""
+    sign: float
+    """+1 for a hazard on the right, -1 on the left (lateral mirroring)."""
+    lateral_shift_m: float
+    """Extra room given on the hazard's lane side for a wider hazard [m]."""
+
+
+class EnvelopeGenerator:
+    """Learned hazard envelopes from a :class:`ScenarioModelSet` (see the module docstring).
+
+    Parameters
+    ----------
+    models
+        The scenario models.
+    settings
+        Generation settings.
+    """
+
+    def __init__(self, models: ScenarioModelSet, settings: GeneratorSettings | None = None) -> None:
+        if not isinstance(models, ScenarioModelSet):
+            raise InvalidInputError(f"models must be a ScenarioModelSet, got {type(models).__name__}")
+        self.models = models
+        self.settings = settings or GeneratorSettings()
+        s = self.settings
+        self._tolerances = np.array([s.ood_length_tolerance_m, s.ood_width_tolerance_m,
+                                     s.ood_intrusion_tolerance_m])
+        self._features = np.array([[m.hazard_length_m, m.hazard_width_m, m.hazard_intrusion_m]
+                                   for m in models.models])
+        self._road_types = np.array([m.road_type for m in models.models])
+
+    # Model selection -----------------------------------------------------------------------
+    def choose_model(self, hazard: HazardLike, road_type: str,
+                     lane_width_m: float | None = None) -> ModelChoice:
+        """The model used for ``hazard`` on a road of ``road_type`` (nearest rule)."""
+        half_lane = 0.5 * (lane_width_m or self.settings.lane_width_m)
+        sign = hazard_side_sign(hazard)
+        intrusion = hazard_intrusion_m(hazard, -half_lane, half_lane)
+        feature = np.array([hazard.length_m, hazard.width_m, intrusion])
+        same = self._road_types == road_type
+        candidates = np.flatnonzero(same) if same.any() else np.arange(len(self.models))
+        scaled = (self._features[candidates] - feature) / self._tolerances
+        best = int(candidates[np.argmin((scaled**2).sum(axis=1))])
+        model = self.models.models[best]
+        ood = (not same.any()) or bool((np.abs(self._features[best] - feature) > self._tolerances).any())
+        return ModelChoice(model, ood, sign, 0.5 * (hazard.width_m - model.hazard_width_m))
+
+    # Generation ----------------------------------------------------------------------------
+    def grid(self, ego_s_m: float, ego_speed_mps: float, horizon_m: float | None = None) -> np.ndarray:
+        """Envelope knots over the distance horizon from ``ego_s_m`` [m].
+
+        The horizon is ``max(speed * horizon_s, min_horizon_m)`` unless ``horizon_m`` is given.
+        """
+        if horizon_m is None:
+            horizon_m = max(ego_speed_mps * self.settings.horizon_s, self.settings.min_horizon_m)
+        return np.linspace(ego_s_m, ego_s_m + horizon_m, self.settings.grid_points)
+
+    def generate(
+        self,
+        ego_s_m: float,
+        ego_d_m: float,
+        ego_heading_rad: float,
+        ego_speed_mps: float,
+        hazards: Sequence[HazardLike],
+        road_type: str = "uni",
+        road: Any | None = None,
+        horizon_m: float | None = None,
+    ) -> Envelope:
+        """The learned envelope ahead of the ego.
+
+        Parameters
+        ----------
+        ego_s_m, ego_d_m
+            Ego position in the road frame [m] (``d`` gives its sub-lane, see
+            :func:`constraints.sub_lane_offset_m` to go from a sub-lane index to ``d``).
+        ego_heading_rad
+            Ego heading relative to the road [rad]; it does not change the road-frame envelope
+            (use :func:`constraints.envelope_in_ego_frame` for the ego-frame view).
+        ego_speed_mps
+            Ego speed [m/s]; sets the distance horizon.
+        hazards
+            Perceived hazards in any order.
+        road_type
+            ``"uni"`` or ``"bi"``.
+        road
+            Optional road (``scenarios.Road``); its edges and lane width replace the settings'.
+        horizon_m
+            Distance horizon [m] replacing the speed-based one (the aggregator passes its
+            context's, so every generator covers the same stretch).
+        """
+        s0 = require_finite("ego_s_m", ego_s_m)
+        d0 = require_finite("ego_d_m", ego_d_m)
+        require_finite("ego_heading_rad", ego_heading_rad)
+        v0 = require_range("ego_speed_mps", ego_speed_mps, 0.0, 100.0, low_inclusive=True, unit="m/s")
+        if road_type not in ("uni", "bi"):
+            raise InvalidInputError(f"road_type must be 'uni' or 'bi', got {road_type!r}")
+        if road is not None:
+            lane_width = float(road.lane_width_m)
+            right_edge, left_edge = float(road.right_edge_d_m), float(road.left_edge_d_m)
+        else:
+            lane_width = self.settings.lane_width_m
+            right_edge = -0.5 * lane_width
+            left_edge = right_edge + self.settings.n_lanes * lane_width
+        if horizon_m is not None:
+            require_range("horizon_m", horizon_m, 0.0, 1e4, unit="m")
+        s = self.grid(s0, v0, horizon_m)
+        inf = np.inf
+        lateral_lo, lateral_hi = np.full(s.size, -inf), np.full(s.size, inf)
+        speed_lo, speed_hi = np.zeros(s.size), np.full(s.size, inf)
+        flags: set[str] = set()
+        ordered = sorted(hazards, key=lambda h: h.s_m)
+        if ordered:
+            choices = [self.choose_model(h, road_type, lane_width) for h in ordered]
+            if any(c.out_of_distribution for c in choices):
+                flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
+            if len(ordered) == 1:
+                active, d_mu, d_sd, v_mu, v_sd = self._single(s, ordered[0], choices[0])
+            else:
+                active, d_mu, d_sd, v_mu, v_sd, overlapped = self._combined(s, ordered, choices)
+                if overlapped:
+                    flags.add(EnvelopeFlag.OVERLAP_LIMIT)
+            k = self.settings.k_sigma
+            half = np.array([c.model.demo_half_width_m for c in choices]).max()
+            lateral_lo = np.where(active, d_mu - k * d_sd - half, -inf)
+            lateral_hi = np.where(active, d_mu + k * d_sd + half, inf)
+            speed_lo = np.where(active, np.maximum(v_mu - k * v_sd, 0.0), 0.0)
+            speed_hi = np.where(active, np.maximum(v_mu + k * v_sd, 0.0), inf)
+            blend = max(v0 * self.settings.start_blend_time_s, self.settings.min_start_blend_m)
+            weight = np.clip(1.0 - (s - s0) / blend, 0.0, 1.0) if blend > 0 else np.zeros(s.size)
+            lateral_lo = lateral_lo - weight * np.maximum(lateral_lo - (d0 - half), 0.0)
+            lateral_hi = lateral_hi + weight * np.maximum((d0 + half) - lateral_hi, 0.0)
+            speed_lo = speed_lo - weight * np.maximum(speed_lo - v0, 0.0)
+            speed_hi = speed_hi + weight * np.maximum(v0 - speed_hi, 0.0)
+            lateral_lo = np.where(active, np.clip(lateral_lo, right_edge, left_edge), -inf)
+            lateral_hi = np.where(active, np.clip(lateral_hi, right_edge, left_edge), inf)
+        return Envelope(s_m=s, lateral_lower_m=lateral_lo, lateral_upper_m=lateral_hi,
+                        speed_lower_mps=speed_lo, speed_upper_mps=speed_hi, source="learned",
+                        flags=frozenset(flags))
+
+    @staticmethod
+    def _single(s: np.ndarray, hazard: HazardLike, choice: ModelChoice
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        model = choice.model
+        y = s - hazard.s_m
+        active = (y >= -model.d_thresh_m) & (y <= model.keyframe_y_m[-1])
+        x_mu, x_sd, v_mu, v_sd = model.evaluate(y)
+        d_mu = hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
+        return active, d_mu, x_sd, v_mu, v_sd
+
+    def _combined(self, s: np.ndarray, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """Join the hazards' key-frame sets at the hand-over points with one cubic spline."""
+        first, last = choices[0].model, choices[-1].model
+        start = hazards[0].s_m - first.d_thresh_m
+        end = hazards[-1].s_m + last.keyframe_y_m[-1]
+        bounds = [start]
+        overlapped = False
+        for a, b, ca, cb in zip(hazards[:-1], hazards[1:], choices[:-1], choices[1:], strict=True):
+            handed = hand_over(a.s_m, a.length_m, ca.model.active_end_m, b.s_m, b.length_m,
+                               cb.model.d_thresh_m)
+            overlapped |= handed.box_overlap_fraction > self.settings.overlap_limit
+            bounds.append(max(handed.s_m, bounds[-1]))
+        bounds.append(max(end, bounds[-1]))
+        knots_s, values = [], []
+        for index, (hazard, choice) in enumerate(zip(hazards, choices, strict=True)):
+            model = choice.model
+            key_s = hazard.s_m + model.keyframe_y_m
+            is_last = index == len(hazards) - 1
+            keep = (key_s >= bounds[index]) & ((key_s <= bounds[index + 1]) if is_last
+                                               else (key_s < bounds[index + 1]))
+            if index == 0:
+                # The first hazard's key-frames before its D_thresh point shape the spline too,
+                # so up to the first hand-over it matches that hazard's own model.
+                keep = key_s < bounds[1]
+            key_s = key_s[keep]
+            x_mu, x_sd, v_mu, v_sd = (model.lateral_mean_m[keep], model.lateral_std_m[keep],
+                                      model.speed_mean_mps[keep], model.speed_std_mps[keep])
+            d_mu = hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
+            knots_s.append(key_s)
+            values.append(np.column_stack([d_mu, x_sd, v_mu, v_sd]))
+        knot_s = np.concatenate(knots_s)
+        table = np.vstack(values)
+        distinct = np.concatenate([[True], np.diff(knot_s) > 1e-6])
+        knot_s, table = knot_s[distinct], table[distinct]
+        active = (s >= start) & (s <= end)
+        if knot_s.size < 2:
+            row = table[0] if knot_s.size else np.zeros(4)
+            curves = np.tile(row, (s.size, 1))
+        else:
+            curves = CubicSpline(knot_s, table, axis=0, bc_type="natural")(np.clip(s, knot_s[0], knot_s[-1]))
+        return (active, curves[:, 0], np.maximum(curves[:, 1], 0.0), curves[:, 2],
+                np.maximum(curves[:, 3], 0.0), overlapped)

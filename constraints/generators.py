@@ -1,0 +1,122 @@
+"""The standard constraint generators the aggregator combines.
+
+* :class:`LearnedHazardGenerator` — the learned hazard envelopes (:class:`EnvelopeGenerator`);
+* :class:`RoadLimitsGenerator` — the road's edges (hard);
+* :class:`OwnLaneAllowanceGenerator` — on a two-way road, the body may reach at most
+  ``allowance_m`` past the left edge of its own lane into the opposing lane;
+* :class:`SpeedLimitGenerator` — the legal speed limit (hard).
+
+:func:`standard_aggregator` registers all four.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from constraints.aggregator import ConstraintAggregator, ConstraintContext
+from constraints.envelope import Envelope
+from constraints.generator import EnvelopeGenerator
+from constraints.model import ScenarioModelSet, default_models
+from vehicle._validation import require_range
+
+__all__ = ["LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
+           "SpeedLimitGenerator", "standard_aggregator"]
+
+
+def _constant(context: ConstraintContext, lower: float, upper: float, speed_upper: float,
+              source: str) -> Envelope:
+    """Bounds that do not change over the context's horizon."""
+    s = np.array([context.ego_s_m, context.s_end_m])
+    return Envelope(s_m=s, lateral_lower_m=[lower, lower], lateral_upper_m=[upper, upper],
+                    speed_lower_mps=[0.0, 0.0], speed_upper_mps=[speed_upper, speed_upper],
+                    source=source)
+
+
+class LearnedHazardGenerator:
+    """Learned envelopes for the context's hazards; does not apply when there are none."""
+
+    hard = False
+
+    def __init__(self, generator: EnvelopeGenerator, name: str = "learned-hazards") -> None:
+        self.generator = generator
+        self.name = name
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The learned envelope, or None without hazards."""
+        if not context.hazards:
+            return None
+        return self.generator.generate(context.ego_s_m, context.ego_d_m, context.ego_heading_rad,
+                                       context.ego_speed_mps, context.hazards, context.layout.road_type,
+                                       road=context.road, horizon_m=context.horizon_m)
+
+
+class RoadLimitsGenerator:
+    """The body stays between the road's edges (hard)."""
+
+    hard = True
+
+    def __init__(self, name: str = "road-limits") -> None:
+        self.name = name
+
+    def generate(self, context: ConstraintContext) -> Envelope:
+        """Constant bounds at the road edges."""
+        layout = context.layout
+        return _constant(context, layout.right_edge_d_m, layout.left_edge_d_m, np.inf, self.name)
+
+
+@dataclass(frozen=True)
+class OwnLaneAllowanceGenerator:
+    """On a two-way road, the body may reach at most ``allowance_m`` into the opposing lane."""
+
+    allowance_m: float = 0.5
+    """How far past its own lane's left edge the body may go [m]."""
+    name: str = "own-lane-allowance"
+    """Label in the aggregate's source."""
+    hard: bool = False
+    """Not hard: a learned swerve may need more room, and the repair then keeps the learned side."""
+
+    def __post_init__(self) -> None:
+        require_range("allowance_m", self.allowance_m, 0.0, 10.0, low_inclusive=True, unit="m")
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """Upper lateral bound on two-way roads; None on one-way roads."""
+        layout = context.layout
+        if layout.road_type != "bi":
+            return None
+        return _constant(context, -np.inf, layout.own_lane_left_d_m + self.allowance_m, np.inf, self.name)
+
+
+class SpeedLimitGenerator:
+    """The legal speed limit (hard); does not apply to an unlimited road."""
+
+    hard = True
+
+    def __init__(self, name: str = "speed-limit") -> None:
+        self.name = name
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """Upper speed bound at the limit."""
+        limit = context.layout.speed_limit_mps
+        if not np.isfinite(limit):
+            return None
+        return _constant(context, -np.inf, np.inf, float(limit), self.name)
+
+
+def standard_aggregator(models: ScenarioModelSet | None = None, allowance_m: float = 0.5,
+                        generator: EnvelopeGenerator | None = None) -> ConstraintAggregator:
+    """An aggregator with the learned, road-limit, own-lane-allowance and speed-limit generators.
+
+    Parameters
+    ----------
+    models
+        Scenario models; the shipped :func:`default_models` when omitted.
+    allowance_m
+        Own-lane allowance on two-way roads [m].
+    generator
+        A ready envelope generator (overrides ``models``).
+    """
+    learned = generator or EnvelopeGenerator(models if models is not None else default_models())
+    return ConstraintAggregator([LearnedHazardGenerator(learned), RoadLimitsGenerator(),
+                                 OwnLaneAllowanceGenerator(allowance_m), SpeedLimitGenerator()])

@@ -1,0 +1,407 @@
+"""Scenario descriptions: the eight study scenarios, and reading/writing them as TOML or JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tomllib
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from scenarios import _toml
+from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
+from scenarios.road import PathSegment, ReferencePath, Road
+from vehicle._validation import require_range
+from vehicle.errors import InvalidInputError, ScenarioFileError
+
+__all__ = [
+    "STUDY_SCENARIO_NAMES",
+    "ScenarioSpec",
+    "load_scenario",
+    "parse_study_name",
+    "save_scenario",
+    "scenario_from_dict",
+    "study_scenario",
+]
+
+STUDY_SCENARIO_NAMES: tuple[str, ...] = tuple(
+    f"{size}-{closeness}-{traffic}"
+    for traffic in ("uni", "bi")
+    for size in ("van", "truck")
+    for closeness in ("near", "far")
+)
+"""The paper's 8 scenarios: ``f"{size}-{closeness}-{traffic}"``."""
+
+SCENARIO_FORMAT_VERSION = 1
+
+# Study layout along the road [m].
+_STUDY_ROAD_LENGTH_M = 220.0
+_STUDY_HAZARD_S_M = 110.0
+_STUDY_APPROACH_M = 90.0
+_STUDY_RUN_OUT_M = 35.0
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """Everything that defines one scenario: the road, what stands on it, and the ego's start."""
+
+    name: str
+    """Scenario name, e.g. ``"van-near-uni"``."""
+    road: Road
+    """The road driven along."""
+    hazards: tuple[Hazard, ...] = ()
+    """Parked hazards in driving order."""
+    pedestrians: tuple[Pedestrian, ...] = ()
+    """Pedestrians hidden behind hazards."""
+    oncoming: tuple[OncomingVehicle, ...] = ()
+    """Oncoming vehicles (two-way roads only)."""
+    ego_start_s_m: float = 0.0
+    """Arc length where the ego starts [m] (its rear axle)."""
+    ego_start_d_m: float = 0.0
+    """Lateral offset where the ego starts [m]."""
+    ego_start_speed_mps: float = 10.0
+    """Speed of the ego at the start [m/s]."""
+    end_s_m: float = 200.0
+    """A run ends when the ego's rear axle passes this arc length [m]."""
+    max_duration_s: float = 40.0
+    """A run ends at the latest after this long [s]."""
+    description: str = field(default="", compare=False)
+    """Free text for reports."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise InvalidInputError(f"name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.road, Road):
+            raise InvalidInputError(f"road must be a Road, got {type(self.road).__name__}")
+        object.__setattr__(self, "hazards", tuple(self.hazards))
+        object.__setattr__(self, "pedestrians", tuple(self.pedestrians))
+        object.__setattr__(self, "oncoming", tuple(self.oncoming))
+        for i, ped in enumerate(self.pedestrians):
+            if ped.hazard_index >= len(self.hazards):
+                raise InvalidInputError(
+                    f"pedestrians[{i}].hazard_index is {ped.hazard_index} but there are only "
+                    f"{len(self.hazards)} hazards"
+                )
+        for i, car in enumerate(self.oncoming):
+            if self.road.traffic != "bi":
+                raise InvalidInputError(f"oncoming[{i}]: oncoming vehicles need a two-way ('bi') road")
+            if not 1 <= car.lane < self.road.n_lanes:
+                raise InvalidInputError(
+                    f"oncoming[{i}].lane must lie in [1, {self.road.n_lanes - 1}], got {car.lane}"
+                )
+        require_range("ego_start_s_m", self.ego_start_s_m, -1e6, 1e6, unit="m")
+        require_range("ego_start_d_m", self.ego_start_d_m, -50.0, 50.0, unit="m")
+        require_range(
+            "ego_start_speed_mps", self.ego_start_speed_mps, 0.0, 70.0, low_inclusive=True, unit="m/s"
+        )
+        require_range("end_s_m", self.end_s_m, self.ego_start_s_m, 1e6, unit="m")
+        require_range("max_duration_s", self.max_duration_s, 0.0, 3600.0, unit="s")
+
+    @property
+    def traffic(self) -> str:
+        """``"uni"`` or ``"bi"``."""
+        return self.road.traffic
+
+    def mirrored(self) -> ScenarioSpec:
+        """The scenario mirrored about the ego lane's centre line: path curvature negated and
+        hazards moved to the other side. Only meaningful on a road symmetric about ``d = 0``
+        (one lane)."""
+        return ScenarioSpec(
+            f"{self.name}-mirrored",
+            self.road.mirrored(),
+            tuple(h.mirrored() for h in self.hazards),
+            self.pedestrians,
+            self.oncoming,
+            self.ego_start_s_m,
+            -self.ego_start_d_m,
+            self.ego_start_speed_mps,
+            self.end_s_m,
+            self.max_duration_s,
+            self.description,
+        )
+
+    def to_dict(self) -> dict:
+        """A JSON/TOML-friendly description (the format :func:`load_scenario` reads)."""
+
+        def ped(p: Pedestrian) -> dict:
+            out = {
+                "hazard_index": p.hazard_index,
+                "emergence_probability": p.emergence_probability,
+                "walking_speed_mps": p.walking_speed_mps,
+                "gap_m": p.gap_m,
+                "radius_m": p.radius_m,
+            }
+            if p.trigger_tta_s is not None:
+                out["trigger_tta_s"] = p.trigger_tta_s
+            if p.trigger_distance_m is not None:
+                out["trigger_distance_m"] = p.trigger_distance_m
+            return out
+
+        return {
+            "format_version": SCENARIO_FORMAT_VERSION,
+            "name": self.name,
+            "description": self.description,
+            "ego_start_s_m": self.ego_start_s_m,
+            "ego_start_d_m": self.ego_start_d_m,
+            "ego_start_speed_mps": self.ego_start_speed_mps,
+            "end_s_m": self.end_s_m,
+            "max_duration_s": self.max_duration_s,
+            "road": self.road.to_dict(),
+            "hazards": [
+                {
+                    "s_m": h.s_m,
+                    "d_m": h.d_m,
+                    "length_m": h.length_m,
+                    "width_m": h.width_m,
+                    "kind": h.kind,
+                    "closeness": h.closeness,
+                    "side": h.side,
+                }
+                for h in self.hazards
+            ],
+            "pedestrians": [ped(p) for p in self.pedestrians],
+            "oncoming": [
+                {
+                    "s_start_m": c.s_start_m,
+                    "lane": c.lane,
+                    "speed_mps": c.speed_mps,
+                    "length_m": c.length_m,
+                    "width_m": c.width_m,
+                }
+                for c in self.oncoming
+            ],
+        }
+
+
+def parse_study_name(name: str) -> tuple[str, str, str]:
+    """Split a study scenario name into ``(size, closeness, traffic)``."""
+    if name not in STUDY_SCENARIO_NAMES:
+        raise InvalidInputError(
+            f"unknown study scenario {name!r}; choose one of {list(STUDY_SCENARIO_NAMES)}"
+        )
+    size, closeness, traffic = name.split("-")
+    return size, closeness, traffic
+
+
+def study_scenario(name: str, emergence_probability: float = 0.3) -> ScenarioSpec:
+    """One of the paper's 8 scenarios: a straight two-lane street with one parked hazard on the
+    right, a pedestrian hidden in front of it, and (two-way only) an oncoming car.
+
+    Parameters
+    ----------
+    name
+        ``f"{size}-{closeness}-{traffic}"``, see :data:`STUDY_SCENARIO_NAMES`.
+    emergence_probability
+        Probability that the pedestrian walks out (the paper's 0.3).
+    """
+    size, closeness, traffic = parse_study_name(name)
+    road = Road(
+        ReferencePath.straight(_STUDY_ROAD_LENGTH_M),
+        traffic=traffic,  # type: ignore[arg-type]
+        name=f"straight-{traffic}",
+    )
+    hazard = Hazard.parked(road, _STUDY_HAZARD_S_M, kind=size, closeness=closeness)
+    oncoming = ()
+    if traffic == "bi":
+        # Timed to meet the ego near the hazard, so the other lane is visibly not free.
+        oncoming = (OncomingVehicle(s_start_m=_STUDY_HAZARD_S_M + 80.0, lane=1, speed_mps=9.0),)
+    length, width = HAZARD_SIZES_M[size]
+    return ScenarioSpec(
+        name=name,
+        road=road,
+        hazards=(hazard,),
+        pedestrians=(Pedestrian(hazard_index=0, emergence_probability=emergence_probability),),
+        oncoming=oncoming,
+        ego_start_s_m=_STUDY_HAZARD_S_M - _STUDY_APPROACH_M,
+        ego_start_speed_mps=10.0,
+        end_s_m=hazard.front_s_m + _STUDY_RUN_OUT_M,
+        description=(
+            f"{size} ({length:g} x {width:g} m) parked {closeness} on the right of a straight "
+            f"{'one-way' if traffic == 'uni' else 'two-way'} street"
+        ),
+    )
+
+
+# Reading ----------------------------------------------------------------------------------
+class _Reader:
+    """Field access on a parsed file that reports the file and the field path on failure."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, where: str, message: str) -> ScenarioFileError:
+        return ScenarioFileError(f"{self.path}: field {where!r}: {message}")
+
+    def get(self, table: Any, key: str, where: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
+        if not isinstance(table, dict):
+            raise self.fail(where, f"expected a table, got {type(table).__name__}")
+        if key not in table:
+            if default is ...:
+                raise self.fail(f"{where}.{key}".lstrip("."), "missing")
+            return default
+        value = table[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+            names = "/".join(k.__name__ for k in kinds)
+            raise self.fail(f"{where}.{key}".lstrip("."), f"expected {names}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise self.fail(f"{where}.{key}".lstrip("."), f"must be finite, got {value!r}")
+        return value
+
+    @contextmanager
+    def building(self, where: str) -> Iterator[None]:
+        try:
+            yield
+        except InvalidInputError as error:
+            raise self.fail(where, str(error)) from None
+
+
+def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> ScenarioSpec:
+    """Build a :class:`ScenarioSpec` from the dictionary :meth:`ScenarioSpec.to_dict` writes.
+
+    Raises :class:`ScenarioFileError` naming ``path`` and the offending field.
+    """
+    r = _Reader(Path(path))
+    version = r.get(data, "format_version", "", int, SCENARIO_FORMAT_VERSION)
+    if version != SCENARIO_FORMAT_VERSION:
+        raise r.fail(
+            "format_version", f"unsupported version {version}; this build reads {SCENARIO_FORMAT_VERSION}"
+        )
+    road_t = r.get(data, "road", "", dict)
+    path_t = r.get(road_t, "reference_path", "road", dict)
+    segs = r.get(path_t, "segments", "road.reference_path", list)
+    segments = []
+    for i, seg in enumerate(segs):
+        where = f"road.reference_path.segments[{i}]"
+        with r.building(where):
+            segments.append(
+                PathSegment(
+                    r.get(seg, "length_m", where, float), r.get(seg, "curvature_1pm", where, float, 0.0)
+                )
+            )
+    start = r.get(path_t, "start_xy_m", "road.reference_path", list, [0.0, 0.0])
+    if len(start) != 2 or not all(isinstance(v, (int, float)) for v in start):
+        raise r.fail("road.reference_path.start_xy_m", f"expected two numbers, got {start!r}")
+    with r.building("road.reference_path"):
+        ref = ReferencePath(
+            segments,
+            (float(start[0]), float(start[1])),
+            r.get(path_t, "start_heading_rad", "road.reference_path", float, 0.0),
+        )
+    with r.building("road"):
+        road = Road(
+            ref,
+            lane_width_m=r.get(road_t, "lane_width_m", "road", float, 3.5),
+            n_lanes=r.get(road_t, "n_lanes", "road", int, 2),
+            traffic=r.get(road_t, "traffic", "road", str, "uni"),
+            speed_limit_mps=r.get(road_t, "speed_limit_mps", "road", float, 11.2),
+            curb_width_m=r.get(road_t, "curb_width_m", "road", float, 2.0),
+            name=r.get(road_t, "name", "road", str, "road"),
+        )
+
+    def build_list(key: str, make: Callable[[dict, str], Any]) -> tuple:
+        items = r.get(data, key, "", list, [])
+        out = []
+        for i, item in enumerate(items):
+            where = f"{key}[{i}]"
+            with r.building(where):
+                out.append(make(item, where))
+        return tuple(out)
+
+    hazards = build_list(
+        "hazards",
+        lambda t, w: Hazard(
+            r.get(t, "s_m", w, float),
+            r.get(t, "d_m", w, float),
+            r.get(t, "length_m", w, float, 5.2),
+            r.get(t, "width_m", w, float, 2.0),
+            r.get(t, "kind", w, str, "van"),
+            r.get(t, "closeness", w, str, "near"),
+            r.get(t, "side", w, str, "right"),
+        ),
+    )
+    pedestrians = build_list(
+        "pedestrians",
+        lambda t, w: Pedestrian(
+            r.get(t, "hazard_index", w, int, 0),
+            r.get(t, "emergence_probability", w, float, 0.3),
+            r.get(t, "walking_speed_mps", w, float, 1.4),
+            r.get(t, "trigger_tta_s", w, float, None),
+            r.get(t, "trigger_distance_m", w, float, None),
+            r.get(t, "gap_m", w, float, 0.4),
+            r.get(t, "radius_m", w, float, 0.3),
+        ),
+    )
+    oncoming = build_list(
+        "oncoming",
+        lambda t, w: OncomingVehicle(
+            r.get(t, "s_start_m", w, float),
+            r.get(t, "lane", w, int, 1),
+            r.get(t, "speed_mps", w, float, 10.0),
+            r.get(t, "length_m", w, float, 4.7),
+            r.get(t, "width_m", w, float, 1.85),
+        ),
+    )
+    with r.building(""):
+        return ScenarioSpec(
+            name=r.get(data, "name", "", str),
+            road=road,
+            hazards=hazards,
+            pedestrians=pedestrians,
+            oncoming=oncoming,
+            ego_start_s_m=r.get(data, "ego_start_s_m", "", float, 0.0),
+            ego_start_d_m=r.get(data, "ego_start_d_m", "", float, 0.0),
+            ego_start_speed_mps=r.get(data, "ego_start_speed_mps", "", float, 10.0),
+            end_s_m=r.get(data, "end_s_m", "", float, ref.length_m),
+            max_duration_s=r.get(data, "max_duration_s", "", float, 40.0),
+            description=r.get(data, "description", "", str, ""),
+        )
+
+
+def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
+    """Read a scenario from a ``.toml`` or ``.json`` file.
+
+    Raises
+    ------
+    ScenarioFileError
+        If the file is missing, not valid TOML/JSON, or a field is missing or out of range
+        (the message names the file and the field).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".toml", ".json"):
+        raise ScenarioFileError(f"{path}: scenario files must end in .toml or .json, got {suffix!r}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ScenarioFileError(f"{path}: cannot read scenario file: {error.strerror or error}") from None
+    try:
+        data = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ScenarioFileError(f"{path}: not valid {suffix[1:].upper()}: {error}") from None
+    if not isinstance(data, dict):
+        raise ScenarioFileError(f"{path}: top level must be a table/object, got {type(data).__name__}")
+    return scenario_from_dict(data, path)
+
+
+def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
+    """Write a scenario as ``.toml`` or ``.json`` (chosen by the suffix); returns the path."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    data = spec.to_dict()
+    if suffix == ".toml":
+        text = _toml.dumps(data)
+    elif suffix == ".json":
+        text = json.dumps(data, indent=2) + "\n"
+    else:
+        raise InvalidInputError(f"scenario files must end in .toml or .json, got {path.name!r}")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path

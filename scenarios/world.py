@@ -1,0 +1,360 @@
+"""A scenario as a simulation: moving pedestrians and oncoming cars, visibility and collisions.
+
+The ego vehicle is not part of the world; its state is passed in (Cartesian, rear-axle
+reference point, see :mod:`vehicle.bicycle`). Whether a pedestrian walks out in a run is
+decided once per :meth:`World.reset` from the world's seed, so a seed fixes a run.
+
+Visibility is line of sight from the driver's eye to sample points of an object, blocked by the
+footprints of the parked hazards (polygon occlusion with shapely).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from scenarios.objects import rectangle_footprint
+from scenarios.spec import ScenarioSpec
+from vehicle._validation import require_finite_array, require_range
+from vehicle.errors import InvalidInputError
+from vehicle.params import VehicleParams
+
+__all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
+
+_PEDESTRIAN_SAMPLES = 8
+_CLEAR_BEYOND_ROAD_M = 1.5
+
+
+@dataclass(frozen=True)
+class ObservedObject:
+    """An object as the ego perceives it (only objects in line of sight are reported)."""
+
+    kind: str
+    """``"hazard"``, ``"pedestrian"`` or ``"oncoming"``."""
+    index: int
+    """Index of the object within its kind in the scenario spec."""
+    x_m: float
+    """World x of its centre [m]."""
+    y_m: float
+    """World y of its centre [m]."""
+    s_m: float
+    """Arc length of its centre along the road [m]."""
+    d_m: float
+    """Lateral offset of its centre [m]."""
+    speed_mps: float
+    """Speed magnitude [m/s]."""
+    vs_mps: float
+    """Velocity along the road [m/s] (negative for oncoming cars)."""
+    vd_mps: float
+    """Velocity across the road [m/s], positive to the left."""
+    length_m: float
+    """Extent along the road [m] (diameter for a pedestrian)."""
+    width_m: float
+    """Extent across the road [m] (diameter for a pedestrian)."""
+
+
+@dataclass
+class PedestrianState:
+    """Mutable state of one pedestrian during a run."""
+
+    s_m: float
+    """Arc length of its centre [m]."""
+    d_m: float
+    """Lateral offset of its centre [m]."""
+    will_emerge: bool
+    """Whether it walks out in this run (drawn at reset)."""
+    walking: bool = False
+    """Whether it is walking now."""
+    emerged_at_s: float | None = None
+    """World time at which it started walking [s]."""
+    direction: float = 1.0
+    """+1 walks towards +d (from a right-side hazard), -1 towards -d."""
+
+
+def ego_footprint(state: np.ndarray, params: VehicleParams) -> shapely.Polygon:
+    """World footprint of the ego body from a Cartesian rear-axle state."""
+    x, y, h = float(state[0]), float(state[1]), float(state[2])
+    c, s = math.cos(h), math.sin(h)
+    lon = (-params.rear_overhang_m, params.body_front_m)
+    hw = params.half_width_m
+    corners = [
+        (lon[i] * c - lat * s + x, lon[i] * s + lat * c + y)
+        for i, lat in ((0, -hw), (1, -hw), (1, hw), (0, hw))
+    ]
+    return shapely.Polygon(corners)
+
+
+class World:
+    """The dynamic part of a scenario.
+
+    Parameters
+    ----------
+    spec
+        The scenario.
+    seed
+        Seed of the run's random draws (whether each pedestrian walks out).
+    vehicle_params
+        The ego's geometry, used for its front bumper in the pedestrian trigger.
+    eye_offset_m
+        Distance of the driver's eye ahead of the rear axle [m].
+    """
+
+    def __init__(
+        self,
+        spec: ScenarioSpec,
+        seed: int | None = 0,
+        vehicle_params: VehicleParams | None = None,
+        eye_offset_m: float = 1.3,
+    ) -> None:
+        if not isinstance(spec, ScenarioSpec):
+            raise InvalidInputError(f"spec must be a ScenarioSpec, got {type(spec).__name__}")
+        self.spec = spec
+        self.road = spec.road
+        self.seed = seed
+        self.vehicle_params = vehicle_params if vehicle_params is not None else VehicleParams()
+        self.eye_offset_m = require_range(
+            "eye_offset_m", eye_offset_m, -5.0, 10.0, low_inclusive=True, unit="m"
+        )
+        self.hazard_polygons = tuple(h.footprint(self.road) for h in spec.hazards)
+        for poly in self.hazard_polygons:
+            shapely.prepare(poly)
+        self._occluders = shapely.union_all(self.hazard_polygons) if self.hazard_polygons else None
+        if self._occluders is not None:
+            shapely.prepare(self._occluders)
+        self.reset()
+
+    # Evolution ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the run at time zero; a new ``seed`` redraws the random choices."""
+        if seed is not None:
+            self.seed = seed
+        rng = np.random.default_rng(self.seed)
+        self.time_s = 0.0
+        self._footprint_cache: dict[int, shapely.Polygon] = {}
+        self._footprint_time_s = 0.0
+        self.pedestrians: list[PedestrianState] = []
+        for ped in self.spec.pedestrians:
+            hazard = self.spec.hazards[ped.hazard_index]
+            s, d = ped.start_position(hazard)
+            self.pedestrians.append(
+                PedestrianState(
+                    s_m=s,
+                    d_m=d,
+                    will_emerge=bool(rng.random() < ped.emergence_probability),
+                    direction=hazard.sign,
+                )
+            )
+
+    @property
+    def pedestrian_emerged(self) -> bool:
+        """Whether any pedestrian has started walking in this run."""
+        return any(p.walking or p.emerged_at_s is not None for p in self.pedestrians)
+
+    @property
+    def pedestrian_will_emerge(self) -> bool:
+        """Whether any pedestrian is drawn to walk out in this run."""
+        return any(p.will_emerge for p in self.pedestrians)
+
+    def step(self, ego_state: np.ndarray, dt_s: float) -> None:
+        """Advance pedestrians and oncoming cars by ``dt_s`` given the ego's Cartesian state."""
+        ego_state = require_finite_array("ego_state", ego_state)
+        require_range("dt_s", dt_s, 0.0, 10.0, unit="s")
+        s_ego, _ = self.road.reference_path.to_frenet(ego_state[0], ego_state[1])
+        s_front = float(s_ego) + self.vehicle_params.body_front_m
+        speed = max(float(ego_state[3]), 0.1)
+        for spec, state in zip(self.spec.pedestrians, self.pedestrians, strict=True):
+            if state.will_emerge and not state.walking and state.emerged_at_s is None:
+                gap = state.s_m - spec.radius_m - s_front
+                by_tta = spec.trigger_tta_s is not None and 0.0 <= gap / speed <= spec.trigger_tta_s
+                by_dist = spec.trigger_distance_m is not None and 0.0 <= gap <= spec.trigger_distance_m
+                if by_tta or by_dist:
+                    state.walking = True
+                    state.emerged_at_s = self.time_s
+            if state.walking:
+                state.d_m += state.direction * spec.walking_speed_mps * dt_s
+                far_side = self.road.left_edge_d_m if state.direction > 0 else self.road.right_edge_d_m
+                if state.direction * (state.d_m - far_side) > _CLEAR_BEYOND_ROAD_M:
+                    state.walking = False
+        self.time_s += dt_s
+
+    # Geometry -------------------------------------------------------------------------------
+    def pedestrian_xy(self, index: int) -> tuple[float, float]:
+        """World position of pedestrian ``index`` [m]."""
+        p = self.pedestrians[index]
+        x, y = self.road.reference_path.to_cartesian(p.s_m, p.d_m)
+        return float(x), float(y)
+
+    def oncoming_sd(self, index: int) -> tuple[float, float]:
+        """Road-frame position of oncoming car ``index`` now [m]."""
+        car = self.spec.oncoming[index]
+        return car.s_at(self.time_s), self.road.lane_center_d_m(car.lane)
+
+    def oncoming_footprint(self, index: int) -> shapely.Polygon:
+        """World footprint of oncoming car ``index`` now."""
+        if self._footprint_time_s != self.time_s:
+            self._footprint_cache.clear()
+            self._footprint_time_s = self.time_s
+        cached = self._footprint_cache.get(index)
+        if cached is None:
+            car = self.spec.oncoming[index]
+            s, d = self.oncoming_sd(index)
+            cached = rectangle_footprint(self.road, s, d, car.length_m, car.width_m, samples=2)
+            self._footprint_cache[index] = cached
+        return cached
+
+    def eye_xy(self, ego_pose: np.ndarray) -> tuple[float, float]:
+        """World position of the driver's eye [m]."""
+        x, y, h = float(ego_pose[0]), float(ego_pose[1]), float(ego_pose[2])
+        return x + self.eye_offset_m * math.cos(h), y + self.eye_offset_m * math.sin(h)
+
+    def line_of_sight(self, eye_xy: tuple[float, float], points_xy: np.ndarray) -> np.ndarray:
+        """For each point (shape (n, 2)), whether the segment from the eye misses every hazard."""
+        points_xy = np.atleast_2d(np.asarray(points_xy, dtype=float))
+        if self._occluders is None:
+            return np.ones(len(points_xy), dtype=bool)
+        coords = np.empty((len(points_xy), 2, 2))
+        coords[:, 0, :] = eye_xy
+        coords[:, 1, :] = points_xy
+        lines = shapely.linestrings(coords)
+        return ~shapely.intersects(self._occluders, lines)
+
+    def pedestrian_visible(self, index: int, ego_pose: np.ndarray) -> bool:
+        """Whether any part of pedestrian ``index`` is in line of sight of the driver."""
+        x, y = self.pedestrian_xy(index)
+        r = self.spec.pedestrians[index].radius_m
+        angles = np.linspace(0.0, 2 * math.pi, _PEDESTRIAN_SAMPLES, endpoint=False)
+        pts = np.column_stack([x + 0.95 * r * np.cos(angles), y + 0.95 * r * np.sin(angles)])
+        return bool(np.any(self.line_of_sight(self.eye_xy(ego_pose), pts)))
+
+    def visible_objects(self, ego_pose: np.ndarray) -> list[ObservedObject]:
+        """Objects the ego can see from ``ego_pose`` (Cartesian; x, y, heading used).
+
+        Parked hazards are always reported (they are what occludes); pedestrians and oncoming
+        cars only when a line of sight to part of them exists.
+        """
+        out: list[ObservedObject] = []
+        path = self.road.reference_path
+        for i, h in enumerate(self.spec.hazards):
+            x, y = path.to_cartesian(h.s_m, h.d_m)
+            out.append(
+                ObservedObject(
+                    "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m
+                )
+            )
+        for i, (spec, state) in enumerate(zip(self.spec.pedestrians, self.pedestrians, strict=True)):
+            if self.pedestrian_visible(i, ego_pose):
+                x, y = self.pedestrian_xy(i)
+                vd = state.direction * spec.walking_speed_mps if state.walking else 0.0
+                out.append(
+                    ObservedObject(
+                        "pedestrian",
+                        i,
+                        x,
+                        y,
+                        state.s_m,
+                        state.d_m,
+                        abs(vd),
+                        0.0,
+                        vd,
+                        2 * spec.radius_m,
+                        2 * spec.radius_m,
+                    )
+                )
+        if self.spec.oncoming:
+            eye = self.eye_xy(ego_pose)
+            for i, car in enumerate(self.spec.oncoming):
+                s, d = self.oncoming_sd(i)
+                corners = np.array(self.oncoming_footprint(i).exterior.coords)[:-1]
+                if np.any(self.line_of_sight(eye, corners)):
+                    x, y = path.to_cartesian(s, d)
+                    out.append(
+                        ObservedObject(
+                            "oncoming",
+                            i,
+                            float(x),
+                            float(y),
+                            s,
+                            d,
+                            car.speed_mps,
+                            -car.speed_mps,
+                            0.0,
+                            car.length_m,
+                            car.width_m,
+                        )
+                    )
+        return out
+
+    def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
+        """What the ego body touches: ``"pedestrian"``, ``"hazard"``, ``"oncoming"``,
+        ``"road_boundary"``, or ``None``."""
+        params = vehicle_params if vehicle_params is not None else self.vehicle_params
+        body = ego_footprint(ego_state, params)
+        for i, spec in enumerate(self.spec.pedestrians):
+            x, y = self.pedestrian_xy(i)
+            if shapely.distance(body, shapely.Point(x, y)) < spec.radius_m:
+                return "pedestrian"
+        for poly in self.hazard_polygons:
+            if shapely.intersects(poly, body):
+                return "hazard"
+        for i in range(len(self.spec.oncoming)):
+            if shapely.intersects(self.oncoming_footprint(i), body):
+                return "oncoming"
+        corners = np.array(body.exterior.coords)[:-1]
+        _s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
+        if np.any(d < self.road.right_edge_d_m) or np.any(d > self.road.left_edge_d_m):
+            return "road_boundary"
+        return None
+
+    def object_states(self) -> list[dict]:
+        """Poses and footprints of every scene object now, for logging."""
+        path = self.road.reference_path
+        out: list[dict] = []
+        for i, (h, poly) in enumerate(zip(self.spec.hazards, self.hazard_polygons, strict=True)):
+            x, y = path.to_cartesian(h.s_m, h.d_m)
+            out.append(
+                {
+                    "kind": "hazard",
+                    "index": i,
+                    "x_m": float(x),
+                    "y_m": float(y),
+                    "s_m": h.s_m,
+                    "d_m": h.d_m,
+                    "heading_rad": float(path.heading(h.s_m)),
+                    "footprint_xy_m": [list(c) for c in poly.exterior.coords[:-1]],
+                }
+            )
+        for i, (spec, state) in enumerate(zip(self.spec.pedestrians, self.pedestrians, strict=True)):
+            x, y = self.pedestrian_xy(i)
+            circle = shapely.Point(x, y).buffer(spec.radius_m, quad_segs=4)
+            out.append(
+                {
+                    "kind": "pedestrian",
+                    "index": i,
+                    "x_m": x,
+                    "y_m": y,
+                    "s_m": state.s_m,
+                    "d_m": state.d_m,
+                    "walking": state.walking,
+                    "will_emerge": state.will_emerge,
+                    "footprint_xy_m": [list(c) for c in circle.exterior.coords[:-1]],
+                }
+            )
+        for i in range(len(self.spec.oncoming)):
+            s, d = self.oncoming_sd(i)
+            x, y = path.to_cartesian(s, d)
+            out.append(
+                {
+                    "kind": "oncoming",
+                    "index": i,
+                    "x_m": float(x),
+                    "y_m": float(y),
+                    "s_m": s,
+                    "d_m": d,
+                    "heading_rad": float(path.heading(s)) + math.pi,
+                    "footprint_xy_m": [list(c) for c in self.oncoming_footprint(i).exterior.coords[:-1]],
+                }
+            )
+        return out

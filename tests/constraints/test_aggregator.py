@@ -1,0 +1,155 @@
+"""Constraint aggregation: intersection, repair of crossed bounds, user generators."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from constraints import (
+    ConstraintAggregator,
+    ConstraintContext,
+    Envelope,
+    EnvelopeFlag,
+    EnvelopeGenerator,
+    OwnLaneAllowanceGenerator,
+    RoadLayout,
+    RoadLimitsGenerator,
+    SpeedLimitGenerator,
+    repair_envelope,
+    standard_aggregator,
+)
+from scenarios import Hazard
+from vehicle import InvalidInputError
+
+
+class FixedGenerator:
+    """A user generator returning the same bounds every time."""
+
+    def __init__(self, name, lower, upper, speed_upper=np.inf, hard=False):
+        self.name, self.lower, self.upper, self.speed_upper, self.hard = name, lower, upper, speed_upper, hard
+
+    def generate(self, context):
+        s = [context.ego_s_m, context.s_end_m]
+        return Envelope(
+            s, [self.lower] * 2, [self.upper] * 2, [0.0, 0.0], [self.speed_upper] * 2, source=self.name
+        )
+
+
+class NotApplicable:
+    name = "never"
+
+    def generate(self, context):
+        return None
+
+
+def context(**kwargs):
+    base = dict(ego_s_m=50.0, ego_d_m=0.0, ego_heading_rad=0.0, ego_speed_mps=10.0)
+    base.update(kwargs)
+    return ConstraintContext(**base)
+
+
+def test_intersection_of_road_allowance_and_speed_limit():
+    aggregator = ConstraintAggregator(
+        [RoadLimitsGenerator(), OwnLaneAllowanceGenerator(0.5), SpeedLimitGenerator(), NotApplicable()]
+    )
+    env = aggregator.aggregate(context(layout=RoadLayout(road_type="bi", speed_limit_mps=11.0)))
+    np.testing.assert_allclose(env.lateral_lower_m, -1.75)
+    np.testing.assert_allclose(env.lateral_upper_m, 2.25)
+    np.testing.assert_allclose(env.speed_upper_mps, 11.0)
+    assert env.source == "road-limits+own-lane-allowance+speed-limit"
+    assert env.s_m[0] == 50.0 and env.s_m[-1] == pytest.approx(100.0)
+    uni = aggregator.aggregate(context(layout=RoadLayout(road_type="uni")))
+    np.testing.assert_allclose(uni.lateral_upper_m, 5.25)
+    assert np.isinf(uni.speed_upper_mps).all()
+
+
+def test_crossed_lateral_bounds_are_repaired_inside_the_hard_limits():
+    aggregator = ConstraintAggregator(
+        [
+            RoadLimitsGenerator(),
+            FixedGenerator("push-left", 2.0, 6.0),
+            FixedGenerator("stay-right", -3.0, 1.0),
+        ]
+    )
+    env = aggregator.aggregate(context())
+    assert env.is_valid() and EnvelopeFlag.REPAIRED in env.flags
+    np.testing.assert_allclose(env.lateral_lower_m, 1.0)
+    np.testing.assert_allclose(env.lateral_upper_m, 2.0)
+
+
+def test_crossed_speed_bounds_drop_to_the_upper_bound():
+    crossed = Envelope([0.0, 10.0], [-1, -1], [1, 1], [8.0, 8.0], [5.0, 9.0])
+    repaired = repair_envelope(crossed)
+    np.testing.assert_allclose(repaired.speed_lower_mps, [5.0, 8.0])
+    assert repaired.is_valid() and EnvelopeFlag.REPAIRED in repaired.flags
+    valid = Envelope([0.0, 10.0], [-1, -1], [1, 1], [0.0, 0.0], [5.0, 9.0])
+    assert repair_envelope(valid) is valid
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    bounds=st.lists(st.tuples(st.floats(-5, 5), st.floats(0, 4), st.floats(0, 30)), min_size=1, max_size=5),
+    speed=st.floats(0, 20),
+    road_type=st.sampled_from(["uni", "bi"]),
+    hazard_s=st.floats(40, 150),
+)
+def test_aggregate_is_never_crossed(trained, bounds, speed, road_type, hazard_s):
+    aggregator = standard_aggregator(trained)
+    for index, (low, width, vmax) in enumerate(bounds):
+        aggregator.register(FixedGenerator(f"user-{index}", low, low + width, vmax))
+    env = aggregator.aggregate(
+        context(
+            ego_speed_mps=speed,
+            layout=RoadLayout(road_type=road_type),
+            hazards=(Hazard(s_m=hazard_s, d_m=-2.55),),
+        )
+    )
+    assert env.is_valid()
+    finite = np.isfinite(env.lateral_lower_m)
+    assert np.all(env.lateral_lower_m[finite] >= -1.75 - 1e-9)
+    assert np.all(env.lateral_upper_m[np.isfinite(env.lateral_upper_m)] <= 5.25 + 1e-9)
+
+
+def test_learned_hazards_enter_the_aggregate(trained):
+    aggregator = standard_aggregator(trained)
+    hazard = Hazard(s_m=90.0, d_m=-2.55)
+    env = aggregator.aggregate(context(hazards=(hazard,)))
+    learned = EnvelopeGenerator(trained).generate(50.0, 0.0, 0.0, 10.0, [hazard], "uni")
+    lo, hi, _, vhi = env.at(learned.s_m)
+    finite = np.isfinite(learned.lateral_lower_m)
+    assert np.all(lo[finite] >= learned.lateral_lower_m[finite] - 1e-9)
+    assert np.all(hi[finite] <= learned.lateral_upper_m[finite] + 1e-9)
+    assert np.all(vhi[finite] <= learned.speed_upper_mps[finite] + 1e-9)
+    assert "learned-hazards" in env.source
+
+
+def test_registration_is_validated():
+    aggregator = ConstraintAggregator([RoadLimitsGenerator()])
+    with pytest.raises(InvalidInputError, match="already registered"):
+        aggregator.register(RoadLimitsGenerator())
+    with pytest.raises(InvalidInputError, match="not a constraint generator"):
+        aggregator.register(object())
+    with pytest.raises(InvalidInputError, match="no generator named"):
+        aggregator.unregister("absent")
+    aggregator.unregister("road-limits")
+    assert aggregator.generators == ()
+
+
+def test_a_generator_returning_garbage_is_reported():
+    class Broken:
+        name = "broken"
+
+        def generate(self, context):
+            return [1, 2, 3]
+
+    with pytest.raises(InvalidInputError, match="broken"):
+        ConstraintAggregator([Broken()]).aggregate(context())
+
+
+def test_context_is_validated():
+    with pytest.raises(InvalidInputError, match="ego_speed_mps"):
+        context(ego_speed_mps=-1.0)
+    with pytest.raises(InvalidInputError, match="road_type"):
+        RoadLayout(road_type="gravel")
