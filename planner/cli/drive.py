@@ -1,4 +1,4 @@
-"""`preempt drive`: not available yet."""
+"""`preempt drive`: one closed-loop episode with metrics, full log, plot and GIF."""
 
 from __future__ import annotations
 
@@ -6,11 +6,79 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the `drive` subcommand."""
-    parser = sub.add_parser("drive", help="(not available yet)")
+    """Add the ``drive`` subcommand."""
+    parser = sub.add_parser(
+        "drive", help="drive one episode through a scenario and write its metrics, log, plot and GIF",
+        description="Drive one closed-loop episode. SCENARIO is a study name (e.g. van-near-uni), a "
+                    "benchmark family (e.g. three-hazards, random:7, network:3) or a TOML/JSON "
+                    "scenario file.")
+    parser.add_argument("--scenario", required=True, help="study name, family[:variation] or scenario file")
+    parser.add_argument("--policy", default="learned", choices=["learned", "lane-keeping", "rule", "human"],
+                        help="driving policy (default: learned)")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (pedestrian draw, driver)")
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--format", default="csv", choices=["csv", "parquet"], help="episode log format")
+    parser.add_argument("--input-delay", type=float, default=0.0, help="actuator dead time [s]")
+    parser.add_argument("--perception-latency", type=float, default=0.0,
+                        help="age of what the policy sees [s] (the benchmark uses 0.3)")
+    parser.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     parser.set_defaults(handler=_run)
 
 
+def resolve_scenario(text: str) -> object:
+    """A scenario from a study name, ``family[:variation]`` or a scenario file path."""
+    from pathlib import Path
+
+    from planner.benchmark import FAMILIES, family_scenario
+    from scenarios import load_scenario
+    from vehicle.errors import InvalidInputError
+
+    family, _, variation = text.partition(":")
+    if family in FAMILIES:
+        try:
+            index = int(variation) if variation else 0
+        except ValueError:
+            raise InvalidInputError(f"variation in {text!r} must be an integer") from None
+        return family_scenario(family, index)
+    path = Path(text)
+    if path.suffix.lower() in (".toml", ".json") or path.exists():
+        return load_scenario(path)
+    raise InvalidInputError(f"--scenario {text!r} is neither a scenario file nor a known name; names: "
+                            f"{', '.join(FAMILIES)}")
+
+
 def _run(args: argparse.Namespace) -> int:
-    print("preempt drive: not available in this version yet")
-    return 1
+    import json
+    from pathlib import Path
+
+    from planner.closed_loop import ClosedLoopSettings, run_episode
+    from planner.episode_log import write_episode_log
+    from planner.metrics import episode_metrics
+    from planner.plots import animate_episode, plot_episode
+    from planner.policies import make_policy
+    from vehicle.errors import InvalidInputError
+
+    if args.seed < 0:
+        raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
+    spec = resolve_scenario(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = run_episode(spec, make_policy(args.policy), args.seed,  # type: ignore[arg-type]
+                      ClosedLoopSettings(input_delay_s=args.input_delay,
+                                         perception_latency_s=args.perception_latency))
+    metrics = episode_metrics(log)
+    metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True), encoding="utf-8")
+    files = write_episode_log(log, out, args.format)
+    files.append(plot_episode(log, spec, out / "episode.png"))
+    if not args.no_gif:
+        files.append(animate_episode(log, spec, out / "episode.gif"))
+    print(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
+          + (f" ({log.collision})" if log.collision else "")
+          + f" after {log.times_s[-1]:.1f} s; pedestrian "
+          + ("walked out" if log.pedestrian_emerged else "stayed"))
+    cycle = metrics["cycle_time_median_ms"]
+    if cycle == cycle:  # not NaN: a planner policy
+        print(f"planner cycle time median {cycle:.2f} ms, p99 {metrics['cycle_time_p99_ms']:.2f} ms")
+    print(f"wrote {out / 'metrics.json'} and " + ", ".join(str(f) for f in files))
+    return 0

@@ -1,0 +1,296 @@
+"""The real-time-iteration MPC: linearise around the shifted last plan, solve one sparse QP."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from constraints.envelope import Envelope, EnvelopeFlag
+from planner.mpc.backends import (
+    SOLVER_BACKENDS,
+    QpBackend,
+    QpSolution,
+    available_backends,
+    make_backend,
+)
+from planner.mpc.plan import Plan, envelope_violation
+from planner.mpc.qp import NU, NX, MpcQp, QpData
+from planner.mpc.settings import MpcSettings
+from vehicle._validation import require_finite_array, require_range
+from vehicle.bicycle import KinematicBicycle
+from vehicle.errors import InvalidInputError
+from vehicle.params import VehicleParams
+
+__all__ = ["MpcController", "limited_rollout", "repair_envelope"]
+
+Curvature = float | Callable[[np.ndarray], np.ndarray]
+
+# OSQP's "solved inaccurate" met its tolerances scaled by 10 (it reached the iteration limit
+# on a degenerate problem such as a zero-width corridor): the plan is used, its status says so.
+_USABLE = frozenset({"solved", "solved-inaccurate"})
+
+
+def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarray, dt_s: float,
+                    curvature: Curvature) -> np.ndarray:
+    """Nonlinear (RK4) rollout of ``inputs`` from ``state``, shape (T+1, 5).
+
+    Like the plant it neither reverses (braking stops at standstill) nor steers past the
+    steering-angle limit.
+    """
+    p = model.params
+    states = np.empty((inputs.shape[0] + 1, NX))
+    states[0] = state
+    x = np.asarray(state, float).copy()
+    for k, u in enumerate(inputs):
+        accel = max(float(u[0]), -x[3] / dt_s) if x[3] > 0.0 else max(float(u[0]), 0.0)
+        rate = min(max(float(u[1]), (-p.max_steer_rad - x[4]) / dt_s), (p.max_steer_rad - x[4]) / dt_s)
+        x = model.integrate(x, np.array([accel, rate]), dt_s, curvature)
+        x[3] = max(x[3], 0.0)
+        states[k + 1] = x
+    return states
+
+
+def repair_envelope(envelope: Envelope) -> Envelope:
+    """Check an envelope before it reaches a solver; repair crossed bounds, reject NaN.
+
+    Where a lateral lower bound exceeds the upper one, both become their mean (a zero-width
+    corridor the soft constraints then violate least); where the speed band is crossed, both
+    become the upper (slower) bound. Repaired envelopes carry :attr:`EnvelopeFlag.REPAIRED`.
+    """
+    if not isinstance(envelope, Envelope):
+        raise InvalidInputError(f"envelope must be a constraints.Envelope, got {type(envelope).__name__}")
+    for name in ("lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
+        if np.isnan(getattr(envelope, name)).any():
+            raise InvalidInputError(f"envelope {name} contains NaN; bounds must be numbers or +/-inf")
+    if envelope.is_valid():
+        return envelope
+    lo, hi = envelope.lateral_lower_m.copy(), envelope.lateral_upper_m.copy()
+    crossed = lo > hi
+    middle = 0.5 * (lo[crossed] + hi[crossed])
+    lo[crossed] = hi[crossed] = middle
+    vlo, vhi = envelope.speed_lower_mps.copy(), envelope.speed_upper_mps.copy()
+    slow = vlo > vhi
+    vlo[slow] = vhi[slow]
+    return Envelope(s_m=envelope.s_m, lateral_lower_m=lo, lateral_upper_m=hi, speed_lower_mps=vlo,
+                    speed_upper_mps=vhi, source=envelope.source,
+                    flags=envelope.flags | {EnvelopeFlag.REPAIRED})
+
+
+class MpcController:
+    """Kinematic-bicycle MPC with the envelope as soft box constraints.
+
+    Each :meth:`solve` linearises the Frenet model around the previous plan shifted by one step
+    (real-time iteration), solves one sparse QP (or ``sqp_iterations`` of them) and returns a
+    :class:`Plan`. A failed solve never raises: it returns the previous plan shifted or, without
+    one, a braking profile, with the solver's status.
+
+    Parameters
+    ----------
+    params
+        Vehicle geometry and limits.
+    settings
+        Horizon, weights and backend; defaults to :class:`MpcSettings` ().
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from constraints import Envelope
+    >>> from vehicle import VehicleParams
+    >>> mpc = MpcController(VehicleParams(), MpcSettings(horizon_steps=20, jit=False))
+    >>> plan = mpc.solve(np.array([0.0, 0.0, 0.0, 10.0, 0.0]), Envelope.unbounded(0.0, 300.0),
+    ...                  0.0, speed_ref_mps=10.0)
+    >>> plan.status, plan.states.shape
+    ('solved', (21, 5))
+    """
+
+    def __init__(self, params: VehicleParams | None = None, settings: MpcSettings | None = None
+                 ) -> None:
+        self.params = params if params is not None else VehicleParams()
+        self.settings = settings if settings is not None else MpcSettings()
+        self.qp = MpcQp(self.params, self.settings)
+        self.layout = self.qp.layout
+        self._backend: QpBackend | None = None
+        self._backend_name = self.settings.backend
+        # Fail early on an unknown backend name, before the first closed-loop cycle.
+        family = self._backend_name.partition(":")[0]
+        if family not in SOLVER_BACKENDS:
+            raise InvalidInputError(
+                f"unknown QP backend {self._backend_name!r}; choose one of {available_backends()}"
+            )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous plan and the solver's warm start."""
+        self._backend = None
+        self._plan: Plan | None = None
+        self._dual: np.ndarray | None = None
+        self._fallback_age = 0
+
+    @property
+    def backend_name(self) -> str:
+        """Name of the QP backend in use."""
+        return self._backend_name
+
+    # The cycle -----------------------------------------------------------------------------
+    def solve(
+        self,
+        state: np.ndarray,
+        envelope: Envelope,
+        curvature: Curvature = 0.0,
+        speed_ref_mps: float = 10.0,
+        lateral_ref_m: float | np.ndarray | None = None,
+    ) -> Plan:
+        """Plan from ``state`` through ``envelope``.
+
+        Parameters
+        ----------
+        state
+            Frenet state (s [m], d [m], heading error [rad], speed [m/s], steer [rad]), (5,).
+        envelope
+            Corridor for the body and speed band along ``s``.
+        curvature
+            Reference-path curvature: a number or a vectorised ``kappa(s)`` [1/m].
+        speed_ref_mps
+            Desired speed [m/s] (clipped into the envelope's speed band per knot).
+        lateral_ref_m
+            Lateral reference for the rear-axle point, scalar or per knot (N+1,) [m]; None uses
+            the setting (envelope centre or preferred offset). Clipped into the corridor.
+
+        Returns
+        -------
+        Plan
+            Never raises for a solver failure; ``plan.fallback`` tells.
+        """
+        start = time.perf_counter()
+        state = require_finite_array("state", state, (NX,)).astype(float, copy=True)
+        speed_ref_mps = require_range("speed_ref_mps", speed_ref_mps, 0.0, 150.0,
+                                      low_inclusive=True, unit="m/s")
+        if lateral_ref_m is not None:
+            lateral_ref_m = require_finite_array("lateral_ref_m", lateral_ref_m)
+            if lateral_ref_m.ndim and lateral_ref_m.shape != (self.layout.N + 1,):
+                raise InvalidInputError(
+                    f"lateral_ref_m must be a number or have shape ({self.layout.N + 1},), got "
+                    f"{lateral_ref_m.shape}"
+                )
+        if not callable(curvature):
+            curvature = float(curvature)
+        envelope = repair_envelope(envelope)
+        x_lin, u_lin = self._linearization_point(state, curvature)
+        previous_input = self._plan.inputs[0] if self._plan is not None else np.zeros(NU)
+        z_warm, y_warm = self._warm_start(state, x_lin, u_lin)
+
+        iterations, solve_time = 0, 0.0
+        solution: QpSolution | None = None
+        for _ in range(self.settings.sqp_iterations):
+            qp = self.qp.update(state, x_lin, u_lin, curvature, envelope, speed_ref_mps,
+                                lateral_ref_m, previous_input)
+            if self._backend is None:
+                self._backend = make_backend(self._backend_name, self.settings, qp)
+            solution = self._solve_checked(self._backend, qp, z_warm, y_warm)
+            # -1 (not reported by the backend) stays -1
+            iterations = -1 if solution.iterations < 0 or iterations < 0 else iterations + solution.iterations
+            solve_time += solution.solve_time_s
+            if solution.status not in _USABLE or solution.x is None:
+                break
+            x_lin = self.qp.unshift_states(solution.x, state[0])
+            u_lin = self.layout.inputs(solution.x).copy()
+            z_warm, y_warm = solution.x, solution.y
+        if solution is None or solution.status not in _USABLE or solution.x is None:
+            status = solution.status if solution is not None else "unsolved"
+            return self._fallback(state, envelope, curvature, status, iterations, solve_time, start)
+
+        z = solution.x
+        slack = np.concatenate([[0.0], np.maximum(self.layout.lateral_slack(z), 0.0)])
+        speed_slack = np.concatenate([[0.0], np.maximum(self.layout.speed_slack(z), 0.0)])
+        plan = Plan(states=x_lin, inputs=u_lin, envelope=envelope, slack=slack,
+                    speed_slack=speed_slack, status=solution.status, iterations=iterations,
+                    solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
+                    backend=self._backend_name, fallback=False)
+        self._plan, self._dual, self._fallback_age = plan, solution.y, 0
+        return plan
+
+    # Helpers -------------------------------------------------------------------------------
+    @staticmethod
+    def _solve_checked(backend: QpBackend, qp: QpData, z_warm: np.ndarray | None,
+                       y_warm: np.ndarray | None) -> QpSolution:
+        """Reject non-finite QP data before the solver, and turn a solver exception into a status.
+
+        NaN can come from the caller's curvature function or a state the model cannot handle
+        (``1 - kappa d = 0``); the closed loop then gets a fallback plan, not an exception.
+        """
+        if not (np.isfinite(qp.q).all() and np.isfinite(qp.A.data).all()
+                and np.isfinite(qp.P.data).all() and not np.isnan(qp.lower).any()
+                and not np.isnan(qp.upper).any()):
+            return QpSolution(None, None, "invalid-qp-data", -1, 0.0)
+        try:
+            return backend.solve(qp, z_warm, y_warm)
+        except (ValueError, RuntimeError, ArithmeticError) as error:
+            return QpSolution(None, None, f"solver-error: {type(error).__name__}", -1, 0.0)
+
+    def _linearization_point(self, state: np.ndarray, curvature: Curvature
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The previous plan shifted by one step, or a coasting rollout without one."""
+        n, dt = self.layout.N, self.settings.dt_s
+        if self._plan is None:
+            u_lin = np.zeros((n, NU))
+            return limited_rollout(self.qp.model, state, u_lin, self.settings.dt_s, curvature), u_lin
+        x_lin = np.empty((n + 1, NX))
+        x_lin[:n] = self._plan.states[1:]
+        x_lin[n] = self._plan.states[n]
+        x_lin[n, 0] += dt * max(x_lin[n, 3], 0.0) * np.cos(x_lin[n, 2])
+        x_lin[0] = state
+        u_lin = np.empty((n, NU))
+        u_lin[:-1] = self._plan.inputs[1:]
+        u_lin[-1] = self._plan.inputs[-1]
+        return x_lin, u_lin
+
+    def _warm_start(self, state: np.ndarray, x_lin: np.ndarray, u_lin: np.ndarray
+                    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if self._plan is None or not self.settings.warm_start:
+            return None, None
+        lay = self.layout
+        z = np.zeros(lay.n_variables)
+        xs = lay.states(z)
+        xs[:] = x_lin
+        xs[:, 0] -= state[0]
+        lay.inputs(z)[:] = u_lin
+        lay.lateral_slack(z)[:-1] = self._plan.slack[2:]
+        lay.speed_slack(z)[:-1] = self._plan.speed_slack[2:]
+        y = lay.shift_dual(self._dual) if self._dual is not None else np.zeros(lay.n_constraints)
+        return z, y
+
+    def braking_inputs(self, state: np.ndarray) -> np.ndarray:
+        """A braking profile within the actuator limits: full comfortable braking to standstill,
+        the steering wheel returned towards straight, shape (N, 2)."""
+        p, dt, n = self.params, self.settings.dt_s, self.layout.N
+        inputs = np.zeros((n, NU))
+        speed, steer = float(state[3]), float(state[4])
+        for k in range(n):
+            accel = -min(p.max_decel_mps2, max(speed, 0.0) / dt)
+            rate = float(np.clip(-steer / dt, -p.max_steer_rate_radps, p.max_steer_rate_radps))
+            inputs[k] = accel, rate
+            speed += accel * dt
+            steer += rate * dt
+        return inputs
+
+    def _fallback(self, state: np.ndarray, envelope: Envelope, curvature: Curvature, status: str,
+                  iterations: int, solve_time: float, start: float) -> Plan:
+        n = self.layout.N
+        self._fallback_age += 1
+        if self._plan is not None and self._fallback_age < n:
+            inputs = np.empty((n, NU))
+            inputs[:-1] = self._plan.inputs[1:]
+            inputs[-1] = self.braking_inputs(self._plan.states[-1])[0]
+        else:
+            inputs = self.braking_inputs(state)
+        states = limited_rollout(self.qp.model, state, inputs, self.settings.dt_s, curvature)
+        lateral, speed = envelope_violation(states, envelope, self.params)
+        plan = Plan(states=states, inputs=inputs, envelope=envelope, slack=lateral,
+                    speed_slack=speed, status=status, iterations=iterations,
+                    solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
+                    backend=self._backend_name, fallback=True)
+        # The next cycle linearises around this plan; the solver's duals no longer fit it.
+        self._plan, self._dual = plan, None
+        return plan

@@ -1,0 +1,95 @@
+"""The controller's result, and how far a trajectory leaves an envelope."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from constraints.envelope import Envelope
+from planner.mpc.qp import corridor_over_body
+from vehicle.params import VehicleParams
+
+__all__ = ["Plan", "body_lateral_extent", "envelope_violation"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned trajectory over the horizon (Frenet states, absolute along-road position)."""
+
+    states: np.ndarray
+    """Predicted states ``x_0 .. x_N`` (s, d, heading error, speed, steer), shape (N+1, 5)."""
+    inputs: np.ndarray
+    """Planned inputs ``u_0 .. u_{N-1}`` (acceleration [m/s^2], steering rate [rad/s]), (N, 2)."""
+    envelope: Envelope
+    """The envelope the plan was made for (after any repair)."""
+    slack: np.ndarray
+    """Lateral slack per knot, shape (N+1,) [m]: how far the body may leave the corridor
+    (0 at knot 0, which is the measured state). For a fallback plan, the measured violation."""
+    speed_slack: np.ndarray
+    """Speed-band slack per knot, shape (N+1,) [m/s]."""
+    status: str
+    """``solved`` or ``solved-inaccurate`` (OSQP met 10x looser tolerances; the plan is used), or
+    why the QP failed (``infeasible``, ``max-iterations``, ``time-limit``...; then ``fallback``)."""
+    iterations: int
+    """QP solver iterations summed over the cycle's SQP iterations (-1 if not reported)."""
+    solve_time_s: float
+    """Time the QP solver itself took, summed over the cycle [s]."""
+    total_time_s: float
+    """Wall time of the whole cycle: linearise, assemble, solve, unpack [s]."""
+    backend: str
+    """Name of the QP backend."""
+    fallback: bool
+    """True when the QP failed and this is the previous plan shifted or a braking profile."""
+
+    def __post_init__(self) -> None:
+        for name in ("states", "inputs", "slack", "speed_slack"):
+            value = np.array(getattr(self, name), dtype=float, copy=True)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def first_input(self) -> np.ndarray:
+        """The input to apply now, shape (2,)."""
+        return self.inputs[0].copy()
+
+    @property
+    def horizon_steps(self) -> int:
+        """Number of steps N."""
+        return int(self.inputs.shape[0])
+
+    @property
+    def max_slack_m(self) -> float:
+        """Largest lateral slack over the horizon [m]."""
+        return float(self.slack.max(initial=0.0))
+
+
+def body_lateral_extent(states: np.ndarray, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Rightmost and leftmost lateral offset of the body's four corners, each shape (T,) [m].
+
+    Uses the exact (not linearised) corner positions ``d + l sin(psi) +/- w cos(psi)`` for the
+    front and rear bumper.
+    """
+    states = np.atleast_2d(states)
+    d, psi = states[:, 1], states[:, 2]
+    lon = np.array([params.body_front_m, -params.rear_overhang_m])
+    along = d[:, None] + lon[None, :] * np.sin(psi)[:, None]
+    across = params.half_width_m * np.cos(psi)[:, None]
+    return (along - across).min(axis=1), (along + across).max(axis=1)
+
+
+def envelope_violation(states: np.ndarray, envelope: Envelope, params: VehicleParams
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """How far the body and the speed leave the envelope at each state, both shape (T,).
+
+    The lateral figure [m] is the largest distance by which a corner of the body lies outside
+    the tightest corridor over the stretch of road the body covers; the speed figure [m/s] is
+    the distance outside the speed band there. Zero where inside.
+    """
+    states = np.atleast_2d(states)
+    lo, hi, vlo, vhi = corridor_over_body(envelope, states[:, 0], params.rear_overhang_m,
+                                          params.body_front_m)
+    right, left = body_lateral_extent(states, params)
+    lateral = np.maximum(np.maximum(lo - right, left - hi), 0.0)
+    speed = np.maximum(np.maximum(vlo - states[:, 3], states[:, 3] - vhi), 0.0)
+    return lateral, speed

@@ -1,0 +1,624 @@
+"""The sparse QP of one real-time iteration, with a fixed sparsity pattern updated in place.
+
+Decision vector ``z`` (all blocks stacked in this order):
+
+* ``X``: states ``x_0 .. x_N`` (5 each), the along-road position relative to the current one;
+* ``U``: inputs ``u_0 .. u_{N-1}`` (acceleration, steering rate);
+* ``EL``: lateral slack ``e_1 .. e_N`` [m] of the body-corridor constraints;
+* ``EV``: speed slack ``e^v_1 .. e^v_N`` [m/s] of the speed band.
+
+Constraints ``l <= A z <= u`` (row blocks in this order): initial state; linearised dynamics
+``x_{k+1} = A_k x_k + B_k u_k + c_k``; the four body corners inside the corridor (soft);
+the speed band (soft); actuator limits on the inputs (hard); steering-angle and speed limits on
+the states (hard); slack >= 0.
+
+The body corner at longitudinal offset ``l`` from the rear axle (front bumper or rear bumper)
+and side ``sigma = +1`` (left) or ``-1`` (right) has the lateral offset
+``d + l sin(psi) + sigma w cos(psi)`` (``w`` the half width), linearised around the
+linearisation point's heading error. The corridor for a knot is the tightest corridor over the
+stretch of road the body covers (from the rear to the front bumper), so the whole rectangle is
+inside whenever its four corners are.
+
+The dynamics come from :meth:`vehicle.KinematicBicycle.linearization_function`, mapped over the
+horizon inside one (optionally compiled) CasADi function that is called through a zero-copy
+buffer, so no NumPy <-> CasADi conversion happens per cycle.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import control
+import numpy as np
+import scipy.sparse as sp
+
+from constraints.envelope import Envelope
+from planner.mpc.settings import MpcSettings
+from vehicle.bicycle import KinematicBicycle
+from vehicle.params import VehicleParams
+
+__all__ = ["MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]
+
+NX, NU = 5, 2
+_FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
+_FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
+
+
+@dataclass(frozen=True)
+class QpData:
+    """One QP ``min 1/2 z'Pz + q'z  s.t.  lower <= Az <= upper``; the matrices keep a fixed sparsity."""
+
+    P: sp.csc_matrix
+    """Upper triangle of the Hessian, CSC with sorted indices."""
+    q: np.ndarray
+    """Linear cost, shape (n,)."""
+    A: sp.csc_matrix
+    """Constraint matrix, CSC with sorted indices."""
+    lower: np.ndarray
+    """Lower bounds, shape (m,); ``-inf`` where unbounded."""
+    upper: np.ndarray
+    """Upper bounds, shape (m,); ``+inf`` where unbounded."""
+    P_changed: bool
+    """True when ``P``'s values differ from the previous QP of the same builder."""
+
+
+class QpLayout:
+    """Index arithmetic of the decision vector and the constraint rows for horizon ``N``."""
+
+    def __init__(self, horizon_steps: int) -> None:
+        n = self.N = horizon_steps
+        self.x0 = 0
+        self.u0 = NX * (n + 1)
+        self.el0 = self.u0 + NU * n
+        self.ev0 = self.el0 + n
+        self.n_variables = self.ev0 + n
+        self.row_init = 0
+        self.row_dyn = NX
+        self.row_fp = self.row_dyn + NX * n
+        self.row_speed = self.row_fp + _FP_ROWS * n
+        self.row_input = self.row_speed + 2 * n
+        self.row_state = self.row_input + NU * n
+        self.row_slack = self.row_state + 2 * n
+        self.n_constraints = self.row_slack + 2 * n
+        # (start, knots, width) of every block, for shifting a solution by one step.
+        self.primal_blocks = ((self.x0, n + 1, NX), (self.u0, n, NU), (self.el0, n, 1),
+                              (self.ev0, n, 1))
+        self.dual_blocks = ((self.row_dyn, n, NX), (self.row_fp, n, _FP_ROWS),
+                            (self.row_speed, n, 2), (self.row_input, n, NU),
+                            (self.row_state, n, 2), (self.row_slack, n, 1),
+                            (self.row_slack + n, n, 1))
+
+    def states(self, z: np.ndarray) -> np.ndarray:
+        """The state block of a solution, shape (N+1, 5) (a view)."""
+        return z[self.x0:self.u0].reshape(self.N + 1, NX)
+
+    def inputs(self, z: np.ndarray) -> np.ndarray:
+        """The input block of a solution, shape (N, 2) (a view)."""
+        return z[self.u0:self.el0].reshape(self.N, NU)
+
+    def lateral_slack(self, z: np.ndarray) -> np.ndarray:
+        """Lateral slack ``e_1 .. e_N`` [m] (a view)."""
+        return z[self.el0:self.ev0]
+
+    def speed_slack(self, z: np.ndarray) -> np.ndarray:
+        """Speed slack ``e^v_1 .. e^v_N`` [m/s] (a view)."""
+        return z[self.ev0:self.n_variables]
+
+    def shift_primal(self, z: np.ndarray) -> np.ndarray:
+        """A solution moved one step ahead in time (the last knot repeated)."""
+        return shift_blocks(z, self.primal_blocks)
+
+    def shift_dual(self, y: np.ndarray) -> np.ndarray:
+        """Constraint multipliers moved one step ahead in time (the last knot repeated)."""
+        return shift_blocks(y, self.dual_blocks)
+
+
+def shift_blocks(vector: np.ndarray, blocks: tuple[tuple[int, int, int], ...]) -> np.ndarray:
+    """A copy of ``vector`` with every (start, knots, width) block moved one knot earlier.
+
+    Each block holds ``knots`` consecutive groups of ``width`` entries; the last group is kept.
+    """
+    out = vector.copy()
+    for start, knots, width in blocks:
+        block = out[start:start + knots * width].reshape(knots, width)
+        block[:-1] = block[1:].copy()
+    return out
+
+
+class _Pattern:
+    """Builds a sparse matrix from COO blocks once, and remembers where each block's values go."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+        self._count = 0
+        self.slices: dict[str, slice] = {}
+
+    def add(self, name: str, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray | float) -> None:
+        rows, cols = np.broadcast_arrays(np.asarray(rows, int), np.asarray(cols, int))
+        values = np.broadcast_to(np.asarray(vals, float), rows.shape)
+        rows, cols = rows.ravel(), cols.ravel()
+        self._rows.append(rows)
+        self._cols.append(cols)
+        self._vals.append(values.ravel().copy())
+        self.slices[name] = slice(self._count, self._count + rows.size)
+        self._count += rows.size
+
+    def finish(self) -> tuple[sp.csc_matrix, np.ndarray]:
+        """The CSC matrix and ``position[i]``: where COO entry ``i`` lives in ``.data``."""
+        rows, cols = np.concatenate(self._rows), np.concatenate(self._cols)
+        labels = np.arange(1, rows.size + 1, dtype=float)
+        labelled = sp.coo_matrix((labels, (rows, cols)), shape=self.shape).tocsc()
+        labelled.sort_indices()
+        if labelled.nnz != rows.size:
+            raise RuntimeError("duplicate entries in a QP sparsity pattern")
+        order = labelled.data.astype(int) - 1
+        position = np.empty_like(order)
+        position[order] = np.arange(order.size)
+        matrix = labelled.copy()
+        matrix.data = np.concatenate(self._vals)[order]
+        return matrix, position
+
+
+@dataclass(frozen=True)
+class _StackedBounds:
+    """An envelope's four bound arrays prepared for fast look-ups."""
+
+    values: np.ndarray
+    """Bounds stacked, shape (4, K): lateral lower, lateral upper, speed lower, speed upper."""
+    padded: np.ndarray
+    """``values`` with the last knot repeated, shape (4, K+1), for ``reduceat``."""
+    finite: np.ndarray
+    """``values`` with infinities replaced by 0, shape (4, K)."""
+    slope: np.ndarray
+    """Per-segment differences of ``finite``, shape (4, max(K-1, 1))."""
+    infinite_rows: tuple[int, ...]
+    """Rows that contain an infinite bound."""
+
+
+_STACK_CACHE: dict[int, tuple[Envelope, _StackedBounds]] = {}
+
+
+def _stacked_bounds(envelope: Envelope) -> _StackedBounds:
+    """The envelope's bounds prepared for :func:`bounds_at`, cached for the latest envelope."""
+    cached = _STACK_CACHE.get(id(envelope))
+    if cached is not None and cached[0] is envelope:
+        return cached[1]
+    values = np.vstack([envelope.lateral_lower_m, envelope.lateral_upper_m,
+                        envelope.speed_lower_mps, envelope.speed_upper_mps])
+    finite = np.where(np.isfinite(values), values, 0.0)
+    slope = np.diff(finite, axis=1) if values.shape[1] > 1 else np.zeros((4, 1))
+    prepared = _StackedBounds(
+        values=values, padded=np.hstack([values, values[:, -1:]]), finite=finite, slope=slope,
+        infinite_rows=tuple(int(i) for i in np.flatnonzero(~np.isfinite(values).all(axis=1))),
+    )
+    _STACK_CACHE.clear()  # the closed loop uses one envelope at a time
+    _STACK_CACHE[id(envelope)] = (envelope, prepared)
+    return prepared
+
+
+def bounds_at(envelope: Envelope, s_m: np.ndarray) -> np.ndarray:
+    """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)).
+
+    Same rule as :meth:`constraints.Envelope.at` (linear between knots, held beyond the ends,
+    infinite where a neighbouring knot is infinite) with one index search for all four.
+    """
+    prepared = _stacked_bounds(envelope)
+    knots = envelope.s_m
+    s = np.asarray(s_m, float)
+    if knots.size == 1:
+        return np.repeat(prepared.values, s.size, axis=1)
+    idx = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, knots.size - 2)
+    t = np.clip((s - knots[idx]) / (knots[idx + 1] - knots[idx]), 0.0, 1.0)
+    out = prepared.finite[:, idx] + t * prepared.slope[:, idx]
+    for row in prepared.infinite_rows:
+        left, right = prepared.values[row, idx], prepared.values[row, idx + 1]
+        for sign in (np.inf, -np.inf):
+            out[row] = np.where((left == sign) & (t < 1.0) | (right == sign) & (t > 0.0), sign,
+                                out[row])
+    return out
+
+
+def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front_m: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tightest bounds over the stretch ``[s - rear_m, s + front_m]`` for each position ``s``.
+
+    Bounds are piecewise linear between knots, so the extremes over a stretch are attained at
+    its ends or at a knot inside it. Returns (lateral lower, lateral upper, speed lower, speed
+    upper), each of the shape of ``s_m``.
+    """
+    s = np.atleast_1d(np.asarray(s_m, float))
+    count = s.size
+    ends = np.concatenate([s - rear_m, s + front_m])
+    at = bounds_at(envelope, ends)
+    lower = np.maximum(at[0::2, :count], at[0::2, count:])  # lateral lower, speed lower
+    upper = np.minimum(at[1::2, :count], at[1::2, count:])  # lateral upper, speed upper
+    knots = envelope.s_m
+    # Knots strictly inside each stretch form the index range [first, last).
+    first = np.searchsorted(knots, ends[:count], side="right")
+    last = np.searchsorted(knots, ends[count:], side="left")
+    has = last > first
+    if has.any():
+        # reduceat over the pairs (first, last) reduces values[first:last] at the even results;
+        # the padded copy keeps ``last == K`` a valid index.
+        padded = _stacked_bounds(envelope).padded
+        pairs = np.empty(2 * count, dtype=np.intp)
+        pairs[0::2], pairs[1::2] = first, last
+        inner_lower = np.maximum.reduceat(padded[0::2], pairs, axis=1)[:, 0::2]
+        inner_upper = np.minimum.reduceat(padded[1::2], pairs, axis=1)[:, 0::2]
+        lower = np.where(has, np.maximum(lower, inner_lower), lower)
+        upper = np.where(has, np.minimum(upper, inner_upper), upper)
+    shape = np.shape(s_m)
+    return (lower[0].reshape(shape), upper[0].reshape(shape), lower[1].reshape(shape),
+            upper[1].reshape(shape))
+
+
+def _jit_directory() -> str:
+    """Where CasADi's shell compiler writes its generated C and shared objects.
+
+    It otherwise writes into the current working directory. CasADi removes the files when the
+    function is destroyed; names carry a random suffix, so processes can share the directory.
+    """
+    path = os.path.join(tempfile.gettempdir(), "preempt-jit")
+    os.makedirs(path, exist_ok=True)
+    return path
+
+
+def _fused_linearization(model: KinematicBicycle, settings: MpcSettings) -> ca.Function:
+    """CasADi function ``[X (5(N+1)); U (2N); kappa (N)] -> [A (25N); B (10N); c (5N)]``.
+
+    ``A``/``B`` are the step Jacobians (column-major per step), ``c`` the affine remainder
+    ``f(x_k, u_k) - A_k x_k - B_k u_k`` (step after step).
+    """
+    n = settings.horizon_steps
+    p = model.params
+    key = (p.lf_m, p.lr_m, settings.dt_s, n, settings.jit)
+    if key in _FUSED_CACHE:
+        return _FUSED_CACHE[key]
+    lin = model.linearization_function(settings.dt_s)
+    # One step (x, u, kappa) -> (A, B, c) in SX, mapped over the horizon in MX: the compiled code
+    # then loops over one small kernel instead of inlining N copies of it.
+    xs, us, ks = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("kappa")
+    x_next, a_step, b_step = lin(xs, us, ks)
+    step = ca.Function("mpc_affine_step", [xs, us, ks],
+                       [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
+    w = ca.MX.sym("w", NX * (n + 1) + NU * n + n)
+    X = ca.reshape(w[:NX * (n + 1)], NX, n + 1)
+    U = ca.reshape(w[NX * (n + 1):NX * (n + 1) + NU * n], NU, n)
+    kappa = ca.reshape(w[NX * (n + 1) + NU * n:], 1, n)
+    A, B, affine = step.map(n)(X[:, :n], U, kappa)
+    out = ca.densify(ca.vertcat(ca.vec(A), ca.vec(B), ca.vec(affine)))
+    function = ca.Function(f"mpc_linearization_{n}", [w], [out])
+    if settings.jit:
+        try:
+            function = ca.Function(f"mpc_linearization_{n}_jit", [w], [out], {
+                "jit": True, "compiler": "shell", "jit_name": f"mpc_linearization_{n}",
+                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}})
+        except RuntimeError as error:
+            # Without a working C compiler the interpreted function is kept (slower, same result).
+            warnings.warn(f"C compilation of the MPC linearisation failed ({error}); using the "
+                          "interpreted CasADi function", RuntimeWarning, stacklevel=3)
+    _FUSED_CACHE[key] = function
+    return function
+
+
+class MpcQp:
+    """Builds the QP of one real-time iteration, updating a fixed sparsity pattern in place.
+
+    Parameters
+    ----------
+    params
+        Vehicle geometry and limits (footprint, actuator bounds).
+    settings
+        Horizon and weights.
+    """
+
+    def __init__(self, params: VehicleParams, settings: MpcSettings) -> None:
+        self.params = params
+        self.settings = settings
+        self.model = KinematicBicycle(params, "frenet")
+        self.layout = lay = QpLayout(settings.horizon_steps)
+        n = self.N = settings.horizon_steps
+        self._fused = _fused_linearization(self.model, settings)
+        self._w_in = np.zeros(self._fused.size1_in(0))
+        self._w_out = np.zeros(self._fused.size1_out(0))
+        self._buffer, self._evaluate = self._fused.buffer()
+        self._buffer.set_arg(0, memoryview(self._w_in))
+        self._buffer.set_res(0, memoryview(self._w_out))
+        # Structural sparsity of the step Jacobians (entries that can be non-zero).
+        lin = self.model.linearization_function(settings.dt_s)
+        self._a_mask = np.array(ca.DM(lin.sparsity_out(1), 1)) != 0
+        self._b_mask = np.array(ca.DM(lin.sparsity_out(2), 1)) != 0
+        self._build_constraint_pattern(lay, n)
+        self._build_cost_pattern(lay, n)
+        self._terminal_cache: dict[tuple[float, float], np.ndarray] = {}
+        self._precompute_terminal_weights()
+        self._terminal_key: tuple[float, float] | None = None
+        self.q = np.zeros(lay.n_variables)
+        self.l = np.zeros(lay.n_constraints)
+        self.u = np.zeros(lay.n_constraints)
+        self._fill_constant_bounds(lay, n)
+
+    # Pattern construction ------------------------------------------------------------------
+    def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
+        pat = _Pattern((lay.n_constraints, lay.n_variables))
+        k = np.arange(n)
+        i5 = np.arange(NX)
+        pat.add("init", lay.row_init + i5, lay.x0 + i5, 1.0)
+        # x_{k+1} - A_k x_k - B_k u_k = c_k
+        rows = lay.row_dyn + NX * k[:, None] + i5[None, :]
+        pat.add("dyn_next", rows, lay.x0 + NX * (k[:, None] + 1) + i5[None, :], 1.0)
+        ai, aj = np.nonzero(self._a_mask)
+        pat.add("dyn_A", lay.row_dyn + NX * k[:, None] + ai[None, :],
+                lay.x0 + NX * k[:, None] + aj[None, :], 0.0)
+        bi, bj = np.nonzero(self._b_mask)
+        pat.add("dyn_B", lay.row_dyn + NX * k[:, None] + bi[None, :],
+                lay.u0 + NU * k[:, None] + bj[None, :], 0.0)
+        # body corners at knots 1..N: coefficient 1 on d, a_c on psi, +1 (lower) / -1 (upper) on e
+        c4 = np.arange(_FP_ROWS)
+        fp_rows = lay.row_fp + _FP_ROWS * k[:, None] + c4[None, :]
+        x_k1 = lay.x0 + NX * (k[:, None] + 1)
+        pat.add("fp_d", fp_rows, np.broadcast_to(x_k1 + 1, fp_rows.shape), 1.0)
+        pat.add("fp_psi", fp_rows, np.broadcast_to(x_k1 + 2, fp_rows.shape), 0.0)
+        pat.add("fp_e", fp_rows, np.broadcast_to(lay.el0 + k[:, None], fp_rows.shape),
+                np.array([1.0, 1.0, -1.0, -1.0])[None, :])
+        sp_rows = lay.row_speed + 2 * k[:, None] + np.arange(2)[None, :]
+        pat.add("speed_v", sp_rows, np.broadcast_to(x_k1 + 3, sp_rows.shape), 1.0)
+        pat.add("speed_e", sp_rows, np.broadcast_to(lay.ev0 + k[:, None], sp_rows.shape),
+                np.array([1.0, -1.0])[None, :])
+        pat.add("input", lay.row_input + np.arange(NU * n), lay.u0 + np.arange(NU * n), 1.0)
+        st_rows = lay.row_state + 2 * k[:, None] + np.arange(2)[None, :]
+        pat.add("state", st_rows, x_k1 + np.array([4, 3])[None, :], 1.0)
+        pat.add("slack", lay.row_slack + np.arange(2 * n), lay.el0 + np.arange(2 * n), 1.0)
+        self.A, position = pat.finish()
+        self._pos_dyn_A = position[pat.slices["dyn_A"]]
+        self._pos_dyn_B = position[pat.slices["dyn_B"]]
+        self._pos_fp_psi = position[pat.slices["fp_psi"]]
+
+    def _build_cost_pattern(self, lay: QpLayout, n: int) -> None:
+        st = self.settings
+        pat = _Pattern((lay.n_variables, lay.n_variables))
+        stage = 2.0 * np.array([st.weight_position_regularization, st.weight_lateral,
+                                st.weight_heading, st.weight_speed, st.weight_steer])
+        idx = lay.x0 + np.arange(NX * n)  # x_0 .. x_{N-1}
+        pat.add("stage", idx, idx, np.tile(stage, n))
+        # terminal: s diagonal, then the full upper triangle of the (d, psi, v, steer) block
+        xn = lay.x0 + NX * n
+        pat.add("terminal_s", [xn], [xn], stage[0])
+        ti, tj = np.triu_indices(NX - 1)
+        pat.add("terminal", xn + 1 + ti, xn + 1 + tj, 0.0)
+        w_in = np.array([st.weight_accel, st.weight_steer_rate])
+        w_ch = np.array([st.weight_accel_change, st.weight_steer_rate_change])
+        diag = np.tile(w_in + w_ch, (n, 1))
+        diag[:-1] += w_ch  # u_k appears in the changes (k-1, k) and (k, k+1); u_{-1} is given
+        iu = lay.u0 + np.arange(NU * n)
+        pat.add("input", iu, iu, 2.0 * diag.ravel())
+        pat.add("input_change", iu[:-NU], iu[NU:], np.tile(-2.0 * w_ch, n - 1))
+        ie = lay.el0 + np.arange(2 * n)
+        pat.add("slack", ie, ie, 2.0 * st.weight_slack_l2)
+        self.P, position = pat.finish()
+        self._pos_terminal = position[pat.slices["terminal"]]
+        self._terminal_iu = (ti, tj)
+
+    def _fill_constant_bounds(self, lay: QpLayout, n: int) -> None:
+        p, st = self.params, self.settings
+        inf = np.inf
+        decel = p.max_emergency_decel_mps2 if st.use_emergency_braking else p.max_decel_mps2
+        lo_in = np.tile([-decel, -p.max_steer_rate_radps], n)
+        hi_in = np.tile([p.max_accel_mps2, p.max_steer_rate_radps], n)
+        self.l[lay.row_input:lay.row_state] = lo_in
+        self.u[lay.row_input:lay.row_state] = hi_in
+        self.l[lay.row_state:lay.row_slack] = np.tile([-p.max_steer_rad, 0.0], n)
+        self.u[lay.row_state:lay.row_slack] = np.tile([p.max_steer_rad, p.max_speed_mps], n)
+        self.l[lay.row_slack:] = 0.0
+        self.u[lay.row_slack:] = inf
+        # one-sided rows: right corners and the speed floor have no upper bound, and so on
+        self.u[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)[:, :2] = inf
+        self.l[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)[:, 2:] = -inf
+        self.u[lay.row_speed:lay.row_input:2] = inf
+        self.l[lay.row_speed + 1:lay.row_input:2] = -inf
+        # slack enters the cost linearly (exact penalty)
+        self.q[lay.el0:] = st.weight_slack_l1
+
+    # Terminal cost -------------------------------------------------------------------------
+    def _terminal_table_key(self) -> tuple[float, ...]:
+        st, p = self.settings, self.params
+        return (p.wheelbase_m, p.max_speed_mps, st.dt_s, st.weight_lateral, st.weight_heading,
+                st.weight_speed, st.weight_steer, st.weight_accel, st.weight_steer_rate,
+                float(st.terminal_lqr))
+
+    def _precompute_terminal_weights(self) -> None:
+        """Solve the Riccati equation for every cached speed on a straight road, up front.
+
+        LAPACK wakes its worker threads, which spin for a while afterwards and slow the
+        following cycles down on a busy machine; doing it here keeps that out of the loop. The
+        table is shared by all controllers of the same vehicle, step and weights.
+        """
+        table_key = self._terminal_table_key()
+        if table_key not in _TERMINAL_TABLES:
+            table: dict[tuple[float, float], np.ndarray] = {}
+            for speed in np.arange(1.0, self.params.max_speed_mps + 0.5, 0.5):
+                key = self._terminal_cache_key(float(speed), 0.0)
+                table[key] = self._solve_terminal_weight(key)
+            _TERMINAL_TABLES[table_key] = table
+        self._terminal_cache = _TERMINAL_TABLES[table_key]
+
+    def _solve_terminal_weight(self, key: tuple[float, float]) -> np.ndarray:
+        st = self.settings
+        if not st.terminal_lqr:
+            return np.diag([st.weight_lateral, st.weight_heading, st.weight_speed, st.weight_steer])
+        x = np.array([0.0, 0.0, 0.0, key[0], 0.0])
+        lin = self.model.linearization_function(st.dt_s)
+        _, a, b = (np.asarray(m) for m in lin(x, np.zeros(NU), key[1]))
+        q = np.diag([max(st.weight_lateral, 1e-6), max(st.weight_heading, 1e-6),
+                     max(st.weight_speed, 1e-6), max(st.weight_steer, 1e-6)])
+        r = np.diag([max(st.weight_accel, 1e-6), max(st.weight_steer_rate, 1e-6)])
+        _, weight, _ = control.dlqr(a[1:, 1:], b[1:, :], q, r)
+        return 0.5 * (np.asarray(weight) + np.asarray(weight).T)
+
+    def terminal_weight(self, speed_mps: float, curvature: float) -> np.ndarray:
+        """Discrete-LQR cost-to-go of the (d, psi, v, steer) dynamics at a speed, shape (4, 4).
+
+        Computed with ``control.dlqr`` for the model linearised at that speed (rounded to
+        0.5 m/s) and curvature (rounded to 5e-3 1/m), straight with zero steering. The along-road
+        position is left out: nothing depends on it and it is not penalised, so it would make
+        the Riccati equation ill-posed.
+        """
+        key = self._terminal_cache_key(speed_mps, curvature)
+        weight = self._terminal_cache.get(key)
+        if weight is None:
+            weight = self._terminal_cache[key] = self._solve_terminal_weight(key)
+        return weight
+
+    @staticmethod
+    def _terminal_cache_key(speed_mps: float, curvature: float) -> tuple[float, float]:
+        # The cost-to-go varies slowly with speed and curvature: one per 0.5 m/s and 5e-3 1/m
+        # (200 m radius), so the Riccati equation is solved (and the Hessian refactorised) only
+        # now and then. Each solve also wakes LAPACK's worker threads, which then spin for a
+        # while and slow the next cycles down on a busy machine.
+        # (A non-finite curvature shows up in the dynamics, which the controller rejects.)
+        curvature = curvature if math.isfinite(curvature) else 0.0
+        return (0.5 * round(2.0 * max(speed_mps, 1.0)), 5e-3 * round(200.0 * curvature))
+
+    # Per-cycle assembly --------------------------------------------------------------------
+    def update(
+        self,
+        state: np.ndarray,
+        x_lin: np.ndarray,
+        u_lin: np.ndarray,
+        curvature: float | Callable[[np.ndarray], np.ndarray],
+        envelope: Envelope,
+        speed_ref_mps: float,
+        lateral_ref_m: float | np.ndarray | None,
+        previous_input: np.ndarray,
+    ) -> QpData:
+        """Assemble the QP around a linearisation trajectory.
+
+        Parameters
+        ----------
+        state
+            Measured Frenet state (absolute ``s``), shape (5,).
+        x_lin, u_lin
+            Linearisation trajectory, shapes (N+1, 5) (absolute ``s``) and (N, 2).
+        curvature
+            Path curvature: a number or a vectorised ``kappa(s)`` [1/m].
+        envelope
+            Valid envelope (no crossed bounds).
+        speed_ref_mps
+            Desired speed [m/s]; clipped into the speed band at each knot.
+        lateral_ref_m
+            Lateral reference (scalar or per knot, shape (N+1,)), or None for the setting's rule.
+        previous_input
+            The input applied in the previous cycle (for the input-change penalty).
+        """
+        lay, n, p, st = self.layout, self.N, self.params, self.settings
+        s_origin = float(state[0])
+        s_lin = x_lin[:, 0]
+        if callable(curvature):
+            kappa_all = np.broadcast_to(np.asarray(curvature(s_lin), float), (n + 1,))
+            kappa, kappa_terminal = kappa_all[:n], float(kappa_all[n])
+        else:
+            kappa = np.full(n, float(curvature))
+            kappa_terminal = float(curvature)
+        w_in = self._w_in
+        xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
+        xs[:] = x_lin
+        xs[:, 0] -= s_origin
+        w_in[NX * (n + 1):NX * (n + 1) + NU * n] = u_lin.ravel()
+        w_in[NX * (n + 1) + NU * n:] = kappa
+        self._evaluate()
+        out = self._w_out
+        a_all = out[:NX * NX * n].reshape(n, NX, NX).transpose(0, 2, 1)  # [k, row, col]
+        b_all = out[NX * NX * n:NX * NX * n + NX * NU * n].reshape(n, NU, NX).transpose(0, 2, 1)
+        affine = out[NX * NX * n + NX * NU * n:].reshape(n, NX)
+
+        data = self.A.data
+        data[self._pos_dyn_A] = -a_all[:, self._a_mask].ravel()
+        data[self._pos_dyn_B] = -b_all[:, self._b_mask].ravel()
+        # body corners (front-right, rear-right, front-left, rear-left) at knots 1..N
+        psi = x_lin[1:, 2]
+        lon = np.array([p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m])
+        side = np.array([-1.0, -1.0, 1.0, 1.0]) * p.half_width_m
+        sin, cos = np.sin(psi)[:, None], np.cos(psi)[:, None]
+        slope = lon * cos - side * sin
+        offset = lon * sin + side * cos - slope * psi[:, None]
+        data[self._pos_fp_psi] = slope.ravel()
+
+        lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
+                                              p.body_front_m)
+        lower, upper = self.l, self.u
+        lower[:NX] = upper[:NX] = np.asarray(state, float)
+        lower[0] = upper[0] = 0.0
+        lower[lay.row_dyn:lay.row_fp] = upper[lay.row_dyn:lay.row_fp] = affine.ravel()
+        fp_l = lower[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
+        fp_u = upper[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
+        fp_l[:, :2] = lo[:, None] - offset[:, :2]  # the other sides are +/-inf (constant)
+        fp_u[:, 2:] = hi[:, None] - offset[:, 2:]
+        lower[lay.row_speed:lay.row_input:2] = vlo
+        upper[lay.row_speed + 1:lay.row_input:2] = vhi
+
+        # references
+        d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
+        v_ref = np.clip(np.clip(float(speed_ref_mps), vlo, vhi), 0.0, p.max_speed_mps)
+        q = self.q
+        q[:lay.el0] = 0.0
+        qx = q[lay.x0:lay.u0].reshape(n + 1, NX)
+        qx[:n, 0] = -2.0 * st.weight_position_regularization * (s_lin[:n] - s_origin)
+        qx[1:n, 1] = -2.0 * st.weight_lateral * d_ref[:-1]
+        qx[1:n, 3] = -2.0 * st.weight_speed * v_ref[:-1]
+        qx[n, 0] = -2.0 * st.weight_position_regularization * (s_lin[n] - s_origin)
+        terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
+        ref_n = np.array([d_ref[-1], 0.0, v_ref[-1], 0.0])
+        # elementwise, not BLAS: a BLAS call may wake its worker threads, which then spin and
+        # compete with this thread for the cores (measured: p99 cycle time 9 ms instead of 2.4)
+        qx[n, 1:] = -2.0 * (terminal * ref_n).sum(axis=1)
+        w_ch = np.array([st.weight_accel_change, st.weight_steer_rate_change])
+        q[lay.u0:lay.u0 + NU] = -2.0 * w_ch * np.asarray(previous_input, float)
+
+        key = self._terminal_cache_key(float(v_ref[-1]), kappa_terminal)
+        changed = key != self._terminal_key
+        if changed:
+            ti, tj = self._terminal_iu
+            self.P.data[self._pos_terminal] = 2.0 * terminal[ti, tj]
+        self._terminal_key = key
+        self.lateral_ref = d_ref
+        self.speed_ref = v_ref
+        self.corridor = (lo, hi, vlo, vhi)
+        return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed)
+
+    def lateral_reference(self, lo: np.ndarray, hi: np.ndarray,
+                          lateral_ref_m: float | np.ndarray | None) -> np.ndarray:
+        """Lateral reference at knots 1..N, clipped into the corridor the body allows [m]."""
+        st, w = self.settings, self.params.half_width_m
+        n = self.N
+        if lateral_ref_m is not None:
+            ref = np.broadcast_to(np.asarray(lateral_ref_m, float), (n + 1,))[1:]
+        elif st.lateral_reference == "centre":
+            both = np.isfinite(lo) & np.isfinite(hi)
+            ref = np.where(both, 0.5 * (np.where(both, lo, 0.0) + np.where(both, hi, 0.0)),
+                           st.lateral_offset_m)
+        else:
+            ref = np.full(n, st.lateral_offset_m)
+        low, high = lo + w, hi - w
+        room = low <= high
+        clipped = np.minimum(np.maximum(ref, low), high)
+        bounded = np.isfinite(low) & np.isfinite(high)
+        centre = np.where(bounded, 0.5 * (np.where(bounded, low, 0.0) + np.where(bounded, high, 0.0)),
+                          ref)
+        return np.where(room, clipped, centre)
+
+    def unshift_states(self, z: np.ndarray, s_origin: float) -> np.ndarray:
+        """The solution's states with the absolute along-road position restored, (N+1, 5)."""
+        states = self.layout.states(z).copy()
+        states[:, 0] += s_origin
+        return states

@@ -1,0 +1,134 @@
+"""Settings of the model-predictive controller: horizon, cost weights, solver options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from vehicle._validation import require_range
+from vehicle.errors import InvalidInputError
+
+__all__ = ["LateralReference", "MpcSettings"]
+
+LateralReference = Literal["centre", "offset"]
+"""How the lateral reference is chosen: the envelope's centre or a preferred offset."""
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Horizon, cost weights and solver options of :class:`planner.MpcController`.
+
+    Weights multiply squared errors in SI units; the stage cost at knot ``k`` is
+    ``w_lateral (d - d_ref)^2 + w_heading psi^2 + w_speed (v - v_ref)^2 + w_steer delta^2
+    + w_accel a^2 + w_steer_rate r^2 + w_accel_change (a_k - a_{k-1})^2
+    + w_steer_rate_change (r_k - r_{k-1})^2 + w_slack_l1 e + w_slack_l2 e^2``.
+    """
+
+    horizon_steps: int = 50
+    """Number of prediction steps N (the horizon is ``horizon_steps * dt_s``)."""
+    dt_s: float = 0.1
+    """Prediction step [s]."""
+    backend: str = "osqp"
+    """QP backend: a key of :data:`planner.SOLVER_BACKENDS` (``osqp``, ``casadi-osqp``) or
+    ``qpsolvers:<solver>`` (e.g. ``qpsolvers:piqp``)."""
+    sqp_iterations: int = 1
+    """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
+    solution."""
+    lateral_reference: LateralReference = "centre"
+    """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
+    lateral_offset_m: float = 0.0
+    """Preferred lateral offset of the rear-axle reference point [m] (``offset`` mode, and the
+    fallback where the envelope is unbounded on a side)."""
+    weight_lateral: float = 1.0
+    """Weight of the lateral error [1/m^2]."""
+    weight_heading: float = 1.0
+    """Weight of the heading error [1/rad^2]."""
+    weight_speed: float = 1.0
+    """Weight of the speed error [s^2/m^2]."""
+    weight_steer: float = 0.1
+    """Weight of the steering angle [1/rad^2]."""
+    weight_accel: float = 0.1
+    """Weight of the acceleration [s^4/m^2]."""
+    weight_steer_rate: float = 1.0
+    """Weight of the steering rate [s^2/rad^2]."""
+    weight_accel_change: float = 0.5
+    """Weight of the change of acceleration between steps (jerk-like) [s^4/m^2]."""
+    weight_steer_rate_change: float = 5.0
+    """Weight of the change of steering rate between steps [s^2/rad^2]."""
+    weight_position_regularization: float = 1e-4
+    """Small weight on the along-road position's deviation from the linearisation point; keeps the
+    Hessian positive definite (an unpenalised ``s`` makes it singular) [1/m^2]."""
+    weight_slack_l1: float = 1000.0
+    """Exact (L1) penalty on envelope slack [1/m]; large enough that a reachable envelope is met
+    exactly."""
+    weight_slack_l2: float = 100.0
+    """Quadratic penalty on envelope slack [1/m^2]."""
+    terminal_lqr: bool = True
+    """Use the discrete LQR cost-to-go of the linearised model as terminal cost; otherwise the
+    stage weights."""
+    use_emergency_braking: bool = True
+    """Allow decelerations down to ``max_emergency_decel_mps2`` (else ``max_decel_mps2``)."""
+    warm_start: bool = True
+    """Warm start every QP from the previous solution shifted by one step (primal and dual)."""
+    eps_abs: float = 1e-3
+    """Absolute tolerance of the iterative QP solvers. With polishing, OSQP's solution is then
+    exact whenever the active set is guessed right (a failed polish is re-solved 100x tighter);
+    without polishing, 1e-3 leaves centimetres of error during a manoeuvre (1e-5 stays within
+    1 mm but needs up to 250 iterations where the active set changes)."""
+    eps_rel: float = 1e-3
+    """Relative tolerance of the iterative QP solvers."""
+    polishing: bool = True
+    """Let OSQP polish its solution (an active-set refinement after the ADMM iterations)."""
+    max_iter: int = 4000
+    """Iteration limit of the iterative QP solvers."""
+    check_termination: int = 10
+    """OSQP checks its termination criteria every this many iterations."""
+    time_limit_s: float = 0.0
+    """Wall-clock limit per QP solve [s]; 0 means none."""
+    jit: bool = True
+    """Compile the fused linearisation function to C (needs a C compiler; falls back to the
+    CasADi virtual machine if compiling fails)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.horizon_steps, int) or not 2 <= self.horizon_steps <= 1000:
+            raise InvalidInputError(
+                f"horizon_steps must be an integer in [2, 1000], got {self.horizon_steps!r}"
+            )
+        require_range("dt_s", self.dt_s, 0.0, 2.0, unit="s")
+        if not isinstance(self.backend, str) or not self.backend:
+            raise InvalidInputError(f"backend must be a non-empty string, got {self.backend!r}")
+        if not isinstance(self.sqp_iterations, int) or not 1 <= self.sqp_iterations <= 50:
+            raise InvalidInputError(
+                f"sqp_iterations must be an integer in [1, 50], got {self.sqp_iterations!r}"
+            )
+        if self.lateral_reference not in ("centre", "offset"):
+            raise InvalidInputError(
+                f"lateral_reference must be 'centre' or 'offset', got {self.lateral_reference!r}"
+            )
+        require_range("lateral_offset_m", self.lateral_offset_m, -50.0, 50.0, unit="m")
+        for name in ("weight_lateral", "weight_heading", "weight_speed", "weight_steer",
+                     "weight_accel", "weight_steer_rate", "weight_accel_change",
+                     "weight_steer_rate_change", "weight_slack_l1", "weight_slack_l2"):
+            require_range(name, getattr(self, name), 0.0, 1e9, low_inclusive=True)
+        require_range("weight_position_regularization", self.weight_position_regularization,
+                      0.0, 1e3)
+        if self.weight_accel + self.weight_accel_change <= 0.0 or (
+                self.weight_steer_rate + self.weight_steer_rate_change <= 0.0):
+            raise InvalidInputError(
+                "each input needs a positive weight: weight_accel + weight_accel_change and "
+                "weight_steer_rate + weight_steer_rate_change must be > 0"
+            )
+        require_range("eps_abs", self.eps_abs, 0.0, 1.0)
+        require_range("eps_rel", self.eps_rel, 0.0, 1.0, low_inclusive=True)
+        if not isinstance(self.max_iter, int) or not 1 <= self.max_iter <= 10_000_000:
+            raise InvalidInputError(f"max_iter must be an integer in [1, 1e7], got {self.max_iter!r}")
+        if not isinstance(self.check_termination, int) or not 1 <= self.check_termination <= 1000:
+            raise InvalidInputError(
+                f"check_termination must be an integer in [1, 1000], got {self.check_termination!r}"
+            )
+        require_range("time_limit_s", self.time_limit_s, 0.0, 60.0, low_inclusive=True, unit="s")
+
+    @property
+    def horizon_s(self) -> float:
+        """Prediction horizon [s]."""
+        return self.horizon_steps * self.dt_s

@@ -1,0 +1,274 @@
+"""The three-tier stack in one object: perception input -> constraint generators -> aggregator -> MPC.
+
+:class:`Planner` is what a user embeds. Each :meth:`Planner.plan` call
+
+1. converts the Cartesian ego state into the road frame of the current route segment
+   (:class:`scenarios.Road`),
+2. turns the perceived objects into a :class:`constraints.ConstraintContext`: the hazards
+   next to the ego's lane as ``hazards`` (a van parked across the oncoming lane shapes no
+   pre-emptive behaviour), every hazard in ``extras["all_hazards"]``, visible pedestrians in
+   ``extras["pedestrians"]`` and oncoming cars in ``extras["oncoming"]``,
+3. asks every generator for its envelope and lets the :class:`constraints.ConstraintAggregator`
+   intersect and repair them,
+4. solves the MPC through the aggregated envelope, tracking the speed limit and, laterally,
+   the centre of the *reference generator*'s corridor where it applies (the learned envelope
+   by default: it is the demonstrated path) and the lane centre elsewhere,
+
+and returns a :class:`PlannerResult` with every intermediate result and the cycle's timings.
+Generators are pluggable: pass any objects that follow the :class:`constraints.ConstraintGenerator`
+protocol.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout
+from planner.mpc import MpcController, MpcSettings, Plan
+from vehicle import VehicleParams
+from vehicle._validation import require_finite_array, require_range
+from vehicle.errors import InvalidInputError
+
+__all__ = ["PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
+
+
+@dataclass(frozen=True)
+class PerceivedHazard:
+    """A parked hazard as the constraint generators read it (road frame)."""
+
+    s_m: float
+    """Centre along the road [m]."""
+    d_m: float
+    """Centre lateral offset [m], positive left."""
+    length_m: float
+    """Extent along the road [m]."""
+    width_m: float
+    """Extent across the road [m]."""
+    side: str
+    """``"right"`` or ``"left"`` of the ego lane's centre line."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of :class:`Planner`."""
+
+    mpc: MpcSettings = field(default_factory=lambda: MpcSettings(polishing=False))
+    """Low-level settings: horizon N = 50 steps of 0.1 s; OSQP without polishing, which keeps
+    every cycle at tens of iterations (the envelope margins absorb its centimetre-level error,
+    and a polish that fails is re-solved much tighter, costing thousands of iterations)."""
+    horizon_s: float = 5.0
+    """Time horizon of the constraint generators [s]."""
+    min_horizon_m: float = 30.0
+    """Shortest distance horizon of the constraint generators [m]."""
+    reference_generator: str | None = "learned"
+    """Generator whose corridor centre is the lateral reference where it applies; None = lane centre."""
+    speed_reference_mps: float | None = None
+    """Speed to track [m/s]; None tracks the road's speed limit."""
+    hazard_relevance_m: float = 1.0
+    """Hazards whose lane-side flank lies within this distance of the ego's lane are handed to
+    the generators as ``context.hazards`` (the paper's hazards next to the driving lane); all
+    perceived hazards are in ``context.extras["all_hazards"]`` [m]."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.mpc, MpcSettings):
+            raise InvalidInputError(f"mpc must be MpcSettings, got {type(self.mpc).__name__}")
+        require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
+        require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
+        require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
+        if self.speed_reference_mps is not None:
+            require_range("speed_reference_mps", self.speed_reference_mps, 0.0, 70.0, low_inclusive=True,
+                          unit="m/s")
+
+
+@dataclass(frozen=True)
+class PlannerResult:
+    """One planning cycle with every intermediate result."""
+
+    plan: Plan
+    """The MPC's plan (states, inputs, slack, status, solver diagnostics)."""
+    envelopes: dict[str, Envelope | None]
+    """What each generator returned this cycle (None: it did not apply)."""
+    aggregate: Envelope
+    """The aggregated, repaired envelope handed to the MPC."""
+    context: ConstraintContext
+    """The generators' input."""
+    frenet_state: np.ndarray
+    """Ego state in the road frame (s, d, heading error, speed, steer)."""
+    lateral_reference_m: np.ndarray
+    """Lateral reference per MPC knot [m]."""
+    timings_s: dict[str, float]
+    """Wall time of ``perception``, ``generators`` (with aggregation), ``mpc`` and ``total`` [s]."""
+
+    @property
+    def first_input(self) -> np.ndarray:
+        """The command to apply now: acceleration [m/s^2], steering rate [rad/s]."""
+        return self.plan.first_input
+
+    @property
+    def fallback(self) -> bool:
+        """True when the MPC returned its fallback plan."""
+        return self.plan.fallback
+
+    @property
+    def status(self) -> str:
+        """The MPC's status."""
+        return self.plan.status
+
+    def bounds_at(self, s_m: float) -> tuple[float, float, float]:
+        """Aggregated (lateral lower, lateral upper, speed upper) at ``s_m``."""
+        lo, hi, _vlo, vhi = self.aggregate.at(s_m)
+        return float(lo[0]), float(hi[0]), float(vhi[0])
+
+
+class _Recorder:
+    """Wraps a generator so the planner can report what it returned this cycle."""
+
+    def __init__(self, generator: Any) -> None:
+        self.inner = generator
+        self.name = generator.name
+        self.hard = bool(getattr(generator, "hard", False))
+        self.last: Envelope | None = None
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        self.last = self.inner.generate(context)
+        return self.last
+
+
+class Planner:
+    """The embeddable three-tier planner (see the module docstring).
+
+    Parameters
+    ----------
+    road
+        The road (route segment) being driven: a :class:`scenarios.Road`.
+    generators
+        Constraint generators, asked in order (see :func:`planner.policies.default_generators`).
+    params
+        The ego vehicle.
+    settings
+        Horizons, references and the MPC settings.
+    controller
+        An existing :class:`MpcController` to reuse (its compiled QP is kept); built if None.
+    """
+
+    def __init__(self, road: Any, generators: Sequence[Any], params: VehicleParams | None = None,
+                 settings: PlannerSettings | None = None, controller: MpcController | None = None) -> None:
+        self.params = params if params is not None else VehicleParams()
+        self.settings = settings if settings is not None else PlannerSettings()
+        self.controller = controller if controller is not None else MpcController(self.params,
+                                                                                 self.settings.mpc)
+        self._recorders = [_Recorder(g) for g in generators]
+        self.aggregator = ConstraintAggregator(self._recorders)
+        self.set_road(road)
+
+    @property
+    def generators(self) -> tuple[Any, ...]:
+        """The generators, in order."""
+        return tuple(r.inner for r in self._recorders)
+
+    def set_road(self, road: Any) -> None:
+        """Switch to another road (the next route segment) and forget the previous plan."""
+        self.road = road
+        self.layout = RoadLayout.from_road(road)
+        self._path = road.reference_path
+        self._curvature = self._path.curvature
+        self.controller.reset()
+
+    def reset(self) -> None:
+        """Forget the previous plan (new episode on the same road)."""
+        self.controller.reset()
+
+    def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
+        """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state."""
+        s, d = self._path.to_frenet(ego_state[0], ego_state[1])
+        s = float(s)
+        err = (float(ego_state[2]) - float(self._path.heading(s)) + math.pi) % (2 * math.pi) - math.pi
+        return np.array([s, float(d), err, float(ego_state[3]), float(ego_state[4])])
+
+    def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[Any]) -> ConstraintContext:
+        """The generators' input for a road-frame state and the perceived objects.
+
+        Objects need ``kind`` (``"hazard"``, ``"pedestrian"``, ``"oncoming"``), ``s_m``, ``d_m``,
+        ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``).
+        """
+        hazards, pedestrians, oncoming = [], [], []
+        layout = self.layout
+        near_lo = layout.right_edge_d_m - self.settings.hazard_relevance_m
+        near_hi = layout.own_lane_left_d_m + self.settings.hazard_relevance_m
+        relevant = []
+        for obj in perceived_objects:
+            if obj.kind == "hazard":
+                side = "right" if obj.d_m < 0 else "left"
+                hazard = PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
+                                         float(obj.width_m), side)
+                hazards.append(hazard)
+                inner = hazard.d_m + (0.5 if side == "right" else -0.5) * hazard.width_m
+                if near_lo <= inner <= near_hi:
+                    relevant.append(hazard)
+            elif obj.kind == "pedestrian":
+                pedestrians.append(obj)
+            elif obj.kind == "oncoming":
+                oncoming.append(obj)
+        speed = max(float(frenet_state[3]), 0.0)
+        return ConstraintContext(
+            ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),
+            ego_heading_rad=float(frenet_state[2]), ego_speed_mps=speed, layout=self.layout,
+            hazards=tuple(relevant), horizon_s=self.settings.horizon_s,
+            min_horizon_m=self.settings.min_horizon_m, road=self.road,
+            extras={"pedestrians": tuple(pedestrians), "oncoming": tuple(oncoming),
+                    "all_hazards": tuple(hazards)},
+        )
+
+    def _lateral_reference(self, frenet_state: np.ndarray, envelopes: dict[str, Envelope | None]
+                           ) -> np.ndarray:
+        mpc = self.settings.mpc
+        n = mpc.horizon_steps
+        reference = np.full(n + 1, float(mpc.lateral_offset_m))
+        name = self.settings.reference_generator
+        envelope = envelopes.get(name) if name is not None else None
+        if envelope is None:
+            return reference
+        previous = getattr(self.controller, "_plan", None)
+        if previous is not None and previous.states.shape[0] == n + 1:
+            s_pred = np.concatenate([previous.states[1:, 0], [previous.states[-1, 0]]])
+            s_pred = np.maximum(s_pred, frenet_state[0])
+        else:
+            s_pred = frenet_state[0] + max(frenet_state[3], 1.0) * mpc.dt_s * np.arange(n + 1)
+        lo, hi, _vlo, _vhi = envelope.at(s_pred)
+        active = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(active, 0.5 * (np.where(active, lo, 0.0) + np.where(active, hi, 0.0)), reference)
+
+    def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[Any] = ()) -> PlannerResult:
+        """One planning cycle from a Cartesian ego state (x, y, heading, speed, steer).
+
+        Parameters
+        ----------
+        ego_state
+            Rear-axle state in the world frame, shape (5,).
+        perceived_objects
+            What perception reports now (only visible objects: the planner never peeks).
+        """
+        t0 = time.perf_counter()
+        ego_state = require_finite_array("ego_state", ego_state, (5,))
+        frenet = self.to_frenet(ego_state)
+        context = self.context(frenet, perceived_objects)
+        t1 = time.perf_counter()
+        aggregate = self.aggregator.aggregate(context)
+        envelopes = {r.name: r.last for r in self._recorders}
+        lateral_ref = self._lateral_reference(frenet, envelopes)
+        t2 = time.perf_counter()
+        speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
+                     else self.layout.speed_limit_mps)
+        plan = self.controller.solve(frenet, aggregate, self._curvature, speed_ref_mps=float(speed_ref),
+                                     lateral_ref_m=lateral_ref)
+        t3 = time.perf_counter()
+        return PlannerResult(plan=plan, envelopes=envelopes, aggregate=aggregate, context=context,
+                             frenet_state=frenet, lateral_reference_m=lateral_ref,
+                             timings_s={"perception": t1 - t0, "generators": t2 - t1, "mpc": t3 - t2,
+                                        "total": t3 - t0})

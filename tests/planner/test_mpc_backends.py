@@ -1,0 +1,86 @@
+"""Every QP backend solves the same QP to the same answer; warm starting saves iterations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner import SOLVER_BACKENDS, MpcController, MpcSettings, available_backends
+from planner.mpc import QpData, exact_qp_solution, make_backend
+from planner.solver_timing import benchmark_curvature, hazard_envelope
+from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+PARAMS = VehicleParams()
+N = 25
+
+
+@pytest.fixture(scope="module")
+def manoeuvre_qp() -> QpData:
+    """The QP of a cycle in the middle of the passing manoeuvre (envelope constraints active)."""
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=N))
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([40.0, 0.0, 0.0, 10.0, 0.0]),
+                  PlantSettings(dt_s=0.1), benchmark_curvature)
+    envelope = hazard_envelope()
+    for _ in range(25):
+        plan = mpc.solve(plant.state.copy(), envelope, benchmark_curvature, 12.0)
+        plant.step(plan.first_input)
+    qp = mpc.qp
+    return QpData(P=qp.P.copy(), q=qp.q.copy(), A=qp.A.copy(), lower=qp.l.copy(), upper=qp.u.copy(),
+                  P_changed=True)
+
+
+@pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
+@pytest.mark.parametrize("backend", available_backends())
+def test_every_backend_gives_the_same_qp_solution(backend: str, manoeuvre_qp: QpData) -> None:
+    reference = exact_qp_solution(manoeuvre_qp, "piqp")
+    assert reference.status == "solved" and reference.x is not None
+    settings = MpcSettings(horizon_steps=N, backend=backend, eps_abs=1e-6, eps_rel=1e-6, polishing=True)
+    solution = make_backend(backend, settings, manoeuvre_qp).solve(manoeuvre_qp)
+    assert solution.status == "solved" and solution.x is not None
+    np.testing.assert_allclose(solution.x, reference.x, atol=1e-4)
+    # the manoeuvre is real: some corridor bound is active in the reference solution
+    row = manoeuvre_qp.A @ reference.x
+    active = np.isclose(row, manoeuvre_qp.lower, atol=1e-6) & ~np.isclose(
+        manoeuvre_qp.lower, manoeuvre_qp.upper)
+    assert active.any()
+
+
+def test_piqp_and_clarabel_agree_at_tight_tolerance(manoeuvre_qp: QpData) -> None:
+    """Two independent interior-point solvers as each other's reference."""
+    a = exact_qp_solution(manoeuvre_qp, "piqp")
+    b = exact_qp_solution(manoeuvre_qp, "clarabel")
+    np.testing.assert_allclose(a.x, b.x, atol=1e-5)
+
+
+def _closed_loop_effort(backend: str, warm: bool) -> tuple[list[int], list[float]]:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=N, backend=backend, warm_start=warm))
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([30.0, 0.0, 0.0, 10.0, 0.0]),
+                  PlantSettings(dt_s=0.1), benchmark_curvature)
+    envelope = hazard_envelope()
+    iterations, times = [], []
+    for _ in range(40):
+        plan = mpc.solve(plant.state.copy(), envelope, benchmark_curvature, 12.0)
+        assert plan.status == "solved"
+        iterations.append(plan.iterations)
+        times.append(plan.solve_time_s)
+        plant.step(plan.first_input)
+    return iterations, times
+
+
+@pytest.mark.parametrize("backend", [name for name in available_backends()
+                                     if SOLVER_BACKENDS[name.partition(":")[0]].supports_warm_start])
+def test_warm_start_lowers_the_iteration_count(backend: str) -> None:
+    warm_iterations, warm_times = _closed_loop_effort(backend, warm=True)
+    cold_iterations, cold_times = _closed_loop_effort(backend, warm=False)
+    if min(warm_iterations) >= 0 and min(cold_iterations) >= 0:
+        assert np.mean(warm_iterations[1:]) < 0.7 * np.mean(cold_iterations[1:])
+    else:
+        # CasADi's OSQP plugin reports no iteration count: compare the solver's time instead
+        assert np.median(warm_times[1:]) < np.median(cold_times[1:])
+
+
+def test_unknown_qpsolvers_solver_is_rejected(manoeuvre_qp: QpData) -> None:
+    with pytest.raises(InvalidInputError, match="not installed"):
+        make_backend("qpsolvers:nosuchsolver", MpcSettings(horizon_steps=N), manoeuvre_qp)
+    with pytest.raises(InvalidInputError, match="unknown QP backend"):
+        make_backend("qpsolvers", MpcSettings(horizon_steps=N), manoeuvre_qp)

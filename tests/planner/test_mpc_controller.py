@@ -1,0 +1,194 @@
+"""Closed-loop behaviour of the MPC: lane keeping, hazard envelopes, rollout agreement, failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from constraints import Envelope, EnvelopeFlag
+from planner import MpcController, MpcSettings
+from planner.mpc import envelope_violation, limited_rollout
+from planner.solver_timing import benchmark_curvature, hazard_envelope
+from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+PARAMS = VehicleParams()
+
+
+def closed_loop(controller: MpcController, envelope: Envelope, steps: int, x0: np.ndarray,
+                speed_ref: float, curvature=0.0):
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), curvature)
+    states, plans = [plant.state.copy()], []
+    for _ in range(steps):
+        plan = controller.solve(plant.state.copy(), envelope, curvature, speed_ref)
+        plans.append(plan)
+        states.append(plant.step(plan.first_input))
+    return np.asarray(states), plans
+
+
+def test_straight_road_without_envelope_keeps_the_lane_at_the_reference_speed() -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30))
+    states, plans = closed_loop(mpc, Envelope.unbounded(-10.0, 500.0), 80,
+                                np.array([0.0, 0.4, 0.0, 7.0, 0.0]), speed_ref=10.0)
+    assert all(p.status == "solved" and not p.fallback for p in plans)
+    assert abs(states[-1, 1]) < 0.01          # back on the lane centre (d = 0) within 1 cm
+    assert abs(states[-1, 2]) < 1e-3          # aligned with the lane
+    assert states[-1, 3] == pytest.approx(10.0, abs=0.05)
+    assert np.abs(states[:, 1]).max() <= 0.4 + 1e-6  # no overshoot beyond the start offset
+
+
+def test_offset_reference_is_tracked() -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, lateral_reference="offset",
+                                            lateral_offset_m=0.5))
+    states, _ = closed_loop(mpc, Envelope.unbounded(-10.0, 500.0), 60,
+                            np.array([0.0, 0.0, 0.0, 10.0, 0.0]), speed_ref=10.0)
+    assert states[-1, 1] == pytest.approx(0.5, abs=0.01)
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    hazard_s=st.floats(40.0, 60.0),
+    hazard_length=st.floats(3.0, 10.0),
+    hazard_left_edge=st.floats(-1.5, 0.3),
+    speed_cap=st.floats(6.0, 11.0),
+)
+def test_footprint_stays_inside_random_feasible_hazard_envelopes(
+        hazard_s: float, hazard_length: float, hazard_left_edge: float, speed_cap: float) -> None:
+    """The plant's body stays inside the corridor (1 cm) and the speed inside the band (0.1 m/s).
+
+    The speed band is looked up at the predicted positions, so entering a slower zone a step
+    earlier or later than predicted can exceed it briefly by a few cm/s.
+    """
+    envelope = hazard_envelope(hazard_s_m=hazard_s, hazard_length_m=hazard_length,
+                               hazard_left_edge_m=hazard_left_edge, cruise_speed_mps=10.0,
+                               passing_speed_mps=speed_cap, road_length_m=200.0)
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=40))
+    states, plans = closed_loop(mpc, envelope, 140, np.array([0.0, 0.0, 0.0, 9.0, 0.0]), 10.0)
+    lateral, speed = envelope_violation(states, envelope, PARAMS)
+    assert lateral.max() <= 0.01
+    assert speed.max() <= 0.1
+    assert all(p.status == "solved" for p in plans)
+    assert max(p.max_slack_m for p in plans) <= 0.01
+    assert states[:, 0].max() > hazard_s + hazard_length  # it did pass the hazard
+
+
+def test_predicted_states_match_a_nonlinear_rollout_of_the_planned_inputs() -> None:
+    """Tolerance: 1 cm / 0.01 rad over the first second, 10 cm over the whole 4 s horizon.
+
+    The QP's prediction is linearised around the previous plan shifted by one step (one
+    real-time iteration), so it drifts from the exact rollout towards the horizon's end; the
+    first five cycles (linearised around a coasting guess) count for the first second only.
+    """
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=40))
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([0.0, 0.0, 0.0, 10.0, 0.0]),
+                  PlantSettings(dt_s=0.1), benchmark_curvature)
+    envelope = hazard_envelope()
+    near, whole = np.zeros(5), np.zeros(5)
+    for cycle in range(120):
+        plan = mpc.solve(plant.state.copy(), envelope, benchmark_curvature, 12.0)
+        rollout = limited_rollout(mpc.qp.model, plan.states[0], plan.inputs, 0.1, benchmark_curvature)
+        error = np.abs(rollout - plan.states)
+        near = np.maximum(near, error[:11].max(axis=0))
+        if cycle >= 5:
+            whole = np.maximum(whole, error.max(axis=0))
+        plant.step(plan.first_input)
+    assert near[:2].max() < 0.01 and near[2] < 0.01
+    assert whole[:2].max() < 0.10
+
+
+def test_more_sqp_iterations_agree_with_one_on_a_gentle_manoeuvre() -> None:
+    rti = MpcController(PARAMS, MpcSettings(horizon_steps=30))
+    sqp = MpcController(PARAMS, MpcSettings(horizon_steps=30, sqp_iterations=3))
+    envelope = hazard_envelope()
+    a, _ = closed_loop(rti, envelope, 60, np.array([0.0, 0.0, 0.0, 10.0, 0.0]), 12.0)
+    b, plans = closed_loop(sqp, envelope, 60, np.array([0.0, 0.0, 0.0, 10.0, 0.0]), 12.0)
+    assert all(p.iterations > 0 for p in plans)
+    assert np.abs(a[:, 1] - b[:, 1]).max() < 0.05
+
+
+def test_unreachable_envelope_gives_the_least_violation_not_an_exception() -> None:
+    """A corridor 1 m wide for a 1.85 m car: the best is to overhang 0.425 m on each side."""
+    s = np.array([0.0, 300.0])
+    envelope = Envelope(s, [-0.5, -0.5], [0.5, 0.5], [0.0, 0.0], [np.inf, np.inf])
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=20))
+    plan = None
+    for _ in range(5):
+        plan = mpc.solve(np.array([0.0, 0.0, 0.0, 10.0, 0.0]), envelope, 0.0, 10.0)
+    assert plan is not None and plan.status == "solved" and not plan.fallback
+    expected = 0.5 * (PARAMS.width_m - 1.0)
+    np.testing.assert_allclose(plan.slack[1:], expected, atol=2e-3)
+    np.testing.assert_allclose(plan.states[:, 1], 0.0, atol=2e-3)
+
+
+def test_crossed_envelope_is_repaired_and_flagged() -> None:
+    s = np.array([0.0, 40.0, 60.0, 300.0])
+    envelope = Envelope(s, [-1.75, 2.0, 2.0, -1.75], [1.75, 1.0, 1.0, 1.75], [0.0, 9.0, 9.0, 0.0],
+                        [20.0, 5.0, 5.0, 20.0])
+    assert not envelope.is_valid()
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30))
+    plan = mpc.solve(np.array([20.0, 0.0, 0.0, 10.0, 0.0]), envelope, 0.0, 10.0)
+    assert EnvelopeFlag.REPAIRED in plan.envelope.flags and plan.envelope.is_valid()
+    assert plan.status in ("solved", "solved-inaccurate") and not plan.fallback
+    assert plan.slack.max() > 0.0
+
+
+def test_solver_failure_falls_back_and_never_raises() -> None:
+    """An iteration limit of 1 cannot be met: braking profile first, then the shifted plan."""
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=20, max_iter=1, polishing=False))
+    state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+    first = mpc.solve(state, hazard_envelope(), 0.0, 12.0)
+    assert first.fallback and first.status == "max-iterations"
+    assert np.all(first.inputs[:, 0] <= 0.0) and np.all(first.inputs[:, 0] >= -PARAMS.max_decel_mps2)
+    assert first.states[-1, 3] < state[3]
+    second = mpc.solve(first.states[1], hazard_envelope(), 0.0, 12.0)
+    assert second.fallback
+    np.testing.assert_allclose(second.inputs[:-1], first.inputs[1:])
+
+
+def test_warm_start_is_reused_after_reset() -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=20))
+    state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+    a = mpc.solve(state, Envelope.unbounded(-10, 300), 0.0, 10.0)
+    mpc.reset()
+    b = mpc.solve(state, Envelope.unbounded(-10, 300), 0.0, 10.0)
+    np.testing.assert_allclose(a.states, b.states, atol=1e-6)
+
+
+def test_plan_is_read_only_and_exposes_the_first_input() -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=10))
+    plan = mpc.solve(np.array([0.0, 0.0, 0.0, 5.0, 0.0]), Envelope.unbounded(-10, 300), 0.0, 8.0)
+    assert plan.states.shape == (11, 5) and plan.inputs.shape == (10, 2) and plan.slack.shape == (11,)
+    assert plan.first_input.shape == (2,) and plan.first_input[0] > 0.0
+    assert plan.total_time_s >= plan.solve_time_s > 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        plan.states[0, 0] = 1.0
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"state": np.array([0.0, np.nan, 0.0, 5.0, 0.0])}, "state must be finite"),
+    ({"state": np.zeros(4)}, "state must have shape"),
+    ({"speed_ref_mps": -1.0}, "speed_ref_mps"),
+    ({"lateral_ref_m": np.zeros(3)}, "lateral_ref_m"),
+    ({"envelope": "corridor"}, "envelope must be"),
+])
+def test_bad_input_is_rejected_with_a_clear_message(kwargs: dict, match: str) -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=10))
+    args = {"state": np.array([0.0, 0.0, 0.0, 5.0, 0.0]), "envelope": Envelope.unbounded(0, 100),
+            "curvature": 0.0, "speed_ref_mps": 5.0, **kwargs}
+    with pytest.raises(InvalidInputError, match=match):
+        mpc.solve(**args)
+
+
+def test_unknown_backend_is_rejected() -> None:
+    with pytest.raises(InvalidInputError, match="unknown QP backend"):
+        MpcController(PARAMS, MpcSettings(backend="gurobi"))
+
+
+def test_nan_curvature_gives_a_fallback_not_an_exception() -> None:
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=10))
+    state = np.array([0.0, 0.0, 0.0, 8.0, 0.0])
+    good = mpc.solve(state, Envelope.unbounded(-10, 300), 0.0, 8.0)
+    bad = mpc.solve(good.states[1], Envelope.unbounded(-10, 300), lambda s: np.full_like(s, np.nan), 8.0)
+    assert bad.fallback and bad.status == "invalid-qp-data"
+    np.testing.assert_allclose(bad.inputs[:-1], good.inputs[1:])
