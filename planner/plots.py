@@ -114,7 +114,7 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
     fig, ax = plt.subplots(figsize=(9, 3.2))
     s = log.ego_s_m
     _road_outline(ax, spec, s.min() - 5, s.max() + 10)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ego_patch = Polygon(np.zeros((4, 2)), closed=True, color=_COLOURS.get(log.policy, "tab:blue"), zorder=4)
     ax.add_patch(ego_patch)
     (trail,) = ax.plot([], [], color=ego_patch.get_facecolor(), lw=1)

@@ -216,8 +216,9 @@ def run_sweep(
     out_path
         JSON Lines file; created if missing, appended to (resumed) if present.
     run_fn
-        ``run_fn(spec) -> dict``, a picklable module-level function. The record gets the
-        spec's fields and ``key`` added.
+        ``run_fn(spec) -> dict``, a picklable module-level function (or instance). The record
+        gets the spec's fields and ``key`` added. Worker processes are started with
+        ``forkserver``, so a calling script needs the usual ``if __name__ == "__main__":`` guard.
     executor
         ``"local"`` (process pool) or ``"dask"`` (needs ``address``).
     address

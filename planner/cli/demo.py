@@ -16,8 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description="Simulated study -> analysis -> training -> reduced closed-loop "
                                         "benchmark, with the defaults shipped in the package.")
     parser.add_argument("--out", default="preempt_demo", help="output directory (default ./preempt_demo)")
-    parser.add_argument("--episodes", type=int, default=12,
-                        help="closed-loop episodes per policy (default 12; the full benchmark uses 500)")
+    parser.add_argument("--episodes", type=int, default=40,
+                        help="closed-loop episodes per policy (default 40; the full benchmark uses 500)")
     parser.add_argument("--drivers", type=int, default=24, help="simulated drivers in the study (default 24)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     parser.set_defaults(handler=_run)
