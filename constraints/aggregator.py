@@ -198,11 +198,18 @@ class ConstraintAggregator:
         self._generators = kept
 
     def aggregate(self, context: ConstraintContext) -> Envelope:
-        """One valid envelope over ``[ego_s_m, s_end_m]`` from every generator that applies."""
+        """One valid envelope over ``[ego_s_m, s_end_m]`` from every generator that applies.
+
+        Every envelope is evaluated once on one grid, the union of all knots inside the horizon
+        plus its two ends, and the bounds are combined there pointwise. This is the exact
+        intersection at every knot (pairwise :meth:`Envelope.intersect` would compound
+        interpolation between knots) and builds one envelope per cycle instead of one per
+        generator.
+        """
         start, end = context.ego_s_m, context.s_end_m
-        combined = Envelope.unbounded(start, end, source="aggregate")
-        hard = Envelope.unbounded(start, end, source="hard")
-        names = []
+        envelopes: list[Envelope] = []
+        names: list[str] = []
+        hard_mask: list[bool] = []
         for generator in self._generators:
             envelope = generator.generate(context)
             if envelope is None:
@@ -211,16 +218,26 @@ class ConstraintAggregator:
                 raise InvalidInputError(
                     f"generator {generator.name!r} returned {type(envelope).__name__}, "
                     "expected Envelope or None")
+            envelopes.append(envelope)
             names.append(generator.name)
-            combined = combined.intersect(envelope)
-            if getattr(generator, "hard", False):
-                hard = hard.intersect(envelope)
-        combined = _clip_to(combined, start, end)
-        combined = replace(combined, source="+".join(names) or "unbounded")
-        return repair_envelope(combined, hard)
-
-
-def _clip_to(envelope: Envelope, start: float, end: float) -> Envelope:
-    """The envelope on its knots inside [start, end], with knots added at both ends."""
-    inner = envelope.s_m[(envelope.s_m > start) & (envelope.s_m < end)]
-    return envelope.resample(np.concatenate([[start], inner, [end]]))
+            hard_mask.append(bool(getattr(generator, "hard", False)))
+        knots = np.unique(np.concatenate([[start, end], *(e.s_m for e in envelopes)]))
+        grid = knots[(knots >= start) & (knots <= end)]
+        # Rows: lateral lower, lateral upper, speed lower, speed upper; the unbounded envelope.
+        combined = np.empty((4, grid.size))
+        combined[0], combined[1], combined[2], combined[3] = -np.inf, np.inf, 0.0, np.inf
+        hard = combined.copy()
+        flags: set[str] = set()
+        for envelope, is_hard in zip(envelopes, hard_mask, strict=True):
+            bounds = envelope.at(grid)
+            for target in (combined, hard) if is_hard else (combined,):
+                np.maximum(target[0], bounds[0], out=target[0])
+                np.minimum(target[1], bounds[1], out=target[1])
+                np.maximum(target[2], bounds[2], out=target[2])
+                np.minimum(target[3], bounds[3], out=target[3])
+            flags |= envelope.flags
+        result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
+                          source="+".join(names) or "unbounded", flags=frozenset(flags))
+        if result.is_valid():
+            return result
+        return repair_envelope(result, Envelope(grid, *hard, source="hard"))
