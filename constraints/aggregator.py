@@ -30,6 +30,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from constraints.envelope import Envelope, EnvelopeFlag
+from scenarios import LaneGeometry
 from vehicle._validation import require_finite, require_range
 from vehicle.errors import InvalidInputError
 
@@ -38,7 +39,7 @@ __all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "
 
 
 @dataclass(frozen=True)
-class RoadLayout:
+class RoadLayout(LaneGeometry):
     """Lateral layout of a straight road section in the road frame (the shared conventions)."""
 
     lane_width_m: float = 3.5
@@ -58,21 +59,6 @@ class RoadLayout:
             raise InvalidInputError(f"road_type must be 'uni' or 'bi', got {self.road_type!r}")
         if not self.speed_limit_mps > 0:
             raise InvalidInputError(f"speed_limit_mps must be > 0, got {self.speed_limit_mps!r}")
-
-    @property
-    def right_edge_d_m(self) -> float:
-        """Right road edge (the curb) [m]."""
-        return -0.5 * self.lane_width_m
-
-    @property
-    def left_edge_d_m(self) -> float:
-        """Left road edge [m]."""
-        return self.right_edge_d_m + self.n_lanes * self.lane_width_m
-
-    @property
-    def own_lane_left_d_m(self) -> float:
-        """Left edge of the ego's lane [m]."""
-        return 0.5 * self.lane_width_m
 
     @classmethod
     def from_road(cls, road: Any) -> RoadLayout:

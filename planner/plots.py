@@ -31,6 +31,15 @@ def _pyplot() -> Any:
     return plt
 
 
+def _save(fig: Any, path: str | Path) -> Path:
+    """Lay out, write as PNG and close a figure; returns its path."""
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    _pyplot().close(fig)
+    return out
+
+
 def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> None:
     """Road edges, lane line, hazards and the pedestrians' start points on a map axis."""
     road = spec.road
@@ -89,11 +98,7 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
     ax_speed.legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10) -> Path:
@@ -173,11 +178,7 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
     ax_speed.legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: str | Path
@@ -215,11 +216,7 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
     axes[4].legend(fontsize=8)
     for ax in axes:
         ax.tick_params(axis="x", labelrotation=30, labelsize=8)
-    fig.tight_layout()
-    out = Path(out_dir) / "metrics_per_policy.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return {"metrics_plot": out}
+    return {"metrics_plot": _save(fig, Path(out_dir) / "metrics_per_policy.png")}
 
 
 def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,

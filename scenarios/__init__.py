@@ -24,7 +24,7 @@ from scenarios.population import (
     load_population_config,
 )
 from scenarios.report import plot_profiles, write_report
-from scenarios.road import SUB_LANE_WIDTH_M, PathSegment, ReferencePath, Road
+from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
 from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
 from scenarios.spec import (
     STUDY_SCENARIO_NAMES,
@@ -47,6 +47,7 @@ __all__ = [
     "EpisodeRecord",
     "GroupResult",
     "Hazard",
+    "LaneGeometry",
     "ObservedObject",
     "OncomingVehicle",
     "ParameterDistribution",

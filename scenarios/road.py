@@ -18,7 +18,7 @@ import numpy as np
 from vehicle._validation import require_finite, require_range
 from vehicle.errors import InvalidInputError
 
-__all__ = ["SUB_LANE_WIDTH_M", "PathSegment", "ReferencePath", "Road", "Traffic"]
+__all__ = ["SUB_LANE_WIDTH_M", "LaneGeometry", "PathSegment", "ReferencePath", "Road", "Traffic"]
 
 SUB_LANE_WIDTH_M = 0.2
 """Width of one sub-lane strip [m] (the paper's 0.2 m); index 0 starts at the right road edge."""
@@ -289,8 +289,38 @@ def _advance(
     return np.where(small, x_line, x_arc), np.where(small, y_line, y_arc)
 
 
+class LaneGeometry:
+    """Lateral lane layout in the road frame, for classes with ``lane_width_m`` and ``n_lanes``.
+
+    The ego lane is the right-most lane and centred on d = 0; further lanes lie to its left.
+    """
+
+    lane_width_m: float
+    n_lanes: int
+
+    @property
+    def right_edge_d_m(self) -> float:
+        """Lateral offset of the right road edge (the curb) [m]."""
+        return -0.5 * self.lane_width_m
+
+    @property
+    def left_edge_d_m(self) -> float:
+        """Lateral offset of the left road edge [m]."""
+        return self.right_edge_d_m + self.n_lanes * self.lane_width_m
+
+    @property
+    def own_lane_left_d_m(self) -> float:
+        """Lateral offset of the left edge of the ego lane [m]."""
+        return 0.5 * self.lane_width_m
+
+    def sub_lane(self, d_m: float | np.ndarray) -> np.ndarray:
+        """Index of the 0.2 m strip containing ``d``, 0 at the right road edge (may be negative
+        on the curb)."""
+        return np.floor((np.asarray(d_m, dtype=float) - self.right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
+
+
 @dataclass(frozen=True)
-class Road:
+class Road(LaneGeometry):
     """A road along a reference path: lanes, traffic direction and speed limit.
 
     The ego lane is the right-most lane, centred on the reference path. Further lanes lie to
@@ -327,31 +357,11 @@ class Road:
         require_range("speed_limit_mps", self.speed_limit_mps, 0.0, 70.0, unit="m/s")
         require_range("curb_width_m", self.curb_width_m, 0.0, 20.0, low_inclusive=True, unit="m")
 
-    @property
-    def right_edge_d_m(self) -> float:
-        """Lateral offset of the right road edge (the curb) [m]."""
-        return -0.5 * self.lane_width_m
-
-    @property
-    def left_edge_d_m(self) -> float:
-        """Lateral offset of the left road edge [m]."""
-        return self.right_edge_d_m + self.n_lanes * self.lane_width_m
-
-    @property
-    def own_lane_left_d_m(self) -> float:
-        """Lateral offset of the left edge of the ego lane [m]."""
-        return 0.5 * self.lane_width_m
-
     def lane_center_d_m(self, lane: int) -> float:
         """Lateral offset of the centre of lane ``lane`` (0 = ego lane) [m]."""
         if not 0 <= lane < self.n_lanes:
             raise InvalidInputError(f"lane must lie in [0, {self.n_lanes - 1}], got {lane}")
         return lane * self.lane_width_m
-
-    def sub_lane(self, d_m: float | np.ndarray) -> np.ndarray:
-        """Index of the 0.2 m strip containing ``d``, 0 at the right road edge (may be negative
-        on the curb)."""
-        return np.floor((np.asarray(d_m, dtype=float) - self.right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
 
     def mirrored(self) -> Road:
         """The road with its path mirrored about the world x axis (lanes unchanged)."""

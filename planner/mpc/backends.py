@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -65,6 +66,19 @@ class QpSolution:
     """Solver iterations (-1 when the backend does not report them)."""
     solve_time_s: float
     """The solver's own solve time, as it reports it (wall clock if it does not) [s]."""
+
+
+def _osqp_solution(result: Any, iterations: int, solve_time_s: float) -> QpSolution:
+    """A :class:`QpSolution` from an osqp-python result (primal and dual only when solved)."""
+    status = _OSQP_STATUS.get(int(result.info.status_val), "unsolved")
+    solved = status in ("solved", "solved-inaccurate")
+    return QpSolution(
+        x=np.array(result.x) if solved else None,
+        y=np.array(result.y) if solved else None,
+        status=status,
+        iterations=iterations,
+        solve_time_s=solve_time_s,
+    )
 
 
 class QpBackend(ABC):
@@ -128,15 +142,7 @@ class OsqpBackend(QpBackend):
             info = result.info
             iterations += int(info.iter)
             solve_time += float(info.solve_time + info.polish_time)
-        status = _OSQP_STATUS.get(int(info.status_val), "unsolved")
-        solved = status in ("solved", "solved-inaccurate")
-        return QpSolution(
-            x=np.array(result.x) if solved else None,
-            y=np.array(result.y) if solved else None,
-            status=status,
-            iterations=iterations,
-            solve_time_s=solve_time,
-        )
+        return _osqp_solution(result, iterations, solve_time)
 
 
 class OsqpSetupEveryCycleBackend(QpBackend):
@@ -163,15 +169,8 @@ class OsqpSetupEveryCycleBackend(QpBackend):
         solver.setup(p_matrix, qp.q.copy(), a_matrix, qp.lower.copy(), qp.upper.copy(), **options)
         result = solver.solve(raise_error=False)
         info = result.info
-        status = _OSQP_STATUS.get(int(info.status_val), "unsolved")
-        solved = status in ("solved", "solved-inaccurate")
-        return QpSolution(
-            x=np.array(result.x) if solved else None,
-            y=np.array(result.y) if solved else None,
-            status=status,
-            iterations=int(info.iter),
-            solve_time_s=float(info.setup_time + info.solve_time + info.polish_time),
-        )
+        return _osqp_solution(result, int(info.iter),
+                              float(info.setup_time + info.solve_time + info.polish_time))
 
 
 def _full_symmetric_pattern(upper: sp.csc_matrix) -> tuple[sp.csc_matrix, np.ndarray]:
