@@ -12,10 +12,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
+from planner.mpc import body_lateral_extent
 from vehicle.errors import InvalidInputError
 
 __all__ = [
@@ -114,11 +116,12 @@ def episode_metrics(log: Any) -> dict[str, Any]:
         s_h = float(log.hazard_s_m[0])
         if s.size > 1 and s[-1] >= s_h >= s[0]:
             hazard_speed = float(np.interp(s_h, s, speed))
-    heading_err = log.ego_heading_error_rad
-    half_extent = (0.5 * log.ego_width_m * np.abs(np.cos(heading_err))
-                   + np.maximum(log.ego_body_front_m, log.ego_rear_overhang_m) * np.abs(np.sin(heading_err)))
-    over_left = d + half_extent - log.envelope_upper_m
-    over_right = log.envelope_lower_m - (d - half_extent)
+    body = SimpleNamespace(body_front_m=log.ego_body_front_m, rear_overhang_m=log.ego_rear_overhang_m,
+                           half_width_m=0.5 * log.ego_width_m)
+    frenet = np.column_stack([s, d, log.ego_heading_error_rad])
+    right, left = body_lateral_extent(frenet, body)
+    over_left = left - log.envelope_upper_m
+    over_right = log.envelope_lower_m - right
     violation = np.nanmax(np.concatenate([[0.0], np.where(np.isfinite(over_left), over_left, np.nan),
                                           np.where(np.isfinite(over_right), over_right, np.nan)]))
     speed_over = speed - log.envelope_speed_upper_mps

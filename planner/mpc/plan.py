@@ -67,6 +67,9 @@ class Plan:
 def body_lateral_extent(states: np.ndarray, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
     """Rightmost and leftmost lateral offset of the body's four corners, each shape (T,) [m].
 
+    ``states`` needs the columns (s, d, heading error); ``params`` anything with ``body_front_m``,
+    ``rear_overhang_m`` and ``half_width_m`` (a :class:`VehicleParams`).
+
     Uses the exact (not linearised) corner positions ``d + l sin(psi) +/- w cos(psi)`` for the
     front and rear bumper.
     """
