@@ -91,19 +91,56 @@ class Envelope:
         """True when no bound is crossed anywhere."""
         return not bool(self.crossed().any())
 
+    @property
+    def stacked_bounds(self) -> np.ndarray:
+        """The four bounds stacked, shape (4, K): lateral lower, lateral upper, speed lower,
+        speed upper (read-only)."""
+        return self._lookup()[0]
+
+    def bounds_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)).
+
+        Linear between knots, constant beyond the first and last knot; a position between two
+        knots takes an infinite bound if either knot has one (infinite bounds stay infinite).
+        One index search serves all four bounds; the per-envelope tables are built on first use.
+        """
+        values, finite, slope, infinite_rows = self._lookup()
+        knots = self.s_m
+        s = np.atleast_1d(np.asarray(s_m, dtype=float))
+        if knots.size == 1:
+            return np.repeat(values, s.size, axis=1)
+        idx = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, knots.size - 2)
+        t = np.clip((s - knots[idx]) / (knots[idx + 1] - knots[idx]), 0.0, 1.0)
+        out = finite[:, idx] + t * slope[:, idx]
+        for row in infinite_rows:
+            left, right = values[row, idx], values[row, idx + 1]
+            for sign in (np.inf, -np.inf):
+                out[row] = np.where(((left == sign) & (t < 1.0)) | ((right == sign) & (t > 0.0)),
+                                    sign, out[row])
+        return out
+
     def at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Bounds at positions ``s_m``: (lateral lower, lateral upper, speed lower, speed upper).
 
-        Linear between knots, constant beyond the first and last knot. Infinite bounds stay
-        infinite.
+        The rows of :meth:`bounds_at`.
         """
-        s = np.atleast_1d(np.asarray(s_m, dtype=float))
-        return (
-            _interp(s, self.s_m, self.lateral_lower_m),
-            _interp(s, self.s_m, self.lateral_upper_m),
-            _interp(s, self.s_m, self.speed_lower_mps),
-            _interp(s, self.s_m, self.speed_upper_mps),
-        )
+        out = self.bounds_at(s_m)
+        return out[0], out[1], out[2], out[3]
+
+    def _lookup(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
+        """(stacked values, values with infinities as 0, per-segment slopes, rows with an infinity)."""
+        cached = self.__dict__.get("_lookup_tables")
+        if cached is None:
+            values = np.vstack([self.lateral_lower_m, self.lateral_upper_m, self.speed_lower_mps,
+                                self.speed_upper_mps])
+            values.setflags(write=False)
+            finite = np.where(np.isfinite(values), values, 0.0)
+            slope = np.diff(finite, axis=1) if values.shape[1] > 1 else np.zeros((4, 1))
+            rows = tuple(int(i) for i in np.flatnonzero(~np.isfinite(values).all(axis=1)))
+            cached = (values, finite, slope, rows)
+            # A cache, not state: the dataclass is frozen and its arrays read-only.
+            object.__setattr__(self, "_lookup_tables", cached)
+        return cached
 
     def resample(self, s_m: np.ndarray) -> Envelope:
         """The same envelope evaluated on new knots."""
@@ -136,18 +173,3 @@ class Envelope:
         return cls(s_m=np.array([s_start_m, s_end_m]), lateral_lower_m=[-inf, -inf],
                    lateral_upper_m=[inf, inf], speed_lower_mps=[0.0, 0.0],
                    speed_upper_mps=[inf, inf], source=source)
-
-
-def _interp(s: np.ndarray, knots: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``np.interp`` that keeps infinite values infinite instead of producing NaN."""
-    if np.isfinite(values).all():
-        return np.interp(s, knots, values)
-    finite = np.where(np.isfinite(values), values, 0.0)
-    out = np.interp(s, knots, finite)
-    # A position takes an infinite bound if either neighbouring knot has one of that sign.
-    idx = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, knots.size - 1)
-    nxt = np.clip(idx + 1, 0, knots.size - 1)
-    for sign in (np.inf, -np.inf):
-        is_inf = (values[idx] == sign) | ((values[nxt] == sign) & (s > knots[idx]))
-        out = np.where(is_inf, sign, out)
-    return out

@@ -170,63 +170,10 @@ class _Pattern:
         return matrix, position
 
 
-@dataclass(frozen=True)
-class _StackedBounds:
-    """An envelope's four bound arrays prepared for fast look-ups."""
-
-    values: np.ndarray
-    """Bounds stacked, shape (4, K): lateral lower, lateral upper, speed lower, speed upper."""
-    padded: np.ndarray
-    """``values`` with the last knot repeated, shape (4, K+1), for ``reduceat``."""
-    finite: np.ndarray
-    """``values`` with infinities replaced by 0, shape (4, K)."""
-    slope: np.ndarray
-    """Per-segment differences of ``finite``, shape (4, max(K-1, 1))."""
-    infinite_rows: tuple[int, ...]
-    """Rows that contain an infinite bound."""
-
-
-_STACK_CACHE: dict[int, tuple[Envelope, _StackedBounds]] = {}
-
-
-def _stacked_bounds(envelope: Envelope) -> _StackedBounds:
-    """The envelope's bounds prepared for :func:`bounds_at`, cached for the latest envelope."""
-    cached = _STACK_CACHE.get(id(envelope))
-    if cached is not None and cached[0] is envelope:
-        return cached[1]
-    values = np.vstack([envelope.lateral_lower_m, envelope.lateral_upper_m,
-                        envelope.speed_lower_mps, envelope.speed_upper_mps])
-    finite = np.where(np.isfinite(values), values, 0.0)
-    slope = np.diff(finite, axis=1) if values.shape[1] > 1 else np.zeros((4, 1))
-    prepared = _StackedBounds(
-        values=values, padded=np.hstack([values, values[:, -1:]]), finite=finite, slope=slope,
-        infinite_rows=tuple(int(i) for i in np.flatnonzero(~np.isfinite(values).all(axis=1))),
-    )
-    _STACK_CACHE.clear()  # the closed loop uses one envelope at a time
-    _STACK_CACHE[id(envelope)] = (envelope, prepared)
-    return prepared
-
-
 def bounds_at(envelope: Envelope, s_m: np.ndarray) -> np.ndarray:
-    """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)).
-
-    Same rule as :meth:`constraints.Envelope.at` (linear between knots, held beyond the ends,
-    infinite where a neighbouring knot is infinite) with one index search for all four.
-    """
-    prepared = _stacked_bounds(envelope)
-    knots = envelope.s_m
-    s = np.asarray(s_m, float)
-    if knots.size == 1:
-        return np.repeat(prepared.values, s.size, axis=1)
-    idx = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, knots.size - 2)
-    t = np.clip((s - knots[idx]) / (knots[idx + 1] - knots[idx]), 0.0, 1.0)
-    out = prepared.finite[:, idx] + t * prepared.slope[:, idx]
-    for row in prepared.infinite_rows:
-        left, right = prepared.values[row, idx], prepared.values[row, idx + 1]
-        for sign in (np.inf, -np.inf):
-            out[row] = np.where((left == sign) & (t < 1.0) | (right == sign) & (t > 0.0), sign,
-                                out[row])
-    return out
+    """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)) (see
+    :meth:`constraints.Envelope.bounds_at`)."""
+    return envelope.bounds_at(s_m)
 
 
 def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front_m: float
@@ -251,7 +198,8 @@ def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front
     if has.any():
         # reduceat over the pairs (first, last) reduces values[first:last] at the even results;
         # the padded copy keeps ``last == K`` a valid index.
-        padded = _stacked_bounds(envelope).padded
+        values = envelope.stacked_bounds
+        padded = np.hstack([values, values[:, -1:]])
         pairs = np.empty(2 * count, dtype=np.intp)
         pairs[0::2], pairs[1::2] = first, last
         inner_lower = np.maximum.reduceat(padded[0::2], pairs, axis=1)[:, 0::2]
