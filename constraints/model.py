@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from scenarios import read_document
 from vehicle._validation import require_range
 from vehicle.errors import InvalidInputError, ModelFileError
 
@@ -288,14 +289,7 @@ class ScenarioModelSet:
     def load(cls, path: str | Path) -> ScenarioModelSet:
         """Read and validate a model file; raises :class:`ModelFileError` when it is unusable."""
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise ModelFileError(f"cannot read model file {path}: {error.strerror or error}") from error
-        try:
-            document = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as error:
-            raise ModelFileError(f"{path}: not valid JSON ({error})") from error
+        document = read_document(path, "model file", ModelFileError, fmt="json")
         return cls.from_dict(document, origin=str(path))
 
 

@@ -38,9 +38,7 @@ Network file format (JSON or TOML, see :func:`load_network`)::
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -50,6 +48,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from scenarios import read_document
 from vehicle.errors import InvalidInputError, ScenarioFileError
 
 __all__ = [
@@ -482,19 +481,7 @@ def load_network(path: str | Path) -> RoadNetwork:
         The file is missing, unparsable, or a field is wrong; the message names the file and field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ScenarioFileError(f"{path}: cannot read the network file ({error.strerror})") from None
-    try:
-        if path.suffix.lower() == ".toml":
-            data = tomllib.loads(text)
-        elif path.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            raise ScenarioFileError(f"{path}: a network file must end in .json or .toml")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as error:
-        raise ScenarioFileError(f"{path}: not valid {path.suffix[1:].upper()}: {error}") from None
+    data = read_document(path, "network file")
     return network_from_dict(data, path)
 
 

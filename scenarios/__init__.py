@@ -12,6 +12,7 @@ from scenarios.analysis import (
     paper_table1,
 )
 from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
+from scenarios.documents import read_document
 from scenarios.driver import DriverParams, SimulatedDriver
 from scenarios.episode import EpisodeRecord, drive_episode
 from scenarios.frames import from_hazard_frame, to_hazard_frame
@@ -83,6 +84,7 @@ __all__ = [
     "max_curvature_point_m",
     "paper_table1",
     "plot_profiles",
+    "read_document",
     "run_study",
     "save_scenario",
     "simulate_runs",

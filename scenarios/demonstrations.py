@@ -78,6 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
 from vehicle.errors import InvalidInputError, ModelFileError
@@ -457,12 +458,7 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
     """
     directory = Path(path)
     manifest_path = directory / "manifest.json"
-    try:
-        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ModelFileError(f"{manifest_path}: cannot read manifest: {error.strerror or error}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ModelFileError(f"{manifest_path}: not valid JSON: {error}") from None
+    manifest = read_document(manifest_path, "manifest", ModelFileError, fmt="json")
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
         raise ModelFileError(f"{manifest_path}: format must be {FORMAT_NAME!r}")
     if manifest.get("version") != FORMAT_VERSION:

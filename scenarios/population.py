@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.documents import read_document
 from scenarios.driver import DriverParams
 from vehicle.errors import InvalidInputError, ScenarioFileError
 
@@ -143,12 +144,7 @@ def load_population_config(path: str | os.PathLike) -> PopulationConfig:
         If the file cannot be read or parsed, or a table or field is wrong (naming file and field).
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ScenarioFileError(f"{path}: cannot read population config: {error.strerror or error}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioFileError(f"{path}: not valid TOML: {error}") from None
+    data = read_document(path, "population config", fmt="toml")
     return _config_from_dict(data, str(path))
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.demonstrations import Run
+from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import ScenarioSpec
 from vehicle.errors import InvalidInputError, ModelFileError
@@ -194,19 +195,13 @@ def import_rosbag_index(
     ModelFileError
         If a bag cannot be imported.
     """
-    import tomllib
 
     from scenarios.demonstrations import write_demonstrations
     from scenarios.spec import STUDY_SCENARIO_NAMES, load_scenario, study_scenario
     from vehicle.errors import ScenarioFileError
 
     index = Path(index_path)
-    try:
-        data = tomllib.loads(index.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ScenarioFileError(f"{index}: cannot read bag index: {error.strerror or error}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioFileError(f"{index}: not valid TOML: {error}") from None
+    data = read_document(index, "bag index", fmt="toml")
     topic_table = data.get("topics", {})
     allowed = {"ego_odometry", "hazard_pose", "pedestrian_pose"}
     if not isinstance(topic_table, dict) or set(topic_table) - allowed:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tomllib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -13,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from scenarios import _toml
+from scenarios.documents import read_document
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
 from vehicle._validation import require_range
@@ -374,17 +374,7 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
         (the message names the file and the field).
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".toml", ".json"):
-        raise ScenarioFileError(f"{path}: scenario files must end in .toml or .json, got {suffix!r}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ScenarioFileError(f"{path}: cannot read scenario file: {error.strerror or error}") from None
-    try:
-        data = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioFileError(f"{path}: not valid {suffix[1:].upper()}: {error}") from None
+    data = read_document(path, "scenario file")
     if not isinstance(data, dict):
         raise ScenarioFileError(f"{path}: top level must be a table/object, got {type(data).__name__}")
     return scenario_from_dict(data, path)
