@@ -49,10 +49,11 @@ def read_document(
     if fmt not in _PARSERS:
         raise error(f"{path}: a {what} must end in .toml or .json, got {path.suffix!r}")
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as failure:
         raise error(f"{path}: cannot read {what}: {failure.strerror or failure}") from None
     try:
-        return _PARSERS[fmt](text)
+        # Decoding belongs to parsing: a truncated or binary file is "not valid", not unreadable.
+        return _PARSERS[fmt](raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as failure:
         raise error(f"{path}: not valid {fmt.upper()}: {failure}") from None
