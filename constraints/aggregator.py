@@ -31,8 +31,8 @@ import numpy as np
 
 from constraints.envelope import Envelope, EnvelopeFlag
 from scenarios import LaneGeometry
+from vehicle import InvalidInputError
 from vehicle._validation import require_finite, require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "RoadLayout",
            "repair_envelope"]

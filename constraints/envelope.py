@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 __all__ = ["Envelope", "EnvelopeFlag"]
 

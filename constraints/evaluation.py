@@ -29,8 +29,8 @@ from constraints._hazard_geometry import hazard_side_sign
 from constraints.model import ScenarioModelSet
 from constraints.training import TrainingSettings, train_models
 from scenarios import to_hazard_frame
+from vehicle import InvalidInputError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["BinnedEnvelopeModel", "EnvelopeScore", "LeaveOneDriverOutResult", "format_evaluation",
            "leave_one_driver_out"]

@@ -43,8 +43,8 @@ from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import hand_over
+from vehicle import InvalidInputError
 from vehicle._validation import require_finite, require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice"]
 

@@ -26,8 +26,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from scenarios import read_document
+from vehicle import InvalidInputError, ModelFileError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError, ModelFileError
 
 __all__ = ["MODEL_FILE_FORMAT", "MODEL_FILE_VERSION", "ScenarioModel", "ScenarioModelSet", "default_models"]
 

@@ -20,7 +20,7 @@ from constraints.generator import EnvelopeGenerator, GeneratorSettings
 from constraints.generators import standard_aggregator
 from constraints.model import ScenarioModelSet
 from scenarios import to_hazard_frame
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 __all__ = ["plot_envelope_figure"]
 

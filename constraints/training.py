@@ -34,9 +34,8 @@ from constraints.alignment import cluster_keyframes
 from constraints.keyframes import KeyframeSettings, extract_keyframes
 from constraints.model import ScenarioModel, ScenarioModelSet
 from scenarios import to_hazard_frame
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
 
 __all__ = ["TrainingSettings", "train_models", "train_scenario_model"]
 

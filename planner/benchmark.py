@@ -47,7 +47,7 @@ from scenarios import (
     ScenarioSpec,
     study_scenario,
 )
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 __all__ = [
     "FAMILIES",

@@ -29,9 +29,8 @@ import shapely
 
 from planner.episode_log import EpisodeLog
 from scenarios import ScenarioSpec, World, ego_footprint
-from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
+from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["ClosedLoopSettings", "Policy", "PolicyStep", "run_episode"]
 

@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from vehicle.errors import InvalidInputError, PlannerError
+from vehicle import InvalidInputError, PlannerError
 
 __all__ = ["EGO_COLUMNS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from planner.mpc import body_lateral_extent
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 __all__ = [
     "CYCLE_HISTOGRAM_EDGES_MS",

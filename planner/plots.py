@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from planner.episode_log import EpisodeLog
-from vehicle.errors import PlannerError
+from vehicle import PlannerError
 
 __all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_policy_comparison"]
 

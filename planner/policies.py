@@ -39,9 +39,8 @@ from constraints import (
 from planner.closed_loop import PolicyStep
 from planner.stack import Planner, PlannerSettings
 from scenarios import ScenarioSpec, SimulatedDriver, default_population_config, draw_population
-from vehicle import VehicleParams
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["POLICY_NAMES", "HumanPolicy", "InsetRoadLimits", "PlannerPolicy", "default_generators",
            "make_policy"]

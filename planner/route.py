@@ -49,7 +49,7 @@ import networkx as nx
 import numpy as np
 
 from scenarios import read_document
-from vehicle.errors import InvalidInputError, ScenarioFileError
+from vehicle import InvalidInputError, ScenarioFileError
 
 __all__ = [
     "HAZARD_FOOTPRINTS_M",

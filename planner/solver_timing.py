@@ -18,17 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from constraints.envelope import Envelope
+from constraints import Envelope
 from planner.mpc.backends import available_backends, exact_qp_solution
 from planner.mpc.controller import MpcController
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import envelope_violation
 from planner.mpc.qp import QpData, corridor_over_body
 from planner.mpc.settings import MpcSettings
-from vehicle.bicycle import KinematicBicycle
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
-from vehicle.simulation import Plant, PlantSettings
+from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 __all__ = [
     "NMPC_VARIANT",

@@ -31,9 +31,8 @@ import numpy as np
 
 from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout
 from planner.mpc import MpcController, MpcSettings, Plan
-from vehicle import VehicleParams
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_finite_array, require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
 

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from vehicle.errors import InvalidInputError, PlannerError
+from vehicle import InvalidInputError, PlannerError
 
 __all__ = [
     "TIMING_FIELDS",

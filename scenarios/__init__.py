@@ -35,6 +35,7 @@ from scenarios.spec import (
     study_scenario,
 )
 from scenarios.study import SIMULATED_NOTE, StudyProtocol, StudyResult, run_study, simulate_runs
+from scenarios.timing import StudyTiming, format_study_timing, time_study
 from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
 
 __all__ = [
@@ -65,6 +66,7 @@ __all__ = [
     "StudyAnalysis",
     "StudyProtocol",
     "StudyResult",
+    "StudyTiming",
     "TestResult",
     "World",
     "analyze_demonstrations",
@@ -74,6 +76,7 @@ __all__ = [
     "drive_episode",
     "ego_footprint",
     "estimate_onset_distance_m",
+    "format_study_timing",
     "from_hazard_frame",
     "hazard_lateral_offset_m",
     "import_rosbag",
@@ -89,6 +92,7 @@ __all__ = [
     "save_scenario",
     "simulate_runs",
     "study_scenario",
+    "time_study",
     "to_hazard_frame",
     "write_demonstrations",
     "write_report",

@@ -49,8 +49,8 @@ from scipy import interpolate, stats
 
 from scenarios.demonstrations import DemonstrationSet, Run
 from scenarios.road import SUB_LANE_WIDTH_M
+from vehicle import InvalidInputError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = [
     "INDEPENDENT_VARIABLES",

@@ -81,7 +81,7 @@ import numpy as np
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
-from vehicle.errors import InvalidInputError, ModelFileError
+from vehicle import InvalidInputError, ModelFileError
 
 __all__ = [
     "FORMAT_NAME",

@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from vehicle.errors import PlannerError, ScenarioFileError
+from vehicle import PlannerError, ScenarioFileError
 
 __all__ = ["read_document"]
 

@@ -32,9 +32,8 @@ from scenarios.objects import Hazard
 from scenarios.road import Road
 from scenarios.spec import ScenarioSpec
 from scenarios.world import ObservedObject
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
 
 __all__ = ["DriverParams", "SimulatedDriver", "hazard_size_index"]
 

@@ -9,9 +9,7 @@ import numpy as np
 from scenarios.driver import DriverParams, SimulatedDriver
 from scenarios.spec import ScenarioSpec
 from scenarios.world import World
-from vehicle.bicycle import KinematicBicycle
-from vehicle.params import VehicleParams
-from vehicle.simulation import Plant, PlantSettings
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 __all__ = ["EpisodeRecord", "drive_episode"]
 

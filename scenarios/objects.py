@@ -12,8 +12,8 @@ import numpy as np
 import shapely
 
 from scenarios.road import Road
+from vehicle import InvalidInputError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = [
     "HAZARD_SIZES_M",

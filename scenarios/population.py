@@ -20,7 +20,7 @@ import numpy as np
 
 from scenarios.documents import read_document
 from scenarios.driver import DriverParams
-from vehicle.errors import InvalidInputError, ScenarioFileError
+from vehicle import InvalidInputError, ScenarioFileError
 
 __all__ = [
     "DEFAULT_POPULATION_FILE",

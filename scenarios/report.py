@@ -9,7 +9,7 @@ from pathlib import Path
 
 from scenarios.analysis import StudyAnalysis, paper_table1
 from scenarios.spec import STUDY_SCENARIO_NAMES
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 __all__ = ["plot_profiles", "write_report"]
 

@@ -23,7 +23,7 @@ from scenarios.demonstrations import Run
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import ScenarioSpec
-from vehicle.errors import InvalidInputError, ModelFileError
+from vehicle import InvalidInputError, ModelFileError
 
 __all__ = ["RosTopics", "import_rosbag", "import_rosbag_index"]
 
@@ -198,7 +198,7 @@ def import_rosbag_index(
 
     from scenarios.demonstrations import write_demonstrations
     from scenarios.spec import STUDY_SCENARIO_NAMES, load_scenario, study_scenario
-    from vehicle.errors import ScenarioFileError
+    from vehicle import ScenarioFileError
 
     index = Path(index_path)
     data = read_document(index, "bag index", fmt="toml")

@@ -15,8 +15,8 @@ from scenarios import _toml
 from scenarios.documents import read_document
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
+from vehicle import InvalidInputError, ScenarioFileError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError, ScenarioFileError
 
 __all__ = [
     "STUDY_SCENARIO_NAMES",

@@ -25,9 +25,8 @@ from scenarios.population import (
     load_population_config,
 )
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
 
 __all__ = ["SIMULATED_NOTE", "StudyProtocol", "StudyResult", "run_study", "simulate_runs"]
 

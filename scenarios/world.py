@@ -18,9 +18,8 @@ import shapely
 
 from scenarios.objects import rectangle_footprint
 from scenarios.spec import ScenarioSpec
+from vehicle import InvalidInputError, VehicleParams
 from vehicle._validation import require_finite_array, require_range
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
 
 __all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
 

@@ -12,6 +12,7 @@ from vehicle.errors import (
 )
 from vehicle.params import VehicleParams
 from vehicle.simulation import Plant, PlantSettings, SimulationResult, simulate
+from vehicle.timing import VehicleTiming, format_vehicle_timing, time_vehicle_model
 
 __all__ = [
     "CartesianState",
@@ -28,7 +29,10 @@ __all__ = [
     "SimulationResult",
     "SolverError",
     "VehicleParams",
+    "VehicleTiming",
     "euler_step",
+    "format_vehicle_timing",
     "rk4_step",
     "simulate",
+    "time_vehicle_model",
 ]

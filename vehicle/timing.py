@@ -12,7 +12,7 @@ from vehicle.bicycle import KinematicBicycle
 from vehicle.params import VehicleParams
 from vehicle.simulation import Plant, PlantSettings
 
-__all__ = ["VehicleTiming", "time_vehicle_model"]
+__all__ = ["VehicleTiming", "format_vehicle_timing", "time_vehicle_model"]
 
 
 @dataclass(frozen=True)

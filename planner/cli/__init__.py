@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from vehicle.errors import PlannerError
+from vehicle import PlannerError
 
 __all__ = ["build_parser", "main"]
 

@@ -20,9 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from scenarios.analysis import analyze_demonstrations
-    from scenarios.demonstrations import load_demonstrations
-    from scenarios.report import write_report
+    from scenarios import analyze_demonstrations, load_demonstrations, write_report
 
     data = load_demonstrations(args.dataset)
     analysis = analyze_demonstrations(data)

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_vehicle(args: argparse.Namespace) -> int:
-    from vehicle.timing import format_vehicle_timing, time_vehicle_model
+    from vehicle import format_vehicle_timing, time_vehicle_model
 
     print(format_vehicle_timing(time_vehicle_model(calls=args.calls)))
     return 0

@@ -27,7 +27,7 @@ def _dataset(data_dir: str | None):  # type: ignore[no-untyped-def]
         from scenarios import load_demonstrations
 
         return load_demonstrations(data_dir)
-    from scenarios.study import run_study
+    from scenarios import run_study
 
     print("simulating the default study (24 drivers, seed 0) in memory ...")
     return [run for run in run_study(None).runs if run.good]

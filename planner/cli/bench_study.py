@@ -15,7 +15,7 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from scenarios.timing import format_study_timing, time_study
+    from scenarios import format_study_timing, time_study
 
     print(format_study_timing(time_study(args.drivers, args.seed, plots=not args.no_plots)))
     return 0

@@ -30,11 +30,8 @@ def _run(args: argparse.Namespace) -> int:
 
     from constraints import train_models
     from planner.benchmark import run_closed_loop_benchmark
-    from scenarios.analysis import analyze_demonstrations
-    from scenarios.demonstrations import load_demonstrations
-    from scenarios.report import write_report
-    from scenarios.study import run_study
-    from vehicle.errors import InvalidInputError
+    from scenarios import analyze_demonstrations, load_demonstrations, run_study, write_report
+    from vehicle import InvalidInputError
 
     if args.episodes < 1 or args.drivers < 1:
         raise InvalidInputError("--episodes and --drivers must be positive integers")

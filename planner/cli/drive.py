@@ -31,7 +31,7 @@ def resolve_scenario(text: str) -> object:
 
     from planner.benchmark import FAMILIES, family_scenario
     from scenarios import load_scenario
-    from vehicle.errors import InvalidInputError
+    from vehicle import InvalidInputError
 
     family, _, variation = text.partition(":")
     if family in FAMILIES:
@@ -56,7 +56,7 @@ def _run(args: argparse.Namespace) -> int:
     from planner.metrics import episode_metrics
     from planner.plots import animate_episode, plot_episode
     from planner.policies import make_policy
-    from vehicle.errors import InvalidInputError
+    from vehicle import InvalidInputError
 
     if args.seed < 0:
         raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")

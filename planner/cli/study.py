@@ -33,12 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from scenarios.study import run_study
-    from vehicle.errors import InvalidInputError
+    from scenarios import run_study
+    from vehicle import InvalidInputError
 
     if args.from_bags is not None:
-        from scenarios.demonstrations import load_demonstrations
-        from scenarios.rosbag_import import import_rosbag_index
+        from scenarios import import_rosbag_index, load_demonstrations
 
         if args.config is not None:
             raise InvalidInputError(

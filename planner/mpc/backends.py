@@ -22,7 +22,7 @@ import scipy.sparse as sp
 
 from planner.mpc.qp import QpData
 from planner.mpc.settings import MpcSettings
-from vehicle.errors import InvalidInputError, SolverError
+from vehicle import InvalidInputError, SolverError
 
 __all__ = [
     "SOLVER_BACKENDS",

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from constraints.envelope import Envelope, EnvelopeFlag
+from constraints import Envelope, EnvelopeFlag
 from planner.mpc.backends import (
     SOLVER_BACKENDS,
     QpBackend,
@@ -18,10 +18,8 @@ from planner.mpc.backends import (
 from planner.mpc.plan import Plan, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
+from vehicle import InvalidInputError, KinematicBicycle, VehicleParams
 from vehicle._validation import require_finite_array, require_range
-from vehicle.bicycle import KinematicBicycle
-from vehicle.errors import InvalidInputError
-from vehicle.params import VehicleParams
 
 __all__ = ["MpcController", "limited_rollout", "repair_envelope"]
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from constraints.envelope import Envelope
+from constraints import Envelope
 from planner.mpc.qp import corridor_over_body
-from vehicle.params import VehicleParams
+from vehicle import VehicleParams
 
 __all__ = ["Plan", "body_lateral_extent", "envelope_violation"]
 

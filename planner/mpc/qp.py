@@ -39,10 +39,9 @@ import control
 import numpy as np
 import scipy.sparse as sp
 
-from constraints.envelope import Envelope
+from constraints import Envelope
 from planner.mpc.settings import MpcSettings
-from vehicle.bicycle import KinematicBicycle
-from vehicle.params import VehicleParams
+from vehicle import KinematicBicycle, VehicleParams
 
 __all__ = ["MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from vehicle import InvalidInputError
 from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
 
 __all__ = ["LateralReference", "MpcSettings"]
 

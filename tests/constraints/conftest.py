@@ -107,6 +107,6 @@ def study_runs() -> list[SyntheticRun]:
 
 @pytest.fixture(scope="session")
 def trained(study_runs):
-    from constraints.training import train_models
+    from constraints import train_models
 
     return train_models(study_runs)

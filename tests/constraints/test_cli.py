@@ -13,7 +13,7 @@ from scenarios import Hazard, save_scenario, study_scenario
 
 @pytest.fixture(scope="module")
 def small_study(tmp_path_factory):
-    from scenarios.study import run_study
+    from scenarios import run_study
 
     out = tmp_path_factory.mktemp("study") / "data"
     run_study(out, n_drivers=3, seed=3)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from constraints.evaluation import BinnedEnvelopeModel, format_evaluation, leave_one_driver_out
+from constraints import BinnedEnvelopeModel, format_evaluation, leave_one_driver_out
 from constraints.timing import benchmark_hazards, format_envelope_timing, time_envelope_pipeline
 from vehicle import InvalidInputError
 

@@ -9,12 +9,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner.benchmark import FAMILIES, family_scenario
-from planner.closed_loop import ClosedLoopSettings, run_episode
-from planner.episode_log import EGO_COLUMNS, OBJECT_COLUMNS, write_episode_log
-from planner.metrics import episode_metrics
-from planner.policies import HumanPolicy, PlannerPolicy, make_policy
-from vehicle.errors import InvalidInputError
+from planner import (
+    EGO_COLUMNS,
+    FAMILIES,
+    OBJECT_COLUMNS,
+    ClosedLoopSettings,
+    HumanPolicy,
+    PlannerPolicy,
+    episode_metrics,
+    family_scenario,
+    make_policy,
+    run_episode,
+    write_episode_log,
+)
+from vehicle import InvalidInputError
 
 SHORT = ClosedLoopSettings(max_duration_s=6.0)
 

@@ -9,8 +9,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from planner.route import RoadNetwork, Street, default_network, load_network
-from vehicle.errors import InvalidInputError, ScenarioFileError
+from planner import RoadNetwork, Street, default_network, load_network
+from vehicle import InvalidInputError, ScenarioFileError
 
 
 def _minimal(tmp_path, **street):

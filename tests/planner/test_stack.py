@@ -8,19 +8,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from constraints import ConstraintContext, Envelope, RoadLayout
-from constraints.emergency import EmergencyGenerator, PedestrianObservation
-from constraints.rule_based import (
+from constraints import (
+    ConstraintContext,
+    EmergencyGenerator,
+    Envelope,
     OcclusionSpeedLimitGenerator,
     OcclusionSpeedLimitSettings,
+    PedestrianObservation,
+    RoadLayout,
     stopping_speed_limit_mps,
 )
-from planner.mpc import MpcSettings
-from planner.policies import default_generators
-from planner.stack import PerceivedHazard, Planner, PlannerSettings
+from planner import MpcSettings, PerceivedHazard, Planner, PlannerSettings, default_generators
 from scenarios import ObservedObject, study_scenario
-from vehicle import VehicleParams
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError, VehicleParams
 
 PARAMS = VehicleParams()
 
@@ -133,7 +133,7 @@ def test_only_hazards_next_to_the_ego_lane_shape_learned_envelopes():
 
 
 def test_inset_road_limits_keep_the_body_off_the_curb_line():
-    from planner.policies import InsetRoadLimits
+    from planner import InsetRoadLimits
 
     env = InsetRoadLimits(0.15).generate(_context())
     assert env.lateral_lower_m[0] == pytest.approx(-1.75 + 0.15)

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from planner.sweep import EpisodeSpec, read_records, run_sweep
-from vehicle.errors import InvalidInputError
+from planner import EpisodeSpec, read_records, run_sweep
+from vehicle import InvalidInputError
 
 
 def toy_episode(spec: EpisodeSpec) -> dict:
@@ -82,8 +82,7 @@ def test_dask_cluster_run_equals_local_run(tmp_path):
     """The same benchmark episodes on a real distributed.LocalCluster give the local records."""
     from distributed import LocalCluster
 
-    from planner.benchmark import run_benchmark_episode
-    from planner.sweep import TIMING_FIELDS
+    from planner import TIMING_FIELDS, run_benchmark_episode
 
     # Human-driven episodes: the planner's determinism is covered by the closed-loop tests, and
     # a planner episode would make the worker build (JIT-compile) the MPC first.

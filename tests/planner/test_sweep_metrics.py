@@ -15,7 +15,7 @@ from planner.metrics import (
     summarize_by_policy,
     wilson_interval,
 )
-from vehicle.errors import InvalidInputError
+from vehicle import InvalidInputError
 
 
 @settings(max_examples=60, deadline=None)
