@@ -1,14 +1,246 @@
-"""Closed-loop benchmark of the four policies on identical episodes.
+"""Closed-loop episodes: a policy drives the plant through a scenario's world at 10 Hz.
 
-Run: ``python benchmarks/closed_loop.py [--episodes 500] [--out DIR] [--executor dask --address HOST:PORT]``
-(same as ``preempt bench closed-loop``).
+Each control period:
+
+1. the world reports what the ego can see from its current pose (hidden pedestrians are not
+   reported, so no policy can react to them); with ``perception_latency_s`` the policy gets
+   the report of that many seconds ago;
+2. the episode ends on a collision (pedestrian, hazard, oncoming car, road boundary), when the
+   rear axle passes the scenario's ``end_s_m`` (the goal), or at the time-out;
+3. the policy turns the ego state and the visible objects into a command, timed as the
+   planner's cycle time;
+4. the world advances (pedestrians walk out when their trigger fires), then the plant applies
+   the command: :class:`vehicle.Plant` with actuator saturation and the optional input delay.
+
+Everything random is drawn from the episode's seed (the world's pedestrian draws and the
+policy's own generator), so an episode is reproducible bit for bit.
 """
 
 from __future__ import annotations
 
-import sys
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-from planner.cli import main
+import numpy as np
+import shapely
 
-if __name__ == "__main__":
-    sys.exit(main(["bench", "closed-loop", *sys.argv[1:]]))
+from benchmarks.episode_log import EpisodeLog
+from common import InvalidInputError
+from common.validation import require_range
+from scenarios import ScenarioSpec, World, ego_footprint
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+__all__ = ["ClosedLoopSettings", "Policy", "PolicyStep", "run_episode"]
+
+
+@dataclass(frozen=True)
+class PolicyStep:
+    """What a policy returns for one control period."""
+
+    command: np.ndarray
+    """Acceleration [m/s^2] and steering rate [rad/s], shape (2,)."""
+    envelope_bounds: tuple[float, float, float] = (-math.inf, math.inf, math.inf)
+    """Aggregated envelope at the ego's s: body corridor lower, upper [m], speed upper [m/s]."""
+    fallback: bool = False
+    """True when the low level returned its fallback plan."""
+    uses_planner: bool = True
+    """False for policies without a planner (the simulated human); their cycle time is not logged."""
+    detail: Any = None
+    """The policy's full result (e.g. :class:`planner.PlannerResult`), for inspection."""
+
+
+class Policy(Protocol):
+    """A driving policy: anything that maps the ego state and what it sees to a command."""
+
+    name: str
+    """Policy label used in records."""
+
+    def reset(self, spec: ScenarioSpec, seed: int) -> None:
+        """Prepare for a new episode on ``spec``."""
+
+    def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
+        """The command for the Cartesian ego state and the currently visible objects."""
+
+
+@dataclass(frozen=True)
+class ClosedLoopSettings:
+    """How an episode is simulated."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    """The ego vehicle."""
+    dt_s: float = 0.1
+    """Control period (the planner's 10 Hz) [s]."""
+    substeps: int = 4
+    """Plant RK4 sub-steps per control period."""
+    input_delay_s: float = 0.0
+    """Actuator dead time [s] (whole control periods)."""
+    steering_lag_s: float = 0.0
+    """First-order steering lag of the plant [s]."""
+    perception_latency_s: float = 0.0
+    """Age of what the policy is told it sees [s] (whole control periods): objects reach the
+    policy this long after they are in line of sight (detection and tracking time)."""
+    max_duration_s: float | None = None
+    """Time-out [s]; None uses the scenario's ``max_duration_s``."""
+    keep_details: bool = False
+    """Keep every policy result (plans, envelopes) in ``EpisodeLog.extra["steps"]`` (memory!)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.vehicle, VehicleParams):
+            raise InvalidInputError(f"vehicle must be VehicleParams, got {type(self.vehicle).__name__}")
+        require_range("dt_s", self.dt_s, 0.0, 1.0, unit="s")
+        if self.max_duration_s is not None:
+            require_range("max_duration_s", self.max_duration_s, 0.0, 3600.0, unit="s")
+        require_range("perception_latency_s", self.perception_latency_s, 0.0, 5.0, low_inclusive=True,
+                      unit="s")
+        PlantSettings(self.dt_s, self.substeps, self.steering_lag_s, self.input_delay_s)
+
+
+def _start_state(spec: ScenarioSpec) -> np.ndarray:
+    path = spec.road.reference_path
+    x, y = path.to_cartesian(spec.ego_start_s_m, spec.ego_start_d_m)
+    return np.array([float(x), float(y), float(path.heading(spec.ego_start_s_m)),
+                     spec.ego_start_speed_mps, 0.0])
+
+
+def _frenet(spec: ScenarioSpec, state: np.ndarray) -> np.ndarray:
+    path = spec.road.reference_path
+    s, d = path.to_frenet(state[0], state[1])
+    s = float(s)
+    err = (float(state[2]) - float(path.heading(s)) + math.pi) % (2 * math.pi) - math.pi
+    return np.array([s, float(d), err, state[3], state[4]])
+
+
+def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
+                settings: ClosedLoopSettings | None = None) -> EpisodeLog:
+    """Simulate one episode and return its full log.
+
+    Parameters
+    ----------
+    spec
+        The scenario (road, hazards, pedestrians, oncoming traffic, ego start, goal).
+    policy
+        The driving policy; :meth:`Policy.reset` is called first.
+    seed
+        Seed of the episode's random draws.
+    settings
+        Plant and loop settings.
+    """
+    st = settings if settings is not None else ClosedLoopSettings()
+    params = st.vehicle
+    world = World(spec, seed=seed, vehicle_params=params)
+    plant = Plant(KinematicBicycle(params, "cartesian"), _start_state(spec),
+                  PlantSettings(st.dt_s, st.substeps, st.steering_lag_s, st.input_delay_s))
+    policy.reset(spec, seed)
+    duration = st.max_duration_s if st.max_duration_s is not None else spec.max_duration_s
+    max_steps = math.ceil(duration / st.dt_s)
+    road = spec.road
+    path = road.reference_path
+    n_ped = len(spec.pedestrians)
+    ped_radius = [p.radius_m for p in spec.pedestrians]
+
+    times, states, frenet, inputs, bounds, cycles, fallbacks = [], [], [], [], [], [], []
+    obj_cols: dict[str, list[Any]] = {k: [] for k in ("step", "object_id", "kind", "x_m", "y_m",
+                                                      "heading_rad", "length_m", "width_m", "visible")}
+    details: list[Any] = []
+    hazard_rows = []
+    for i, h in enumerate(spec.hazards):
+        hx, hy = path.to_cartesian(h.s_m, h.d_m)
+        hazard_rows.append((f"hazard-{i}", h.kind, float(hx), float(hy), float(path.heading(h.s_m)),
+                            h.length_m, h.width_m))
+    outcome, collision = "timeout", None
+    min_ped_dist, min_ttc = math.inf, math.inf
+    state = plant.state.copy()
+    latency_steps = round(st.perception_latency_s / st.dt_s)
+    perceived: deque[list[Any]] = deque(maxlen=latency_steps + 1)
+    for step in range(max_steps + 1):
+        t_s = step * st.dt_s
+        fr = _frenet(spec, state)
+        visible = world.visible_objects(state)
+        seen = {(o.kind, o.index) for o in visible}
+        # Log the world as it is at this sample.
+        for row in hazard_rows:
+            _append_object(obj_cols, step, *row, visible=("hazard", int(row[0].split("-")[1])) in seen)
+        body = ego_footprint(state, params) if n_ped else None
+        for i in range(n_ped):
+            px, py = world.pedestrian_xy(i)
+            _append_object(obj_cols, step, f"pedestrian-{i}", "pedestrian", px, py, 0.0,
+                           2 * ped_radius[i], 2 * ped_radius[i], visible=("pedestrian", i) in seen)
+            gap = float(shapely.distance(body, shapely.Point(px, py))) - ped_radius[i]
+            min_ped_dist = min(min_ped_dist, max(gap, 0.0))
+        for i, car in enumerate(spec.oncoming):
+            cs, cd = world.oncoming_sd(i)
+            cx, cy = path.to_cartesian(cs, cd)
+            _append_object(obj_cols, step, f"oncoming-{i}", "oncoming", float(cx), float(cy),
+                           float(path.heading(cs)) + math.pi, car.length_m, car.width_m,
+                           visible=("oncoming", i) in seen)
+        for obj in visible:
+            if obj.kind == "pedestrian":
+                ttc = _time_to_collision(fr, obj, params)
+                min_ttc = min(min_ttc, ttc)
+        times.append(t_s)
+        states.append(state.copy())
+        frenet.append(fr)
+        hit = world.collision(state, params)
+        if hit is not None:
+            outcome, collision = "collision", hit
+        elif fr[0] >= spec.end_s_m:
+            outcome = "goal"
+        if hit is not None or fr[0] >= spec.end_s_m or step == max_steps:
+            inputs.append(np.zeros(2))
+            bounds.append((math.nan, math.nan, math.nan))
+            cycles.append(math.nan)
+            fallbacks.append(False)
+            break
+        t0 = time.perf_counter()
+        perceived.append(visible)
+        # The oldest report in the window; parked hazards are reported from the first step on.
+        result = policy.act(state, perceived[0], t_s)
+        cycle = time.perf_counter() - t0
+        cycles.append(cycle if result.uses_planner else math.nan)
+        bounds.append(result.envelope_bounds)
+        fallbacks.append(result.fallback)
+        if st.keep_details:
+            details.append(result.detail)
+        world.step(state, st.dt_s)
+        state = plant.step(np.asarray(result.command, dtype=float))
+        inputs.append(plant.last_applied.copy())
+
+    return EpisodeLog(
+        scenario=spec.name, policy=getattr(policy, "name", type(policy).__name__), seed=int(seed),
+        times_s=np.asarray(times), ego_states=np.asarray(states), ego_frenet=np.asarray(frenet),
+        applied_inputs=np.asarray(inputs).reshape(-1, 2), envelope_bounds=np.asarray(bounds, float),
+        cycle_times_s=np.asarray(cycles, float), fallback_flags=np.asarray(fallbacks, bool),
+        objects={k: np.asarray(v) for k, v in obj_cols.items()}, outcome=outcome, collision=collision,
+        pedestrian_emerged=world.pedestrian_emerged, ego_length_m=params.length_m,
+        ego_width_m=params.width_m, ego_rear_overhang_m=params.rear_overhang_m,
+        wheelbase_m=params.wheelbase_m,
+        hazard_s_m=np.array([h.s_m for h in spec.hazards]),
+        hazard_d_m=np.array([h.d_m for h in spec.hazards]),
+        min_pedestrian_distance_m=min_ped_dist, min_ttc_s=min_ttc,
+        extra={"steps": details} if st.keep_details else {},
+    )
+
+
+def _append_object(cols: dict[str, list[Any]], step: int, object_id: str, kind: str, x: float, y: float,
+                   heading: float, length: float, width: float, visible: bool) -> None:
+    for key, value in (("step", step), ("object_id", object_id), ("kind", kind), ("x_m", x), ("y_m", y),
+                       ("heading_rad", heading), ("length_m", length), ("width_m", width),
+                       ("visible", int(visible))):
+        cols[key].append(value)
+
+
+def _time_to_collision(ego_frenet: np.ndarray, obj: Any, params: VehicleParams) -> float:
+    """Time until the front bumper reaches a pedestrian standing in the body's lateral span [s].
+
+    The span is the body's half width plus the pedestrian's radius around the ego's ``d``; a
+    pedestrian outside it, behind the bumper, or an ego at standstill gives ``inf``.
+    """
+    s, d, speed = ego_frenet[0], ego_frenet[1], ego_frenet[3]
+    gap = obj.s_m - 0.5 * obj.length_m - (s + params.body_front_m)
+    in_path = abs(obj.d_m - d) <= params.half_width_m + 0.5 * obj.width_m
+    if not in_path or gap < 0.0 or speed <= 0.05:
+        return math.inf
+    return float(gap / speed)

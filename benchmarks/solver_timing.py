@@ -1,14 +1,359 @@
-"""MPC cycle time per QP backend against the IPOPT NMPC and a setup-every-cycle OSQP.
+"""Solver-timing benchmark: the MPC's backends side by side in a closed loop past a parked hazard.
 
-Run: ``python benchmarks/solver_timing.py [--horizons 25 50 100 200] [--steps 200] [--out DIR]``
-(same as ``preempt bench solver``); writes ``DIR/solver_timing.csv`` and ``DIR/solver_timing.png``.
+For each horizon length, every QP backend, the IPOPT nonlinear MPC and the setup-every-cycle
+OSQP variant drive the same 200-step closed loop (the plant is the Frenet kinematic bicycle
+behind saturating actuators) through an envelope that narrows around a hazard parked on the
+right. Per run it records the per-cycle time (linearise + assemble + solve), the solver's own
+time, iterations, the closed-loop cost, the largest envelope violation, and how far each plan
+is from an exact solve of the same QP.
 """
 
 from __future__ import annotations
 
-import sys
+import csv
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
-from planner.cli import main
+import numpy as np
 
-if __name__ == "__main__":
-    sys.exit(main(["bench", "solver", *sys.argv[1:]]))
+from common import InvalidInputError
+from constraints import Envelope
+from planner.mpc.backends import available_backends, exact_qp_solution
+from planner.mpc.controller import MpcController
+from planner.mpc.nmpc import NonlinearMpc
+from planner.mpc.plan import envelope_violation
+from planner.mpc.qp import QpData, corridor_over_body
+from planner.mpc.settings import MpcSettings
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+__all__ = [
+    "NMPC_VARIANT",
+    "SolverTimingRow",
+    "benchmark_curvature",
+    "format_solver_timing",
+    "hazard_envelope",
+    "run_solver_timing",
+    "time_variant",
+    "time_variants",
+    "write_solver_timing_csv",
+    "write_solver_timing_plot",
+]
+
+NMPC_VARIANT = "casadi-ipopt-nmpc"
+"""Name of the nonlinear-MPC variant in the benchmark table."""
+
+
+@dataclass(frozen=True)
+class SolverTimingRow:
+    """One variant at one horizon length."""
+
+    variant: str
+    """Backend name, or :data:`NMPC_VARIANT`."""
+    horizon_steps: int
+    """Horizon N."""
+    cycle_median_ms: float
+    """Median per-cycle time (linearise + assemble + solve) [ms]."""
+    cycle_p95_ms: float
+    """95th percentile per-cycle time [ms]."""
+    cycle_p99_ms: float
+    """99th percentile per-cycle time [ms]."""
+    cycle_max_ms: float
+    """Largest per-cycle time [ms]."""
+    cpu_median_ms: float
+    """Median per-cycle CPU time of the process [ms]: unlike wall time, not inflated when other
+    programs preempt this one."""
+    cpu_p99_ms: float
+    """99th percentile per-cycle CPU time [ms]."""
+    solver_median_ms: float
+    """Median of the solver's own solve time [ms]."""
+    iterations_median: float
+    """Median solver iterations per cycle (-1 if not reported)."""
+    iterations_max: int
+    """Most solver iterations in a cycle (-1 if not reported)."""
+    closed_loop_cost: float
+    """Stage cost summed over the executed closed loop (same weights as the MPC)."""
+    max_violation_cm: float
+    """Largest closed-loop distance of the body outside the corridor [cm]."""
+    max_exact_distance_cm: float
+    """Largest lateral distance between a plan and the exact solve of its QP [cm] (NaN for the NMPC)."""
+    fallbacks: int
+    """Cycles in which the solver failed and a fallback plan was used."""
+
+
+def benchmark_curvature(s_m: np.ndarray | float) -> np.ndarray:
+    """Curvature of the benchmark road: a gentle S-bend, at most 2e-3 1/m (500 m radius) [1/m]."""
+    return 2e-3 * np.sin(2.0 * np.pi * np.asarray(s_m, float) / 250.0)
+
+
+def hazard_envelope(
+    hazard_s_m: float = 80.0,
+    hazard_length_m: float = 9.0,
+    hazard_left_edge_m: float = -0.6,
+    clearance_m: float = 0.5,
+    lane_width_m: float = 3.5,
+    cruise_speed_mps: float = 12.0,
+    passing_speed_mps: float = 8.0,
+    road_length_m: float = 400.0,
+) -> Envelope:
+    """An envelope that narrows around a hazard parked on the right of the ego lane.
+
+    Away from the hazard the body stays in the ego lane; from 30 m before it the corridor opens
+    into the adjacent lane, and beside it the right bound rises to the hazard's left edge plus a
+    clearance, with ramps of 15 m before and 5 m after. The speed band caps the speed at
+    ``passing_speed_mps`` from 20 m before the hazard to its end.
+    """
+    half = 0.5 * lane_width_m
+    start, end = hazard_s_m - 0.5 * hazard_length_m, hazard_s_m + 0.5 * hazard_length_m
+    s = np.arange(0.0, road_length_m + 0.25, 0.5)
+    right = np.interp(s, [start - 15.0, start, end, end + 5.0],
+                      [-half, hazard_left_edge_m + clearance_m, hazard_left_edge_m + clearance_m,
+                       -half])
+    left = np.where((s > start - 30.0) & (s < end + 20.0), half + lane_width_m, half)
+    speed_upper = np.where((s > start - 20.0) & (s < end), passing_speed_mps, cruise_speed_mps + 3.0)
+    return Envelope(s_m=s, lateral_lower_m=right, lateral_upper_m=left,
+                    speed_lower_mps=np.zeros_like(s), speed_upper_mps=speed_upper,
+                    source="solver-timing-hazard")
+
+
+def _stage_costs(states: np.ndarray, inputs: np.ndarray, envelope: Envelope, params: VehicleParams,
+                 settings: MpcSettings, speed_ref_mps: float) -> float:
+    """The MPC's stage cost evaluated along an executed trajectory (states (T+1, 5), inputs (T, 2))."""
+    st = settings
+    x = states[1:]
+    lo, hi, vlo, vhi = corridor_over_body(envelope, x[:, 0], params.rear_overhang_m,
+                                          params.body_front_m)
+    w = params.half_width_m
+    both = np.isfinite(lo) & np.isfinite(hi)
+    ref = np.where(both, 0.5 * (np.where(both, lo, 0.0) + np.where(both, hi, 0.0)), st.lateral_offset_m)
+    d_ref = np.where(lo + w <= hi - w, np.clip(ref, lo + w, hi - w), ref)
+    v_ref = np.clip(speed_ref_mps, vlo, vhi)
+    du = np.diff(np.vstack([np.zeros(2), inputs]), axis=0)
+    lateral, speed = envelope_violation(x, envelope, params)
+    cost = (st.weight_lateral * (x[:, 1] - d_ref) ** 2 + st.weight_heading * x[:, 2] ** 2
+            + st.weight_speed * (x[:, 3] - v_ref) ** 2 + st.weight_steer * x[:, 4] ** 2
+            + st.weight_accel * inputs[:, 0] ** 2 + st.weight_steer_rate * inputs[:, 1] ** 2
+            + st.weight_accel_change * du[:, 0] ** 2 + st.weight_steer_rate_change * du[:, 1] ** 2
+            + st.weight_slack_l1 * (lateral + speed) + st.weight_slack_l2 * (lateral ** 2 + speed ** 2))
+    return float(cost.sum())
+
+
+class _ClosedLoopRun:
+    """One variant's closed loop, advanced one cycle at a time (so variants can run in lockstep)."""
+
+    def __init__(self, variant: str, horizon_steps: int, steps: int, params: VehicleParams,
+                 settings: MpcSettings, envelope: Envelope, curvature: Callable[[np.ndarray], np.ndarray],
+                 speed_ref_mps: float, initial_speed_mps: float, reference_solver: str | None) -> None:
+        self.variant, self.horizon_steps = variant, horizon_steps
+        self.nmpc = variant == NMPC_VARIANT
+        self.params, self.envelope, self.curvature = params, envelope, curvature
+        self.speed_ref_mps = speed_ref_mps
+        self.reference_solver = None if self.nmpc else reference_solver
+        backend = "osqp" if self.nmpc else variant
+        self.settings = MpcSettings(**{**asdict(settings), "horizon_steps": horizon_steps,
+                                       "backend": backend})
+        self.controller: MpcController | NonlinearMpc = (
+            NonlinearMpc(params, self.settings) if self.nmpc else MpcController(params, self.settings))
+        self.plant = Plant(KinematicBicycle(params, "frenet"),
+                           np.array([0.0, 0.0, 0.0, initial_speed_mps, 0.0]),
+                           PlantSettings(dt_s=self.settings.dt_s, substeps=4), curvature)
+        self.cycle_s, self.solver_s, self.iterations = np.empty(steps), np.empty(steps), np.empty(steps)
+        self.cpu_s = np.empty(steps)
+        self.states, self.inputs = [self.plant.state.copy()], []
+        self.distance_m, self.fallbacks, self.k = 0.0, 0, 0
+
+    def cycle(self) -> None:
+        """Plan, time it, check it against the exact QP, apply the first input."""
+        x = self.plant.state.copy()
+        start, cpu_start = time.perf_counter(), time.process_time()
+        plan = self.controller.solve(x, self.envelope, self.curvature, self.speed_ref_mps)
+        self.cycle_s[self.k] = time.perf_counter() - start
+        self.cpu_s[self.k] = time.process_time() - cpu_start
+        self.solver_s[self.k], self.iterations[self.k] = plan.solve_time_s, plan.iterations
+        self.fallbacks += int(plan.fallback)
+        if self.reference_solver is not None and not plan.fallback:
+            self.distance_m = max(self.distance_m,
+                                  _exact_distance(self.controller, plan.states, self.reference_solver))
+        self.states.append(self.plant.step(plan.first_input))
+        self.inputs.append(self.plant.last_applied)
+        self.k += 1
+
+    def summary(self) -> SolverTimingRow:
+        """The run's row of the table."""
+        states, inputs = np.asarray(self.states), np.asarray(self.inputs)
+        violation, _ = envelope_violation(states, self.envelope, self.params)
+        cycle, ms = self.cycle_s[:self.k], 1e3
+        return SolverTimingRow(
+            variant=self.variant,
+            horizon_steps=self.horizon_steps,
+            cycle_median_ms=float(np.median(cycle) * ms),
+            cycle_p95_ms=float(np.percentile(cycle, 95) * ms),
+            cycle_p99_ms=float(np.percentile(cycle, 99) * ms),
+            cycle_max_ms=float(cycle.max() * ms),
+            cpu_median_ms=float(np.median(self.cpu_s[:self.k]) * ms),
+            cpu_p99_ms=float(np.percentile(self.cpu_s[:self.k], 99) * ms),
+            solver_median_ms=float(np.median(self.solver_s[:self.k]) * ms),
+            iterations_median=float(np.median(self.iterations[:self.k])),
+            iterations_max=int(self.iterations[:self.k].max()),
+            closed_loop_cost=_stage_costs(states, inputs, self.envelope, self.params, self.settings,
+                                          self.speed_ref_mps),
+            max_violation_cm=float(violation.max() * 100.0),
+            max_exact_distance_cm=(float(self.distance_m * 100.0) if self.reference_solver
+                                   else float("nan")),
+            fallbacks=self.fallbacks,
+        )
+
+
+def time_variants(
+    variants: Sequence[str],
+    horizon_steps: int,
+    steps: int = 200,
+    params: VehicleParams | None = None,
+    settings: MpcSettings | None = None,
+    envelope: Envelope | None = None,
+    curvature: Callable[[np.ndarray], np.ndarray] = benchmark_curvature,
+    speed_ref_mps: float = 12.0,
+    initial_speed_mps: float = 10.0,
+    reference_solver: str | None = "piqp",
+    settle_s: float = 1.0,
+) -> list[SolverTimingRow]:
+    """Run the variants' closed loops in lockstep (one cycle each in turn) and summarise them.
+
+    Interleaving the cycles exposes every variant to the same machine load, so their time
+    ratios stay meaningful on a busy machine.
+
+    Parameters
+    ----------
+    variants
+        QP backend names (see :func:`planner.available_backends`) or :data:`NMPC_VARIANT`.
+    horizon_steps
+        Horizon N.
+    steps
+        Closed-loop cycles.
+    params, settings
+        Vehicle and MPC settings (``settings.backend`` and ``horizon_steps`` are overridden).
+    envelope
+        Defaults to :func:`hazard_envelope`.
+    curvature
+        Road curvature ``kappa(s)``, used by the plant and the controller.
+    speed_ref_mps, initial_speed_mps
+        Desired and initial speed [m/s].
+    reference_solver
+        qpsolvers solver for the exact QP solve at tight tolerance; None skips that check.
+    settle_s
+        Pause between building the controllers and the first timed cycle [s].
+    """
+    if steps < 1:
+        raise InvalidInputError(f"steps must be >= 1, got {steps}")
+    params = params if params is not None else VehicleParams()
+    settings = settings if settings is not None else MpcSettings()
+    envelope = envelope if envelope is not None else hazard_envelope(cruise_speed_mps=speed_ref_mps)
+    runs = [_ClosedLoopRun(name, horizon_steps, steps, params, settings, envelope, curvature,
+                           speed_ref_mps, initial_speed_mps, reference_solver) for name in variants]
+    # Building the controllers calls LAPACK (the terminal LQR); its worker threads keep spinning
+    # for a while afterwards and would be billed to the first cycles. Let them go to sleep.
+    time.sleep(settle_s)
+    for _ in range(steps):
+        for run in runs:
+            run.cycle()
+    return [run.summary() for run in runs]
+
+
+def time_variant(variant: str, horizon_steps: int, steps: int = 200, **options: object) -> SolverTimingRow:
+    """One variant's closed loop alone; ``options`` as for :func:`time_variants`."""
+    return time_variants([variant], horizon_steps, steps, **options)[0]  # type: ignore[arg-type]
+
+
+def _exact_distance(controller: MpcController | NonlinearMpc, states: np.ndarray, solver: str) -> float:
+    """Largest lateral distance [m] between a plan and the exact solve of the QP it came from."""
+    qp = controller.qp  # type: ignore[union-attr]
+    data = QpData(P=qp.P, q=qp.q, A=qp.A, lower=qp.l, upper=qp.u, P_changed=False)
+    exact = exact_qp_solution(data, solver)
+    if exact.x is None:
+        return float("nan")
+    exact_states = qp.layout.states(exact.x)
+    return float(np.abs(exact_states[:, 1] - states[:, 1]).max())
+
+
+def run_solver_timing(
+    horizons: Sequence[int] = (25, 50, 100, 200),
+    variants: Sequence[str] | None = None,
+    steps: int = 200,
+    reference_solver: str | None = "piqp",
+    progress: Callable[[str], None] | None = None,
+) -> list[SolverTimingRow]:
+    """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC."""
+    names = list(variants) if variants is not None else [*available_backends(), NMPC_VARIANT]
+    rows = []
+    for n in horizons:
+        if progress is not None:
+            progress(f"N={n}: {', '.join(names)}")
+        rows += time_variants(names, n, steps=steps, reference_solver=reference_solver)
+    return rows
+
+
+def format_solver_timing(rows: Sequence[SolverTimingRow]) -> str:
+    """A fixed-width table of the rows."""
+    header = (f"{'variant':<24} {'N':>4} {'med':>7} {'p95':>7} {'p99':>7} {'max':>7} {'cpu med':>7} "
+              f"{'cpu p99':>7} {'solver':>7} "
+              f"{'it med':>6} {'it max':>6} {'cost':>10} {'viol cm':>7} {'exact cm':>8} {'fb':>3}")
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lines.append(
+            f"{r.variant:<24} {r.horizon_steps:>4} {r.cycle_median_ms:>7.3f} {r.cycle_p95_ms:>7.3f} "
+            f"{r.cycle_p99_ms:>7.3f} {r.cycle_max_ms:>7.2f} {r.cpu_median_ms:>7.3f} {r.cpu_p99_ms:>7.3f} "
+            f"{r.solver_median_ms:>7.3f} "
+            f"{r.iterations_median:>6.0f} {r.iterations_max:>6d} {r.closed_loop_cost:>10.2f} "
+            f"{r.max_violation_cm:>7.3f} {r.max_exact_distance_cm:>8.4f} {r.fallbacks:>3d}"
+        )
+    lines.append("times in ms per cycle (linearise + assemble + solve), wall clock unless 'cpu' "
+                 "(process CPU time); solver = the solver's own time")
+    return "\n".join(lines)
+
+
+def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
+    """Write the rows as CSV (one column per :class:`SolverTimingRow` field)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=[f.name for f in fields(SolverTimingRow)])
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(asdict(row))
+    return path
+
+
+def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
+    """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:  # pragma: no cover - depends on the installation
+        raise InvalidInputError(
+            'the plot needs matplotlib: pip install "preemptive-planner[plot]"'
+        ) from error
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
+    for variant in dict.fromkeys(r.variant for r in rows):
+        mine = sorted((r for r in rows if r.variant == variant), key=lambda r: r.horizon_steps)
+        n = [r.horizon_steps for r in mine]
+        (line,) = ax.plot(n, [r.cycle_median_ms for r in mine], marker="o", label=variant)
+        ax.plot(n, [r.cycle_p99_ms for r in mine], linestyle="--", color=line.get_color())
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    horizons = sorted({r.horizon_steps for r in rows})
+    ax.set_xticks(horizons, [str(n) for n in horizons])
+    ax.minorticks_off()
+    ax.set_xlabel("horizon N [steps of 0.1 s]")
+    ax.set_ylabel("time per cycle [ms] (solid: median, dashed: p99)")
+    ax.set_title("MPC cycle time: 200-step closed loop past a parked hazard")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", ncols=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

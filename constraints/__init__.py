@@ -16,15 +16,9 @@ from constraints.ego_frame import (
 )
 from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
-from constraints.evaluation import (
-    BinnedEnvelopeModel,
-    EnvelopeScore,
-    LeaveOneDriverOutResult,
-    format_evaluation,
-    leave_one_driver_out,
-)
 from constraints.generator import EnvelopeGenerator, GeneratorSettings, HazardLike, ModelChoice
 from constraints.generators import (
+    LEARNED_HAZARDS,
     LearnedHazardGenerator,
     OwnLaneAllowanceGenerator,
     RoadLimitsGenerator,
@@ -46,13 +40,11 @@ from constraints.rule_based import (
     OcclusionSpeedLimitSettings,
     stopping_speed_limit_mps,
 )
-from constraints.timing import EnvelopeTiming, format_envelope_timing, time_envelope_pipeline
 from constraints.training import TrainingSettings, train_models, train_scenario_model
 
 __all__ = [
     "MODEL_FILE_FORMAT",
     "MODEL_FILE_VERSION",
-    "BinnedEnvelopeModel",
     "ClusteredKeyframes",
     "ConstraintAggregator",
     "ConstraintContext",
@@ -63,15 +55,13 @@ __all__ = [
     "Envelope",
     "EnvelopeFlag",
     "EnvelopeGenerator",
-    "EnvelopeScore",
-    "EnvelopeTiming",
     "GeneratorSettings",
     "HandOver",
     "HandOverRule",
     "HazardLike",
     "KeyframeSettings",
+    "LEARNED_HAZARDS",
     "LearnedHazardGenerator",
-    "LeaveOneDriverOutResult",
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",
     "OcclusionSpeedLimitSettings",
@@ -88,17 +78,13 @@ __all__ = [
     "dtw_path",
     "envelope_in_ego_frame",
     "extract_keyframes",
-    "format_envelope_timing",
-    "format_evaluation",
     "hand_over",
-    "leave_one_driver_out",
     "plot_envelope_figure",
     "repair_envelope",
     "standard_aggregator",
     "stopping_speed_limit_mps",
     "sub_lane_index",
     "sub_lane_offset_m",
-    "time_envelope_pipeline",
     "train_models",
     "train_scenario_model",
 ]

@@ -29,10 +29,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from common import InvalidInputError
+from common.validation import require_finite, require_range
 from constraints.envelope import Envelope, EnvelopeFlag
 from scenarios import LaneGeometry
-from vehicle import InvalidInputError
-from vehicle._validation import require_finite, require_range
 
 __all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "RoadLayout",
            "repair_envelope"]

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle import InvalidInputError
+from common import InvalidInputError
 
 __all__ = ["ClusteredKeyframes", "cluster_keyframes", "dtw_path"]
 

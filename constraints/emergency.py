@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from common.validation import require_range
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
-from vehicle._validation import require_range
 
 __all__ = ["EmergencyGenerator", "EmergencySettings", "PedestrianObservation"]
 

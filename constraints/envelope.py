@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vehicle import InvalidInputError
+from common import InvalidInputError
 
 __all__ = ["Envelope", "EnvelopeFlag"]
 

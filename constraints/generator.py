@@ -39,12 +39,12 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from common import InvalidInputError
+from common.validation import require_finite, require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import hand_over
-from vehicle import InvalidInputError
-from vehicle._validation import require_finite, require_range
 
 __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice"]
 

@@ -15,13 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.validation import require_range
 from constraints.aggregator import ConstraintAggregator, ConstraintContext
 from constraints.envelope import Envelope
 from constraints.generator import EnvelopeGenerator
 from constraints.model import ScenarioModelSet, default_models
-from vehicle._validation import require_range
 
-__all__ = ["LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
+__all__ = ["LEARNED_HAZARDS", "LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
            "SpeedLimitGenerator", "standard_aggregator"]
 
 
@@ -34,12 +34,22 @@ def _constant(context: ConstraintContext, lower: float, upper: float, speed_uppe
                     source=source)
 
 
+LEARNED_HAZARDS = "learned-hazards"
+"""Default name of :class:`LearnedHazardGenerator` (the key of its envelope in a planner result)."""
+
+
 class LearnedHazardGenerator:
-    """Learned envelopes for the context's hazards; does not apply when there are none."""
+    """Learned envelopes for the context's hazards; does not apply when there are none.
+
+    Its corridor is the demonstrated path, so it declares itself a lateral reference
+    (``provides_lateral_reference``): a :class:`planner.Planner` tracks the centre of its
+    corridor where it applies without being told its name.
+    """
 
     hard = False
+    provides_lateral_reference = True
 
-    def __init__(self, generator: EnvelopeGenerator, name: str = "learned-hazards") -> None:
+    def __init__(self, generator: EnvelopeGenerator, name: str = LEARNED_HAZARDS) -> None:
         self.generator = generator
         self.name = name
 

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from common import InvalidInputError, ModelFileError
+from common.validation import require_range
 from scenarios import read_document
-from vehicle import InvalidInputError, ModelFileError
-from vehicle._validation import require_range
 
 __all__ = ["MODEL_FILE_FORMAT", "MODEL_FILE_VERSION", "ScenarioModel", "ScenarioModelSet", "default_models"]
 

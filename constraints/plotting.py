@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from common import InvalidInputError
 from constraints._hazard_geometry import hazard_side_sign
 from constraints.aggregator import ConstraintContext, RoadLayout
 from constraints.ego_frame import envelope_in_ego_frame
@@ -20,7 +21,6 @@ from constraints.generator import EnvelopeGenerator, GeneratorSettings
 from constraints.generators import standard_aggregator
 from constraints.model import ScenarioModelSet
 from scenarios import to_hazard_frame
-from vehicle import InvalidInputError
 
 __all__ = ["plot_envelope_figure"]
 

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.validation import require_range
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
-from vehicle._validation import require_range
 
 __all__ = ["OcclusionSpeedLimitGenerator", "OcclusionSpeedLimitSettings", "stopping_speed_limit_mps"]
 

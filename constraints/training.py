@@ -29,13 +29,14 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from common import InvalidInputError
+from common.validation import require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.alignment import cluster_keyframes
 from constraints.keyframes import KeyframeSettings, extract_keyframes
 from constraints.model import ScenarioModel, ScenarioModelSet
 from scenarios import to_hazard_frame
-from vehicle import InvalidInputError, VehicleParams
-from vehicle._validation import require_range
+from vehicle import VehicleParams
 
 __all__ = ["TrainingSettings", "train_models", "train_scenario_model"]
 

@@ -1,133 +1,31 @@
-"""Planning tier: route, MPC (QP build and solver backends), the three-tier stack, closed loop."""
+"""Planning tier: the route, the MPC low level and the three-tier stack an embedder uses.
 
-from planner.benchmark import (
-    FAMILIES,
-    OOTD_FAMILIES,
-    PERCEPTION_LATENCY_S,
-    BenchmarkEpisodeRunner,
-    BenchmarkReport,
-    CycleTiming,
-    benchmark_episodes,
-    family_scenario,
-    format_cycle_timing,
-    run_benchmark_episode,
-    run_closed_loop_benchmark,
-    time_planner_cycles,
-)
-from planner.closed_loop import (
-    ClosedLoopSettings,
-    Policy,
-    PolicyStep,
-    run_episode,
-)
-from planner.episode_log import (
-    EGO_COLUMNS,
-    OBJECT_COLUMNS,
-    EpisodeLog,
-    write_episode_log,
-)
-from planner.metrics import (
-    PolicySummary,
-    episode_metrics,
-    format_summary_table,
-    summarize_by_policy,
-    wilson_interval,
-)
-from planner.mpc import SOLVER_BACKENDS, MpcController, MpcSettings, Plan, available_backends
-from planner.plots import (
-    animate_episode,
-    benchmark_plots,
-    episode_figures,
-    plot_episode,
-    plot_policy_comparison,
-)
-from planner.policies import (
-    POLICY_NAMES,
-    HumanPolicy,
-    InsetRoadLimits,
-    PlannerPolicy,
-    default_generators,
-    make_policy,
-)
-from planner.route import (
-    NetworkHazard,
-    RoadNetwork,
-    Route,
-    RouteSegment,
-    Street,
-    default_network,
-    load_network,
-)
-from planner.stack import (
-    PerceivedHazard,
-    Planner,
-    PlannerResult,
-    PlannerSettings,
-)
-from planner.sweep import (
-    TIMING_FIELDS,
-    EpisodeSpec,
-    SweepSummary,
-    read_records,
-    run_sweep,
-)
+:class:`Planner` runs perception input -> constraint generators -> aggregator -> MPC each cycle;
+:func:`default_generators` builds one of the standard generator sets; :func:`plan_route` plans
+milestones over a :class:`scenarios.RoadNetwork`. :class:`MpcController` is the low level on
+its own. Everything else of the tier is reachable from its module (``planner.mpc``,
+``planner.stack``, ``planner.generators``, ``planner.route``).
+"""
 
-__all__: list[str] = [
-    "EGO_COLUMNS",
-    "FAMILIES",
-    "OBJECT_COLUMNS",
-    "OOTD_FAMILIES",
-    "PERCEPTION_LATENCY_S",
-    "POLICY_NAMES",
-    "SOLVER_BACKENDS",
-    "TIMING_FIELDS",
-    "BenchmarkEpisodeRunner",
-    "BenchmarkReport",
-    "ClosedLoopSettings",
-    "CycleTiming",
-    "EpisodeLog",
-    "EpisodeSpec",
-    "HumanPolicy",
+from planner.generators import GENERATOR_SETS, InsetRoadLimits, default_generators, register_generator_set
+from planner.mpc import MpcController, MpcSettings, Plan, available_backends
+from planner.route import Route, plan_route
+from planner.stack import LANE_CENTRE, PerceivedHazard, Planner, PlannerResult, PlannerSettings
+
+__all__ = [
+    "GENERATOR_SETS",
+    "LANE_CENTRE",
     "InsetRoadLimits",
     "MpcController",
     "MpcSettings",
-    "NetworkHazard",
     "PerceivedHazard",
     "Plan",
     "Planner",
-    "PlannerPolicy",
     "PlannerResult",
     "PlannerSettings",
-    "Policy",
-    "PolicyStep",
-    "PolicySummary",
-    "RoadNetwork",
     "Route",
-    "RouteSegment",
-    "Street",
-    "SweepSummary",
-    "animate_episode",
     "available_backends",
-    "benchmark_episodes",
-    "benchmark_plots",
     "default_generators",
-    "default_network",
-    "episode_figures",
-    "episode_metrics",
-    "family_scenario",
-    "format_cycle_timing",
-    "format_summary_table",
-    "load_network",
-    "make_policy",
-    "plot_episode",
-    "plot_policy_comparison",
-    "read_records",
-    "run_benchmark_episode",
-    "run_closed_loop_benchmark",
-    "run_episode",
-    "run_sweep",
-    "summarize_by_policy",
-    "time_planner_cycles",
-    "wilson_interval",
-    "write_episode_log",
+    "plan_route",
+    "register_generator_set",
 ]

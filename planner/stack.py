@@ -29,12 +29,16 @@ from typing import Any
 
 import numpy as np
 
+from common import InvalidInputError
+from common.validation import require_finite_array, require_range
 from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout
 from planner.mpc import MpcController, MpcSettings, Plan
-from vehicle import InvalidInputError, VehicleParams
-from vehicle._validation import require_finite_array, require_range
+from vehicle import VehicleParams
 
-__all__ = ["PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
+__all__ = ["LANE_CENTRE", "PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
+
+LANE_CENTRE = "lane-centre"
+"""``PlannerSettings.reference_generator`` value that tracks the lane centre whatever the generators."""
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,12 @@ class PlannerSettings:
     """Time horizon of the constraint generators [s]."""
     min_horizon_m: float = 30.0
     """Shortest distance horizon of the constraint generators [m]."""
-    reference_generator: str | None = "learned"
-    """Generator whose corridor centre is the lateral reference where it applies; None = lane centre."""
+    reference_generator: str | None = None
+    """Name of the generator whose corridor centre is the lateral reference where it applies.
+    None chooses by type: the first generator that declares ``provides_lateral_reference = True``
+    (:class:`constraints.LearnedHazardGenerator` does), or the lane centre when there is none;
+    :data:`LANE_CENTRE` always tracks the lane centre. A name that matches no generator raises
+    :class:`~common.InvalidInputError` when the :class:`Planner` is built."""
     speed_reference_mps: float | None = None
     """Speed to track [m/s]; None tracks the road's speed limit."""
     hazard_relevance_m: float = 1.0
@@ -147,7 +155,7 @@ class Planner:
     road
         The road (route segment) being driven: a :class:`scenarios.Road`.
     generators
-        Constraint generators, asked in order (see :func:`planner.policies.default_generators`).
+        Constraint generators, asked in order (see :func:`benchmarks.policies.default_generators`).
     params
         The ego vehicle.
     settings
@@ -164,7 +172,20 @@ class Planner:
                                                                                  self.settings.mpc)
         self._recorders = [_Recorder(g) for g in generators]
         self.aggregator = ConstraintAggregator(self._recorders)
+        self.reference_generator = self._choose_reference(self.settings.reference_generator)
         self.set_road(road)
+
+    def _choose_reference(self, requested: str | None) -> str | None:
+        names = [r.name for r in self._recorders]
+        if requested == LANE_CENTRE:
+            return None
+        if requested is None:
+            return next((r.name for r in self._recorders
+                         if getattr(r.inner, "provides_lateral_reference", False)), None)
+        if requested not in names:
+            raise InvalidInputError(f"reference_generator {requested!r} is not one of the planner's generators "
+                                    f"{names}; use None to choose by type or {LANE_CENTRE!r}")
+        return requested
 
     @property
     def generators(self) -> tuple[Any, ...]:
@@ -229,7 +250,7 @@ class Planner:
         mpc = self.settings.mpc
         n = mpc.horizon_steps
         reference = np.full(n + 1, float(mpc.lateral_offset_m))
-        name = self.settings.reference_generator
+        name = self.reference_generator
         envelope = envelopes.get(name) if name is not None else None
         if envelope is None:
             return reference

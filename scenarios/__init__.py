@@ -15,7 +15,16 @@ from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations,
 from scenarios.documents import read_document
 from scenarios.driver import DriverParams, SimulatedDriver
 from scenarios.episode import EpisodeRecord, drive_episode
+from scenarios.families import (
+    FAMILIES,
+    OOTD_FAMILIES,
+    family_names,
+    family_scenario,
+    register_family,
+    resolve_scenario,
+)
 from scenarios.frames import from_hazard_frame, to_hazard_frame
+from scenarios.network import NetworkHazard, RoadNetwork, RouteSegment, Street, default_network, load_network
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian, hazard_lateral_offset_m
 from scenarios.population import (
     ParameterDistribution,
@@ -32,14 +41,16 @@ from scenarios.spec import (
     ScenarioSpec,
     load_scenario,
     save_scenario,
+    scenario_from_dict,
     study_scenario,
 )
 from scenarios.study import SIMULATED_NOTE, StudyProtocol, StudyResult, run_study, simulate_runs
-from scenarios.timing import StudyTiming, format_study_timing, time_study
 from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
 
 __all__ = [
+    "FAMILIES",
     "HAZARD_SIZES_M",
+    "OOTD_FAMILIES",
     "SIMULATED_NOTE",
     "STUDY_SCENARIO_NAMES",
     "SUB_LANE_WIDTH_M",
@@ -50,6 +61,7 @@ __all__ = [
     "GroupResult",
     "Hazard",
     "LaneGeometry",
+    "NetworkHazard",
     "ObservedObject",
     "OncomingVehicle",
     "ParameterDistribution",
@@ -59,40 +71,47 @@ __all__ = [
     "PopulationConfig",
     "ReferencePath",
     "Road",
+    "RoadNetwork",
     "RosTopics",
+    "RouteSegment",
     "Run",
     "ScenarioSpec",
     "SimulatedDriver",
+    "Street",
     "StudyAnalysis",
     "StudyProtocol",
     "StudyResult",
-    "StudyTiming",
     "TestResult",
     "World",
     "analyze_demonstrations",
     "bin_run",
+    "default_network",
     "default_population_config",
     "draw_population",
     "drive_episode",
     "ego_footprint",
     "estimate_onset_distance_m",
-    "format_study_timing",
+    "family_names",
+    "family_scenario",
     "from_hazard_frame",
     "hazard_lateral_offset_m",
     "import_rosbag",
     "import_rosbag_index",
     "load_demonstrations",
+    "load_network",
     "load_population_config",
     "load_scenario",
     "max_curvature_point_m",
     "paper_table1",
     "plot_profiles",
     "read_document",
+    "register_family",
+    "resolve_scenario",
     "run_study",
     "save_scenario",
+    "scenario_from_dict",
     "simulate_runs",
     "study_scenario",
-    "time_study",
     "to_hazard_frame",
     "write_demonstrations",
     "write_report",

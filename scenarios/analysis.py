@@ -47,10 +47,10 @@ from importlib import resources
 import numpy as np
 from scipy import interpolate, stats
 
+from common import InvalidInputError
+from common.validation import require_range
 from scenarios.demonstrations import DemonstrationSet, Run
 from scenarios.road import SUB_LANE_WIDTH_M
-from vehicle import InvalidInputError
-from vehicle._validation import require_range
 
 __all__ = [
     "INDEPENDENT_VARIABLES",

@@ -78,10 +78,10 @@ from pathlib import Path
 
 import numpy as np
 
+from common import InvalidInputError, ModelFileError
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
-from vehicle import InvalidInputError, ModelFileError
 
 __all__ = [
     "FORMAT_NAME",

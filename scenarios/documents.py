@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from vehicle import PlannerError, ScenarioFileError
+from common import PlannerError, ScenarioFileError
 
 __all__ = ["read_document"]
 

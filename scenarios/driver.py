@@ -28,12 +28,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from common import InvalidInputError
+from common.validation import require_range
 from scenarios.objects import Hazard
 from scenarios.road import Road
 from scenarios.spec import ScenarioSpec
 from scenarios.world import ObservedObject
-from vehicle import InvalidInputError, VehicleParams
-from vehicle._validation import require_range
+from vehicle import VehicleParams
 
 __all__ = ["DriverParams", "SimulatedDriver", "hazard_size_index"]
 

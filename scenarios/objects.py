@@ -11,9 +11,9 @@ from typing import Literal
 import numpy as np
 import shapely
 
+from common import InvalidInputError
+from common.validation import require_range
 from scenarios.road import Road
-from vehicle import InvalidInputError
-from vehicle._validation import require_range
 
 __all__ = [
     "HAZARD_SIZES_M",

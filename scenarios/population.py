@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from common import InvalidInputError, ScenarioFileError
 from scenarios.documents import read_document
 from scenarios.driver import DriverParams
-from vehicle import InvalidInputError, ScenarioFileError
 
 __all__ = [
     "DEFAULT_POPULATION_FILE",

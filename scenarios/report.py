@@ -7,9 +7,9 @@ import math
 import os
 from pathlib import Path
 
+from common import InvalidInputError
 from scenarios.analysis import StudyAnalysis, paper_table1
 from scenarios.spec import STUDY_SCENARIO_NAMES
-from vehicle import InvalidInputError
 
 __all__ = ["plot_profiles", "write_report"]
 

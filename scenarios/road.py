@@ -15,8 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-from vehicle import InvalidInputError
-from vehicle._validation import require_finite, require_range
+from common import InvalidInputError
+from common.validation import require_finite, require_range
 
 __all__ = ["SUB_LANE_WIDTH_M", "LaneGeometry", "PathSegment", "ReferencePath", "Road", "Traffic"]
 

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from common import InvalidInputError, ModelFileError
 from scenarios.demonstrations import Run
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import ScenarioSpec
-from vehicle import InvalidInputError, ModelFileError
 
 __all__ = ["RosTopics", "import_rosbag", "import_rosbag_index"]
 
@@ -196,9 +196,9 @@ def import_rosbag_index(
         If a bag cannot be imported.
     """
 
+    from common import ScenarioFileError
     from scenarios.demonstrations import write_demonstrations
     from scenarios.spec import STUDY_SCENARIO_NAMES, load_scenario, study_scenario
-    from vehicle import ScenarioFileError
 
     index = Path(index_path)
     data = read_document(index, "bag index", fmt="toml")

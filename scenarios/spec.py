@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from common import InvalidInputError, ScenarioFileError
+from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
-from vehicle import InvalidInputError, ScenarioFileError
-from vehicle._validation import require_range
 
 __all__ = [
     "STUDY_SCENARIO_NAMES",

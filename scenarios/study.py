@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from common import InvalidInputError
+from common.validation import require_range
 from scenarios.demonstrations import Run, write_demonstrations
 from scenarios.driver import DriverParams
 from scenarios.episode import EpisodeRecord, drive_episode
@@ -25,8 +27,7 @@ from scenarios.population import (
     load_population_config,
 )
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
-from vehicle import InvalidInputError, VehicleParams
-from vehicle._validation import require_range
+from vehicle import VehicleParams
 
 __all__ = ["SIMULATED_NOTE", "StudyProtocol", "StudyResult", "run_study", "simulate_runs"]
 

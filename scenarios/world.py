@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from common import InvalidInputError
+from common.validation import require_finite_array, require_range
 from scenarios.objects import rectangle_footprint
 from scenarios.spec import ScenarioSpec
-from vehicle import InvalidInputError, VehicleParams
-from vehicle._validation import require_finite_array, require_range
+from vehicle import VehicleParams
 
 __all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
 

@@ -31,9 +31,9 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from vehicle._validation import require_finite_array, require_range
+from common.errors import InvalidInputError
+from common.validation import require_finite_array, require_range
 from vehicle.discretization import euler_step, rk4_step
-from vehicle.errors import InvalidInputError
 from vehicle.params import VehicleParams
 
 __all__ = [

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from vehicle._validation import require_range
-from vehicle.errors import InvalidInputError
+from common.errors import InvalidInputError
+from common.validation import require_range
 
 __all__ = ["VehicleParams"]
 

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle._validation import require_finite_array, require_range
+from common.errors import InvalidInputError
+from common.validation import require_finite_array, require_range
 from vehicle.bicycle import Curvature, KinematicBicycle
-from vehicle.errors import InvalidInputError
 
 __all__ = ["Plant", "PlantSettings", "SimulationResult", "simulate"]
 

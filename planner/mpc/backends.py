@@ -20,9 +20,9 @@ import osqp
 import qpsolvers
 import scipy.sparse as sp
 
+from common import InvalidInputError, SolverError
 from planner.mpc.qp import QpData
 from planner.mpc.settings import MpcSettings
-from vehicle import InvalidInputError, SolverError
 
 __all__ = [
     "SOLVER_BACKENDS",

@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from common import InvalidInputError
+from common.validation import require_finite_array, require_range
 from constraints import Envelope, EnvelopeFlag
 from planner.mpc.backends import (
     SOLVER_BACKENDS,
@@ -18,8 +20,7 @@ from planner.mpc.backends import (
 from planner.mpc.plan import Plan, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
-from vehicle import InvalidInputError, KinematicBicycle, VehicleParams
-from vehicle._validation import require_finite_array, require_range
+from vehicle import KinematicBicycle, VehicleParams
 
 __all__ = ["MpcController", "limited_rollout", "repair_envelope"]
 

@@ -14,13 +14,13 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
+from common.validation import require_finite_array
 from constraints import Envelope
 from planner.mpc.controller import limited_rollout, repair_envelope
 from planner.mpc.plan import Plan, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, shift_blocks
 from planner.mpc.settings import MpcSettings
 from vehicle import VehicleParams
-from vehicle._validation import require_finite_array
 
 __all__ = ["NonlinearMpc"]
 

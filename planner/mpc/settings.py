@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from vehicle import InvalidInputError
-from vehicle._validation import require_range
+from common import InvalidInputError
+from common.validation import require_range
 
 __all__ = ["LateralReference", "MpcSettings"]
 

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from constraints import (
     ConstraintAggregator,
     ConstraintContext,
@@ -21,7 +22,6 @@ from constraints import (
     standard_aggregator,
 )
 from scenarios import Hazard
-from vehicle import InvalidInputError
 
 
 class FixedGenerator:

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from constraints import EnvelopeFlag, EnvelopeGenerator, GeneratorSettings, envelope_in_ego_frame
 from scenarios import Hazard
-from vehicle import InvalidInputError
 
 RIGHT_EDGE, LEFT_EDGE = -1.75, 5.25
 

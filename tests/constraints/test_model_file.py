@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from common import ModelFileError
 from constraints import (
     MODEL_FILE_VERSION,
     EnvelopeGenerator,
@@ -14,7 +15,6 @@ from constraints import (
     default_models,
 )
 from scenarios import Hazard
-from vehicle import ModelFileError
 
 HAZARDS = {
     "one": [Hazard(s_m=100.0, d_m=-2.55)],

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from constraints import (
     EnvelopeGenerator,
     GeneratorSettings,
@@ -17,7 +18,6 @@ from constraints import (
     train_scenario_model,
 )
 from scenarios import Hazard, from_hazard_frame, to_hazard_frame
-from vehicle import InvalidInputError
 
 
 @settings(max_examples=50, deadline=None)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import SOLVER_BACKENDS, MpcController, MpcSettings, available_backends
+from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
+from common import InvalidInputError
+from planner import MpcController, MpcSettings, available_backends
+from planner.mpc import SOLVER_BACKENDS
 from planner.mpc import QpData, exact_qp_solution, make_backend
-from planner.solver_timing import benchmark_curvature, hazard_envelope
-from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
 N = 25

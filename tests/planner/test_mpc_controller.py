@@ -7,11 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
+from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
 from planner.mpc import envelope_violation, limited_rollout
-from planner.solver_timing import benchmark_curvature, hazard_envelope
-from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
 

@@ -8,10 +8,11 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc import MpcQp, MpcSettings, QpLayout, corridor_over_body
 from planner.mpc.qp import bounds_at
-from vehicle import InvalidInputError, VehicleParams
+from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
 

@@ -9,8 +9,9 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from planner import RoadNetwork, Street, default_network, load_network
-from vehicle import InvalidInputError, ScenarioFileError
+from common import InvalidInputError, ScenarioFileError
+from planner import plan_route
+from scenarios import RoadNetwork, Street, default_network, load_network
 
 
 def _minimal(tmp_path, **street):
@@ -42,7 +43,7 @@ def test_route_is_shortest_against_independent_dijkstra():
         if st.traffic == "bi":
             simple.add_edge(st.end, st.start, w=st.length_m)
     for start, goal in [("SW", "NE"), ("NE", "SW"), ("W", "SE"), ("N", "S")]:
-        route = net.route(start, goal)
+        route = plan_route(net, start, goal)
         expected = nx.shortest_path_length(simple, start, goal, weight="w")
         assert sum(seg.street.length_m for seg in route.segments) == pytest.approx(expected)
         assert route.milestones[0] == start and route.milestones[-1] == goal
@@ -53,7 +54,7 @@ def test_route_is_shortest_against_independent_dijkstra():
 
 def test_one_way_streets_are_respected():
     net = default_network()
-    route = net.route("C", "W")  # Market Street west is one-way W -> C
+    route = plan_route(net, "C", "W")  # Market Street west is one-way W -> C
     assert all(seg.street.name != "Market Street west" for seg in route.segments)
 
 
@@ -91,7 +92,7 @@ def test_segment_hands_hazards_in_its_frame():
 
 
 def test_segment_builds_scenario_road():
-    seg = default_network().route("SW", "NE").segments[1]
+    seg = plan_route(default_network(), "SW", "NE").segments[1]
     road = seg.road()
     x, y = road.reference_path.to_cartesian(np.array([0.0, seg.length_m]), np.zeros(2))
     assert np.allclose(np.column_stack([x, y]), seg.centre_line(2), atol=1e-9)
@@ -101,11 +102,11 @@ def test_segment_builds_scenario_road():
 def test_unknown_nodes_and_no_route_raise():
     net = default_network()
     with pytest.raises(InvalidInputError, match="start node 'nowhere'"):
-        net.route("nowhere", "SW")
+        plan_route(net, "nowhere", "SW")
     nodes = {"A": (0.0, 0.0), "B": (100.0, 0.0)}
     one_way = RoadNetwork(nodes, [Street("AB", "A", "B", nodes["A"], nodes["B"], traffic="uni")])
     with pytest.raises(InvalidInputError, match="no legal route"):
-        one_way.route("B", "A")
+        plan_route(one_way, "B", "A")
 
 
 def test_toml_network_loads(tmp_path):
@@ -114,7 +115,7 @@ def test_toml_network_loads(tmp_path):
                     'B = [80.0, 0.0]\n[[streets]]\nfrom = "A"\nto = "B"\ntraffic = "uni"\n'
                     '[[streets.hazards]]\ns_m = 30.0\nkind = "truck"\n')
     net = load_network(path)
-    assert net.route("A", "B").segments[0].hazards[0][4] == "truck"
+    assert plan_route(net, "A", "B").segments[0].hazards[0][4] == "truck"
 
 
 @pytest.mark.parametrize(("street", "message"), [

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
+from common import InvalidInputError
 from constraints import (
     ConstraintContext,
     EmergencyGenerator,
@@ -20,7 +21,7 @@ from constraints import (
 )
 from planner import MpcSettings, PerceivedHazard, Planner, PlannerSettings, default_generators
 from scenarios import ObservedObject, study_scenario
-from vehicle import InvalidInputError, VehicleParams
+from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
 

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from scenarios import (
     AnalysisSettings,
     Hazard,
@@ -20,7 +21,6 @@ from scenarios import (
     paper_table1,
     write_report,
 )
-from vehicle import InvalidInputError
 
 
 @settings(max_examples=30, deadline=None)

@@ -9,9 +9,9 @@ import shutil
 import numpy as np
 import pytest
 
+from common import InvalidInputError, ModelFileError
 from scenarios import demonstrations as demo_module
 from scenarios import load_demonstrations, write_demonstrations
-from vehicle import InvalidInputError, ModelFileError
 
 
 def test_round_trip_keeps_every_run(small_study):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from common import ModelFileError, ScenarioFileError
 from scenarios import read_document
-from vehicle import ModelFileError, ScenarioFileError
 
 
 def test_reads_by_suffix_or_explicit_format(tmp_path):

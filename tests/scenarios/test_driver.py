@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common import InvalidInputError
 from scenarios import (
     DriverParams,
     Hazard,
@@ -17,7 +18,6 @@ from scenarios import (
     estimate_onset_distance_m,
     study_scenario,
 )
-from vehicle import InvalidInputError
 
 CALM = DriverParams(steering_noise_radps=0.0)
 

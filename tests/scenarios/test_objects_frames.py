@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from common import InvalidInputError
 from scenarios import (
     Hazard,
     OncomingVehicle,
@@ -17,7 +18,6 @@ from scenarios import (
     hazard_lateral_offset_m,
     to_hazard_frame,
 )
-from vehicle import InvalidInputError
 
 ROAD = Road(ReferencePath.straight(200.0))
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common import InvalidInputError, ScenarioFileError
 from scenarios import DriverParams, default_population_config, draw_population, load_population_config
-from vehicle import InvalidInputError, ScenarioFileError
 
 
 def test_default_config_documents_every_parameter():

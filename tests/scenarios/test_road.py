@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from common import InvalidInputError
 from scenarios import SUB_LANE_WIDTH_M, PathSegment, ReferencePath, Road
-from vehicle import InvalidInputError
 
 CURVED = ReferencePath([(30.0, 0.0), (40.0, 0.02), (25.0, -0.05), (30.0, 0.0)], (1.0, 2.0), 0.3)
 STRAIGHT = ReferencePath.straight(100.0, (3.0, -4.0), -0.7)

@@ -12,6 +12,7 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
+from common import ModelFileError
 from scenarios import (
     DriverParams,
     RosTopics,
@@ -21,7 +22,6 @@ from scenarios import (
     study_scenario,
     write_demonstrations,
 )
-from vehicle import ModelFileError
 
 SPEC = study_scenario("truck-near-uni", emergence_probability=0.0)
 T0_NS = 1_700_000_000_000_000_000
@@ -123,7 +123,7 @@ def test_unreadable_bag_raises(tmp_path):
 
 
 def test_cli_imports_a_bag_index(tmp_path, capsys):
-    from planner.cli import main
+    from cli import main
 
     record = drive_episode(SPEC, DriverParams(), seed=2)
     for name, version in (("a.bag", 1), ("b", 2)):

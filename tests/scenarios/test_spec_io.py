@@ -6,9 +6,9 @@ import json
 
 import pytest
 
+from common import InvalidInputError, ScenarioFileError
 from scenarios import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, save_scenario, study_scenario
 from scenarios.spec import parse_study_name
-from vehicle import InvalidInputError, ScenarioFileError
 
 
 def test_eight_names_cover_the_design():

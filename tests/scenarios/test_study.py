@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.cli import main
+from cli import main
+from common import InvalidInputError
 from scenarios import (
     STUDY_SCENARIO_NAMES,
     StudyProtocol,
@@ -17,7 +18,6 @@ from scenarios import (
     run_study,
     simulate_runs,
 )
-from vehicle import InvalidInputError
 
 
 def test_protocol_every_driver_drives_each_scenario_once(small_study):

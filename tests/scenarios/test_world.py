@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from common import InvalidInputError
 from scenarios import Hazard, Pedestrian, ReferencePath, Road, ScenarioSpec, World, study_scenario
-from vehicle import InvalidInputError, VehicleParams
+from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
 

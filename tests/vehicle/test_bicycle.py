@@ -11,7 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from vehicle import InvalidInputError, KinematicBicycle, VehicleParams
+from common import InvalidInputError
+from vehicle import KinematicBicycle, VehicleParams
 
 PARAMS = VehicleParams.midsize_sedan()
 

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from vehicle import InvalidInputError, PlannerError, VehicleParams
+from common import InvalidInputError, PlannerError
+from vehicle import VehicleParams
 
 
 @pytest.mark.parametrize("name", ["midsize-sedan", "ford-escort", "bmw-320i", "vw-vanagon"])

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vehicle import InvalidInputError, KinematicBicycle, Plant, PlantSettings, VehicleParams, simulate
+from common import InvalidInputError
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams, simulate
 
 PARAMS = VehicleParams.midsize_sedan()
 MODEL = KinematicBicycle(PARAMS)

@@ -1,0 +1,245 @@
+"""Figures of episodes and benchmarks: map views with envelopes, speed profiles, metrics, a GIF.
+
+matplotlib (and pillow for the GIF) are optional: they are imported inside the functions and
+a missing one raises a :class:`PlannerError` naming the extra to install.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.episode_log import EpisodeLog
+from common import PlannerError
+
+__all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_policy_comparison"]
+
+
+
+def _colour(policy: str, default: str = "0.5") -> str:
+    from benchmarks.policies import POLICIES
+
+    entry = POLICIES.get(policy)
+    return entry.colour if entry is not None else default
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:  # pragma: no cover - depends on the installation
+        raise PlannerError('plots need matplotlib: pip install "preemptive-planner[plot]"') from error
+    return plt
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    """Lay out, write as PNG and close a figure; returns its path."""
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    _pyplot().close(fig)
+    return out
+
+
+def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> None:
+    """Road edges, lane line, hazards and the pedestrians' start points on a map axis."""
+    road = spec.road
+    path = road.reference_path
+    s = np.linspace(max(s_lo, 0.0), min(s_hi, path.length_m), 200)
+    lines = ((road.right_edge_d_m, "k-"), (road.left_edge_d_m, "k-"), (road.own_lane_left_d_m, "k--"))
+    for d, style in lines:
+        x, y = path.to_cartesian(s, np.full_like(s, d))
+        ax.plot(x, y, style, lw=0.8)
+    for hazard in spec.hazards:
+        poly = np.asarray(hazard.footprint(road).exterior.coords)
+        ax.fill(poly[:, 0], poly[:, 1], color="0.55", zorder=2)
+    for ped in spec.pedestrians:
+        ps, pd = ped.start_position(spec.hazards[ped.hazard_index])
+        x, y = path.to_cartesian(ps, pd)
+        ax.plot(x, y, "mo", ms=4, zorder=3)
+
+
+def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str) -> None:
+    """The aggregated body corridor at the ego's position, step by step, on the map."""
+    path = spec.road.reference_path
+    s = log.ego_s_m
+    for column in (0, 1):
+        d = log.envelope_bounds[:, column]
+        ok = np.isfinite(d)
+        if ok.any():
+            x, y = path.to_cartesian(s[ok], d[ok])
+            ax.plot(x, y, ls=":", color=colour, lw=1.0)
+
+
+def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
+    """Map view (trajectory, footprint at the end, envelope) and speed profile of one episode."""
+    plt = _pyplot()
+    fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
+    s = log.ego_s_m
+    _road_outline(ax_map, spec, s.min() - 5, s.max() + 10)
+    colour = _colour(log.policy, "tab:blue")
+    ax_map.plot(log.ego_states[:, 0], log.ego_states[:, 1], color=colour, lw=1.5, label=f"ego ({log.policy})")
+    _envelope_lines(ax_map, spec, log, colour)
+    peds = log.objects["kind"] == "pedestrian"
+    if peds.any():
+        ax_map.plot(log.objects["x_m"][peds], log.objects["y_m"][peds], "m.", ms=2, label="pedestrian")
+    ax_map.set_aspect("equal", adjustable="datalim")
+    ax_map.set_xlabel("x [m]")
+    ax_map.set_ylabel("y [m]")
+    ax_map.legend(loc="upper left", fontsize=8)
+    ax_map.set_title(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
+                     + (f" ({log.collision})" if log.collision else ""))
+    ax_speed.plot(s, log.ego_states[:, 3], color=colour, label="speed")
+    vmax = log.envelope_bounds[:, 2]
+    ok = np.isfinite(vmax)
+    if ok.any():
+        ax_speed.plot(s[ok], vmax[ok], ls=":", color="k", label="envelope speed bound")
+    for hs in log.hazard_s_m:
+        ax_speed.axvline(hs, color="0.6", lw=0.8)
+    ax_speed.set_xlabel("s [m]")
+    ax_speed.set_ylabel("speed [m/s]")
+    ax_speed.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10) -> Path:
+    """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow]."""
+    plt = _pyplot()
+    try:
+        from matplotlib.animation import FuncAnimation, PillowWriter
+        from matplotlib.patches import Polygon
+    except ImportError as error:  # pragma: no cover
+        raise PlannerError('the GIF needs matplotlib and pillow: pip install "preemptive-planner[plot]"'
+                           ) from error
+    from scenarios import ego_footprint
+    from vehicle import VehicleParams
+
+    params = VehicleParams(length_m=log.ego_length_m, width_m=log.ego_width_m,
+                           rear_overhang_m=log.ego_rear_overhang_m,
+                           lf_m=log.wheelbase_m / 2, lr_m=log.wheelbase_m / 2)
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    s = log.ego_s_m
+    _road_outline(ax, spec, s.min() - 5, s.max() + 10)
+    ax.set_aspect("equal", adjustable="box")
+    ego_patch = Polygon(np.zeros((4, 2)), closed=True, color=_colour(log.policy, "tab:blue"), zorder=4)
+    ax.add_patch(ego_patch)
+    (trail,) = ax.plot([], [], color=ego_patch.get_facecolor(), lw=1)
+    (ped_dots,) = ax.plot([], [], "o", color="m", ms=5, zorder=5)
+    (car_dots,) = ax.plot([], [], "s", color="0.2", ms=6, zorder=5)
+    title = ax.set_title("")
+    frames = list(range(0, log.n_steps, max(1, every)))
+    step_col = log.objects["step"]
+
+    def draw(k: int) -> tuple[Any, ...]:
+        poly = np.asarray(ego_footprint(log.ego_states[k], params).exterior.coords)[:-1]
+        ego_patch.set_xy(poly)
+        trail.set_data(log.ego_states[: k + 1, 0], log.ego_states[: k + 1, 1])
+        here = step_col == k
+        for artist, kind in ((ped_dots, "pedestrian"), (car_dots, "oncoming")):
+            sel = here & (log.objects["kind"] == kind)
+            artist.set_data(log.objects["x_m"][sel], log.objects["y_m"][sel])
+        visible = bool(np.any(here & (log.objects["kind"] == "pedestrian") & (log.objects["visible"] == 1)))
+        title.set_text(f"{log.scenario} / {log.policy}  t = {log.times_s[k]:.1f} s  "
+                       f"v = {log.ego_states[k, 3]:.1f} m/s  pedestrian {'visible' if visible else 'hidden'}")
+        return ego_patch, trail, ped_dots, car_dots, title
+
+    x = log.ego_states[:, 0]
+    y = log.ego_states[:, 1]
+    ax.set_xlim(x.min() - 10, x.max() + 10)
+    ax.set_ylim(y.min() - 8, y.max() + 8)
+    animation = FuncAnimation(fig, draw, frames=frames, blit=False)
+    out = Path(path)
+    animation.save(out, writer=PillowWriter(fps=fps), dpi=72)
+    plt.close(fig)
+    return out
+
+
+def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path) -> Path:
+    """Trajectories of several policies on one episode over the map, with their envelopes, and
+    their speed profiles."""
+    plt = _pyplot()
+    fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
+    s_lo = min(log.ego_s_m.min() for log in logs)
+    s_hi = max(log.ego_s_m.max() for log in logs)
+    _road_outline(ax_map, spec, s_lo - 5, s_hi + 10)
+    for log in logs:
+        colour = _colour(log.policy)
+        label = f"{log.policy}: {log.outcome}" + (f" ({log.collision})" if log.collision else "")
+        ax_map.plot(log.ego_states[:, 0], log.ego_states[:, 1], color=colour, lw=1.5, label=label)
+        _envelope_lines(ax_map, spec, log, colour or "k")
+        ax_speed.plot(log.ego_s_m, log.ego_states[:, 3], color=colour, label=log.policy)
+    for hs in logs[0].hazard_s_m:
+        ax_speed.axvline(hs, color="0.6", lw=0.8)
+    ax_map.set_aspect("equal", adjustable="datalim")
+    ax_map.legend(fontsize=8, loc="upper left")
+    ax_map.set_title(f"{logs[0].scenario}, seed {logs[0].seed} "
+                     "(dotted: each policy's envelope at its position)")
+    ax_map.set_xlabel("x [m]")
+    ax_map.set_ylabel("y [m]")
+    ax_speed.set_xlabel("s [m]")
+    ax_speed.set_ylabel("speed [m/s]")
+    ax_speed.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: str | Path
+                    ) -> dict[str, Path]:
+    """Metrics per policy (collision rate with its interval, travel time, passing speed, peak
+    deceleration, cycle time) as one PNG."""
+    from benchmarks.metrics import summarize_by_policy
+    from benchmarks.sweep import read_records
+
+    plt = _pyplot()
+    from benchmarks.policies import POLICIES
+
+    summaries = summarize_by_policy((r for r in read_records(records_path)
+                                     if wanted is None or r["key"] in wanted), order=tuple(POLICIES))
+    names = list(summaries)
+    colours = [_colour(n) for n in names]
+    fig, axes = plt.subplots(1, 5, figsize=(17, 3.6))
+    rates = np.array([summaries[n].pedestrian_collision_rate for n in names])
+    ci = np.array([summaries[n].pedestrian_collision_interval for n in names])
+    err = np.vstack([np.nan_to_num(rates - ci[:, 0]), np.nan_to_num(ci[:, 1] - rates)])
+    axes[0].bar(names, np.nan_to_num(rates), yerr=err, color=colours, capsize=4)
+    axes[0].set_title("pedestrian collision rate\n(per emerged pedestrian, 95 % CI)")
+    panels = [("travel_time_s", "mean travel time [s]"),
+              ("hazard_passing_speed_mps", "speed at hazard [m/s]"),
+              ("peak_decel_mps2", "mean peak deceleration [m/s^2]")]
+    for ax, (field, title) in zip(axes[1:4], panels, strict=True):
+        ax.bar(names, [summaries[n].mean(field) for n in names], color=colours)
+        ax.set_title(title)
+    planner_names = [n for n in names if np.isfinite(summaries[n].cycle_time_ms(0.5))]
+    x = np.arange(len(planner_names))
+    axes[4].bar(x - 0.2, [summaries[n].cycle_time_ms(0.5) for n in planner_names], 0.4, label="median")
+    axes[4].bar(x + 0.2, [summaries[n].cycle_time_ms(0.99) for n in planner_names], 0.4, label="p99")
+    axes[4].set_xticks(x, planner_names)
+    axes[4].set_title("planner cycle time [ms]")
+    axes[4].legend(fontsize=8)
+    for ax in axes:
+        ax.tick_params(axis="x", labelrotation=30, labelsize=8)
+    return {"metrics_plot": _save(fig, Path(out_dir) / "metrics_per_policy.png")}
+
+
+def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,
+                    perception_latency_s: float = 0.0) -> dict[str, Path]:
+    """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``."""
+    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+    from benchmarks.closed_loop_benchmark import family_scenario
+    from benchmarks.policies import POLICIES, make_policy
+
+    spec = family_scenario(episode.family, episode.variation)
+    out = Path(out_dir)
+    logs = {}
+    for name in policies or tuple(POLICIES):
+        logs[name] = run_episode(spec, make_policy(name), episode.seed,
+                                 ClosedLoopSettings(perception_latency_s=perception_latency_s))
+    files = {"trajectories_plot": plot_policy_comparison(list(logs.values()), spec,
+                                                         out / "trajectories_and_speeds.png")}
+    chosen = logs.get(episode.policy) or next(iter(logs.values()))
+    files["gif"] = animate_episode(chosen, spec, out / f"episode_{chosen.policy}.gif")
+    return files

@@ -1,0 +1,28 @@
+"""`preempt bench TARGET`: timing and closed-loop benchmarks.
+
+Each target is registered by its own module (``bench_<target>.py`` in this package).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bench`` subcommand and every target."""
+    from cli import bench_closed_loop, bench_envelope, bench_solver, bench_study
+
+    parser = sub.add_parser("bench", help="run a benchmark and print its table")
+    targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
+    vehicle = targets.add_parser("vehicle", help="per-call cost of the vehicle model's hot paths")
+    vehicle.add_argument("--calls", type=int, default=5000, help="calls timed per figure")
+    vehicle.set_defaults(handler=_run_vehicle)
+    for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop):
+        module.register(targets)
+
+
+def _run_vehicle(args: argparse.Namespace) -> int:
+    from benchmarks import format_vehicle_timing, time_vehicle_model
+
+    print(format_vehicle_timing(time_vehicle_model(calls=args.calls)))
+    return 0

@@ -1,0 +1,29 @@
+"""The shared base of every package: the project's exception tree and input validation.
+
+Every error the library raises derives from :class:`PlannerError`; bad input raises
+:class:`InvalidInputError` (also a ``ValueError``), bad files :class:`ModelFileError` or
+:class:`ScenarioFileError`. :mod:`common.validation` holds the checks whose messages name the
+field, the value and what is allowed.
+"""
+
+from common.errors import (
+    InfeasibleError,
+    InvalidInputError,
+    ModelFileError,
+    PlannerError,
+    ScenarioFileError,
+    SolverError,
+)
+from common.validation import require_finite, require_finite_array, require_range
+
+__all__ = [
+    "InfeasibleError",
+    "InvalidInputError",
+    "ModelFileError",
+    "PlannerError",
+    "ScenarioFileError",
+    "SolverError",
+    "require_finite",
+    "require_finite_array",
+    "require_range",
+]

@@ -1,0 +1,125 @@
+"""The planner's standard generator sets: road limits, own lane, speed limit, emergency, plus one
+pre-emptive generator per set.
+
+=================  ==========================================================================
+``lane-keeping``   road limits (0.15 m inside the edges, :class:`InsetRoadLimits`), own-lane
+                   allowance, speed limit and the emergency generator; no pre-emptive
+                   constraint.
+``rule``           the same plus the rule-based occlusion speed limit
+                   (:mod:`constraints.rule_based`: stop within the visible distance).
+``learned``        the same plus the learned hazard envelopes (the shipped models unless
+                   others are given); the planner tracks the learned corridor's centre.
+=================  ==========================================================================
+
+A new set is one function ``(params, models) -> list of generators`` registered with
+:func:`register_generator_set`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+from common import InvalidInputError
+from common.validation import require_range
+from constraints import (
+    ConstraintContext,
+    ConstraintGenerator,
+    EmergencyGenerator,
+    Envelope,
+    EnvelopeGenerator,
+    LearnedHazardGenerator,
+    OcclusionSpeedLimitGenerator,
+    OwnLaneAllowanceGenerator,
+    RoadLimitsGenerator,
+    ScenarioModelSet,
+    SpeedLimitGenerator,
+    default_models,
+)
+from vehicle import VehicleParams
+
+__all__ = ["GENERATOR_SETS", "InsetRoadLimits", "default_generators", "register_generator_set"]
+
+GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
+"""Builds one generator set for a vehicle (and, where it uses them, scenario models)."""
+
+GENERATOR_SETS: dict[str, GeneratorSetFactory] = {}
+"""Generator sets by name (see the module docstring)."""
+
+
+def register_generator_set(name: str) -> Callable[[GeneratorSetFactory], GeneratorSetFactory]:
+    """Register a generator-set factory under ``name`` (a decorator)."""
+
+    def decorate(factory: GeneratorSetFactory) -> GeneratorSetFactory:
+        if name in GENERATOR_SETS:
+            raise InvalidInputError(f"generator set {name!r} is already registered")
+        GENERATOR_SETS[name] = factory
+        return factory
+
+    return decorate
+
+
+class InsetRoadLimits:
+    """The road edges, moved ``margin_m`` inwards (hard): the low level meets its bounds only to
+    its solver tolerance, and a body exactly on the curb line already counts as leaving the road."""
+
+    hard = True
+
+    def __init__(self, margin_m: float = 0.15, name: str = "road-limits") -> None:
+        self.margin_m = require_range("margin_m", margin_m, 0.0, 2.0, low_inclusive=True, unit="m")
+        self.name = name
+        self._inner = RoadLimitsGenerator(name)
+
+    def generate(self, context: ConstraintContext) -> Envelope:
+        """Constant bounds ``margin_m`` inside the road edges."""
+        edges = self._inner.generate(context)
+        return replace(edges, lateral_lower_m=edges.lateral_lower_m + self.margin_m,
+                       lateral_upper_m=edges.lateral_upper_m - self.margin_m)
+
+
+def _base(params: VehicleParams) -> list[ConstraintGenerator]:
+    return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator()]
+
+
+def _emergency(params: VehicleParams) -> EmergencyGenerator:
+    return EmergencyGenerator(params.body_front_m, params.rear_overhang_m, params.width_m)
+
+
+@register_generator_set("lane-keeping")
+def _lane_keeping(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+    return [*_base(params), _emergency(params)]
+
+
+@register_generator_set("rule")
+def _rule(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+    return [*_base(params), OcclusionSpeedLimitGenerator(params.body_front_m), _emergency(params)]
+
+
+@register_generator_set("learned")
+def _learned(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+    learned = LearnedHazardGenerator(EnvelopeGenerator(models if models is not None else default_models()))
+    return [*_base(params), learned, _emergency(params)]
+
+
+def default_generators(params: VehicleParams, generator_set: str = "learned",
+                       models: ScenarioModelSet | None = None) -> list[ConstraintGenerator]:
+    """The generators of one registered set (see the module docstring).
+
+    Parameters
+    ----------
+    params
+        The ego vehicle (its footprint sizes the rule and emergency generators).
+    generator_set
+        A name in :data:`GENERATOR_SETS`: ``"lane-keeping"``, ``"rule"`` or ``"learned"``.
+    models
+        Scenario models for the learned generator; the shipped ones when None.
+
+    Raises
+    ------
+    InvalidInputError
+        For a name that is not registered.
+    """
+    factory = GENERATOR_SETS.get(generator_set)
+    if factory is None:
+        raise InvalidInputError(f"unknown generator set {generator_set!r}; choose one of {sorted(GENERATOR_SETS)}")
+    return factory(params, models)

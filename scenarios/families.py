@@ -1,0 +1,207 @@
+"""Scenario families: named generators of scenarios, one registry for every command.
+
+A family turns a *variation* (a non-negative integer) into a :class:`~scenarios.ScenarioSpec`.
+An episode of the closed-loop benchmark is ``(family, variation, policy, seed)``.
+
+* the 8 study scenarios (``"van-near-uni"`` ...), exactly as in the study (variation ignored);
+* out-of-training cases the paper shows: ``two-hazards-gap`` (two hazards in sequence whose
+  boxes do not overlap), ``two-hazards-overlap`` (boxes overlapping along the road),
+  ``three-hazards`` and ``bi-oncoming`` (a two-way road with a stream of oncoming cars);
+* ``random``: variation ``i`` draws, from its own seed, the road type, curvature, hazard
+  kinds, closeness, side, count and gaps, the speed limit and start speed, and the
+  pedestrian's trigger time and walking speed;
+* ``network``: variation ``i`` drives street ``i mod n`` of the default road network
+  (:func:`scenarios.default_network`) with a pedestrian behind one of its hazards.
+
+The pedestrian walks out with probability 0.3, as in the study; the episode's seed decides.
+The study scenarios keep the study's pedestrian (walks out when the ego is 2 s away); the
+out-of-training cases use a later one (1.2 s), and random and network variations draw the
+time from [0.6, 2.0] s.
+
+A new family is one function ``variation -> ScenarioSpec`` decorated with
+:func:`register_family` in this module (or in the user's code before it is looked up).
+:func:`resolve_scenario` is what every command that takes ``--scenario`` uses: a study name, a
+family with an optional ``:variation``, or a scenario file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from common import InvalidInputError
+from scenarios.network import default_network
+from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
+from scenarios.road import PathSegment, ReferencePath, Road
+from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
+
+__all__ = ["FAMILIES", "OOTD_FAMILIES", "family_names", "family_scenario", "register_family",
+           "resolve_scenario"]
+
+FamilyFunction = Callable[[int], ScenarioSpec]
+"""Builds the scenario of one variation."""
+
+FAMILIES: dict[str, FamilyFunction] = {}
+"""Scenario families by name, in the order of registration."""
+
+OOTD_FAMILIES = ("two-hazards-gap", "two-hazards-overlap", "three-hazards", "bi-oncoming")
+"""The out-of-training families."""
+
+_EMERGENCE = 0.3
+
+
+def register_family(name: str) -> Callable[[FamilyFunction], FamilyFunction]:
+    """Register a scenario family under ``name`` (a decorator)."""
+
+    def decorate(function: FamilyFunction) -> FamilyFunction:
+        if name in FAMILIES:
+            raise InvalidInputError(f"scenario family {name!r} is already registered")
+        FAMILIES[name] = function
+        return function
+
+    return decorate
+
+
+def family_names() -> tuple[str, ...]:
+    """The registered family names, in the order of registration."""
+    return tuple(FAMILIES)
+
+
+_OOTD_TTA_S = 1.2
+_RUN_OUT_M = 35.0
+_APPROACH_M = 90.0
+
+
+def _scenario(name: str, road: Road, hazards: list[Hazard], ped_hazard: int, *, tta_s: float = 2.0,
+              walking_mps: float = 1.4, start_speed_mps: float = 10.0,
+              oncoming: Sequence[OncomingVehicle] = (), approach_m: float = _APPROACH_M) -> ScenarioSpec:
+    first = min(h.rear_s_m for h in hazards)
+    last = max(h.front_s_m for h in hazards)
+    start = max(first - approach_m, 0.0)
+    return ScenarioSpec(
+        name=name, road=road, hazards=tuple(hazards),
+        pedestrians=(Pedestrian(hazard_index=ped_hazard, emergence_probability=_EMERGENCE,
+                                trigger_tta_s=tta_s, walking_speed_mps=walking_mps),),
+        oncoming=tuple(oncoming), ego_start_s_m=start, ego_start_speed_mps=start_speed_mps,
+        end_s_m=min(last + _RUN_OUT_M, road.reference_path.length_m),
+        max_duration_s=60.0,
+    )
+
+
+def _straight_road(traffic: str, length_m: float = 260.0, speed_limit_mps: float = 11.2) -> Road:
+    return Road(ReferencePath.straight(length_m), traffic=traffic, speed_limit_mps=speed_limit_mps,
+                name=f"straight-{traffic}")
+
+
+def _ootd(family: str, variation: int = 0) -> ScenarioSpec:
+    if family == "bi-oncoming":
+        road = _straight_road("bi")
+        hazard = Hazard.parked(road, 110.0, "truck", "near")
+        cars = [OncomingVehicle(s_start_m=150.0 + 35.0 * k, lane=1, speed_mps=9.0) for k in range(4)]
+        return _scenario(family, road, [hazard], 0, oncoming=cars, tta_s=_OOTD_TTA_S)
+    road = _straight_road("uni")
+    if family == "two-hazards-gap":
+        hazards = [Hazard.parked(road, 110.0, "van", "near"), Hazard.parked(road, 124.0, "truck", "near")]
+    elif family == "two-hazards-overlap":
+        hazards = [Hazard.parked(road, 110.0, "truck", "far"), Hazard.parked(road, 116.0, "van", "near")]
+    elif family == "three-hazards":
+        hazards = [Hazard.parked(road, 110.0, "van", "near"), Hazard.parked(road, 122.0, "van", "far"),
+                   Hazard.parked(road, 136.0, "truck", "near")]
+    else:
+        raise InvalidInputError(f"unknown out-of-training family {family!r}; choose one of {list(OOTD_FAMILIES)}")
+    return _scenario(family, road, hazards, len(hazards) - 1, tta_s=_OOTD_TTA_S)
+
+
+def _random(variation: int) -> ScenarioSpec:
+    rng = np.random.default_rng([variation, 1234])
+    traffic = "bi" if rng.random() < 0.5 else "uni"
+    limit = float(rng.uniform(8.5, 13.9))
+    curvature = float(rng.choice([0.0, 0.0, rng.uniform(-0.008, 0.008)]))
+    # Left: parked at the left curb of a one-way street (the far side from the ego's lane).
+    side = "left" if traffic == "uni" and rng.random() < 0.2 else "right"
+    path = ReferencePath([PathSegment(60.0, 0.0), PathSegment(60.0, curvature), PathSegment(160.0, 0.0)])
+    road = Road(path, n_lanes=2, traffic=traffic, speed_limit_mps=limit, name=f"random-{variation}")
+    n_hazards = int(rng.choice([1, 1, 2, 3]))
+    hazards, s = [], float(rng.uniform(100.0, 120.0))
+    for _ in range(n_hazards):
+        kind = str(rng.choice(["van", "truck"]))
+        closeness = str(rng.choice(["near", "far"]))
+        if side == "right":
+            hazard = Hazard.parked(road, s, kind, closeness, side)
+        else:
+            length, width = HAZARD_SIZES_M[kind]
+            outward = (0.4 * width) if closeness == "near" else (0.3 + 0.5 * width)
+            hazard = Hazard(s, road.left_edge_d_m + outward, length, width, kind, closeness, "left")  # type: ignore[arg-type]
+        hazards.append(hazard)
+        s = hazard.front_s_m + float(rng.uniform(0.5, 15.0)) + 0.5 * 9.0
+    oncoming = ()
+    if road.traffic == "bi":
+        oncoming = (OncomingVehicle(s_start_m=hazards[0].s_m + float(rng.uniform(40.0, 120.0)), lane=1,
+                                    speed_mps=float(rng.uniform(7.0, 11.0))),)
+    return _scenario(f"random-{variation}", road, hazards, int(rng.integers(n_hazards)),
+                     tta_s=float(rng.uniform(0.6, 2.0)), walking_mps=float(rng.uniform(1.0, 1.8)),
+                     start_speed_mps=float(min(limit, rng.uniform(7.0, 12.0))), oncoming=oncoming)
+
+
+def _network(variation: int) -> ScenarioSpec:
+    network = default_network()
+    segments = [network.segment(i, forward) for i, street in enumerate(network.streets)
+                for forward in ((True, False) if street.traffic == "bi" else (True,))]
+    segments = [seg for seg in segments if any(h[1] < 0 for h in seg.hazards)]
+    segment = segments[variation % len(segments)]
+    road = segment.road()
+    hazards = segment.hazard_objects()
+    right = [i for i, h in enumerate(hazards) if h.side == "right"]
+    rng = np.random.default_rng([variation, 99])
+    oncoming = ()
+    if road.traffic == "bi":
+        oncoming = (OncomingVehicle(s_start_m=segment.length_m, lane=1, speed_mps=9.0),)
+    spec = _scenario(f"network-{segment.street.name.replace(' ', '-').lower()}"
+                     f"-{'fwd' if segment.forward else 'rev'}", road, hazards, int(rng.choice(right)),
+                     tta_s=float(rng.uniform(0.6, 2.0)), start_speed_mps=min(10.0, road.speed_limit_mps),
+                     oncoming=oncoming, approach_m=min(hazards[0].rear_s_m, _APPROACH_M))
+    return spec
+
+
+for _name in STUDY_SCENARIO_NAMES:
+    register_family(_name)(lambda variation, _name=_name: study_scenario(_name, emergence_probability=_EMERGENCE))
+for _name in OOTD_FAMILIES:
+    register_family(_name)(lambda variation, _name=_name: _ootd(_name, variation))
+register_family("random")(_random)
+register_family("network")(_network)
+
+
+def family_scenario(family: str, variation: int = 0) -> ScenarioSpec:
+    """The scenario of one family and variation (see the module docstring)."""
+    function = FAMILIES.get(family)
+    if function is None:
+        raise InvalidInputError(f"unknown scenario family {family!r}; choose one of {list(FAMILIES)}")
+    if isinstance(variation, bool) or not isinstance(variation, (int, np.integer)) or variation < 0:
+        raise InvalidInputError(f"variation must be a non-negative integer, got {variation!r}")
+    return function(int(variation))
+
+
+def resolve_scenario(text: str | Path) -> ScenarioSpec:
+    """A scenario from what a user typed: a file path, a family name, or ``family:variation``.
+
+    Raises
+    ------
+    InvalidInputError
+        For a name that is neither a file nor a registered family.
+    ScenarioFileError
+        For a file that does not load.
+    """
+    value = str(text)
+    path = Path(value)
+    if path.suffix.lower() in (".toml", ".json", ".xml") or path.exists():
+        return load_scenario(path)
+    family, _, variation = value.partition(":")
+    if family not in FAMILIES:
+        raise InvalidInputError(f"--scenario {value!r} is neither a file nor a scenario family; "
+                                f"families: {', '.join(FAMILIES)}")
+    if variation and not variation.isdigit():
+        raise InvalidInputError(f"--scenario {value!r}: the variation after ':' must be a non-negative "
+                                "integer")
+    return family_scenario(family, int(variation) if variation else 0)

@@ -1,0 +1,68 @@
+"""The IPOPT nonlinear MPC reference and the solver-timing benchmark's library functions."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.solver_timing import (
+    NMPC_VARIANT,
+    format_solver_timing,
+    hazard_envelope,
+    time_variant,
+    write_solver_timing_csv,
+    write_solver_timing_plot,
+)
+from common import InvalidInputError
+from planner.mpc import MpcSettings, NonlinearMpc
+from vehicle import VehicleParams
+
+
+def test_hazard_envelope_narrows_beside_the_hazard() -> None:
+    envelope = hazard_envelope(hazard_s_m=80.0, hazard_length_m=9.0, hazard_left_edge_m=-0.6,
+                               clearance_m=0.5)
+    lo, hi, _, vhi = envelope.at(np.array([20.0, 80.0, 150.0]))
+    np.testing.assert_allclose(lo, [-1.75, -0.1, -1.75])
+    np.testing.assert_allclose(hi, [1.75, 5.25, 1.75])
+    assert vhi[1] == pytest.approx(8.0) and envelope.is_valid()
+
+
+def test_qp_closed_loop_cost_is_close_to_the_nonlinear_mpc() -> None:
+    """Same cost, constraints and look-ups: the RTI QP's closed loop is within 1 % of IPOPT's."""
+    qp = time_variant("osqp", 20, steps=70, reference_solver="piqp", settle_s=0.0)
+    nmpc = time_variant(NMPC_VARIANT, 20, steps=70, settle_s=0.0)
+    assert qp.fallbacks == 0 and nmpc.fallbacks == 0
+    assert qp.closed_loop_cost == pytest.approx(nmpc.closed_loop_cost, rel=0.01)
+    assert qp.max_violation_cm <= 1.0 and nmpc.max_violation_cm <= 1.0
+    assert qp.max_exact_distance_cm <= 1.0
+    assert math.isnan(nmpc.max_exact_distance_cm)
+    assert nmpc.iterations_median > 0
+
+
+def test_nonlinear_mpc_plans_have_the_plan_shape() -> None:
+    nmpc = NonlinearMpc(VehicleParams(), MpcSettings(horizon_steps=10))
+    plan = nmpc.solve(np.array([0.0, 0.0, 0.0, 8.0, 0.0]), hazard_envelope(), 0.0, 10.0)
+    assert plan.status == "solved" and not plan.fallback
+    assert plan.states.shape == (11, 5) and plan.inputs.shape == (10, 2)
+
+
+def test_benchmark_outputs(tmp_path) -> None:
+    rows = [time_variant(name, 10, steps=5, reference_solver=None, settle_s=0.0)
+            for name in ("osqp", "osqp-setup-every-cycle")]
+    text = format_solver_timing(rows)
+    assert "osqp-setup-every-cycle" in text
+    path = write_solver_timing_csv(rows, tmp_path / "timing.csv")
+    with path.open() as handle:
+        read = list(csv.DictReader(handle))
+    assert [r["variant"] for r in read] == ["osqp", "osqp-setup-every-cycle"]
+    assert float(read[0]["cycle_median_ms"]) > 0.0
+    png = write_solver_timing_plot(rows, tmp_path / "timing.png")
+    assert png.stat().st_size > 1000
+
+
+def test_time_variant_rejects_no_steps() -> None:
+    with pytest.raises(InvalidInputError, match="steps"):
+        time_variant("osqp", 10, steps=0)
