@@ -119,7 +119,10 @@ class ConstraintContext:
 class ConstraintGenerator(Protocol):
     """A source of bounds (see the module docstring)."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Name of the generator (its key in a planner result); an attribute is enough."""
+        ...
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """The bounds this generator imposes in ``context``, or None when it does not apply."""
@@ -226,4 +229,4 @@ class ConstraintAggregator:
                           source="+".join(names) or "unbounded", flags=frozenset(flags))
         if result.is_valid():
             return result
-        return repair_envelope(result, Envelope(grid, *hard, source="hard"))
+        return repair_envelope(result, Envelope(grid, hard[0], hard[1], hard[2], hard[3], source="hard"))

@@ -170,6 +170,6 @@ class Envelope:
     def unbounded(cls, s_start_m: float, s_end_m: float, source: str = "unbounded") -> Envelope:
         """An envelope that restricts nothing between two positions."""
         inf = np.inf
-        return cls(s_m=np.array([s_start_m, s_end_m]), lateral_lower_m=[-inf, -inf],
-                   lateral_upper_m=[inf, inf], speed_lower_mps=[0.0, 0.0],
-                   speed_upper_mps=[inf, inf], source=source)
+        return cls(s_m=np.array([s_start_m, s_end_m]), lateral_lower_m=np.array([-inf, -inf]),
+                   lateral_upper_m=np.array([inf, inf]), speed_lower_mps=np.zeros(2),
+                   speed_upper_mps=np.array([inf, inf]), source=source)

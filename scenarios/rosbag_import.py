@@ -86,7 +86,9 @@ def import_rosbag(
     if not spec.hazards:
         raise InvalidInputError(f"scenario {spec.name!r} has no hazard to match the recorded one to")
     path = Path(bag_path)
-    wanted = {topics.ego_odometry, topics.hazard_pose} | ({topics.pedestrian_pose} - {None})
+    wanted: set[str] = {topics.ego_odometry, topics.hazard_pose}
+    if topics.pedestrian_pose is not None:
+        wanted.add(topics.pedestrian_pose)
     series: dict[str, list[tuple[int, object, str]]] = {t: [] for t in wanted}
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
@@ -121,15 +123,16 @@ def import_rosbag(
         raise ModelFileError(f"{path}: topic {topics.hazard_pose!r} has no messages")
     t_raw = np.array([m[0] for m in ego], dtype=float) * 1e-9
     t_raw -= t_raw[0]
-    x_raw = np.array([m[1].pose.pose.position.x for m in ego], dtype=float)  # type: ignore[attr-defined]
-    y_raw = np.array([m[1].pose.pose.position.y for m in ego], dtype=float)  # type: ignore[attr-defined]
-    h_raw = np.unwrap([_yaw(m[1].pose.pose.orientation) for m in ego])  # type: ignore[attr-defined]
+    x_raw = np.array([m[1].pose.pose.position.x for m in ego], dtype=np.float64)  # type: ignore[attr-defined]
+    y_raw = np.array([m[1].pose.pose.position.y for m in ego], dtype=np.float64)  # type: ignore[attr-defined]
+    h_raw = np.unwrap(np.array([_yaw(m[1].pose.pose.orientation) for m in ego],  # type: ignore[attr-defined]
+                               dtype=np.float64))
     v_raw = np.array(
         [
             math.hypot(m[1].twist.twist.linear.x, m[1].twist.twist.linear.y)  # type: ignore[attr-defined]
             for m in ego
         ],
-        dtype=float,
+        dtype=np.float64,
     )
     if np.any(np.diff(t_raw) <= 0):
         raise ModelFileError(f"{path}: topic {topics.ego_odometry!r} has repeated timestamps")
