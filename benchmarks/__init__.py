@@ -1,8 +1,11 @@
-"""The experiment harness: closed loop, policies, sweeps, metrics, episode logs, plots, solver
-and pipeline timing, and the envelope evaluation.
+"""The experiment harness.
+
+Closed loop, policies, sweeps, metrics, episode logs, plots, solver and pipeline timing, and the envelope
+evaluation.
 
 It may import every tier; no tier imports it. ``preempt bench ...`` runs these functions.
-:mod:`benchmarks.plots` needs the ``plot`` extra and is imported only when used."""
+:mod:`benchmarks.plots` needs the ``plot`` extra and is imported only when used.
+"""
 
 from benchmarks.closed_loop import (
     ClosedLoopSettings,

@@ -160,8 +160,10 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
 
 
 def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path) -> Path:
-    """Trajectories of several policies on one episode over the map, with their envelopes, and
-    their speed profiles."""
+    """Trajectories of several policies on one episode over the map.
+
+    With their envelopes, and their speed profiles.
+    """
     plt = _pyplot()
     fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
     s_lo = min(log.ego_s_m.min() for log in logs)
@@ -189,8 +191,10 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
 
 def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: str | Path
                     ) -> dict[str, Path]:
-    """Metrics per policy (collision rate with its interval, travel time, passing speed, peak
-    deceleration, cycle time) as one PNG."""
+    """Metrics per policy as one PNG.
+
+    Collision rate with its interval, travel time, passing speed, peak deceleration, cycle time.
+    """
     from benchmarks.metrics import summarize_by_policy
     from benchmarks.sweep import read_records
 

@@ -12,7 +12,8 @@
 =================  ==========================================================================
 
 A new policy is one factory ``(params, models) -> Policy`` decorated with
-:func:`register_policy` in this module. Every planner policy keeps one :class:`~planner.stack.Planner` (so the MPC's QP is built once)
+:func:`register_policy` in this module. Every planner policy keeps one
+:class:`~planner.stack.Planner` (so the MPC's QP is built once)
 and only switches road between episodes.
 """
 

@@ -1,3 +1,5 @@
+"""``python -m cli``: the ``preempt`` command."""
+
 import sys
 
 from cli import main

@@ -43,6 +43,7 @@ from constraints.rule_based import (
 from constraints.training import TrainingSettings, train_models, train_scenario_model
 
 __all__ = [
+    "LEARNED_HAZARDS",
     "MODEL_FILE_FORMAT",
     "MODEL_FILE_VERSION",
     "ClusteredKeyframes",
@@ -60,7 +61,6 @@ __all__ = [
     "HandOverRule",
     "HazardLike",
     "KeyframeSettings",
-    "LEARNED_HAZARDS",
     "LearnedHazardGenerator",
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",

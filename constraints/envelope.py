@@ -93,8 +93,10 @@ class Envelope:
 
     @property
     def stacked_bounds(self) -> np.ndarray:
-        """The four bounds stacked, shape (4, K): lateral lower, lateral upper, speed lower,
-        speed upper (read-only)."""
+        """The four bounds stacked, shape (4, K).
+
+        Lateral lower, lateral upper, speed lower, speed upper (read-only).
+        """
         return self._lookup()[0]
 
     def bounds_at(self, s_m: float | np.ndarray) -> np.ndarray:

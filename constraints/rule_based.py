@@ -82,8 +82,10 @@ class OcclusionSpeedLimitGenerator:
         self.settings = settings if settings is not None else OcclusionSpeedLimitSettings()
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The speed bound over the context's horizon from the perceived hazards (None if none):
-        ``context.extras["all_hazards"]`` when given, else ``context.hazards``."""
+        """The speed bound over the context's horizon from the perceived hazards (None if none).
+
+        ``context.extras["all_hazards"]`` when given, else ``context.hazards``.
+        """
         front = context.ego_s_m + self.body_front_m
         margin = self.settings.emergence_margin_m
         hazards = context.extras.get("all_hazards", context.hazards)  # any hazard can hide someone

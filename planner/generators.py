@@ -1,5 +1,6 @@
-"""The planner's standard generator sets: road limits, own lane, speed limit, emergency, plus one
-pre-emptive generator per set.
+"""The planner's standard generator sets.
+
+Road limits, own lane, speed limit, emergency, plus one pre-emptive generator per set.
 
 =================  ==========================================================================
 ``lane-keeping``   road limits (0.15 m inside the edges, :class:`InsetRoadLimits`), own-lane
@@ -60,8 +61,11 @@ def register_generator_set(name: str) -> Callable[[GeneratorSetFactory], Generat
 
 
 class InsetRoadLimits:
-    """The road edges, moved ``margin_m`` inwards (hard): the low level meets its bounds only to
-    its solver tolerance, and a body exactly on the curb line already counts as leaving the road."""
+    """The road edges, moved ``margin_m`` inwards (hard).
+
+    The low level meets its bounds only to its solver tolerance, and a body exactly on the curb line already
+    counts as leaving the road.
+    """
 
     hard = True
 
@@ -121,5 +125,6 @@ def default_generators(params: VehicleParams, generator_set: str = "learned",
     """
     factory = GENERATOR_SETS.get(generator_set)
     if factory is None:
-        raise InvalidInputError(f"unknown generator set {generator_set!r}; choose one of {sorted(GENERATOR_SETS)}")
+        raise InvalidInputError(f"unknown generator set {generator_set!r}; "
+                                f"choose one of {sorted(GENERATOR_SETS)}")
     return factory(params, models)

@@ -183,8 +183,8 @@ class Planner:
             return next((r.name for r in self._recorders
                          if getattr(r.inner, "provides_lateral_reference", False)), None)
         if requested not in names:
-            raise InvalidInputError(f"reference_generator {requested!r} is not one of the planner's generators "
-                                    f"{names}; use None to choose by type or {LANE_CENTRE!r}")
+            raise InvalidInputError(f"reference_generator {requested!r} is not one of the planner's "
+                                    f"generators {names}; use None to choose by type or {LANE_CENTRE!r}")
         return requested
 
     @property

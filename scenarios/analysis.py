@@ -175,9 +175,12 @@ def estimate_onset_distance_m(
 def bin_run(
     run: Run, settings: AnalysisSettings | None = None, y_range_m: tuple[float, float] = (-90.0, 30.0)
 ) -> dict[str, np.ndarray]:
-    """0.5 m bins of a run in the hazard frame: bin centres ``y_m`` and the mean ``x_m`` (lateral),
-    ``sub_lane`` and ``speed`` per bin (NaN for empty bins; with ``drop_after_pedestrian``, samples
-    from the first one where the pedestrian walks are left out)."""
+    """0.5 m bins of a run in the hazard frame.
+
+    Bin centres ``y_m`` and the mean ``x_m`` (lateral), ``sub_lane`` and ``speed`` per bin (NaN for empty
+    bins; with ``drop_after_pedestrian``, samples
+    from the first one where the pedestrian walks are left out).
+    """
     settings = settings if settings is not None else AnalysisSettings()
     x, y = run.hazard_frame()
     edges = np.arange(y_range_m[0], y_range_m[1] + 1e-9, settings.bin_m)

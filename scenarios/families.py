@@ -110,7 +110,8 @@ def _ootd(family: str, variation: int = 0) -> ScenarioSpec:
         hazards = [Hazard.parked(road, 110.0, "van", "near"), Hazard.parked(road, 122.0, "van", "far"),
                    Hazard.parked(road, 136.0, "truck", "near")]
     else:
-        raise InvalidInputError(f"unknown out-of-training family {family!r}; choose one of {list(OOTD_FAMILIES)}")
+        raise InvalidInputError(f"unknown out-of-training family {family!r}; "
+                                f"choose one of {list(OOTD_FAMILIES)}")
     return _scenario(family, road, hazards, len(hazards) - 1, tta_s=_OOTD_TTA_S)
 
 
@@ -166,7 +167,8 @@ def _network(variation: int) -> ScenarioSpec:
 
 
 for _name in STUDY_SCENARIO_NAMES:
-    register_family(_name)(lambda variation, _name=_name: study_scenario(_name, emergence_probability=_EMERGENCE))
+    register_family(_name)(
+        lambda variation, _name=_name: study_scenario(_name, emergence_probability=_EMERGENCE))
 for _name in OOTD_FAMILIES:
     register_family(_name)(lambda variation, _name=_name: _ootd(_name, variation))
 register_family("random")(_random)

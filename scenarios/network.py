@@ -436,8 +436,11 @@ def load_network(path: str | Path) -> RoadNetwork:
 
 
 def default_network() -> RoadNetwork:
-    """The shipped urban neighbourhood: a 3 x 3 grid of intersections, straight and curved
-    streets, one- and two-way, with vans and trucks parked along them (some close together)."""
+    """The shipped urban neighbourhood.
+
+    A 3 x 3 grid of intersections, straight and curved streets, one- and two-way, with vans and trucks
+    parked along them (some close together).
+    """
     resource = resources.files("scenarios").joinpath("default_network.json")
     with resources.as_file(resource) as file_path:
         return load_network(file_path)

@@ -154,7 +154,8 @@ def rectangle_footprint(
     road: Road, s_m: float, d_m: float, length_m: float, width_m: float, samples: int = 5
 ) -> shapely.Polygon:
     """World polygon of a road-aligned box centred at ``(s, d)``, its long sides sampled along
-    the road so it bends with the path."""
+    the road so it bends with the path.
+    """
     path = road.reference_path
     if samples == 2:
         s0, s1 = s_m - 0.5 * length_m, s_m + 0.5 * length_m

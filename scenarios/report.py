@@ -36,8 +36,10 @@ def write_report(
     dataset: str = "",
     plots: bool = True,
 ) -> dict[str, Path]:
-    """Write ``table1.md``, ``table1.csv``, ``tests.csv``, ``tests_per_user.csv`` and, with
-    ``plots``, ``trajectories.png`` and ``speed.png``; returns name -> path.
+    """Write the paper's analysis report; returns name -> path.
+
+    The files are ``table1.md``, ``table1.csv``, ``tests.csv``, ``tests_per_user.csv`` and, with
+    ``plots``, ``trajectories.png`` and ``speed.png``.
 
     ``source_note`` is printed at the top of the Markdown report (what the data are).
     """
@@ -192,8 +194,11 @@ def write_report(
 
 
 def plot_profiles(analysis: StudyAnalysis, out_dir: str | os.PathLike, title: str = "") -> dict[str, Path]:
-    """PNG plots of the mean and spread (+/- 1 sd) of lateral position and speed per scenario of the
-    good runs; ``title`` goes above them (say what the data are)."""
+    """PNG plots of the mean and spread.
+
+    (+/- 1 sd) of lateral position and speed per scenario of the good runs; ``title`` goes above them (say
+    what the data are).
+    """
     try:
         import matplotlib
 

@@ -145,7 +145,8 @@ class ReferencePath:
 
     def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per-point segment start pose, curvature and distance along it (tangent extension
-        outside the domain: curvature 0 before ``s = 0`` and after ``length_m``)."""
+        outside the domain: curvature 0 before ``s = 0`` and after ``length_m``).
+        """
         i = self._index(s)
         ds = s - self._s0[i]
         k = np.where((s < 0.0) | (s > self.length_m), 0.0, self._k[i])
@@ -315,7 +316,8 @@ class LaneGeometry:
 
     def sub_lane(self, d_m: float | np.ndarray) -> np.ndarray:
         """Index of the 0.2 m strip containing ``d``, 0 at the right road edge (may be negative
-        on the curb)."""
+        on the curb).
+        """
         return np.floor((np.asarray(d_m, dtype=float) - self.right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
 
 

@@ -198,7 +198,6 @@ def import_rosbag_index(
     ModelFileError
         If a bag cannot be imported.
     """
-
     from common import ScenarioFileError
     from scenarios.demonstrations import write_demonstrations
     from scenarios.spec import STUDY_SCENARIO_NAMES, load_scenario, study_scenario

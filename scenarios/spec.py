@@ -107,9 +107,12 @@ class ScenarioSpec:
         return self.road.traffic
 
     def mirrored(self) -> ScenarioSpec:
-        """The scenario mirrored about the ego lane's centre line: path curvature negated and
-        hazards moved to the other side. Only meaningful on a road symmetric about ``d = 0``
-        (one lane)."""
+        """The scenario mirrored about the ego lane's centre line.
+
+        Path curvature negated and hazards moved to the other side. Only meaningful on a road symmetric
+        about ``d = 0``
+        (one lane).
+        """
         return ScenarioSpec(
             f"{self.name}-mirrored",
             self.road.mirrored(),
@@ -188,8 +191,10 @@ def parse_study_name(name: str) -> tuple[str, str, str]:
 
 
 def study_scenario(name: str, emergence_probability: float = 0.3) -> ScenarioSpec:
-    """One of the paper's 8 scenarios: a straight two-lane street with one parked hazard on the
-    right, a pedestrian hidden in front of it, and (two-way only) an oncoming car.
+    """One of the paper's 8 scenarios.
+
+    A straight two-lane street with one parked hazard on the right, a pedestrian hidden in front of it, and
+    (two-way only) an oncoming car.
 
     Parameters
     ----------

@@ -289,7 +289,8 @@ class World:
 
     def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
         """What the ego body touches: ``"pedestrian"``, ``"hazard"``, ``"oncoming"``,
-        ``"road_boundary"``, or ``None``."""
+        ``"road_boundary"``, or ``None``.
+        """
         params = vehicle_params if vehicle_params is not None else self.vehicle_params
         body = ego_footprint(ego_state, params)
         for i, spec in enumerate(self.spec.pedestrians):

@@ -1,14 +1,34 @@
 """Shared test configuration."""
 
+import importlib.util
 import os
 
-import matplotlib
+import pytest
 from hypothesis import settings
 
-# Plots in tests render off-screen.
-matplotlib.use("Agg")
+# Plots in tests render off-screen (matplotlib reads this when it is first imported).
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 settings.register_profile("ci", deadline=None, max_examples=50, derandomize=True)
 settings.register_profile("dev", deadline=None, max_examples=50)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+EXTRA_OF_MODULE = {
+    "matplotlib": "plot",
+    "PIL": "plot",
+    "pyarrow": "parquet",
+    "distributed": "distributed",
+    "rosbags": "ros",
+    "piqp": "crosscheck",
+    "clarabel": "crosscheck",
+}
+"""The optional extra that brings each optional module (see pyproject.toml)."""
+
+
+def require_extra(*modules: str) -> pytest.MarkDecorator:
+    """Skip a test, with the install hint as the reason, when an optional module is missing."""
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    extras = sorted({EXTRA_OF_MODULE.get(m, m) for m in missing})
+    return pytest.mark.skipif(
+        bool(missing),
+        reason=f"needs {', '.join(missing)}: pip install 'preemptive-planner[{','.join(extras)}]'")

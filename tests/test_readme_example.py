@@ -31,7 +31,7 @@ def test_readme_embedding_example_tracks_the_learned_corridor():
     code = code.replace("    plant.step(result.plan.first_input)",
                         "    plant.step(result.plan.first_input)\n    results.append(result)")
     namespace: dict[str, object] = {"results": []}
-    exec(compile(code, str(README), "exec"), namespace)  # noqa: S102 - the README's own code
+    exec(compile(code, str(README), "exec"), namespace)
     results = namespace["results"]
     assert isinstance(results, list) and len(results) == 100
     learned = [r for r in results if r.envelopes.get("learned-hazards") is not None]

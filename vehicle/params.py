@@ -127,8 +127,11 @@ class VehicleParams:
     @classmethod
     def from_wheelbase(cls, wheelbase_m: float, lr_fraction: float = 0.55, **fields: float | str
                        ) -> VehicleParams:
-        """Parameters with a given wheelbase, the centre of gravity ``lr_fraction`` of it ahead of the
-        rear axle; other ``fields`` as keyword arguments."""
+        """Parameters with a given wheelbase.
+
+        The centre of gravity ``lr_fraction`` of it ahead of the rear axle; other ``fields`` as keyword
+        arguments.
+        """
         require_range("wheelbase_m", wheelbase_m, 0.0, 20.0, unit="m")
         require_range("lr_fraction", lr_fraction, 0.0, 1.0, high_inclusive=False)
         return cls(lf_m=(1.0 - lr_fraction) * wheelbase_m, lr_m=lr_fraction * wheelbase_m,

@@ -262,7 +262,8 @@ class MpcController:
 
     def braking_inputs(self, state: np.ndarray) -> np.ndarray:
         """A braking profile within the actuator limits: full comfortable braking to standstill,
-        the steering wheel returned towards straight, shape (N, 2)."""
+        the steering wheel returned towards straight, shape (N, 2).
+        """
         p, dt, n = self.params, self.settings.dt_s, self.layout.N
         inputs = np.zeros((n, NU))
         speed, steer = float(state[3]), float(state[4])

@@ -171,7 +171,8 @@ class _Pattern:
 
 def bounds_at(envelope: Envelope, s_m: np.ndarray) -> np.ndarray:
     """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)) (see
-    :meth:`constraints.Envelope.bounds_at`)."""
+    :meth:`constraints.Envelope.bounds_at`).
+    """
     return envelope.bounds_at(s_m)
 
 

@@ -102,7 +102,7 @@ def test_episode_log_files_follow_the_schema(tmp_path, lane_keeping):
     header = json.loads((tmp_path / "csv" / "episode.json").read_text())
     assert header["ego_width_m"] == log.ego_width_m and header["policy"] == "lane-keeping"
     assert len(files) == 3
-    import pyarrow.parquet as pq
+    pq = pytest.importorskip("pyarrow.parquet", reason="the Parquet log needs the 'parquet' extra")
 
     write_episode_log(log, tmp_path / "pq", "parquet")
     table = pq.read_table(tmp_path / "pq" / "ego.parquet")
@@ -132,7 +132,7 @@ def test_200_random_episodes_finish():
 def test_planner_policy_requires_reset_and_known_names():
     with pytest.raises(InvalidInputError, match="call reset"):
         PlannerPolicy("lane-keeping").act(np.zeros(5), [], 0.0)
-    with pytest.raises(InvalidInputError, match="unknown policy .reckless.; choose one of"):
+    with pytest.raises(InvalidInputError, match=r"unknown policy 'reckless'; choose one of"):
         make_policy("reckless")
     with pytest.raises(InvalidInputError, match="unknown scenario family"):
         family_scenario("moon-base")

@@ -9,6 +9,7 @@ import pytest
 
 from benchmarks import EpisodeSpec, read_records, run_sweep
 from common import InvalidInputError
+from tests.conftest import require_extra
 
 
 def toy_episode(spec: EpisodeSpec) -> dict:
@@ -78,6 +79,7 @@ def test_bad_executor_arguments(tmp_path):
         run_sweep(_specs(1), tmp_path / "x.jsonl", toy_episode, executor="dask")
 
 
+@require_extra('distributed')
 def test_dask_cluster_run_equals_local_run(tmp_path):
     """The same benchmark episodes on a real distributed.LocalCluster give the local records."""
     from distributed import LocalCluster

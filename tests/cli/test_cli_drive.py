@@ -9,8 +9,10 @@ import pytest
 
 from cli import main
 from scenarios import save_scenario, study_scenario
+from tests.conftest import require_extra
 
 
+@require_extra("matplotlib", "PIL")
 def test_drive_writes_metrics_log_plot_and_gif(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["drive", "--scenario", "van-near-uni", "--policy", "human", "--seed", "2",

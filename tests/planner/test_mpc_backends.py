@@ -8,8 +8,7 @@ import pytest
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
 from planner import MpcController, MpcSettings, available_backends
-from planner.mpc import SOLVER_BACKENDS
-from planner.mpc import QpData, exact_qp_solution, make_backend
+from planner.mpc import SOLVER_BACKENDS, QpData, exact_qp_solution, make_backend
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
