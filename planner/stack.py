@@ -31,8 +31,9 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
-from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout
+from constraints import ConstraintAggregator, ConstraintContext, ConstraintGenerator, Envelope, RoadLayout
 from planner.mpc import MpcController, MpcSettings, Plan
+from scenarios import Road
 from vehicle import VehicleParams
 
 __all__ = ["LANE_CENTRE", "PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
@@ -136,7 +137,7 @@ class PlannerResult:
 class _Recorder:
     """Wraps a generator so the planner can report what it returned this cycle."""
 
-    def __init__(self, generator: Any) -> None:
+    def __init__(self, generator: ConstraintGenerator) -> None:
         self.inner = generator
         self.name = generator.name
         self.hard = bool(getattr(generator, "hard", False))
@@ -164,8 +165,9 @@ class Planner:
         An existing :class:`MpcController` to reuse (its compiled QP is kept); built if None.
     """
 
-    def __init__(self, road: Any, generators: Sequence[Any], params: VehicleParams | None = None,
-                 settings: PlannerSettings | None = None, controller: MpcController | None = None) -> None:
+    def __init__(self, road: Road, generators: Sequence[ConstraintGenerator],
+                 params: VehicleParams | None = None, settings: PlannerSettings | None = None,
+                 controller: MpcController | None = None) -> None:
         self.params = params if params is not None else VehicleParams()
         self.settings = settings if settings is not None else PlannerSettings()
         self.controller = controller if controller is not None else MpcController(self.params,
@@ -188,11 +190,11 @@ class Planner:
         return requested
 
     @property
-    def generators(self) -> tuple[Any, ...]:
+    def generators(self) -> tuple[ConstraintGenerator, ...]:
         """The generators, in order."""
         return tuple(r.inner for r in self._recorders)
 
-    def set_road(self, road: Any) -> None:
+    def set_road(self, road: Road) -> None:
         """Switch to another road (the next route segment) and forget the previous plan."""
         self.road = road
         self.layout = RoadLayout.from_road(road)
@@ -206,10 +208,10 @@ class Planner:
 
     def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
         """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state."""
-        s, d = self._path.to_frenet(ego_state[0], ego_state[1])
-        s = float(s)
+        s_arr, d_arr = self._path.to_frenet(ego_state[0], ego_state[1])
+        s = float(s_arr)
         err = (float(ego_state[2]) - float(self._path.heading(s)) + math.pi) % (2 * math.pi) - math.pi
-        return np.array([s, float(d), err, float(ego_state[3]), float(ego_state[4])])
+        return np.array([s, float(d_arr), err, float(ego_state[3]), float(ego_state[4])])
 
     def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[Any]) -> ConstraintContext:
         """The generators' input for a road-frame state and the perceived objects.
