@@ -29,9 +29,8 @@ def _constant(context: ConstraintContext, lower: float, upper: float, speed_uppe
               source: str) -> Envelope:
     """Bounds that do not change over the context's horizon."""
     s = np.array([context.ego_s_m, context.s_end_m])
-    return Envelope(s_m=s, lateral_lower_m=[lower, lower], lateral_upper_m=[upper, upper],
-                    speed_lower_mps=[0.0, 0.0], speed_upper_mps=[speed_upper, speed_upper],
-                    source=source)
+    return Envelope(s_m=s, lateral_lower_m=np.full(2, lower), lateral_upper_m=np.full(2, upper),
+                    speed_lower_mps=np.zeros(2), speed_upper_mps=np.full(2, speed_upper), source=source)
 
 
 LEARNED_HAZARDS = "learned-hazards"

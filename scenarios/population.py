@@ -15,6 +15,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -177,7 +178,7 @@ def _config_from_dict(data: dict, where: str) -> PopulationConfig:
             raise ScenarioFileError(
                 f"{where}: field {field_name!r}: unknown keys {extra}; allowed {sorted(allowed)}"
             )
-        kwargs = {}
+        kwargs: dict[str, Any] = {}  # str and float fields, checked one by one above
         for key, value in table.items():
             if key in ("distribution", "source"):
                 if not isinstance(value, str):

@@ -210,7 +210,7 @@ def study_scenario(name: str, emergence_probability: float = 0.3) -> ScenarioSpe
         name=f"straight-{traffic}",
     )
     hazard = Hazard.parked(road, _STUDY_HAZARD_S_M, kind=size, closeness=closeness)
-    oncoming = ()
+    oncoming: tuple[OncomingVehicle, ...] = ()
     if traffic == "bi":
         # Timed to meet the ego near the hazard, so the other lane is visibly not free.
         oncoming = (OncomingVehicle(s_start_m=_STUDY_HAZARD_S_M + 80.0, lane=1, speed_mps=9.0),)
