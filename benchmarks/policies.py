@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.closed_loop import Policy, PolicyStep
-from common import InvalidInputError
+from common import InvalidInputError, Registry
 from constraints import ScenarioModelSet
 from planner import Planner, PlannerSettings, default_generators
 from scenarios import ScenarioSpec, SimulatedDriver, default_population_config, draw_population
@@ -53,7 +53,7 @@ class PolicyEntry:
     """True when the policy reads scenario models (a benchmark passes its model file only then)."""
 
 
-POLICIES: dict[str, PolicyEntry] = {}
+POLICIES: Registry[PolicyEntry] = Registry("policy")
 """Policies by name, in the order of registration (the benchmark's table order)."""
 
 
@@ -62,9 +62,7 @@ def register_policy(name: str, colour: str, *, uses_learned_models: bool = False
     """Register a policy factory under ``name`` (a decorator)."""
 
     def decorate(factory: PolicyFactory) -> PolicyFactory:
-        if name in POLICIES:
-            raise InvalidInputError(f"policy {name!r} is already registered")
-        POLICIES[name] = PolicyEntry(name, factory, colour, uses_learned_models)
+        POLICIES.add(name, PolicyEntry(name, factory, colour, uses_learned_models))
         return factory
 
     return decorate
@@ -72,7 +70,7 @@ def register_policy(name: str, colour: str, *, uses_learned_models: bool = False
 
 def policy_names() -> tuple[str, ...]:
     """The registered policy names, in the benchmark's order."""
-    return tuple(POLICIES)
+    return POLICIES.names()
 
 
 class PlannerPolicy:
@@ -168,7 +166,4 @@ def _human(params: VehicleParams | None, models: ScenarioModelSet | None) -> Pol
 def make_policy(name: str, params: VehicleParams | None = None,
                 models: ScenarioModelSet | None = None) -> Policy:
     """The policy registered as ``name`` (see :data:`POLICIES`)."""
-    entry = POLICIES.get(name)
-    if entry is None:
-        raise InvalidInputError(f"unknown policy {name!r}; choose one of {list(POLICIES)}")
-    return entry.factory(params, models)
+    return POLICIES.lookup(name).factory(params, models)

@@ -14,6 +14,7 @@ from common.errors import (
     ScenarioFileError,
     SolverError,
 )
+from common.registry import Registry
 from common.validation import require_finite, require_finite_array, require_range
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "InvalidInputError",
     "ModelFileError",
     "PlannerError",
+    "Registry",
     "ScenarioFileError",
     "SolverError",
     "require_finite",

@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-from common import InvalidInputError
+from common import Registry
 from common.validation import require_range
 from constraints import (
     ConstraintContext,
@@ -44,20 +44,13 @@ __all__ = ["GENERATOR_SETS", "InsetRoadLimits", "default_generators", "register_
 GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
 """Builds one generator set for a vehicle (and, where it uses them, scenario models)."""
 
-GENERATOR_SETS: dict[str, GeneratorSetFactory] = {}
+GENERATOR_SETS: Registry[GeneratorSetFactory] = Registry("generator set")
 """Generator sets by name (see the module docstring)."""
 
 
 def register_generator_set(name: str) -> Callable[[GeneratorSetFactory], GeneratorSetFactory]:
     """Register a generator-set factory under ``name`` (a decorator)."""
-
-    def decorate(factory: GeneratorSetFactory) -> GeneratorSetFactory:
-        if name in GENERATOR_SETS:
-            raise InvalidInputError(f"generator set {name!r} is already registered")
-        GENERATOR_SETS[name] = factory
-        return factory
-
-    return decorate
+    return GENERATOR_SETS.register(name)
 
 
 class InsetRoadLimits:
@@ -123,8 +116,4 @@ def default_generators(params: VehicleParams, generator_set: str = "learned",
     InvalidInputError
         For a name that is not registered.
     """
-    factory = GENERATOR_SETS.get(generator_set)
-    if factory is None:
-        raise InvalidInputError(f"unknown generator set {generator_set!r}; "
-                                f"choose one of {sorted(GENERATOR_SETS)}")
-    return factory(params, models)
+    return GENERATOR_SETS.lookup(generator_set)(params, models)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import InvalidInputError
+from common import InvalidInputError, Registry
 from scenarios.network import default_network
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
@@ -43,7 +43,7 @@ __all__ = ["FAMILIES", "OOTD_FAMILIES", "family_names", "family_scenario", "regi
 FamilyFunction = Callable[[int], ScenarioSpec]
 """Builds the scenario of one variation."""
 
-FAMILIES: dict[str, FamilyFunction] = {}
+FAMILIES: Registry[FamilyFunction] = Registry("scenario family")
 """Scenario families by name, in the order of registration."""
 
 OOTD_FAMILIES = ("two-hazards-gap", "two-hazards-overlap", "three-hazards", "bi-oncoming")
@@ -54,19 +54,12 @@ _EMERGENCE = 0.3
 
 def register_family(name: str) -> Callable[[FamilyFunction], FamilyFunction]:
     """Register a scenario family under ``name`` (a decorator)."""
-
-    def decorate(function: FamilyFunction) -> FamilyFunction:
-        if name in FAMILIES:
-            raise InvalidInputError(f"scenario family {name!r} is already registered")
-        FAMILIES[name] = function
-        return function
-
-    return decorate
+    return FAMILIES.register(name)
 
 
 def family_names() -> tuple[str, ...]:
     """The registered family names, in the order of registration."""
-    return tuple(FAMILIES)
+    return FAMILIES.names()
 
 
 _OOTD_TTA_S = 1.2
@@ -177,9 +170,7 @@ register_family("network")(_network)
 
 def family_scenario(family: str, variation: int = 0) -> ScenarioSpec:
     """The scenario of one family and variation (see the module docstring)."""
-    function = FAMILIES.get(family)
-    if function is None:
-        raise InvalidInputError(f"unknown scenario family {family!r}; choose one of {list(FAMILIES)}")
+    function = FAMILIES.lookup(family)
     if isinstance(variation, bool) or not isinstance(variation, (int, np.integer)) or variation < 0:
         raise InvalidInputError(f"variation must be a non-negative integer, got {variation!r}")
     return function(int(variation))
