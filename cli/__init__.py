@@ -17,14 +17,14 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    from cli import analyze, bench, demo, drive, envelope, study, train
+    from cli import analyze, bench, demo, drive, envelope, record, study, train
 
     parser = argparse.ArgumentParser(
         prog="preempt",
         description="Learn pre-emptive driving around occluding hazards and plan with it.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (demo, study, analyze, train, envelope, drive, bench):
+    for module in (demo, study, analyze, train, envelope, drive, record, bench):
         module.register(sub)
     return parser
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from types import ModuleType
 
 from common import PlannerError
@@ -21,6 +22,8 @@ def require_pygame() -> ModuleType:
     MissingExtraError
         When pygame-ce is not installed; the message says how to install it.
     """
+    # pygame prints a banner on import; the CLI's output is for the user's data, not for it.
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
         import pygame
     except ImportError:

@@ -60,6 +60,7 @@ _YELLOW: Color = (230, 190, 40)
 _HAZARD_COLORS: dict[str, Color] = {"van": (225, 228, 232), "truck": (60, 96, 160)}
 _ONCOMING: Color = (40, 90, 170)
 _GLASS: Color = (40, 50, 60)
+_TYRES: Color = (30, 30, 32)
 _SKIN: Color = (224, 180, 150)
 _TROUSERS: Color = (45, 45, 70)
 _CROWD_SHIRTS: tuple[Color, ...] = (
@@ -360,13 +361,18 @@ class FirstPersonView:
             poly = np.asarray(footprint.exterior.coords)[:-1]
             height = HAZARD_HEIGHTS_M.get(hazard.kind, 2.4)
             color = _HAZARD_COLORS.get(hazard.kind, (200, 200, 200))
-            objects.append(self._prism(cam, "hazard", i, poly, 0.0, height, color, eye))
+            details = [(0.0, 1.0, 0.0, 0.35, _TYRES)]
+            if hazard.kind != "truck":
+                details.append((0.12, 0.88, 0.58 * height, 0.85 * height, _GLASS))
+            objects.append(self._prism(cam, "hazard", i, poly, 0.0, height, color, eye, details))
         for obj in world.visible_objects(ego_pose):
             if obj.kind == "pedestrian":
                 objects.append(self._person(cam, "pedestrian", obj.index, (obj.x_m, obj.y_m), PEDESTRIAN_COLOR, eye))
             elif obj.kind == "oncoming":
                 foot = np.asarray(world.oncoming_footprint(obj.index).exterior.coords)[:-1]
-                body = self._prism(cam, "oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye)
+                body = self._prism(
+                    cam, "oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye, [(0.0, 1.0, 0.0, 0.3, _TYRES)]
+                )
                 centre = foot.mean(axis=0)
                 cabin = centre + 0.8 * (foot - centre) * np.array([1.0, 1.0])
                 roof = self._prism(cam, "oncoming", obj.index, cabin, _CAR_BODY_M, _CAR_ROOF_M, _GLASS, eye)
@@ -392,9 +398,11 @@ class FirstPersonView:
         z1: float,
         color: Color,
         eye: tuple[float, float],
+        details: Sequence[tuple[float, float, float, float, Color]] = (),
     ) -> tuple[float, list[DrawItem]]:
         """A vertical prism over a footprint: its faces turned towards the eye (and its top
-        when the eye is above it)."""
+        when the eye is above it). ``details`` are ``(from, to, z_low, z_high, colour)`` quads
+        painted on every visible face (fractions along the face's edge, heights in metres)."""
         pts = np.asarray(footprint, dtype=float)
         x, y = pts[:, 0], pts[:, 1]
         area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
@@ -417,6 +425,15 @@ class FirstPersonView:
             if screen is not None:
                 light = 0.82 + 0.18 * float(np.dot(normal, _LIGHT))
                 out.append(DrawItem(kind, index, depth, screen, _shade(color, light)))
+                for lo, hi, z_lo, z_hi, shade_color in details:
+                    # Windows and bumpers on the face: a quad inset along the edge, between heights.
+                    p0, p1 = a + lo * edge, a + hi * edge
+                    quad = np.array(
+                        [[p0[0], p0[1], z_lo], [p1[0], p1[1], z_lo], [p1[0], p1[1], z_hi], [p0[0], p0[1], z_hi]]
+                    )
+                    detail = cam.project(quad)
+                    if detail is not None:
+                        out.append(DrawItem(kind, index, depth, detail, shade_color))
         if cam.h > z1:
             top = np.column_stack([pts, np.full(n, z1)])
             screen = cam.project(top)

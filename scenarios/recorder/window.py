@@ -112,6 +112,8 @@ class SimulatorWindow:
         Returns the pending SDL events (default ``pygame.event.get``); tests pass synthetic ones.
     title
         Window caption.
+    screenshot_path
+        Where ``F12`` saves the current view (PNG); ``None`` disables the key.
     """
 
     def __init__(
@@ -119,6 +121,7 @@ class SimulatorWindow:
         settings: WindowSettings | None = None,
         events: Callable[[], Sequence[object]] | None = None,
         title: str = "preempt record",
+        screenshot_path: str | os.PathLike | None = None,
     ) -> None:
         pygame = require_pygame()
         self.settings = settings if settings is not None else WindowSettings()
@@ -131,6 +134,7 @@ class SimulatorWindow:
         pygame.display.set_caption(title)
         self._events = events if events is not None else pygame.event.get
         self._clock = pygame.time.Clock()
+        self.screenshot_path = None if screenshot_path is None else Path(screenshot_path)
         self.frames = 0
         """Frames rendered since the window opened."""
 
@@ -146,8 +150,14 @@ class SimulatorWindow:
 
     # Helpers --------------------------------------------------------------------------------
     def poll_events(self) -> Sequence[object]:
-        """The SDL events pending now."""
-        return self._events()
+        """The SDL events pending now (``F12`` saves the view shown last, if enabled)."""
+        events = self._events()
+        if self.screenshot_path is not None and self.frames > 0:
+            pygame = self._pygame
+            for event in events:
+                if getattr(event, "type", None) == pygame.KEYDOWN and getattr(event, "key", None) == pygame.K_F12:
+                    self.save_screenshot(self.screenshot_path)
+        return events
 
     def is_quit(self, event: object) -> bool:
         """Whether ``event`` asks to stop (window closed or Esc)."""
