@@ -59,6 +59,11 @@ from benchmarks.policies import (
     policy_names,
     register_policy,
 )
+from benchmarks.record_fps import (
+    RecordFpsTiming,
+    format_record_fps,
+    time_record_fps,
+)
 from benchmarks.solver_timing import (
     NMPC_VARIANT,
     SolverTimingRow,
@@ -113,6 +118,7 @@ __all__ = [
     "PolicyEntry",
     "PolicyStep",
     "PolicySummary",
+    "RecordFpsTiming",
     "SolverTimingRow",
     "StudyTiming",
     "SweepSummary",
@@ -125,6 +131,7 @@ __all__ = [
     "format_cycle_timing",
     "format_envelope_timing",
     "format_evaluation",
+    "format_record_fps",
     "format_solver_timing",
     "format_study_timing",
     "format_summary_table",
@@ -144,6 +151,7 @@ __all__ = [
     "summarize_by_policy",
     "time_envelope_pipeline",
     "time_planner_cycles",
+    "time_record_fps",
     "time_study",
     "time_variant",
     "time_variants",

@@ -157,6 +157,10 @@ class Hud:
     """Further centred lines below the message."""
 
 
+# A world polygon waiting to be projected: kind, index, depth, vertices (n, 3), colour.
+_Candidate = tuple[str, int, float, np.ndarray, Color]
+
+
 class _Camera:
     def __init__(self, settings: ViewSettings, eye_xy: tuple[float, float], heading: float) -> None:
         self.ex, self.ey = eye_xy
@@ -165,26 +169,53 @@ class _Camera:
         self.f = settings.focal_px
         self.cx = 0.5 * settings.width_px
         self.cy = settings.horizon_fraction * settings.height_px
+        self.w, self.hpx = settings.width_px, settings.height_px
         self.near = settings.near_m
+
+    def forward(self, x: float, y: float) -> float:
+        """Distance of a world point ahead of the eye along the view direction [m]."""
+        return (x - self.ex) * self.c + (y - self.ey) * self.s
 
     def to_camera(self, xyz: np.ndarray) -> np.ndarray:
         """World (n, 3) -> camera (n, 3): forward, left, up (relative to the eye)."""
         dx, dy = xyz[:, 0] - self.ex, xyz[:, 1] - self.ey
         return np.column_stack([dx * self.c + dy * self.s, -dx * self.s + dy * self.c, xyz[:, 2] - self.h])
 
-    def project(self, xyz: np.ndarray) -> np.ndarray | None:
-        """Screen polygon of a world polygon, clipped at the near plane; None if nothing is left."""
-        cam = self.to_camera(xyz)
-        inside = cam[:, 0] >= self.near
-        if not inside.any():
-            return None
-        if not inside.all():
-            cam = _clip_near(cam, self.near)
-            if len(cam) < 3:
-                return None
-        u = self.cx - self.f * cam[:, 1] / cam[:, 0]
-        v = self.cy - self.f * cam[:, 2] / cam[:, 0]
-        return np.column_stack([u, v])
+    def _screen(self, cam: np.ndarray) -> np.ndarray:
+        return np.column_stack(
+            [self.cx - self.f * cam[:, 1] / cam[:, 0], self.cy - self.f * cam[:, 2] / cam[:, 0]]
+        )
+
+    def project_all(self, candidates: Sequence[_Candidate]) -> list[DrawItem]:
+        """Project many world polygons at once (one NumPy pass; per-polygon calls cost more
+        than the arithmetic), clipping at the near plane and dropping what is off screen."""
+        if not candidates:
+            return []
+        sizes = np.fromiter((len(c[3]) for c in candidates), dtype=int, count=len(candidates))
+        ends = np.cumsum(sizes)
+        cam = self.to_camera(np.concatenate([c[3] for c in candidates]))
+        ahead = cam[:, 0] >= self.near
+        with np.errstate(divide="ignore", invalid="ignore"):
+            screen = self._screen(cam)
+        out: list[DrawItem] = []
+        start = 0
+        for (kind, index, depth, _poly, color), end in zip(candidates, ends, strict=True):
+            inside = ahead[start:end]
+            if inside.all():
+                pts = screen[start:end]
+            elif inside.any():
+                clipped = _clip_near(cam[start:end], self.near)
+                pts = self._screen(clipped) if len(clipped) >= 3 else None
+            else:
+                pts = None
+            start = end
+            if pts is None:
+                continue
+            u, v = pts[:, 0], pts[:, 1]
+            if u.max() < 0.0 or u.min() > self.w or v.max() < 0.0 or v.min() > self.hpx:
+                continue
+            out.append(DrawItem(kind, index, depth, pts, color))
+        return out
 
 
 def _clip_near(cam: np.ndarray, near: float) -> np.ndarray:
@@ -241,11 +272,21 @@ class FirstPersonView:
         self.crowd = crowd
         road = world.road
         path = road.reference_path
-        # Ground bands are sampled along the road once; each frame uses the stretch in view.
-        self._s = np.arange(-40.0, path.length_m + 80.0, 2.0)
+        # Band edges need vertices only where the road bends: pygame's polygon fill costs
+        # grow with the vertex count, and a straight stretch is exact with its two ends.
+        knots: list[float] = []
+        s = 0.0
+        for seg in path.segments:
+            if seg.curvature_1pm != 0.0:
+                knots.extend(np.arange(s, s + seg.length_m, 2.0).tolist())
+            else:
+                knots.append(s)
+            s += seg.length_m
+        knots.append(s)
+        self._knots = np.asarray(knots)
         (r_low, r_high), (l_low, l_high) = pathway_bands_d_m(road)
         rd, ld = road.right_edge_d_m, road.left_edge_d_m
-        bands = [
+        self._bands: list[tuple[str, float, float, Color]] = [
             ("pathway", r_low, r_high, _PATHWAY),
             ("curb", r_high, rd - _KERB_WIDTH_M, _CURB_STRIP),
             ("kerb", rd - _KERB_WIDTH_M, rd, _KERB),
@@ -253,17 +294,23 @@ class FirstPersonView:
             ("curb", ld + _KERB_WIDTH_M, l_low, _CURB_STRIP),
             ("kerb", ld, ld + _KERB_WIDTH_M, _KERB),
             ("road", rd, ld, _ASPHALT),
+            ("marking", rd + 0.15, rd + 0.15 + _LINE_WIDTH_M, _WHITE),
+            ("marking", ld - 0.15 - _LINE_WIDTH_M, ld - 0.15, _WHITE),
         ]
-        self._bands = [(kind, self._edge(d0), self._edge(d1), color) for kind, d0, d1, color in bands]
-        self._lines = self._markings()
+        self._dashes: list[tuple[float, float, np.ndarray, Color]] = []
+        for k in range(1, road.n_lanes):
+            d = rd + k * road.lane_width_m - 0.5 * _LINE_WIDTH_M
+            if road.traffic == "bi" and k == 1:
+                # Two-way street: a solid yellow centre line.
+                self._bands.append(("marking", d, d + _LINE_WIDTH_M, _YELLOW))
+            else:
+                for s0 in np.arange(-40.0, path.length_m + 80.0, _DASH_M + _GAP_M):
+                    poly = self._strip(s0, s0 + _DASH_M, d, d + _LINE_WIDTH_M)
+                    self._dashes.append((s0, s0 + _DASH_M, poly, _WHITE))
         self._buildings = self._houses(np.random.default_rng(scenery_seed), r_low, l_high)
         self._font_cache: dict[int, object] = {}
 
     # Static geometry ------------------------------------------------------------------------
-    def _edge(self, d_m: float) -> np.ndarray:
-        x, y = self.world.road.reference_path.to_cartesian(self._s, np.full(self._s.shape, d_m))
-        return np.column_stack([x, y, np.zeros_like(x)])
-
     def _strip(self, s0: float, s1: float, d0: float, d1: float, step_m: float = 4.0) -> np.ndarray:
         path = self.world.road.reference_path
         s = np.linspace(s0, s1, max(int(math.ceil((s1 - s0) / step_m)) + 1, 2))
@@ -271,27 +318,6 @@ class FirstPersonView:
         xl, yl = path.to_cartesian(s[::-1], np.full(s.shape, d1))
         x, y = np.concatenate([xr, xl]), np.concatenate([yr, yl])
         return np.column_stack([x, y, np.zeros_like(x)])
-
-    def _markings(self) -> list[tuple[float, float, np.ndarray, Color]]:
-        """Road markings as ``(s_start, s_end, world polygon, colour)``."""
-        road = self.world.road
-        length = road.reference_path.length_m
-        rd, ld = road.right_edge_d_m, road.left_edge_d_m
-        out: list[tuple[float, float, np.ndarray, Color]] = []
-        for d in (rd + 0.15, ld - 0.15 - _LINE_WIDTH_M):
-            for s0 in np.arange(-40.0, length + 80.0, 20.0):
-                out.append((s0, s0 + 20.0, self._strip(s0, s0 + 20.0, d, d + _LINE_WIDTH_M), _WHITE))
-        for k in range(1, road.n_lanes):
-            d = rd + k * road.lane_width_m - 0.5 * _LINE_WIDTH_M
-            if road.traffic == "bi" and k == 1:
-                # Two-way street: a solid yellow centre line.
-                for s0 in np.arange(-40.0, length + 80.0, 20.0):
-                    poly = self._strip(s0, s0 + 20.0, d, d + _LINE_WIDTH_M)
-                    out.append((s0, s0 + 20.0, poly, _YELLOW))
-            else:
-                for s0 in np.arange(-40.0, length + 80.0, _DASH_M + _GAP_M):
-                    out.append((s0, s0 + _DASH_M, self._strip(s0, s0 + _DASH_M, d, d + _LINE_WIDTH_M), _WHITE))
-        return out
 
     def _houses(self, rng: np.random.Generator, r_low: float, l_high: float) -> list[tuple[np.ndarray, float, Color]]:
         """House fronts beyond the pathways: ``(footprint (n, 2), height, colour)``."""
@@ -316,8 +342,7 @@ class FirstPersonView:
         st = self.settings
         world = self.world
         eye = world.eye_xy(ego_pose)
-        heading = float(ego_pose[2])
-        cam = _Camera(st, eye, heading)
+        cam = _Camera(st, eye, float(ego_pose[2]))
         w, h = st.width_px, st.height_px
         horizon = cam.cy
         items: list[DrawItem] = [
@@ -334,29 +359,23 @@ class FirstPersonView:
         path = world.road.reference_path
         s_eye = float(path.to_frenet(eye[0], eye[1])[0])
         s_lo, s_hi = s_eye - 5.0, s_eye + st.draw_distance_m
-        lo = int(np.searchsorted(self._s, s_lo))
-        hi = int(np.searchsorted(self._s, s_hi)) + 1
-        lo, hi = max(lo - 1, 0), min(hi, len(self._s))
-        if hi - lo >= 2:
-            for kind, right, left, color in self._bands:
-                poly = np.vstack([right[lo:hi], left[lo:hi][::-1]])
-                screen = cam.project(poly)
-                if screen is not None:
-                    items.append(DrawItem(kind, -1, math.inf, screen, color))
-        for s0, s1, poly, color in self._lines:
-            if s1 < s_lo or s0 > s_hi:
-                continue
-            screen = cam.project(poly)
-            if screen is not None:
-                items.append(DrawItem("marking", -1, math.inf, screen, color))
+        inner = self._knots[(self._knots > s_lo) & (self._knots < s_hi)]
+        s = np.concatenate([[s_lo], inner, [s_hi]])
+        ground: list[_Candidate] = []
+        for kind, d0, d1, color in self._bands:
+            xr, yr = path.to_cartesian(s, np.full(s.shape, d0))
+            xl, yl = path.to_cartesian(s[::-1], np.full(s.shape, d1))
+            x, y = np.concatenate([xr, xl]), np.concatenate([yr, yl])
+            ground.append((kind, -1, math.inf, np.column_stack([x, y, np.zeros_like(x)]), color))
+        for s0, s1, poly, color in self._dashes:
+            if s1 >= s_lo and s0 <= s_hi:
+                ground.append(("marking", -1, math.inf, poly, color))
 
-        objects: list[tuple[float, list[DrawItem]]] = []
-        ex, ey = eye
+        objects: list[tuple[float, list[_Candidate]]] = []
         for poly, height, color in self._buildings:
             centre = poly.mean(axis=0)
-            along = (centre[0] - ex) * cam.c + (centre[1] - ey) * cam.s
-            if -30.0 < along < st.draw_distance_m:
-                objects.append(self._prism(cam, "building", -1, poly, 0.0, height, color, eye))
+            if -30.0 < cam.forward(centre[0], centre[1]) < st.draw_distance_m:
+                objects.append(self._prism("building", -1, poly, 0.0, height, color, eye, cam.h))
         for i, (hazard, footprint) in enumerate(zip(world.spec.hazards, world.hazard_polygons, strict=True)):
             poly = np.asarray(footprint.exterior.coords)[:-1]
             height = HAZARD_HEIGHTS_M.get(hazard.kind, 2.4)
@@ -364,33 +383,31 @@ class FirstPersonView:
             details = [(0.0, 1.0, 0.0, 0.35, _TYRES)]
             if hazard.kind != "truck":
                 details.append((0.12, 0.88, 0.58 * height, 0.85 * height, _GLASS))
-            objects.append(self._prism(cam, "hazard", i, poly, 0.0, height, color, eye, details))
+            objects.append(self._prism("hazard", i, poly, 0.0, height, color, eye, cam.h, details))
         for obj in world.visible_objects(ego_pose):
             if obj.kind == "pedestrian":
-                objects.append(self._person(cam, "pedestrian", obj.index, (obj.x_m, obj.y_m), PEDESTRIAN_COLOR, eye))
+                objects.append(self._person("pedestrian", obj.index, (obj.x_m, obj.y_m), PEDESTRIAN_COLOR, eye))
             elif obj.kind == "oncoming":
                 foot = np.asarray(world.oncoming_footprint(obj.index).exterior.coords)[:-1]
-                body = self._prism(
-                    cam, "oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye, [(0.0, 1.0, 0.0, 0.3, _TYRES)]
-                )
+                tyres = [(0.0, 1.0, 0.0, 0.3, _TYRES)]
+                depth, body = self._prism("oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye, cam.h, tyres)
                 centre = foot.mean(axis=0)
-                cabin = centre + 0.8 * (foot - centre) * np.array([1.0, 1.0])
-                roof = self._prism(cam, "oncoming", obj.index, cabin, _CAR_BODY_M, _CAR_ROOF_M, _GLASS, eye)
-                objects.append((body[0], body[1] + roof[1]))
+                cabin = centre + 0.8 * (foot - centre)
+                _, roof = self._prism("oncoming", obj.index, cabin, _CAR_BODY_M, _CAR_ROOF_M, _GLASS, eye, cam.h)
+                objects.append((depth, body + roof))
         if self.crowd is not None:
             seen = self.crowd.visible(world, ego_pose)
             for k, (walker, xy) in enumerate(zip(self.crowd.walkers, self.crowd.positions_xy(), strict=True)):
                 if seen[k]:
                     shirt = _CROWD_SHIRTS[walker.palette % len(_CROWD_SHIRTS)]
-                    objects.append(self._person(cam, "crowd", k, (float(xy[0]), float(xy[1])), shirt, eye))
+                    objects.append(self._person("crowd", k, (float(xy[0]), float(xy[1])), shirt, eye))
         objects.sort(key=lambda o: -o[0])
-        for _depth, parts in objects:
-            items.extend(parts)
+        candidates = ground + [part for _depth, parts in objects for part in parts]
+        items.extend(cam.project_all(candidates))
         return items
 
+    @staticmethod
     def _prism(
-        self,
-        cam: _Camera,
         kind: str,
         index: int,
         footprint: np.ndarray,
@@ -398,52 +415,45 @@ class FirstPersonView:
         z1: float,
         color: Color,
         eye: tuple[float, float],
+        eye_height_m: float,
         details: Sequence[tuple[float, float, float, float, Color]] = (),
-    ) -> tuple[float, list[DrawItem]]:
+    ) -> tuple[float, list[_Candidate]]:
         """A vertical prism over a footprint: its faces turned towards the eye (and its top
         when the eye is above it). ``details`` are ``(from, to, z_low, z_high, colour)`` quads
         painted on every visible face (fractions along the face's edge, heights in metres)."""
         pts = np.asarray(footprint, dtype=float)
         x, y = pts[:, 0], pts[:, 1]
-        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-        if area < 0.0:
+        if float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) < 0.0:
             pts = pts[::-1]
         centre = pts.mean(axis=0)
         depth = float(math.hypot(centre[0] - eye[0], centre[1] - eye[1]))
-        out: list[DrawItem] = []
-        n = len(pts)
-        for i in range(n):
-            a, b = pts[i], pts[(i + 1) % n]
-            edge = b - a
-            normal = np.array([edge[1], -edge[0]])
-            norm = math.hypot(*normal)
-            if norm < 1e-9 or float(np.dot(np.asarray(eye) - a, normal)) <= 0.0:
-                continue
-            normal /= norm
+        edges = np.roll(pts, -1, axis=0) - pts
+        normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+        norms = np.hypot(normals[:, 0], normals[:, 1])
+        # Back-face culling: of a convex prism only faces turned to the eye show, and they
+        # do not overlap each other, so their order within the prism does not matter.
+        facing = (np.einsum("ij,ij->i", np.asarray(eye) - pts, normals) > 0.0) & (norms > 1e-9)
+        out: list[_Candidate] = []
+        for i in np.flatnonzero(facing):
+            a, edge = pts[i], edges[i]
+            b = a + edge
+            light = 0.82 + 0.18 * float(np.dot(normals[i] / norms[i], _LIGHT))
             face = np.array([[a[0], a[1], z0], [b[0], b[1], z0], [b[0], b[1], z1], [a[0], a[1], z1]])
-            screen = cam.project(face)
-            if screen is not None:
-                light = 0.82 + 0.18 * float(np.dot(normal, _LIGHT))
-                out.append(DrawItem(kind, index, depth, screen, _shade(color, light)))
-                for lo, hi, z_lo, z_hi, shade_color in details:
-                    # Windows and bumpers on the face: a quad inset along the edge, between heights.
-                    p0, p1 = a + lo * edge, a + hi * edge
-                    quad = np.array(
-                        [[p0[0], p0[1], z_lo], [p1[0], p1[1], z_lo], [p1[0], p1[1], z_hi], [p0[0], p0[1], z_hi]]
-                    )
-                    detail = cam.project(quad)
-                    if detail is not None:
-                        out.append(DrawItem(kind, index, depth, detail, shade_color))
-        if cam.h > z1:
-            top = np.column_stack([pts, np.full(n, z1)])
-            screen = cam.project(top)
-            if screen is not None:
-                out.append(DrawItem(kind, index, depth, screen, _shade(color, 1.05)))
+            out.append((kind, index, depth, face, _shade(color, light)))
+            for lo, hi, z_lo, z_hi, shade_color in details:
+                p0, p1 = a + lo * edge, a + hi * edge
+                quad = np.array(
+                    [[p0[0], p0[1], z_lo], [p1[0], p1[1], z_lo], [p1[0], p1[1], z_hi], [p0[0], p0[1], z_hi]]
+                )
+                out.append((kind, index, depth, quad, shade_color))
+        if eye_height_m > z1:
+            out.append((kind, index, depth, np.column_stack([pts, np.full(len(pts), z1)]), _shade(color, 1.05)))
         return depth, out
 
+    @staticmethod
     def _person(
-        self, cam: _Camera, kind: str, index: int, xy: tuple[float, float], shirt: Color, eye: tuple[float, float]
-    ) -> tuple[float, list[DrawItem]]:
+        kind: str, index: int, xy: tuple[float, float], shirt: Color, eye: tuple[float, float]
+    ) -> tuple[float, list[_Candidate]]:
         """A person as a billboard turned to the eye: trousers, shirt and head."""
         dx, dy = xy[0] - eye[0], xy[1] - eye[1]
         depth = math.hypot(dx, dy)
@@ -451,7 +461,7 @@ class FirstPersonView:
             return depth, []
         side = np.array([-dy, dx]) / depth * (0.5 * _PERSON_WIDTH_M)
         base = np.asarray(xy, dtype=float)
-        out: list[DrawItem] = []
+        out: list[_Candidate] = []
         for z0, z1, scale, color in (
             (0.0, 0.85, 0.8, _TROUSERS),
             (0.85, 1.5, 1.0, shirt),
@@ -459,9 +469,7 @@ class FirstPersonView:
         ):
             a, b = base - scale * side, base + scale * side
             quad = np.array([[a[0], a[1], z0], [b[0], b[1], z0], [b[0], b[1], z1], [a[0], a[1], z1]])
-            screen = cam.project(quad)
-            if screen is not None:
-                out.append(DrawItem(kind, index, depth, screen, color))
+            out.append((kind, index, depth, quad, color))
         return depth, out
 
     # Painting -------------------------------------------------------------------------------
@@ -478,16 +486,26 @@ class FirstPersonView:
     def render(self, surface: object, ego_pose: np.ndarray, hud: Hud | None = None) -> list[DrawItem]:
         """Paint the view of ``ego_pose`` and the instruments on a pygame surface; returns the
         draw list that was painted."""
-        pygame = require_pygame()
         items = self.draw_list(ego_pose)
+        self.paint(surface, items, hud)
+        return items
+
+    def paint(self, surface: object, items: Sequence[DrawItem], hud: Hud | None = None) -> None:
+        """Paint a draw list, the bonnet and the instruments on a pygame surface."""
+        pygame = require_pygame()
         draw_polygon = pygame.draw.polygon
+        fill = surface.fill  # type: ignore[attr-defined]
         for item in items:
-            draw_polygon(surface, item.color, item.points_px)
+            if item.kind in ("sky", "ground"):
+                # Axis-aligned rectangles: a fill is several times faster than a polygon.
+                (x0, y0), (x1, y1) = item.points_px.min(axis=0), item.points_px.max(axis=0)
+                fill(item.color, (int(x0), int(y0), int(math.ceil(x1 - x0)), int(math.ceil(y1 - y0))))
+            else:
+                draw_polygon(surface, item.color, item.points_px)
         if self.settings.hood:
             self._hood(surface)
         if hud is not None:
             self._hud(surface, hud)
-        return items
 
     def _hood(self, surface: object) -> None:
         pygame = require_pygame()
