@@ -77,7 +77,9 @@ def time_record_fps(
             pending.append(quit_event)
         return pending
 
-    settings = WindowSettings(ViewSettings(width_px, height_px), realtime=True, max_fps=1000, interactive=False)
+    settings = WindowSettings(
+        ViewSettings(width_px, height_px), realtime=True, max_fps=1000, interactive=False
+    )
     spec = study_scenario(scenario, 1.0)
     with SimulatorWindow(settings, events=events) as window:
         drive = Drive(spec, 0, DriveSettings(), CrowdSettings(), crowd_seed=0)
@@ -123,7 +125,10 @@ def format_record_fps(t: RecordFpsTiming) -> str:
         ("scenario", t.scenario),
         ("frames / wall time", f"{t.frames} frames in {t.seconds:.2f} s"),
         ("frame rate", f"{t.fps:.1f} fps (target >= 30)"),
-        ("frame time p50 / p95 / max", f"{t.frame_ms_p50:.1f} / {t.frame_ms_p95:.1f} / {t.frame_ms_max:.1f} ms"),
+        (
+            "frame time p50 / p95 / max",
+            f"{t.frame_ms_p50:.1f} / {t.frame_ms_p95:.1f} / {t.frame_ms_max:.1f} ms",
+        ),
         ("draw list (median)", f"{t.draw_list_ms:.2f} ms"),
         ("paint + flip (median)", f"{t.paint_ms:.2f} ms"),
     ]

@@ -9,7 +9,8 @@ def register(targets: argparse._SubParsersAction) -> None:
     """Add the ``record-fps`` benchmark target."""
     parser = targets.add_parser(
         "record-fps",
-        help="frame rate of `preempt record`'s window (needs the record extra; headless with SDL_VIDEODRIVER=dummy)",
+        help="frame rate of `preempt record`'s window (needs the record extra; headless with "
+        "SDL_VIDEODRIVER=dummy)",
     )
     parser.add_argument("--width", type=int, default=1280, help="window width [px] (default 1280)")
     parser.add_argument("--height", type=int, default=720, help="window height [px] (default 720)")

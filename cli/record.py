@@ -37,8 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--input", default="keyboard", metavar="SOURCE", help=f"{_INPUTS} (default keyboard)")
     parser.add_argument("--device", type=int, default=0, help="joystick index for gamepad/wheel (default 0)")
     parser.add_argument("--calibration", default=None, metavar="FILE", help="axis calibration TOML/JSON")
-    parser.add_argument("--calibrate", action="store_true", help="map the device's axes and save --calibration")
-    parser.add_argument("--resume", action="store_true", help="continue the participant's interrupted session")
+    parser.add_argument(
+        "--calibrate", action="store_true", help="map the device's axes and save --calibration"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the participant's interrupted session"
+    )
     parser.add_argument("--seed", type=int, default=0, help="session seed (run order and every run)")
     parser.add_argument(
         "--scenarios", default=None, metavar="A,B", help="drive only these study scenarios (default all 8)"
@@ -54,21 +58,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="without --out: save the view of --scenario at --screenshot-at as PNG and exit; with --out or "
         "--replay: F12 saves the current view there",
     )
-    parser.add_argument("--screenshot-at", type=float, default=0.0, metavar="S", help="run time of the picture [s]")
     parser.add_argument(
-        "--scenario", default="van-near-uni", help="with --screenshot: the scenario driven (default van-near-uni)"
+        "--screenshot-at", type=float, default=0.0, metavar="S", help="run time of the picture [s]"
     )
-    parser.add_argument("--merge", nargs="+", default=None, metavar="DIR", help="datasets to merge into --out")
+    parser.add_argument(
+        "--scenario",
+        default="van-near-uni",
+        help="with --screenshot: the scenario driven (default van-near-uni)",
+    )
+    parser.add_argument(
+        "--merge", nargs="+", default=None, metavar="DIR", help="datasets to merge into --out"
+    )
     parser.add_argument("--overwrite", action="store_true", help="with --merge: replace --out")
     parser.add_argument("--width", type=int, default=1280, help="window width [px] (default 1280)")
     parser.add_argument("--height", type=int, default=720, help="window height [px] (default 720)")
     parser.add_argument(
-        "--fast", action="store_true", help="do not pace by the clock (scripted inputs only): one frame per 0.1 s step"
+        "--fast",
+        action="store_true",
+        help="do not pace by the clock (scripted inputs only): one frame per 0.1 s step",
     )
     parser.set_defaults(handler=_run)
 
 
-def _source(args: argparse.Namespace):  # noqa: ANN202 - returns a recorder InputSource
+def _source(args: argparse.Namespace):
     from common import InvalidInputError
     from scenarios.recorder import (
         JoystickSource,
@@ -91,7 +103,10 @@ def _source(args: argparse.Namespace):  # noqa: ANN202 - returns a recorder Inpu
         if pygame.joystick.get_count() > args.device:
             device = pygame.joystick.Joystick(args.device)
         else:
-            print(f"no joystick at index {args.device}; the window waits until one is plugged in", file=sys.stderr)
+            print(
+                f"no joystick at index {args.device}; the window waits until one is plugged in",
+                file=sys.stderr,
+            )
         return JoystickSource(device, calibration)
     if spec == "script:simulated":
         return SimulatedDriverSource(seed=args.seed)
@@ -109,7 +124,7 @@ def _ids(text: str) -> list[int]:
         raise InvalidInputError(f"--runs must be comma-separated integers, got {text!r}") from None
 
 
-def _form(args: argparse.Namespace):  # noqa: ANN202 - returns a ParticipantForm or None
+def _form(args: argparse.Namespace):
     from common import InvalidInputError
     from scenarios.recorder import ParticipantForm
 
@@ -163,9 +178,17 @@ def _run(args: argparse.Namespace) -> int:
 
     scripted = args.input.startswith("script:")
     if args.fast and not scripted:
-        raise InvalidInputError("--fast drives without the clock; only scripted inputs (script:...) may use it")
-    names = STUDY_SCENARIO_NAMES if args.scenarios is None else tuple(n.strip() for n in args.scenarios.split(","))
-    settings = SessionSettings(protocol=StudyProtocol(scenario_names=names), seed=args.seed, pilot=not args.no_pilot)
+        raise InvalidInputError(
+            "--fast drives without the clock; only scripted inputs (script:...) may use it"
+        )
+    names = (
+        STUDY_SCENARIO_NAMES
+        if args.scenarios is None
+        else tuple(n.strip() for n in args.scenarios.split(","))
+    )
+    settings = SessionSettings(
+        protocol=StudyProtocol(scenario_names=names), seed=args.seed, pilot=not args.no_pilot
+    )
     window_settings = WindowSettings(
         ViewSettings(args.width, args.height),
         realtime=not args.fast,
@@ -173,7 +196,9 @@ def _run(args: argparse.Namespace) -> int:
     )
     if args.calibrate:
         if args.input not in ("wheel", "gamepad"):
-            raise InvalidInputError("--calibrate maps a joystick; use it with --input wheel or --input gamepad")
+            raise InvalidInputError(
+                "--calibrate maps a joystick; use it with --input wheel or --input gamepad"
+            )
         if args.calibration is None:
             raise InvalidInputError("--calibrate needs --calibration FILE (where to save the mapping)")
         from scenarios.recorder import require_pygame
@@ -189,16 +214,22 @@ def _run(args: argparse.Namespace) -> int:
         return 0
 
     if args.replay is not None:
-        with SimulatorWindow(window_settings, title="preempt record: replay", screenshot_path=args.screenshot) as window:
+        with SimulatorWindow(
+            window_settings, title="preempt record: replay", screenshot_path=args.screenshot
+        ) as window:
             shot = None if args.screenshot is None else Screenshot(Path(args.screenshot), args.screenshot_at)
-            frames = replay(window, args.replay, None if args.runs is None else _ids(args.runs), args.speed, shot)
+            frames = replay(
+                window, args.replay, None if args.runs is None else _ids(args.runs), args.speed, shot
+            )
         print(f"replayed {frames} frames" + (f"; screenshot {args.screenshot}" if shot else ""))
         return 0
 
     source = _source(args)
     if args.screenshot is not None and args.out is None:
         with SimulatorWindow(window_settings) as window:
-            path = screenshot_run(window, source, args.scenario, args.screenshot, args.screenshot_at, settings, args.seed)
+            path = screenshot_run(
+                window, source, args.scenario, args.screenshot, args.screenshot_at, settings, args.seed
+            )
         print(f"screenshot of {args.scenario} at {args.screenshot_at:g} s saved to {path}")
         return 0
 
@@ -208,13 +239,22 @@ def _run(args: argparse.Namespace) -> int:
     with SimulatorWindow(window_settings, screenshot_path=args.screenshot) as window:
         try:
             result = run_session(
-                window, source, args.out, form, settings, participant=args.participant, resume=args.resume, log=print
+                window,
+                source,
+                args.out,
+                form,
+                settings,
+                participant=args.participant,
+                resume=args.resume,
+                log=print,
             )
         except KeyboardInterrupt:
             print("interrupted; the run in progress was discarded; continue with --resume", file=sys.stderr)
             return 130
     if result.status == "complete":
-        print(f"session of {result.participant} complete: {len(result.recorded)} runs recorded in {result.path}")
+        print(
+            f"session of {result.participant} complete: {len(result.recorded)} runs recorded in {result.path}"
+        )
         return 0
     print(
         f"session of {result.participant} interrupted: {len(result.remaining)} runs remain; "

@@ -37,8 +37,21 @@ from scenarios.recorder.session import (
     run_session,
     screenshot_run,
 )
-from scenarios.recorder.view import HAZARD_HEIGHTS_M, PEDESTRIAN_COLOR, DrawItem, FirstPersonView, Hud, ViewSettings
-from scenarios.recorder.window import DriveOutcome, Screenshot, SimulatorWindow, WindowSettings, save_surface_png
+from scenarios.recorder.view import (
+    HAZARD_HEIGHTS_M,
+    PEDESTRIAN_COLOR,
+    DrawItem,
+    FirstPersonView,
+    Hud,
+    ViewSettings,
+)
+from scenarios.recorder.window import (
+    DriveOutcome,
+    Screenshot,
+    SimulatorWindow,
+    WindowSettings,
+    save_surface_png,
+)
 
 __all__ = [
     "HAZARD_HEIGHTS_M",

@@ -97,7 +97,7 @@ class Crowd:
         self.s_range_m = (float(s_range_m[0]), float(s_range_m[1]))
         rng = np.random.default_rng(seed)
         length = max(self.s_range_m[1] - self.s_range_m[0], 1.0)
-        n_side = int(round(self.settings.walkers_per_100m * length / 100.0))
+        n_side = round(self.settings.walkers_per_100m * length / 100.0)
         self.walkers: list[Walker] = []
         for low, high in pathway_bands_d_m(road):
             for _ in range(n_side):

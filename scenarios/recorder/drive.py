@@ -49,7 +49,8 @@ class DriveSettings:
             raise InvalidInputError(f"plant must be PlantSettings, got {type(self.plant).__name__}")
         if abs(self.plant.dt_s - 0.1) > 1e-12:
             raise InvalidInputError(
-                f"the demonstration schema samples at 10 Hz; plant.dt_s must be 0.1 s, got {self.plant.dt_s:g}"
+                "the demonstration schema samples at 10 Hz; plant.dt_s must be 0.1 s, "
+                f"got {self.plant.dt_s:g}"
             )
 
     def to_dict(self) -> dict:
@@ -155,9 +156,13 @@ class Drive:
             self._ped_walk.append(world.pedestrians[0].walking)
             self._ped_vis.append(any(o.kind == "pedestrian" and o.index == 0 for o in self.visible))
         collision = world.collision(state, self.settings.vehicle)
-        if collision is None and self.crowd is not None and self.crowd.settings.crossers:
-            if self.crowd.collision(ego_footprint(state, self.settings.vehicle)):
-                collision = "pedestrian"
+        if (
+            collision is None
+            and self.crowd is not None
+            and self.crowd.settings.crossers
+            and self.crowd.collision(ego_footprint(state, self.settings.vehicle))
+        ):
+            collision = "pedestrian"
         self.collision = collision
         if collision is not None or float(s) >= self.spec.end_s_m or len(self._states) >= self.n_max:
             self.finished = True

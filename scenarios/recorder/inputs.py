@@ -118,7 +118,11 @@ class ControlMapping:
         return np.array([self.accel_mps2(driver_input, vehicle), (target - commanded_steer_rad) / dt_s])
 
     def input_for_command(
-        self, command: Sequence[float], commanded_steer_rad: float, vehicle: VehicleParams, dt_s: float
+        self,
+        command: Sequence[float] | np.ndarray,
+        commanded_steer_rad: float,
+        vehicle: VehicleParams,
+        dt_s: float,
     ) -> DriverInput:
         """The pedals and wheel that produce ``command`` (clipped to what the pedals can do)."""
         accel, rate = float(command[0]), float(command[1])
@@ -201,7 +205,9 @@ class KeyboardSettings:
 
     def __post_init__(self) -> None:
         require_range("steer_rate_per_s", self.steer_rate_per_s, 0.0, 100.0, unit="1/s")
-        require_range("steer_return_per_s", self.steer_return_per_s, 0.0, 100.0, low_inclusive=True, unit="1/s")
+        require_range(
+            "steer_return_per_s", self.steer_return_per_s, 0.0, 100.0, low_inclusive=True, unit="1/s"
+        )
         require_range("pedal_rate_per_s", self.pedal_rate_per_s, 0.0, 100.0, unit="1/s")
         require_range("max_throttle", self.max_throttle, 0.0, 1.0, high_inclusive=True)
 
@@ -332,7 +338,9 @@ class PedalCalibration:
         require_range("rest", self.rest, -1.5, 1.5, low_inclusive=True, high_inclusive=True)
         require_range("full", self.full, -1.5, 1.5, low_inclusive=True, high_inclusive=True)
         if self.rest == self.full:
-            raise InvalidInputError(f"pedal axis {self.axis}: rest and full readings must differ, both {self.rest:g}")
+            raise InvalidInputError(
+                f"pedal axis {self.axis}: rest and full readings must differ, both {self.rest:g}"
+            )
         require_range("deadzone", self.deadzone, 0.0, 0.9, low_inclusive=True)
 
     def travel(self, raw: float) -> float:

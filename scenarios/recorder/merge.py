@@ -67,7 +67,9 @@ def merge_demonstrations(
             )
         for name, described in (data.manifest.get("scenarios") or {}).items():
             if name in scenarios and scenarios[name] != described:
-                raise InvalidInputError(f"{path}: scenario {name!r} is described differently in another dataset")
+                raise InvalidInputError(
+                    f"{path}: scenario {name!r} is described differently in another dataset"
+                )
             scenarios[name] = described
         source = str(data.manifest.get("source", "unknown"))
         kinds.append(source)
@@ -96,7 +98,9 @@ def merge_demonstrations(
     kind = kinds[0] if len(set(kinds)) == 1 else "mixed"
     protocol = {
         **first_protocol,
-        "merged": [{"dataset": str(p), **d.manifest.get("protocol", {})} for p, d in zip(sources, sets, strict=True)],
+        "merged": [
+            {"dataset": str(p), **d.manifest.get("protocol", {})} for p, d in zip(sources, sets, strict=True)
+        ],
     }
     return write_demonstrations(
         runs,

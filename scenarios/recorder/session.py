@@ -99,7 +99,9 @@ class SessionSettings:
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise InvalidInputError(f"seed must be a non-negative integer, got {self.seed!r}")
         if self.drive.vehicle != self.protocol.vehicle:
-            raise InvalidInputError("drive.vehicle must be the protocol's vehicle (the car every driver drives)")
+            raise InvalidInputError(
+                "drive.vehicle must be the protocol's vehicle (the car every driver drives)"
+            )
 
     def protocol_dict(self) -> dict:
         """The manifest's ``protocol`` table: the study protocol plus how the window drives."""
@@ -146,7 +148,9 @@ class _Store:
         protocol_dict = settings.protocol_dict()
         if (out_dir / "manifest.json").exists():
             data = load_demonstrations(out_dir)
-            if data.manifest.get("source") != "recorded" or "recorder" not in data.manifest.get("protocol", {}):
+            if data.manifest.get("source") != "recorded" or "recorder" not in data.manifest.get(
+                "protocol", {}
+            ):
                 raise InvalidInputError(
                     f"{out_dir} is a dataset not written by `preempt record`; record into a new folder "
                     "and merge them with `preempt record --merge`"
@@ -168,12 +172,20 @@ class _Store:
         self.protocol = protocol_dict
         entry = next((d for d in self.drivers if d.get("participant") == participant), None)
         if entry is not None and not resume:
-            state = "complete" if entry.get("status") == "complete" else "interrupted; pass --resume to continue it"
-            raise InvalidInputError(f"participant {participant!r} already has a session in {out_dir} ({state})")
+            state = (
+                "complete"
+                if entry.get("status") == "complete"
+                else "interrupted; pass --resume to continue it"
+            )
+            raise InvalidInputError(
+                f"participant {participant!r} already has a session in {out_dir} ({state})"
+            )
         if entry is None and resume:
             raise InvalidInputError(f"participant {participant!r} has no session in {out_dir} to resume")
         if entry is not None and entry.get("status") == "complete":
-            raise InvalidInputError(f"participant {participant!r} finished their session in {out_dir}; nothing to resume")
+            raise InvalidInputError(
+                f"participant {participant!r} finished their session in {out_dir}; nothing to resume"
+            )
         if entry is None:
             if form is None:
                 raise InvalidInputError("a new participant needs the driving-experience form")
@@ -206,7 +218,9 @@ class _Store:
             entry["updated_utc"] = _now()
         self.entry = entry
         for name in settings.protocol.scenario_names:
-            self.scenarios.setdefault(name, study_scenario(name, settings.protocol.emergence_probability).to_dict())
+            self.scenarios.setdefault(
+                name, study_scenario(name, settings.protocol.emergence_probability).to_dict()
+            )
         self.write()
 
     @property
@@ -311,7 +325,10 @@ def run_session(
             source,
             "Pilot run (not recorded)",
             "Pilot run: get used to the car",
-            ("Drive along the street as you would; this run is not recorded.", "Press Enter or a button to start."),
+            (
+                "Drive along the street as you would; this run is not recorded.",
+                "Press Enter or a button to start.",
+            ),
             seed,
         )
         if not outcome.completed:
@@ -423,7 +440,10 @@ def replay(
     if wanted is not None and len(runs) != len(wanted):
         missing = sorted(wanted - {r.run_id for r in runs})
         raise InvalidInputError(f"{dataset}: no runs with ids {missing}")
-    names = {d.get("driver_id"): d.get("participant") for d in data.manifest.get("population", {}).get("drivers", [])}
+    names = {
+        d.get("driver_id"): d.get("participant")
+        for d in data.manifest.get("population", {}).get("drivers", [])
+    }
     frames = 0
     dt = 0.1
     for run in runs:

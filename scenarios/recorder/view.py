@@ -201,6 +201,7 @@ class _Camera:
         start = 0
         for (kind, index, depth, _poly, color), end in zip(candidates, ends, strict=True):
             inside = ahead[start:end]
+            pts: np.ndarray | None
             if inside.all():
                 pts = screen[start:end]
             elif inside.any():
@@ -313,13 +314,15 @@ class FirstPersonView:
     # Static geometry ------------------------------------------------------------------------
     def _strip(self, s0: float, s1: float, d0: float, d1: float, step_m: float = 4.0) -> np.ndarray:
         path = self.world.road.reference_path
-        s = np.linspace(s0, s1, max(int(math.ceil((s1 - s0) / step_m)) + 1, 2))
+        s = np.linspace(s0, s1, max(math.ceil((s1 - s0) / step_m) + 1, 2))
         xr, yr = path.to_cartesian(s, np.full(s.shape, d0))
         xl, yl = path.to_cartesian(s[::-1], np.full(s.shape, d1))
         x, y = np.concatenate([xr, xl]), np.concatenate([yr, yl])
         return np.column_stack([x, y, np.zeros_like(x)])
 
-    def _houses(self, rng: np.random.Generator, r_low: float, l_high: float) -> list[tuple[np.ndarray, float, Color]]:
+    def _houses(
+        self, rng: np.random.Generator, r_low: float, l_high: float
+    ) -> list[tuple[np.ndarray, float, Color]]:
         """House fronts beyond the pathways: ``(footprint (n, 2), height, colour)``."""
         path = self.world.road.reference_path
         out: list[tuple[np.ndarray, float, Color]] = []
@@ -331,7 +334,9 @@ class FirstPersonView:
                 depth = float(rng.uniform(8.0, 12.0))
                 d0, d1 = sorted((d_front, d_front + side * depth))
                 poly = self._strip(s, s + length, d0, d1, step_m=length)[:, :2]
-                out.append((poly, float(rng.uniform(5.0, 13.0)), _BUILDINGS[int(rng.integers(len(_BUILDINGS)))]))
+                out.append(
+                    (poly, float(rng.uniform(5.0, 13.0)), _BUILDINGS[int(rng.integers(len(_BUILDINGS)))])
+                )
                 s += length + float(rng.uniform(1.0, 5.0))
         return out
 
@@ -346,15 +351,21 @@ class FirstPersonView:
         w, h = st.width_px, st.height_px
         horizon = cam.cy
         items: list[DrawItem] = [
-            DrawItem("sky", -1, math.inf, np.array([[0, 0], [w, 0], [w, horizon], [0, horizon]], float), _SKY),
+            DrawItem(
+                "sky", -1, math.inf, np.array([[0, 0], [w, 0], [w, horizon], [0, horizon]], float), _SKY
+            ),
             DrawItem(
                 "sky",
                 -1,
                 math.inf,
-                np.array([[0, horizon - 0.06 * h], [w, horizon - 0.06 * h], [w, horizon], [0, horizon]], float),
+                np.array(
+                    [[0, horizon - 0.06 * h], [w, horizon - 0.06 * h], [w, horizon], [0, horizon]], float
+                ),
                 _SKY_HORIZON,
             ),
-            DrawItem("ground", -1, math.inf, np.array([[0, horizon], [w, horizon], [w, h], [0, h]], float), _GRASS),
+            DrawItem(
+                "ground", -1, math.inf, np.array([[0, horizon], [w, horizon], [w, h], [0, h]], float), _GRASS
+            ),
         ]
         path = world.road.reference_path
         s_eye = float(path.to_frenet(eye[0], eye[1])[0])
@@ -386,14 +397,20 @@ class FirstPersonView:
             objects.append(self._prism("hazard", i, poly, 0.0, height, color, eye, cam.h, details))
         for obj in world.visible_objects(ego_pose):
             if obj.kind == "pedestrian":
-                objects.append(self._person("pedestrian", obj.index, (obj.x_m, obj.y_m), PEDESTRIAN_COLOR, eye))
+                objects.append(
+                    self._person("pedestrian", obj.index, (obj.x_m, obj.y_m), PEDESTRIAN_COLOR, eye)
+                )
             elif obj.kind == "oncoming":
                 foot = np.asarray(world.oncoming_footprint(obj.index).exterior.coords)[:-1]
                 tyres = [(0.0, 1.0, 0.0, 0.3, _TYRES)]
-                depth, body = self._prism("oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye, cam.h, tyres)
+                depth, body = self._prism(
+                    "oncoming", obj.index, foot, 0.0, _CAR_BODY_M, _ONCOMING, eye, cam.h, tyres
+                )
                 centre = foot.mean(axis=0)
                 cabin = centre + 0.8 * (foot - centre)
-                _, roof = self._prism("oncoming", obj.index, cabin, _CAR_BODY_M, _CAR_ROOF_M, _GLASS, eye, cam.h)
+                _, roof = self._prism(
+                    "oncoming", obj.index, cabin, _CAR_BODY_M, _CAR_ROOF_M, _GLASS, eye, cam.h
+                )
                 objects.append((depth, body + roof))
         if self.crowd is not None:
             seen = self.crowd.visible(world, ego_pose)
@@ -447,7 +464,9 @@ class FirstPersonView:
                 )
                 out.append((kind, index, depth, quad, shade_color))
         if eye_height_m > z1:
-            out.append((kind, index, depth, np.column_stack([pts, np.full(len(pts), z1)]), _shade(color, 1.05)))
+            out.append(
+                (kind, index, depth, np.column_stack([pts, np.full(len(pts), z1)]), _shade(color, 1.05))
+            )
         return depth, out
 
     @staticmethod
@@ -499,7 +518,7 @@ class FirstPersonView:
             if item.kind in ("sky", "ground"):
                 # Axis-aligned rectangles: a fill is several times faster than a polygon.
                 (x0, y0), (x1, y1) = item.points_px.min(axis=0), item.points_px.max(axis=0)
-                fill(item.color, (int(x0), int(y0), int(math.ceil(x1 - x0)), int(math.ceil(y1 - y0))))
+                fill(item.color, (int(x0), int(y0), math.ceil(x1 - x0), math.ceil(y1 - y0)))
             else:
                 draw_polygon(surface, item.color, item.points_px)
         if self.settings.hood:
@@ -556,7 +575,9 @@ class FirstPersonView:
         wx, wy, wr = x0 + 110 * scale, y0 - 0.5 * bh, 38 * scale
         pygame.draw.circle(surface, (160, 160, 165), (wx, wy), wr, max(int(5 * scale), 1))
         a = math.pi / 2 + hud.steer * math.radians(135.0)
-        pygame.draw.line(surface, (160, 160, 165), (wx, wy), (wx + wr * math.cos(a), wy - wr * math.sin(a)), 4)
+        pygame.draw.line(
+            surface, (160, 160, 165), (wx, wy), (wx + wr * math.cos(a), wy - wr * math.sin(a)), 4
+        )
         if hud.title:
             font = self._font(int(28 * scale))
             image = font.render(hud.title, True, (255, 255, 255))  # type: ignore[attr-defined]
@@ -570,4 +591,6 @@ class FirstPersonView:
             surface.blit(veil, (0, int(top)))  # type: ignore[attr-defined]
             self._text(surface, hud.message, int(44 * scale), (0.5 * w, top + 30 * scale), (255, 255, 255))
             for k, line in enumerate(hud.lines):
-                self._text(surface, line, int(28 * scale), (0.5 * w, top + (66 + 34 * k) * scale), (230, 230, 230))
+                self._text(
+                    surface, line, int(28 * scale), (0.5 * w, top + (66 + 34 * k) * scale), (230, 230, 230)
+                )

@@ -155,7 +155,10 @@ class SimulatorWindow:
         if self.screenshot_path is not None and self.frames > 0:
             pygame = self._pygame
             for event in events:
-                if getattr(event, "type", None) == pygame.KEYDOWN and getattr(event, "key", None) == pygame.K_F12:
+                if (
+                    getattr(event, "type", None) == pygame.KEYDOWN
+                    and getattr(event, "key", None) == pygame.K_F12
+                ):
                     self.save_screenshot(self.screenshot_path)
         return events
 
@@ -163,7 +166,9 @@ class SimulatorWindow:
         """Whether ``event`` asks to stop (window closed or Esc)."""
         pygame = self._pygame
         etype = getattr(event, "type", None)
-        return etype == pygame.QUIT or (etype == pygame.KEYDOWN and getattr(event, "key", None) == pygame.K_ESCAPE)
+        return etype == pygame.QUIT or (
+            etype == pygame.KEYDOWN and getattr(event, "key", None) == pygame.K_ESCAPE
+        )
 
     def is_confirm(self, event: object) -> bool:
         """Whether ``event`` confirms a prompt (Enter or a joystick button)."""
@@ -192,7 +197,12 @@ class SimulatorWindow:
 
     # Prompts --------------------------------------------------------------------------------
     def wait_for_start(
-        self, view: FirstPersonView, pose: np.ndarray, source: InputSource, message: str, lines: Sequence[str] = ()
+        self,
+        view: FirstPersonView,
+        pose: np.ndarray,
+        source: InputSource,
+        message: str,
+        lines: Sequence[str] = (),
     ) -> bool:
         """Show the start of the next run until the person confirms; False if they quit.
 
@@ -252,11 +262,15 @@ class SimulatorWindow:
                 source.handle_event(event)
                 if self.is_quit(event):
                     return DriveOutcome("aborted", None, frames, pauses, paused_frames)
-                if getattr(event, "type", None) == pygame.KEYDOWN and getattr(event, "key", None) == pygame.K_p:
+                if (
+                    getattr(event, "type", None) == pygame.KEYDOWN
+                    and getattr(event, "key", None) == pygame.K_p
+                ):
                     user_paused = not user_paused
             source.update(frame_dt)
             paused = user_paused or not source.connected
-            message, lines = "", ()
+            message: str = ""
+            lines: tuple[str, ...] = ()
             if paused:
                 if not was_paused:
                     pauses += 1
@@ -282,9 +296,7 @@ class SimulatorWindow:
                     accumulated -= dt
             was_paused = paused
             inp = drive.last_input
-            hud = Hud(
-                float(drive.state[3]), inp.steer, inp.throttle, inp.brake, title, message, tuple(lines)
-            )
+            hud = Hud(float(drive.state[3]), inp.steer, inp.throttle, inp.brake, title, message, tuple(lines))
             alpha = accumulated / dt if realtime and not drive.finished else 1.0
             self.show(view, drive.pose(alpha), hud)
             frames += 1
