@@ -177,10 +177,6 @@ def _run(args: argparse.Namespace) -> int:
     )
 
     scripted = args.input.startswith("script:")
-    if args.fast and not scripted:
-        raise InvalidInputError(
-            "--fast drives without the clock; only scripted inputs (script:...) may use it"
-        )
     names = (
         STUDY_SCENARIO_NAMES
         if args.scenarios is None
@@ -224,6 +220,10 @@ def _run(args: argparse.Namespace) -> int:
         print(f"replayed {frames} frames" + (f"; screenshot {args.screenshot}" if shot else ""))
         return 0
 
+    if args.fast and not scripted:
+        raise InvalidInputError(
+            "--fast drives without the clock; only scripted inputs (script:...) may use it"
+        )
     source = _source(args)
     if args.screenshot is not None and args.out is None:
         with SimulatorWindow(window_settings) as window:
