@@ -7,28 +7,35 @@ import json
 import pytest
 
 import cli
+import tests.scenarios.recorder.conftest  # noqa: F401  (headless SDL; skips without pygame)
 from common import InvalidInputError
 from scenarios import StudyProtocol, load_demonstrations, run_study
 from scenarios.recorder import (
     ParticipantForm,
     SessionSettings,
     SimulatedDriverSource,
+    SimulatorWindow,
+    ViewSettings,
+    WindowSettings,
     merge_demonstrations,
     run_session,
 )
 from vehicle import VehicleParams
 
 
-@pytest.fixture
-def recorded(tmp_path, window_factory):
-    out = tmp_path / "recorded"
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """Two participants (simulated drivers at the wheel) through two scenarios, written once."""
+    out = tmp_path_factory.mktemp("recorded") / "recorded"
     settings = SessionSettings(
         StudyProtocol(scenario_names=("van-near-uni", "truck-far-bi")), seed=1, pilot=False
     )
-    for k, name in enumerate(("P01", "P02")):
-        run_session(
-            window_factory(), SimulatedDriverSource(seed=k), out, ParticipantForm(name, 5 + k, 4), settings
-        )
+    window = SimulatorWindow(WindowSettings(ViewSettings(320, 180), realtime=False, interactive=False))
+    try:
+        for k, name in enumerate(("P01", "P02")):
+            run_session(window, SimulatedDriverSource(seed=k), out, ParticipantForm(name, 5 + k, 4), settings)
+    finally:
+        window.close()
     return out
 
 

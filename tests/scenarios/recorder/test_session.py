@@ -34,7 +34,7 @@ from scenarios.recorder import (
     replay,
     run_session,
 )
-from tests.scenarios.recorder.conftest import FakeJoystick, ScriptedEvents, pygame
+from tests.scenarios.recorder.conftest import ScriptedEvents, pygame
 
 # Keep the speed (coasting is balanced by 0.4 / 3.4 of throttle) and swerve a little around the van.
 COMMANDS = """t_s,steer,throttle,brake

@@ -85,7 +85,8 @@ def test_drawn_pedestrians_are_always_visible_in_the_model(ego_s, ego_d, ped_s, 
     drawn = bool(pedestrian_kinds(FirstPersonView(world, SMALL).draw_list(pose)))
     visible = world.pedestrian_visible(0, pose)
     assert drawn <= visible  # never drawn while hidden
-    if visible and abs(ped_d - ego_d) < 0.3 * (ped_s - ego_s):
+    ahead = ped_s - (ego_s + world.eye_offset_m)  # distance in front of the driver's eye
+    if visible and ahead > 1.0 and abs(ped_d - ego_d) < 0.3 * ahead:
         assert drawn  # in sight and inside the field of view: drawn
 
 
