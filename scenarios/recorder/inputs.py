@@ -194,9 +194,11 @@ class InputSource:
 class KeyboardSettings:
     """Rates of the keyboard's virtual wheel and pedals (keys are on/off; the rates smooth them)."""
 
-    steer_rate_per_s: float = 0.6
-    """How fast a held arrow key turns the virtual wheel [full lock per second]."""
-    steer_return_per_s: float = 1.2
+    steer_rate_per_s: float = 0.15
+    """How fast a held arrow key turns the virtual wheel [full lock per second]. Full lock is
+    35 degrees at the road wheels, so a street's lane change (about 3 degrees) takes a short
+    tap and a held key makes a smooth, growing turn rather than a jerk."""
+    steer_return_per_s: float = 0.3
     """How fast the wheel returns to centre when no arrow key is held [full lock per second]."""
     pedal_rate_per_s: float = 2.5
     """How fast a pedal goes down or up when its key is pressed or released [travel per second]."""
@@ -300,9 +302,13 @@ class AxisCalibration:
     """Raw reading at full right lock."""
     deadzone: float = 0.0
     """Fraction of travel around the centre read as zero (gamepad sticks rest off-centre)."""
+    exponent: float = 1.0
+    """Response curve: steering = travel ** exponent. A wheel is linear (1); a gamepad stick
+    has a short throw, and an exponent above 1 gives it a wheel's fine control near centre."""
 
     def __post_init__(self) -> None:
         _check_axis(self.axis)
+        require_range("exponent", self.exponent, 0.2, 5.0, low_inclusive=True, high_inclusive=True)
         for name in ("centre", "full_left", "full_right"):
             require_range(name, getattr(self, name), -1.5, 1.5, low_inclusive=True, high_inclusive=True)
         if (self.full_left - self.centre) * (self.full_right - self.centre) >= 0.0:
@@ -317,6 +323,7 @@ class AxisCalibration:
         full = self.full_left if (raw - self.centre) * (self.full_left - self.centre) > 0 else self.full_right
         travel = _clip((raw - self.centre) / (full - self.centre), 0.0, 1.0)
         travel = 0.0 if travel <= self.deadzone else (travel - self.deadzone) / (1.0 - self.deadzone)
+        travel = travel**self.exponent
         return travel if full == self.full_left else -travel
 
 
@@ -390,14 +397,15 @@ def default_calibration(kind: str = "wheel") -> Calibration:
     G29 under SDL: axis 0 is the wheel (-1 full left, +1 full right over 900 degrees), axes 2
     and 3 the throttle and brake pedals, reading +1 released and -1 fully pressed (axis 1 is
     the clutch). Xbox layout: left stick x (axis 0) steers, right trigger (axis 5) accelerates,
-    left trigger (axis 4) brakes; triggers read -1 released and +1 pressed.
+    left trigger (axis 4) brakes; triggers read -1 released and +1 pressed; the stick's
+    response is curved (exponent 2.5) for fine control near centre.
     """
     if kind == "wheel":
         return Calibration("wheel", device="Logitech G29 (defaults)")
     if kind == "gamepad":
         return Calibration(
             "gamepad",
-            AxisCalibration(0, 0.0, -1.0, 1.0, deadzone=0.08),
+            AxisCalibration(0, 0.0, -1.0, 1.0, deadzone=0.08, exponent=2.5),
             PedalCalibration(5, -1.0, 1.0),
             PedalCalibration(4, -1.0, 1.0),
             wheel_range_deg=180.0,
@@ -591,6 +599,7 @@ def calibrate_joystick(
             float(left[steer_axis]),
             float(right[steer_axis]),
             deadzone=0.0 if kind == "wheel" else 0.08,
+            exponent=1.0 if kind == "wheel" else 2.5,
         ),
         PedalCalibration(throttle_axis, float(rest[throttle_axis]), float(throttle_snap[throttle_axis])),
         PedalCalibration(brake_axis, float(rest[brake_axis]), float(brake_snap[brake_axis])),

@@ -256,6 +256,10 @@ class SimulatorWindow:
         was_paused = False
         countdown = 0.0
         pauses = paused_frames = frames = 0
+        if realtime:
+            # Forget the time spent before the run (prompt, writing the last run) so the car
+            # does not start with a burst of catch-up steps.
+            self._clock.tick()
         while True:
             frame_dt = self.tick() if realtime else dt
             for event in self.poll_events():

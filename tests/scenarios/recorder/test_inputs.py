@@ -43,11 +43,11 @@ def context(t_s: float = 0.0) -> ControlContext:
 @pytest.mark.parametrize(
     ("keys", "seconds", "expected_steer"),
     [
-        ((pygame.K_LEFT,), 0.5, 0.3),  # 0.6 full lock per second
-        ((pygame.K_a,), 0.5, 0.3),
-        ((pygame.K_RIGHT,), 0.5, -0.3),
-        ((pygame.K_d,), 1.0, -0.6),
-        ((pygame.K_LEFT,), 3.0, 1.0),  # saturates at full lock
+        ((pygame.K_LEFT,), 0.5, 0.075),  # 0.15 full lock per second
+        ((pygame.K_a,), 0.5, 0.075),
+        ((pygame.K_RIGHT,), 0.5, -0.075),
+        ((pygame.K_d,), 2.0, -0.3),
+        ((pygame.K_LEFT,), 8.0, 1.0),  # saturates at full lock
         ((pygame.K_LEFT, pygame.K_RIGHT), 1.0, 0.0),  # both held: back to centre
         ((), 1.0, 0.0),
     ],
@@ -127,7 +127,8 @@ def test_wheel_mapping_g29_defaults(axes, expected):
         ({0: 0.0, 4: -1.0, 5: -1.0}, (0.0, 0.0, 0.0)),  # triggers read -1 released
         ({0: 0.05, 4: -1.0, 5: -1.0}, (0.0, 0.0, 0.0)),  # stick inside its deadzone
         ({0: -1.0, 4: -1.0, 5: 1.0}, (1.0, 1.0, 0.0)),
-        ({0: 0.54, 4: 0.0, 5: -1.0}, (-(0.54 - 0.08) / 0.92, 0.0, (0.5 - 0.02) / 0.98)),
+        ({0: 0.54, 4: 0.0, 5: -1.0}, (-(((0.54 - 0.08) / 0.92) ** 2.5), 0.0, (0.5 - 0.02) / 0.98)),
+        ({0: -1.0, 4: -1.0, 5: -1.0}, (1.0, 0.0, 0.0)),  # the curve keeps full lock at full stick
     ],
 )
 def test_gamepad_mapping_defaults(axes, expected):
