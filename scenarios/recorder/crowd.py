@@ -154,12 +154,18 @@ class Crowd:
         return np.column_stack([x, y])
 
     def visible(self, world: World, ego_pose: np.ndarray) -> np.ndarray:
-        """Per person, whether the driver has a line of sight to part of them (the world's model)."""
+        """Per person, whether the driver has a line of sight to part of them.
+
+        The world's own test (:meth:`World.pedestrian_visible`): sight lines from the eye to
+        8 points on the rim of the person's disc (at 0.95 of its radius), blocked by the
+        parked hazards; visible when any line is free.
+        """
         xy = self.positions_xy()
         if len(xy) == 0:
             return np.zeros(0, dtype=bool)
         r = 0.95 * self.settings.radius_m
-        offsets = np.array([[r, 0.0], [-r, 0.0], [0.0, r], [0.0, -r]])
+        angles = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+        offsets = np.column_stack([r * np.cos(angles), r * np.sin(angles)])
         points = (xy[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
         seen = world.line_of_sight(world.eye_xy(ego_pose), points).reshape(len(xy), len(offsets))
         return np.any(seen, axis=1)

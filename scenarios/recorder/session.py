@@ -30,6 +30,7 @@ import numpy as np
 from common import InvalidInputError
 from common.validation import require_range
 from scenarios.demonstrations import Run, load_demonstrations, write_demonstrations
+from scenarios.episode import EpisodeRecord
 from scenarios.recorder.crowd import Crowd, CrowdSettings
 from scenarios.recorder.drive import Drive, DriveSettings
 from scenarios.recorder.inputs import InputSource
@@ -215,6 +216,7 @@ class _Store:
             self.drivers.append(entry)
         else:
             entry["sessions"] = int(entry.get("sessions", 1)) + 1
+            entry.setdefault("resumed_with", []).append(f"{source.name}: {source.device_name}")
             entry["updated_utc"] = _now()
         self.entry = entry
         for name in settings.protocol.scenario_names:
@@ -240,9 +242,10 @@ class _Store:
             overwrite=True,
         )
 
-    def commit(self, name: str, spec: ScenarioSpec, record: object, pauses: int) -> Run:
+    def commit(self, name: str, spec: ScenarioSpec, record: EpisodeRecord, pauses: int) -> Run:
         run_id = max((r.run_id for r in self.runs), default=-1) + 1
-        run = _to_run(run_id, int(self.entry["driver_id"]), spec, record)  # type: ignore[arg-type]
+        # The study's own conversion, so recorded and simulated runs are written alike.
+        run = _to_run(run_id, int(self.entry["driver_id"]), spec, record)
         self.runs.append(run)
         self.entry["completed"].append(name)
         self.entry["run_ids"][name] = run_id

@@ -63,6 +63,14 @@ class Screenshot:
     at_s: float = 0.0
     """Run time of the picture [s]."""
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+        if self.path.suffix.lower() != ".png":
+            raise InvalidInputError(
+                f"screenshots are PNG files; the name must end in .png, got {self.path.name!r}"
+            )
+        require_range("at_s", self.at_s, 0.0, 3600.0, low_inclusive=True, unit="s")
+
 
 @dataclass(frozen=True)
 class DriveOutcome:
