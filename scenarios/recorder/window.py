@@ -13,6 +13,7 @@ window aborts the run: nothing of it is written.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -294,11 +295,11 @@ class SimulatorWindow:
                     lines = ("Plug it back in to continue; the run waits.", "Esc ends the session.")
                 else:
                     message, lines = "Paused", ("Press P to continue.",)
-            elif countdown > 0.0:
+            elif countdown > 1e-9:  # (a tolerance: the countdown falls in frame-time steps)
                 # Back from a pause: give the driver a moment before the car moves again.
                 countdown -= frame_dt
                 paused_frames += 1
-                message = f"Continuing in {max(countdown, 0.0):.0f} s" if countdown > 0.0 else ""
+                message = f"Continuing in {math.ceil(countdown - 1e-9)} s" if countdown > 1e-9 else ""
             else:
                 accumulated = accumulated + frame_dt if realtime else dt
                 # After a long stall (window dragged, machine busy) do not race to catch up.

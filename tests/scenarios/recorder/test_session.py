@@ -395,3 +395,27 @@ def test_frame_rate_benchmark_runs():
     timing = time_record_fps(160, 90, "van-near-uni", max_seconds=0.3)
     assert timing.frames > 0 and timing.fps > 0 and timing.video_driver == "dummy"
     assert "fps" in format_record_fps(timing)
+
+
+def test_p_pauses_and_f12_saves_the_current_view(tmp_path):
+    from scenarios.recorder import SimulatorWindow, ViewSettings, WindowSettings
+
+    def key(code):
+        return [pygame.event.Event(pygame.KEYDOWN, key=code)]
+
+    shot = tmp_path / "now.png"
+    events = ScriptedEvents({10: key(pygame.K_p), 20: key(pygame.K_p), 30: key(pygame.K_F12)})
+    settings = WindowSettings(
+        ViewSettings(320, 180), realtime=False, interactive=False, resume_countdown_s=0.5
+    )
+    spec = study_scenario("van-far-uni", 0.0)
+    drive = Drive(spec, 0, DriveSettings())
+    source = SimulatedDriverSource()
+    source.start_run(spec, drive.settings.vehicle)
+    with SimulatorWindow(settings, events=events, screenshot_path=shot) as window:
+        outcome = window.drive(drive, source, FirstPersonView(drive.world, settings.view))
+    assert outcome.completed and outcome.pauses == 1
+    assert outcome.paused_frames == 10 + 5  # paused from frame 10 to 20, then a 0.5 s countdown
+    assert outcome.frames == len(outcome.record.t_s) - 1 + outcome.paused_frames
+    np.testing.assert_allclose(np.diff(outcome.record.t_s), 0.1)
+    assert pygame.image.load(str(shot)).get_size() == (320, 180)
