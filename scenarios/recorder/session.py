@@ -166,6 +166,13 @@ class _Store:
             self.runs: list[Run] = list(data.runs)
             self.drivers: list[dict] = list(data.manifest.get("population", {}).get("drivers", []))
             self.scenarios: dict = dict(data.manifest.get("scenarios", {}))
+        elif stale := sorted(out_dir.parent.glob(f".{out_dir.name}.old-*")):
+            # The writer replaces a dataset by renaming the old folder aside first; a crash
+            # between the two renames leaves only that copy. Do not start afresh over it.
+            raise InvalidInputError(
+                f"{out_dir} is missing but {stale[-1]} holds its last complete version (a write "
+                f"was interrupted); rename it to {out_dir} and run again"
+            )
         elif out_dir.exists() and any(out_dir.iterdir()):
             raise InvalidInputError(f"{out_dir} exists and is not a dataset; choose a new or empty folder")
         else:

@@ -419,3 +419,14 @@ def test_p_pauses_and_f12_saves_the_current_view(tmp_path):
     assert outcome.frames == len(outcome.record.t_s) - 1 + outcome.paused_frames
     np.testing.assert_allclose(np.diff(outcome.record.t_s), 0.1)
     assert pygame.image.load(str(shot)).get_size() == (320, 180)
+
+
+def test_a_dataset_left_aside_by_an_interrupted_replace_is_not_overwritten(tmp_path, window_factory):
+    out = tmp_path / "session"
+    run_session(window_factory(), SimulatedDriverSource(), out, ParticipantForm("P1", 1, 1), one_scenario())
+    out.rename(tmp_path / ".session.old-12345")  # as if the writer died between its two renames
+    with pytest.raises(InvalidInputError, match="holds its last complete version"):
+        run_session(
+            window_factory(), SimulatedDriverSource(), out, ParticipantForm("P2", 1, 1), one_scenario()
+        )
+    assert not out.exists()
