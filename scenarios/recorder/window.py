@@ -123,6 +123,9 @@ class SimulatorWindow:
         Window caption.
     screenshot_path
         Where ``F12`` saves the current view (PNG); ``None`` disables the key.
+    frame_clock
+        Waits for the next frame at most the given rate [1/s] and returns the milliseconds
+        since the previous call (default ``pygame.time.Clock().tick``); tests pass a fake.
     """
 
     def __init__(
@@ -131,6 +134,7 @@ class SimulatorWindow:
         events: Callable[[], Sequence[object]] | None = None,
         title: str = "preempt record",
         screenshot_path: str | os.PathLike | None = None,
+        frame_clock: Callable[[int], int] | None = None,
     ) -> None:
         pygame = require_pygame()
         self.settings = settings if settings is not None else WindowSettings()
@@ -142,7 +146,7 @@ class SimulatorWindow:
         self.surface = pygame.display.set_mode((view.width_px, view.height_px))
         pygame.display.set_caption(title)
         self._events = events if events is not None else pygame.event.get
-        self._clock = pygame.time.Clock()
+        self._frame_clock = frame_clock if frame_clock is not None else pygame.time.Clock().tick
         self.screenshot_path = None if screenshot_path is None else Path(screenshot_path)
         self.frames = 0
         """Frames rendered since the window opened."""
@@ -190,7 +194,7 @@ class SimulatorWindow:
     def tick(self) -> float:
         """Wait for the next frame; the frame's duration [s]."""
         if self.settings.realtime:
-            return self._clock.tick(self.settings.max_fps) / 1000.0
+            return self._frame_clock(self.settings.max_fps) / 1000.0
         return 0.0
 
     def show(self, view: FirstPersonView, pose: np.ndarray, hud: Hud) -> list:
@@ -268,7 +272,7 @@ class SimulatorWindow:
         if realtime:
             # Forget the time spent before the run (prompt, writing the last run) so the car
             # does not start with a burst of catch-up steps.
-            self._clock.tick()
+            self._frame_clock(0)
         while True:
             frame_dt = self.tick() if realtime else dt
             for event in self.poll_events():

@@ -430,3 +430,37 @@ def test_a_dataset_left_aside_by_an_interrupted_replace_is_not_overwritten(tmp_p
             window_factory(), SimulatedDriverSource(), out, ParticipantForm("P2", 1, 1), one_scenario()
         )
     assert not out.exists()
+
+
+@pytest.mark.parametrize("frame_ms", [16, 33, 250])
+def test_real_time_pacing_does_not_change_the_drive(frame_ms):
+    """Paced by a (fake) clock, the loop renders several frames per control period, or
+    several periods per slow frame, and records exactly what the unpaced loop records."""
+    from scenarios.recorder import SimulatorWindow, ViewSettings, WindowSettings
+
+    from dataclasses import replace
+
+    spec = replace(study_scenario("van-near-bi", 0.3), max_duration_s=5.0)  # 50 control periods
+
+    def drive_with(settings, **kwargs):
+        drive = Drive(spec, 3, DriveSettings())
+        source = SimulatedDriverSource(seed=1)
+        source.start_run(spec, drive.settings.vehicle)
+        with SimulatorWindow(settings, events=ScriptedEvents(), **kwargs) as window:
+            outcome = window.drive(drive, source, FirstPersonView(drive.world, settings.view))
+        return outcome
+
+    view = ViewSettings(160, 90)
+    fast = drive_with(WindowSettings(view, realtime=False, interactive=False))
+    paced = drive_with(
+        WindowSettings(view, realtime=True, interactive=False, max_fps=1000),
+        frame_clock=lambda _fps: frame_ms,
+    )
+    np.testing.assert_array_equal(paced.record.states, fast.record.states)
+    steps = len(fast.record.t_s) - 1
+    if frame_ms < 100:
+        # Every frame advances frame_ms of simulated time: about 100 / frame_ms frames a step.
+        assert paced.frames == pytest.approx(steps * 100 / frame_ms, rel=0.05)
+    else:
+        # A slow frame catches up with several steps at once.
+        assert paced.frames == pytest.approx(steps * 100 / frame_ms, abs=2)
