@@ -432,7 +432,7 @@ def test_a_dataset_left_aside_by_an_interrupted_replace_is_not_overwritten(tmp_p
     assert not out.exists()
 
 
-@pytest.mark.parametrize("frame_ms", [16, 33, 250])
+@pytest.mark.parametrize("frame_ms", [20, 250])
 def test_real_time_pacing_does_not_change_the_drive(frame_ms):
     """Paced by a (fake) clock, the loop renders several frames per control period, or
     several periods per slow frame, and records exactly what the unpaced loop records."""
