@@ -436,9 +436,9 @@ def test_a_dataset_left_aside_by_an_interrupted_replace_is_not_overwritten(tmp_p
 def test_real_time_pacing_does_not_change_the_drive(frame_ms):
     """Paced by a (fake) clock, the loop renders several frames per control period, or
     several periods per slow frame, and records exactly what the unpaced loop records."""
-    from scenarios.recorder import SimulatorWindow, ViewSettings, WindowSettings
-
     from dataclasses import replace
+
+    from scenarios.recorder import SimulatorWindow, ViewSettings, WindowSettings
 
     spec = replace(study_scenario("van-near-bi", 0.3), max_duration_s=5.0)  # 50 control periods
 
