@@ -9,6 +9,7 @@ out, so every policy meets identical episodes. Every policy perceives with
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import time
 from collections.abc import Iterable, Sequence
@@ -23,6 +24,7 @@ from benchmarks.metrics import episode_metrics, format_summary_table, summarize_
 from benchmarks.policies import POLICIES, make_policy
 from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep
 from common import InvalidInputError
+from common.atomic import atomic_open, atomic_write_text
 from scenarios import OOTD_FAMILIES, STUDY_SCENARIO_NAMES, family_scenario
 
 __all__ = [
@@ -138,7 +140,7 @@ _CSV_SKIP = ("cycle_time_histogram",)
 def write_episode_csv(records: Iterable[dict[str, Any]], path: Path) -> Path:
     """One row per episode with every scalar field of the records."""
     writer = None
-    with path.open("w", newline="", encoding="utf-8") as handle:
+    with atomic_open(path, "w", newline="") as handle:
         for record in records:
             row = {k: v for k, v in record.items() if k not in _CSV_SKIP}
             if writer is None:
@@ -154,7 +156,8 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                               progress: bool = True, plots: bool = True,
                               gif_episode: EpisodeSpec | None = None,
                               models_path: str | Path | None = None,
-                              perception_latency_s: float = PERCEPTION_LATENCY_S) -> BenchmarkReport:
+                              perception_latency_s: float = PERCEPTION_LATENCY_S,
+                              base_seed: int = 0, overwrite: bool = False) -> BenchmarkReport:
     """Run (or resume) the benchmark sweep and write its table, CSV, plots and GIF.
 
     Parameters
@@ -177,15 +180,24 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         Records of a resumed run must come from the same models.
     perception_latency_s
         Perception latency of every policy [s] (a resumed run must use the same).
+    base_seed
+        Seed of the first episode; episode ``i`` uses ``base_seed + i``.
+    overwrite
+        Discard the records of an earlier run in ``out_dir`` and start again. Without it, a run
+        whose recorded settings (perception latency, model file contents, seed) differ is refused.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    episodes = benchmark_episodes(n_scenarios, policies)
+    episodes = benchmark_episodes(n_scenarios, policies, base_seed=base_seed)
     records_path = out / "episodes.jsonl"
     runner = BenchmarkEpisodeRunner(None if models_path is None else str(models_path),
                                     float(perception_latency_s))
+    # What the records depend on besides their keys. The model file counts by its contents, so
+    # retraining into the same path is a different experiment.
+    settings = {"perception_latency_s": float(perception_latency_s), "base_seed": int(base_seed),
+                "models_sha256": _file_sha256(models_path) if models_path is not None else "shipped"}
     sweep = run_sweep(episodes, records_path, runner, executor=executor,  # type: ignore[arg-type]
-                      address=address, workers=workers, progress=progress)
+                      address=address, workers=workers, progress=progress, settings=settings,
+                      overwrite=overwrite)
     wanted = {e.key for e in episodes}
     summaries = summarize_by_policy((r for r in read_records(records_path) if r["key"] in wanted),
                                     order=tuple(POLICIES))
@@ -200,9 +212,9 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
              "(travel time: episodes that reached the goal). Cycle time: the whole planner call "
              "(perception input, generators, aggregation, MPC) over every cycle.", "", table, ""]
     summary_path = out / "summary.md"
-    summary_path.write_text("\n".join(lines), encoding="utf-8")
+    atomic_write_text(summary_path, "\n".join(lines))
     files["summary"] = summary_path
-    (out / "summary.json").write_text(json.dumps({
+    atomic_write_text(out / "summary.json", json.dumps({
         name: {"episodes": s.episodes, "emerged": s.emerged, "pedestrian_collisions": s.pedestrian_collisions,
                "pedestrian_collision_rate": s.pedestrian_collision_rate,
                "pedestrian_collision_interval": list(s.pedestrian_collision_interval),
@@ -210,16 +222,23 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                "oncoming_collisions": s.oncoming_collisions, "timeouts": s.timeouts,
                "travel_time_s": s.mean("travel_time_s"),
                "cycle_time_median_ms": s.cycle_time_ms(0.5), "cycle_time_p99_ms": s.cycle_time_ms(0.99)}
-        for name, s in summaries.items()}, indent=2, allow_nan=True), encoding="utf-8")
+        for name, s in summaries.items()}, indent=2, allow_nan=True))
     files["summary_json"] = out / "summary.json"
     if plots:
-        from planner import plots as plotting
+        from benchmarks import plots as plotting
 
         files.update(plotting.benchmark_plots(records_path, wanted, out))
         chosen = gif_episode or _choose_gif_episode(records_path, wanted)
         if chosen is not None:
             files.update(plotting.episode_figures(chosen, out, perception_latency_s=perception_latency_s))
     return BenchmarkReport(out_dir=out, table_markdown=table, files=files, sweep=sweep)
+
+
+def _file_sha256(path: str | Path) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as error:
+        raise InvalidInputError(f"cannot read the model file {path}: {error.strerror or error}") from None
 
 
 def _choose_gif_episode(records_path: Path, wanted: set[str]) -> EpisodeSpec | None:

@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from common import InvalidInputError, PlannerError
+from common.atomic import atomic_open, atomic_save, atomic_write_text
 
 __all__ = ["EGO_COLUMNS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
 
@@ -193,7 +194,7 @@ class EpisodeLog:
 
 
 def _write_csv(path: Path, columns: dict[str, np.ndarray], order: tuple[str, ...]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as handle:
+    with atomic_open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(order)
         arrays = [np.asarray(columns[name]) for name in order]
@@ -210,14 +211,14 @@ def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") ->
     log
         The episode.
     out_dir
-        Directory (created if missing).
+        Directory (created if missing). Every file is written atomically
+        (:mod:`common.atomic`).
     fmt
         ``"csv"`` (standard library) or ``"parquet"`` (needs pyarrow).
     """
     if fmt not in ("csv", "parquet"):
         raise InvalidInputError(f"fmt must be 'csv' or 'parquet', got {fmt!r}")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     ego = log.ego_table()
     files = []
     if fmt == "csv":
@@ -231,10 +232,11 @@ def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") ->
         except ImportError as error:  # pragma: no cover - depends on the installation
             raise PlannerError('Parquet logs need pyarrow: pip install "preemptive-planner[parquet]"'
                                ) from error
-        pq.write_table(pa.table({k: np.asarray(ego[k]) for k in EGO_COLUMNS}), out / "ego.parquet")
-        pq.write_table(pa.table({k: np.asarray(log.objects[k]) for k in OBJECT_COLUMNS}),
-                       out / "objects.parquet")
+        atomic_save(out / "ego.parquet", lambda tmp: pq.write_table(
+            pa.table({k: np.asarray(ego[k]) for k in EGO_COLUMNS}), tmp))
+        atomic_save(out / "objects.parquet", lambda tmp: pq.write_table(
+            pa.table({k: np.asarray(log.objects[k]) for k in OBJECT_COLUMNS}), tmp))
         files += [out / "ego.parquet", out / "objects.parquet"]
-    (out / "episode.json").write_text(json.dumps(log.header(), indent=2), encoding="utf-8")
+    atomic_write_text(out / "episode.json", json.dumps(log.header(), indent=2))
     files.append(out / "episode.json")
     return files

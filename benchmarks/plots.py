@@ -14,6 +14,7 @@ import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
 from common import PlannerError
+from common.atomic import atomic_save
 
 __all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_policy_comparison"]
 
@@ -38,33 +39,54 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: str | Path) -> Path:
-    """Lay out, write as PNG and close a figure; returns its path."""
+    """Lay out, write as PNG (atomically) and close a figure; returns its path."""
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    _pyplot().close(fig)
-    return out
+    try:
+        return atomic_save(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    finally:
+        _pyplot().close(fig)
 
 
-def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> None:
-    """Road edges, lane line, hazards and the pedestrians' start points on a map axis."""
+def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
+    """Road edges, lane line, hazards and the pedestrians' start points on a map axis, with
+    legend entries; returns the outline's points (rows x, y) for fitting the axes."""
     road = spec.road
     path = road.reference_path
     s = np.linspace(max(s_lo, 0.0), min(s_hi, path.length_m), 200)
-    lines = ((road.right_edge_d_m, "k-"), (road.left_edge_d_m, "k-"), (road.own_lane_left_d_m, "k--"))
-    for d, style in lines:
+    lines = ((road.right_edge_d_m, "k-", "road edge"), (road.left_edge_d_m, "k-", None),
+             (road.own_lane_left_d_m, "k--", "lane line"))
+    points = []
+    for d, style, label in lines:
         x, y = path.to_cartesian(s, np.full_like(s, d))
-        ax.plot(x, y, style, lw=0.8)
-    for hazard in spec.hazards:
+        ax.plot(x, y, style, lw=0.8, label=label)
+        points.append(np.column_stack([x, y]))
+    for index, hazard in enumerate(spec.hazards):
         poly = np.asarray(hazard.footprint(road).exterior.coords)
-        ax.fill(poly[:, 0], poly[:, 1], color="0.55", zorder=2)
-    for ped in spec.pedestrians:
+        ax.fill(poly[:, 0], poly[:, 1], color="0.55", zorder=2, label="parked hazard" if index == 0 else None)
+        points.append(poly[:, :2])
+    for index, ped in enumerate(spec.pedestrians):
         ps, pd = ped.start_position(spec.hazards[ped.hazard_index])
         x, y = path.to_cartesian(ps, pd)
-        ax.plot(x, y, "mo", ms=4, zorder=3)
+        ax.plot(x, y, "mo", ms=4, zorder=3, label="pedestrian start" if index == 0 else None)
+    return np.vstack(points)
 
 
-def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str) -> None:
+def _fit_map(ax: Any, points: np.ndarray, margin_m: float = 1.5) -> None:
+    """Axes limits that fit the road. Equal scales when the road's extent allows a readable
+    panel; a long straight road (much longer than wide) is drawn with the lateral scale
+    stretched, said in the axis label, instead of a thin strip in a mostly empty panel."""
+    x_lo, y_lo = points.min(axis=0) - margin_m
+    x_hi, y_hi = points.max(axis=0) + margin_m
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
+    if (y_hi - y_lo) / max(x_hi - x_lo, 1e-9) >= 0.2:
+        ax.set_aspect("equal", adjustable="box")
+    else:
+        ax.set_ylabel("y [m] (stretched)")
+
+
+def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str,
+                    label: str | None = "envelope (at the ego)") -> None:
     """The aggregated body corridor at the ego's position, step by step, on the map."""
     path = spec.road.reference_path
     s = log.ego_s_m
@@ -73,7 +95,7 @@ def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str) -> None:
         ok = np.isfinite(d)
         if ok.any():
             x, y = path.to_cartesian(s[ok], d[ok])
-            ax.plot(x, y, ls=":", color=colour, lw=1.0)
+            ax.plot(x, y, ls=":", color=colour, lw=1.0, label=label if column == 0 else None)
 
 
 def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
@@ -81,17 +103,17 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
     plt = _pyplot()
     fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
     s = log.ego_s_m
-    _road_outline(ax_map, spec, s.min() - 5, s.max() + 10)
+    ax_map.set_ylabel("y [m]")
+    outline = _road_outline(ax_map, spec, s.min() - 5, s.max() + 10)
     colour = _colour(log.policy, "tab:blue")
     ax_map.plot(log.ego_states[:, 0], log.ego_states[:, 1], color=colour, lw=1.5, label=f"ego ({log.policy})")
     _envelope_lines(ax_map, spec, log, colour)
     peds = log.objects["kind"] == "pedestrian"
     if peds.any():
-        ax_map.plot(log.objects["x_m"][peds], log.objects["y_m"][peds], "m.", ms=2, label="pedestrian")
-    ax_map.set_aspect("equal", adjustable="datalim")
+        ax_map.plot(log.objects["x_m"][peds], log.objects["y_m"][peds], "m.", ms=2, label="pedestrian track")
+    _fit_map(ax_map, np.vstack([outline, log.ego_states[:, :2]]))
     ax_map.set_xlabel("x [m]")
-    ax_map.set_ylabel("y [m]")
-    ax_map.legend(loc="upper left", fontsize=8)
+    ax_map.legend(loc="upper left", fontsize=7, ncols=3)
     ax_map.set_title(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                      + (f" ({log.collision})" if log.collision else ""))
     ax_speed.plot(s, log.ego_states[:, 3], color=colour, label="speed")
@@ -99,8 +121,8 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
     ok = np.isfinite(vmax)
     if ok.any():
         ax_speed.plot(s[ok], vmax[ok], ls=":", color="k", label="envelope speed bound")
-    for hs in log.hazard_s_m:
-        ax_speed.axvline(hs, color="0.6", lw=0.8)
+    for index, hs in enumerate(log.hazard_s_m):
+        ax_speed.axvline(hs, color="0.6", lw=0.8, label="hazard centre" if index == 0 else None)
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
     ax_speed.legend(fontsize=8)
@@ -122,16 +144,23 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
     params = VehicleParams(length_m=log.ego_length_m, width_m=log.ego_width_m,
                            rear_overhang_m=log.ego_rear_overhang_m,
                            lf_m=log.wheelbase_m / 2, lr_m=log.wheelbase_m / 2)
-    fig, ax = plt.subplots(figsize=(9, 3.2))
+    # A camera that follows the ego over a fixed window with equal scales: the whole road in one
+    # frame made a thin strip in a mostly white image.
+    window_m = (60.0, 16.0)
+    fig, ax = plt.subplots(figsize=(9, 3.4))
     s = log.ego_s_m
     _road_outline(ax, spec, s.min() - 5, s.max() + 10)
     ax.set_aspect("equal", adjustable="box")
-    ego_patch = Polygon(np.zeros((4, 2)), closed=True, color=_colour(log.policy, "tab:blue"), zorder=4)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ego_patch = Polygon(np.zeros((4, 2)), closed=True, color=_colour(log.policy, "tab:blue"), zorder=4,
+                        label=f"ego ({log.policy})")
     ax.add_patch(ego_patch)
     (trail,) = ax.plot([], [], color=ego_patch.get_facecolor(), lw=1)
-    (ped_dots,) = ax.plot([], [], "o", color="m", ms=5, zorder=5)
-    (car_dots,) = ax.plot([], [], "s", color="0.2", ms=6, zorder=5)
-    title = ax.set_title("")
+    (ped_dots,) = ax.plot([], [], "o", color="m", ms=5, zorder=5, label="pedestrian")
+    (car_dots,) = ax.plot([], [], "s", color="0.2", ms=6, zorder=5, label="oncoming car")
+    ax.legend(loc="upper right", fontsize=6, ncols=3)
+    title = ax.set_title("", fontsize=9)
     frames = list(range(0, log.n_steps, max(1, every)))
     step_col = log.objects["step"]
 
@@ -146,17 +175,18 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
         visible = bool(np.any(here & (log.objects["kind"] == "pedestrian") & (log.objects["visible"] == 1)))
         title.set_text(f"{log.scenario} / {log.policy}  t = {log.times_s[k]:.1f} s  "
                        f"v = {log.ego_states[k, 3]:.1f} m/s  pedestrian {'visible' if visible else 'hidden'}")
+        cx, cy = log.ego_states[k, 0], log.ego_states[k, 1]
+        ax.set_xlim(cx - 0.3 * window_m[0], cx + 0.7 * window_m[0])
+        ax.set_ylim(cy - 0.5 * window_m[1], cy + 0.5 * window_m[1])
         return ego_patch, trail, ped_dots, car_dots, title
 
-    x = log.ego_states[:, 0]
-    y = log.ego_states[:, 1]
-    ax.set_xlim(x.min() - 10, x.max() + 10)
-    ax.set_ylim(y.min() - 8, y.max() + 8)
+    draw(frames[0])
+    fig.tight_layout()
     animation = FuncAnimation(fig, draw, frames=frames, blit=False)
-    out = Path(path)
-    animation.save(out, writer=PillowWriter(fps=fps), dpi=72)
-    plt.close(fig)
-    return out
+    try:
+        return atomic_save(path, lambda tmp: animation.save(tmp, writer=PillowWriter(fps=fps), dpi=72))
+    finally:
+        plt.close(fig)
 
 
 def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path) -> Path:
@@ -166,21 +196,21 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
     fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
     s_lo = min(log.ego_s_m.min() for log in logs)
     s_hi = max(log.ego_s_m.max() for log in logs)
-    _road_outline(ax_map, spec, s_lo - 5, s_hi + 10)
+    ax_map.set_ylabel("y [m]")
+    outline = _road_outline(ax_map, spec, s_lo - 5, s_hi + 10)
     for log in logs:
         colour = _colour(log.policy)
         label = f"{log.policy}: {log.outcome}" + (f" ({log.collision})" if log.collision else "")
         ax_map.plot(log.ego_states[:, 0], log.ego_states[:, 1], color=colour, lw=1.5, label=label)
-        _envelope_lines(ax_map, spec, log, colour or "k")
+        _envelope_lines(ax_map, spec, log, colour or "k", label=None)
         ax_speed.plot(log.ego_s_m, log.ego_states[:, 3], color=colour, label=log.policy)
     for hs in logs[0].hazard_s_m:
         ax_speed.axvline(hs, color="0.6", lw=0.8)
-    ax_map.set_aspect("equal", adjustable="datalim")
-    ax_map.legend(fontsize=8, loc="upper left")
+    _fit_map(ax_map, np.vstack([outline, *(log.ego_states[:, :2] for log in logs)]))
+    ax_map.legend(fontsize=7, loc="upper left", ncols=3)
     ax_map.set_title(f"{logs[0].scenario}, seed {logs[0].seed} "
                      "(dotted: each policy's envelope at its position)")
     ax_map.set_xlabel("x [m]")
-    ax_map.set_ylabel("y [m]")
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
     ax_speed.legend(fontsize=8)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError
+from common.atomic import atomic_open, atomic_save
 from constraints import Envelope
 from planner.mpc.backends import available_backends, exact_qp_solution
 from planner.mpc.controller import MpcController
@@ -315,8 +316,7 @@ def format_solver_timing(rows: Sequence[SolverTimingRow]) -> str:
 def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
     """Write the rows as CSV (one column per :class:`SolverTimingRow` field)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as handle:
+    with atomic_open(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=[f.name for f in fields(SolverTimingRow)])
         writer.writeheader()
         for row in rows:
@@ -324,8 +324,10 @@ def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -
     return path
 
 
-def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
-    """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant."""
+def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path, steps: int | None = None
+                             ) -> Path:
+    """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant;
+    ``steps`` (the closed loop's cycles) goes into the title."""
     try:
         import matplotlib
 
@@ -336,7 +338,6 @@ def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) 
             'the plot needs matplotlib: pip install "preemptive-planner[plot]"'
         ) from error
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7.0, 4.5))
     for variant in dict.fromkeys(r.variant for r in rows):
         mine = sorted((r for r in rows if r.variant == variant), key=lambda r: r.horizon_steps)
@@ -350,10 +351,13 @@ def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) 
     ax.minorticks_off()
     ax.set_xlabel("horizon N [steps of 0.1 s]")
     ax.set_ylabel("time per cycle [ms] (solid: median, dashed: p99)")
-    ax.set_title("MPC cycle time: 200-step closed loop past a parked hazard")
+    loop = f"{steps}-step closed loop" if steps is not None else "closed loop"
+    ax.set_title(f"MPC cycle time: {loop} past a parked hazard")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", ncols=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        atomic_save(path, lambda tmp: fig.savefig(tmp, dpi=120))
+    finally:
+        plt.close(fig)
     return path

@@ -8,8 +8,17 @@ appends each record to a JSON Lines file as soon as it arrives (one line per epi
 * memory stays bounded: records are never accumulated, and at most a fixed number of episodes
   is in flight at a time;
 * an interrupted sweep resumes where it stopped: on start the file is scanned, a torn last
-  line (a crash mid-write) is cut off, and every episode whose key is already recorded is
-  skipped, so nothing is duplicated or lost.
+  line (a crash mid-write: no line end) is cut off, and every episode whose key is already
+  recorded is skipped, so nothing is duplicated or lost;
+* nothing else is ever deleted: a corrupt line anywhere else (an edit, a disk error) is moved
+  to a side file ``<name>.quarantine.jsonl`` next to the records, reported in the summary and
+  the log, and its episode is run again;
+* a sweep folder records its settings (``<name>.settings.json``, e.g. the perception latency and
+  the model file's checksum); resuming with other settings is refused with a message naming
+  them, so records of different experiments are never mixed;
+* worker processes exit when the sweep's process dies, even after ``kill -9`` (a parent-death
+  signal on Linux and a watchdog thread everywhere), so no worker, forkserver or resource
+  tracker is left behind.
 
 Executors: ``"local"`` (a process pool on all cores by default, or in-process with one worker)
 and ``"dask"`` (``distributed.Client(address)``). Episodes are deterministic functions of their
@@ -20,21 +29,31 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import logging
 import multiprocessing
 import os
-from collections.abc import Callable, Iterable, Iterator
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 from common import InvalidInputError, PlannerError
+from common.atomic import atomic_open, atomic_write_text, output_error
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = [
     "TIMING_FIELDS",
     "EpisodeSpec",
     "SweepSummary",
+    "quarantine_path",
     "read_records",
     "run_sweep",
+    "settings_path",
 ]
 
 TIMING_FIELDS = ("cycle_time_median_ms", "cycle_time_p99_ms", "cycle_time_max_ms",
@@ -95,37 +114,122 @@ class SweepSummary:
     """Episodes run by this call."""
     n_skipped: int
     """Episodes already recorded by an earlier call, not run again."""
+    n_quarantined: int = 0
+    """Corrupt lines found in the records by this call and moved to :attr:`quarantine`."""
+    quarantine: Path | None = None
+    """The side file holding every corrupt line ever found (None when there never was one)."""
+    n_torn: int = 0
+    """Torn last lines (an interrupted write) cut off by this call: 0 or 1."""
 
 
-def _scan_existing(path: Path) -> set[str]:
-    """Keys already recorded; cuts a torn trailing line so appends start on a clean line."""
+def settings_path(records_path: str | Path) -> Path:
+    """The file recording a sweep's settings, next to its records."""
+    records_path = Path(records_path)
+    return records_path.with_name(f"{records_path.stem}.settings.json")
+
+
+def quarantine_path(records_path: str | Path) -> Path:
+    """The side file that keeps the corrupt lines found in a sweep's records."""
+    records_path = Path(records_path)
+    return records_path.with_name(f"{records_path.stem}.quarantine.jsonl")
+
+
+def _parse(raw: bytes) -> dict[str, Any] | None:
+    """The record of one line, or None when it is not a JSON object with a string ``key``."""
+    try:
+        record = json.loads(raw)
+    except ValueError:
+        return None
+    if not isinstance(record, dict) or not isinstance(record.get("key"), str):
+        return None
+    return record
+
+
+def _scan_existing(path: Path) -> tuple[set[str], int, int]:
+    """Keys already recorded, corrupt lines quarantined, torn lines cut.
+
+    Only a torn last line (no line end: the process died while appending it) is cut. Any other
+    line that does not parse is moved to :func:`quarantine_path` and the records file is
+    rewritten atomically without it, so appends continue on clean lines and nothing is lost.
+    """
     done: set[str] = set()
     if not path.exists():
-        return done
-    good_end = 0
-    with path.open("rb") as handle:
-        offset = 0
-        for raw in handle:
-            offset += len(raw)
-            if not raw.endswith(b"\n"):
-                break
+        return done, 0, 0
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise output_error(path, error, "read") from None
+    lines = data.splitlines(keepends=True)
+    torn = 1 if lines and not lines[-1].endswith(b"\n") else 0
+    if torn:
+        _LOG.warning("%s: cut a torn last line of %d bytes (an interrupted write)", path, len(lines[-1]))
+        lines = lines[:-1]
+    kept: list[bytes] = []
+    bad: list[tuple[int, bytes]] = []
+    for number, raw in enumerate(lines, start=1):
+        record = _parse(raw) if raw.strip() else None
+        if record is None:
+            if raw.strip():
+                bad.append((number, raw))
+            continue
+        done.add(record["key"])
+        kept.append(raw)
+    if bad:
+        side = quarantine_path(path)
+        try:
+            with side.open("ab") as handle:
+                for _number, raw in bad:
+                    handle.write(raw)
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError as error:
+            raise output_error(side, error) from None
+        _LOG.warning("%s: %d corrupt line(s) (line %s) moved to %s; their episodes run again",
+                     path, len(bad), ", ".join(str(n) for n, _ in bad[:10]), side)
+    if bad or torn:
+        with atomic_open(path, "wb") as handle:
+            handle.write(b"".join(kept))
+    return done, len(bad), torn
+
+
+def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool) -> None:
+    """Refuse to resume a sweep whose recorded settings differ; record them for a new one."""
+    stored_path = settings_path(records)
+    wanted = json.loads(json.dumps(dict(settings), sort_keys=True, allow_nan=True))
+    has_records = records.exists() and records.stat().st_size > 0
+    if overwrite:
+        for stale in (records, quarantine_path(records)):
             try:
-                record = json.loads(raw)
-                key = record["key"]
-            except (ValueError, KeyError, TypeError):
-                break
-            done.add(key)
-            good_end = offset
-    if good_end != path.stat().st_size:
-        with path.open("r+b") as handle:
-            handle.truncate(good_end)
-            handle.flush()
-            os.fsync(handle.fileno())
-    return done
+                stale.unlink()
+            except FileNotFoundError:
+                pass
+            except OSError as error:
+                raise output_error(stale, error, "remove") from None
+    elif stored_path.exists() or has_records:
+        stored: Any = {}
+        if stored_path.exists():
+            try:
+                stored = json.loads(stored_path.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as error:
+                raise InvalidInputError(
+                    f"{stored_path}: the sweep's settings cannot be read ({error}); "
+                    "pass overwrite=True (--overwrite) to start the sweep again") from None
+        if stored != wanted:
+            keys = sorted(set(stored) | set(wanted)) if isinstance(stored, dict) else sorted(wanted)
+            diff = [f"{k}: on disk {stored.get(k, 'unset') if isinstance(stored, dict) else '?'}, "
+                    f"asked {wanted.get(k, 'unset')}" for k in keys
+                    if not isinstance(stored, dict) or stored.get(k) != wanted.get(k)]
+            raise InvalidInputError(
+                f"{records.parent} holds a sweep run with other settings ({'; '.join(diff)}); resume it "
+                "with the same settings, choose another output folder, or pass overwrite=True "
+                "(--overwrite) to discard its records")
+        if stored_path.exists():
+            return
+    atomic_write_text(stored_path, json.dumps(wanted, indent=2, sort_keys=True) + "\n")
 
 
 def read_records(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Stream the records of a sweep file (a torn last line is ignored)."""
+    """Stream the records of a sweep file (a torn last line and corrupt lines are skipped)."""
     path = Path(path)
     if not path.exists():
         raise InvalidInputError(f"sweep file {path} does not exist")
@@ -133,10 +237,48 @@ def read_records(path: str | Path) -> Iterator[dict[str, Any]]:
         for raw in handle:
             if not raw.endswith(b"\n"):
                 return
-            try:
-                yield json.loads(raw)
-            except ValueError:
-                return
+            record = _parse(raw)
+            if record is not None:
+                yield record
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker when the sweep's process is gone.
+
+    Without it, a ``kill -9`` of the sweep leaves the pool's workers (and, through them, the
+    resource tracker) running forever. On Linux the kernel sends SIGTERM when our parent (the
+    forkserver, which itself exits when the sweep's process dies) exits; a daemon thread also
+    polls, for other systems and for the moment before ``prctl`` took effect.
+    """
+    original_ppid = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            libc.prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl: the thread remains
+            pass
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - exists, owned by someone else
+            return True
+        return True
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != original_ppid or not alive(parent_pid):
+                os._exit(1)
+            time.sleep(0.5)
+
+    if os.getppid() != original_ppid or not alive(parent_pid):  # pragma: no cover - died already
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _call(run_fn: EpisodeFunction, spec: EpisodeSpec) -> dict[str, Any]:
@@ -153,7 +295,8 @@ def _iter_local(run_fn: EpisodeFunction, specs: list[EpisodeSpec], workers: int,
             yield _call(run_fn, spec)
         return
     context = multiprocessing.get_context("forkserver" if os.name == "posix" else "spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_exit_with_parent,
+                                initargs=(os.getpid(),)) as pool:
         yield from _bounded(lambda spec: pool.submit(_call, run_fn, spec), specs, in_flight,
                             lambda fut: fut.result(), lambda futs: cf.wait(
                                 futs, return_when=cf.FIRST_COMPLETED).done)
@@ -206,6 +349,8 @@ def run_sweep(
     workers: int | None = None,
     progress: bool = True,
     max_in_flight: int | None = None,
+    settings: Mapping[str, Any] | None = None,
+    overwrite: bool = False,
 ) -> SweepSummary:
     """Run every episode not yet recorded in ``out_path`` and append its record there.
 
@@ -229,6 +374,12 @@ def run_sweep(
         Show a tqdm progress bar.
     max_in_flight
         Most episodes submitted at once (bounds memory); default 4 per worker.
+    settings
+        Everything besides the episode keys that the records depend on (JSON-serialisable), kept
+        in :func:`settings_path`. Resuming with different settings raises
+        :class:`InvalidInputError`; None means no settings.
+    overwrite
+        Discard the records on disk and start again (with ``settings``).
 
     Returns
     -------
@@ -240,11 +391,15 @@ def run_sweep(
     if not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"workers must be a positive integer, got {workers!r}")
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise output_error(out_path.parent, error, "create") from None
     unique: dict[str, EpisodeSpec] = {}
     for spec in episodes:
         unique.setdefault(spec.key, spec)
-    done = _scan_existing(out_path)
+    _check_settings(out_path, settings or {}, overwrite)
+    done, n_bad, n_torn = _scan_existing(out_path)
     todo = [spec for key, spec in unique.items() if key not in done]
     in_flight = max_in_flight or 4 * workers
     if executor == "dask":
@@ -255,14 +410,20 @@ def run_sweep(
     from tqdm import tqdm
 
     n_run = 0
-    with out_path.open("a", encoding="utf-8") as handle, tqdm(
-        total=len(todo), disable=not progress, unit="episode", desc="episodes"
-    ) as bar:
-        for record in stream:
-            handle.write(json.dumps(record, allow_nan=True, sort_keys=True) + "\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-            n_run += 1
-            bar.update(1)
+    try:
+        with out_path.open("ab") as handle, tqdm(
+            total=len(todo), disable=not progress, unit="episode", desc="episodes"
+        ) as bar:
+            for record in stream:
+                # One write per record: a crash leaves at most a torn last line, never a mix.
+                handle.write((json.dumps(record, allow_nan=True, sort_keys=True) + "\n").encode("utf-8"))
+                handle.flush()
+                os.fsync(handle.fileno())
+                n_run += 1
+                bar.update(1)
+    except OSError as error:
+        raise output_error(out_path, error, "append to") from None
+    side = quarantine_path(out_path)
     return SweepSummary(path=out_path, n_requested=len(unique), n_run=n_run,
-                        n_skipped=len(unique) - len(todo))
+                        n_skipped=len(unique) - len(todo), n_quarantined=n_bad,
+                        quarantine=side if side.exists() else None, n_torn=n_torn)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``bench`` subcommand and every target."""
@@ -15,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("bench", help="run a benchmark and print its table")
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     vehicle = targets.add_parser("vehicle", help="per-call cost of the vehicle model's hot paths")
-    vehicle.add_argument("--calls", type=int, default=5000, help="calls timed per figure")
+    vehicle.add_argument("--calls", type=positive_int, default=5000, help="calls timed per figure")
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop):
         module.register(targets)

@@ -4,6 +4,18 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import (
+    Console,
+    add_json,
+    add_no_plots,
+    add_overwrite,
+    add_progress,
+    add_seed,
+    comma_list,
+    non_negative_float,
+    positive_int,
+)
+
 
 def register(targets: argparse._SubParsersAction) -> None:
     """Add the ``closed-loop`` and ``closed-loop-timing`` benchmark targets."""
@@ -11,49 +23,98 @@ def register(targets: argparse._SubParsersAction) -> None:
         "closed-loop", help="compare lane keeping, rule-based, learned and human policies in closed loop",
         description="Run every policy on the same episodes (study scenarios, out-of-training cases, "
                     "network streets, random variations), streaming one record per episode to "
-                    "OUT/episodes.jsonl (an interrupted run resumes), then write the Markdown table, "
-                    "the CSV of every episode, PNG plots and a GIF.")
+                    "OUT/episodes.jsonl (an interrupted run resumes; a run with other settings is "
+                    "refused), then write the Markdown table, the CSV of every episode, PNG plots "
+                    "and a GIF.")
     parser.add_argument("--out", default="closed_loop_benchmark", help="output directory")
-    parser.add_argument("--episodes", type=int, default=500, help="episodes per policy (default 500)")
-    parser.add_argument("--policies", default="lane-keeping,rule,learned,human",
-                        help="comma-separated policies (default: all four)")
+    parser.add_argument("--episodes", type=positive_int, default=500, help="episodes per policy")
+    parser.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned,human",
+                        help="comma-separated policies")
     parser.add_argument("--executor", default="local", choices=["local", "dask"],
-                        help="local process pool (default) or a Dask cluster")
+                        help="local process pool or a Dask cluster")
     parser.add_argument("--address", default=None, help="HOST:PORT of the Dask scheduler")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--workers", type=positive_int, default=None,
                         help="local worker processes (default: all cores)")
-    parser.add_argument("--perception-latency", type=float, default=0.3,
-                        help="age of what every policy sees [s] (default 0.3)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots and the GIF")
-    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--perception-latency", type=non_negative_float, default=0.3,
+                        help="age of what every policy sees [s]")
+    add_seed(parser, "the first episode (episode i uses SEED + i)")
+    add_no_plots(parser, "the PNG plots and the GIF")
+    add_overwrite(parser)
+    add_progress(parser)
+    add_json(parser)
     parser.set_defaults(handler=_run)
     timing = targets.add_parser(
         "closed-loop-timing", help="planner cycle time in closed loop (all tiers), in one process",
         description="Time every planner call (perception input, generators, aggregation, MPC) over "
                     "the 8 study scenarios x 3 seeds per planner policy, in this process only.")
-    timing.add_argument("--policies", default="lane-keeping,rule,learned", help="comma-separated policies")
-    timing.add_argument("--seeds", type=int, default=3, help="seeds per study scenario (default 3)")
+    timing.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned",
+                        help="comma-separated policies")
+    timing.add_argument("--seeds", type=positive_int, default=3, help="seeds per study scenario")
+    add_json(timing)
     timing.set_defaults(handler=_run_timing)
 
 
+def check_sweep_folder(out: str, overwrite: bool) -> None:
+    """A folder that holds something other than a sweep is refused unless ``--overwrite``
+    (the benchmark would write its summary files over the user's); a sweep folder resumes."""
+    from pathlib import Path
+
+    from common.atomic import check_output
+
+    folder = Path(out)
+    is_sweep = (folder / "episodes.jsonl").exists() or (folder / "episodes.settings.json").exists()
+    check_output(folder, overwrite=overwrite or is_sweep, kind="dir")
+
+
+def _check_policies(names: list[str]) -> None:
+    from benchmarks.policies import POLICIES
+    from common import InvalidInputError
+
+    unknown = [n for n in names if n not in POLICIES]
+    if unknown:
+        raise InvalidInputError(f"--policies: unknown {unknown}; registered: {','.join(POLICIES)}")
+
+
 def _run(args: argparse.Namespace) -> int:
+    from common.atomic import output_lock
+
+    console = Console(args)
+    check_sweep_folder(args.out, args.overwrite)
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    report = run_closed_loop_benchmark(args.out, args.episodes, policies, executor=args.executor,
-                                       address=args.address, workers=args.workers,
-                                       progress=not args.no_progress, plots=not args.no_plots,
-                                       perception_latency_s=args.perception_latency)
-    print(report.table_markdown)
-    print(f"\n{report.sweep.n_run} episodes run, {report.sweep.n_skipped} already on disk")
+    _check_policies(args.policies)
+    with output_lock(args.out):
+        report = run_closed_loop_benchmark(args.out, args.episodes, args.policies, executor=args.executor,
+                                           address=args.address, workers=args.workers,
+                                           progress=console.progress, plots=not args.no_plots,
+                                           perception_latency_s=args.perception_latency,
+                                           base_seed=args.seed, overwrite=args.overwrite)
+    sweep = report.sweep
+    console.say(report.table_markdown)
+    console.say(f"\n{sweep.n_run} episodes run, {sweep.n_skipped} already on disk")
+    if sweep.n_quarantined:
+        console.note(f"warning: {sweep.n_quarantined} corrupt record line(s) moved to {sweep.quarantine}; "
+                     "their episodes were run again")
     for name, path in report.files.items():
-        print(f"{name}: {path}")
+        console.say(f"{name}: {path}")
+    console.summary({"command": "bench closed-loop", "out": str(report.out_dir), "episodes": args.episodes,
+                     "policies": args.policies, "perception_latency_s": args.perception_latency,
+                     "seed": args.seed, "run": sweep.n_run, "on_disk": sweep.n_skipped,
+                     "quarantined_lines": sweep.n_quarantined,
+                     "files": {k: str(v) for k, v in report.files.items()}})
     return 0
 
 
 def _run_timing(args: argparse.Namespace) -> int:
+    console = Console(args)
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    print(format_cycle_timing(time_planner_cycles(policies, seeds=range(args.seeds))))
+    _check_policies(args.policies)
+    timings = time_planner_cycles(args.policies, seeds=range(args.seeds))
+    console.say(format_cycle_timing(timings))
+    console.summary({"command": "bench closed-loop-timing",
+                     "policies": [{"policy": t.policy, "cycles": t.cycles, "median_ms": t.median_ms,
+                                   "p99_ms": t.p99_ms, "max_ms": t.max_ms,
+                                   "stages_median_ms": t.stage_median_ms}
+                                  for t in timings]})
     return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import add_seed, positive_int
+
 
 def register(targets: argparse._SubParsersAction) -> None:
     """Add the envelope benchmark targets."""
@@ -13,30 +15,36 @@ def register(targets: argparse._SubParsersAction) -> None:
     evaluation.add_argument("--data", default=None, metavar="DIR",
                             help="demonstration directory (default: simulate the default study in memory)")
     evaluation.add_argument("--k-sigma", type=float, default=1.0, help="band half-width in std")
-    evaluation.add_argument("--folds", type=int, default=None, help="hold out only the first N drivers")
+    evaluation.add_argument("--folds", type=positive_int, default=None,
+                            help="hold out only the first N drivers (default: every driver)")
+    add_seed(evaluation, "the simulated study (without --data)")
     evaluation.set_defaults(handler=_run_eval)
     timing = targets.add_parser("envelope-timing", help="training time and per-call `generate` time")
     timing.add_argument("--data", default=None, metavar="DIR",
                         help="demonstration directory (default: simulate the default study in memory)")
-    timing.add_argument("--calls", type=int, default=2000, help="timed `generate` calls per hazard count")
+    timing.add_argument("--calls", type=positive_int, default=2000,
+                        help="timed `generate` calls per hazard count")
+    add_seed(timing, "the simulated study (without --data)")
     timing.set_defaults(handler=_run_timing)
 
 
-def _dataset(data_dir: str | None):  # type: ignore[no-untyped-def]
+def _dataset(data_dir: str | None, seed: int):  # type: ignore[no-untyped-def]
     if data_dir:
         from scenarios import load_demonstrations
 
         return load_demonstrations(data_dir)
+    import sys
+
     from scenarios import run_study
 
-    print("simulating the default study (24 drivers, seed 0) in memory ...")
-    return [run for run in run_study(None).runs if run.good]
+    print(f"simulating the default study (24 drivers, seed {seed}) in memory ...", file=sys.stderr)
+    return [run for run in run_study(None, seed=seed).runs if run.good]
 
 
 def _run_eval(args: argparse.Namespace) -> int:
     from benchmarks import format_evaluation, leave_one_driver_out
 
-    result = leave_one_driver_out(_dataset(args.data), k_sigma=args.k_sigma, max_folds=args.folds)
+    result = leave_one_driver_out(_dataset(args.data, args.seed), k_sigma=args.k_sigma, max_folds=args.folds)
     print(format_evaluation(result))
     return 0
 
@@ -44,5 +52,5 @@ def _run_eval(args: argparse.Namespace) -> int:
 def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks import format_envelope_timing, time_envelope_pipeline
 
-    print(format_envelope_timing(time_envelope_pipeline(_dataset(args.data), calls=args.calls)))
+    print(format_envelope_timing(time_envelope_pipeline(_dataset(args.data, args.seed), calls=args.calls)))
     return 0

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import add_no_plots, add_seed, positive_int
+
 
 def register(targets: argparse._SubParsersAction) -> None:
     """Add the ``study`` benchmark target."""
     parser = targets.add_parser("study", help="time the full simulated study (24 x 8 runs) and its analysis")
-    parser.add_argument("--drivers", type=int, default=24, help="population size (default 24)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the population and the runs")
-    parser.add_argument("--no-plots", action="store_true", help="leave the PNG plots out of the timing")
+    parser.add_argument("--drivers", type=positive_int, default=24, help="population size")
+    add_seed(parser, "the population and the runs")
+    add_no_plots(parser, "the PNG plots (left out of the timing)")
     parser.set_defaults(handler=_run)
 
 

@@ -2,12 +2,16 @@
 
 simulated study -> analysis (Table 1, tests, plots) -> training (scenario models) -> a reduced
 closed-loop benchmark of the four policies with the freshly trained models -> headline table.
-Every figure printed is computed by this run.
+Every figure printed is computed by this run. An existing, non-empty ``--out`` is refused
+before anything runs unless ``--overwrite`` is given: the demo never deletes a user's files
+without being told to.
 """
 
 from __future__ import annotations
 
 import argparse
+
+from cli._common import Console, add_json, add_no_plots, add_overwrite, add_progress, add_seed, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,70 +19,91 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("demo", help="run the whole pipeline on the embedded defaults",
                             description="Simulated study -> analysis -> training -> reduced closed-loop "
                                         "benchmark, with the defaults shipped in the package.")
-    parser.add_argument("--out", default="preempt_demo", help="output directory (default ./preempt_demo)")
-    parser.add_argument("--episodes", type=int, default=40,
-                        help="closed-loop episodes per policy (default 40; the full benchmark uses 500)")
-    parser.add_argument("--drivers", type=int, default=24, help="simulated drivers in the study (default 24)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    parser.add_argument("--out", default="preempt_demo", help="output directory")
+    parser.add_argument("--episodes", type=positive_int, default=40,
+                        help="closed-loop episodes per policy (the full benchmark uses 500)")
+    parser.add_argument("--drivers", type=positive_int, default=24, help="simulated drivers in the study")
+    parser.add_argument("--workers", type=positive_int, default=None,
+                        help="worker processes (default: all cores)")
+    add_seed(parser, "the study's population and runs and of the benchmark's episodes")
+    add_no_plots(parser, "the analysis plots, the benchmark plots and the GIF")
+    add_overwrite(parser)
+    add_progress(parser)
+    add_json(parser)
     parser.set_defaults(handler=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    import shutil
     import time
     from pathlib import Path
 
+    from common.atomic import check_output, output_lock
+
+    console = Console(args)
+    out = check_output(args.out, overwrite=args.overwrite, kind="dir")
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
-    from common import InvalidInputError
     from constraints import train_models
     from scenarios import analyze_demonstrations, load_demonstrations, run_study, write_report
 
-    if args.episodes < 1 or args.drivers < 1:
-        raise InvalidInputError("--episodes and --drivers must be positive integers")
-    out = Path(args.out)
     study_dir, report_dir, bench_dir = out / "study", out / "analysis", out / "closed_loop"
     models_path = out / "models.json"
     started = time.perf_counter()
+    steps: dict[str, float] = {}
+    written: list[Path] = []
 
-    print(f"[1/4] simulated study: {args.drivers} drivers x 8 scenarios (simulated drivers calibrated "
-          "to the paper's Table 1, not recorded people)")
-    if study_dir.exists():
-        shutil.rmtree(study_dir)
-    study = run_study(study_dir, n_drivers=args.drivers, seed=0, progress=False)
-    print(f"      {len(study.runs)} runs, {study.drivers_hitting_pedestrian()} of {len(study.drivers)} "
-          f"drivers hit an emerging pedestrian at least once  ({time.perf_counter() - started:.0f} s)")
+    def took(step: str, since: float) -> str:
+        steps[step] = time.perf_counter() - since
+        return f"({steps[step]:.0f} s)"
 
-    print("[2/4] analysis")
-    data = load_demonstrations(study_dir)
-    analysis = analyze_demonstrations(data)
-    report_files = write_report(analysis, report_dir, source_note="simulated study (preempt demo)",
-                                dataset=str(study_dir), plots=True)
-    for group in analysis.groups:
-        print(f"      {group.traffic:>3} {group.independent_variable:<5} D_thresh {group.d_thresh_m:6.2f} m")
-    print(f"      ({time.perf_counter() - started:.0f} s)")
+    with output_lock(out):
+        console.say(f"[1/4] simulated study: {args.drivers} drivers x 8 scenarios (simulated drivers "
+                    "calibrated to the paper's Table 1, not recorded people)")
+        t = time.perf_counter()
+        study = run_study(study_dir, n_drivers=args.drivers, seed=args.seed, progress=console.progress,
+                          overwrite=args.overwrite)
+        written += sorted(study_dir.iterdir())
+        console.say(f"      {len(study.runs)} runs, {study.drivers_hitting_pedestrian()} of "
+                    f"{len(study.drivers)} drivers hit an emerging pedestrian at least once  "
+                    f"{took('study', t)}")
 
-    print("[3/4] training scenario models")
-    models = train_models(data)
-    models.save(models_path)
-    print(f"      {len(models)} models -> {models_path}  ({time.perf_counter() - started:.0f} s)")
+        console.say("[2/4] analysis")
+        t = time.perf_counter()
+        data = load_demonstrations(study_dir)
+        analysis = analyze_demonstrations(data)
+        report_files = write_report(analysis, report_dir, source_note="simulated study (preempt demo)",
+                                    dataset=str(study_dir), plots=not args.no_plots)
+        written += list(report_files.values())
+        for group in analysis.groups:
+            console.say(f"      {group.traffic:>3} {group.independent_variable:<5} "
+                        f"D_thresh {group.d_thresh_m:6.2f} m")
+        console.say(f"      {took('analysis', t)}")
 
-    print(f"[4/4] closed-loop benchmark, {args.episodes} episodes per policy")
-    if bench_dir.exists():
-        shutil.rmtree(bench_dir)
-    report = run_closed_loop_benchmark(bench_dir, args.episodes, executor="local", workers=args.workers,
-                                       progress=True, plots=True, models_path=models_path)
-    print()
-    print(report.table_markdown)
-    print()
-    print(f"Reduced sweep of {args.episodes} episodes per policy: the intervals are wide; run "
-          "`preempt bench closed-loop --episodes 500` for the full benchmark.")
-    print(f"analysis report: {report_files.get('table1.md', report_dir)}")
-    print(f"benchmark summary: {report.files['summary']}")
-    print(f"episode CSV: {report.files['csv']}")
-    for key in ("metrics_plot", "trajectories_plot"):
-        if key in report.files:
-            print(f"plot: {report.files[key]}")
-    if "gif" in report.files:
-        print(f"GIF: {report.files['gif']}")
-    print(f"done in {time.perf_counter() - started:.0f} s")
+        console.say("[3/4] training scenario models")
+        t = time.perf_counter()
+        models = train_models(data)
+        written.append(models.save(models_path))
+        console.say(f"      {len(models)} models -> {models_path}  {took('training', t)}")
+
+        console.say(f"[4/4] closed-loop benchmark, {args.episodes} episodes per policy")
+        t = time.perf_counter()
+        report = run_closed_loop_benchmark(bench_dir, args.episodes, executor="local", workers=args.workers,
+                                           progress=console.progress, plots=not args.no_plots,
+                                           models_path=models_path, base_seed=args.seed,
+                                           overwrite=args.overwrite)
+        written += list(report.files.values())
+        console.say(f"      {took('benchmark', t)}")
+    console.say()
+    console.say(report.table_markdown)
+    console.say()
+    console.say(f"Reduced sweep of {args.episodes} episodes per policy: the intervals are wide; run "
+                "`preempt bench closed-loop --episodes 500` for the full benchmark.")
+    console.say("files written:")
+    for path in written:
+        console.say(f"  {path}")
+    total = time.perf_counter() - started
+    console.say("time per step: " + ", ".join(f"{k} {v:.0f} s" for k, v in steps.items())
+                + f"; total {total:.0f} s")
+    console.summary({"command": "demo", "out": str(out), "seed": args.seed, "drivers": args.drivers,
+                     "episodes": args.episodes, "step_seconds": steps, "total_seconds": total,
+                     "files": [str(p) for p in written]})
     return 0

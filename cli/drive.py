@@ -4,6 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import (
+    Console,
+    add_json,
+    add_no_plots,
+    add_overwrite,
+    add_progress,
+    add_seed,
+    non_negative_float,
+)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``drive`` subcommand."""
@@ -13,53 +23,83 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "benchmark family (e.g. three-hazards, random:7, network:3) or a TOML/JSON "
                     "scenario file.")
     parser.add_argument("--scenario", required=True, help="study name, family[:variation] or scenario file")
-    from benchmarks.policies import POLICIES
-
-    parser.add_argument("--policy", default="learned", choices=list(POLICIES),
-                        help="driving policy (default: learned)")
-    parser.add_argument("--seed", type=int, default=0, help="episode seed (pedestrian draw, driver)")
+    # Checked when the command runs against the policy registry (benchmarks.policies): importing
+    # it here would load CasADi for every `preempt --help`.
+    parser.add_argument("--policy", default="learned",
+                        help="driving policy, a name of the policy registry (lane-keeping, rule, learned, "
+                             "human and any registered one)")
+    add_seed(parser, "the episode (pedestrian draw, driver)")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--format", default="csv", choices=["csv", "parquet"], help="episode log format")
-    parser.add_argument("--input-delay", type=float, default=0.0, help="actuator dead time [s]")
-    parser.add_argument("--perception-latency", type=float, default=0.0,
+    parser.add_argument("--input-delay", type=non_negative_float, default=0.0, help="actuator dead time [s]")
+    parser.add_argument("--perception-latency", type=non_negative_float, default=0.0,
                         help="age of what the policy sees [s] (the benchmark uses 0.3)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plot and the animated GIF")
+    add_no_plots(parser, "the PNG plot and the animated GIF")
+    add_overwrite(parser)
+    add_progress(parser)
+    add_json(parser)
     parser.set_defaults(handler=_run)
+
+
+class _Ticking:
+    """A policy wrapper that advances a progress bar once per control cycle."""
+
+    def __init__(self, policy: object, bar: object) -> None:
+        self._policy = policy
+        self._bar = bar
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._policy, name)
+
+    def reset(self, spec: object, seed: int) -> None:
+        self._policy.reset(spec, seed)  # type: ignore[attr-defined]
+
+    def act(self, ego_state: object, visible_objects: object, t_s: float) -> object:
+        self._bar.update(1)  # type: ignore[attr-defined]
+        return self._policy.act(ego_state, visible_objects, t_s)  # type: ignore[attr-defined]
 
 
 def _run(args: argparse.Namespace) -> int:
     import json
-    from pathlib import Path
 
+    from common.atomic import atomic_write_text, check_output
+
+    console = Console(args)
+    out = check_output(args.out, overwrite=args.overwrite, kind="dir")
     from benchmarks.closed_loop import ClosedLoopSettings, run_episode
     from benchmarks.episode_log import write_episode_log
     from benchmarks.metrics import episode_metrics
-    from benchmarks.plots import animate_episode, plot_episode
     from benchmarks.policies import make_policy
-    from common import InvalidInputError
     from scenarios import resolve_scenario
 
-    if args.seed < 0:
-        raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
     spec = resolve_scenario(args.scenario)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    log = run_episode(spec, make_policy(args.policy), args.seed,  # type: ignore[arg-type]
-                      ClosedLoopSettings(input_delay_s=args.input_delay,
-                                         perception_latency_s=args.perception_latency))
+    policy = make_policy(args.policy)
+    settings = ClosedLoopSettings(input_delay_s=args.input_delay,
+                                  perception_latency_s=args.perception_latency)
+    with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
+        log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)
     metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True), encoding="utf-8")
-    files = write_episode_log(log, out, args.format)
+    files = [atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
+    files += write_episode_log(log, out, args.format)
     if not args.no_plots:
-        files.append(plot_episode(log, spec, out / "episode.png"))
-        files.append(animate_episode(log, spec, out / "episode.gif"))
-    print(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
-          + (f" ({log.collision})" if log.collision else "")
-          + f" after {log.times_s[-1]:.1f} s; pedestrian "
-          + ("walked out" if log.pedestrian_emerged else "stayed"))
+        from benchmarks.plots import animate_episode, plot_episode
+
+        with console.bar(2, "figures") as bar:
+            files.append(plot_episode(log, spec, out / "episode.png"))
+            bar.update(1)
+            files.append(animate_episode(log, spec, out / "episode.gif"))
+            bar.update(1)
+    console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
+                + (f" ({log.collision})" if log.collision else "")
+                + f" after {log.times_s[-1]:.1f} s; pedestrian "
+                + ("walked out" if log.pedestrian_emerged else "stayed"))
     cycle = metrics["cycle_time_median_ms"]
     if cycle == cycle:  # not NaN: a planner policy
-        print(f"planner cycle time median {cycle:.2f} ms, p99 {metrics['cycle_time_p99_ms']:.2f} ms")
-    print(f"wrote {out / 'metrics.json'} and " + ", ".join(str(f) for f in files))
+        console.say(f"planner cycle time median {cycle:.2f} ms, p99 {metrics['cycle_time_p99_ms']:.2f} ms")
+    console.say("wrote " + ", ".join(str(f) for f in files))
+    scalars = {k: v for k, v in metrics.items() if not isinstance(v, list | dict)}
+    console.summary({"command": "drive", **scalars,
+                     "outcome": log.outcome, "collision": log.collision,
+                     "files": [str(f) for f in files]})
     return 0

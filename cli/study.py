@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from cli._common import Console, add_json, add_overwrite, add_progress, add_seed, positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``study`` subcommand."""
@@ -15,8 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "10 Hz demonstrations atomically to --out.",
     )
     parser.add_argument("--out", required=True, help="dataset directory to create")
-    parser.add_argument("--drivers", type=int, default=24, help="population size (default 24)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the population and the runs")
+    parser.add_argument("--drivers", type=positive_int, default=24, help="population size")
+    add_seed(parser, "the population and the runs")
     parser.add_argument(
         "--config", default=None, help="population config TOML (default: the shipped calibration)"
     )
@@ -27,43 +29,48 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="import recorded ROS 1/2 bags listed in an index TOML instead of simulating "
         "(see scenarios.rosbag_import.import_rosbag_index)",
     )
-    parser.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
-    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_overwrite(parser)
+    add_progress(parser)
+    add_json(parser)
     parser.set_defaults(handler=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from common import InvalidInputError
-    from scenarios import run_study
+    from common.atomic import check_output, output_lock
 
-    if args.from_bags is not None:
-        from scenarios import import_rosbag_index, load_demonstrations
+    console = Console(args)
+    if args.from_bags is not None and args.config is not None:
+        raise InvalidInputError("--config describes simulated drivers; it cannot be used with --from-bags")
+    out = check_output(args.out, overwrite=args.overwrite, kind="dir")
+    # Held for the whole run: a second `preempt study` into the same --out fails at once
+    # instead of simulating for minutes and then replacing this one's dataset.
+    with output_lock(out):
+        if args.from_bags is not None:
+            from scenarios import import_rosbag_index, load_demonstrations
 
-        if args.config is not None:
-            raise InvalidInputError(
-                "--config describes simulated drivers; it cannot be used with --from-bags"
-            )
-        path = import_rosbag_index(args.from_bags, args.out, overwrite=args.overwrite)
-        print(f"imported {len(load_demonstrations(path).runs)} recorded runs to {path}")
-        return 0
-    if args.drivers < 1:
-        raise InvalidInputError(f"--drivers must be a positive integer, got {args.drivers}")
-    result = run_study(
-        args.out,
-        n_drivers=args.drivers,
-        seed=args.seed,
-        config=args.config,
-        progress=not args.no_progress,
-        overwrite=args.overwrite,
-    )
+            path = import_rosbag_index(args.from_bags, out, overwrite=args.overwrite)
+            n_runs = len(load_demonstrations(path).runs)
+            console.say(f"imported {n_runs} recorded runs to {path}")
+            console.summary({"command": "study", "path": str(path), "runs": n_runs, "source": "recorded"})
+            return 0
+        from scenarios import run_study
+
+        result = run_study(out, n_drivers=args.drivers, seed=args.seed, config=args.config,
+                           progress=console.progress, overwrite=args.overwrite)
     good = sum(r.good for r in result.runs)
     emerged = sum(r.pedestrian_emerged for r in result.runs)
-    print(
+    console.say(
         f"wrote {len(result.runs)} runs ({good} without collision) of {len(result.drivers)} simulated "
         f"drivers to {result.path}"
     )
-    print(
+    console.say(
         f"pedestrian walked out in {emerged} runs; {result.drivers_hitting_pedestrian()} of "
         f"{len(result.drivers)} drivers hit it at least once (pilot runs not recorded)"
     )
+    console.summary({"command": "study", "path": str(result.path), "runs": len(result.runs),
+                     "good_runs": good, "drivers": len(result.drivers), "seed": args.seed,
+                     "pedestrian_emerged_runs": emerged,
+                     "drivers_hitting_pedestrian": result.drivers_hitting_pedestrian(),
+                     "source": "simulated"})
     return 0

@@ -2,14 +2,16 @@
 
 Every error the library raises derives from :class:`PlannerError`; bad input raises
 :class:`InvalidInputError` (also a ``ValueError``), bad files :class:`ModelFileError` or
-:class:`ScenarioFileError`. :mod:`common.validation` holds the checks whose messages name the
-field, the value and what is allowed.
+:class:`ScenarioFileError`, and outputs that cannot be written :class:`OutputError`
+(:mod:`common.atomic` writes every output atomically). :mod:`common.validation` holds the
+checks whose messages name the field, the value and what is allowed.
 """
 
 from common.errors import (
     InfeasibleError,
     InvalidInputError,
     ModelFileError,
+    OutputError,
     PlannerError,
     ScenarioFileError,
     SolverError,
@@ -20,6 +22,7 @@ __all__ = [
     "InfeasibleError",
     "InvalidInputError",
     "ModelFileError",
+    "OutputError",
     "PlannerError",
     "ScenarioFileError",
     "SolverError",

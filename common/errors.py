@@ -11,6 +11,7 @@ __all__ = [
     "InfeasibleError",
     "InvalidInputError",
     "ModelFileError",
+    "OutputError",
     "PlannerError",
     "ScenarioFileError",
     "SolverError",
@@ -39,3 +40,8 @@ class ModelFileError(PlannerError, ValueError):
 
 class ScenarioFileError(PlannerError, ValueError):
     """A scenario or road-network description file is malformed."""
+
+
+class OutputError(PlannerError, OSError):
+    """An output file or folder cannot be written (disk full, read-only, path too long, a file
+    where a folder is expected, another process writing it); the message names the path."""

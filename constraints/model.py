@@ -26,6 +26,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from common import InvalidInputError, ModelFileError
+from common.atomic import atomic_write_text
 from common.validation import require_range
 from scenarios import read_document
 
@@ -40,6 +41,24 @@ _TABLE_STEP_M = 0.05  # spline tabulation step; linear look-up between steps err
 _ARRAY_FIELDS = ("keyframe_y_m", "keyframe_y_std_m", "lateral_mean_m", "lateral_std_m",
                  "speed_mean_mps", "speed_std_mps")
 _ROAD_TYPES = ("uni", "bi")
+# Size limits checked at load, so a hostile or corrupt file fails with a message instead of
+# tabulating for hours (a 1e12 m key-frame span once asked for 146 TiB): the training window is
+# at most 1 km either side of the hazard, and training keeps at most a few dozen key-frames.
+MAX_KEYFRAME_Y_M = 1e3
+"""Largest hazard-relative key-frame distance a model may hold, either side [m]."""
+MAX_KEYFRAMES = 10_000
+"""Most key-frames one model may hold."""
+MAX_MODELS = 1_000
+"""Most models one file may hold."""
+_VALUE_RANGES: dict[str, tuple[float, float, str]] = {
+    "keyframe_y_m": (-MAX_KEYFRAME_Y_M, MAX_KEYFRAME_Y_M, "m"),
+    "keyframe_y_std_m": (0.0, MAX_KEYFRAME_Y_M, "m"),
+    "lateral_mean_m": (-50.0, 50.0, "m"),
+    "lateral_std_m": (0.0, 50.0, "m"),
+    "speed_mean_mps": (0.0, 70.0, "m/s"),
+    "speed_std_mps": (0.0, 70.0, "m/s"),
+}
+"""Allowed range of every entry of each array field."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,9 +114,21 @@ class ScenarioModel:
         require_range("active_end_m", self.active_end_m, -1e3, 1e3, unit="m")
         arrays = {}
         for name in _ARRAY_FIELDS:
-            value = np.array(getattr(self, name), dtype=float, copy=True).reshape(-1)
+            try:
+                value = np.array(getattr(self, name), dtype=float, copy=True).reshape(-1)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"{name} of model {self.name!r} must be a list of numbers") from None
+            if value.size > MAX_KEYFRAMES:
+                raise InvalidInputError(f"{name} of model {self.name!r} has {value.size} entries; "
+                                        f"at most {MAX_KEYFRAMES} are allowed")
             if not np.isfinite(value).all():
                 raise InvalidInputError(f"{name} of model {self.name!r} must be finite")
+            low, high, unit = _VALUE_RANGES[name]
+            outside = np.flatnonzero((value < low) | (value > high))
+            if outside.size:
+                raise InvalidInputError(
+                    f"{name} of model {self.name!r} must lie in [{low:g}, {high:g}] {unit}; entry "
+                    f"{int(outside[0])} is {value[outside[0]]:g} {unit}")
             value.setflags(write=False)
             arrays[name] = value
             object.__setattr__(self, name, value)
@@ -110,9 +141,14 @@ class ScenarioModel:
                     f"{name} of model {self.name!r} has {value.size} entries, expected {k}")
         if (np.diff(arrays["keyframe_y_m"]) <= 0).any():
             raise InvalidInputError(f"keyframe_y_m of model {self.name!r} must be strictly increasing")
-        for name in ("keyframe_y_std_m", "lateral_std_m", "speed_std_mps"):
-            if (arrays[name] < 0).any():
-                raise InvalidInputError(f"{name} of model {self.name!r} must be >= 0")
+        count = self.n_demonstrations
+        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 0:
+            raise InvalidInputError(f"n_demonstrations of model {self.name!r} must be a non-negative "
+                                    f"integer, got {self.n_demonstrations!r}")
+        if isinstance(self.driver_ids, str | bytes) or not all(
+                isinstance(d, str | int | np.integer) and not isinstance(d, bool) for d in self.driver_ids):
+            raise InvalidInputError(f"driver_ids of model {self.name!r} must be a list of ids "
+                                    f"(strings or integers), got {self.driver_ids!r}")
         object.__setattr__(self, "driver_ids", tuple(str(d) for d in self.driver_ids))
         object.__setattr__(self, "n_demonstrations", int(self.n_demonstrations))
         object.__setattr__(self, "_table", self._tabulate())
@@ -195,8 +231,17 @@ class ScenarioModel:
                 isinstance(v, int | float) and not isinstance(v, bool) for v in value
             ):
                 raise InvalidInputError(f"{key} of model {data['name']!r} must be a list of numbers")
-        kwargs["n_demonstrations"] = int(data.get("n_demonstrations", 0))
-        kwargs["driver_ids"] = tuple(data.get("driver_ids", ()))
+        if not isinstance(data["name"], str):
+            raise InvalidInputError(f"name of a model must be a string, got {data['name']!r}")
+        kwargs["n_demonstrations"] = data.get("n_demonstrations", 0)
+        driver_ids = data.get("driver_ids", [])
+        if not isinstance(driver_ids, list):
+            raise InvalidInputError(f"driver_ids of model {data['name']!r} must be a list, "
+                                    f"got {type(driver_ids).__name__}")
+        kwargs["driver_ids"] = tuple(driver_ids)
+        unknown = sorted(set(data) - set(required) - {"n_demonstrations", "driver_ids"})
+        if unknown:
+            raise InvalidInputError(f"model {data['name']!r} has unknown fields {unknown}")
         return cls(**kwargs)
 
 
@@ -249,11 +294,14 @@ class ScenarioModelSet:
                 "metadata": dict(self.metadata), "models": [m.to_dict() for m in self.models]}
 
     def save(self, path: str | Path) -> Path:
-        """Write the set as one JSON file (parents created); returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
-        return path
+        """Write the set as one JSON file, atomically (parents created); returns the path.
+
+        Raises
+        ------
+        OutputError
+            The file cannot be written (the message names the path and why).
+        """
+        return atomic_write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
 
     @classmethod
     def from_dict(cls, document: Any, origin: str = "<memory>") -> ScenarioModelSet:
@@ -271,6 +319,8 @@ class ScenarioModelSet:
         entries = document.get("models")
         if not isinstance(entries, list) or not entries:
             raise ModelFileError(f"{origin}: field 'models' must be a non-empty list")
+        if len(entries) > MAX_MODELS:
+            raise ModelFileError(f"{origin}: {len(entries)} models; at most {MAX_MODELS} are allowed")
         models = []
         for index, entry in enumerate(entries):
             try:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from common import InvalidInputError
+from common.atomic import atomic_save
 from constraints._hazard_geometry import hazard_side_sign
 from constraints.aggregator import ConstraintContext, RoadLayout
 from constraints.ego_frame import envelope_in_ego_frame
@@ -79,10 +80,18 @@ def plot_envelope_figure(
     ego_s = hazards[0].s_m - first.model.d_thresh_m - 5.0
     ego_d = float(spec.ego_start_d_m)
     multi = len(hazards) > 1
-    fig, axes = plt.subplots(1, 3 if multi else 2, figsize=(17 if multi else 12, 4.8))
+    fig = plt.figure(figsize=(17 if multi else 12, 5.2))
+    grid = fig.add_gridspec(2, 3 if multi else 2)
+    axes = [fig.add_subplot(grid[:, 0])]
+    # The ego-frame corridor and the speed band get stacked panels sharing the distance axis:
+    # on twin axes their lines crossed and read as one band.
+    ego_lateral = fig.add_subplot(grid[0, 1])
+    ego_speed = fig.add_subplot(grid[1, 1], sharex=ego_lateral)
+    if multi:
+        axes.append(fig.add_subplot(grid[:, 2]))
     _hazard_panel(axes[0], first.model, hazards[0], demonstrations, k_sigma)
     envelope = generator.generate(ego_s, ego_d, 0.0, speed, hazards, layout.road_type, road=road)
-    _ego_panel(axes[1], envelope, ego_s, ego_d)
+    _ego_panel(ego_lateral, ego_speed, envelope, ego_s, ego_d, generator.settings.horizon_s, speed)
     if multi:
         last = generator.choose_model(hazards[-1], layout.road_type, layout.lane_width_m).model
         long_generator = EnvelopeGenerator(models, replace(generator.settings, grid_points=301,
@@ -91,15 +100,16 @@ def plot_envelope_figure(
         context = ConstraintContext(ego_s, ego_d, 0.0, speed, layout, tuple(hazards), road=road,
                                     min_horizon_m=long_generator.settings.min_horizon_m)
         combined = standard_aggregator(generator=long_generator).aggregate(context)
-        _road_panel(axes[2], combined, hazards, layout)
+        _road_panel(axes[1], combined, hazards, layout)
     flags = sorted(envelope.flags)
     fig.suptitle(f"{spec.name}: learned envelope (mean +/- {k_sigma:g} std)"
                  + (f"  [flags: {', '.join(flags)}]" if flags else ""))
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    try:
+        atomic_save(out, lambda tmp: fig.savefig(tmp, dpi=120))
+    finally:
+        plt.close(fig)
     return out
 
 
@@ -119,7 +129,8 @@ def _hazard_panel(ax: Any, model: Any, hazard: Any, demonstrations: Sequence[Any
     ax.plot(y, mean + k * std + half, "b--", lw=0.8, zorder=3)
     ax.plot(model.keyframe_y_m, model.lateral_mean_m, "o", color="tab:red", ms=4, zorder=4,
             label="mean key-frames")
-    _draw_box(ax, 0.0, 0.0, model.hazard_length_m, model.hazard_width_m, color="0.3", zorder=4)
+    _draw_box(ax, 0.0, 0.0, model.hazard_length_m, model.hazard_width_m, color="0.3", zorder=4,
+              label="hazard (model's mean size)")
     ax.axvline(-model.d_thresh_m, color="tab:green", lw=0.8, ls=":",
                label=f"D_thresh {model.d_thresh_m:.1f} m")
     ax.set_xlabel("y: distance along the road from the hazard [m]")
@@ -128,23 +139,29 @@ def _hazard_panel(ax: Any, model: Any, hazard: Any, demonstrations: Sequence[Any
     ax.legend(fontsize=7, loc="upper left")
 
 
-def _ego_panel(ax: Any, envelope: Any, ego_s: float, ego_d: float) -> None:
-    """(b) Ego frame: lateral corridor ahead and the speed band on a second axis."""
+def _ego_panel(ax: Any, speed_ax: Any, envelope: Any, ego_s: float, ego_d: float, horizon_s: float,
+               speed_mps: float) -> None:
+    """(b) Ego frame: the lateral corridor ahead (top) and the speed band (bottom)."""
     ego = envelope_in_ego_frame(envelope, ego_s, ego_d, 0.0)
     ax.plot(ego.lower_x_m, ego.lower_y_m, color="tab:orange", label="body corridor")
     ax.plot(ego.upper_x_m, ego.upper_y_m, color="tab:orange")
     ax.fill_between(ego.lower_x_m, ego.lower_y_m, ego.upper_y_m, color="tab:orange", alpha=0.2)
-    ax.set_xlabel("forward of the ego [m]")
+    ax.plot([0.0], [0.0], "k>", ms=6, label="ego")
     ax.set_ylabel("left of the ego [m]")
-    speed = ax.twinx()
-    finite = np.isfinite(ego.speed_upper_mps)
-    speed.plot(ego.lower_x_m[finite], ego.speed_lower_mps[finite], color="tab:purple", lw=0.8)
-    speed.plot(ego.lower_x_m[finite], ego.speed_upper_mps[finite], color="tab:purple", lw=0.8,
-               label="speed band")
-    speed.set_ylabel("speed [m/s]", color="tab:purple")
-    ax.set_title("(b) constraints in the ego frame (5 s horizon)")
+    ax.tick_params(labelbottom=False)
+    ax.set_title(f"(b) constraints in the ego frame ({horizon_s:g} s horizon at {speed_mps:.1f} m/s)")
     ax.legend(fontsize=7, loc="upper left")
-    speed.legend(fontsize=7, loc="lower left")
+    finite = np.isfinite(ego.speed_upper_mps)
+    if finite.any():
+        speed_ax.fill_between(ego.lower_x_m[finite], ego.speed_lower_mps[finite], ego.speed_upper_mps[finite],
+                              color="tab:purple", alpha=0.2)
+        speed_ax.plot(ego.lower_x_m[finite], ego.speed_lower_mps[finite], color="tab:purple", lw=0.8,
+                      ls="--", label="speed lower bound")
+        speed_ax.plot(ego.lower_x_m[finite], ego.speed_upper_mps[finite], color="tab:purple", lw=0.8,
+                      label="speed upper bound")
+        speed_ax.legend(fontsize=7, loc="lower left")
+    speed_ax.set_xlabel("forward of the ego [m]")
+    speed_ax.set_ylabel("speed [m/s]")
 
 
 def _road_panel(ax: Any, envelope: Any, hazards: Sequence[Any], layout: RoadLayout) -> None:
@@ -152,8 +169,9 @@ def _road_panel(ax: Any, envelope: Any, hazards: Sequence[Any], layout: RoadLayo
     ax.axhline(layout.right_edge_d_m, color="k", lw=1)
     ax.axhline(layout.left_edge_d_m, color="k", lw=1)
     ax.axhline(layout.own_lane_left_d_m, color="k", lw=0.6, ls="--")
-    for hazard in hazards:
-        _draw_box(ax, hazard.s_m, hazard.d_m, hazard.length_m, hazard.width_m, color="0.3")
+    for index, hazard in enumerate(hazards):
+        _draw_box(ax, hazard.s_m, hazard.d_m, hazard.length_m, hazard.width_m, color="0.3",
+                  label="parked hazards" if index == 0 else None)
     lo = np.where(np.isfinite(envelope.lateral_lower_m), envelope.lateral_lower_m, np.nan)
     hi = np.where(np.isfinite(envelope.lateral_upper_m), envelope.lateral_upper_m, np.nan)
     ax.fill_between(envelope.s_m, lo, hi, color="tab:orange", alpha=0.3, label="aggregated body corridor")

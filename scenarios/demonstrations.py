@@ -57,8 +57,10 @@ origin at the hazard's centre, +y forward, +x left) is ``y = s - hazard_s_m``,
 :meth:`ScenarioSpec.to_dict` writes it), ``source`` (``"simulated"`` or ``"recorded"``), ``note``,
 and free-form ``protocol`` and ``population`` tables.
 
-Writing is atomic: the files are written to a temporary sibling directory, flushed to disk,
-and the directory is renamed into place; the manifest's checksums make a truncated or edited
+Writing is atomic and exclusive: the files are written to a temporary sibling directory,
+flushed to disk, and the directory is renamed into place (:func:`common.atomic.atomic_directory`)
+while holding a lock on the target (:func:`common.atomic.output_lock`), so of two writers of one
+directory only one succeeds; the manifest's checksums make a truncated or edited
 file fail to load.
 """
 
@@ -70,8 +72,6 @@ import io
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +79,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError, ModelFileError
+from common.atomic import atomic_directory, output_error, output_lock
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
@@ -356,48 +357,37 @@ def write_demonstrations(
     if len(set(ids)) != len(ids):
         raise InvalidInputError("run ids must be unique within a dataset")
     out = Path(out_dir)
-    if out.exists() and not overwrite:
-        raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the dataset is not
-    try:
+    # The lock makes two writers of the same dataset exclusive: the loser fails at once (or,
+    # arriving after the winner committed, finds the directory and refuses), so two runs can
+    # never both report success for one directory.
+    with output_lock(out):
+        if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
+            raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
         samples_text, n_samples = _samples_csv(runs)
-        files = {
-            "runs.csv": {"sha256": _write_synced(tmp / "runs.csv", _runs_csv(runs)), "rows": len(runs)},
-            "samples.csv": {"sha256": _write_synced(tmp / "samples.csv", samples_text), "rows": n_samples},
-        }
-        manifest = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "sample_rate_hz": 10.0,
-            "units": UNITS,
-            "frames": FRAMES_TEXT,
-            "files": files,
-            "scenarios": scenarios or {},
-            "source": source,
-            "note": note,
-            "protocol": protocol or {},
-            "population": population or {},
-        }
-        _write_synced(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-        dir_fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.rename(out, old)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with atomic_directory(out, replace=True) as tmp:
+            try:
+                files = {
+                    "runs.csv": {"sha256": _write_synced(tmp / "runs.csv", _runs_csv(runs)),
+                                 "rows": len(runs)},
+                    "samples.csv": {"sha256": _write_synced(tmp / "samples.csv", samples_text),
+                                    "rows": n_samples},
+                }
+                manifest = {
+                    "format": FORMAT_NAME,
+                    "version": FORMAT_VERSION,
+                    "sample_rate_hz": 10.0,
+                    "units": UNITS,
+                    "frames": FRAMES_TEXT,
+                    "files": files,
+                    "scenarios": scenarios or {},
+                    "source": source,
+                    "note": note,
+                    "protocol": protocol or {},
+                    "population": population or {},
+                }
+                _write_synced(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+            except OSError as error:
+                raise output_error(out, error) from None
     return out
 
 

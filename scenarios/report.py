@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from common import InvalidInputError
+from common.atomic import atomic_directory, atomic_save
 from scenarios.analysis import StudyAnalysis, paper_table1
 from scenarios.spec import STUDY_SCENARIO_NAMES
 
@@ -40,9 +41,19 @@ def write_report(
     ``plots``, ``trajectories.png`` and ``speed.png``; returns name -> path.
 
     ``source_note`` is printed at the top of the Markdown report (what the data are).
+
+    The report is built in a temporary sibling folder and moved into place when complete
+    (:func:`common.atomic.atomic_directory`): a failure (disk full, a plot error) leaves no
+    partial report, and a new folder never appears without ``table1.md``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    final = Path(out_dir)
+    with atomic_directory(final) as out:
+        written = _write_report(analysis, out, source_note=source_note, dataset=dataset, plots=plots)
+    return {name: final / path.name for name, path in written.items()}
+
+
+def _write_report(analysis: StudyAnalysis, out: Path, *, source_note: str, dataset: str, plots: bool
+                  ) -> dict[str, Path]:
     paper = {(r["traffic"], r["independent_variable"]): r for r in paper_table1()}
     written: dict[str, Path] = {}
 
@@ -244,7 +255,9 @@ def plot_profiles(analysis: StudyAnalysis, out_dir: str | os.PathLike, title: st
         axes[0].set_ylabel(ylabel)
         fig.suptitle(f"{title} Mean and +/- 1 sd of the good runs.".strip(), fontsize=10)
         fig.tight_layout()
-        fig.savefig(out / fname, dpi=110)
-        plt.close(fig)
+        try:
+            atomic_save(out / fname, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110))
+        finally:
+            plt.close(fig)
         written[fname] = out / fname
     return written

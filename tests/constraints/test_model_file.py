@@ -56,7 +56,7 @@ def _document(trained):
             lambda doc: doc["models"][0].update(
                 lateral_std_m=[-1.0] * len(doc["models"][0]["lateral_std_m"])
             ),
-            "must be >= 0",
+            r"must lie in \[0, ",
         ),
         (
             lambda doc: doc["models"][0].update(keyframe_y_m=doc["models"][0]["keyframe_y_m"][::-1]),
