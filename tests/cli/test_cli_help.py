@@ -29,10 +29,10 @@ def test_the_documented_subcommands_exist():
 
 @pytest.mark.parametrize("command", COMMANDS, ids=" ".join)
 def test_help_exits_cleanly(command, capsys):
-    with pytest.raises(SystemExit) as excinfo:
-        main([*command, "--help"])
-    assert excinfo.value.code == 0
-    assert "usage: preempt" in capsys.readouterr().out
+    assert main([*command, "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "usage: preempt" in text
+    assert "--quiet" in text or command == ("bench",)
 
 
 def test_console_script_runs_as_module():
