@@ -435,6 +435,32 @@ def _number(path: Path, line: int, column: str, text: str, allow_empty: bool = F
     return value
 
 
+_MANIFEST_TYPES: dict[str, tuple[type, ...]] = {
+    "units": (dict,), "files": (dict,), "scenarios": (dict,), "protocol": (dict,), "population": (dict,),
+    "source": (str,), "note": (str,), "frames": (str,), "sample_rate_hz": (int, float),
+}
+"""The JSON type of every optional manifest field (a list or number where an object belongs
+gave a raw TypeError or AttributeError deep in the loader)."""
+
+
+def _check_manifest_types(manifest_path: Path, manifest: dict) -> None:
+    names = {dict: "an object", str: "a string", int: "a number", float: "a number"}
+    for key, kinds in _MANIFEST_TYPES.items():
+        if key not in manifest:
+            continue
+        value = manifest[key]
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise ModelFileError(f"{manifest_path}: field {key!r} must be {names[kinds[0]]}, "
+                                 f"got {type(value).__name__} {value!r:.60}")
+    for name, entry in manifest.get("files", {}).items():
+        if not isinstance(entry, dict):
+            raise ModelFileError(f"{manifest_path}: files.{name} must be an object with sha256 and rows")
+        if not isinstance(entry.get("sha256"), str) or isinstance(entry.get("rows"), bool) \
+                or not isinstance(entry.get("rows"), int) or entry["rows"] < 0:
+            raise ModelFileError(f"{manifest_path}: files.{name} must give sha256 (a string) and rows "
+                                 f"(a non-negative integer), got {entry!r:.80}")
+
+
 def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
     """Load and validate a dataset directory (see the module docstring for the schema).
 
@@ -456,6 +482,7 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
             f"{manifest_path}: unsupported version {manifest.get('version')!r}; "
             f"this build reads version {FORMAT_VERSION}"
         )
+    _check_manifest_types(manifest_path, manifest)
     units = manifest.get("units", {})
     for column, unit in UNITS.items():
         if units.get(column) != unit:

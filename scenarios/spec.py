@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from common import InvalidInputError, ScenarioFileError
+from common.atomic import atomic_write_text
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -100,6 +101,19 @@ class ScenarioSpec:
         )
         require_range("end_s_m", self.end_s_m, self.ego_start_s_m, 1e6, unit="m")
         require_range("max_duration_s", self.max_duration_s, 0.0, 3600.0, unit="s")
+        length = self.road.reference_path.length_m
+        # A goal past the path's end, or a hazard wholly off the path, is almost always a typo;
+        # the path would be silently extended along its end tangent.
+        if self.end_s_m > length + 1e-6:
+            raise InvalidInputError(
+                f"end_s_m is {self.end_s_m:g} m but the road's reference path ends at {length:g} m; "
+                "lengthen the path or move the goal")
+        for i, hazard in enumerate(self.hazards):
+            rear, front = hazard.s_m - 0.5 * hazard.length_m, hazard.s_m + 0.5 * hazard.length_m
+            if rear >= length or front <= 0.0:
+                raise InvalidInputError(
+                    f"hazards[{i}] spans s = {rear:g} .. {front:g} m, outside the road "
+                    f"(0 .. {length:g} m)")
 
     @property
     def traffic(self) -> str:
@@ -227,11 +241,22 @@ def study_scenario(name: str, emergence_probability: float = 0.3) -> ScenarioSpe
 
 
 # Reading ----------------------------------------------------------------------------------
+MAX_PATH_SEGMENTS = 10_000
+"""Most reference-path segments a scenario file may hold (a million took minutes to load)."""
+MAX_OBJECTS = 1_000
+"""Most hazards, pedestrians or oncoming vehicles a scenario file may hold (each)."""
+
+
 class _Reader:
-    """Field access on a parsed file that reports the file and the field path on failure."""
+    """Field access on a parsed file that reports the file and the field path on failure.
+
+    It remembers which keys of which table were read, so :meth:`check_unknown` can report every
+    key nobody asked for: a typo (``lenght_m``) is an error, not a silently used default.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self._seen: dict[int, tuple[dict, str, set[str]]] = {}
 
     def fail(self, where: str, message: str) -> ScenarioFileError:
         return ScenarioFileError(f"{self.path}: field {where!r}: {message}")
@@ -239,6 +264,7 @@ class _Reader:
     def get(self, table: Any, key: str, where: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
         if not isinstance(table, dict):
             raise self.fail(where, f"expected a table, got {type(table).__name__}")
+        self._seen.setdefault(id(table), (table, where, set()))[2].add(key)
         if key not in table:
             if default is ...:
                 raise self.fail(f"{where}.{key}".lstrip("."), "missing")
@@ -253,6 +279,25 @@ class _Reader:
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(f"{where}.{key}".lstrip("."), f"must be finite, got {value!r}")
         return value
+
+    def check_unknown(self) -> None:
+        """Raise for the first key of a read table that no field read (with a close match)."""
+        import difflib
+
+        for table, where, known in self._seen.values():
+            for key in table:
+                if key in known:
+                    continue
+                close = difflib.get_close_matches(str(key), sorted(known), n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {sorted(known)}"
+                raise self.fail(f"{where}.{key}".lstrip("."), f"unknown key{hint}")
+
+    def limited_list(self, table: Any, key: str, where: str, limit: int) -> list:
+        """A list field of at most ``limit`` entries."""
+        items = self.get(table, key, where, list, [])
+        if len(items) > limit:
+            raise self.fail(f"{where}.{key}".lstrip("."), f"{len(items)} entries; at most {limit} are allowed")
+        return items
 
     @contextmanager
     def building(self, where: str) -> Iterator[None]:
@@ -276,6 +321,9 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
     road_t = r.get(data, "road", "", dict)
     path_t = r.get(road_t, "reference_path", "road", dict)
     segs = r.get(path_t, "segments", "road.reference_path", list)
+    if len(segs) > MAX_PATH_SEGMENTS:
+        raise r.fail("road.reference_path.segments",
+                     f"{len(segs)} segments; at most {MAX_PATH_SEGMENTS} are allowed")
     segments = []
     for i, seg in enumerate(segs):
         where = f"road.reference_path.segments[{i}]"
@@ -306,7 +354,7 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
         )
 
     def build_list(key: str, make: Callable[[dict, str], Any]) -> tuple:
-        items = r.get(data, key, "", list, [])
+        items = r.limited_list(data, key, "", MAX_OBJECTS)
         out = []
         for i, item in enumerate(items):
             where = f"{key}[{i}]"
@@ -349,7 +397,7 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
         ),
     )
     with r.building(""):
-        return ScenarioSpec(
+        spec = ScenarioSpec(
             name=r.get(data, "name", "", str),
             road=road,
             hazards=hazards,
@@ -362,6 +410,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
             max_duration_s=r.get(data, "max_duration_s", "", float, 40.0),
             description=r.get(data, "description", "", str, ""),
         )
+    r.check_unknown()
+    return spec
 
 
 def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
@@ -391,7 +441,4 @@ def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
         text = json.dumps(data, indent=2) + "\n"
     else:
         raise InvalidInputError(f"scenario files must end in .toml or .json, got {path.name!r}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(path, text)
