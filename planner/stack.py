@@ -21,6 +21,7 @@ protocol.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -35,7 +36,55 @@ from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadL
 from planner.mpc import MpcController, MpcSettings, Plan
 from vehicle import VehicleParams
 
-__all__ = ["LANE_CENTRE", "PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings"]
+__all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings",
+           "validate_objects"]
+
+_LOG = logging.getLogger(__name__)
+
+OBJECT_FIELDS: dict[str, tuple[str, ...]] = {
+    "hazard": ("s_m", "d_m", "length_m", "width_m"),
+    "pedestrian": ("s_m", "d_m", "vd_mps"),
+    "oncoming": ("s_m", "d_m", "vs_mps", "length_m", "width_m"),
+}
+"""The numeric attributes a perceived object of each ``kind`` must have (finite numbers); a
+pedestrian also needs ``width_m`` or ``radius_m``."""
+
+
+def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
+    """The perceived objects, checked at the planner's boundary.
+
+    Every object needs a ``kind`` of :data:`OBJECT_FIELDS` and that kind's attributes as finite
+    numbers. Garbage (``None``, a number, a dict, a pedestrian without its speed) raises the
+    project's error here, naming the object's index and what is missing, instead of an
+    ``AttributeError`` deep inside a generator.
+
+    Raises
+    ------
+    InvalidInputError
+        ``perceived_objects`` is not a sequence, or an object is malformed.
+    """
+    if isinstance(perceived_objects, str | bytes | dict) or not isinstance(perceived_objects, Sequence):
+        raise InvalidInputError(f"perceived_objects must be a sequence of objects, got "
+                                f"{type(perceived_objects).__name__}")
+    for index, obj in enumerate(perceived_objects):
+        kind = getattr(obj, "kind", None)
+        if not isinstance(kind, str) or kind not in OBJECT_FIELDS:
+            what = f"kind {kind!r}" if hasattr(obj, "kind") else f"a {type(obj).__name__} without 'kind'"
+            raise InvalidInputError(f"perceived_objects[{index}]: {what}; each object needs kind "
+                                    f"{' / '.join(OBJECT_FIELDS)} and its fields "
+                                    "(e.g. scenarios.ObservedObject)")
+        needed = OBJECT_FIELDS[kind]
+        if kind == "pedestrian":
+            needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
+        for name in needed:
+            value = getattr(obj, name, None)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be a number, "
+                                        f"got {'nothing' if value is None else repr(value)}")
+            if not math.isfinite(float(value)):
+                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
+                                        f"got {value!r}")
+    return tuple(perceived_objects)
 
 LANE_CENTRE = "lane-centre"
 """``PlannerSettings.reference_generator`` value that tracks the lane centre whatever the generators."""
@@ -111,6 +160,14 @@ class PlannerResult:
     """Lateral reference per MPC knot [m]."""
     timings_s: dict[str, float]
     """Wall time of ``perception``, ``generators`` (with aggregation), ``mpc`` and ``total`` [s]."""
+    failed_generators: dict[str, str] = field(default_factory=dict)
+    """Generators that raised this cycle (name -> error): their envelopes were dropped and the
+    rest of the stack planned without them."""
+
+    @property
+    def degraded(self) -> bool:
+        """True when a generator failed this cycle (see :attr:`failed_generators`)."""
+        return bool(self.failed_generators)
 
     @property
     def first_input(self) -> np.ndarray:
@@ -134,16 +191,26 @@ class PlannerResult:
 
 
 class _Recorder:
-    """Wraps a generator so the planner can report what it returned this cycle."""
+    """Wraps a generator so the planner can report what it returned this cycle, and isolates
+    its failures: a generator that raises is logged, recorded and treated as not applying, so
+    one faulty generator cannot take the whole planner (and the car's plan) down."""
 
     def __init__(self, generator: Any) -> None:
         self.inner = generator
         self.name = generator.name
         self.hard = bool(getattr(generator, "hard", False))
         self.last: Envelope | None = None
+        self.failure: str | None = None
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        self.last = self.inner.generate(context)
+        self.failure = None
+        try:
+            self.last = self.inner.generate(context)
+        except Exception as error:
+            self.last = None
+            self.failure = f"{type(error).__name__}: {error}"
+            _LOG.warning("constraint generator %r failed at s = %.1f m and was left out of this "
+                         "cycle: %s", self.name, context.ego_s_m, self.failure)
         return self.last
 
 
@@ -215,8 +282,10 @@ class Planner:
         """The generators' input for a road-frame state and the perceived objects.
 
         Objects need ``kind`` (``"hazard"``, ``"pedestrian"``, ``"oncoming"``), ``s_m``, ``d_m``,
-        ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``).
+        ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``);
+        see :func:`validate_objects`.
         """
+        perceived_objects = validate_objects(perceived_objects)
         hazards, pedestrians, oncoming = [], [], []
         layout = self.layout
         near_lo = layout.right_edge_d_m - self.settings.hazard_relevance_m
@@ -281,6 +350,7 @@ class Planner:
         t1 = time.perf_counter()
         aggregate = self.aggregator.aggregate(context)
         envelopes = {r.name: r.last for r in self._recorders}
+        failed = {r.name: r.failure for r in self._recorders if r.failure is not None}
         lateral_ref = self._lateral_reference(frenet, envelopes)
         t2 = time.perf_counter()
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
@@ -291,4 +361,4 @@ class Planner:
         return PlannerResult(plan=plan, envelopes=envelopes, aggregate=aggregate, context=context,
                              frenet_state=frenet, lateral_reference_m=lateral_ref,
                              timings_s={"perception": t1 - t0, "generators": t2 - t1, "mpc": t3 - t2,
-                                        "total": t3 - t0})
+                                        "total": t3 - t0}, failed_generators=failed)
