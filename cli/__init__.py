@@ -48,6 +48,17 @@ def version() -> str:
             return "unknown"
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows every default in ``--help``, except where the text already says it, for on/off
+    flags and for defaults that mean "not given" (None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default is None or isinstance(action.default, bool) or "(default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 def _subparsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
     """Every parser below ``parser`` (subcommands and bench targets), depth first."""
     for action in parser._actions:
@@ -73,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="preempt",
         description="Learn pre-emptive driving around occluding hazards and plan with it.",
         epilog="Exit codes: 0 success, 1 run-time failure, 2 usage or bad input. See docs/cli.md.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     _add_verbosity(parser, False)
@@ -83,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     for child in _subparsers(parser):
         # Defaults are shown in every --help; the sub-level flags must not reset what was given
         # before the subcommand, hence SUPPRESS.
-        child.formatter_class = argparse.ArgumentDefaultsHelpFormatter
+        child.formatter_class = _HelpFormatter
         if child.get_default("handler") is not None:
             _add_verbosity(child, argparse.SUPPRESS)
     return parser

@@ -318,6 +318,19 @@ def output_lock(path: str | os.PathLike) -> Iterator[Path]:
         os.close(fd)
 
 
+def _check_existing(path: Path, *, overwrite: bool, kind: str, flag: str) -> None:
+    hint = f"pass --overwrite to replace it, or choose another {flag}"
+    if kind == "dir" and path.exists() and not path.is_dir():
+        raise InvalidInputError(f"{flag} {path} is a file; it must be a folder (or not exist yet)")
+    if kind == "file" and path.is_dir():
+        raise InvalidInputError(f"{flag} {path} is a folder; it must be a file name")
+    if path.exists() and not overwrite:
+        if kind == "file":
+            raise InvalidInputError(f"{flag} {path} exists; {hint}")
+        if any(path.iterdir()):
+            raise InvalidInputError(f"{flag} {path} exists and is not empty; {hint}")
+
+
 def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str = "file",
                  flag: str = "--out") -> Path:
     """The command line's overwrite policy, checked before any work starts.
@@ -336,23 +349,19 @@ def check_output(path: str | os.PathLike, *, overwrite: bool, kind: str = "file"
     if kind not in ("file", "dir"):
         raise InvalidInputError(f"kind must be 'file' or 'dir', got {kind!r}")
     path = Path(path)
-    hint = f"pass --overwrite to replace it, or choose another {flag}"
-    if kind == "dir" and path.exists() and not path.is_dir():
-        raise InvalidInputError(f"{flag} {path} is a file; it must be a folder (or not exist yet)")
-    if kind == "file" and path.is_dir():
-        raise InvalidInputError(f"{flag} {path} is a folder; it must be a file name")
-    if path.exists() and not overwrite:
-        if kind == "file":
-            raise InvalidInputError(f"{flag} {path} exists; {hint}")
-        if any(path.iterdir()):
-            raise InvalidInputError(f"{flag} {path} exists and is not empty; {hint}")
     try:
-        max_name = os.pathconf(path.parent if path.parent.exists() else ".", "PC_NAME_MAX")
+        max_name = os.pathconf(path.parent if path.parent.is_dir() else ".", "PC_NAME_MAX")
     except (OSError, ValueError):
         max_name = 255
     for part in path.parts:
         if len(os.fsencode(part)) > max_name:
             raise OutputError(f"cannot write {path}: path too long (a name longer than {max_name} bytes)")
+    try:
+        _check_existing(path, overwrite=overwrite, kind=kind, flag=flag)
+    except OSError as error:
+        if isinstance(error, OutputError):
+            raise
+        raise output_error(path, error) from None
     parent = path.parent.absolute()
     while not parent.exists():
         parent = parent.parent
