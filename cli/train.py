@@ -36,7 +36,8 @@ def dataset_provenance(directory: str, manifest: dict) -> dict[str, object]:
     the checksums of the data files, which identify the data wherever they are copied."""
     from pathlib import Path
 
-    files = manifest.get("files") if isinstance(manifest.get("files"), dict) else {}
+    listed = manifest.get("files")
+    files: dict = listed if isinstance(listed, dict) else {}
     return {"name": Path(directory).resolve().name, "source": manifest.get("source"),
             "sha256": {name: entry.get("sha256") for name, entry in files.items() if isinstance(entry, dict)}}
 

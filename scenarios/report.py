@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import os
 from pathlib import Path
@@ -256,7 +257,7 @@ def plot_profiles(analysis: StudyAnalysis, out_dir: str | os.PathLike, title: st
         fig.suptitle(f"{title} Mean and +/- 1 sd of the good runs.".strip(), fontsize=10)
         fig.tight_layout()
         try:
-            atomic_save(out / fname, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110))
+            atomic_save(out / fname, functools.partial(fig.savefig, dpi=110))
         finally:
             plt.close(fig)
         written[fname] = out / fname

@@ -29,7 +29,8 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"preempt {cli.version()}"
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["drive", "--help"], ["bench", "solver", "--help"], ["demo", "--help"]])
+@pytest.mark.parametrize("argv", [["--help"], ["drive", "--help"], ["bench", "solver", "--help"],
+                                  ["demo", "--help"]])
 def test_help_loads_no_numerical_library(argv):
     """`preempt --help` is fast because it imports none of the heavy libraries (measured, not timed)."""
     code = ("import sys, contextlib, io\n"
@@ -75,7 +76,8 @@ def test_bad_arguments_name_the_flag(argv, capsys):
 
 
 def test_unknown_policy_is_checked_against_the_registry(tmp_path, capsys):
-    assert main(["drive", "--scenario", "van-near-uni", "--out", str(tmp_path / "d"), "--policy", "nope"]) == 2
+    drive = ["drive", "--scenario", "van-near-uni", "--out", str(tmp_path / "d")]
+    assert main([*drive, "--policy", "nope"]) == 2
     assert "unknown policy 'nope'; choose one of ['lane-keeping', 'rule', 'learned', 'human']" in \
         capsys.readouterr().err
     assert main(["bench", "closed-loop", "--out", str(tmp_path / "b"), "--policies", "rule,nope"]) == 2
@@ -90,11 +92,13 @@ def _explode(*_args, **_kwargs):
     (["study", "--out", "{out}"], "dir", "scenarios.run_study"),
     (["analyze", "{data}", "--out", "{out}"], "dir", "scenarios.load_demonstrations"),
     (["train", "{data}", "--out", "{out}"], "file", "scenarios.load_demonstrations"),
-    (["envelope", "--scenario", "van-near-uni", "--out", "{out}"], "file", "constraints.plot_envelope_figure"),
+    (["envelope", "--scenario", "van-near-uni", "--out", "{out}"], "file",
+     "constraints.plot_envelope_figure"),
     (["drive", "--scenario", "van-near-uni", "--out", "{out}"], "dir", "scenarios.resolve_scenario"),
     (["demo", "--out", "{out}"], "dir", "scenarios.run_study"),
     (["bench", "solver", "--out", "{out}"], "solver", "benchmarks.solver_timing.run_solver_timing"),
-    (["bench", "closed-loop", "--out", "{out}"], "dir", "benchmarks.closed_loop_benchmark.run_closed_loop_benchmark"),
+    (["bench", "closed-loop", "--out", "{out}"], "dir",
+     "benchmarks.closed_loop_benchmark.run_closed_loop_benchmark"),
 ])
 def test_existing_outputs_are_refused_before_any_work(tmp_path, monkeypatch, capsys, argv, kind, patch):
     out = tmp_path / "out"

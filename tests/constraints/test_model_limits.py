@@ -16,20 +16,24 @@ def _document():
     return json.loads(json.dumps(default_models().to_dict()))
 
 
+NON_NEGATIVE = r"n_demonstrations of model .* must be a non-negative integer"
+
+
 def _span(model, value):
     model["keyframe_y_m"][-1] = value
 
 
 @pytest.mark.parametrize(("edit", "match"), [
     (lambda m: _span(m, 1e12), r"keyframe_y_m of model .* must lie in \[-1000, 1000\] m"),
-    (lambda m: m.update(n_demonstrations="many"), r"n_demonstrations of model .* must be a non-negative integer"),
-    (lambda m: m.update(n_demonstrations=-3), r"n_demonstrations of model .* must be a non-negative integer"),
-    (lambda m: m.update(n_demonstrations=True), r"n_demonstrations of model .* must be a non-negative integer"),
+    (lambda m: m.update(n_demonstrations="many"), NON_NEGATIVE),
+    (lambda m: m.update(n_demonstrations=-3), NON_NEGATIVE),
+    (lambda m: m.update(n_demonstrations=True), NON_NEGATIVE),
     (lambda m: m.update(driver_ids="abc"), r"driver_ids of model .* must be a list"),
     (lambda m: m.update(driver_ids=[[1]]), r"driver_ids of model .* must be a list of ids"),
     (lambda m: m.update(speed_mean_mps=[-50.0] * len(m["speed_mean_mps"])),
      r"speed_mean_mps of model .* must lie in \[0, 70\] m/s; entry 0 is -50"),
-    (lambda m: m.update(lateral_mean_m=[0.0] * MAX_KEYFRAMES * 2), rf"has {MAX_KEYFRAMES * 2} entries; at most"),
+    (lambda m: m.update(lateral_mean_m=[0.0] * MAX_KEYFRAMES * 2),
+     rf"has {MAX_KEYFRAMES * 2} entries; at most"),
     (lambda m: m.update(name=7), "name of a model must be a string"),
     (lambda m: m.update(lateral_stdd_m=[0.1]), r"unknown fields \['lateral_stdd_m'\]"),
 ])

@@ -25,9 +25,11 @@ def _write(tmp_path, data, name="s.json"):
 
 
 @pytest.mark.parametrize(("edit", "match"), [
-    (lambda d: d["hazards"][0].update(lenght_m=30.0), r"hazards\[0\]\.lenght_m': unknown key; did you mean 'length_m'"),
+    (lambda d: d["hazards"][0].update(lenght_m=30.0),
+     r"hazards\[0\]\.lenght_m': unknown key; did you mean 'length_m'"),
     (lambda d: d.update(end_sm=100.0), r"'end_sm': unknown key; did you mean 'end_s_m'"),
-    (lambda d: d["road"].update(lane_widht_m=3.0), r"road\.lane_widht_m': unknown key; did you mean 'lane_width_m'"),
+    (lambda d: d["road"].update(lane_widht_m=3.0),
+     r"road\.lane_widht_m': unknown key; did you mean 'lane_width_m'"),
     (lambda d: d["road"]["reference_path"]["segments"][0].update(curvature=0.1),
      r"segments\[0\]\.curvature': unknown key; did you mean 'curvature_1pm'"),
     (lambda d: d.update(zzz=1), r"'zzz': unknown key; allowed: \["),
@@ -74,7 +76,8 @@ def test_too_many_path_segments_fail_fast(tmp_path):
 def test_deep_nesting_is_the_projects_error_not_recursion(tmp_path, suffix, text):
     path = tmp_path / f"deep.{suffix}"
     path.write_text(text)
-    with pytest.raises(ScenarioFileError, match=rf"deep\.{suffix}: a scenario file may nest .* at most {MAX_DEPTH}"):
+    match = rf"deep\.{suffix}: a scenario file may nest .* at most {MAX_DEPTH}"
+    with pytest.raises(ScenarioFileError, match=match):
         read_document(path, "scenario file")
 
 
