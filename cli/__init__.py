@@ -15,8 +15,6 @@ import argparse
 import sys
 from collections.abc import Iterator, Sequence
 
-from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
-
 __all__ = ["EXIT_FAILURE", "EXIT_OK", "EXIT_USAGE", "build_parser", "main", "version"]
 
 EXIT_OK = 0
@@ -28,7 +26,6 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 """Interrupted by Ctrl-C (128 + SIGINT, the shell convention)."""
 
-_BAD_INPUT = (InvalidInputError, ModelFileError, ScenarioFileError)
 
 
 def version() -> str:
@@ -110,10 +107,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as done:  # --help, --version (0) or a usage error (2, message printed)
         return done.code if isinstance(done.code, int) else EXIT_USAGE
     configure_logging(args)
+    # Imported after parsing: `preempt --help` then loads no numerical library at all (common
+    # imports numpy for its validation helpers).
+    from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
+
+    bad_input = (InvalidInputError, ModelFileError, ScenarioFileError)
     name = " ".join(p for p in (args.command, getattr(args, "target", None)) if p)
     try:
         return int(args.handler(args) or EXIT_OK)
-    except _BAD_INPUT as error:
+    except bad_input as error:
         print(f"preempt {name}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except PlannerError as error:

@@ -10,7 +10,7 @@ Every subcommand follows the same rules (see ``docs/cli.md``):
 * lists are comma-separated (``--policies rule,learned``, ``--horizons 25,50``);
 * ``--no-plots`` skips every figure.
 
-This module only imports the standard library and :mod:`common`, so ``preempt --help`` stays fast.
+This module only imports the standard library, so ``preempt --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -23,8 +23,6 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
-
-from common import InvalidInputError
 
 __all__ = [
     "Console",
@@ -172,6 +170,8 @@ def configure_logging(args: argparse.Namespace) -> None:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
 
-def reject(message: str) -> InvalidInputError:
+def reject(message: str) -> Exception:
     """A usage error with the user-facing flag names (exit code 2)."""
+    from common import InvalidInputError
+
     return InvalidInputError(message)

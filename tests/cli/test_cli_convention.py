@@ -14,7 +14,7 @@ import cli
 from cli import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, main
 
 ROOT = Path(__file__).resolve().parents[2]
-HEAVY = ("casadi", "scipy", "control", "matplotlib", "osqp", "shapely")
+HEAVY = ("casadi", "scipy", "control", "matplotlib", "osqp", "shapely", "numpy")
 
 
 @pytest.fixture(scope="module")
