@@ -22,7 +22,7 @@ import numpy as np
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.metrics import episode_metrics, format_summary_table, summarize_by_policy
 from benchmarks.policies import POLICIES, make_policy
-from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep
+from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep, settings_path
 from common import InvalidInputError
 from common.atomic import atomic_open, atomic_write_text
 from scenarios import OOTD_FAMILIES, STUDY_SCENARIO_NAMES, family_scenario
@@ -202,7 +202,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
     summaries = summarize_by_policy((r for r in read_records(records_path) if r["key"] in wanted),
                                     order=tuple(POLICIES))
     table = format_summary_table(summaries)
-    files = {"records": records_path,
+    files = {"records": records_path, "settings": settings_path(records_path),
              "csv": write_episode_csv((r for r in read_records(records_path) if r["key"] in wanted),
                                       out / "episodes.csv")}
     lines = [f"# Closed-loop benchmark: {n_scenarios} episodes per policy", "",
@@ -227,7 +227,9 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
     if plots:
         from benchmarks import plots as plotting
 
-        files.update(plotting.benchmark_plots(records_path, wanted, out))
+        files.update(plotting.benchmark_plots(
+            records_path, wanted, out, title=f"Closed-loop benchmark: {n_scenarios} episodes per policy, "
+                                             f"perception latency {perception_latency_s:g} s"))
         chosen = gif_episode or _choose_gif_episode(records_path, wanted)
         if chosen is not None:
             files.update(plotting.episode_figures(chosen, out, perception_latency_s=perception_latency_s))

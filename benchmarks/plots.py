@@ -189,9 +189,9 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
         plt.close(fig)
 
 
-def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path) -> Path:
+def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path, note: str = "") -> Path:
     """Trajectories of several policies on one episode over the map, with their envelopes, and
-    their speed profiles."""
+    their speed profiles; ``note`` (e.g. the run's settings) is added to the title."""
     plt = _pyplot()
     fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
     s_lo = min(log.ego_s_m.min() for log in logs)
@@ -208,8 +208,8 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
         ax_speed.axvline(hs, color="0.6", lw=0.8)
     _fit_map(ax_map, np.vstack([outline, *(log.ego_states[:, :2] for log in logs)]))
     ax_map.legend(fontsize=7, loc="upper left", ncols=3)
-    ax_map.set_title(f"{logs[0].scenario}, seed {logs[0].seed} "
-                     "(dotted: each policy's envelope at its position)")
+    ax_map.set_title(f"{logs[0].scenario}, seed {logs[0].seed}" + (f", {note}" if note else "")
+                     + " (dotted: each policy's envelope at its position)")
     ax_map.set_xlabel("x [m]")
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
@@ -217,10 +217,10 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
     return _save(fig, path)
 
 
-def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: str | Path
-                    ) -> dict[str, Path]:
+def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: str | Path,
+                    title: str = "") -> dict[str, Path]:
     """Metrics per policy (collision rate with its interval, travel time, passing speed, peak
-    deceleration, cycle time) as one PNG."""
+    deceleration, cycle time) as one PNG; ``title`` (the run's settings) goes above it."""
     from benchmarks.metrics import summarize_by_policy
     from benchmarks.sweep import read_records
 
@@ -240,9 +240,9 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
     panels = [("travel_time_s", "mean travel time [s]"),
               ("hazard_passing_speed_mps", "speed at hazard [m/s]"),
               ("peak_decel_mps2", "mean peak deceleration [m/s^2]")]
-    for ax, (field, title) in zip(axes[1:4], panels, strict=True):
+    for ax, (field, panel_title) in zip(axes[1:4], panels, strict=True):
         ax.bar(names, [summaries[n].mean(field) for n in names], color=colours)
-        ax.set_title(title)
+        ax.set_title(panel_title)
     planner_names = [n for n in names if np.isfinite(summaries[n].cycle_time_ms(0.5))]
     x = np.arange(len(planner_names))
     axes[4].bar(x - 0.2, [summaries[n].cycle_time_ms(0.5) for n in planner_names], 0.4, label="median")
@@ -252,6 +252,8 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
     axes[4].legend(fontsize=8)
     for ax in axes:
         ax.tick_params(axis="x", labelrotation=30, labelsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
     return {"metrics_plot": _save(fig, Path(out_dir) / "metrics_per_policy.png")}
 
 
@@ -268,8 +270,9 @@ def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] |
     for name in policies or tuple(POLICIES):
         logs[name] = run_episode(spec, make_policy(name), episode.seed,
                                  ClosedLoopSettings(perception_latency_s=perception_latency_s))
-    files = {"trajectories_plot": plot_policy_comparison(list(logs.values()), spec,
-                                                         out / "trajectories_and_speeds.png")}
+    files = {"trajectories_plot": plot_policy_comparison(
+        list(logs.values()), spec, out / "trajectories_and_speeds.png",
+        note=f"perception latency {perception_latency_s:g} s")}
     chosen = logs.get(episode.policy) or next(iter(logs.values()))
     files["gif"] = animate_episode(chosen, spec, out / f"episode_{chosen.policy}.gif")
     return files
