@@ -89,8 +89,9 @@ def test_the_envelope_figure_has_no_twin_axes(tmp_path, saved, scenario):
 def test_titles_state_the_run_settings(tmp_path, saved):
     import dataclasses
 
-    row = SolverTimingRow(**{f.name: (1 if f.type in ("int",) else 1.0) for f in dataclasses.fields(SolverTimingRow)
-                             if f.name not in ("variant", "horizon_steps")}, variant="osqp", horizon_steps=25)
+    values = {f.name: (1 if f.type in ("int",) else 1.0) for f in dataclasses.fields(SolverTimingRow)
+              if f.name not in ("variant", "horizon_steps")}
+    row = SolverTimingRow(**values, variant="osqp", horizon_steps=25)
     write_solver_timing_plot([row], tmp_path / "s.png", steps=37)
     assert "37-step closed loop" in saved[-1].axes[0].get_title()
 
