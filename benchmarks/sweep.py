@@ -155,40 +155,50 @@ def _scan_existing(path: Path) -> tuple[set[str], int, int]:
     done: set[str] = set()
     if not path.exists():
         return done, 0, 0
+    # Streamed twice at most (scan, then rewrite only if something was wrong), so memory stays
+    # bounded by one line however long the sweep.
+    bad: list[int] = []
+    torn = 0
     try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise output_error(path, error, "read") from None
-    lines = data.splitlines(keepends=True)
-    torn = 1 if lines and not lines[-1].endswith(b"\n") else 0
-    if torn:
-        _LOG.warning("%s: cut a torn last line of %d bytes (an interrupted write)", path, len(lines[-1]))
-        lines = lines[:-1]
-    kept: list[bytes] = []
-    bad: list[tuple[int, bytes]] = []
-    for number, raw in enumerate(lines, start=1):
-        record = _parse(raw) if raw.strip() else None
-        if record is None:
-            if raw.strip():
-                bad.append((number, raw))
-            continue
-        done.add(record["key"])
-        kept.append(raw)
-    if bad:
+        with path.open("rb") as handle:
+            for number, raw in enumerate(handle, start=1):
+                if not raw.endswith(b"\n"):
+                    torn = 1  # only the last line can lack its line end
+                    _LOG.warning("%s: cut a torn last line of %d bytes (an interrupted write)",
+                                 path, len(raw))
+                    break
+                record = _parse(raw) if raw.strip() else None
+                if record is not None:
+                    done.add(record["key"])
+                elif raw.strip():
+                    bad.append(number)
+        if not bad and not torn:
+            return done, 0, 0
         side = quarantine_path(path)
-        try:
-            with side.open("ab") as handle:
-                for _number, raw in bad:
-                    handle.write(raw)
-                handle.flush()
-                os.fsync(handle.fileno())
-        except OSError as error:
-            raise output_error(side, error) from None
+        bad_lines = set(bad)
+        with path.open("rb") as source, atomic_open(path, "wb") as clean:
+            quarantined = side.open("ab") if bad else None
+            try:
+                for number, raw in enumerate(source, start=1):
+                    if not raw.endswith(b"\n"):
+                        break
+                    if number in bad_lines:
+                        quarantined.write(raw)  # type: ignore[union-attr]
+                    else:
+                        clean.write(raw)
+                if quarantined is not None:
+                    quarantined.flush()
+                    os.fsync(quarantined.fileno())
+            finally:
+                if quarantined is not None:
+                    quarantined.close()
+    except OSError as error:
+        if isinstance(error, PlannerError):
+            raise
+        raise output_error(path, error, "repair") from None
+    if bad:
         _LOG.warning("%s: %d corrupt line(s) (line %s) moved to %s; their episodes run again",
-                     path, len(bad), ", ".join(str(n) for n, _ in bad[:10]), side)
-    if bad or torn:
-        with atomic_open(path, "wb") as handle:
-            handle.write(b"".join(kept))
+                     path, len(bad), ", ".join(str(n) for n in bad[:10]), side)
     return done, len(bad), torn
 
 
