@@ -72,6 +72,7 @@ import io
 import json
 import math
 import os
+import shutil
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -363,6 +364,10 @@ def write_demonstrations(
     with output_lock(out):
         if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
             raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
+        # Temporaries of a writer killed earlier (kill -9 leaves them): only the lock holder
+        # creates them, so holding the lock makes removing them safe.
+        for stale in [*out.parent.glob(f".{out.name}.partial-*"), *out.parent.glob(f".{out.name}.old-*")]:
+            shutil.rmtree(stale, ignore_errors=True)
         samples_text, n_samples = _samples_csv(runs)
         with atomic_directory(out, replace=True) as tmp:
             try:

@@ -64,6 +64,9 @@ def test_kill_9_during_study(previous_study, tmp_path, delay_s):
     else:
         assert code == 0 and seed == 1
     assert _visible(tmp_path) == {"data"}
+    # the next run cleans what the killed one left behind
+    assert main(["study", "--out", str(out), "--drivers", "1", "--overwrite", "--quiet"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]
 
 
 @pytest.mark.parametrize("delay_s", sorted(RNG.uniform(0.2, 3.0) for _ in range(3)))
