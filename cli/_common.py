@@ -31,6 +31,7 @@ __all__ = [
     "add_overwrite",
     "add_progress",
     "add_seed",
+    "as_flag",
     "comma_list",
     "non_negative_int",
     "positive_int",
@@ -168,6 +169,18 @@ def configure_logging(args: argparse.Namespace) -> None:
     if getattr(args, "quiet", False):
         level = logging.ERROR
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+
+
+@contextmanager
+def as_flag(flag: str) -> Iterator[None]:
+    """Re-raise a library's :class:`common.InvalidInputError` under the flag the user typed
+    (``--k-sigma: must lie in ...`` rather than ``k_sigma must lie in ...``)."""
+    from common import InvalidInputError
+
+    try:
+        yield
+    except InvalidInputError as error:
+        raise InvalidInputError(f"{flag}: {error}") from None
 
 
 def reject(message: str) -> Exception:

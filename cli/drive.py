@@ -11,6 +11,7 @@ from cli._common import (
     add_overwrite,
     add_progress,
     add_seed,
+    as_flag,
     non_negative_float,
 )
 
@@ -74,8 +75,9 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = resolve_scenario(args.scenario)
     policy = make_policy(args.policy)
-    settings = ClosedLoopSettings(input_delay_s=args.input_delay,
-                                  perception_latency_s=args.perception_latency)
+    with as_flag("--input-delay / --perception-latency"):
+        settings = ClosedLoopSettings(input_delay_s=args.input_delay,
+                                      perception_latency_s=args.perception_latency)
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli._common import Console, add_json, add_overwrite
+from cli._common import Console, add_json, add_overwrite, as_flag
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,9 +34,11 @@ def _run(args: argparse.Namespace) -> int:
 
     console = Console(args)
     out = check_output(args.out, overwrite=args.overwrite, kind="file")
-    from constraints import ScenarioModelSet, default_models, plot_envelope_figure
+    from constraints import GeneratorSettings, ScenarioModelSet, default_models, plot_envelope_figure
     from scenarios import resolve_scenario
 
+    with as_flag("--k-sigma"):
+        GeneratorSettings(k_sigma=args.k_sigma)
     models = ScenarioModelSet.load(args.models) if args.models else default_models()
     spec = resolve_scenario(args.scenario)
     runs = []

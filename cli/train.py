@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli._common import Console, add_json, add_overwrite, add_progress
+from cli._common import Console, add_json, add_overwrite, add_progress, as_flag
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,8 +53,10 @@ def _run(args: argparse.Namespace) -> int:
     from constraints import KeyframeSettings, TrainingSettings, train_models
     from scenarios import load_demonstrations
 
-    keyframes = replace(KeyframeSettings(), lateral_tolerance_m=args.lateral_tolerance,
-                        speed_tolerance_mps=args.speed_tolerance)
+    with as_flag("--lateral-tolerance"):
+        keyframes = replace(KeyframeSettings(), lateral_tolerance_m=args.lateral_tolerance)
+    with as_flag("--speed-tolerance"):
+        keyframes = replace(keyframes, speed_tolerance_mps=args.speed_tolerance)
     settings = TrainingSettings(keyframes=keyframes)
     started = time.perf_counter()
     with console.bar(3, "train") as bar:

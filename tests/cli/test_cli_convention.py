@@ -177,3 +177,13 @@ def test_bench_solver_falls_back_when_piqp_is_missing(monkeypatch, capsys):
     with pytest.raises(Exception, match=r"--reference piqp: not installed"):
         choose_reference("piqp", console)
     assert choose_reference("none", console) is None
+
+
+@pytest.mark.parametrize(("argv", "flag"), [
+    (["envelope", "--scenario", "van-near-uni", "--out", "{tmp}/e.png", "--k-sigma", "-1"], "--k-sigma: "),
+    (["train", "{tmp}", "--out", "{tmp}/m.json", "--lateral-tolerance", "-1"], "--lateral-tolerance: "),
+    (["drive", "--scenario", "van-near-uni", "--out", "{tmp}/d", "--input-delay", "99"], "--input-delay"),
+])
+def test_library_range_errors_name_the_flag(tmp_path, capsys, argv, flag):
+    assert main([a.format(tmp=tmp_path) for a in argv]) == EXIT_USAGE
+    assert f"error: {flag}" in capsys.readouterr().err
