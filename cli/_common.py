@@ -134,6 +134,11 @@ class Console:
         if not self.quiet:
             print(text, file=sys.stderr, flush=True)
 
+    def table(self, text: str, command: str, result: object) -> None:
+        """A benchmark's table as text, or its result (dataclasses) as the JSON summary."""
+        self.say(text)
+        self.summary({"command": command, "result": result})
+
     def summary(self, data: dict[str, Any]) -> None:
         """The machine-readable summary on stdout (only with ``--json``)."""
         if self.json:
@@ -156,8 +161,12 @@ def _finite_or_null(data: object) -> object:
         return {str(k): _finite_or_null(v) for k, v in data.items()}
     if isinstance(data, (list, tuple)):
         return [_finite_or_null(v) for v in data]
-    if hasattr(data, "item") and callable(data.item):  # numpy scalars
-        return _finite_or_null(data.item())
+    if hasattr(data, "tolist") and callable(data.tolist):  # numpy arrays and scalars
+        return _finite_or_null(data.tolist())
+    if hasattr(data, "__dataclass_fields__"):
+        import dataclasses
+
+        return _finite_or_null(dataclasses.asdict(data))  # type: ignore[arg-type]
     return data
 
 

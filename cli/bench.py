@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli._common import positive_int
+from cli._common import Console, add_json, add_seed, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,6 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     vehicle = targets.add_parser("vehicle", help="per-call cost of the vehicle model's hot paths")
     vehicle.add_argument("--calls", type=positive_int, default=5000, help="calls timed per figure")
+    add_seed(vehicle, "the random states and inputs timed")
+    add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop):
         module.register(targets)
@@ -26,5 +28,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run_vehicle(args: argparse.Namespace) -> int:
     from benchmarks import format_vehicle_timing, time_vehicle_model
 
-    print(format_vehicle_timing(time_vehicle_model(calls=args.calls)))
+    result = time_vehicle_model(calls=args.calls, seed=args.seed)
+    Console(args).table(format_vehicle_timing(result), "bench vehicle", result)
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli._common import add_seed, positive_int
+from cli._common import Console, add_json, add_seed, positive_int
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -18,6 +18,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     evaluation.add_argument("--folds", type=positive_int, default=None,
                             help="hold out only the first N drivers (default: every driver)")
     add_seed(evaluation, "the simulated study (without --data)")
+    add_json(evaluation)
     evaluation.set_defaults(handler=_run_eval)
     timing = targets.add_parser("envelope-timing", help="training time and per-call `generate` time")
     timing.add_argument("--data", default=None, metavar="DIR",
@@ -25,6 +26,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     timing.add_argument("--calls", type=positive_int, default=2000,
                         help="timed `generate` calls per hazard count")
     add_seed(timing, "the simulated study (without --data)")
+    add_json(timing)
     timing.set_defaults(handler=_run_timing)
 
 
@@ -45,12 +47,13 @@ def _run_eval(args: argparse.Namespace) -> int:
     from benchmarks import format_evaluation, leave_one_driver_out
 
     result = leave_one_driver_out(_dataset(args.data, args.seed), k_sigma=args.k_sigma, max_folds=args.folds)
-    print(format_evaluation(result))
+    Console(args).table(format_evaluation(result), "bench envelope-eval", result)
     return 0
 
 
 def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks import format_envelope_timing, time_envelope_pipeline
 
-    print(format_envelope_timing(time_envelope_pipeline(_dataset(args.data, args.seed), calls=args.calls)))
+    result = time_envelope_pipeline(_dataset(args.data, args.seed), calls=args.calls)
+    Console(args).table(format_envelope_timing(result), "bench envelope-timing", result)
     return 0

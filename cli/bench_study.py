@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli._common import add_no_plots, add_seed, positive_int
+from cli._common import Console, add_json, add_no_plots, add_seed, positive_int
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -13,11 +13,13 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser.add_argument("--drivers", type=positive_int, default=24, help="population size")
     add_seed(parser, "the population and the runs")
     add_no_plots(parser, "the PNG plots (left out of the timing)")
+    add_json(parser)
     parser.set_defaults(handler=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from benchmarks import format_study_timing, time_study
 
-    print(format_study_timing(time_study(args.drivers, args.seed, plots=not args.no_plots)))
+    result = time_study(args.drivers, args.seed, plots=not args.no_plots)
+    Console(args).table(format_study_timing(result), "bench study", result)
     return 0

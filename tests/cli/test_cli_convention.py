@@ -187,3 +187,9 @@ def test_bench_solver_falls_back_when_piqp_is_missing(monkeypatch, capsys):
 def test_library_range_errors_name_the_flag(tmp_path, capsys, argv, flag):
     assert main([a.format(tmp=tmp_path) for a in argv]) == EXIT_USAGE
     assert f"error: {flag}" in capsys.readouterr().err
+
+
+def test_bench_tables_have_a_json_summary(capsys):
+    assert main(["bench", "vehicle", "--calls", "20", "--seed", "3", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["command"] == "bench vehicle" and summary["result"]["calls"] == 20
