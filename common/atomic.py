@@ -21,6 +21,7 @@ import contextlib
 import errno
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -38,6 +39,8 @@ __all__ = [
     "describe_os_error",
     "output_error",
     "output_lock",
+    "recover_directory",
+    "replace_directory",
 ]
 
 _REASONS = {
@@ -223,10 +226,7 @@ def atomic_directory(path: str | os.PathLike, *, replace: bool = False) -> Itera
         _fsync_dir(tmp)
         if path.is_dir() and any(path.iterdir()):
             if replace:
-                old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-                os.rename(path, old / path.name)
-                os.rename(tmp, path)
-                shutil.rmtree(old, ignore_errors=True)
+                replace_directory(tmp, path)
             else:
                 for item in sorted(tmp.iterdir()):
                     target = path / item.name
@@ -246,6 +246,56 @@ def atomic_directory(path: str | os.PathLike, *, replace: bool = False) -> Itera
         raise output_error(path, error) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two existing paths in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``);
+    False where the system cannot, and nothing was changed."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.EINVAL, errno.ENOSYS, errno.EPERM):  # file system or kernel without it
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def replace_directory(new: Path, target: Path) -> None:
+    """Put the folder ``new`` in the place of the existing folder ``target`` and delete the old
+    one. Atomic on Linux (an exchange): a crash leaves the old folder or the new one, never none.
+    Elsewhere two renames; a crash between them leaves the old folder as ``.NAME.old-*/NAME``,
+    which :func:`recover_directory` puts back."""
+    if _exchange(new, target):
+        shutil.rmtree(new, ignore_errors=True)  # holds the old contents now
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+    os.rename(target, old / target.name)
+    os.rename(new, target)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def recover_directory(target: str | os.PathLike) -> None:
+    """Undo what a writer killed during :func:`replace_directory` or :func:`atomic_directory`
+    left: put an old folder back when the target is missing, and delete the temporaries. Call
+    it only while holding :func:`output_lock` on ``target``."""
+    target = Path(target)
+    for old in sorted(target.parent.glob(f".{target.name}.old-*")):
+        kept = old / target.name
+        if not target.exists() and kept.is_dir():
+            os.rename(kept, target)
+        shutil.rmtree(old, ignore_errors=True)
+    for partial in target.parent.glob(f".{target.name}.partial-*"):
+        shutil.rmtree(partial, ignore_errors=True) if partial.is_dir() else partial.unlink(missing_ok=True)
 
 
 def _lock_path(path: Path) -> Path:

@@ -72,7 +72,6 @@ import io
 import json
 import math
 import os
-import shutil
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,7 +79,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError, ModelFileError
-from common.atomic import atomic_directory, output_error, output_lock
+from common.atomic import atomic_directory, output_error, output_lock, recover_directory
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
@@ -362,12 +361,11 @@ def write_demonstrations(
     # arriving after the winner committed, finds the directory and refuses), so two runs can
     # never both report success for one directory.
     with output_lock(out):
+        # What a writer killed earlier left (kill -9): only the lock holder creates it, so
+        # holding the lock makes cleaning up safe.
+        recover_directory(out)
         if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
             raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
-        # Temporaries of a writer killed earlier (kill -9 leaves them): only the lock holder
-        # creates them, so holding the lock makes removing them safe.
-        for stale in [*out.parent.glob(f".{out.name}.partial-*"), *out.parent.glob(f".{out.name}.old-*")]:
-            shutil.rmtree(stale, ignore_errors=True)
         samples_text, n_samples = _samples_csv(runs)
         with atomic_directory(out, replace=True) as tmp:
             try:

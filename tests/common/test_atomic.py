@@ -137,3 +137,34 @@ def test_the_lock_is_exclusive_across_processes_and_released_by_death(tmp_path):
         holder.wait()
     with output_lock(target), output_lock(target):  # free again; re-entrant in one process
         pass
+
+
+def test_replacing_a_folder_is_one_exchange_or_recoverable(tmp_path, monkeypatch):
+    from common import atomic
+
+    target, new = tmp_path / "data", tmp_path / "new"
+    for folder, text in ((target, "old"), (new, "new")):
+        folder.mkdir()
+        (folder / "f").write_text(text)
+    atomic.replace_directory(new, target)
+    assert (target / "f").read_text() == "new" and sorted(os.listdir(tmp_path)) == ["data"]
+    # Without an exchange (another OS), a crash between the two renames leaves the old folder
+    # aside; recover_directory puts it back.
+    monkeypatch.setattr(atomic, "_exchange", lambda a, b: False)
+    new.mkdir()
+    real_rename = os.rename
+    calls = []
+
+    def crash_on_second(src, dst):
+        calls.append(src)
+        if len(calls) == 2:
+            raise KeyboardInterrupt("killed between the renames")
+        real_rename(src, dst)
+    monkeypatch.setattr(os, "rename", crash_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        atomic.replace_directory(new, target)
+    monkeypatch.setattr(os, "rename", real_rename)
+    assert not target.exists()
+    atomic.recover_directory(target)
+    assert (target / "f").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "new"]
