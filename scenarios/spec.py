@@ -296,7 +296,8 @@ class _Reader:
         """A list field of at most ``limit`` entries."""
         items = self.get(table, key, where, list, [])
         if len(items) > limit:
-            raise self.fail(f"{where}.{key}".lstrip("."), f"{len(items)} entries; at most {limit} are allowed")
+            raise self.fail(f"{where}.{key}".lstrip("."),
+                            f"{len(items)} entries; at most {limit} are allowed")
         return items
 
     @contextmanager
