@@ -49,6 +49,7 @@ _LOG = logging.getLogger(__name__)
 __all__ = [
     "TIMING_FIELDS",
     "EpisodeSpec",
+    "SettingsMismatchError",
     "SweepSummary",
     "quarantine_path",
     "read_records",
@@ -61,6 +62,20 @@ TIMING_FIELDS = ("cycle_time_median_ms", "cycle_time_p99_ms", "cycle_time_max_ms
 """Record fields that measure wall-clock time and therefore differ between runs."""
 
 EpisodeFunction = Callable[["EpisodeSpec"], dict[str, Any]]
+
+
+class SettingsMismatchError(InvalidInputError):
+    """A sweep was asked to resume records made with other settings."""
+
+    def __init__(self, folder: Path, differences: list[str]) -> None:
+        self.folder = folder
+        """The folder holding the records."""
+        self.differences = differences
+        """One ``"name: on disk X, asked Y"`` per setting that differs."""
+        super().__init__(
+            f"{folder} holds a sweep run with other settings ({'; '.join(differences)}); resume it "
+            "with the same settings, choose another output folder, or pass overwrite=True to "
+            "discard its records")
 
 
 @dataclass(frozen=True)
@@ -229,10 +244,7 @@ def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool)
             diff = [f"{k}: on disk {stored.get(k, 'unset') if isinstance(stored, dict) else '?'}, "
                     f"asked {wanted.get(k, 'unset')}" for k in keys
                     if not isinstance(stored, dict) or stored.get(k) != wanted.get(k)]
-            raise InvalidInputError(
-                f"{records.parent} holds a sweep run with other settings ({'; '.join(diff)}); resume it "
-                "with the same settings, choose another output folder, or pass overwrite=True "
-                "(--overwrite) to discard its records")
+            raise SettingsMismatchError(records.parent, diff)
         if stored_path.exists():
             return
     atomic_write_text(stored_path, json.dumps(wanted, indent=2, sort_keys=True) + "\n")

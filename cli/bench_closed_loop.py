@@ -76,6 +76,8 @@ def _check_policies(names: list[str]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from benchmarks.sweep import SettingsMismatchError
+    from common import InvalidInputError
     from common.atomic import output_lock
 
     console = Console(args)
@@ -83,12 +85,25 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
     _check_policies(args.policies)
-    with output_lock(args.out):
-        report = run_closed_loop_benchmark(args.out, args.episodes, args.policies, executor=args.executor,
-                                           address=args.address, workers=args.workers,
-                                           progress=console.progress, plots=not args.no_plots,
-                                           perception_latency_s=args.perception_latency,
-                                           base_seed=args.seed, overwrite=args.overwrite)
+    names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
+             "models_sha256": "the model file"}
+    try:
+        with output_lock(args.out):
+            report = run_closed_loop_benchmark(args.out, args.episodes, args.policies,
+                                               executor=args.executor, address=args.address,
+                                               workers=args.workers, progress=console.progress,
+                                               plots=not args.no_plots,
+                                               perception_latency_s=args.perception_latency,
+                                               base_seed=args.seed, overwrite=args.overwrite)
+    except SettingsMismatchError as error:
+        differences = []
+        for text in error.differences:
+            key, _, rest = text.partition(": ")
+            differences.append(f"{names.get(key, key)}: {rest}")
+        raise InvalidInputError(
+            f"--out {error.folder} holds a sweep run with other settings ({'; '.join(differences)}); "
+            "resume it with the same settings, choose another --out, or pass --overwrite to discard "
+            "its records") from None
     sweep = report.sweep
     console.say(report.table_markdown)
     console.say(f"\n{sweep.n_run} episodes run, {sweep.n_skipped} already on disk")

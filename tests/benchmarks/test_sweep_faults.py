@@ -65,7 +65,8 @@ def test_the_bench_command_refuses_a_different_latency(tmp_path, capsys):
     capsys.readouterr()
     assert main([*common, "--perception-latency", "0"]) == 2
     err = capsys.readouterr().err
-    assert "perception_latency_s: on disk 0.3, asked 0.0" in err and "--overwrite" in err
+    assert "--perception-latency: on disk 0.3, asked 0.0" in err and "pass --overwrite" in err
+    assert "overwrite=True" not in err
     assert "Perception latency 0.3 s" in (out / "summary.md").read_text()
     assert main([*common, "--perception-latency", "0", "--overwrite"]) == 0
     assert "Perception latency 0 s" in (out / "summary.md").read_text()
