@@ -166,7 +166,7 @@ def _finite_or_null(data: object) -> object:
     if hasattr(data, "__dataclass_fields__"):
         import dataclasses
 
-        return _finite_or_null(dataclasses.asdict(data))  # type: ignore[arg-type]
+        return _finite_or_null(dataclasses.asdict(data))  # type: ignore[call-overload]
     return data
 
 
