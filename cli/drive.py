@@ -27,8 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     # Checked when the command runs against the policy registry (benchmarks.policies): importing
     # it here would load CasADi for every `preempt --help`.
     parser.add_argument("--policy", default="learned",
-                        help="driving policy, a name of the policy registry (lane-keeping, rule, learned, "
-                             "human and any registered one)")
+                        help="driving policy: a name in the policy registry (benchmarks.policies); "
+                             "an unknown name lists the registered ones")
     add_seed(parser, "the episode (pedestrian draw, driver)")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--format", default="csv", choices=["csv", "parquet"], help="episode log format")
