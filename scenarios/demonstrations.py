@@ -57,8 +57,10 @@ origin at the hazard's centre, +y forward, +x left) is ``y = s - hazard_s_m``,
 :meth:`ScenarioSpec.to_dict` writes it), ``source`` (``"simulated"`` or ``"recorded"``), ``note``,
 and free-form ``protocol`` and ``population`` tables.
 
-Writing is atomic: the files are written to a temporary sibling directory, flushed to disk,
-and the directory is renamed into place; the manifest's checksums make a truncated or edited
+Writing is atomic and exclusive: the files are written to a temporary sibling directory,
+flushed to disk, and the directory is renamed into place (:func:`common.atomic.atomic_directory`)
+while holding a lock on the target (:func:`common.atomic.output_lock`), so of two writers of one
+directory only one succeeds; the manifest's checksums make a truncated or edited
 file fail to load.
 """
 
@@ -70,8 +72,6 @@ import io
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +79,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError, ModelFileError
+from common.atomic import atomic_directory, output_error, output_lock, recover_directory
 from scenarios.documents import read_document
 from scenarios.objects import Hazard
 from scenarios.spec import STUDY_SCENARIO_NAMES
@@ -356,48 +357,40 @@ def write_demonstrations(
     if len(set(ids)) != len(ids):
         raise InvalidInputError("run ids must be unique within a dataset")
     out = Path(out_dir)
-    if out.exists() and not overwrite:
-        raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the dataset is not
-    try:
+    # The lock makes two writers of the same dataset exclusive: the loser fails at once (or,
+    # arriving after the winner committed, finds the directory and refuses), so two runs can
+    # never both report success for one directory.
+    with output_lock(out):
+        # What a writer killed earlier left (kill -9): only the lock holder creates it, so
+        # holding the lock makes cleaning up safe.
+        recover_directory(out)
+        if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
+            raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
         samples_text, n_samples = _samples_csv(runs)
-        files = {
-            "runs.csv": {"sha256": _write_synced(tmp / "runs.csv", _runs_csv(runs)), "rows": len(runs)},
-            "samples.csv": {"sha256": _write_synced(tmp / "samples.csv", samples_text), "rows": n_samples},
-        }
-        manifest = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "sample_rate_hz": 10.0,
-            "units": UNITS,
-            "frames": FRAMES_TEXT,
-            "files": files,
-            "scenarios": scenarios or {},
-            "source": source,
-            "note": note,
-            "protocol": protocol or {},
-            "population": population or {},
-        }
-        _write_synced(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-        dir_fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.rename(out, old)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with atomic_directory(out, replace=True) as tmp:
+            try:
+                files = {
+                    "runs.csv": {"sha256": _write_synced(tmp / "runs.csv", _runs_csv(runs)),
+                                 "rows": len(runs)},
+                    "samples.csv": {"sha256": _write_synced(tmp / "samples.csv", samples_text),
+                                    "rows": n_samples},
+                }
+                manifest = {
+                    "format": FORMAT_NAME,
+                    "version": FORMAT_VERSION,
+                    "sample_rate_hz": 10.0,
+                    "units": UNITS,
+                    "frames": FRAMES_TEXT,
+                    "files": files,
+                    "scenarios": scenarios or {},
+                    "source": source,
+                    "note": note,
+                    "protocol": protocol or {},
+                    "population": population or {},
+                }
+                _write_synced(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+            except OSError as error:
+                raise output_error(out, error) from None
     return out
 
 
@@ -445,6 +438,32 @@ def _number(path: Path, line: int, column: str, text: str, allow_empty: bool = F
     return value
 
 
+_MANIFEST_TYPES: dict[str, tuple[type, ...]] = {
+    "units": (dict,), "files": (dict,), "scenarios": (dict,), "protocol": (dict,), "population": (dict,),
+    "source": (str,), "note": (str,), "frames": (str,), "sample_rate_hz": (int, float),
+}
+"""The JSON type of every optional manifest field (a list or number where an object belongs
+gave a raw TypeError or AttributeError deep in the loader)."""
+
+
+def _check_manifest_types(manifest_path: Path, manifest: dict) -> None:
+    names = {dict: "an object", str: "a string", int: "a number", float: "a number"}
+    for key, kinds in _MANIFEST_TYPES.items():
+        if key not in manifest:
+            continue
+        value = manifest[key]
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise ModelFileError(f"{manifest_path}: field {key!r} must be {names[kinds[0]]}, "
+                                 f"got {type(value).__name__} {value!r:.60}")
+    for name, entry in manifest.get("files", {}).items():
+        if not isinstance(entry, dict):
+            raise ModelFileError(f"{manifest_path}: files.{name} must be an object with sha256 and rows")
+        if not isinstance(entry.get("sha256"), str) or isinstance(entry.get("rows"), bool) \
+                or not isinstance(entry.get("rows"), int) or entry["rows"] < 0:
+            raise ModelFileError(f"{manifest_path}: files.{name} must give sha256 (a string) and rows "
+                                 f"(a non-negative integer), got {entry!r:.80}")
+
+
 def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
     """Load and validate a dataset directory (see the module docstring for the schema).
 
@@ -466,6 +485,7 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
             f"{manifest_path}: unsupported version {manifest.get('version')!r}; "
             f"this build reads version {FORMAT_VERSION}"
         )
+    _check_manifest_types(manifest_path, manifest)
     units = manifest.get("units", {})
     for column, unit in UNITS.items():
         if units.get(column) != unit:
