@@ -8,6 +8,7 @@ inverses everywhere within the curvature radius of every arc.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -95,6 +96,7 @@ class ReferencePath:
         self.length_m = float(s)
         """Total arc length [m]."""
         self._end = (x, y, h)
+        self._s0_list = [float(v) for v in self._s0]
 
     @classmethod
     def straight(
@@ -102,6 +104,60 @@ class ReferencePath:
     ) -> ReferencePath:
         """A single straight piece of ``length_m`` metres."""
         return cls([PathSegment(length_m, 0.0)], start_xy_m, start_heading_rad)
+
+    @classmethod
+    def from_polyline(cls, points_xy_m: np.ndarray | Sequence[Sequence[float]],
+                      min_spacing_m: float = 0.01) -> ReferencePath:
+        """A smooth path through every vertex of a polyline (e.g. a lanelet's centre line).
+
+        Each span between two vertices is a *biarc*: two circular arcs meeting with a common
+        tangent, leaving the first vertex and reaching the second along the tangent of the
+        circle through that vertex and its neighbours. The path therefore passes exactly
+        through every vertex with a continuous heading (curvature is piecewise constant), is
+        exact on straight and circular polylines, and keeps the closed-form projection of
+        :meth:`to_frenet`. Consecutive pieces of equal curvature are merged (a straight
+        lanelet is one straight piece).
+
+        Parameters
+        ----------
+        points_xy_m
+            Vertices in driving order, shape (n, 2), n >= 2 after dropping repeats [m].
+        min_spacing_m
+            Vertices closer than this to the previous kept one are dropped (lanelets joined
+            end to start repeat their shared vertex) [m].
+
+        Raises
+        ------
+        InvalidInputError
+            For fewer than two distinct vertices, non-finite coordinates, or a kink the path
+            cannot follow (a turn of more than 90 degrees within one span, or a radius below
+            1 m).
+        """
+        pts = np.asarray(points_xy_m, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise InvalidInputError(f"a polyline needs points of shape (n, 2), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise InvalidInputError("polyline points must be finite")
+        require_range("min_spacing_m", min_spacing_m, 0.0, 10.0, unit="m")
+        keep = [pts[0]]
+        for p in pts[1:]:
+            if math.hypot(p[0] - keep[-1][0], p[1] - keep[-1][1]) >= min_spacing_m:
+                keep.append(p)
+        pts = np.array(keep)
+        if len(pts) < 2:
+            raise InvalidInputError(
+                f"a polyline needs at least two vertices {min_spacing_m:g} m apart, got {len(pts)}")
+        headings = _vertex_headings(pts)
+        pieces: list[tuple[float, float]] = []
+        for i in range(len(pts) - 1):
+            for length, curvature in _biarc(pts[i], headings[i], pts[i + 1], headings[i + 1], i):
+                if length <= 1e-9:
+                    continue
+                if pieces and abs(pieces[-1][1] - curvature) < 1e-9:
+                    pieces[-1] = (pieces[-1][0] + length, pieces[-1][1])
+                else:
+                    pieces.append((length, curvature))
+        return cls(pieces, (float(pts[0, 0]), float(pts[0, 1])), float(headings[0]))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ReferencePath):
@@ -162,14 +218,10 @@ class ReferencePath:
             x0, y0, h0 = self._end
             ds, k = s - self.length_m, 0.0
         else:
-            i = 0
-            starts = self._s0
-            for j in range(len(starts) - 1, -1, -1):
-                if s >= starts[j]:
-                    i = j
-                    break
+            # Binary search: paths fitted to lanelet polylines have hundreds of pieces.
+            i = max(bisect.bisect_right(self._s0_list, s) - 1, 0)
             x0, y0, h0 = float(self._x0[i]), float(self._y0[i]), float(self._h0[i])
-            ds = s - float(starts[i])
+            ds = s - self._s0_list[i]
             k = 0.0 if s < 0.0 else float(self._k[i])
         if k == 0.0:
             return x0 + ds * math.cos(h0), y0 + ds * math.sin(h0), h0, 0.0
@@ -226,49 +278,126 @@ class ReferencePath:
             return dx * c + dy * s, -dx * s + dy * c
         x = np.asarray(x_m, dtype=float)
         y = np.asarray(y_m, dtype=float)
-        best_dist = np.full(np.broadcast(x, y).shape, np.inf)
-        best_s = np.zeros_like(best_dist)
-        best_d = np.zeros_like(best_dist)
-        pieces = [
-            (self._s0[i], self._x0[i], self._y0[i], self._h0[i], self._k[i], self._len[i], 0.0, self._len[i])
-            for i in range(len(self.segments))
-        ]
-        # Tangent extensions before the start and after the end.
-        pieces.append(
-            (0.0, self.start_xy_m[0], self.start_xy_m[1], self.start_heading_rad, 0.0, 0.0, -np.inf, 0.0)
-        )
-        pieces.append((self.length_m, *self._end, 0.0, 0.0, 0.0, np.inf))
-        for s0, x0, y0, h0, k, _length, lo, hi in pieces:
-            if k == 0.0:
-                dx, dy = x - x0, y - y0
-                t = dx * math.cos(h0) + dy * math.sin(h0)
-                d = -dx * math.sin(h0) + dy * math.cos(h0)
-                ok = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-                dist = np.abs(d)
-                s_loc = t
-            else:
-                r = 1.0 / k
-                cx, cy = x0 - r * math.sin(h0), y0 + r * math.cos(h0)
-                # Angle of the point seen from the centre, measured like the path's heading.
-                phi = np.arctan2(y - cy, x - cx)
-                phi0 = math.atan2(y0 - cy, x0 - cx)
-                dphi = np.mod((phi - phi0) * math.copysign(1.0, k) + math.pi, 2 * math.pi) - math.pi
-                s_loc = dphi * abs(r)
-                rho = np.hypot(x - cx, y - cy)
-                d = (abs(r) - rho) * math.copysign(1.0, k)
-                ok = (s_loc >= lo - 1e-9) & (s_loc <= hi + 1e-9)
-                dist = np.abs(d)
-            better = ok & (dist < best_dist)
-            best_dist = np.where(better, dist, best_dist)
-            best_s = np.where(better, s0 + s_loc, best_s)
-            best_d = np.where(better, d, best_d)
-        # A point can fall in no piece's range only in the gap of a convex kink, which
-        # piecewise-circular paths with continuous heading do not have; fall back to the endpoints.
-        missing = ~np.isfinite(best_dist)
-        if np.any(missing):
-            best_s = np.where(missing, 0.0, best_s)
-            best_d = np.where(missing, 0.0, best_d)
+        shape = np.broadcast(x, y).shape
+        px = np.broadcast_to(x, shape).reshape(-1, 1)
+        py = np.broadcast_to(y, shape).reshape(-1, 1)
+        s0, x0, y0, h0, k, lo, hi = self._pieces()
+        # Every point against every piece at once (points x pieces); a lanelet path has hundreds
+        # of pieces, so a Python loop over them would dominate a simulation step.
+        dx, dy = px - x0, py - y0
+        c0, n0 = np.cos(h0), np.sin(h0)
+        straight = k == 0.0
+        k_safe = np.where(straight, 1.0, k)
+        r = 1.0 / k_safe
+        cx, cy = x0 - r * n0, y0 + r * c0
+        phi = np.arctan2(py - cy, px - cx)
+        phi0 = np.arctan2(y0 - cy, x0 - cx)
+        sign = np.sign(k_safe)
+        dphi = np.mod((phi - phi0) * sign + math.pi, 2 * math.pi) - math.pi
+        rho = np.hypot(px - cx, py - cy)
+        s_loc = np.where(straight, dx * c0 + dy * n0, dphi * np.abs(r))
+        d = np.where(straight, -dx * n0 + dy * c0, (np.abs(r) - rho) * sign)
+        ok = (s_loc >= lo - 1e-9) & (s_loc <= hi + 1e-9)
+        dist = np.where(ok, np.abs(d), np.inf)
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(best.size)
+        found = np.isfinite(dist[rows, best])
+        # A point can fall in no piece's range only in the gap of a convex kink, which paths
+        # with continuous heading do not have; fall back to the start.
+        best_s = np.where(found, s0[best] + s_loc[rows, best], 0.0).reshape(shape)
+        best_d = np.where(found, d[rows, best], 0.0).reshape(shape)
+        if best_s.ndim == 0:
+            return np.float64(best_s), np.float64(best_d)
         return best_s, best_d
+
+    def _pieces(self) -> tuple[np.ndarray, ...]:
+        """Per projection piece: start s, start pose, curvature, admissible local range; the
+        segments plus the tangent extensions before the start and after the end."""
+        cached = getattr(self, "_pieces_cache", None)
+        if cached is not None:
+            return cached
+        inf = np.inf
+        s0 = np.concatenate([self._s0, [0.0, self.length_m]])
+        x0 = np.concatenate([self._x0, [self.start_xy_m[0], self._end[0]]])
+        y0 = np.concatenate([self._y0, [self.start_xy_m[1], self._end[1]]])
+        h0 = np.concatenate([self._h0, [self.start_heading_rad, self._end[2]]])
+        k = np.concatenate([self._k, [0.0, 0.0]])
+        lo = np.concatenate([np.zeros(len(self._len)), [-inf, 0.0]])
+        hi = np.concatenate([self._len, [0.0, inf]])
+        self._pieces_cache = (s0, x0, y0, h0, k, lo, hi)
+        return self._pieces_cache
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _vertex_headings(pts: np.ndarray) -> np.ndarray:
+    """Tangent heading at each vertex: that of the circle through it and its two neighbours
+    (exact on circular polylines; the end vertices use the circle of the first/last three)."""
+    n = len(pts)
+    chords = np.diff(pts, axis=0)
+    chord_h = np.arctan2(chords[:, 1], chords[:, 0])
+    chord_len = np.hypot(chords[:, 0], chords[:, 1])
+    out = np.empty(n)
+    if n == 2:
+        out[:] = chord_h[0]
+        return out
+
+    def curvature(i: int) -> float:
+        """Signed curvature of the circle through vertices i-1, i, i+1."""
+        turn = _wrap(float(chord_h[i] - chord_h[i - 1]))
+        span = float(np.hypot(*(pts[i + 1] - pts[i - 1])))
+        return 2.0 * math.sin(turn) / span
+
+    for i in range(1, n - 1):
+        k = curvature(i)
+        out[i] = chord_h[i - 1] + math.asin(max(-1.0, min(1.0, 0.5 * chord_len[i - 1] * k)))
+    k_first, k_last = curvature(1), curvature(n - 2)
+    out[0] = chord_h[0] - math.asin(max(-1.0, min(1.0, 0.5 * chord_len[0] * k_first)))
+    out[-1] = chord_h[-1] + math.asin(max(-1.0, min(1.0, 0.5 * chord_len[-1] * k_last)))
+    return np.unwrap(out)
+
+
+def _arc_to(a: np.ndarray, heading: float, b: np.ndarray, span: int) -> tuple[float, float, float]:
+    """``(length, curvature, end heading)`` of the circular arc leaving ``a`` along ``heading``
+    and passing through ``b``."""
+    cx, cy = float(b[0] - a[0]), float(b[1] - a[1])
+    chord = math.hypot(cx, cy)
+    if chord < 1e-12:
+        return 0.0, 0.0, heading
+    alpha = _wrap(math.atan2(cy, cx) - heading)
+    if abs(alpha) >= 0.5 * math.pi:
+        raise InvalidInputError(f"polyline span {span} turns by more than 90 degrees; the path cannot follow it")
+    if abs(alpha) < 1e-12:
+        return chord, 0.0, heading
+    curvature = 2.0 * math.sin(alpha) / chord
+    if abs(curvature) > 1.0 / _MIN_RADIUS_M:
+        raise InvalidInputError(
+            f"polyline span {span} needs a radius of {1.0 / abs(curvature):.2f} m, below {_MIN_RADIUS_M:g} m")
+    return chord * alpha / math.sin(alpha), curvature, heading + 2.0 * alpha
+
+
+def _biarc(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, span: int) -> list[tuple[float, float]]:
+    """The two ``(length, curvature)`` arcs from ``p0`` (heading ``h0``) to ``p1`` (heading ``h1``),
+    with equal tangent lengths (the classic symmetric biarc)."""
+    t0 = np.array([math.cos(h0), math.sin(h0)])
+    t1 = np.array([math.cos(h1), math.sin(h1)])
+    v = p1 - p0
+    tt = t0 + t1
+    a = 2.0 * (1.0 - float(t0 @ t1))
+    b = float(v @ tt)
+    c = float(v @ v)
+    if a < 1e-12:
+        if b <= 0.0:
+            raise InvalidInputError(f"polyline span {span} runs against its tangents; the path cannot follow it")
+        dist = c / (2.0 * b)
+    else:
+        dist = (-b + math.sqrt(b * b + a * c)) / a
+    joint = 0.5 * (p0 + dist * t0 + p1 - dist * t1)
+    len1, k1, h_mid = _arc_to(p0, h0, joint, span)
+    len2, k2, _h_end = _arc_to(joint, h_mid, p1, span)
+    return [(len1, k1), (len2, k2)]
 
 
 def _advance(
