@@ -101,8 +101,9 @@ class ClosedLoopSettings:
 def _start_state(spec: ScenarioSpec) -> np.ndarray:
     path = spec.road.reference_path
     x, y = path.to_cartesian(spec.ego_start_s_m, spec.ego_start_d_m)
-    return np.array([float(x), float(y), float(path.heading(spec.ego_start_s_m)),
-                     spec.ego_start_speed_mps, 0.0])
+    heading = getattr(spec, "ego_start_heading_rad", None)  # a file's ego may start off the path's heading
+    return np.array([float(x), float(y), float(path.heading(spec.ego_start_s_m)) if heading is None
+                     else float(heading), spec.ego_start_speed_mps, 0.0])
 
 
 def _frenet(spec: ScenarioSpec, state: np.ndarray) -> np.ndarray:
@@ -176,6 +177,18 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             _append_object(obj_cols, step, f"oncoming-{i}", "oncoming", float(cx), float(cy),
                            float(path.heading(cs)) + math.pi, car.length_m, car.width_m,
                            visible=("oncoming", i) in seen)
+        for j, user in enumerate(world.scripted_users):
+            shape = world.scripted_footprint(j)
+            if shape is None:
+                continue
+            centre = shape.centroid
+            _append_object(obj_cols, step, f"{user.kind}-{user.object_id}", user.kind, centre.x, centre.y,
+                           user.pose(t_s)[2], user.length_m, user.width_m,
+                           visible=any(o.index == len(spec.pedestrians if user.kind == "pedestrian"
+                                                        else spec.oncoming) + j for o in visible))
+            if user.kind == "pedestrian":
+                body = body if body is not None else ego_footprint(state, params)
+                min_ped_dist = min(min_ped_dist, float(shapely.distance(body, shape)))
         for obj in visible:
             if obj.kind == "pedestrian":
                 ttc = _time_to_collision(fr, obj, params)

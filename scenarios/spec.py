@@ -365,7 +365,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
 
 
 def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
-    """Read a scenario from a ``.toml`` or ``.json`` file.
+    """Read a scenario from a ``.toml`` or ``.json`` file, or a CommonRoad ``.xml``
+    (:func:`scenarios.commonroad_io.load_commonroad`, needs the ``commonroad`` extra).
 
     Raises
     ------
@@ -374,6 +375,10 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
         (the message names the file and the field).
     """
     path = Path(path)
+    if path.suffix.lower() == ".xml":
+        from scenarios.commonroad_io import load_commonroad
+
+        return load_commonroad(path)
     data = read_document(path, "scenario file")
     if not isinstance(data, dict):
         raise ScenarioFileError(f"{path}: top level must be a table/object, got {type(data).__name__}")
@@ -381,16 +386,21 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
 
 
 def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
-    """Write a scenario as ``.toml`` or ``.json`` (chosen by the suffix); returns the path."""
+    """Write a scenario as ``.toml``, ``.json`` or CommonRoad ``.xml`` (chosen by the suffix); returns
+    the path."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix == ".xml":
+        from scenarios.commonroad_io import save_commonroad
+
+        return save_commonroad(spec, path)
     data = spec.to_dict()
     if suffix == ".toml":
         text = _toml.dumps(data)
     elif suffix == ".json":
         text = json.dumps(data, indent=2) + "\n"
     else:
-        raise InvalidInputError(f"scenario files must end in .toml or .json, got {path.name!r}")
+        raise InvalidInputError(f"scenario files must end in .toml, .json or .xml, got {path.name!r}")
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)

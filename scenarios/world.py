@@ -19,6 +19,7 @@ import shapely
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
 from scenarios.objects import rectangle_footprint
+from scenarios.scripted import ScriptedUser
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
 
@@ -124,6 +125,8 @@ class World:
         self._occluders = shapely.union_all(self.hazard_polygons) if self.hazard_polygons else None
         if self._occluders is not None:
             shapely.prepare(self._occluders)
+        self.scripted_users: tuple[ScriptedUser, ...] = tuple(getattr(spec, "scripted_users", ()))
+        """Road users replayed from a file (:class:`scenarios.ScriptedScenarioSpec`)."""
         self.reset()
 
     # Evolution ------------------------------------------------------------------------------
@@ -285,6 +288,53 @@ class World:
                             car.width_m,
                         )
                     )
+        out.extend(self._scripted_observations(ego_pose))
+        return out
+
+    def scripted_footprint(self, index: int) -> shapely.Geometry | None:
+        """What scripted user ``index`` occupies now (None once it has left the scenario)."""
+        return self.scripted_users[index].footprint(self.time_s)
+
+    def _scripted_observations(self, ego_pose: np.ndarray, horizon_s: float = 5.0) -> list[ObservedObject]:
+        """Scripted users in line of sight. A pedestrian with occupancy sets is reported once per
+        set of the next ``horizon_s`` (and its footprint now) as a standing pedestrian whose
+        road-frame square covers that set, so the emergency constraints keep clear of every set.
+        Cars driving against the road are ``"oncoming"``, others ``"car"``; indices continue
+        after the spec's pedestrians/oncoming cars."""
+        out: list[ObservedObject] = []
+        path = self.road.reference_path
+        eye = None
+        for j, user in enumerate(self.scripted_users):
+            now = user.footprint(self.time_s)
+            if now is None:
+                continue
+            eye = self.eye_xy(ego_pose) if eye is None else eye
+            if not np.any(self.line_of_sight(eye, shapely.get_coordinates(now))):
+                continue
+            if user.kind == "pedestrian":
+                index = len(self.spec.pedestrians) + j
+                if user.set_based:
+                    for poly in user.predicted_footprints(self.time_s, horizon_s):
+                        xy = shapely.get_coordinates(poly)
+                        s, d = path.to_frenet(xy[:, 0], xy[:, 1])
+                        size = float(max(np.ptp(s), np.ptp(d)))
+                        sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * float(d.min() + d.max())
+                        x, y = path.to_cartesian(sc, dc)
+                        out.append(ObservedObject("pedestrian", index, float(x), float(y), sc, dc, 0.0, 0.0,
+                                                  0.0, size, size))
+                    continue
+                kind = "pedestrian"
+            else:
+                index = len(self.spec.oncoming) + j
+                kind = ""
+            x, y, h, v = user.pose(self.time_s)
+            s, d = path.to_frenet(x, y)
+            rel = h - float(path.heading(float(s)))
+            vs, vd = v * math.cos(rel), v * math.sin(rel)
+            if not kind:
+                kind = "oncoming" if vs < 0.0 else "car"
+            out.append(ObservedObject(kind, index, x, y, float(s), float(d), v, vs, vd, user.length_m,
+                                      user.width_m))
         return out
 
     def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
@@ -302,6 +352,10 @@ class World:
         for i in range(len(self.spec.oncoming)):
             if shapely.intersects(self.oncoming_footprint(i), body):
                 return "oncoming"
+        for user in self.scripted_users:
+            shape = user.footprint(self.time_s)
+            if shape is not None and shapely.intersects(shape, body):
+                return "pedestrian" if user.kind == "pedestrian" else "vehicle"
         corners = np.array(body.exterior.coords)[:-1]
         _s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
         if np.any(d < self.road.right_edge_d_m) or np.any(d > self.road.left_edge_d_m):
