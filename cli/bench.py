@@ -10,14 +10,14 @@ import argparse
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``bench`` subcommand and every target."""
-    from cli import bench_closed_loop, bench_envelope, bench_solver, bench_study
+    from cli import bench_closed_loop, bench_commonroad, bench_envelope, bench_solver, bench_study
 
     parser = sub.add_parser("bench", help="run a benchmark and print its table")
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     vehicle = targets.add_parser("vehicle", help="per-call cost of the vehicle model's hot paths")
     vehicle.add_argument("--calls", type=int, default=5000, help="calls timed per figure")
     vehicle.set_defaults(handler=_run_vehicle)
-    for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop):
+    for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad):
         module.register(targets)
 
 

@@ -10,8 +10,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "drive", help="drive one episode through a scenario and write its metrics, log, plot and GIF",
         description="Drive one closed-loop episode. SCENARIO is a study name (e.g. van-near-uni), a "
-                    "benchmark family (e.g. three-hazards, random:7, network:3) or a TOML/JSON "
-                    "scenario file.")
+                    "benchmark family (e.g. three-hazards, random:7, network:3), a TOML/JSON "
+                    "scenario file or a CommonRoad XML (then also judged by CommonRoad's checker).")
     parser.add_argument("--scenario", required=True, help="study name, family[:variation] or scenario file")
     from benchmarks.policies import POLICIES
 
@@ -41,16 +41,32 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
+    from vehicle import VehicleParams
+
     spec = resolve_scenario(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    log = run_episode(spec, make_policy(args.policy), args.seed,  # type: ignore[arg-type]
-                      ClosedLoopSettings(input_delay_s=args.input_delay,
+    # A CommonRoad scenario names its ego (the loader's preset); others drive the default car.
+    preset = getattr(spec, "vehicle_preset", None)
+    vehicle = VehicleParams.preset(preset) if preset else VehicleParams()
+    log = run_episode(spec, make_policy(args.policy, vehicle), args.seed,  # type: ignore[arg-type]
+                      ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
                                          perception_latency_s=args.perception_latency))
     metrics = episode_metrics(log)
     metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
+    solution = None
+    if getattr(spec, "source_path", "").lower().endswith(".xml"):
+        from benchmarks.commonroad_check import check_episode, write_solution
+
+        verdict = check_episode(log, spec, vehicle)  # type: ignore[arg-type]
+        metrics.update(verdict.as_metrics())
+        solution = write_solution(log, spec, out / "solution.xml", vehicle)  # type: ignore[arg-type]
+        print(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
+              f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}")
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True), encoding="utf-8")
     files = write_episode_log(log, out, args.format)
+    if solution is not None:
+        files.append(solution)
     if not args.no_plots:
         files.append(plot_episode(log, spec, out / "episode.png"))
         files.append(animate_episode(log, spec, out / "episode.gif"))
