@@ -449,6 +449,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
     from commonroad.geometry.obstacle_shapes.polygon_obstacle_shape import PolygonObstacleShape
     from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
+    from commonroad.geometry.occupancy.rect_occupancy import RectOccupancy
     from commonroad.planning.goal import GoalRegion
     from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
     from commonroad.prediction.prediction import TrajectoryPrediction
@@ -508,7 +509,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
             shape: Any = PolygonObstacleShape(xy - np.array([float(x), float(y)]))
             orientation = 0.0
         else:
-            shape = RectObstacleShape(h.length_m, h.width_m)
+            shape = RectObstacleShape(width=h.width_m, length=h.length_m)
             orientation = heading
         scenario.add_objects(StaticObstacle(next_id, ObstacleType.PARKED_VEHICLE, shape,
                                             InitialState(time_step=0, position=np.array([float(x), float(y)]),
@@ -524,7 +525,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
             cx, cy = ref.to_cartesian(s, d)
             states.append((k, float(cx), float(cy), float(ref.heading(s)) + math.pi, car.speed_mps))
         scenario.add_objects(_dynamic(DynamicObstacle, ObstacleType.CAR, next_id,
-                                      RectObstacleShape(car.length_m, car.width_m), states,
+                                      RectObstacleShape(width=car.width_m, length=car.length_m), states,
                                       InitialState, PMState, Trajectory, TrajectoryPrediction, CustomState))
         next_id += 1
 
@@ -559,7 +560,8 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     initial = InitialState(time_step=0, position=cog, orientation=heading0,
                            velocity=spec.ego_start_speed_mps, yaw_rate=0.0, slip_angle=0.0, acceleration=0.0)
     gx, gy = ref.to_cartesian(spec.end_s_m, 0.0)
-    goal_shape = RectObstacleShape(10.0, w, np.array([float(gx), float(gy)]), float(ref.heading(spec.end_s_m)))
+    goal_shape = RectOccupancy(shapely.Point(float(gx), float(gy)), width=w, length=10.0,
+                               orientation=float(ref.heading(spec.end_s_m)))
     goal = GoalRegion([CustomState(time_step=Interval(0, n_steps), position=goal_shape)])
     problems = PlanningProblemSet([PlanningProblem(next_id, initial, goal)])
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
