@@ -317,8 +317,14 @@ class World:
                     for poly in user.predicted_footprints(self.time_s, horizon_s):
                         xy = shapely.get_coordinates(poly)
                         s, d = path.to_frenet(xy[:, 0], xy[:, 1])
-                        size = float(max(np.ptp(s), np.ptp(d)))
-                        sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * float(d.min() + d.max())
+                        # Only the part on or next to the road matters; a set reaching far across
+                        # the curb must not move its square's centre off the road.
+                        d_lo = max(float(d.min()), self.road.right_edge_d_m - _CLEAR_BEYOND_ROAD_M)
+                        d_hi = min(float(d.max()), self.road.left_edge_d_m + _CLEAR_BEYOND_ROAD_M)
+                        if d_lo > d_hi:
+                            continue
+                        size = max(float(np.ptp(s)), d_hi - d_lo)
+                        sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * (d_lo + d_hi)
                         x, y = path.to_cartesian(sc, dc)
                         out.append(ObservedObject("pedestrian", index, float(x), float(y), sc, dc, 0.0, 0.0,
                                                   0.0, size, size))

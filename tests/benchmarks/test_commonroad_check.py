@@ -1,0 +1,73 @@
+"""CommonRoad's verdicts agree with the project's; solution files CommonRoad reads back."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("commonroad", reason="CommonRoad checks need the 'commonroad' extra (commonroad-io)")
+pytest.importorskip("commonroad_dc", reason="CommonRoad checks need commonroad-drivability-checker")
+pytest.importorskip("vehiclemodels", reason="CommonRoad checks need commonroad-vehicle-models")
+
+from commonroad.common.solution import CommonRoadSolutionReader, VehicleModel, VehicleType  # noqa: E402
+
+from benchmarks.closed_loop import ClosedLoopSettings, run_episode  # noqa: E402
+from benchmarks.commonroad_check import check_episode, write_solution  # noqa: E402
+from benchmarks.policies import make_policy  # noqa: E402
+from scenarios import load_scenario  # noqa: E402
+from tests.scenarios import commonroad_files as cr  # noqa: E402
+from vehicle import VehicleParams  # noqa: E402
+
+VEHICLE = VehicleParams.bmw_320i()
+
+
+def _episode(tmp_path, name, obstacles, policy="lane-keeping", goal=(0, 40)):
+    path = cr.write(tmp_path / f"{name}.xml", [cr.lane(cr.straight(), 1)], obstacles, cr.initial(20.0, 0.0),
+                    goal_steps=goal)
+    spec = load_scenario(path)
+    log = run_episode(spec, make_policy(policy, VEHICLE), 0, ClosedLoopSettings(vehicle=VEHICLE))
+    return spec, log
+
+
+@pytest.mark.parametrize("case,obstacle,collides", [
+    # A van across the lane centre: lane keeping has no constraint for it and drives into it.
+    ("blocking-van", cr.parked(5, 45.0, 0.0), True),
+    # A van well off the road on the curb: nothing to touch.
+    ("curb-van", cr.parked(5, 45.0, -4.5), False),
+])
+def test_project_and_commonroad_collision_verdicts_agree(tmp_path, case, obstacle, collides):
+    spec, log = _episode(tmp_path, case, [obstacle])
+    verdict = check_episode(log, spec)
+    assert (log.collision == "hazard") is collides
+    assert verdict.collision is collides
+    assert verdict.agree
+    assert verdict.collided_obstacle_ids == ((5,) if collides else ())
+    assert (verdict.min_distance_m[5] == 0.0) is collides
+    assert verdict.road_compliant and verdict.kinematically_feasible
+
+
+def test_occupancy_sets_are_kept_clear_and_judged_by_commonroad(tmp_path):
+    # The set grows across the whole lane from step 5 on: the ego has to stop before it.
+    ped = cr.occupancy_pedestrian(6, 55.0, -2.2, steps=40, rise=0.4)
+    spec, log = _episode(tmp_path, "sets", [ped])
+    verdict = check_episode(log, spec)
+    assert log.collision is None and not verdict.collision and verdict.agree
+    assert verdict.min_distance_m[6] > 0.0
+    assert log.ego_states[-1, 3] < 0.5  # it stopped
+
+
+def test_solution_file_is_read_back_by_commonroad(tmp_path):
+    spec, log = _episode(tmp_path, "solution", [cr.parked(5, 45.0, -4.5)])
+    out = write_solution(log, spec, tmp_path / "solution.xml")
+    assert not list(tmp_path.glob(".*tmp*"))
+    solution = CommonRoadSolutionReader.open(str(out))
+    (pps,) = solution.planning_problem_solutions
+    assert pps.vehicle_model == VehicleModel.KS and pps.vehicle_type == VehicleType.BMW_320i
+    assert pps.planning_problem_id == spec.planning_problem_id
+    states = pps.trajectory.state_list
+    assert len(states) == math.floor(log.times_s[-1] / 0.1 + 1e-9) + 1
+    # The first KS state is the planning problem's initial state (centre of gravity).
+    np.testing.assert_allclose(states[0].position, [20.0, 0.0], atol=0.01)
+    assert states[0].velocity == pytest.approx(10.0)
