@@ -27,7 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 import shapely
 
-from benchmarks.episode_log import EpisodeLog
+from benchmarks.episode_log import OBJECT_COLUMNS, EpisodeLog
 from common import InvalidInputError
 from common.validation import require_range
 from scenarios import ScenarioSpec, World, ego_footprint
@@ -143,14 +143,15 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     ped_radius = [p.radius_m for p in spec.pedestrians]
 
     times, states, frenet, inputs, bounds, cycles, fallbacks = [], [], [], [], [], [], []
-    obj_cols: dict[str, list[Any]] = {k: [] for k in ("step", "object_id", "kind", "x_m", "y_m",
-                                                      "heading_rad", "length_m", "width_m", "visible")}
+    obj_cols: dict[str, list[Any]] = {k: [] for k in OBJECT_COLUMNS}
     details: list[Any] = []
     hazard_rows = []
     for i, h in enumerate(spec.hazards):
         hx, hy = path.to_cartesian(h.s_m, h.d_m)
         hazard_rows.append((f"hazard-{i}", h.kind, float(hx), float(hy), float(path.heading(h.s_m)),
                             h.length_m, h.width_m))
+    # The outlines the world checks (bent along the road on a curve), not the boxes.
+    hazard_outlines = [_outline(poly) for poly in world.hazard_polygons]
     outcome, collision = "timeout", None
     min_ped_dist, min_ttc = math.inf, math.inf
     state = plant.state.copy()
@@ -162,13 +163,14 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         visible = world.visible_objects(state)
         seen = {(o.kind, o.index) for o in visible}
         # Log the world as it is at this sample.
-        for row in hazard_rows:
-            _append_object(obj_cols, step, *row, visible=("hazard", int(row[0].split("-")[1])) in seen)
+        for i, row in enumerate(hazard_rows):
+            _append_object(obj_cols, step, *row, visible=("hazard", i) in seen, outline=hazard_outlines[i])
         body = ego_footprint(state, params) if n_ped else None
         for i in range(n_ped):
             px, py = world.pedestrian_xy(i)
             _append_object(obj_cols, step, f"pedestrian-{i}", "pedestrian", px, py, 0.0,
-                           2 * ped_radius[i], 2 * ped_radius[i], visible=("pedestrian", i) in seen)
+                           2 * ped_radius[i], 2 * ped_radius[i], visible=("pedestrian", i) in seen,
+                           outline=_outline(shapely.Point(px, py).buffer(ped_radius[i], quad_segs=4)))
             gap = float(shapely.distance(body, shapely.Point(px, py))) - ped_radius[i]
             min_ped_dist = min(min_ped_dist, max(gap, 0.0))
         for i, car in enumerate(spec.oncoming):
@@ -176,7 +178,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             cx, cy = path.to_cartesian(cs, cd)
             _append_object(obj_cols, step, f"oncoming-{i}", "oncoming", float(cx), float(cy),
                            float(path.heading(cs)) + math.pi, car.length_m, car.width_m,
-                           visible=("oncoming", i) in seen)
+                           visible=("oncoming", i) in seen, outline=_outline(world.oncoming_footprint(i)))
         for j, user in enumerate(world.scripted_users):
             shape = world.scripted_footprint(j)
             if shape is None:
@@ -185,7 +187,8 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             _append_object(obj_cols, step, f"{user.kind}-{user.object_id}", user.kind, centre.x, centre.y,
                            user.pose(t_s)[2], user.length_m, user.width_m,
                            visible=any(o.index == len(spec.pedestrians if user.kind == "pedestrian"
-                                                        else spec.oncoming) + j for o in visible))
+                                                        else spec.oncoming) + j for o in visible),
+                           outline=_outline(shape))
             if user.kind == "pedestrian":
                 body = body if body is not None else ego_footprint(state, params)
                 min_ped_dist = min(min_ped_dist, float(shapely.distance(body, shape)))
@@ -237,11 +240,16 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     )
 
 
+def _outline(geometry: shapely.Geometry) -> str:
+    """World vertices of an outline as ``"x y;x y;..."`` [m] (the ``outline_xy_m`` column)."""
+    return ";".join(f"{x:.3f} {y:.3f}" for x, y in shapely.get_coordinates(shapely.normalize(geometry)))
+
+
 def _append_object(cols: dict[str, list[Any]], step: int, object_id: str, kind: str, x: float, y: float,
-                   heading: float, length: float, width: float, visible: bool) -> None:
+                   heading: float, length: float, width: float, visible: bool, outline: str = "") -> None:
     for key, value in (("step", step), ("object_id", object_id), ("kind", kind), ("x_m", x), ("y_m", y),
                        ("heading_rad", heading), ("length_m", length), ("width_m", width),
-                       ("visible", int(visible))):
+                       ("visible", int(visible)), ("outline_xy_m", outline)):
         cols[key].append(value)
 
 

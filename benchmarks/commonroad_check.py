@@ -145,7 +145,7 @@ def _vehicle_parameters(preset: str) -> Any:
 
 def _resample(log: EpisodeLog, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Ego states (x, y, heading, speed, steer) at the file's grid within the episode."""
-    n = int(math.floor(log.times_s[-1] / dt + 1e-9)) + 1
+    n = math.floor(log.times_s[-1] / dt + 1e-9) + 1
     t = np.arange(n) * dt
     states = log.ego_states.copy()
     states[:, 2] = np.unwrap(states[:, 2])

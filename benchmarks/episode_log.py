@@ -37,6 +37,9 @@ column             unit   meaning
 ``length_m``       m      footprint length (a pedestrian's disc: its diameter)
 ``width_m``        m      footprint width
 ``visible``        --     1 when the ego could see it at that step
+``outline_xy_m``   m      the outline the world checks collisions against, ``"x y;x y;..."``
+                          (a hazard's box bent along the road; a pedestrian's disc as a polygon;
+                          a replayed user's footprint or occupancy set)
 =================  =====  ===================================================================
 
 ``episode.json`` — ``scenario``, ``policy``, ``seed``, ``outcome`` (``goal``, ``collision``,
@@ -64,7 +67,7 @@ EGO_COLUMNS = ("step", "t_s", "x_m", "y_m", "heading_rad", "speed_mps", "steer_r
                "envelope_upper_m", "envelope_speed_upper_mps", "cycle_time_s", "fallback")
 """Columns of the ego table, in order."""
 OBJECT_COLUMNS = ("step", "object_id", "kind", "x_m", "y_m", "heading_rad", "length_m", "width_m",
-                  "visible")
+                  "visible", "outline_xy_m")
 """Columns of the object table, in order."""
 
 

@@ -224,7 +224,8 @@ class Planner:
         relevant = []
         for obj in perceived_objects:
             if obj.kind == "hazard":
-                side = "right" if obj.d_m < 0 else "left"
+                # The side the scene says (scenarios.ObservedObject.side); the sign of d otherwise.
+                side = getattr(obj, "side", "") or ("right" if obj.d_m < 0 else "left")
                 hazard = PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
                                          float(obj.width_m), side)
                 hazards.append(hazard)

@@ -194,7 +194,7 @@ def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[sh
             break
         end_h = _heading_at(last.center_vertices, last.center_vertices[-1])
 
-        def turn(lid: int) -> float:
+        def turn(lid: int, end_h: float = end_h) -> float:
             v = network.find_lanelet_by_id(lid).center_vertices
             h = math.atan2(v[-1, 1] - v[0, 1], v[-1, 0] - v[0, 0])
             return abs((h - end_h + math.pi) % (2 * math.pi) - math.pi)
@@ -335,7 +335,7 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
         users.append(_scripted_user(obstacle, t0_step, dt, path, element))
 
     goal_steps = [s.time_step for s in pp.goal.state_list if getattr(s, "time_step", None) is not None]
-    last_step = max((int(getattr(ts, "end", ts)) for ts in goal_steps), default=t0_step + int(round(20.0 / dt)))
+    last_step = max((int(getattr(ts, "end", ts)) for ts in goal_steps), default=t0_step + round(20.0 / dt))
     duration = max((last_step - t0_step) * dt, dt)
     tags = ", ".join(sorted(str(getattr(t, "value", t)) for t in (getattr(scenario, "tags", None) or [])))
     try:
@@ -392,7 +392,8 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
     occ_xy: list[np.ndarray] = []
     prediction = obstacle.prediction
     if prediction is not None and hasattr(prediction, "trajectory"):
-        states += [s for s in prediction.trajectory.state_list if s.time_step > obstacle.initial_state.time_step]
+        first = obstacle.initial_state.time_step
+        states += [s for s in prediction.trajectory.state_list if s.time_step > first]
     elif prediction is not None and hasattr(prediction, "occupancies"):
         for key in sorted(prediction.occupancies, key=lambda k: int(getattr(k, "start", k))):
             step = int(getattr(key, "start", key))

@@ -33,7 +33,7 @@ import numpy as np
 
 from common import InvalidInputError
 from scenarios.network import default_network
-from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
+from scenarios.objects import Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
 
@@ -128,12 +128,7 @@ def _random(variation: int) -> ScenarioSpec:
     for _ in range(n_hazards):
         kind = str(rng.choice(["van", "truck"]))
         closeness = str(rng.choice(["near", "far"]))
-        if side == "right":
-            hazard = Hazard.parked(road, s, kind, closeness, side)
-        else:
-            length, width = HAZARD_SIZES_M[kind]
-            outward = (0.4 * width) if closeness == "near" else (0.3 + 0.5 * width)
-            hazard = Hazard(s, road.left_edge_d_m + outward, length, width, kind, closeness, "left")  # type: ignore[arg-type]
+        hazard = Hazard.parked(road, s, kind, closeness, side)
         hazards.append(hazard)
         s = hazard.front_s_m + float(rng.uniform(0.5, 15.0)) + 0.5 * 9.0
     oncoming = ()

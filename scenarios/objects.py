@@ -39,17 +39,17 @@ FAR_GAP_M = 0.30
 def hazard_lateral_offset_m(road: Road, width_m: float, closeness: str, side: str = "right") -> float:
     """Lateral offset ``d`` of a parked hazard's centre for a given closeness [m].
 
-    *near*: 10 % of its width on the driving lane; *far*: its lane-side flank 0.3 m beyond the
-    road edge, on the curb. ``side="left"`` mirrors about the lane centre line.
+    ``side`` is the road edge it is parked at: ``"right"`` the right curb, ``"left"`` the left
+    road edge (on a two-lane street, beyond the left lane, not in it). *near*: 10 % of its width
+    on the road at that edge; *far*: its road-side flank 0.3 m beyond the edge, on the curb.
     """
     if closeness not in ("near", "far"):
         raise InvalidInputError(f"closeness must be 'near' or 'far', got {closeness!r}")
     if side not in ("right", "left"):
         raise InvalidInputError(f"side must be 'right' or 'left', got {side!r}")
-    edge = abs(road.right_edge_d_m)
-    inner = edge - NEAR_FRACTION_ON_LANE * width_m if closeness == "near" else edge + FAR_GAP_M
-    centre = inner + 0.5 * width_m
-    return -centre if side == "right" else centre
+    # Distance of the centre beyond the edge, outwards (positive: off the road).
+    outward = 0.5 * width_m - NEAR_FRACTION_ON_LANE * width_m if closeness == "near" else FAR_GAP_M + 0.5 * width_m
+    return road.right_edge_d_m - outward if side == "right" else road.left_edge_d_m + outward
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,8 @@ class Hazard:
         length_m: float | None = None,
         width_m: float | None = None,
     ) -> Hazard:
-        """A hazard of a study kind parked at ``s_m`` with the lateral offset its closeness implies."""
+        """A hazard of a study kind parked at ``s_m`` at the ``side`` road edge, with the lateral
+        offset its closeness implies (:func:`hazard_lateral_offset_m`)."""
         if (length_m is None or width_m is None) and kind not in HAZARD_SIZES_M:
             raise InvalidInputError(
                 f"kind {kind!r} has no default size; give length_m and width_m or use one of "

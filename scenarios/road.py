@@ -368,7 +368,8 @@ def _arc_to(a: np.ndarray, heading: float, b: np.ndarray, span: int) -> tuple[fl
         return 0.0, 0.0, heading
     alpha = _wrap(math.atan2(cy, cx) - heading)
     if abs(alpha) >= 0.5 * math.pi:
-        raise InvalidInputError(f"polyline span {span} turns by more than 90 degrees; the path cannot follow it")
+        raise InvalidInputError(f"polyline span {span} turns by more than 90 degrees; the path cannot "
+                                "follow it")
     if abs(alpha) < 1e-12:
         return chord, 0.0, heading
     curvature = 2.0 * math.sin(alpha) / chord
@@ -390,7 +391,8 @@ def _biarc(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, span: int) -> l
     c = float(v @ v)
     if a < 1e-12:
         if b <= 0.0:
-            raise InvalidInputError(f"polyline span {span} runs against its tangents; the path cannot follow it")
+            raise InvalidInputError(f"polyline span {span} runs against its tangents; the path cannot "
+                                    "follow it")
         dist = c / (2.0 * b)
     else:
         dist = (-b + math.sqrt(b * b + a * c)) / a

@@ -178,5 +178,6 @@ class ScriptedScenarioSpec(ScenarioSpec):
         object.__setattr__(self, "scripted_users", tuple(self.scripted_users))
         for i, user in enumerate(self.scripted_users):
             if not isinstance(user, ScriptedUser):
-                raise InvalidInputError(f"scripted_users[{i}] must be a ScriptedUser, got {type(user).__name__}")
+                raise InvalidInputError(f"scripted_users[{i}] must be a ScriptedUser, got "
+                                        f"{type(user).__name__}")
         require_range("time_step_s", self.time_step_s, 0.0, 10.0, unit="s")

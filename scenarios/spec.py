@@ -332,7 +332,9 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
             r.get(t, "hazard_index", w, int, 0),
             r.get(t, "emergence_probability", w, float, 0.3),
             r.get(t, "walking_speed_mps", w, float, 1.4),
-            r.get(t, "trigger_tta_s", w, float, None),
+            # Pedestrian()'s 2 s when the file names no trigger; a file that gives only a distance
+            # keeps only that one (to_dict omits a None trigger, so this round-trips).
+            r.get(t, "trigger_tta_s", w, float, 2.0 if "trigger_distance_m" not in t else None),
             r.get(t, "trigger_distance_m", w, float, None),
             r.get(t, "gap_m", w, float, 0.4),
             r.get(t, "radius_m", w, float, 0.3),

@@ -55,6 +55,8 @@ class ObservedObject:
     """Extent along the road [m] (diameter for a pedestrian)."""
     width_m: float
     """Extent across the road [m] (diameter for a pedestrian)."""
+    side: str = ""
+    """For a hazard, the road edge it is parked at (``Hazard.side``); "" for other objects."""
 
 
 @dataclass
@@ -244,7 +246,8 @@ class World:
             x, y = path.to_cartesian(h.s_m, h.d_m)
             out.append(
                 ObservedObject(
-                    "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m
+                    "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m,
+                    h.side,
                 )
             )
         for i, (spec, state) in enumerate(zip(self.spec.pedestrians, self.pedestrians, strict=True)):

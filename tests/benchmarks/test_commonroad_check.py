@@ -11,14 +11,14 @@ pytest.importorskip("commonroad", reason="CommonRoad checks need the 'commonroad
 pytest.importorskip("commonroad_dc", reason="CommonRoad checks need commonroad-drivability-checker")
 pytest.importorskip("vehiclemodels", reason="CommonRoad checks need commonroad-vehicle-models")
 
-from commonroad.common.solution import CommonRoadSolutionReader, VehicleModel, VehicleType  # noqa: E402
+from commonroad.common.solution import CommonRoadSolutionReader, VehicleModel, VehicleType
 
-from benchmarks.closed_loop import ClosedLoopSettings, run_episode  # noqa: E402
-from benchmarks.commonroad_check import check_episode, write_solution  # noqa: E402
-from benchmarks.policies import make_policy  # noqa: E402
-from scenarios import load_scenario  # noqa: E402
-from tests.scenarios import commonroad_files as cr  # noqa: E402
-from vehicle import VehicleParams  # noqa: E402
+from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+from benchmarks.commonroad_check import check_episode, write_solution
+from benchmarks.policies import make_policy
+from scenarios import load_scenario
+from tests.scenarios import commonroad_files as cr
+from vehicle import VehicleParams
 
 VEHICLE = VehicleParams.bmw_320i()
 

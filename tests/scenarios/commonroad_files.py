@@ -93,7 +93,8 @@ def write(path: Path, lanelets: list[Lanelet], obstacles: list[object], start: I
 def parked(obstacle_id: int, x: float, y: float, length: float = 5.2, width: float = 2.0,
            heading: float = 0.0) -> StaticObstacle:
     """A parked vehicle."""
-    return StaticObstacle(obstacle_id, ObstacleType.PARKED_VEHICLE, RectObstacleShape(width=width, length=length),
+    shape = RectObstacleShape(width=width, length=length)
+    return StaticObstacle(obstacle_id, ObstacleType.PARKED_VEHICLE, shape,
                           initial(x, y, heading, 0.0))
 
 

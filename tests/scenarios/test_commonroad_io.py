@@ -9,17 +9,18 @@ import pytest
 
 pytest.importorskip("commonroad", reason="CommonRoad tests need the 'commonroad' extra (commonroad-io)")
 
-from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape  # noqa: E402
-from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape  # noqa: E402
-from commonroad.scenario.obstacle import ObstacleType  # noqa: E402
+from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
+from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
+from commonroad.scenario.obstacle import ObstacleType
 
-from common import ScenarioFileError  # noqa: E402
-from scenarios import STUDY_SCENARIO_NAMES, World, load_scenario, save_scenario, study_scenario  # noqa: E402
-from scenarios.scripted import ScriptedScenarioSpec  # noqa: E402
-from tests.scenarios import commonroad_files as cr  # noqa: E402
-from vehicle import VehicleParams  # noqa: E402
+from common import ScenarioFileError
+from scenarios import STUDY_SCENARIO_NAMES, World, load_scenario, save_scenario, study_scenario
+from scenarios.scripted import ScriptedScenarioSpec
+from tests.scenarios import commonroad_files as cr
+from vehicle import VehicleParams
 
 LR = VehicleParams.bmw_320i().lr_m
+CAR_SHAPE = RectObstacleShape(width=1.8, length=4.5)
 
 
 def test_parked_van_near_the_lane_is_a_near_right_hazard(tmp_path):
@@ -60,7 +61,7 @@ def test_two_way_road_with_an_oncoming_car_on_a_025_s_grid(tmp_path):
     other_centre = cr.straight()[::-1] + np.array([0.0, 3.5])
     other = cr.lane(other_centre, 2, adjacent_left=1, adjacent_left_same_direction=False)
     xy = np.column_stack([150.0 - 2.5 * np.arange(21), np.full(21, 3.5)])  # 10 m/s on a 0.25 s grid
-    car = cr.trajectory_obstacle(7, ObstacleType.CAR, RectObstacleShape(width=1.8, length=4.5), xy, math.pi, 10.0)
+    car = cr.trajectory_obstacle(7, ObstacleType.CAR, CAR_SHAPE, xy, math.pi, 10.0)
     path = cr.write(tmp_path / "two_way.xml", [own, other], [car], cr.initial(20.0, 0.0), dt=0.25,
                     goal_steps=(0, 20))
     spec = load_scenario(path)
@@ -80,7 +81,8 @@ def test_two_way_road_with_an_oncoming_car_on_a_025_s_grid(tmp_path):
 def test_occluded_pedestrian_is_hidden_then_seen(tmp_path):
     van = cr.parked(5, 60.0, -2.55)
     walk = np.column_stack([np.full(50, 63.3), np.linspace(-2.55, 1.0, 50)])
-    ped = cr.trajectory_obstacle(6, ObstacleType.PEDESTRIAN, CircleObstacleShape(0.3), walk, 0.5 * math.pi, 0.7)
+    ped = cr.trajectory_obstacle(6, ObstacleType.PEDESTRIAN, CircleObstacleShape(0.3), walk, 0.5 * math.pi,
+                                 0.7)
     path = cr.write(tmp_path / "occluded.xml", [cr.lane(cr.straight(), 1)], [van, ped], cr.initial(20.0, 0.0))
     spec = load_scenario(path)
     world = World(spec)
@@ -94,7 +96,7 @@ def test_occluded_pedestrian_is_hidden_then_seen(tmp_path):
 
 def test_recorded_ego_trajectory_is_left_out(tmp_path):
     xy = np.column_stack([20.0 + np.arange(30.0), np.zeros(30)])
-    ego_record = cr.trajectory_obstacle(9, ObstacleType.CAR, RectObstacleShape(width=1.8, length=4.5), xy, 0.0, 10.0)
+    ego_record = cr.trajectory_obstacle(9, ObstacleType.CAR, CAR_SHAPE, xy, 0.0, 10.0)
     path = cr.write(tmp_path / "record.xml", [cr.lane(cr.straight(), 1)], [ego_record], cr.initial(20.0, 0.0))
     spec = load_scenario(path)
     assert spec.ignored_obstacle_ids == (9,) and spec.scripted_users == ()

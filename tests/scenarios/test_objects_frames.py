@@ -36,8 +36,18 @@ def test_far_hazard_is_clear_of_the_road(kind):
     assert h.inner_edge_d_m < ROAD.right_edge_d_m - 0.2
 
 
-def test_left_side_mirrors_the_offset():
-    assert hazard_lateral_offset_m(ROAD, 2.0, "near", "left") == -hazard_lateral_offset_m(ROAD, 2.0, "near")
+@pytest.mark.parametrize("n_lanes", [1, 2, 3])
+@pytest.mark.parametrize(("kind", "width"), [("van", 2.0), ("truck", 2.5)])
+def test_left_means_the_left_road_edge(n_lanes, kind, width):
+    # On a two-lane street a "left" van stands at the left curb, not in the left lane.
+    road = Road(ReferencePath.straight(200.0), n_lanes=n_lanes)
+    near = Hazard.parked(road, 100.0, kind=kind, closeness="near", side="left")
+    far = Hazard.parked(road, 100.0, kind=kind, closeness="far", side="left")
+    assert road.left_edge_d_m - near.inner_edge_d_m == pytest.approx(0.1 * width)
+    assert far.inner_edge_d_m == pytest.approx(road.left_edge_d_m + 0.3)
+    assert near.d_m == pytest.approx(hazard_lateral_offset_m(road, width, "near", "left"))
+    if n_lanes == 1:  # one lane: left and right are mirror images about the lane centre
+        assert near.d_m == pytest.approx(-Hazard.parked(road, 100.0, kind=kind, closeness="near").d_m)
 
 
 def test_footprint_area_and_corners():

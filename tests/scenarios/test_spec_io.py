@@ -97,7 +97,7 @@ def test_unparsable_and_missing_files_raise(tmp_path):
 def test_unknown_study_name_and_bad_save_suffix_raise(tmp_path):
     with pytest.raises(InvalidInputError, match="unknown study scenario"):
         study_scenario("van-close-uni")
-    with pytest.raises(InvalidInputError, match=r"\.toml or \.json"):
+    with pytest.raises(InvalidInputError, match=r"\.toml, \.json or \.xml"):
         save_scenario(study_scenario("van-near-uni"), tmp_path / "x.txt")
 
 
