@@ -34,6 +34,7 @@ from constraints.model import (
     default_models,
 )
 from constraints.multi_hazard import HandOver, HandOverRule, hand_over
+from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
 from constraints.plotting import plot_envelope_figure
 from constraints.rule_based import (
     OcclusionSpeedLimitGenerator,
@@ -52,6 +53,8 @@ __all__ = [
     "EgoFrameEnvelope",
     "EmergencyGenerator",
     "EmergencySettings",
+    "StaticObstacleGenerator",
+    "StaticObstacleSettings",
     "Envelope",
     "EnvelopeFlag",
     "EnvelopeGenerator",

@@ -34,6 +34,7 @@ from constraints import (
     RoadLimitsGenerator,
     ScenarioModelSet,
     SpeedLimitGenerator,
+    StaticObstacleGenerator,
     default_models,
 )
 from vehicle import VehicleParams
@@ -78,7 +79,8 @@ class InsetRoadLimits:
 
 
 def _base(params: VehicleParams) -> list[ConstraintGenerator]:
-    return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator()]
+    return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator(),
+            StaticObstacleGenerator(params.body_front_m, params.rear_overhang_m, params.width_m)]
 
 
 def _emergency(params: VehicleParams) -> EmergencyGenerator:
