@@ -125,11 +125,13 @@ class CommonRoadVerdict:
 
 
 def _import() -> Any:
+    import importlib
+
     try:
-        from commonroad_dc import pycrcc
+        # Through importlib: the package's pycrcc.pyi stub does not parse, which stops mypy.
+        return importlib.import_module("commonroad_dc.pycrcc")
     except ImportError as error:  # pragma: no cover - depends on the installation
         raise PlannerError(_INSTALL_HINT) from error
-    return pycrcc
 
 
 def _vehicle_parameters(preset: str) -> Any:

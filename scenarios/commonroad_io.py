@@ -395,8 +395,8 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
         first = obstacle.initial_state.time_step
         states += [s for s in prediction.trajectory.state_list if s.time_step > first]
     elif prediction is not None and hasattr(prediction, "occupancies"):
-        for key in sorted(prediction.occupancies, key=lambda k: int(getattr(k, "start", k))):
-            step = int(getattr(key, "start", key))
+        for key in sorted(prediction.occupancies, key=lambda k: int(getattr(k, "start", k) or 0)):
+            step = int(getattr(key, "start", key) or 0)
             geometry = _polygon_of(prediction.occupancies[key], path, f"{element} <occupancy time {step}>")
             if geometry.geom_type != "Polygon":
                 geometry = geometry.convex_hull

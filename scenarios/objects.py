@@ -48,7 +48,8 @@ def hazard_lateral_offset_m(road: Road, width_m: float, closeness: str, side: st
     if side not in ("right", "left"):
         raise InvalidInputError(f"side must be 'right' or 'left', got {side!r}")
     # Distance of the centre beyond the edge, outwards (positive: off the road).
-    outward = 0.5 * width_m - NEAR_FRACTION_ON_LANE * width_m if closeness == "near" else FAR_GAP_M + 0.5 * width_m
+    outward = ((0.5 - NEAR_FRACTION_ON_LANE) * width_m if closeness == "near"
+               else FAR_GAP_M + 0.5 * width_m)
     return road.right_edge_d_m - outward if side == "right" else road.left_edge_d_m + outward
 
 

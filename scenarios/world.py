@@ -336,13 +336,13 @@ class World:
             else:
                 index = len(self.spec.oncoming) + j
                 kind = ""
-            x, y, h, v = user.pose(self.time_s)
-            s, d = path.to_frenet(x, y)
-            rel = h - float(path.heading(float(s)))
-            vs, vd = v * math.cos(rel), v * math.sin(rel)
+            ux, uy, uh, uv = user.pose(self.time_s)
+            us, ud = path.to_frenet(ux, uy)
+            rel = uh - float(path.heading(float(us)))
+            vs, vd = uv * math.cos(rel), uv * math.sin(rel)
             if not kind:
                 kind = "oncoming" if vs < 0.0 else "car"
-            out.append(ObservedObject(kind, index, x, y, float(s), float(d), v, vs, vd, user.length_m,
+            out.append(ObservedObject(kind, index, ux, uy, float(us), float(ud), uv, vs, vd, user.length_m,
                                       user.width_m))
         return out
 

@@ -13,7 +13,7 @@ pytest.importorskip("vehiclemodels", reason="CommonRoad checks need commonroad-v
 
 from commonroad.common.solution import CommonRoadSolutionReader, VehicleModel, VehicleType
 
-from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+from benchmarks.closed_loop import ClosedLoopSettings, PolicyStep, run_episode
 from benchmarks.commonroad_check import check_episode, write_solution
 from benchmarks.policies import make_policy
 from scenarios import load_scenario
@@ -23,29 +23,47 @@ from vehicle import VehicleParams
 VEHICLE = VehicleParams.bmw_320i()
 
 
+class Blind:
+    """Holds speed and steering whatever it sees: drives into whatever stands on the lane."""
+
+    name = "blind"
+
+    def reset(self, spec, seed):
+        pass
+
+    def act(self, ego_state, visible_objects, t_s):
+        return PolicyStep(command=np.zeros(2), uses_planner=False)
+
+
 def _episode(tmp_path, name, obstacles, policy="lane-keeping", goal=(0, 40)):
     path = cr.write(tmp_path / f"{name}.xml", [cr.lane(cr.straight(), 1)], obstacles, cr.initial(20.0, 0.0),
                     goal_steps=goal)
     spec = load_scenario(path)
-    log = run_episode(spec, make_policy(policy, VEHICLE), 0, ClosedLoopSettings(vehicle=VEHICLE))
+    driver = Blind() if policy == "blind" else make_policy(policy, VEHICLE)
+    log = run_episode(spec, driver, 0, ClosedLoopSettings(vehicle=VEHICLE))
     return spec, log
 
 
-@pytest.mark.parametrize("case,obstacle,collides", [
-    # A van across the lane centre: lane keeping has no constraint for it and drives into it.
-    ("blocking-van", cr.parked(5, 45.0, 0.0), True),
+@pytest.mark.parametrize("case,policy,obstacle,collides", [
+    # A van across the lane centre, driven into at 10 m/s.
+    ("blocking-van", "blind", cr.parked(5, 45.0, 0.0), True),
+    # The same van: the planner passes it (its static-obstacle corridor) or stops.
+    ("blocking-van-planner", "lane-keeping", cr.parked(5, 45.0, 0.0), False),
     # A van well off the road on the curb: nothing to touch.
-    ("curb-van", cr.parked(5, 45.0, -4.5), False),
+    ("curb-van", "blind", cr.parked(5, 45.0, -4.5), False),
+    ("curb-van-planner", "lane-keeping", cr.parked(5, 45.0, -4.5), False),
 ])
-def test_project_and_commonroad_collision_verdicts_agree(tmp_path, case, obstacle, collides):
-    spec, log = _episode(tmp_path, case, [obstacle])
+def test_project_and_commonroad_collision_verdicts_agree(tmp_path, case, policy, obstacle, collides):
+    spec, log = _episode(tmp_path, case, [obstacle], policy)
     verdict = check_episode(log, spec)
     assert (log.collision == "hazard") is collides
     assert verdict.collision is collides
     assert verdict.agree
     assert verdict.collided_obstacle_ids == ((5,) if collides else ())
     assert (verdict.min_distance_m[5] == 0.0) is collides
-    assert verdict.road_compliant and verdict.kinematically_feasible
+    assert verdict.kinematically_feasible
+    if policy != "blind":
+        assert verdict.road_compliant
 
 
 def test_occupancy_sets_are_kept_clear_and_judged_by_commonroad(tmp_path):

@@ -32,7 +32,8 @@ def test_a_file_without_a_trigger_gets_the_constructor_default():
 
 def test_a_distance_only_trigger_round_trips():
     spec = study_scenario("van-near-uni")
-    spec = dataclasses.replace(spec, pedestrians=(Pedestrian(0, trigger_tta_s=None, trigger_distance_m=12.0),))
+    ped = Pedestrian(0, trigger_tta_s=None, trigger_distance_m=12.0)
+    spec = dataclasses.replace(spec, pedestrians=(ped,))
     (ped,) = scenario_from_dict(spec.to_dict()).pedestrians
     assert (ped.trigger_tta_s, ped.trigger_distance_m) == (None, 12.0)
 
