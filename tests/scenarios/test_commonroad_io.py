@@ -167,3 +167,22 @@ def test_lanelet_the_ego_cannot_follow(tmp_path):
     path = cr.write(tmp_path / "kink.xml", [cr.lane(zigzag, 1)], [], cr.initial(5.0, 0.0))
     with pytest.raises(ScenarioFileError, match=r"kink\.xml.*lanelet.*route 1.*cannot follow"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize("variation", [0, 1, 2])
+def test_network_streets_round_trip_through_xml(tmp_path, variation):
+    from scenarios import family_scenario
+
+    spec = family_scenario("network", variation)
+    back = load_scenario(save_scenario(spec, tmp_path / "street.xml"))
+    ref0, ref1 = spec.road.reference_path, back.road.reference_path
+    assert ref1.length_m == pytest.approx(ref0.length_m, abs=0.01)
+    s = np.linspace(0.0, ref0.length_m, 50)
+    x0, y0 = ref0.point(s)
+    _s1, d1 = ref1.to_frenet(x0, y0)
+    np.testing.assert_allclose(d1, 0.0, atol=0.01)
+    assert (back.road.traffic, back.road.n_lanes) == (spec.road.traffic, spec.road.n_lanes)
+    got = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in back.hazards])
+    want = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in sorted(spec.hazards, key=lambda h: h.s_m)])
+    np.testing.assert_allclose(got, want, atol=0.01)
+    assert [h.side for h in back.hazards] == [h.side for h in sorted(spec.hazards, key=lambda h: h.s_m)]
