@@ -183,6 +183,7 @@ def test_network_streets_round_trip_through_xml(tmp_path, variation):
     np.testing.assert_allclose(d1, 0.0, atol=0.01)
     assert (back.road.traffic, back.road.n_lanes) == (spec.road.traffic, spec.road.n_lanes)
     got = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in back.hazards])
-    want = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in sorted(spec.hazards, key=lambda h: h.s_m)])
+    ordered = sorted(spec.hazards, key=lambda h: h.s_m)
+    want = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in ordered])
     np.testing.assert_allclose(got, want, atol=0.01)
-    assert [h.side for h in back.hazards] == [h.side for h in sorted(spec.hazards, key=lambda h: h.s_m)]
+    assert [h.side for h in back.hazards] == [h.side for h in ordered]
