@@ -89,3 +89,24 @@ def test_solution_file_is_read_back_by_commonroad(tmp_path):
     # The first KS state is the planning problem's initial state (centre of gravity).
     np.testing.assert_allclose(states[0].position, [20.0, 0.0], atol=0.01)
     assert states[0].velocity == pytest.approx(10.0)
+
+
+def test_bench_commonroad_writes_its_table_and_reports_bad_files(tmp_path):
+    from benchmarks.commonroad_benchmark import COLUMNS, run_commonroad_benchmark
+
+    folder = tmp_path / "files"
+    folder.mkdir()
+    cr.write(folder / "van.xml", [cr.lane(cr.straight(), 1)], [cr.parked(5, 60.0, -2.55)],
+             cr.initial(20.0, 0.0), goal_steps=(0, 20))
+    (folder / "broken.xml").write_text("<commonRoad>", encoding="utf-8")
+    report = run_commonroad_benchmark(folder, tmp_path / "out", ["lane-keeping"], progress=False)
+    rows = {r.scenario: r for r in report.rows}
+    assert "broken.xml" in rows["broken"].error and rows["broken"].cr_collision is None
+    good = rows["van"]
+    assert good.error == "" and good.cr_collision is False and good.road_compliant is True
+    assert good.min_distance_m.startswith("5: ") and good.travel_time_s == pytest.approx(2.0)
+    header = (tmp_path / "out" / "commonroad.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert header.split(",") == list(COLUMNS)
+    table = (tmp_path / "out" / "commonroad.md").read_text(encoding="utf-8")
+    assert "| van | lane-keeping | no | yes |" in table
+    assert (tmp_path / "out" / "solutions" / "van__lane-keeping.xml").is_file()
