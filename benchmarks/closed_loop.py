@@ -184,10 +184,12 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             if shape is None:
                 continue
             centre = shape.centroid
+            # The world reports scripted users after the spec's own (see World.visible_objects).
+            kinds = ("pedestrian",) if user.kind == "pedestrian" else ("oncoming", "car")
+            index = len(spec.pedestrians if user.kind == "pedestrian" else spec.oncoming) + j
             _append_object(obj_cols, step, f"{user.kind}-{user.object_id}", user.kind, centre.x, centre.y,
                            user.pose(t_s)[2], user.length_m, user.width_m,
-                           visible=any(o.index == len(spec.pedestrians if user.kind == "pedestrian"
-                                                        else spec.oncoming) + j for o in visible),
+                           visible=any(o.kind in kinds and o.index == index for o in visible),
                            outline=_outline(shape))
             if user.kind == "pedestrian":
                 body = body if body is not None else ego_footprint(state, params)
