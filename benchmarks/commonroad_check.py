@@ -33,7 +33,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -44,6 +44,9 @@ from common.validation import require_range
 from scenarios.commonroad_io import read_commonroad_file
 from scenarios.scripted import ScriptedScenarioSpec
 from vehicle import VehicleParams
+
+if TYPE_CHECKING:  # the optional extra: only for annotations
+    from commonroad.scenario.scenario import Scenario
 
 __all__ = ["COMMONROAD_VEHICLE_TYPES", "CommonRoadVerdict", "FeasibilitySettings", "check_episode",
            "ks_trajectory", "write_solution"]
@@ -184,7 +187,7 @@ def _triangles(pycrcc: Any, geometry: shapely.Geometry) -> Any:
     return group
 
 
-def road_boundary(scenario: Any, margin_m: float = 20.0) -> shapely.Geometry:
+def road_boundary(scenario: Scenario, margin_m: float = 20.0) -> shapely.Geometry:
     """The road boundary obstacle: the network's bounding box, grown by ``margin_m``, minus
     the union of its lanelets."""
     polys = [ll.polygon.shapely_object.buffer(1e-3) for ll in scenario.lanelet_network.lanelets]

@@ -36,6 +36,7 @@ from scenarios.population import (
 from scenarios.report import plot_profiles, write_report
 from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
 from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
+from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import (
     STUDY_SCENARIO_NAMES,
     ScenarioSpec,
@@ -76,6 +77,8 @@ __all__ = [
     "RouteSegment",
     "Run",
     "ScenarioSpec",
+    "ScriptedScenarioSpec",
+    "ScriptedUser",
     "SimulatedDriver",
     "Street",
     "StudyAnalysis",

@@ -44,7 +44,7 @@ import os
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -56,7 +56,11 @@ from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
 
-__all__ = ["COMMONROAD_VEHICLE", "load_commonroad", "save_commonroad"]
+if TYPE_CHECKING:  # the optional extra: only for annotations
+    from commonroad.planning.planning_problem import PlanningProblemSet
+    from commonroad.scenario.scenario import Scenario
+
+__all__ = ["COMMONROAD_VEHICLE", "load_commonroad", "read_commonroad_file", "save_commonroad"]
 
 COMMONROAD_VEHICLE = "bmw-320i"
 """The ego the loader assumes: CommonRoad's vehicle type 2 (BMW 320i), its most common ego."""
@@ -89,7 +93,7 @@ def _quiet() -> Iterator[None]:
         logging.disable(previous)
 
 
-def read_commonroad_file(path: str | os.PathLike) -> tuple[Any, Any]:
+def read_commonroad_file(path: str | os.PathLike) -> tuple[Scenario, PlanningProblemSet]:
     """``(scenario, planning_problem_set)`` of a CommonRoad file, as commonroad-io reads it.
 
     Raises

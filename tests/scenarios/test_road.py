@@ -127,3 +127,36 @@ def test_bad_paths_raise(segments, match):
 
 def test_path_segment_accepts_objects_and_pairs_alike():
     assert ReferencePath([PathSegment(10.0, 0.01)]) == ReferencePath([(10.0, 0.01)])
+
+
+@settings(max_examples=40, deadline=None)
+@given(radius=st.floats(8.0, 500.0), turn=st.floats(0.05, 1.2), left=st.booleans(), n=st.integers(4, 40),
+       heading=st.floats(-3.0, 3.0), straight_m=st.floats(1.0, 60.0))
+def test_polyline_path_through_a_straight_then_an_arc(radius, turn, left, n, heading, straight_m):
+    # Independent reference: a straight run then a circular arc, sampled as a lanelet would be.
+    a = np.linspace(0.0, turn, n)
+    sign = 1.0 if left else -1.0
+    arc_local = np.column_stack([radius * np.sin(a), sign * radius * (1.0 - np.cos(a))])
+    line = np.column_stack([np.linspace(-straight_m, 0.0, 5), np.zeros(5)])
+    local = np.vstack([line[:-1], arc_local])
+    c, s = math.cos(heading), math.sin(heading)
+    pts = local @ np.array([[c, s], [-s, c]])
+    path = ReferencePath.from_polyline(pts)
+    # Through every vertex, in order.
+    s_v, d_v = path.to_frenet(pts[:, 0], pts[:, 1])
+    np.testing.assert_allclose(d_v, 0.0, atol=1e-6)
+    assert np.all(np.diff(s_v) > 0)
+    # Only the span at the straight-to-arc junction (where the polyline's curvature jumps) is
+    # approximate; the length of the whole path stays within 0.1 %.
+    assert path.length_m == pytest.approx(straight_m + radius * turn, rel=1e-3)
+    # Past that span the arc is reproduced exactly.
+    spacing = radius * turn / (n - 1)
+    tail = np.linspace(path.length_m - radius * turn + spacing + 1e-3, path.length_m - 1e-3, 20)
+    np.testing.assert_allclose(path.curvature(tail), sign / radius, atol=1e-6)
+
+
+def test_polyline_rejects_what_a_car_cannot_follow():
+    with pytest.raises(InvalidInputError, match="at least two vertices"):
+        ReferencePath.from_polyline([[0.0, 0.0], [0.001, 0.0]])
+    with pytest.raises(InvalidInputError, match="radius"):
+        ReferencePath.from_polyline([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [20.3, 0.3], [20.0, 0.6]])
