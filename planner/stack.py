@@ -236,6 +236,12 @@ class Planner:
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":
                 oncoming.append(obj)
+        # A hazard standing across the ego lane's centre line is an obstacle in the lane, not a
+        # hazard beside it; no learned model covers it or what stands next to it (overlapping
+        # along the road): constraints.StaticObstacleGenerator passes or stops for those.
+        blocking = [h for h in hazards if abs(h.d_m) < 0.5 * h.width_m]
+        relevant = [h for h in relevant if not any(
+            abs(h.s_m - b.s_m) < 0.5 * (h.length_m + b.length_m) for b in blocking)]
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),

@@ -71,3 +71,24 @@ def test_hazards_behind_or_off_the_road_do_not_apply():
     behind = Hazard(30.0, 0.0, 4.0, 2.0)
     curb = Hazard(80.0, -4.5, 4.0, 2.0)
     assert _generator().generate(_context(behind, curb)) is None
+
+
+def test_the_planner_hands_a_car_across_the_lane_centre_to_this_generator_only():
+    from planner import Planner, default_generators
+    from scenarios import ObservedObject, ReferencePath, Road
+    from vehicle import VehicleParams
+
+    def seen(s, d, side):
+        return ObservedObject("hazard", 0, s, d, s, d, 0.0, 0.0, 0.0, 4.0, 2.5, side)
+
+    params = VehicleParams()
+    planner = Planner(Road(ReferencePath.straight(200.0)), default_generators(params, "learned"), params)
+    ego = np.array([50.0, 0.0, 0.0, 10.0, 0.0])
+    beside = seen(65.0, -2.5, "right")  # a study-like hazard beside the lane
+    blocking, next_to_it = seen(90.0, -1.0, "right"), seen(90.0, 4.0, "left")
+    context = planner.context(ego, [beside, blocking, next_to_it])
+    assert [h.s_m for h in context.hazards] == [65.0]
+    assert len(context.extras["all_hazards"]) == 3
+    envelope = planner.plan(ego, [beside, blocking, next_to_it]).envelopes["static-obstacles"]
+    lo, hi, _, _ = envelope.at(np.array([90.0]))
+    assert lo[0] == pytest.approx(0.25 + 0.3) and hi[0] == pytest.approx(2.75 - 0.3)
