@@ -187,3 +187,15 @@ def test_network_streets_round_trip_through_xml(tmp_path, variation):
     want = np.array([(h.s_m, h.d_m, h.length_m, h.width_m) for h in ordered])
     np.testing.assert_allclose(got, want, atol=0.01)
     assert [h.side for h in back.hazards] == [h.side for h in ordered]
+
+
+def test_unsupported_obstacle_shape(tmp_path):
+    from commonroad.geometry.obstacle_shapes.truck_shape import TruckDimensions, TruckShape
+    from commonroad.scenario.obstacle import StaticObstacle
+
+    truck = TruckShape(TruckDimensions(length=9.0, width=2.5, wheelbase=5.0, dist_from_rear_to_rear_axle=1.5,
+                                       cabin_length=2.0, dist_from_rear_axle_to_hitch=0.5))
+    obstacle = StaticObstacle(5, ObstacleType.TRUCK, truck, cr.initial(60.0, -3.0, 0.0, 0.0))
+    path = cr.write(tmp_path / "truck.xml", [cr.lane(cr.straight(), 1)], [obstacle], cr.initial(20.0, 0.0))
+    with pytest.raises(ScenarioFileError, match=r"truck\.xml.*staticObstacle id=5.*unsupported shape"):
+        load_scenario(path)
