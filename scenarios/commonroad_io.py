@@ -283,17 +283,22 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
         raise _fail(path, f"<lanelet> route {ids}", f"the ego cannot follow it: {error}") from None
     widths = np.concatenate([np.hypot(*(ll.left_vertices - ll.right_vertices).T) for ll in lanelets])
     lane_width = float(np.median(widths))
-    # Lanes to the left: follow adj_left from the start lanelet.
-    n_lanes, traffic, ll = 1, "uni", lanelets[0]
+    # Lanes to the left of the ego: an opposite-direction lanelet's own right is the ego's left.
+    n_lanes, traffic, ll, same = 1, "uni", lanelets[0], True
     seen = {ll.lanelet_id}
-    while ll.adj_left is not None and ll.adj_left not in seen and n_lanes < 8:
-        if not ll.adj_left_same_direction:
-            traffic = "bi"
-        seen.add(ll.adj_left)
-        nxt = network.find_lanelet_by_id(ll.adj_left)
-        n_lanes += 1
+    while n_lanes < 8:
+        nxt_id = ll.adj_left if same else ll.adj_right
+        if nxt_id is None or nxt_id in seen:
+            break
+        flips = not (ll.adj_left_same_direction if same else ll.adj_right_same_direction)
+        nxt = network.find_lanelet_by_id(nxt_id)
         if nxt is None:
             break
+        same = same != flips
+        if not same:
+            traffic = "bi"
+        seen.add(nxt_id)
+        n_lanes += 1
         ll = nxt
     if traffic == "uni":
         # A route lanelet further on may have an opposite neighbour although the first has none.

@@ -199,3 +199,16 @@ def test_unsupported_obstacle_shape(tmp_path):
     path = cr.write(tmp_path / "truck.xml", [cr.lane(cr.straight(), 1)], [obstacle], cr.initial(20.0, 0.0))
     with pytest.raises(ScenarioFileError, match=r"truck\.xml.*staticObstacle id=5.*unsupported shape"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize(("n_lanes", "traffic"), [(1, "uni"), (2, "bi"), (3, "uni"), (3, "bi"), (4, "bi")])
+def test_lane_count_and_direction_round_trip(tmp_path, n_lanes, traffic):
+    import dataclasses
+
+    from scenarios import ReferencePath, Road
+
+    spec = study_scenario("van-near-uni")
+    road = Road(ReferencePath.straight(220.0), n_lanes=n_lanes, traffic=traffic)
+    spec = dataclasses.replace(spec, road=road, hazards=(), pedestrians=())
+    back = load_scenario(save_scenario(spec, tmp_path / "lanes.xml"))
+    assert (back.road.n_lanes, back.road.traffic) == (n_lanes, traffic)
