@@ -21,8 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "drive", help="drive one episode through a scenario and write its metrics, log, plot and GIF",
         description="Drive one closed-loop episode. SCENARIO is a study name (e.g. van-near-uni), a "
-                    "benchmark family (e.g. three-hazards, random:7, network:3) or a TOML/JSON "
-                    "scenario file.")
+                    "benchmark family (e.g. three-hazards, random:7, network:3), a TOML/JSON "
+                    "scenario file or a CommonRoad XML (then also judged by CommonRoad's checker).")
     parser.add_argument("--scenario", required=True, help="study name, family[:variation] or scenario file")
     # Checked when the command runs against the policy registry (benchmarks.policies): importing
     # it here would load CasADi for every `preempt --help`.
@@ -73,17 +73,33 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.policies import make_policy
     from scenarios import resolve_scenario
 
+    from vehicle import VehicleParams
+
     spec = resolve_scenario(args.scenario)
-    policy = make_policy(args.policy)
+    # A CommonRoad scenario names its ego (the loader's preset); others drive the default car.
+    preset = getattr(spec, "vehicle_preset", None)
+    vehicle = VehicleParams.preset(preset) if preset else VehicleParams()
+    policy = make_policy(args.policy, vehicle)
     with as_flag("--input-delay / --perception-latency"):
-        settings = ClosedLoopSettings(input_delay_s=args.input_delay,
+        settings = ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
                                       perception_latency_s=args.perception_latency)
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)
     metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
+    solution = None
+    if getattr(spec, "source_path", "").lower().endswith(".xml"):
+        from benchmarks.commonroad_check import check_episode, write_solution
+
+        verdict = check_episode(log, spec, vehicle)  # type: ignore[arg-type]
+        metrics.update(verdict.as_metrics())
+        solution = write_solution(log, spec, out / "solution.xml", vehicle)  # type: ignore[arg-type]
+        console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
+                    f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}")
     files = [atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
     files += write_episode_log(log, out, args.format)
+    if solution is not None:
+        files.append(solution)
     if not args.no_plots:
         from benchmarks.plots import animate_episode, plot_episode
 

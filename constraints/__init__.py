@@ -34,6 +34,7 @@ from constraints.model import (
     default_models,
 )
 from constraints.multi_hazard import HandOver, HandOverRule, hand_over
+from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
 from constraints.plotting import plot_envelope_figure
 from constraints.rule_based import (
     OcclusionSpeedLimitGenerator,
@@ -72,6 +73,8 @@ __all__ = [
     "ScenarioModel",
     "ScenarioModelSet",
     "SpeedLimitGenerator",
+    "StaticObstacleGenerator",
+    "StaticObstacleSettings",
     "TrainingSettings",
     "cluster_keyframes",
     "default_models",

@@ -35,6 +35,7 @@ from constraints import (
     RoadLimitsGenerator,
     ScenarioModelSet,
     SpeedLimitGenerator,
+    StaticObstacleGenerator,
     default_models,
 )
 from vehicle import VehicleParams
@@ -75,7 +76,8 @@ class InsetRoadLimits:
 
 
 def _base(params: VehicleParams) -> list[ConstraintGenerator]:
-    return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator()]
+    return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator(),
+            StaticObstacleGenerator(params.body_front_m, params.rear_overhang_m, params.width_m)]
 
 
 def _emergency(params: VehicleParams) -> EmergencyGenerator:

@@ -295,7 +295,8 @@ class Planner:
         relevant = []
         for obj in perceived_objects:
             if obj.kind == "hazard":
-                side = "right" if obj.d_m < 0 else "left"
+                # The side the scene says (scenarios.ObservedObject.side); the sign of d otherwise.
+                side = getattr(obj, "side", "") or ("right" if obj.d_m < 0 else "left")
                 hazard = PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
                                          float(obj.width_m), side)
                 hazards.append(hazard)
@@ -306,6 +307,12 @@ class Planner:
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":
                 oncoming.append(obj)
+        # A hazard standing across the ego lane's centre line is an obstacle in the lane, not a
+        # hazard beside it; no learned model covers it or what stands next to it (overlapping
+        # along the road): constraints.StaticObstacleGenerator passes or stops for those.
+        blocking = [h for h in hazards if abs(h.d_m) < 0.5 * h.width_m]
+        relevant = [h for h in relevant if not any(
+            abs(h.s_m - b.s_m) < 0.5 * (h.length_m + b.length_m) for b in blocking)]
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),

@@ -386,7 +386,9 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
             r.get(t, "hazard_index", w, int, 0),
             r.get(t, "emergence_probability", w, float, 0.3),
             r.get(t, "walking_speed_mps", w, float, 1.4),
-            r.get(t, "trigger_tta_s", w, float, None),
+            # Pedestrian()'s 2 s when the file names no trigger; a file that gives only a distance
+            # keeps only that one (to_dict omits a None trigger, so this round-trips).
+            r.get(t, "trigger_tta_s", w, float, 2.0 if "trigger_distance_m" not in t else None),
             r.get(t, "trigger_distance_m", w, float, None),
             r.get(t, "gap_m", w, float, 0.4),
             r.get(t, "radius_m", w, float, 0.3),
@@ -421,7 +423,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
 
 
 def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
-    """Read a scenario from a ``.toml`` or ``.json`` file.
+    """Read a scenario from a ``.toml`` or ``.json`` file, or a CommonRoad ``.xml``
+    (:func:`scenarios.commonroad_io.load_commonroad`, needs the ``commonroad`` extra).
 
     Raises
     ------
@@ -430,6 +433,10 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
         (the message names the file and the field).
     """
     path = Path(path)
+    if path.suffix.lower() == ".xml":
+        from scenarios.commonroad_io import load_commonroad
+
+        return load_commonroad(path)
     data = read_document(path, "scenario file")
     if not isinstance(data, dict):
         raise ScenarioFileError(f"{path}: top level must be a table/object, got {type(data).__name__}")
@@ -437,14 +444,19 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
 
 
 def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
-    """Write a scenario as ``.toml`` or ``.json`` (chosen by the suffix); returns the path."""
+    """Write a scenario as ``.toml``, ``.json`` or CommonRoad ``.xml`` (chosen by the suffix); returns
+    the path."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix == ".xml":
+        from scenarios.commonroad_io import save_commonroad
+
+        return save_commonroad(spec, path)
     data = spec.to_dict()
     if suffix == ".toml":
         text = _toml.dumps(data)
     elif suffix == ".json":
         text = json.dumps(data, indent=2) + "\n"
     else:
-        raise InvalidInputError(f"scenario files must end in .toml or .json, got {path.name!r}")
+        raise InvalidInputError(f"scenario files must end in .toml, .json or .xml, got {path.name!r}")
     return atomic_write_text(path, text)

@@ -19,6 +19,7 @@ import shapely
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
 from scenarios.objects import rectangle_footprint
+from scenarios.scripted import ScriptedUser
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
 
@@ -54,6 +55,8 @@ class ObservedObject:
     """Extent along the road [m] (diameter for a pedestrian)."""
     width_m: float
     """Extent across the road [m] (diameter for a pedestrian)."""
+    side: str = ""
+    """For a hazard, the road edge it is parked at (``Hazard.side``); "" for other objects."""
 
 
 @dataclass
@@ -124,6 +127,8 @@ class World:
         self._occluders = shapely.union_all(self.hazard_polygons) if self.hazard_polygons else None
         if self._occluders is not None:
             shapely.prepare(self._occluders)
+        self.scripted_users: tuple[ScriptedUser, ...] = tuple(getattr(spec, "scripted_users", ()))
+        """Road users replayed from a file (:class:`scenarios.ScriptedScenarioSpec`)."""
         self.reset()
 
     # Evolution ------------------------------------------------------------------------------
@@ -241,7 +246,8 @@ class World:
             x, y = path.to_cartesian(h.s_m, h.d_m)
             out.append(
                 ObservedObject(
-                    "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m
+                    "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m,
+                    h.side,
                 )
             )
         for i, (spec, state) in enumerate(zip(self.spec.pedestrians, self.pedestrians, strict=True)):
@@ -285,6 +291,59 @@ class World:
                             car.width_m,
                         )
                     )
+        out.extend(self._scripted_observations(ego_pose))
+        return out
+
+    def scripted_footprint(self, index: int) -> shapely.Geometry | None:
+        """What scripted user ``index`` occupies now (None once it has left the scenario)."""
+        return self.scripted_users[index].footprint(self.time_s)
+
+    def _scripted_observations(self, ego_pose: np.ndarray, horizon_s: float = 5.0) -> list[ObservedObject]:
+        """Scripted users in line of sight. A pedestrian with occupancy sets is reported once per
+        set of the next ``horizon_s`` (and its footprint now) as a standing pedestrian whose
+        road-frame square covers that set, so the emergency constraints keep clear of every set.
+        Cars driving against the road are ``"oncoming"``, others ``"car"``; indices continue
+        after the spec's pedestrians/oncoming cars."""
+        out: list[ObservedObject] = []
+        path = self.road.reference_path
+        eye = None
+        for j, user in enumerate(self.scripted_users):
+            now = user.footprint(self.time_s)
+            if now is None:
+                continue
+            eye = self.eye_xy(ego_pose) if eye is None else eye
+            if not np.any(self.line_of_sight(eye, shapely.get_coordinates(now))):
+                continue
+            if user.kind == "pedestrian":
+                index = len(self.spec.pedestrians) + j
+                if user.set_based:
+                    for poly in user.predicted_footprints(self.time_s, horizon_s):
+                        xy = shapely.get_coordinates(poly)
+                        s, d = path.to_frenet(xy[:, 0], xy[:, 1])
+                        # Only the part on or next to the road matters; a set reaching far across
+                        # the curb must not move its square's centre off the road.
+                        d_lo = max(float(d.min()), self.road.right_edge_d_m - _CLEAR_BEYOND_ROAD_M)
+                        d_hi = min(float(d.max()), self.road.left_edge_d_m + _CLEAR_BEYOND_ROAD_M)
+                        if d_lo > d_hi:
+                            continue
+                        size = max(float(np.ptp(s)), d_hi - d_lo)
+                        sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * (d_lo + d_hi)
+                        x, y = path.to_cartesian(sc, dc)
+                        out.append(ObservedObject("pedestrian", index, float(x), float(y), sc, dc, 0.0, 0.0,
+                                                  0.0, size, size))
+                    continue
+                kind = "pedestrian"
+            else:
+                index = len(self.spec.oncoming) + j
+                kind = ""
+            ux, uy, uh, uv = user.pose(self.time_s)
+            us, ud = path.to_frenet(ux, uy)
+            rel = uh - float(path.heading(float(us)))
+            vs, vd = uv * math.cos(rel), uv * math.sin(rel)
+            if not kind:
+                kind = "oncoming" if vs < 0.0 else "car"
+            out.append(ObservedObject(kind, index, ux, uy, float(us), float(ud), uv, vs, vd, user.length_m,
+                                      user.width_m))
         return out
 
     def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
@@ -303,6 +362,10 @@ class World:
         for i in range(len(self.spec.oncoming)):
             if shapely.intersects(self.oncoming_footprint(i), body):
                 return "oncoming"
+        for user in self.scripted_users:
+            shape = user.footprint(self.time_s)
+            if shape is not None and shapely.intersects(shape, body):
+                return "pedestrian" if user.kind == "pedestrian" else "vehicle"
         corners = np.array(body.exterior.coords)[:-1]
         _s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
         if np.any(d < self.road.right_edge_d_m) or np.any(d > self.road.left_edge_d_m):
