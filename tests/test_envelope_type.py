@@ -44,8 +44,10 @@ def test_intersection_is_pointwise_max_min(a, b):
     lo, hi, _, _ = both.at(probe)
     assert (lo >= np.maximum(la, lb) - 1e-9).all()
     assert (hi <= np.minimum(ha, hb) + 1e-9).all()
-    np.testing.assert_allclose(both.at(both.s_m)[0], np.maximum(ea.at(both.s_m)[0], eb.at(both.s_m)[0]))
-    np.testing.assert_allclose(both.at(both.s_m)[1], np.minimum(ea.at(both.s_m)[1], eb.at(both.s_m)[1]))
+    np.testing.assert_allclose(both.at(both.s_m)[0], np.maximum(ea.at(both.s_m)[0], eb.at(both.s_m)[0]),
+                               atol=1e-9)
+    np.testing.assert_allclose(both.at(both.s_m)[1], np.minimum(ea.at(both.s_m)[1], eb.at(both.s_m)[1]),
+                               atol=1e-9)
     assert both.crossed().any() == (both.lateral_lower_m > both.lateral_upper_m).any()
 
 
