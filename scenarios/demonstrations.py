@@ -75,13 +75,14 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
 from common import InvalidInputError, ModelFileError
 from common.atomic import atomic_directory, output_error, output_lock, recover_directory
 from scenarios.documents import read_document
-from scenarios.objects import Hazard
+from scenarios.objects import Closeness, Hazard, Side
 from scenarios.spec import STUDY_SCENARIO_NAMES
 
 __all__ = [
@@ -497,7 +498,7 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
     runs_path = directory / "runs.csv"
     rows = _read_checked(directory, "runs.csv", manifest)
     col = _columns(runs_path, rows[0], RUN_COLUMNS)
-    meta: dict[int, dict] = {}
+    meta: dict[int, dict[str, Any]] = {}  # the Run fields read from runs.csv, checked above
     for line, row in enumerate(rows[1:], start=1):
         if len(row) != len(rows[0]):
             raise ModelFileError(f"{runs_path} row {line}: {len(row)} fields, header has {len(rows[0])}")
@@ -528,9 +529,9 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
                 num("hazard_length_m"),
                 num("hazard_width_m"),
                 row[col["hazard_kind"]],
-                row[col["hazard_closeness"]],
-                row[col["hazard_side"]],
-            )  # type: ignore[arg-type]
+                cast(Closeness, row[col["hazard_closeness"]]),  # checked by Hazard itself
+                cast(Side, row[col["hazard_side"]]),
+            )
             run_id, driver_id = int(row[col["run_id"]]), int(row[col["driver_id"]])
             good, emerged = int(row[col["good"]]), int(row[col["pedestrian_emerged"]])
         except (InvalidInputError, ValueError) as error:
@@ -585,6 +586,6 @@ def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
         data = np.asarray(values[run_id], dtype=float).reshape(-1, len(_EGO_COLUMNS) + 3)
         if len(data) == 0:
             raise ModelFileError(f"{samples_path}: run {run_id} has no samples")
-        arrays = {c: data[:, i] for i, c in enumerate(_EGO_COLUMNS)}
+        arrays: dict[str, Any] = {c: data[:, i] for i, c in enumerate(_EGO_COLUMNS)}
         runs.append(Run(**m, **arrays, ped_x_m=data[:, 7], ped_y_m=data[:, 8], ped_walking=data[:, 9]))
     return DemonstrationSet(tuple(runs), manifest, directory)

@@ -42,14 +42,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import networkx as nx
 import numpy as np
 
 from common import InvalidInputError, ScenarioFileError
 from scenarios.documents import read_document
-from scenarios.objects import FAR_GAP_M, HAZARD_SIZES_M, NEAR_FRACTION_ON_LANE
+from scenarios.objects import FAR_GAP_M, HAZARD_SIZES_M, NEAR_FRACTION_ON_LANE, Closeness, Hazard
+from scenarios.road import ReferencePath, Road, Traffic
 
 __all__ = [
     "NetworkHazard",
@@ -75,7 +76,7 @@ class NetworkHazard:
     """Position of the hazard's centre along the street's centre line [m]."""
     kind: str
     """``"van"`` or ``"truck"`` (fixes the footprint, :data:`HAZARD_SIZES_M`)."""
-    closeness: str
+    closeness: Closeness
     """``"near"`` (about 10 % of its width on the lane) or ``"far"`` (clearly on the curb)."""
     side: str
     """``"right"`` or ``"left"`` of the street seen in the FROM -> TO direction."""
@@ -118,7 +119,7 @@ class Street:
     """World position of the end node [m]."""
     curvature_1pm: float = 0.0
     """Signed curvature of the centre line [1/m], positive = turning left from FROM to TO."""
-    traffic: str = "bi"
+    traffic: Traffic = "bi"
     """``"bi"`` (two-way) or ``"uni"`` (one-way, FROM -> TO)."""
     lanes: int = 2
     """Total number of lanes."""
@@ -219,11 +220,11 @@ class RouteSegment:
     """Constant curvature of the ego lane's centre line [1/m]."""
     length_m: float
     """Length of the ego lane's centre line [m]."""
-    hazards: tuple[tuple[float, float, float, float, str, str], ...]
+    hazards: tuple[tuple[float, float, float, float, str, Closeness], ...]
     """Hazards as ``(s_m, d_m, length_m, width_m, kind, closeness)`` of their centres, sorted by s."""
 
     @property
-    def traffic(self) -> str:
+    def traffic(self) -> Traffic:
         """Road type: ``"uni"`` or ``"bi"``."""
         return self.street.traffic
 
@@ -257,24 +258,18 @@ class RouteSegment:
         s = np.linspace(0.0, self.length_m, n_points)
         return _arc_points(self.start_xy_m, self.start_heading_rad, self.curvature_1pm, s)
 
-    def reference_path(self) -> Any:
+    def reference_path(self) -> ReferencePath:
         """The ego lane's centre line as a :class:`scenarios.ReferencePath`."""
-        from scenarios import ReferencePath
-
         return ReferencePath([(self.length_m, self.curvature_1pm)], self.start_xy_m,
                              self.start_heading_rad)
 
-    def road(self) -> Any:
+    def road(self) -> Road:
         """The segment as a :class:`scenarios.Road` (ego lane plus the lanes to its left)."""
-        from scenarios import Road
-
         return Road(self.reference_path(), lane_width_m=self.lane_width_m, n_lanes=self.lanes,
                     traffic=self.traffic, speed_limit_mps=self.speed_limit_mps, name=self.street.name)
 
-    def hazard_objects(self) -> list[Any]:
+    def hazard_objects(self) -> list[Hazard]:
         """The hazards as :class:`scenarios.Hazard` objects in this segment's road frame."""
-        from scenarios import Hazard
-
         return [Hazard(s_m=s, d_m=d, length_m=length, width_m=width, kind=kind, closeness=closeness,
                        side="right" if d < 0 else "left")
                 for s, d, length, width, kind, closeness in self.hazards]
@@ -399,7 +394,9 @@ def network_from_dict(data: Mapping[str, Any], path: Path) -> RoadNetwork:
             try:
                 hazards.append(NetworkHazard(
                     s_m=_number(_require(h, "s_m", hwhere, path), f"field '{hwhere}.s_m'", path),
-                    kind=str(h.get("kind", "van")), closeness=str(h.get("closeness", "far")),
+                    kind=str(h.get("kind", "van")),
+                    # Checked against the allowed values by NetworkHazard itself.
+                    closeness=cast(Closeness, str(h.get("closeness", "far"))),
                     side=str(h.get("side", "right"))))
             except InvalidInputError as error:
                 raise ScenarioFileError(f"{path}: {hwhere}: {error}") from None
@@ -412,7 +409,7 @@ def network_from_dict(data: Mapping[str, Any], path: Path) -> RoadNetwork:
                 start_xy_m=nodes[start], end_xy_m=nodes[end],
                 curvature_1pm=_number(raw.get("curvature_1pm", 0.0), f"field '{where}.curvature_1pm'",
                                       path),
-                traffic=str(raw.get("traffic", "bi")), lanes=lanes,
+                traffic=cast(Traffic, str(raw.get("traffic", "bi"))), lanes=lanes,  # checked by Street
                 lane_width_m=_number(raw.get("lane_width_m", 3.5), f"field '{where}.lane_width_m'", path),
                 speed_limit_mps=_number(raw.get("speed_limit_mps", 13.9),
                                         f"field '{where}.speed_limit_mps'", path),

@@ -12,7 +12,7 @@ import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, overload
 
 import numpy as np
 
@@ -199,7 +199,7 @@ class ReferencePath:
     def _index(self, s: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self._s0, s, side="right") - 1, 0, len(self.segments) - 1)
 
-    def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per-point segment start pose, curvature and distance along it (tangent extension
         outside the domain: curvature 0 before ``s = 0`` and after ``length_m``).
         """
@@ -229,7 +229,13 @@ class ReferencePath:
         h = h0 + k * ds
         return x0 + (math.sin(h) - math.sin(h0)) / k, y0 - (math.cos(h) - math.cos(h0)) / k, h, k
 
-    def curvature(self, s_m: float | np.ndarray) -> np.ndarray:
+    @overload
+    def curvature(self, s_m: float) -> float: ...
+
+    @overload
+    def curvature(self, s_m: np.ndarray) -> np.ndarray: ...
+
+    def curvature(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """Path curvature at ``s`` [1/m] (vectorised)."""
         if isinstance(s_m, float | int):
             return np.float64(self._pose_scalar(float(s_m))[3])
@@ -237,7 +243,13 @@ class ReferencePath:
         inside = (s >= 0.0) & (s <= self.length_m)
         return np.where(inside, self._k[self._index(s)], 0.0)
 
-    def heading(self, s_m: float | np.ndarray) -> np.ndarray:
+    @overload
+    def heading(self, s_m: float) -> float: ...
+
+    @overload
+    def heading(self, s_m: np.ndarray) -> np.ndarray: ...
+
+    def heading(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """Path heading at ``s`` [rad] (vectorised, not wrapped)."""
         if isinstance(s_m, float | int):
             return np.float64(self._pose_scalar(float(s_m))[2])
@@ -251,32 +263,51 @@ class ReferencePath:
         x0, y0, h0, k, ds = self._local(s)
         return _advance(x0, y0, h0, k, ds)
 
-    def to_cartesian(self, s_m: float | np.ndarray, d_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    @overload
+    def to_cartesian(self, s_m: float, d_m: float) -> tuple[float, float]: ...
+
+    @overload
+    def to_cartesian(self, s_m: np.ndarray, d_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @overload
+    def to_cartesian(self, s_m: float | np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def to_cartesian(self, s_m: float | np.ndarray, d_m: float | np.ndarray
+                     ) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
         """World ``(x, y)`` [m] of road-frame points ``(s, d)``, ``d`` positive left."""
         if isinstance(s_m, float | int) and isinstance(d_m, float | int):
-            x, y, h, _k = self._pose_scalar(float(s_m))
-            return np.float64(x - d_m * math.sin(h)), np.float64(y + d_m * math.cos(h))
+            x0, y0, h0, _k = self._pose_scalar(float(s_m))
+            return np.float64(x0 - d_m * math.sin(h0)), np.float64(y0 + d_m * math.cos(h0))
         s = np.asarray(s_m, dtype=float)
         d = np.asarray(d_m, dtype=float)
         x, y = self.point(s)
         h = self.heading(s)
         return x - d * np.sin(h), y + d * np.cos(h)
 
-    def to_frenet(self, x_m: float | np.ndarray, y_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    @overload
+    def to_frenet(self, x_m: float, y_m: float) -> tuple[float, float]: ...
+
+    @overload
+    def to_frenet(self, x_m: np.ndarray, y_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @overload
+    def to_frenet(self, x_m: float | np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def to_frenet(self, x_m: float | np.ndarray, y_m: float | np.ndarray
+                  ) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
         """Road-frame ``(s, d)`` [m] of world points: the nearest-point projection on the path.
 
         Each piece is projected in closed form; the nearest admissible projection wins.
         """
         if len(self.segments) == 1 and self._k[0] == 0.0:
             # A straight road (the study's) has one closed form everywhere, tangents included.
-            h0 = self.start_heading_rad
-            c, s = math.cos(h0), math.sin(h0)
+            c, sn = math.cos(self.start_heading_rad), math.sin(self.start_heading_rad)
             if isinstance(x_m, float | int) and isinstance(y_m, float | int):
-                dx, dy = float(x_m) - self.start_xy_m[0], float(y_m) - self.start_xy_m[1]
-                return np.float64(dx * c + dy * s), np.float64(-dx * s + dy * c)
-            dx = np.asarray(x_m, dtype=float) - self.start_xy_m[0]
-            dy = np.asarray(y_m, dtype=float) - self.start_xy_m[1]
-            return dx * c + dy * s, -dx * s + dy * c
+                ex, ey = float(x_m) - self.start_xy_m[0], float(y_m) - self.start_xy_m[1]
+                return np.float64(ex * c + ey * sn), np.float64(-ex * sn + ey * c)
+            ax = np.asarray(x_m, dtype=float) - self.start_xy_m[0]
+            ay = np.asarray(y_m, dtype=float) - self.start_xy_m[1]
+            return ax * c + ay * sn, -ax * sn + ay * c
         x = np.asarray(x_m, dtype=float)
         y = np.asarray(y_m, dtype=float)
         shape = np.broadcast(x, y).shape
