@@ -46,8 +46,10 @@ def version() -> str:
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows every default in ``--help``, except where the text already says it, for on/off
-    flags and for defaults that mean "not given" (None)."""
+    """Shows every default in ``--help``.
+
+    Except where the text already says it, for on/off flags and for defaults that mean "not given" (None).
+    """
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""

@@ -41,7 +41,7 @@ T = TypeVar("T")
 
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
+    """Argparse type: an integer >= 1."""
     try:
         value = int(text)
     except ValueError:
@@ -52,7 +52,7 @@ def positive_int(text: str) -> int:
 
 
 def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (seeds)."""
+    """Argparse type: an integer >= 0 (seeds)."""
     try:
         value = int(text)
     except ValueError:
@@ -63,7 +63,7 @@ def non_negative_int(text: str) -> int:
 
 
 def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
+    """Argparse type: a finite number >= 0."""
     try:
         value = float(text)
     except ValueError:
@@ -74,7 +74,7 @@ def non_negative_float(text: str) -> float:
 
 
 def comma_list(item: Callable[[str], T] = str) -> Callable[[str], list[T]]:  # type: ignore[assignment]
-    """argparse type: a comma-separated list (``a,b,c``), each entry converted by ``item``."""
+    """Argparse type: a comma-separated list (``a,b,c``), each entry converted by ``item``."""
 
     def parse(text: str) -> list[T]:
         parts = [p.strip() for p in text.split(",") if p.strip()]
@@ -182,8 +182,10 @@ def configure_logging(args: argparse.Namespace) -> None:
 
 @contextmanager
 def as_flag(flag: str) -> Iterator[None]:
-    """Re-raise a library's :class:`common.InvalidInputError` under the flag the user typed
-    (``--k-sigma: must lie in ...`` rather than ``k_sigma must lie in ...``)."""
+    """Re-raise a library's :class:`common.InvalidInputError` under the flag the user typed.
+
+    (``--k-sigma: must lie in ...`` rather than ``k_sigma must lie in ...``).
+    """
     from common import InvalidInputError
 
     try:

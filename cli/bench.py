@@ -12,7 +12,14 @@ from cli._common import Console, add_json, add_seed, positive_int
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``bench`` subcommand and every target."""
-    from cli import bench_closed_loop, bench_commonroad, bench_envelope, bench_record, bench_solver, bench_study
+    from cli import (
+        bench_closed_loop,
+        bench_commonroad,
+        bench_envelope,
+        bench_record,
+        bench_solver,
+        bench_study,
+    )
 
     parser = sub.add_parser("bench", help="run a benchmark and print its table")
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
@@ -21,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed(vehicle, "the random states and inputs timed")
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
-    for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad, bench_record):
+    for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
+                   bench_record):
         module.register(targets)
 
 

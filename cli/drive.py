@@ -72,7 +72,6 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.metrics import episode_metrics
     from benchmarks.policies import make_policy
     from scenarios import resolve_scenario
-
     from vehicle import VehicleParams
 
     spec = resolve_scenario(args.scenario)

@@ -31,9 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def dataset_provenance(directory: str, manifest: dict) -> dict[str, object]:
-    """What a model file records about its training data: the folder's name (not the machine's
-    path, which says nothing on another computer and leaks the user's layout), the source, and
-    the checksums of the data files, which identify the data wherever they are copied."""
+    """What a model file records about its training data.
+
+    The folder's name (not the machine's path, which says nothing on another computer and leaks the user's
+    layout), the source, and
+    the checksums of the data files, which identify the data wherever they are copied.
+    """
     from pathlib import Path
 
     listed = manifest.get("files")

@@ -83,8 +83,10 @@ def _fsync_dir(directory: Path) -> None:
 
 
 def _temp_sibling(path: Path) -> Path:
-    """A new, empty temporary file next to ``path`` that keeps its suffix (writers such as
-    matplotlib choose the format from it)."""
+    """A new, empty temporary file next to ``path`` that keeps its suffix.
+
+    (writers such as matplotlib choose the format from it).
+    """
     try:
         fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{path.suffix}", dir=path.parent)
     except OSError as error:
@@ -249,8 +251,10 @@ def atomic_directory(path: str | os.PathLike, *, replace: bool = False) -> Itera
 
 
 def _exchange(a: Path, b: Path) -> bool:
-    """Swap two existing paths in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``);
-    False where the system cannot, and nothing was changed."""
+    """Swap two existing paths in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``).
+
+    False where the system cannot, and nothing was changed.
+    """
     if not sys.platform.startswith("linux"):
         return False
     try:
@@ -271,10 +275,12 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 def replace_directory(new: Path, target: Path) -> None:
-    """Put the folder ``new`` in the place of the existing folder ``target`` and delete the old
-    one. Atomic on Linux (an exchange): a crash leaves the old folder or the new one, never none.
+    """Put the folder ``new`` in the place of the existing folder ``target`` and delete the old one.
+
+    Atomic on Linux (an exchange): a crash leaves the old folder or the new one, never none.
     Elsewhere two renames; a crash between them leaves the old folder as ``.NAME.old-*/NAME``,
-    which :func:`recover_directory` puts back."""
+    which :func:`recover_directory` puts back.
+    """
     if _exchange(new, target):
         shutil.rmtree(new, ignore_errors=True)  # holds the old contents now
         return
@@ -285,9 +291,11 @@ def replace_directory(new: Path, target: Path) -> None:
 
 
 def recover_directory(target: str | os.PathLike) -> None:
-    """Undo what a writer killed during :func:`replace_directory` or :func:`atomic_directory`
-    left: put an old folder back when the target is missing, and delete the temporaries. Call
-    it only while holding :func:`output_lock` on ``target``."""
+    """Undo what a writer killed during :func:`replace_directory` or :func:`atomic_directory` left.
+
+    Put an old folder back when the target is missing, and delete the temporaries. Call
+    it only while holding :func:`output_lock` on ``target``.
+    """
     target = Path(target)
     for old in sorted(target.parent.glob(f".{target.name}.old-*")):
         kept = old / target.name

@@ -43,5 +43,8 @@ class ScenarioFileError(PlannerError, ValueError):
 
 
 class OutputError(PlannerError, OSError):
-    """An output file or folder cannot be written (disk full, read-only, path too long, a file
-    where a folder is expected, another process writing it); the message names the path."""
+    """An output file or folder cannot be written.
+
+    (disk full, read-only, path too long, a file where a folder is expected, another process writing it);
+    the message names the path.
+    """

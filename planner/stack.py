@@ -192,9 +192,11 @@ class PlannerResult:
 
 
 class _Recorder:
-    """Wraps a generator so the planner can report what it returned this cycle, and isolates
-    its failures: a generator that raises is logged, recorded and treated as not applying, so
-    one faulty generator cannot take the whole planner (and the car's plan) down."""
+    """Wraps a generator so the planner can report what it returned this cycle.
+
+    And isolates its failures: a generator that raises is logged, recorded and treated as not applying, so
+    one faulty generator cannot take the whole planner (and the car's plan) down.
+    """
 
     def __init__(self, generator: ConstraintGenerator) -> None:
         self.inner = generator

@@ -200,8 +200,9 @@ class ReferencePath:
         return np.clip(np.searchsorted(self._s0, s, side="right") - 1, 0, len(self.segments) - 1)
 
     def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Per-point segment start pose, curvature and distance along it (tangent extension
-        outside the domain: curvature 0 before ``s = 0`` and after ``length_m``).
+        """Per-point segment start pose, curvature and distance along it.
+
+        (tangent extension outside the domain: curvature 0 before ``s = 0`` and after ``length_m``).
         """
         i = self._index(s)
         ds = s - self._s0[i]
@@ -343,8 +344,10 @@ class ReferencePath:
         return best_s, best_d
 
     def _pieces(self) -> tuple[np.ndarray, ...]:
-        """Per projection piece: start s, start pose, curvature, admissible local range; the
-        segments plus the tangent extensions before the start and after the end."""
+        """Per projection piece: start s, start pose, curvature, admissible local range.
+
+        The segments plus the tangent extensions before the start and after the end.
+        """
         cached = getattr(self, "_pieces_cache", None)
         if cached is not None:
             return cached
@@ -365,8 +368,11 @@ def _wrap(angle: float) -> float:
 
 
 def _vertex_headings(pts: np.ndarray) -> np.ndarray:
-    """Tangent heading at each vertex: that of the circle through it and its two neighbours
-    (exact on circular polylines; the end vertices use the circle of the first/last three)."""
+    """Tangent heading at each vertex.
+
+    That of the circle through it and its two neighbours (exact on circular polylines; the end vertices use
+    the circle of the first/last three).
+    """
     n = len(pts)
     chords = np.diff(pts, axis=0)
     chord_h = np.arctan2(chords[:, 1], chords[:, 0])
@@ -392,8 +398,10 @@ def _vertex_headings(pts: np.ndarray) -> np.ndarray:
 
 
 def _arc_to(a: np.ndarray, heading: float, b: np.ndarray, span: int) -> tuple[float, float, float]:
-    """``(length, curvature, end heading)`` of the circular arc leaving ``a`` along ``heading``
-    and passing through ``b``."""
+    """``(length, curvature, end heading)`` of an arc from ``a`` to ``b``.
+
+    The circular arc leaves ``a`` along ``heading`` and passes through ``b``.
+    """
     cx, cy = float(b[0] - a[0]), float(b[1] - a[1])
     chord = math.hypot(cx, cy)
     if chord < 1e-12:
@@ -412,8 +420,10 @@ def _arc_to(a: np.ndarray, heading: float, b: np.ndarray, span: int) -> tuple[fl
 
 
 def _biarc(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, span: int) -> list[tuple[float, float]]:
-    """The two ``(length, curvature)`` arcs from ``p0`` (heading ``h0``) to ``p1`` (heading ``h1``),
-    with equal tangent lengths (the classic symmetric biarc)."""
+    """The two ``(length, curvature)`` arcs from ``p0``.
+
+    (heading ``h0``) to ``p1`` (heading ``h1``), with equal tangent lengths (the classic symmetric biarc).
+    """
     t0 = np.array([math.cos(h0), math.sin(h0)])
     t1 = np.array([math.cos(h1), math.sin(h1)])
     v = p1 - p0
@@ -477,8 +487,9 @@ class LaneGeometry:
         return 0.5 * self.lane_width_m
 
     def sub_lane(self, d_m: float | np.ndarray) -> np.ndarray:
-        """Index of the 0.2 m strip containing ``d``, 0 at the right road edge (may be negative
-        on the curb).
+        """Index of the 0.2 m strip containing ``d``, 0 at the right road edge.
+
+        (may be negative on the curb).
         """
         return np.floor((np.asarray(d_m, dtype=float) - self.right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
 

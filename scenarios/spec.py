@@ -423,7 +423,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
 
 
 def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
-    """Read a scenario from a ``.toml`` or ``.json`` file, or a CommonRoad ``.xml``
+    """Read a scenario from a ``.toml`` or ``.json`` file, or a CommonRoad ``.xml``.
+
     (:func:`scenarios.commonroad_io.load_commonroad`, needs the ``commonroad`` extra).
 
     Raises
@@ -444,8 +445,10 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
 
 
 def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
-    """Write a scenario as ``.toml``, ``.json`` or CommonRoad ``.xml`` (chosen by the suffix); returns
-    the path."""
+    """Write a scenario as ``.toml``, ``.json`` or CommonRoad ``.xml`` (chosen by the suffix).
+
+    Returns the path.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".xml":

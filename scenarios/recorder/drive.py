@@ -1,5 +1,7 @@
-"""One run of the simulator: the scenario's world, the project's plant and the crowd, stepped
-once per control period from a :class:`DriverInput` (no window needed).
+"""One run of the simulator.
+
+The scenario's world, the project's plant and the crowd, stepped once per control period from a
+:class:`DriverInput` (no window needed).
 
 The order of one control period is that of :func:`scenarios.drive_episode`: observe (sample,
 visibility, collision, end of the run), read the driver, advance the world, advance the plant.
@@ -187,8 +189,10 @@ class Drive:
         return self.finished
 
     def pose(self, alpha: float) -> np.ndarray:
-        """The ego state a fraction ``alpha`` of the way from the previous sample to the latest
-        (rendering runs faster than the control period; interpolating keeps motion smooth)."""
+        """The ego state a fraction ``alpha`` of the way from the previous sample to the latest.
+
+        (rendering runs faster than the control period; interpolating keeps motion smooth).
+        """
         a = min(max(float(alpha), 0.0), 1.0)
         prev, cur = self.previous_state, self.state
         out = prev + a * (cur - prev)

@@ -221,8 +221,10 @@ def _towards(value: float, target: float, step: float) -> float:
 
 
 class KeyboardSource(InputSource):
-    """Arrow keys (or WASD): left/right turn a rate-limited virtual wheel, up is the throttle,
-    down the brake. Key state follows the KEYDOWN/KEYUP events the source is given."""
+    """Arrow keys (or WASD): left/right turn a rate-limited virtual wheel.
+
+    Up is the throttle, down the brake. Key state follows the KEYDOWN/KEYUP events the source is given.
+    """
 
     name = "keyboard"
 
@@ -248,10 +250,12 @@ class KeyboardSource(InputSource):
         return bool(self._held & self._keys[action])
 
     def start_run(self, spec: ScenarioSpec, vehicle: VehicleParams) -> None:
+        """Prepare for a new run of ``spec`` driven with ``vehicle``."""
         self._held.clear()
         self.steer = self.throttle = self.brake = 0.0
 
     def handle_event(self, event: object) -> None:
+        """Take one SDL event (key, axis, button, device added or removed)."""
         etype = getattr(event, "type", None)
         if etype == self._pygame.KEYDOWN:
             self._held.add(int(event.key))  # type: ignore[attr-defined]
@@ -259,6 +263,7 @@ class KeyboardSource(InputSource):
             self._held.discard(int(event.key))  # type: ignore[attr-defined]
 
     def update(self, frame_dt_s: float) -> None:
+        """Advance time-dependent state (rate-limited steering) by ``frame_dt_s`` [s]."""
         s, dt = self.settings, max(float(frame_dt_s), 0.0)
         left, right = self._down("left"), self._down("right")
         if left and not right:
@@ -272,6 +277,7 @@ class KeyboardSource(InputSource):
         self.brake = _towards(self.brake, 1.0 if self._down("brake") else 0.0, step)
 
     def read(self, context: ControlContext) -> DriverInput:
+        """The driver's input now."""
         return DriverInput(self.steer, self.throttle, self.brake)
 
 
@@ -279,13 +285,17 @@ class KeyboardSource(InputSource):
 class JoystickLike(Protocol):
     """The part of ``pygame.joystick.JoystickType`` the sources use."""
 
-    def get_axis(self, axis_number: int) -> float: ...
+    def get_axis(self, axis_number: int) -> float:
+        """Position of axis ``axis_number``, in [-1, 1]."""
 
-    def get_numaxes(self) -> int: ...
+    def get_numaxes(self) -> int:
+        """Number of axes."""
 
-    def get_instance_id(self) -> int: ...
+    def get_instance_id(self) -> int:
+        """SDL instance id of the device."""
 
-    def get_name(self) -> str: ...
+    def get_name(self) -> str:
+        """Device name as SDL reports it."""
 
 
 @dataclass(frozen=True)
@@ -495,13 +505,16 @@ class JoystickSource(InputSource):
 
     @property
     def connected(self) -> bool:
+        """True while the device is plugged in."""
         return self._joystick is not None
 
     @property
     def device_name(self) -> str:
+        """Name of the device, for the screen and the manifest."""
         return self._device_name
 
     def handle_event(self, event: object) -> None:
+        """Take one SDL event (key, axis, button, device added or removed)."""
         pygame = require_pygame()
         etype = getattr(event, "type", None)
         if etype == pygame.JOYDEVICEREMOVED and self._joystick is not None:
@@ -650,16 +663,21 @@ class ScriptedSource(InputSource):
 
     @property
     def device_name(self) -> str:
+        """Name of the device, for the screen and the manifest."""
         return str(self.path)
 
     def read(self, context: ControlContext) -> DriverInput:
+        """The driver's input now."""
         k = int(np.searchsorted(self._times, context.t_s + 1e-9, side="right")) - 1
         return DriverInput() if k < 0 else self._inputs[k]
 
 
 class SimulatedDriverSource(InputSource):
-    """A :class:`~scenarios.SimulatedDriver` at the wheel: its command is turned into wheel and
-    pedal positions (:meth:`ControlMapping.input_for_command`) and goes the person's way."""
+    """A :class:`~scenarios.SimulatedDriver` at the wheel.
+
+    Its command is turned into wheel and pedal positions (:meth:`ControlMapping.input_for_command`) and goes
+    the person's way.
+    """
 
     name = "simulated"
 
@@ -669,9 +687,11 @@ class SimulatedDriverSource(InputSource):
         self._driver: SimulatedDriver | None = None
 
     def start_run(self, spec: ScenarioSpec, vehicle: VehicleParams) -> None:
+        """Prepare for a new run of ``spec`` driven with ``vehicle``."""
         self._driver = SimulatedDriver(self.params, spec, self._rng, vehicle)
 
     def read(self, context: ControlContext) -> DriverInput:
+        """The driver's input now."""
         if self._driver is None:
             raise InvalidInputError("SimulatedDriverSource.read called before start_run")
         command = self._driver.act(context.state, list(context.visible), context.t_s)

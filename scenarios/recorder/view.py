@@ -187,8 +187,11 @@ class _Camera:
         )
 
     def project_all(self, candidates: Sequence[_Candidate]) -> list[DrawItem]:
-        """Project many world polygons at once (one NumPy pass; per-polygon calls cost more
-        than the arithmetic), clipping at the near plane and dropping what is off screen."""
+        """Project many world polygons at once, in one NumPy pass.
+
+        Per-polygon calls cost more than the arithmetic. Polygons are clipped at the near plane and
+        what is off screen is dropped.
+        """
         if not candidates:
             return []
         sizes = np.fromiter((len(c[3]) for c in candidates), dtype=int, count=len(candidates))
@@ -342,8 +345,10 @@ class FirstPersonView:
 
     # Per frame ------------------------------------------------------------------------------
     def draw_list(self, ego_pose: np.ndarray) -> list[DrawItem]:
-        """Everything the driver sees from ``ego_pose`` (Cartesian ``x, y, heading, ...``), in
-        painting order (first painted first)."""
+        """Everything the driver sees from ``ego_pose``.
+
+        (Cartesian ``x, y, heading, ...``), in painting order (first painted first).
+        """
         st = self.settings
         world = self.world
         eye = world.eye_xy(ego_pose)
@@ -435,9 +440,12 @@ class FirstPersonView:
         eye_height_m: float,
         details: Sequence[tuple[float, float, float, float, Color]] = (),
     ) -> tuple[float, list[_Candidate]]:
-        """A vertical prism over a footprint: its faces turned towards the eye (and its top
-        when the eye is above it). ``details`` are ``(from, to, z_low, z_high, colour)`` quads
-        painted on every visible face (fractions along the face's edge, heights in metres)."""
+        """A vertical prism over a footprint.
+
+        Its faces turned towards the eye (and its top when the eye is above it). ``details`` are ``(from,
+        to, z_low, z_high, colour)`` quads
+        painted on every visible face (fractions along the face's edge, heights in metres).
+        """
         pts = np.asarray(footprint, dtype=float)
         x, y = pts[:, 0], pts[:, 1]
         if float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) < 0.0:
@@ -503,8 +511,10 @@ class FirstPersonView:
         return font
 
     def render(self, surface: object, ego_pose: np.ndarray, hud: Hud | None = None) -> list[DrawItem]:
-        """Paint the view of ``ego_pose`` and the instruments on a pygame surface; returns the
-        draw list that was painted."""
+        """Paint the view of ``ego_pose`` and the instruments on a pygame surface.
+
+        Returns the draw list that was painted.
+        """
         items = self.draw_list(ego_pose)
         self.paint(surface, items, hud)
         return items
