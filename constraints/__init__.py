@@ -16,7 +16,14 @@ from constraints.ego_frame import (
 )
 from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
-from constraints.generator import EnvelopeGenerator, GeneratorSettings, HazardLike, ModelChoice
+from constraints.generator import (
+    EnvelopeGenerator,
+    GeneratorSettings,
+    HazardLike,
+    ModelChoice,
+    body_reach_m,
+    relevant_hazards,
+)
 from constraints.generators import (
     LEARNED_HAZARDS,
     LearnedHazardGenerator,
@@ -43,6 +50,7 @@ from constraints.rule_based import (
 from constraints.training import TrainingSettings, train_models, train_scenario_model
 
 __all__ = [
+    "LEARNED_HAZARDS",
     "MODEL_FILE_FORMAT",
     "MODEL_FILE_VERSION",
     "ClusteredKeyframes",
@@ -60,7 +68,6 @@ __all__ = [
     "HandOverRule",
     "HazardLike",
     "KeyframeSettings",
-    "LEARNED_HAZARDS",
     "LearnedHazardGenerator",
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",
@@ -73,6 +80,7 @@ __all__ = [
     "ScenarioModelSet",
     "SpeedLimitGenerator",
     "TrainingSettings",
+    "body_reach_m",
     "cluster_keyframes",
     "default_models",
     "dtw_path",
@@ -80,6 +88,7 @@ __all__ = [
     "extract_keyframes",
     "hand_over",
     "plot_envelope_figure",
+    "relevant_hazards",
     "repair_envelope",
     "standard_aggregator",
     "stopping_speed_limit_mps",

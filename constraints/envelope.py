@@ -32,6 +32,9 @@ class EnvelopeFlag:
     """Crossed bounds (lower > upper) were repaired to the narrowest safe corridor."""
     OVERLAP_LIMIT = "overlap-limit"
     """Hazards overlap more than the multi-hazard rule handles (the paper's stated limit)."""
+    NARROWER_THAN_CAR = "narrower-than-car"
+    """Somewhere the lateral corridor is narrower than the car that has to fit in it (e.g. a
+    learned swerve clipped by the road's edge): the low level can only meet it with slack."""
 
 
 @dataclass(frozen=True)

@@ -18,26 +18,43 @@ Per hazard:
   ``d = d_hazard + x``, mirrored (``d = d_hazard - x``) for a hazard on the left. A hazard
   wider than the model's is given ``(width - model width) / 2`` more room on its lane side, so
   the learned clearance to its flank is kept.
-* **Spread**: the centre of the car stays within ``mean +/- k * std``; because an envelope
-  bounds the *body*, the lateral bounds are widened by half the demonstration car's width.
-  Speed bounds are ``mean +/- k * std`` (not below zero).
+* **Spread**: the car's reference point (rear axle) stays within ``mean +/- k * std``. Speed
+  bounds are ``mean +/- k * std`` (not below zero).
+* **Body corridor**: an envelope bounds the *body*, so the reference-point corridor is widened by
+  the footprint swept by a car that follows the mean path. At a mean-path heading
+  ``psi(s) = atan(d mu / ds)`` the body reaches ``max(l_f sin psi, -l_r sin psi) + w cos psi``
+  to the left of its reference point and ``max(-l_f sin psi, l_r sin psi) + w cos psi`` to the
+  right (``l_f``/``l_r`` front and rear extent from the rear axle, ``w`` the half width); the
+  bound at road position ``sigma`` is the extreme over every reference position whose body covers
+  ``sigma`` (``[sigma - l_f, sigma + l_r]``). This is exactly the dual of the MPC's body rows
+  (four corners against the tightest corridor over the body's stretch), so a car on the mean path
+  meets them without slack; widening by ``w`` alone (the old rule) leaves a car on a swerving
+  mean path outside its own corridor by up to ``l_f sin psi``.
+* **Relevance**: only hazards whose lane-side flank lies within ``hazard_relevance_m`` of the
+  ego lane shape the envelope (:func:`relevant_hazards`; a van at the far curb or in the
+  oncoming lane shapes no pre-emptive behaviour). Every caller gets this rule, the
+  :class:`planner.Planner` uses the same function for its context.
 * **Extent**: a hazard restricts the road from its D_thresh point to its last key-frame;
   elsewhere the envelope is unbounded (+/-inf laterally, speed in [0, inf)).
 
 Several hazards follow :mod:`constraints.multi_hazard`; their key-frame sets are joined by one
-natural cubic spline per quantity. Lateral bounds are clipped to the road's edges, and near the
-ego (over ``start_blend_time_s`` of travel) they are relaxed so the car's current lateral
-position and speed are admissible, fading linearly back to the learned bounds.
+shape-preserving piecewise cubic (Fritsch-Carlson, SciPy's PCHIP) per quantity: a natural cubic
+spline through the joined key-frames overshoots between two hazards (a truck at 100 m and a van
+at 120 m: -0.30 m at 111 m where the van alone gives -0.02 m), PCHIP stays within the
+neighbouring key-frames. Lateral bounds are clipped to the road's edges, and near the ego (over
+``start_blend_time_s`` of travel) they are relaxed so the car's current pose (position and
+heading) and speed are admissible, fading linearly back to the learned bounds. A corridor left
+narrower than the car somewhere is flagged :attr:`EnvelopeFlag.NARROWER_THAN_CAR`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import PchipInterpolator
 
 from common import InvalidInputError
 from common.validation import require_finite, require_range
@@ -46,7 +63,12 @@ from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import hand_over
 
-__all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice"]
+__all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice", "body_reach_m",
+           "relevant_hazards"]
+
+
+_Profile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+"""Mean lateral offset, its std, mean speed and its std at road positions."""
 
 
 class HazardLike(Protocol):
@@ -92,6 +114,19 @@ class GeneratorSettings:
     """Difference in intrusion onto the lane beyond which a hazard is out of distribution [m]."""
     overlap_limit: float = 0.5
     """Box overlap (fraction of the shorter box) beyond which OVERLAP_LIMIT is flagged."""
+    body_corridor: bool = True
+    """Widen the reference-point corridor by the footprint a car following the mean path sweeps
+    (heading and length, see the module docstring); False widens by the half width only."""
+    body_front_m: float = 3.75
+    """Distance from the demonstration car's reference point (rear axle) to its front bumper [m]
+    (the default :class:`vehicle.VehicleParams`)."""
+    rear_overhang_m: float = 0.95
+    """Distance from the demonstration car's rear axle to its rear bumper [m]."""
+    path_step_m: float = 0.25
+    """Sampling step of the mean path for the swept footprint [m]."""
+    hazard_relevance_m: float = 1.0
+    """Hazards whose lane-side flank lies further than this from the ego lane are ignored [m]
+    (see :func:`relevant_hazards`)."""
 
     def __post_init__(self) -> None:
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
@@ -107,6 +142,53 @@ class GeneratorSettings:
         for name in ("ood_length_tolerance_m", "ood_width_tolerance_m", "ood_intrusion_tolerance_m"):
             require_range(name, getattr(self, name), 0.0, 100.0, unit="m")
         require_range("overlap_limit", self.overlap_limit, 0.0, 1.0, low_inclusive=True)
+        if not isinstance(self.body_corridor, bool):
+            raise InvalidInputError(f"body_corridor must be True or False, got {self.body_corridor!r}")
+        require_range("body_front_m", self.body_front_m, 0.0, 30.0, low_inclusive=True, unit="m")
+        require_range("rear_overhang_m", self.rear_overhang_m, 0.0, 30.0, low_inclusive=True, unit="m")
+        require_range("path_step_m", self.path_step_m, 0.01, 5.0, unit="m")
+        require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True,
+                      unit="m")
+
+
+def relevant_hazards(hazards: Sequence[HazardLike], lane_width_m: float, relevance_m: float = 1.0
+                     ) -> tuple[HazardLike, ...]:
+    """The hazards next to the ego lane: those whose lane-side flank is within ``relevance_m``.
+
+    The ego lane is centred on ``d = 0`` with width ``lane_width_m``; a hazard's lane-side flank
+    is its left side for a hazard on the right and its right side for one on the left. Hazards
+    beyond (a van at the far curb of a one-way street, one across the oncoming lane) shaped no
+    demonstrated behaviour, so they shape no learned envelope.
+
+    Parameters
+    ----------
+    hazards
+        Perceived hazards.
+    lane_width_m
+        Width of the ego lane [m].
+    relevance_m
+        How far outside the ego lane's edges a flank may be [m].
+    """
+    half = 0.5 * float(lane_width_m)
+    low, high = -half - relevance_m, half + relevance_m
+    return tuple(h for h in hazards
+                 if low <= h.d_m + hazard_side_sign(h) * 0.5 * h.width_m <= high)
+
+
+def body_reach_m(slope: np.ndarray | float, body_front_m: float, rear_overhang_m: float,
+                 half_width_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far a car's body reaches right and left of its reference point at a path slope.
+
+    The heading is ``psi = atan(slope)``; the reach is ``max(-l_f sin psi, l_r sin psi) + w cos
+    psi`` to the right and ``max(l_f sin psi, -l_r sin psi) + w cos psi`` to the left [m].
+    """
+    slope = np.asarray(slope, float)
+    cos = 1.0 / np.sqrt(1.0 + slope * slope)
+    sin = slope * cos
+    across = half_width_m * cos
+    right = np.maximum(-body_front_m * sin, rear_overhang_m * sin) + across
+    left = np.maximum(body_front_m * sin, -rear_overhang_m * sin) + across
+    return right, left
 
 
 @dataclass(frozen=True)
@@ -225,48 +307,98 @@ class EnvelopeGenerator:
         lateral_lo, lateral_hi = np.full(s.size, -inf), np.full(s.size, inf)
         speed_lo, speed_hi = np.zeros(s.size), np.full(s.size, inf)
         flags: set[str] = set()
-        ordered = sorted(hazards, key=lambda h: h.s_m)
+        st = self.settings
+        ordered = sorted(relevant_hazards(hazards, lane_width, st.hazard_relevance_m),
+                         key=lambda h: h.s_m)
         if ordered:
             choices = [self.choose_model(h, road_type, lane_width) for h in ordered]
             if any(c.out_of_distribution for c in choices):
                 flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
             if len(ordered) == 1:
-                active, d_mu, d_sd, v_mu, v_sd = self._single(s, ordered[0], choices[0])
+                active, profile = self._single(s, ordered[0], choices[0])
             else:
-                active, d_mu, d_sd, v_mu, v_sd, overlapped = self._combined(s, ordered, choices)
+                active, profile, overlapped = self._combined(s, ordered, choices)
                 if overlapped:
                     flags.add(EnvelopeFlag.OVERLAP_LIMIT)
-            k = self.settings.k_sigma
+            k = st.k_sigma
             half = np.array([c.model.demo_half_width_m for c in choices]).max()
-            lateral_lo = np.where(active, d_mu - k * d_sd - half, -inf)
-            lateral_hi = np.where(active, d_mu + k * d_sd + half, inf)
+            d_mu, d_sd, v_mu, v_sd = profile(s)
+            if st.body_corridor:
+                lateral_lo, lateral_hi = self._body_corridor(s, profile, k, half)
+                right, left = body_reach_m(np.tan(ego_heading_rad), st.body_front_m,
+                                           st.rear_overhang_m, half)
+                ego_lo, ego_hi = d0 - float(right), d0 + float(left)
+            else:
+                lateral_lo, lateral_hi = d_mu - k * d_sd - half, d_mu + k * d_sd + half
+                ego_lo, ego_hi = d0 - half, d0 + half
+            lateral_lo = np.where(active, lateral_lo, -inf)
+            lateral_hi = np.where(active, lateral_hi, inf)
             speed_lo = np.where(active, np.maximum(v_mu - k * v_sd, 0.0), 0.0)
             speed_hi = np.where(active, np.maximum(v_mu + k * v_sd, 0.0), inf)
-            blend = max(v0 * self.settings.start_blend_time_s, self.settings.min_start_blend_m)
+            blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
             weight = np.clip(1.0 - (s - s0) / blend, 0.0, 1.0) if blend > 0 else np.zeros(s.size)
-            lateral_lo = lateral_lo - weight * np.maximum(lateral_lo - (d0 - half), 0.0)
-            lateral_hi = lateral_hi + weight * np.maximum((d0 + half) - lateral_hi, 0.0)
+            lateral_lo = lateral_lo - weight * np.maximum(lateral_lo - ego_lo, 0.0)
+            lateral_hi = lateral_hi + weight * np.maximum(ego_hi - lateral_hi, 0.0)
             speed_lo = speed_lo - weight * np.maximum(speed_lo - v0, 0.0)
             speed_hi = speed_hi + weight * np.maximum(v0 - speed_hi, 0.0)
             lateral_lo = np.where(active, np.clip(lateral_lo, right_edge, left_edge), -inf)
             lateral_hi = np.where(active, np.clip(lateral_hi, right_edge, left_edge), inf)
+            # 1 um: a corridor exactly as wide as the car is not narrower than it.
+            if (active & (lateral_hi - lateral_lo < 2.0 * half - 1e-6)).any():
+                flags.add(EnvelopeFlag.NARROWER_THAN_CAR)
         return Envelope(s_m=s, lateral_lower_m=lateral_lo, lateral_upper_m=lateral_hi,
                         speed_lower_mps=speed_lo, speed_upper_mps=speed_hi, source="learned",
                         flags=frozenset(flags))
 
+    def _body_corridor(self, s: np.ndarray, profile: _Profile, k: float, half_width_m: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral bounds at the knots ``s`` for the body of a car following the mean path.
+
+        The mean path and its spread are sampled every ``path_step_m``; at each sample the
+        body's reach at the path's slope gives the reference-point bound plus the reach. A
+        knot takes the extreme over every reference position whose body covers any point of
+        the two segments next to it, ``[s_{i-1} - l_f, s_{i+1} + l_r]``: the envelope is linear
+        between knots, so both ends of a segment then bound everything the segment must admit.
+        """
+        st = self.settings
+        front, rear = st.body_front_m, st.rear_overhang_m
+        before = np.concatenate([s[:1], s[:-1]]) - front
+        after = np.concatenate([s[1:], s[-1:]]) + rear
+        step = st.path_step_m
+        t = np.arange(before[0] - step, after[-1] + 2.0 * step, step)
+        d_mu, d_sd, _, _ = profile(t)
+        right, left = body_reach_m(np.gradient(d_mu, step), front, rear, half_width_m)
+        raw_lo = d_mu - k * d_sd - right
+        raw_hi = d_mu + k * d_sd + left
+        # Samples bracketing each window; reduceat over (first, last) pairs takes the extreme of
+        # raw[first:last] at the even results (a padded copy keeps last == len(t) valid).
+        first = np.maximum(np.searchsorted(t, before, side="right") - 1, 0)
+        last = np.minimum(np.searchsorted(t, after, side="left") + 1, t.size)
+        pairs = np.empty(2 * s.size, dtype=np.intp)
+        pairs[0::2], pairs[1::2] = first, last
+        lower = np.minimum.reduceat(np.append(raw_lo, raw_lo[-1]), pairs)[0::2]
+        upper = np.maximum.reduceat(np.append(raw_hi, raw_hi[-1]), pairs)[0::2]
+        return lower, upper
+
     @staticmethod
     def _single(s: np.ndarray, hazard: HazardLike, choice: ModelChoice
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                ) -> tuple[np.ndarray, _Profile]:
         model = choice.model
         y = s - hazard.s_m
-        active = (y >= -model.d_thresh_m) & (y <= model.keyframe_y_m[-1])
-        x_mu, x_sd, v_mu, v_sd = model.evaluate(y)
-        d_mu = hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
-        return active, d_mu, x_sd, v_mu, v_sd
+        low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
+        active = (y >= low) & (y <= high)
+
+        def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            # Held at the active stretch's ends: a car whose body reaches into the stretch from
+            # outside is taken to drive there as at the stretch's end.
+            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.clip(x - hazard.s_m, low, high))
+            return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd
+
+        return active, profile
 
     def _combined(self, s: np.ndarray, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
-        """Join the hazards' key-frame sets at the hand-over points with one cubic spline."""
+                  ) -> tuple[np.ndarray, _Profile, bool]:
+        """Join the hazards' behaviours at the hand-over points (own model curves, PCHIP bridges)."""
         first, last = choices[0].model, choices[-1].model
         start = hazards[0].s_m - first.d_thresh_m
         end = hazards[-1].s_m + last.keyframe_y_m[-1]
@@ -279,6 +411,7 @@ class EnvelopeGenerator:
             bounds.append(max(handed.s_m, bounds[-1]))
         bounds.append(max(end, bounds[-1]))
         knots_s, values = [], []
+        segments: list[tuple[float, float, HazardLike, ModelChoice]] = []
         for index, (hazard, choice) in enumerate(zip(hazards, choices, strict=True)):
             model = choice.model
             key_s = hazard.s_m + model.keyframe_y_m
@@ -286,10 +419,13 @@ class EnvelopeGenerator:
             keep = (key_s >= bounds[index]) & ((key_s <= bounds[index + 1]) if is_last
                                                else (key_s < bounds[index + 1]))
             if index == 0:
-                # The first hazard's key-frames before its D_thresh point shape the spline too,
+                # The first hazard's key-frames before its D_thresh point shape the curve too,
                 # so up to the first hand-over it matches that hazard's own model.
                 keep = key_s < bounds[1]
             key_s = key_s[keep]
+            if key_s.size:
+                segments.append((-np.inf if index == 0 else float(key_s[0]),
+                                 np.inf if is_last else float(key_s[-1]), hazard, choice))
             x_mu, x_sd, v_mu, v_sd = (model.lateral_mean_m[keep], model.lateral_std_m[keep],
                                       model.speed_mean_mps[keep], model.speed_std_mps[keep])
             d_mu = hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
@@ -300,10 +436,31 @@ class EnvelopeGenerator:
         distinct = np.concatenate([[True], np.diff(knot_s) > 1e-6])
         knot_s, table = knot_s[distinct], table[distinct]
         active = (s >= start) & (s <= end)
+        low = max(float(knot_s[0]), start) if knot_s.size else start
+        high = min(float(knot_s[-1]), end) if knot_s.size else end
+        bridge: Callable[[np.ndarray], np.ndarray]
         if knot_s.size < 2:
             row = table[0] if knot_s.size else np.zeros(4)
-            curves = np.tile(row, (s.size, 1))
+
+            def bridge(x: np.ndarray) -> np.ndarray:
+                return np.tile(row, (np.size(x), 1))
         else:
-            curves = CubicSpline(knot_s, table, axis=0, bc_type="natural")(np.clip(s, knot_s[0], knot_s[-1]))
-        return (active, curves[:, 0], np.maximum(curves[:, 1], 0.0), curves[:, 2],
-                np.maximum(curves[:, 3], 0.0), overlapped)
+            # Between the last key-frame one hazard keeps and the first the next keeps, a
+            # shape-preserving cubic (PCHIP, Fritsch-Carlson) bridges the two behaviours: it
+            # stays between the neighbouring key-frames, where the natural cubic spline through
+            # all joined key-frames swung past both towards a hazard.
+            bridge = PchipInterpolator(knot_s, table, axis=0, extrapolate=True)
+
+        def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            x = np.clip(x, low, high)
+            out = bridge(x)
+            # On its own side of the hand-overs, each hazard's model curve as it is alone.
+            for seg_lo, seg_hi, hazard, choice in segments:
+                mine = (x >= seg_lo) & (x <= seg_hi)
+                if mine.any():
+                    x_mu, x_sd, v_mu, v_sd = choice.model.evaluate(x[mine] - hazard.s_m)
+                    out[mine] = np.column_stack([
+                        hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd])
+            return out[:, 0], np.maximum(out[:, 1], 0.0), out[:, 2], np.maximum(out[:, 3], 0.0)
+
+        return active, profile, overlapped

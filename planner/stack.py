@@ -31,7 +31,7 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
-from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout
+from constraints import ConstraintAggregator, ConstraintContext, Envelope, RoadLayout, relevant_hazards
 from planner.mpc import MpcController, MpcSettings, Plan
 from vehicle import VehicleParams
 
@@ -218,23 +218,18 @@ class Planner:
         ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``).
         """
         hazards, pedestrians, oncoming = [], [], []
-        layout = self.layout
-        near_lo = layout.right_edge_d_m - self.settings.hazard_relevance_m
-        near_hi = layout.own_lane_left_d_m + self.settings.hazard_relevance_m
-        relevant = []
         for obj in perceived_objects:
             if obj.kind == "hazard":
                 side = "right" if obj.d_m < 0 else "left"
-                hazard = PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
-                                         float(obj.width_m), side)
-                hazards.append(hazard)
-                inner = hazard.d_m + (0.5 if side == "right" else -0.5) * hazard.width_m
-                if near_lo <= inner <= near_hi:
-                    relevant.append(hazard)
+                hazards.append(PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
+                                               float(obj.width_m), side))
             elif obj.kind == "pedestrian":
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":
                 oncoming.append(obj)
+        # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
+        relevant = relevant_hazards(hazards, self.layout.lane_width_m,
+                                    self.settings.hazard_relevance_m)
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),
@@ -254,7 +249,7 @@ class Planner:
         envelope = envelopes.get(name) if name is not None else None
         if envelope is None:
             return reference
-        previous = getattr(self.controller, "_plan", None)
+        previous = self.controller.previous_plan
         if previous is not None and previous.states.shape[0] == n + 1:
             s_pred = np.concatenate([previous.states[1:, 0], [previous.states[-1, 0]]])
             s_pred = np.maximum(s_pred, frenet_state[0])

@@ -1,25 +1,28 @@
 """Low level: the kinematic-bicycle MPC with envelope box constraints (QP build, backends, plan)."""
 
 from planner.mpc.backends import (
-    SOLVER_BACKENDS,
+    BACKENDS,
     CasadiOsqpBackend,
     OsqpBackend,
     OsqpSetupEveryCycleBackend,
+    PiqpBackend,
     QpBackend,
     QpSolution,
     QpsolversBackend,
     available_backends,
+    check_backend_name,
     exact_qp_solution,
     make_backend,
+    register_backend,
 )
-from planner.mpc.controller import MpcController, limited_rollout, repair_envelope
+from planner.mpc.controller import MpcController, checked_envelope, limited_rollout
 from planner.mpc.nmpc import NonlinearMpc
-from planner.mpc.plan import Plan, body_lateral_extent, envelope_violation
+from planner.mpc.plan import Plan, SolverStatus, body_lateral_extent, envelope_violation
 from planner.mpc.qp import MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
 from planner.mpc.settings import LateralReference, MpcSettings
 
 __all__ = [
-    "SOLVER_BACKENDS",
+    "BACKENDS",
     "CasadiOsqpBackend",
     "LateralReference",
     "MpcController",
@@ -28,20 +31,24 @@ __all__ = [
     "NonlinearMpc",
     "OsqpBackend",
     "OsqpSetupEveryCycleBackend",
+    "PiqpBackend",
     "Plan",
     "QpBackend",
     "QpData",
     "QpLayout",
     "QpSolution",
     "QpsolversBackend",
+    "SolverStatus",
     "available_backends",
     "body_lateral_extent",
     "bounds_at",
+    "check_backend_name",
+    "checked_envelope",
     "corridor_over_body",
     "envelope_violation",
     "exact_qp_solution",
     "limited_rollout",
     "make_backend",
-    "repair_envelope",
+    "register_backend",
     "shift_blocks",
 ]

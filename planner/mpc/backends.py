@@ -4,15 +4,26 @@
   dual warm start);
 * ``casadi-osqp``: CasADi's conic interface with its OSQP plugin, wrapped in one CasADi function
   that is called through a zero-copy buffer (warm start via ``warm_start_primal``/``_dual``);
+* ``piqp``: the PIQP interior-point solver with a persistent workspace (matrices and vectors
+  updated in place; the single-variable rows become variable bounds). Interior-point, so no
+  warm start, but its iteration count hardly depends on the active set (8-25 on the captured
+  hard QPs, where ADMM needs hundreds);
+* ``osqp-setup-every-cycle``: OSQP set up from scratch every cycle (how several stacks call it);
 * ``qpsolvers:<solver>``: any solver that qpsolvers reaches (for cross-checks; no warm start).
+
+A backend is one :class:`QpBackend` subclass decorated with :func:`register_backend`; nothing
+else lists the names (:func:`available_backends`, :func:`make_backend` and the settings'
+validation read the registry).
 """
 
 from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from types import MappingProxyType
+from typing import Any, TypeVar
 
 import casadi as ca
 import numpy as np
@@ -21,34 +32,38 @@ import qpsolvers
 import scipy.sparse as sp
 
 from common import InvalidInputError, SolverError
+from planner.mpc.plan import SolverStatus
 from planner.mpc.qp import QpData
 from planner.mpc.settings import MpcSettings
 
 __all__ = [
-    "SOLVER_BACKENDS",
+    "BACKENDS",
     "CasadiOsqpBackend",
     "OsqpBackend",
     "OsqpSetupEveryCycleBackend",
+    "PiqpBackend",
     "QpBackend",
     "QpSolution",
     "QpsolversBackend",
     "available_backends",
+    "check_backend_name",
     "exact_qp_solution",
     "make_backend",
+    "register_backend",
 ]
 
 _OSQP_STATUS = {
-    1: "solved",
-    2: "solved-inaccurate",
-    3: "infeasible",
-    4: "infeasible",
-    5: "dual-infeasible",
-    6: "dual-infeasible",
-    7: "max-iterations",
-    8: "time-limit",
-    9: "non-convex",
-    10: "interrupted",
-    11: "unsolved",
+    1: SolverStatus.SOLVED,
+    2: SolverStatus.SOLVED_INACCURATE,
+    3: SolverStatus.INFEASIBLE,
+    4: SolverStatus.INFEASIBLE,
+    5: SolverStatus.DUAL_INFEASIBLE,
+    6: SolverStatus.DUAL_INFEASIBLE,
+    7: SolverStatus.MAX_ITERATIONS,
+    8: SolverStatus.TIME_LIMIT,
+    9: SolverStatus.NON_CONVEX,
+    10: SolverStatus.INTERRUPTED,
+    11: SolverStatus.UNSOLVED,
 }
 
 
@@ -60,18 +75,20 @@ class QpSolution:
     """Primal solution, shape (n,), or None when the solver produced none."""
     y: np.ndarray | None
     """Constraint multipliers, shape (m,), or None when not available."""
-    status: str
-    """``solved``, ``solved-inaccurate``, ``infeasible``, ``max-iterations``, ``time-limit``, ..."""
+    status: SolverStatus
+    """How the solve ended."""
     iterations: int
     """Solver iterations (-1 when the backend does not report them)."""
     solve_time_s: float
     """The solver's own solve time, as it reports it (wall clock if it does not) [s]."""
+    detail: str = ""
+    """More about a failure (the exception type of a :attr:`SolverStatus.SOLVER_ERROR`)."""
 
 
 def _osqp_solution(result: Any, iterations: int, solve_time_s: float) -> QpSolution:
     """A :class:`QpSolution` from an osqp-python result (primal and dual only when solved)."""
-    status = _OSQP_STATUS.get(int(result.info.status_val), "unsolved")
-    solved = status in ("solved", "solved-inaccurate")
+    status = _OSQP_STATUS.get(int(result.info.status_val), SolverStatus.UNSOLVED)
+    solved = status.usable
     return QpSolution(
         x=np.array(result.x) if solved else None,
         y=np.array(result.y) if solved else None,
@@ -82,15 +99,35 @@ def _osqp_solution(result: Any, iterations: int, solve_time_s: float) -> QpSolut
 
 
 class QpBackend(ABC):
-    """A QP solver bound to one sparsity pattern; :meth:`solve` updates values in place."""
+    """A QP solver bound to one sparsity pattern; :meth:`solve` updates values in place.
+
+    Subclasses are registered with :func:`register_backend`. A backend whose name takes an
+    option (``qpsolvers:<solver>``) sets :attr:`takes_option` and lists the options that work
+    here in :meth:`options`.
+    """
 
     name: str = ""
+    """Registered name (set by :func:`register_backend`)."""
     supports_warm_start: bool = False
+    """True when :meth:`solve` uses the primal/dual warm start it is given."""
+    takes_option: bool = False
+    """True when the backend is named ``<name>:<option>``."""
 
-    def __init__(self, settings: MpcSettings, qp: QpData) -> None:
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
         self.settings = settings
         self.n_variables = qp.P.shape[0]
         self.n_constraints = qp.A.shape[0]
+        self.option = option
+
+    @classmethod
+    def available(cls) -> bool:
+        """True when the backend can be built in this installation."""
+        return True
+
+    @classmethod
+    def options(cls) -> tuple[str, ...]:
+        """The options that work here (for :attr:`takes_option` backends)."""
+        return ()
 
     @abstractmethod
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
@@ -98,21 +135,60 @@ class QpBackend(ABC):
         """Solve a QP of the pattern given at construction, warm-started from ``x0``/``y0``."""
 
 
+_B = TypeVar("_B", bound=type[QpBackend])
+_REGISTRY: dict[str, type[QpBackend]] = {}
+
+BACKENDS: Mapping[str, type[QpBackend]] = MappingProxyType(_REGISTRY)
+"""Registered backend classes by name (read-only; add one with :func:`register_backend`)."""
+
+
+def register_backend(name: str) -> Callable[[_B], _B]:
+    """Register a :class:`QpBackend` subclass under ``name`` (a class decorator).
+
+    Examples
+    --------
+    >>> @register_backend("my-solver")  # doctest: +SKIP
+    ... class MySolverBackend(QpBackend):
+    ...     def solve(self, qp, x0=None, y0=None): ...
+    """
+    if not isinstance(name, str) or not name or ":" in name:
+        raise InvalidInputError(f"a backend name must be a non-empty string without ':', got {name!r}")
+
+    def decorate(cls: _B) -> _B:
+        if name in _REGISTRY:
+            raise InvalidInputError(f"QP backend {name!r} is already registered")
+        if not (isinstance(cls, type) and issubclass(cls, QpBackend)):
+            raise InvalidInputError(f"{cls!r} is not a QpBackend subclass")
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return decorate
+
+
+def _osqp_options(settings: MpcSettings) -> dict[str, Any]:
+    """OSQP's settings from the MPC's (shared by the osqp backends)."""
+    options: dict[str, Any] = {
+        "verbose": False, "eps_abs": settings.eps_abs, "eps_rel": settings.eps_rel,
+        "polishing": settings.polishing, "max_iter": settings.max_iter,
+        "check_termination": settings.check_termination, "scaling": settings.osqp_scaling,
+        "rho": settings.osqp_rho, "adaptive_rho": settings.osqp_adaptive_rho,
+        "check_dualgap": settings.osqp_check_dualgap}
+    if settings.time_limit_s > 0.0:
+        options["time_limit"] = settings.time_limit_s
+    return options
+
+
+@register_backend("osqp")
 class OsqpBackend(QpBackend):
     """osqp-python with a persistent workspace."""
 
-    name = "osqp"
     supports_warm_start = True
 
-    def __init__(self, settings: MpcSettings, qp: QpData) -> None:
-        super().__init__(settings, qp)
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
+        super().__init__(settings, qp, option)
         self._solver = osqp.OSQP()
-        options = {"verbose": False, "eps_abs": settings.eps_abs, "eps_rel": settings.eps_rel,
-                   "polishing": settings.polishing, "max_iter": settings.max_iter,
-                   "warm_starting": settings.warm_start,
-                   "check_termination": settings.check_termination}
-        if settings.time_limit_s > 0.0:
-            options["time_limit"] = settings.time_limit_s
+        options = {**_osqp_options(settings), "warm_starting": settings.warm_start}
         try:
             self._solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **options)
         except (ValueError, osqp.OSQPException) as error:
@@ -145,13 +221,13 @@ class OsqpBackend(QpBackend):
         return _osqp_solution(result, iterations, solve_time)
 
 
+@register_backend("osqp-setup-every-cycle")
 class OsqpSetupEveryCycleBackend(QpBackend):
     """OSQP set up from freshly assembled matrices every cycle, without warm start.
 
     This is how several production stacks call OSQP; it is kept for comparison.
     """
 
-    name = "osqp-setup-every-cycle"
     supports_warm_start = False
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
@@ -162,10 +238,7 @@ class OsqpSetupEveryCycleBackend(QpBackend):
         p_matrix = sp.coo_matrix((p_coo.data, (p_coo.row, p_coo.col)), shape=qp.P.shape).tocsc()
         a_matrix = sp.coo_matrix((a_coo.data, (a_coo.row, a_coo.col)), shape=qp.A.shape).tocsc()
         solver = osqp.OSQP()
-        options = {"verbose": False, "eps_abs": st.eps_abs, "eps_rel": st.eps_rel,
-                   "polishing": st.polishing, "max_iter": st.max_iter, "warm_starting": False}
-        if st.time_limit_s > 0.0:
-            options["time_limit"] = st.time_limit_s
+        options = {**_osqp_options(st), "warm_starting": False}
         solver.setup(p_matrix, qp.q.copy(), a_matrix, qp.lower.copy(), qp.upper.copy(), **options)
         result = solver.solve(raise_error=False)
         info = result.info
@@ -193,14 +266,19 @@ def _casadi_sparsity(matrix: sp.csc_matrix) -> ca.Sparsity:
                        matrix.indices.tolist())
 
 
+@register_backend("casadi-osqp")
 class CasadiOsqpBackend(QpBackend):
     """CasADi's conic interface with the OSQP plugin, called through a zero-copy buffer."""
 
-    name = "casadi-osqp"
     supports_warm_start = True
 
-    def __init__(self, settings: MpcSettings, qp: QpData) -> None:
-        super().__init__(settings, qp)
+    @classmethod
+    def available(cls) -> bool:
+        """True when this CasADi build has its OSQP plugin."""
+        return bool(ca.has_conic("osqp"))
+
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
+        super().__init__(settings, qp, option)
         if not ca.has_conic("osqp"):
             raise SolverError("this CasADi build has no OSQP plugin; use backend 'osqp'")
         upper = qp.P.tocsc()
@@ -264,18 +342,24 @@ class CasadiOsqpBackend(QpBackend):
         elapsed = time.perf_counter() - start
         stats = self._buffer.stats()
         raw = str(stats.get("return_status", "unknown"))
-        status = {"solved": "solved", "solved inaccurate": "solved-inaccurate",
-                  "primal infeasible": "infeasible", "dual infeasible": "dual-infeasible",
-                  "maximum iterations reached": "max-iterations",
-                  "run time limit reached": "time-limit"}.get(raw, raw.replace(" ", "-"))
-        solved = status in ("solved", "solved-inaccurate") and bool(np.isfinite(self._x).all())
+        status = _CASADI_OSQP_STATUS.get(raw, SolverStatus.FAILED)
+        solved = status.usable and bool(np.isfinite(self._x).all())
         return QpSolution(
             x=self._x.copy() if solved else None,
             y=self._lam_a.copy() if solved else None,
-            status=status if solved or status != "solved" else "failed",
+            status=status if solved or not status.usable else SolverStatus.FAILED,
+            detail="" if status is not SolverStatus.FAILED else raw,
             iterations=int(stats.get("iter_count", -1)),
             solve_time_s=elapsed,
         )
+
+
+_CASADI_OSQP_STATUS = {
+    "solved": SolverStatus.SOLVED, "solved inaccurate": SolverStatus.SOLVED_INACCURATE,
+    "primal infeasible": SolverStatus.INFEASIBLE, "dual infeasible": SolverStatus.DUAL_INFEASIBLE,
+    "maximum iterations reached": SolverStatus.MAX_ITERATIONS,
+    "run time limit reached": SolverStatus.TIME_LIMIT,
+}
 
 
 def _qpsolvers_problem(qp: QpData) -> qpsolvers.Problem:
@@ -310,14 +394,24 @@ _TIGHT_TOLERANCES = {
 }
 
 
+@register_backend("qpsolvers")
 class QpsolversBackend(QpBackend):
-    """A solver reached through qpsolvers, for cross-checks (assembles the problem every call)."""
+    """A solver reached through qpsolvers, for cross-checks (assembles the problem every call).
 
-    name = "qpsolvers"
+    Named ``qpsolvers:<solver>``.
+    """
+
     supports_warm_start = False
+    takes_option = True
 
-    def __init__(self, settings: MpcSettings, qp: QpData, solver: str = "piqp") -> None:
-        super().__init__(settings, qp)
+    @classmethod
+    def options(cls) -> tuple[str, ...]:
+        """The solvers qpsolvers finds installed."""
+        return tuple(qpsolvers.available_solvers)
+
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = "piqp") -> None:
+        super().__init__(settings, qp, option)
+        solver = option or "piqp"
         if solver not in qpsolvers.available_solvers:
             raise InvalidInputError(
                 f"qpsolvers solver {solver!r} is not installed; available: "
@@ -342,14 +436,14 @@ def _solve_with_qpsolvers(qp: QpData, solver: str, tolerances: dict[str, float])
     try:
         solution = qpsolvers.solve_problem(problem, solver=solver, **tolerances)
     except Exception as error:  # a third-party solver may raise anything; report it as a status
-        return QpSolution(None, None, f"error: {type(error).__name__}", -1,
-                          time.perf_counter() - start)
+        return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, time.perf_counter() - start,
+                          detail=type(error).__name__)
     elapsed = time.perf_counter() - start
     found = bool(solution.found) and solution.x is not None and bool(np.isfinite(solution.x).all())
     return QpSolution(
         x=np.asarray(solution.x, float) if found else None,
         y=None,
-        status="solved" if found else "failed",
+        status=SolverStatus.SOLVED if found else SolverStatus.FAILED,
         iterations=_solution_iterations(solution),
         solve_time_s=elapsed,
     )
@@ -365,31 +459,131 @@ def exact_qp_solution(qp: QpData, solver: str = "piqp") -> QpSolution:
     return _solve_with_qpsolvers(qp, solver, _TIGHT_TOLERANCES.get(solver, {}))
 
 
-SOLVER_BACKENDS: dict[str, type[QpBackend]] = {
-    "casadi-osqp": CasadiOsqpBackend,
-    "osqp": OsqpBackend,
-    "osqp-setup-every-cycle": OsqpSetupEveryCycleBackend,
-    "qpsolvers": QpsolversBackend,
-}
-"""Backend classes by name; ``qpsolvers`` is used as ``qpsolvers:<solver>``."""
+def _row_submatrix(matrix: sp.csc_matrix, rows: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+    """The rows ``rows`` of a CSC matrix as CSC, and where its values come from in ``.data``."""
+    labelled = sp.csc_matrix((np.arange(1, matrix.nnz + 1, dtype=float), matrix.indices,
+                              matrix.indptr), shape=matrix.shape)
+    sub = labelled.tocsr()[rows].tocsc()
+    sub.sort_indices()
+    source = sub.data.astype(np.intp) - 1
+    sub.data = matrix.data[source]
+    return sub, source
+
+
+@register_backend("piqp")
+class PiqpBackend(QpBackend):
+    """PIQP (proximal interior point) with a persistent workspace, updated in place.
+
+    The constraint rows are split once, from the pattern: rows with ``l == u`` are equalities,
+    rows with a single unit entry are variable bounds (the MPC's input, state and slack limits),
+    the rest two-sided inequalities. An interior-point method does not use a warm start; its
+    iteration count barely depends on the active set, which is what bounds the cycle when the
+    active set changes (ADMM then needs hundreds of iterations).
+    """
+
+    supports_warm_start = False
+
+    @classmethod
+    def available(cls) -> bool:
+        """True when the piqp package is installed."""
+        import importlib.util
+
+        return importlib.util.find_spec("piqp") is not None
+
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
+        super().__init__(settings, qp, option)
+        try:
+            import piqp
+        except ImportError as error:  # pragma: no cover - depends on the installation
+            raise SolverError('the piqp backend needs PIQP: pip install "preemptive-planner[crosscheck]"'
+                              ) from error
+        self._piqp = piqp
+        a = qp.A.tocsr()
+        counts = np.diff(a.indptr)
+        first = a.indptr[:-1]
+        unit = np.zeros(a.shape[0], dtype=bool)
+        has = counts == 1
+        unit[has] = a.data[first[has]] == 1.0
+        equal = (qp.lower == qp.upper) & ~unit
+        general = ~equal & ~unit
+        self._equal, self._general = np.flatnonzero(equal), np.flatnonzero(general)
+        self._bound_rows = np.flatnonzero(unit)
+        self._bound_cols = a.indices[first[unit]]
+        self._a_eq, self._eq_source = _row_submatrix(qp.A, self._equal)
+        self._g, self._g_source = _row_submatrix(qp.A, self._general)
+        self._p = qp.P.copy()
+        self._solver = piqp.SparseSolver()
+        st = self._solver.settings
+        st.verbose = False
+        st.max_iter = min(settings.max_iter, 500)
+        st.compute_timings = True
+        self._solver.setup(self._p, qp.q.copy(), self._a_eq, qp.lower[self._equal].copy(),
+                           self._g, *self._general_bounds(qp), *self._variable_bounds(qp))
+        self._fresh = True
+
+    def _general_bounds(self, qp: QpData) -> tuple[np.ndarray, np.ndarray]:
+        return qp.lower[self._general].copy(), qp.upper[self._general].copy()
+
+    def _variable_bounds(self, qp: QpData) -> tuple[np.ndarray, np.ndarray]:
+        lower = np.full(self.n_variables, -np.inf)
+        upper = np.full(self.n_variables, np.inf)
+        np.maximum.at(lower, self._bound_cols, qp.lower[self._bound_rows])
+        np.minimum.at(upper, self._bound_cols, qp.upper[self._bound_rows])
+        return lower, upper
+
+    def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
+              ) -> QpSolution:
+        if self._fresh:
+            self._fresh = False
+        else:
+            self._a_eq.data[:] = qp.A.data[self._eq_source]
+            self._g.data[:] = qp.A.data[self._g_source]
+            h_l, h_u = self._general_bounds(qp)
+            x_l, x_u = self._variable_bounds(qp)
+            p_matrix = None
+            if qp.P_changed:
+                self._p.data[:] = qp.P.data
+                p_matrix = self._p
+            self._solver.update(P=p_matrix, c=qp.q, A=self._a_eq, b=qp.lower[self._equal],
+                                G=self._g, h_l=h_l, h_u=h_u, x_l=x_l, x_u=x_u)
+        status = self._solver.solve()
+        info = self._solver.result.info
+        solved = status == self._piqp.PIQP_SOLVED
+        x = np.array(self._solver.result.x) if solved else None
+        if x is not None and not np.isfinite(x).all():
+            x, solved = None, False
+        return QpSolution(
+            x=x, y=None,
+            status=SolverStatus.SOLVED if solved else (
+                SolverStatus.MAX_ITERATIONS if status == self._piqp.PIQP_MAX_ITER_REACHED
+                else SolverStatus.FAILED),
+            iterations=int(info.iter),
+            solve_time_s=float(info.run_time),
+            detail="" if solved else str(status),
+        )
 
 
 def available_backends() -> list[str]:
-    """Names of the backends that can be built here, sorted (``qpsolvers:*`` per solver)."""
-    names = ["osqp", "osqp-setup-every-cycle"]
-    if ca.has_conic("osqp"):
-        names.append("casadi-osqp")
-    names += [f"qpsolvers:{solver}" for solver in qpsolvers.available_solvers]
+    """Names of the registered backends that can be built here, sorted (``name:option`` for
+    backends that take an option)."""
+    names: list[str] = []
+    for name, cls in _REGISTRY.items():
+        if not cls.available():
+            continue
+        names += [f"{name}:{option}" for option in cls.options()] if cls.takes_option else [name]
     return sorted(names)
+
+
+def check_backend_name(name: str) -> tuple[type[QpBackend], str | None]:
+    """The backend class and option of ``name``; raises for a name that is not registered."""
+    family, _, option = str(name).partition(":")
+    cls = _REGISTRY.get(family)
+    if cls is None or cls.takes_option != bool(option):
+        raise InvalidInputError(f"unknown QP backend {name!r}; choose one of {available_backends()}")
+    return cls, option or None
 
 
 def make_backend(name: str, settings: MpcSettings, qp: QpData) -> QpBackend:
     """Build the backend called ``name`` for the sparsity pattern of ``qp``."""
-    family, _, solver = name.partition(":")
-    if family not in SOLVER_BACKENDS or (family == "qpsolvers") != bool(solver):
-        raise InvalidInputError(
-            f"unknown QP backend {name!r}; choose one of {available_backends()}"
-        )
-    if family == "qpsolvers":
-        return QpsolversBackend(settings, qp, solver)
-    return SOLVER_BACKENDS[family](settings, qp)
+    cls, option = check_backend_name(name)
+    return cls(settings, qp, option)

@@ -9,26 +9,26 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
-from constraints import Envelope, EnvelopeFlag
-from planner.mpc.backends import (
-    SOLVER_BACKENDS,
-    QpBackend,
-    QpSolution,
-    available_backends,
-    make_backend,
-)
-from planner.mpc.plan import Plan, envelope_violation
+from constraints import Envelope, repair_envelope
+from planner.mpc.backends import QpBackend, QpSolution, check_backend_name, make_backend
+from planner.mpc.plan import Plan, SolverStatus, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
-from vehicle import KinematicBicycle, VehicleParams
+from vehicle import FrenetState, Input, KinematicBicycle, VehicleParams
 
-__all__ = ["MpcController", "limited_rollout", "repair_envelope"]
+__all__ = ["MpcController", "checked_envelope", "limited_rollout"]
 
 Curvature = float | Callable[[np.ndarray], np.ndarray]
 
-# OSQP's "solved inaccurate" met its tolerances scaled by 10 (it reached the iteration limit
-# on a degenerate problem such as a zero-width corridor): the plan is used, its status says so.
-_USABLE = frozenset({"solved", "solved-inaccurate"})
+_S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
+                            FrenetState.SPEED, FrenetState.STEER)
+
+# How far the measured state may be from the previous plan's prediction for that plan to be a
+# trusted linearisation point and warm start (s, d, heading error, speed, steer). Beyond it the
+# plan came from a state that was wrong (a glitch, a reset of the localisation) or the car did
+# something else; the next cycle then starts cold from the measured state at once, instead of
+# failing for a horizon's worth of cycles around a trajectory that no longer exists.
+_TRUST_RADIUS = np.array([10.0, 1.0, 0.35, 3.0, 0.15])
 
 
 def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarray, dt_s: float,
@@ -43,38 +43,28 @@ def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarr
     states[0] = state
     x = np.asarray(state, float).copy()
     for k, u in enumerate(inputs):
-        accel = max(float(u[0]), -x[3] / dt_s) if x[3] > 0.0 else max(float(u[0]), 0.0)
-        rate = min(max(float(u[1]), (-p.max_steer_rad - x[4]) / dt_s), (p.max_steer_rad - x[4]) / dt_s)
+        speed, steer = x[_V], x[_STEER]
+        accel = float(u[Input.ACCEL])
+        accel = max(accel, -speed / dt_s) if speed > 0.0 else max(accel, 0.0)
+        rate = min(max(float(u[Input.STEER_RATE]), (-p.max_steer_rad - steer) / dt_s),
+                   (p.max_steer_rad - steer) / dt_s)
         x = model.integrate(x, np.array([accel, rate]), dt_s, curvature)
-        x[3] = max(x[3], 0.0)
+        x[_V] = max(x[_V], 0.0)
         states[k + 1] = x
     return states
 
 
-def repair_envelope(envelope: Envelope) -> Envelope:
-    """Check an envelope before it reaches a solver; repair crossed bounds, reject NaN.
+def checked_envelope(envelope: Envelope) -> Envelope:
+    """An envelope fit for a solver: crossed bounds repaired by the project's one rule.
 
-    Where a lateral lower bound exceeds the upper one, both become their mean (a zero-width
-    corridor the soft constraints then violate least); where the speed band is crossed, both
-    become the upper (slower) bound. Repaired envelopes carry :attr:`EnvelopeFlag.REPAIRED`.
+    The rule is :func:`constraints.repair_envelope` (the aggregator's: a crossed lateral pair
+    becomes the corridor between the two conflicting bounds, a crossed speed band drops to its
+    upper bound); repaired envelopes carry :attr:`~constraints.EnvelopeFlag.REPAIRED`. An
+    :class:`~constraints.Envelope` never holds NaN (it refuses them when built).
     """
     if not isinstance(envelope, Envelope):
         raise InvalidInputError(f"envelope must be a constraints.Envelope, got {type(envelope).__name__}")
-    for name in ("lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
-        if np.isnan(getattr(envelope, name)).any():
-            raise InvalidInputError(f"envelope {name} contains NaN; bounds must be numbers or +/-inf")
-    if envelope.is_valid():
-        return envelope
-    lo, hi = envelope.lateral_lower_m.copy(), envelope.lateral_upper_m.copy()
-    crossed = lo > hi
-    middle = 0.5 * (lo[crossed] + hi[crossed])
-    lo[crossed] = hi[crossed] = middle
-    vlo, vhi = envelope.speed_lower_mps.copy(), envelope.speed_upper_mps.copy()
-    slow = vlo > vhi
-    vlo[slow] = vhi[slow]
-    return Envelope(s_m=envelope.s_m, lateral_lower_m=lo, lateral_upper_m=hi, speed_lower_mps=vlo,
-                    speed_upper_mps=vhi, source=envelope.source,
-                    flags=envelope.flags | {EnvelopeFlag.REPAIRED})
+    return repair_envelope(envelope)
 
 
 class MpcController:
@@ -100,7 +90,7 @@ class MpcController:
     >>> mpc = MpcController(VehicleParams(), MpcSettings(horizon_steps=20, jit=False))
     >>> plan = mpc.solve(np.array([0.0, 0.0, 0.0, 10.0, 0.0]), Envelope.unbounded(0.0, 300.0),
     ...                  0.0, speed_ref_mps=10.0)
-    >>> plan.status, plan.states.shape
+    >>> str(plan.status), plan.states.shape
     ('solved', (21, 5))
     """
 
@@ -113,11 +103,7 @@ class MpcController:
         self._backend: QpBackend | None = None
         self._backend_name = self.settings.backend
         # Fail early on an unknown backend name, before the first closed-loop cycle.
-        family = self._backend_name.partition(":")[0]
-        if family not in SOLVER_BACKENDS:
-            raise InvalidInputError(
-                f"unknown QP backend {self._backend_name!r}; choose one of {available_backends()}"
-            )
+        check_backend_name(self._backend_name)
         self.reset()
 
     def reset(self) -> None:
@@ -131,6 +117,11 @@ class MpcController:
     def backend_name(self) -> str:
         """Name of the QP backend in use."""
         return self._backend_name
+
+    @property
+    def previous_plan(self) -> Plan | None:
+        """The plan of the last cycle (None after :meth:`reset`); read-only."""
+        return self._plan
 
     # The cycle -----------------------------------------------------------------------------
     def solve(
@@ -175,10 +166,11 @@ class MpcController:
                 )
         if not callable(curvature):
             curvature = float(curvature)
-        envelope = repair_envelope(envelope)
-        x_lin, u_lin = self._linearization_point(state, curvature)
+        envelope = checked_envelope(envelope)
+        trusted = self._trusted(state)
+        x_lin, u_lin = self._linearization_point(state, curvature, trusted)
         previous_input = self._plan.inputs[0] if self._plan is not None else np.zeros(NU)
-        z_warm, y_warm = self._warm_start(state, x_lin, u_lin)
+        z_warm, y_warm = self._warm_start(state, x_lin, u_lin) if trusted else (None, None)
 
         iterations, solve_time = 0, 0.0
         solution: QpSolution | None = None
@@ -191,14 +183,16 @@ class MpcController:
             # -1 (not reported by the backend) stays -1
             iterations = -1 if solution.iterations < 0 or iterations < 0 else iterations + solution.iterations
             solve_time += solution.solve_time_s
-            if solution.status not in _USABLE or solution.x is None:
+            if not solution.status.usable or solution.x is None:
                 break
             x_lin = self.qp.unshift_states(solution.x, state[0])
             u_lin = self.layout.inputs(solution.x).copy()
             z_warm, y_warm = solution.x, solution.y
-        if solution is None or solution.status not in _USABLE or solution.x is None:
-            status = solution.status if solution is not None else "unsolved"
-            return self._fallback(state, envelope, curvature, status, iterations, solve_time, start)
+        if solution is None or not solution.status.usable or solution.x is None:
+            if solution is None:
+                solution = QpSolution(None, None, SolverStatus.UNSOLVED, -1, 0.0)
+            return self._fallback(state, envelope, curvature, solution, iterations, solve_time,
+                                  start)
 
         z = solution.x
         slack = np.concatenate([[0.0], np.maximum(self.layout.lateral_slack(z), 0.0)])
@@ -222,23 +216,36 @@ class MpcController:
         if not (np.isfinite(qp.q).all() and np.isfinite(qp.A.data).all()
                 and np.isfinite(qp.P.data).all() and not np.isnan(qp.lower).any()
                 and not np.isnan(qp.upper).any()):
-            return QpSolution(None, None, "invalid-qp-data", -1, 0.0)
+            return QpSolution(None, None, SolverStatus.INVALID_QP_DATA, -1, 0.0)
         try:
             return backend.solve(qp, z_warm, y_warm)
         except (ValueError, RuntimeError, ArithmeticError) as error:
-            return QpSolution(None, None, f"solver-error: {type(error).__name__}", -1, 0.0)
+            return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, 0.0,
+                              detail=type(error).__name__)
 
-    def _linearization_point(self, state: np.ndarray, curvature: Curvature
+    def _trusted(self, state: np.ndarray) -> bool:
+        """Whether the previous plan may serve as linearisation point and warm start now.
+
+        Not after a fallback (its trajectory is a rollout, not an optimum, and may come from a
+        bad state), nor when the measured state is far from what the plan predicted for now.
+        """
+        plan = self._plan
+        if plan is None or plan.fallback:
+            return False
+        gap = np.abs(plan.states[1] - state)
+        return bool(np.all(gap <= _TRUST_RADIUS))
+
+    def _linearization_point(self, state: np.ndarray, curvature: Curvature, trusted: bool
                              ) -> tuple[np.ndarray, np.ndarray]:
-        """The previous plan shifted by one step, or a coasting rollout without one."""
+        """The previous plan shifted by one step, or a coasting rollout without a trusted one."""
         n, dt = self.layout.N, self.settings.dt_s
-        if self._plan is None:
+        if self._plan is None or not trusted:
             u_lin = np.zeros((n, NU))
             return limited_rollout(self.qp.model, state, u_lin, self.settings.dt_s, curvature), u_lin
         x_lin = np.empty((n + 1, NX))
         x_lin[:n] = self._plan.states[1:]
         x_lin[n] = self._plan.states[n]
-        x_lin[n, 0] += dt * max(x_lin[n, 3], 0.0) * np.cos(x_lin[n, 2])
+        x_lin[n, _S] += dt * max(x_lin[n, _V], 0.0) * np.cos(x_lin[n, _PSI])
         x_lin[0] = state
         u_lin = np.empty((n, NU))
         u_lin[:-1] = self._plan.inputs[1:]
@@ -253,7 +260,7 @@ class MpcController:
         z = np.zeros(lay.n_variables)
         xs = lay.states(z)
         xs[:] = x_lin
-        xs[:, 0] -= state[0]
+        xs[:, _S] -= state[_S]
         lay.inputs(z)[:] = u_lin
         lay.lateral_slack(z)[:-1] = self._plan.slack[2:]
         lay.speed_slack(z)[:-1] = self._plan.speed_slack[2:]
@@ -265,7 +272,7 @@ class MpcController:
         the steering wheel returned towards straight, shape (N, 2)."""
         p, dt, n = self.params, self.settings.dt_s, self.layout.N
         inputs = np.zeros((n, NU))
-        speed, steer = float(state[3]), float(state[4])
+        speed, steer = float(state[_V]), float(state[_STEER])
         for k in range(n):
             accel = -min(p.max_decel_mps2, max(speed, 0.0) / dt)
             rate = float(np.clip(-steer / dt, -p.max_steer_rate_radps, p.max_steer_rate_radps))
@@ -274,8 +281,8 @@ class MpcController:
             steer += rate * dt
         return inputs
 
-    def _fallback(self, state: np.ndarray, envelope: Envelope, curvature: Curvature, status: str,
-                  iterations: int, solve_time: float, start: float) -> Plan:
+    def _fallback(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
+                  solution: QpSolution, iterations: int, solve_time: float, start: float) -> Plan:
         n = self.layout.N
         self._fallback_age += 1
         if self._plan is not None and self._fallback_age < n:
@@ -287,9 +294,10 @@ class MpcController:
         states = limited_rollout(self.qp.model, state, inputs, self.settings.dt_s, curvature)
         lateral, speed = envelope_violation(states, envelope, self.params)
         plan = Plan(states=states, inputs=inputs, envelope=envelope, slack=lateral,
-                    speed_slack=speed, status=status, iterations=iterations,
+                    speed_slack=speed, status=solution.status, iterations=iterations,
                     solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
-                    backend=self._backend_name, fallback=True)
-        # The next cycle linearises around this plan; the solver's duals no longer fit it.
+                    backend=self._backend_name, fallback=True, detail=solution.detail)
+        # Kept to continue the fallback if the next solve fails too; the next solve itself starts
+        # cold (see _trusted), and the solver's duals no longer fit anything.
         self._plan, self._dual = plan, None
         return plan

@@ -16,8 +16,8 @@ import numpy as np
 
 from common.validation import require_finite_array
 from constraints import Envelope
-from planner.mpc.controller import limited_rollout, repair_envelope
-from planner.mpc.plan import Plan, envelope_violation
+from planner.mpc.controller import checked_envelope, limited_rollout
+from planner.mpc.plan import Plan, SolverStatus, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, shift_blocks
 from planner.mpc.settings import MpcSettings
 from vehicle import VehicleParams
@@ -25,6 +25,14 @@ from vehicle import VehicleParams
 __all__ = ["NonlinearMpc"]
 
 Curvature = float | Callable[[np.ndarray], np.ndarray]
+
+_IPOPT_STATUS = {
+    "Maximum_Iterations_Exceeded": SolverStatus.MAX_ITERATIONS,
+    "Maximum_CpuTime_Exceeded": SolverStatus.TIME_LIMIT,
+    "Maximum_WallTime_Exceeded": SolverStatus.TIME_LIMIT,
+    "Infeasible_Problem_Detected": SolverStatus.INFEASIBLE,
+    "Solved_To_Acceptable_Level": SolverStatus.SOLVED_INACCURATE,
+}
 
 
 class NonlinearMpc:
@@ -120,7 +128,7 @@ class NonlinearMpc:
         """Plan from ``state``; see :meth:`planner.MpcController.solve`."""
         start = time.perf_counter()
         state = require_finite_array("state", state, (NX,)).astype(float, copy=True)
-        envelope = repair_envelope(envelope)
+        envelope = checked_envelope(envelope)
         n, dt = self.N, self.settings.dt_s
         if self._plan is None:
             u_lin = np.zeros((n, NU))
@@ -154,14 +162,16 @@ class NonlinearMpc:
         result = self._solver(**args)
         solve_time = time.perf_counter() - t_solve
         stats = self._solver.stats()
-        status = "solved" if stats.get("success", False) else str(stats.get("return_status"))
+        solved = bool(stats.get("success", False))
+        raw = str(stats.get("return_status"))
+        status = SolverStatus.SOLVED if solved else _IPOPT_STATUS.get(raw, SolverStatus.FAILED)
         z = np.asarray(result["x"]).ravel()
         states = z[:NX * (n + 1)].reshape(n + 1, NX).copy()
         states[:, 0] += state[0]
         inputs = z[NX * (n + 1):NX * (n + 1) + NU * n].reshape(n, NU).copy()
         slack = np.concatenate([[0.0], z[-2 * n:-n]])
         speed_slack = np.concatenate([[0.0], z[-n:]])
-        fallback = status != "solved" or not np.isfinite(z).all()
+        fallback = not status.usable or not np.isfinite(z).all()
         if fallback:
             states = limited_rollout(self.helper.model, state, inputs, dt, curvature)
             slack, speed_slack = envelope_violation(states, envelope, self.params)
@@ -169,7 +179,7 @@ class NonlinearMpc:
                     speed_slack=speed_slack, status=status,
                     iterations=int(stats.get("iter_count", -1)), solve_time_s=solve_time,
                     total_time_s=time.perf_counter() - start, backend="casadi-ipopt-nmpc",
-                    fallback=fallback)
+                    fallback=fallback, detail="" if solved else raw)
         self._plan = plan
         # Shift the primal and dual solution for the next warm start.
         lam_g = np.asarray(result["lam_g"]).ravel()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -10,7 +11,47 @@ from constraints import Envelope
 from planner.mpc.qp import corridor_over_body
 from vehicle import VehicleParams
 
-__all__ = ["Plan", "body_lateral_extent", "envelope_violation"]
+__all__ = ["Plan", "SolverStatus", "body_lateral_extent", "envelope_violation"]
+
+
+class SolverStatus(StrEnum):
+    """How a QP solve (and so a plan) ended; one vocabulary for every backend and the NMPC.
+
+    A ``str`` enum: it compares equal to, formats as and logs as its value (``"solved"``...).
+    """
+
+    SOLVED = "solved"
+    """Converged to the requested tolerances."""
+    SOLVED_INACCURATE = "solved-inaccurate"
+    """OSQP met its tolerances scaled by 10 (a degenerate problem such as a zero-width corridor);
+    the plan is used and says so."""
+    INFEASIBLE = "infeasible"
+    """The solver found the QP primal infeasible."""
+    DUAL_INFEASIBLE = "dual-infeasible"
+    """The solver found the QP dual infeasible (unbounded)."""
+    MAX_ITERATIONS = "max-iterations"
+    """The iteration limit was reached."""
+    TIME_LIMIT = "time-limit"
+    """The per-solve time limit was reached."""
+    NON_CONVEX = "non-convex"
+    """The solver found the Hessian not positive semidefinite."""
+    INTERRUPTED = "interrupted"
+    """The solve was interrupted."""
+    UNSOLVED = "unsolved"
+    """No solve ran, or the solver reported nothing usable."""
+    FAILED = "failed"
+    """The solver reported success but returned no finite solution, or reported a failure
+    without a more specific reason."""
+    INVALID_QP_DATA = "invalid-qp-data"
+    """The QP had non-finite data (from the curvature function or a state the model cannot
+    handle); it was not handed to the solver."""
+    SOLVER_ERROR = "solver-error"
+    """The solver raised an exception (its type is in the result's ``detail``)."""
+
+    @property
+    def usable(self) -> bool:
+        """True when the solution may be used as a plan (solved, or solved inaccurately)."""
+        return self in (SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE)
 
 
 @dataclass(frozen=True)
@@ -28,9 +69,9 @@ class Plan:
     (0 at knot 0, which is the measured state). For a fallback plan, the measured violation."""
     speed_slack: np.ndarray
     """Speed-band slack per knot, shape (N+1,) [m/s]."""
-    status: str
-    """``solved`` or ``solved-inaccurate`` (OSQP met 10x looser tolerances; the plan is used), or
-    why the QP failed (``infeasible``, ``max-iterations``, ``time-limit``...; then ``fallback``)."""
+    status: SolverStatus
+    """:attr:`SolverStatus.SOLVED` or ``SOLVED_INACCURATE`` (the plan is used), or why the QP
+    failed (``INFEASIBLE``, ``MAX_ITERATIONS``, ``TIME_LIMIT``...; then ``fallback``)."""
     iterations: int
     """QP solver iterations summed over the cycle's SQP iterations (-1 if not reported)."""
     solve_time_s: float
@@ -41,8 +82,11 @@ class Plan:
     """Name of the QP backend."""
     fallback: bool
     """True when the QP failed and this is the previous plan shifted or a braking profile."""
+    detail: str = ""
+    """More about a failure (the exception type of a :attr:`SolverStatus.SOLVER_ERROR`)."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "status", SolverStatus(self.status))
         for name in ("states", "inputs", "slack", "speed_slack"):
             value = np.array(getattr(self, name), dtype=float, copy=True)
             value.setflags(write=False)

@@ -29,8 +29,9 @@ class MpcSettings:
     dt_s: float = 0.1
     """Prediction step [s]."""
     backend: str = "osqp"
-    """QP backend: a key of :data:`planner.SOLVER_BACKENDS` (``osqp``, ``casadi-osqp``) or
-    ``qpsolvers:<solver>`` (e.g. ``qpsolvers:piqp``)."""
+    """QP backend: a name registered in :data:`planner.mpc.BACKENDS` (``osqp``, ``piqp``,
+    ``casadi-osqp``...) or ``qpsolvers:<solver>`` (e.g. ``qpsolvers:clarabel``); see
+    :func:`planner.available_backends`."""
     sqp_iterations: int = 1
     """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
     solution."""
@@ -85,6 +86,14 @@ class MpcSettings:
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
     """Wall-clock limit per QP solve [s]; 0 means none."""
+    osqp_scaling: int = 10
+    """OSQP's Ruiz equilibration iterations (0 switches scaling off)."""
+    osqp_rho: float = 0.1
+    """OSQP's initial ADMM step size rho."""
+    osqp_adaptive_rho: bool = True
+    """Let OSQP adapt rho (each change refactorises the KKT matrix)."""
+    osqp_check_dualgap: bool = True
+    """Let OSQP 1.x also require a small duality gap before it stops."""
     jit: bool = True
     """Compile the fused linearisation function to C (needs a C compiler; falls back to the
     CasADi virtual machine if compiling fails)."""
@@ -127,6 +136,13 @@ class MpcSettings:
                 f"check_termination must be an integer in [1, 1000], got {self.check_termination!r}"
             )
         require_range("time_limit_s", self.time_limit_s, 0.0, 60.0, low_inclusive=True, unit="s")
+        if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
+            raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
+        require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)
+        for name in ("osqp_adaptive_rho", "osqp_check_dualgap", "polishing", "warm_start",
+                     "terminal_lqr", "use_emergency_braking", "jit"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidInputError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
     @property
     def horizon_s(self) -> float:

@@ -62,11 +62,12 @@ def test_spread_grows_with_k(trained):
     assert widths[0] < widths[1] < widths[2]
 
 
-def test_body_corridor_is_widened_by_the_demonstration_half_width(trained):
+def test_reference_corridor_is_widened_by_the_demonstration_half_width(trained):
     model = trained["van-near-uni"]
     hazard = Hazard(s_m=100.0, d_m=-2.55)
     env = EnvelopeGenerator(
-        trained, GeneratorSettings(k_sigma=0.0, start_blend_time_s=0.0, min_start_blend_m=0.0)
+        trained, GeneratorSettings(k_sigma=0.0, start_blend_time_s=0.0, min_start_blend_m=0.0,
+                                   body_corridor=False)
     ).generate(60.0, 0.0, 0.0, 10.0, [hazard])
     active = np.isfinite(env.lateral_lower_m)
     width = env.lateral_upper_m[active] - env.lateral_lower_m[active]
@@ -176,7 +177,8 @@ def test_joined_spline_passes_through_each_hazards_keyframes_on_its_side_of_the_
     before = first_keys[first_keys < handed.s_m]
     after = second_keys[second_keys >= handed.s_m]
     s = np.concatenate([before, after])
-    _, d_mu, _, v_mu, _, _ = generator._combined(s, hazards, choices)
+    _, profile, _ = generator._combined(s, hazards, choices)
+    d_mu, _, v_mu, _ = profile(s)
     expected_d = (
         np.concatenate(
             [model.lateral_mean_m[first_keys < handed.s_m], model.lateral_mean_m[second_keys >= handed.s_m]]
@@ -186,5 +188,168 @@ def test_joined_spline_passes_through_each_hazards_keyframes_on_its_side_of_the_
     expected_v = np.concatenate(
         [model.speed_mean_mps[first_keys < handed.s_m], model.speed_mean_mps[second_keys >= handed.s_m]]
     )
-    np.testing.assert_allclose(d_mu, expected_d, atol=1e-9)
-    np.testing.assert_allclose(v_mu, expected_v, atol=1e-9)
+    # Inside the active stretch (from the first D_thresh point; before it the curve is held),
+    # to the resolution of the models' own tabulated curves.
+    inside = s >= 100.0 - model.d_thresh_m
+    np.testing.assert_allclose(d_mu[inside], expected_d[inside], atol=1e-4)
+    np.testing.assert_allclose(v_mu[inside], expected_v[inside], atol=1e-4)
+
+
+# Body corridor, multi-hazard join, narrow corridors, relevance -------------------------------
+
+NO_BLEND = {"start_blend_time_s": 0.0, "min_start_blend_m": 0.0}
+
+
+def _mean_path_body_points(generator, hazard, road_type, s_from, s_to):
+    """Points of the body outline of a car whose rear axle follows the hazard's mean path.
+
+    An independent reference for the body corridor: the rectangle is placed exactly (heading
+    from a finite difference of the mean path) at every 5 cm of the path and its outline
+    sampled every 5 cm, in road coordinates (s, d) of a straight road.
+    """
+    choice = generator.choose_model(hazard, road_type)
+    st = generator.settings
+    model = choice.model
+    low, high = -model.d_thresh_m, model.keyframe_y_m[-1]
+
+    def mean(s):
+        x_mu, _, _, _ = model.evaluate(np.clip(s - hazard.s_m, low, high))
+        return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
+
+    s_ref = np.arange(s_from, s_to, 0.05)
+    slope = (mean(s_ref + 1e-4) - mean(s_ref - 1e-4)) / 2e-4
+    psi = np.arctan(slope)
+    w = model.demo_half_width_m
+    lon = np.concatenate([np.linspace(-st.rear_overhang_m, st.body_front_m, 95),
+                          np.full(39, st.body_front_m), np.full(39, -st.rear_overhang_m)])
+    lat = np.concatenate([np.full(95, w), np.linspace(-w, w, 39), np.linspace(-w, w, 39)])
+    lon, lat = np.concatenate([lon, lon[:95]]), np.concatenate([lat, -lat[:95]])
+    sigma = s_ref[:, None] + lon * np.cos(psi)[:, None] - lat * np.sin(psi)[:, None]
+    d = mean(s_ref)[:, None] + lon * np.sin(psi)[:, None] + lat * np.cos(psi)[:, None]
+    return sigma.ravel(), d.ravel()
+
+
+@pytest.mark.parametrize(
+    ("hazard", "road_type"),
+    [
+        (Hazard(s_m=100.0, d_m=-2.55), "uni"),
+        (Hazard(s_m=100.0, d_m=-3.3, length_m=9.0, width_m=2.5), "bi"),
+        (Hazard(s_m=100.0, d_m=2.55, side="left"), "uni"),
+    ],
+)
+def test_body_of_a_car_on_the_mean_path_fits_the_learned_corridor(trained, hazard, road_type):
+    generator = EnvelopeGenerator(trained, GeneratorSettings(k_sigma=0.0, lane_width_m=3.5,
+                                                             n_lanes=4, **NO_BLEND))
+    ego_s = 40.0
+    env = generator.generate(ego_s, 0.0, 0.0, 12.0, [hazard], road_type,
+                             horizon_m=120.0)
+    active = np.isfinite(env.lateral_lower_m)
+    s_from, s_to = env.s_m[active][0], env.s_m[active][-1]
+    sigma, d = _mean_path_body_points(generator, hazard, road_type, s_from, s_to)
+    inside = (sigma >= s_from) & (sigma <= s_to)
+    lo, hi, _, _ = env.at(sigma[inside])
+    # The road's edges clip the corridor on purpose (-1.75 and 12.25 m here); elsewhere the
+    # body of the mean-path car is inside.
+    # The generator samples the mean path every path_step_m (0.25 m), which leaves millimetres.
+    right = lo > -1.75 + 1e-9
+    left = hi < 12.25 - 1e-9
+    assert right.mean() + left.mean() > 0.9
+    assert (d[inside][right] >= lo[right] - 3e-3).all()
+    assert (d[inside][left] <= hi[left] + 3e-3).all()
+    old = EnvelopeGenerator(trained, GeneratorSettings(k_sigma=0.0, lane_width_m=3.5, n_lanes=4,
+                                                       body_corridor=False, **NO_BLEND))
+    before = old.generate(ego_s, 0.0, 0.0, 12.0, [hazard], road_type, horizon_m=120.0)
+    lo_old, hi_old, _, _ = before.at(sigma[inside])
+    # ... which the old corridor (reference corridor +/- half width) does not hold.
+    assert max((lo_old - d[inside])[right].max(initial=0.0),
+               (d[inside] - hi_old)[left].max(initial=0.0)) > 0.02
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hazard=hazard_strategy, heading=st.floats(-0.4, 0.4), k=st.floats(0.0, 2.0))
+def test_body_corridor_contains_the_reference_corridor_widened_by_the_half_width(
+        trained, hazard, heading, k):
+    body = EnvelopeGenerator(trained, GeneratorSettings(k_sigma=k, n_lanes=4))
+    old = EnvelopeGenerator(trained, GeneratorSettings(k_sigma=k, n_lanes=4, body_corridor=False))
+    new_env = body.generate(hazard.s_m - 30.0, 0.0, heading, 10.0, [hazard])
+    old_env = old.generate(hazard.s_m - 30.0, 0.0, heading, 10.0, [hazard])
+    assert new_env.is_valid()
+    np.testing.assert_array_equal(np.isfinite(new_env.lateral_lower_m),
+                                  np.isfinite(old_env.lateral_lower_m))
+    finite = np.isfinite(old_env.lateral_lower_m)
+    assert (new_env.lateral_lower_m[finite] <= old_env.lateral_lower_m[finite] + 1e-9).all()
+    assert (new_env.lateral_upper_m[finite] >= old_env.lateral_upper_m[finite] - 1e-9).all()
+
+
+def test_joined_behaviour_does_not_overshoot_towards_the_hazards():
+    """Truck at 100 m, van at 120 m, straight one-way road (the shipped models).
+
+    The natural cubic spline through the joined key-frames gave a lower bound of -0.30 m at
+    111 m where the van alone gives -0.02 m; on the van's side of the hand-over the joined
+    bound is the van's own, and across the bridge it stays between the two behaviours.
+    """
+    from constraints import default_models
+    from scenarios import ReferencePath, Road
+
+    road = Road(ReferencePath.straight(400.0), n_lanes=2, traffic="uni")
+    truck, van = Hazard.parked(road, 100.0, "truck", "near"), Hazard.parked(road, 120.0, "van", "near")
+    generator = EnvelopeGenerator(default_models(), GeneratorSettings(body_corridor=False, **NO_BLEND))
+    kwargs = {"road": road, "horizon_m": 80.0}
+    joined = generator.generate(70.0, 0.0, 0.0, 10.0, [truck, van], "uni", **kwargs)
+    alone_van = generator.generate(70.0, 0.0, 0.0, 10.0, [van], "uni", **kwargs)
+    alone_truck = generator.generate(70.0, 0.0, 0.0, 10.0, [truck], "uni", **kwargs)
+    s = np.arange(108.0, 130.0, 0.25)
+    np.testing.assert_allclose(joined.at(s)[0], alone_van.at(s)[0], atol=0.02)
+    assert joined.at(111.0)[0][0] >= alone_van.at(111.0)[0][0] - 0.02
+    bridge = np.arange(101.0, 108.0, 0.25)
+    floor = np.minimum(alone_van.at(bridge)[0], alone_truck.at(bridge)[0])
+    assert (joined.at(bridge)[0] >= floor - 0.02).all()
+
+
+def test_corridor_narrower_than_the_car_is_flagged():
+    from constraints import default_models
+    from scenarios import ReferencePath, Road
+
+    generator = EnvelopeGenerator(default_models())
+    one_lane = Road(ReferencePath.straight(300.0), n_lanes=1, traffic="uni")
+    two_lanes = Road(ReferencePath.straight(300.0), n_lanes=2, traffic="uni")
+    narrow = generator.generate(80.0, 0.0, 0.0, 10.0, [Hazard.parked(one_lane, 100.0, "van", "near")],
+                                "uni", road=one_lane)
+    assert EnvelopeFlag.NARROWER_THAN_CAR in narrow.flags
+    wide = generator.generate(80.0, 0.0, 0.0, 10.0, [Hazard.parked(two_lanes, 100.0, "van", "near")],
+                              "uni", road=two_lanes)
+    assert EnvelopeFlag.NARROWER_THAN_CAR not in wide.flags
+
+
+@pytest.mark.parametrize(
+    ("d_m", "width_m", "side", "relevant"),
+    [
+        (-2.55, 2.0, "right", True),    # near, on the curb next to the lane
+        (-3.9, 2.0, "right", False),    # its flank 1.2 m beyond the lane edge
+        (4.25, 2.0, "left", False),     # at the left curb of a two-lane one-way street
+        (2.55, 2.0, "left", True),      # just left of the ego lane
+    ],
+)
+def test_relevance_rule(d_m, width_m, side, relevant):
+    from constraints import relevant_hazards
+
+    hazard = Hazard(s_m=100.0, d_m=d_m, width_m=width_m, side=side)
+    assert (relevant_hazards([hazard], 3.5, 1.0) == (hazard,)) is relevant
+
+
+def test_van_at_the_left_curb_does_not_pull_a_direct_generate_or_aggregate(trained):
+    from constraints import ConstraintContext, standard_aggregator
+    from scenarios import ReferencePath, Road
+
+    road = Road(ReferencePath.straight(300.0), n_lanes=2, traffic="uni")
+    van = Hazard(s_m=100.0, d_m=road.left_edge_d_m - 1.0, side="left")
+    generator = EnvelopeGenerator(trained)
+    env = generator.generate(80.0, 0.0, 0.0, 10.0, [van], "uni", road=road)
+    assert np.isinf(env.lateral_lower_m).all() and np.isinf(env.lateral_upper_m).all()
+    aggregator = standard_aggregator(generator=generator)
+    context = ConstraintContext(80.0, 0.0, 0.0, 10.0, hazards=(van,), road=road)
+    empty = ConstraintContext(80.0, 0.0, 0.0, 10.0, road=road)
+    with_van, without = aggregator.aggregate(context), aggregator.aggregate(empty)
+    s = np.linspace(80.0, 110.0, 31)
+    np.testing.assert_array_equal(with_van.at(s)[0], without.at(s)[0])
+    np.testing.assert_array_equal(with_van.at(s)[1], without.at(s)[1])

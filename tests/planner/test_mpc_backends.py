@@ -8,8 +8,7 @@ import pytest
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
 from planner import MpcController, MpcSettings, available_backends
-from planner.mpc import SOLVER_BACKENDS
-from planner.mpc import QpData, exact_qp_solution, make_backend
+from planner.mpc import BACKENDS, QpData, exact_qp_solution, make_backend
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
@@ -70,7 +69,7 @@ def _closed_loop_effort(backend: str, warm: bool) -> tuple[list[int], list[float
 
 
 @pytest.mark.parametrize("backend", [name for name in available_backends()
-                                     if SOLVER_BACKENDS[name.partition(":")[0]].supports_warm_start])
+                                     if BACKENDS[name.partition(":")[0]].supports_warm_start])
 def test_warm_start_lowers_the_iteration_count(backend: str) -> None:
     warm_iterations, warm_times = _closed_loop_effort(backend, warm=True)
     cold_iterations, cold_times = _closed_loop_effort(backend, warm=False)
