@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ from benchmarks.metrics import episode_metrics, format_summary_table, summarize_
 from benchmarks.policies import POLICIES, make_policy
 from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep
 from common import InvalidInputError
+from constraints import LEARNED_HAZARDS
 from scenarios import OOTD_FAMILIES, STUDY_SCENARIO_NAMES, family_scenario
 
 __all__ = [
@@ -236,10 +237,10 @@ def _choose_gif_episode(records_path: Path, wanted: set[str]) -> EpisodeSpec | N
 
 @dataclass(frozen=True)
 class CycleTiming:
-    """Planner cycle times of one policy, measured in a single process."""
+    """Planner cycle times of one policy (and MPC variant), measured in a single process."""
 
     policy: str
-    """Policy name."""
+    """Policy name, with the MPC variant's label in brackets when one was given."""
     cycles: int
     """Cycles measured."""
     median_ms: float
@@ -250,42 +251,173 @@ class CycleTiming:
     """Largest [ms]."""
     stage_median_ms: dict[str, float]
     """Median per stage: ``perception``, ``generators`` (with aggregation), ``mpc`` [ms]."""
+    solver_median_ms: float = float("nan")
+    """Median time of the QP solver itself per cycle (handing over the values and solving) [ms]."""
+    overhead: float = float("nan")
+    """Median cycle / median solver time: how much of the cycle is not the solver's."""
+    mpc_outside_solver_share: float = float("nan")
+    """Median share of the MPC step (``mpc`` stage) spent outside the solver's update and solve."""
+    iterations_p99: float = float("nan")
+    """99th percentile of the QP iterations per cycle."""
+    qps_over_1000_iterations: int = 0
+    """Cycles whose QPs took 1,000 iterations or more."""
+    fallbacks: int = 0
+    """Cycles that returned the fallback plan."""
+    handovers: int = 0
+    """Cycles whose QP was handed from OSQP to PIQP (``osqp-piqp`` backend)."""
+    episodes: int = 0
+    """Episodes run."""
+    emergency_episodes: int = 0
+    """Episodes in which the emergency generator applied (a pedestrian stepped out)."""
+    body_outside_median_cm: float = float("nan")
+    """Median over the episodes without an emergency of the largest distance by which the body
+    (next sampled state) left the envelope the MPC was given [cm]."""
+    body_outside_p99_cm: float = float("nan")
+    """99th percentile of the same [cm]."""
+    learned_outside_median_cm: float = float("nan")
+    """As :attr:`body_outside_median_cm`, against the learned envelope alone [cm] (NaN without one)."""
+    learned_outside_p99_cm: float = float("nan")
+    """99th percentile of the same [cm]."""
+    min_clearance_cm: float = float("nan")
+    """Smallest body-to-hazard distance over the episodes without an emergency [cm]."""
+    min_clearance_all_cm: float = float("nan")
+    """Smallest body-to-hazard distance over all episodes [cm]."""
+
+
+def _episode_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
+    """Per-episode figures of a planner episode run with ``keep_details``."""
+    import shapely
+
+    from planner.mpc import envelope_violation
+    from scenarios import World, ego_footprint
+
+    steps = log.extra["steps"]
+    emergency = any(r.envelopes.get("emergency") is not None for r in steps)
+    aggregate, learned = [0.0], [np.nan]
+    for k, r in enumerate(steps[:-1] if len(steps) == len(log.ego_frenet) else steps):
+        if k + 1 >= len(log.ego_frenet):
+            break
+        after = log.ego_frenet[k + 1][None]
+        aggregate.append(float(envelope_violation(after, r.aggregate, params)[0][0]))
+        envelope = r.envelopes.get(LEARNED_HAZARDS)
+        if envelope is not None:
+            learned.append(float(envelope_violation(after, envelope, params)[0][0]))
+    polygons = World(spec, seed=0, vehicle_params=params).hazard_polygons
+    clearance = min((float(shapely.distance(ego_footprint(state, params), polygon))
+                     for state in log.ego_states for polygon in polygons), default=np.nan)
+    return {"emergency": emergency, "aggregate": max(aggregate), "learned": np.nanmax(learned)
+            if np.isfinite(learned).any() else np.nan, "clearance": clearance}
 
 
 def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "learned"),
                         families: Sequence[str] = STUDY_SCENARIO_NAMES, seeds: Sequence[int] = (0, 1, 2),
-                        warmup_cycles: int = 20) -> list[CycleTiming]:
+                        warmup_cycles: int = 20,
+                        mpc_variants: Mapping[str, Mapping[str, Any]] | None = None) -> list[CycleTiming]:
     """Time the planner in closed loop, in this process only (no other episodes competing).
 
     Every planner call of every episode (``families`` x ``seeds``) is timed, except the first
-    ``warmup_cycles`` of the whole run (building the QP, first solves).
+    ``warmup_cycles`` of each policy (building the QP, first solves). The policies (and MPC
+    variants) run interleaved, episode by episode, so a busy machine slows all of them alike.
+
+    Parameters
+    ----------
+    policies
+        Registered planner policies.
+    families, seeds
+        The episodes.
+    warmup_cycles
+        Cycles left out at the start of each policy's run.
+    mpc_variants
+        Optional ``label -> MpcSettings overrides`` (e.g. ``{"osqp": {"backend": "osqp",
+        "max_iter": 4000}}``): each policy runs once per variant; None runs the defaults.
     """
-    out = []
+    from dataclasses import replace as _replace
+
+    from benchmarks.policies import PlannerPolicy
+
+    variants = dict(mpc_variants) if mpc_variants else {"": {}}
+    runners: list[tuple[str, Any]] = []
     for name in policies:
-        policy = make_policy(name)
-        times: list[np.ndarray] = []
-        for family in families:
-            for seed in seeds:
-                log = run_episode(family_scenario(family), policy, seed,
-                                  ClosedLoopSettings(keep_details=True))
-                times.append(np.array([[r.timings_s[k] for k in ("perception", "generators", "mpc", "total")]
-                                       for r in log.extra["steps"]]))
-        all_times = np.concatenate(times)[warmup_cycles:] * 1e3
-        total = all_times[:, 3]
+        for label, overrides in variants.items():
+            policy = make_policy(name)
+            if not isinstance(policy, PlannerPolicy):
+                raise InvalidInputError(f"policy {name!r} has no planner to time")
+            if overrides:
+                base = policy.settings
+                policy.settings = _replace(base, mpc=_replace(base.mpc, **overrides))
+            runners.append((f"{name} [{label}]" if label else name, policy))
+    records: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in runners}
+    for family in families:
+        spec = family_scenario(family)
+        for seed in seeds:
+            for label, policy in runners:
+                log = run_episode(spec, policy, seed, ClosedLoopSettings(keep_details=True))
+                steps = log.extra["steps"]
+                record = _episode_figures(spec, log, policy.params)
+                stages = ("perception", "generators", "mpc", "total")
+                record["times"] = np.array([[r.timings_s[k] for k in stages]
+                                            + [r.plan.solve_time_s + r.plan.update_time_s]
+                                            for r in steps])
+                record["iterations"] = np.array([r.plan.iterations for r in steps])
+                record["fallbacks"] = int(sum(r.plan.fallback for r in steps))
+                record["handovers"] = int(sum(r.plan.detail == "piqp" for r in steps))
+                records[label].append(record)
+    out = []
+    for label, _ in runners:
+        mine = records[label]
+        all_times = np.concatenate([r["times"] for r in mine])[warmup_cycles:] * 1e3
+        total, solver, mpc = all_times[:, 3], all_times[:, 4], all_times[:, 2]
+        iterations = np.concatenate([r["iterations"] for r in mine])
+        calm = [r for r in mine if not r["emergency"]]
+
+        def pick(key: str, q: float, rows: list[dict[str, Any]] = calm) -> float:
+            values = np.array([r[key] for r in rows], float)
+            values = values[np.isfinite(values)]
+            return float(np.percentile(values, q)) if values.size else float("nan")
+
         out.append(CycleTiming(
-            policy=name, cycles=int(total.size), median_ms=float(np.median(total)),
+            policy=label, cycles=int(total.size), median_ms=float(np.median(total)),
             p99_ms=float(np.percentile(total, 99)), max_ms=float(total.max()),
             stage_median_ms={k: float(np.median(all_times[:, i]))
-                             for i, k in enumerate(("perception", "generators", "mpc"))}))
+                             for i, k in enumerate(("perception", "generators", "mpc"))},
+            solver_median_ms=float(np.median(solver)),
+            overhead=float(np.median(total) / max(float(np.median(solver)), 1e-12)),
+            mpc_outside_solver_share=float(np.median((mpc - solver) / np.maximum(mpc, 1e-12))),
+            iterations_p99=float(np.percentile(iterations, 99)),
+            qps_over_1000_iterations=int((iterations >= 1000).sum()),
+            fallbacks=sum(r["fallbacks"] for r in mine), handovers=sum(r["handovers"] for r in mine),
+            episodes=len(mine), emergency_episodes=len(mine) - len(calm),
+            body_outside_median_cm=100.0 * pick("aggregate", 50),
+            body_outside_p99_cm=100.0 * pick("aggregate", 99),
+            learned_outside_median_cm=100.0 * pick("learned", 50),
+            learned_outside_p99_cm=100.0 * pick("learned", 99),
+            min_clearance_cm=100.0 * pick("clearance", 0),
+            min_clearance_all_cm=100.0 * pick("clearance", 0, mine)))
     return out
 
 
 def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50) -> str:
-    """Markdown table of :func:`time_planner_cycles`."""
-    lines = [f"| policy (N = {horizon_steps}) | cycles | median [ms] | p99 [ms] | max [ms] | perception | "
-             "generators + aggregation | MPC |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    """Markdown tables of :func:`time_planner_cycles`: times, then solver and envelope figures."""
+    lines = [f"| policy (N = {horizon_steps}) | cycles | median [ms] | p99 [ms] | p99/median | "
+             "max [ms] | perception | generators + aggregation | MPC | solver | overhead "
+             "(cycle/solver) | MPC outside solver |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for t in timings:
         st = t.stage_median_ms
-        lines.append(f"| {t.policy} | {t.cycles} | {t.median_ms:.3f} | {t.p99_ms:.3f} | {t.max_ms:.2f} | "
-                     f"{st['perception']:.3f} | {st['generators']:.3f} | {st['mpc']:.3f} |")
+        lines.append(f"| {t.policy} | {t.cycles} | {t.median_ms:.3f} | {t.p99_ms:.3f} | "
+                     f"{t.p99_ms / t.median_ms:.2f} | {t.max_ms:.2f} | "
+                     f"{st['perception']:.3f} | {st['generators']:.3f} | {st['mpc']:.3f} | "
+                     f"{t.solver_median_ms:.3f} | {t.overhead:.2f} | "
+                     f"{100 * t.mpc_outside_solver_share:.0f} % |")
+    lines += ["", "| policy | iterations p99 | QPs >= 1000 it | fallbacks | PIQP hand-overs | episodes "
+              "(emergency) | body outside envelope median / p99 [cm] | outside learned median / p99 [cm] | "
+              "min hazard clearance [cm] (all) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for t in timings:
+        lines.append(f"| {t.policy} | {t.iterations_p99:.0f} | {t.qps_over_1000_iterations} | "
+                     f"{t.fallbacks} | {t.handovers} | {t.episodes} ({t.emergency_episodes}) | "
+                     f"{t.body_outside_median_cm:.2f} / {t.body_outside_p99_cm:.2f} | "
+                     f"{t.learned_outside_median_cm:.2f} / {t.learned_outside_p99_cm:.2f} | "
+                     f"{t.min_clearance_cm:.1f} ({t.min_clearance_all_cm:.1f}) |")
+    lines.append("\nEnvelope figures over the episodes without an emergency manoeuvre; times are wall "
+                 "clock on a possibly shared machine: compare rows, not absolute values.")
     return "\n".join(lines)

@@ -357,3 +357,172 @@ def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) 
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+# Captured closed-loop QPs ----------------------------------------------------------------------
+
+QP_SET_FORMAT = "preempt-qp-set"
+"""``format`` entry of a QP-set file (:func:`write_qp_set`)."""
+QP_SET_VERSION = 1
+"""Version of the QP-set file layout."""
+
+
+@dataclass(frozen=True)
+class CapturedQp:
+    """One QP of a closed loop as the controller handed it to its solver, with its warm start."""
+
+    qp: QpData
+    """The QP (its own copies of the matrices and vectors)."""
+    warm_x: np.ndarray | None
+    """Primal warm start the controller gave (None: cold start)."""
+    warm_y: np.ndarray | None
+    """Dual warm start the controller gave (None: cold start)."""
+    label: str
+    """Where it came from (``scenario/seed/cycle``)."""
+
+
+def _copy_qp(qp: QpData) -> QpData:
+    return QpData(P=qp.P.copy(), q=qp.q.copy(), A=qp.A.copy(), lower=qp.lower.copy(),
+                  upper=qp.upper.copy(), P_changed=True)
+
+
+def capture_closed_loop_qps(families: Sequence[str] | None = None, seeds: Sequence[int] = (0, 1, 2),
+                            policy: str = "learned") -> list[CapturedQp]:
+    """Every QP a planner policy solves in closed loop over ``families`` x ``seeds``.
+
+    Parameters
+    ----------
+    families
+        Scenario names; the 8 study scenarios when None.
+    seeds
+        Episode seeds per scenario.
+    policy
+        A registered planner policy (``learned``, ``rule``, ``lane-keeping``).
+    """
+    # Imported here: the closed-loop machinery is only needed for capturing.
+    from benchmarks.closed_loop import run_episode
+    from benchmarks.policies import PlannerPolicy, make_policy
+    from scenarios import STUDY_SCENARIO_NAMES, family_scenario
+
+    names = list(STUDY_SCENARIO_NAMES if families is None else families)
+    runner = make_policy(policy)
+    if not isinstance(runner, PlannerPolicy):
+        raise InvalidInputError(f"policy {policy!r} has no planner whose QPs could be captured")
+    captured: list[CapturedQp] = []
+    where = {"label": ""}
+
+    def record(qp: QpData, warm_x: np.ndarray | None, warm_y: np.ndarray | None) -> None:
+        captured.append(CapturedQp(_copy_qp(qp), None if warm_x is None else warm_x.copy(),
+                                   None if warm_y is None else warm_y.copy(),
+                                   f"{where['label']}/{len(captured)}"))
+
+    for family in names:
+        spec = family_scenario(family)
+        for seed in seeds:
+            runner.reset(spec, seed)
+            if runner.planner is None:  # pragma: no cover - reset always builds it
+                raise InvalidInputError("the policy built no planner")
+            runner.planner.controller.qp_recorder = record
+            where["label"] = f"{family}/{seed}"
+            try:
+                run_episode(spec, runner, seed)
+            finally:
+                runner.planner.controller.qp_recorder = None
+    return captured
+
+
+def replay_iterations(qps: Sequence[CapturedQp], settings: MpcSettings, backend: str = "osqp"
+                      ) -> np.ndarray:
+    """Iterations each captured QP takes with ``backend`` from its own warm start, shape (K,).
+
+    One backend is built for the pattern and updated in place, as in the closed loop; -1 where
+    the backend does not report iterations, and ``settings.max_iter + 1`` for a failed solve.
+    """
+    from planner.mpc.backends import make_backend
+
+    if not qps:
+        return np.zeros(0, int)
+    solver = make_backend(backend, settings, qps[0].qp)
+    out = np.empty(len(qps), int)
+    for i, item in enumerate(qps):
+        solution = solver.solve(item.qp, item.warm_x, item.warm_y)
+        out[i] = solution.iterations if solution.status.usable else settings.max_iter + 1
+    return out
+
+
+def select_hard_qps(qps: Sequence[CapturedQp], count: int, settings: MpcSettings) -> list[CapturedQp]:
+    """The ``count`` QPs that take the most OSQP iterations with ``settings`` (hardest first)."""
+    if count < 1:
+        raise InvalidInputError(f"count must be >= 1, got {count}")
+    iterations = replay_iterations(qps, settings)
+    order = np.argsort(-iterations, kind="stable")[:count]
+    return [qps[i] for i in order]
+
+
+def write_qp_set(qps: Sequence[CapturedQp], path: str | Path) -> Path:
+    """Write QPs of one sparsity pattern to a compressed ``.npz`` file (atomically).
+
+    The file holds the two patterns once and the values of every QP stacked; a missing warm
+    start is stored as a row of NaN.
+    """
+    import os
+    import tempfile
+
+    if not qps:
+        raise InvalidInputError("no QPs to write")
+    first = qps[0].qp
+    for item in qps:
+        if (item.qp.P.shape != first.P.shape or item.qp.A.shape != first.A.shape
+                or item.qp.P.nnz != first.P.nnz or item.qp.A.nnz != first.A.nnz):
+            raise InvalidInputError(f"QP {item.label!r} has another sparsity pattern than the first")
+    n, m = first.P.shape[0], first.A.shape[0]
+
+    def warm(values: list[np.ndarray | None], size: int) -> np.ndarray:
+        return np.vstack([np.full(size, np.nan) if v is None else v for v in values])
+
+    arrays = {
+        "format": np.array(QP_SET_FORMAT), "version": np.array(QP_SET_VERSION),
+        "P_indptr": first.P.indptr, "P_indices": first.P.indices, "P_shape": np.array(first.P.shape),
+        "A_indptr": first.A.indptr, "A_indices": first.A.indices, "A_shape": np.array(first.A.shape),
+        "P_data": np.vstack([q.qp.P.data for q in qps]), "q": np.vstack([q.qp.q for q in qps]),
+        "A_data": np.vstack([q.qp.A.data for q in qps]),
+        "lower": np.vstack([q.qp.lower for q in qps]), "upper": np.vstack([q.qp.upper for q in qps]),
+        "warm_x": warm([q.warm_x for q in qps], n), "warm_y": warm([q.warm_y for q in qps], m),
+        "labels": np.array([q.label for q in qps]),
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            np.savez_compressed(stream, **arrays)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_qp_set(path: str | Path) -> list[CapturedQp]:
+    """The QPs of a file written by :func:`write_qp_set`."""
+    import scipy.sparse as sp
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["format"]) != QP_SET_FORMAT or int(data["version"]) != QP_SET_VERSION:
+                raise InvalidInputError(f"{path}: not a QP-set file of version {QP_SET_VERSION}")
+            arrays = {key: data[key] for key in data.files}
+    except (OSError, ValueError, KeyError) as error:
+        raise InvalidInputError(f"{path}: cannot read the QP set ({error})") from error
+    p_shape, a_shape = tuple(int(v) for v in arrays["P_shape"]), tuple(int(v) for v in arrays["A_shape"])
+    out = []
+    for i, label in enumerate(arrays["labels"]):
+        p = sp.csc_matrix((arrays["P_data"][i], arrays["P_indices"], arrays["P_indptr"]), shape=p_shape)
+        a = sp.csc_matrix((arrays["A_data"][i], arrays["A_indices"], arrays["A_indptr"]), shape=a_shape)
+        qp = QpData(P=p, q=arrays["q"][i].copy(), A=a, lower=arrays["lower"][i].copy(),
+                    upper=arrays["upper"][i].copy(), P_changed=True)
+        warm_x, warm_y = arrays["warm_x"][i], arrays["warm_y"][i]
+        out.append(CapturedQp(qp, None if np.isnan(warm_x).all() else warm_x.copy(),
+                              None if np.isnan(warm_y).all() else warm_y.copy(), str(label)))
+    return out

@@ -33,7 +33,32 @@ def register(targets: argparse._SubParsersAction) -> None:
                     "the 8 study scenarios x 3 seeds per planner policy, in this process only.")
     timing.add_argument("--policies", default="lane-keeping,rule,learned", help="comma-separated policies")
     timing.add_argument("--seeds", type=int, default=3, help="seeds per study scenario (default 3)")
+    timing.add_argument("--variant", action="append", default=[], metavar="LABEL:KEY=VALUE,...",
+                        help="also run the policies with these MpcSettings overrides, interleaved "
+                             "episode by episode (repeatable), e.g. 'osqp:backend=osqp,max_iter=4000'; "
+                             "the defaults run as 'default'")
     timing.set_defaults(handler=_run_timing)
+
+
+def _parse_variant(text: str) -> tuple[str, dict[str, object]]:
+    """``LABEL:KEY=VALUE,...`` -> (label, overrides); values are read as JSON when they parse."""
+    import json
+
+    from common import InvalidInputError
+
+    label, _, body = text.partition(":")
+    if not label or not body:
+        raise InvalidInputError(f"--variant {text!r}: expected LABEL:KEY=VALUE[,KEY=VALUE...]")
+    overrides: dict[str, object] = {}
+    for item in body.split(","):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InvalidInputError(f"--variant {text!r}: {item!r} is not KEY=VALUE")
+        try:
+            overrides[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key.strip()] = value
+    return label, overrides
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -55,5 +80,8 @@ def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    print(format_cycle_timing(time_planner_cycles(policies, seeds=range(args.seeds))))
+    variants = None
+    if args.variant:
+        variants = {"default": {}, **dict(_parse_variant(text) for text in args.variant)}
+    print(format_cycle_timing(time_planner_cycles(policies, seeds=range(args.seeds), mpc_variants=variants)))
     return 0

@@ -61,10 +61,12 @@ class PerceivedHazard:
 class PlannerSettings:
     """Settings of :class:`Planner`."""
 
-    mpc: MpcSettings = field(default_factory=lambda: MpcSettings(polishing=False))
-    """Low-level settings: horizon N = 50 steps of 0.1 s; OSQP without polishing, which keeps
-    every cycle at tens of iterations (the envelope margins absorb its centimetre-level error,
-    and a polish that fails is re-solved much tighter, costing thousands of iterations)."""
+    mpc: MpcSettings = field(default_factory=lambda: MpcSettings(
+        polishing=False, backend="osqp-piqp", max_iter=200))
+    """Low-level settings: horizon N = 50 steps of 0.1 s; warm-started OSQP without polishing
+    (tens of iterations per cycle), capped at 200 iterations, with PIQP for the QPs it does not
+    finish by then (about 1 % of the learned policy's cycles, where the active set changes):
+    the cycle stays bounded and those plans are exact (see ``planner.mpc.OsqpPiqpBackend``)."""
     horizon_s: float = 5.0
     """Time horizon of the constraint generators [s]."""
     min_horizon_m: float = 30.0

@@ -41,6 +41,7 @@ __all__ = [
     "CasadiOsqpBackend",
     "OsqpBackend",
     "OsqpSetupEveryCycleBackend",
+    "OsqpPiqpBackend",
     "PiqpBackend",
     "QpBackend",
     "QpSolution",
@@ -82,10 +83,15 @@ class QpSolution:
     solve_time_s: float
     """The solver's own solve time, as it reports it (wall clock if it does not) [s]."""
     detail: str = ""
-    """More about a failure (the exception type of a :attr:`SolverStatus.SOLVER_ERROR`)."""
+    """More about the solve: the exception type of a :attr:`SolverStatus.SOLVER_ERROR`, or
+    ``piqp`` when a hybrid backend handed the QP over."""
+    update_time_s: float = 0.0
+    """Time spent handing the new values to the solver's workspace [s] (OSQP refactorises its
+    KKT matrix there when the constraint matrix changed)."""
 
 
-def _osqp_solution(result: Any, iterations: int, solve_time_s: float) -> QpSolution:
+def _osqp_solution(result: Any, iterations: int, solve_time_s: float, update_time_s: float = 0.0
+                   ) -> QpSolution:
     """A :class:`QpSolution` from an osqp-python result (primal and dual only when solved)."""
     status = _OSQP_STATUS.get(int(result.info.status_val), SolverStatus.UNSOLVED)
     solved = status.usable
@@ -95,6 +101,7 @@ def _osqp_solution(result: Any, iterations: int, solve_time_s: float) -> QpSolut
         status=status,
         iterations=iterations,
         solve_time_s=solve_time_s,
+        update_time_s=update_time_s,
     )
 
 
@@ -193,18 +200,21 @@ class OsqpBackend(QpBackend):
             self._solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **options)
         except (ValueError, osqp.OSQPException) as error:
             raise SolverError(f"OSQP setup failed: {error!r}") from error
-        self._fresh = True
+        # The workspace holds this QP: its first solve needs no update.
+        self._setup_qp: QpData | None = qp
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
-        if self._fresh:
-            self._fresh = False
+        start = time.perf_counter()
+        if qp is self._setup_qp:
+            self._setup_qp = None
         elif qp.P_changed:
             self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Px=qp.P.data, Ax=qp.A.data)
         else:
             self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Ax=qp.A.data)
         if self.settings.warm_start and x0 is not None and y0 is not None:
             self._solver.warm_start(x=x0, y=y0)
+        update_time = time.perf_counter() - start
         result = self._solver.solve(raise_error=False)
         info = result.info
         iterations, solve_time = int(info.iter), float(info.solve_time + info.polish_time)
@@ -218,7 +228,7 @@ class OsqpBackend(QpBackend):
             info = result.info
             iterations += int(info.iter)
             solve_time += float(info.solve_time + info.polish_time)
-        return _osqp_solution(result, iterations, solve_time)
+        return _osqp_solution(result, iterations, solve_time, update_time)
 
 
 @register_backend("osqp-setup-every-cycle")
@@ -519,7 +529,8 @@ class PiqpBackend(QpBackend):
         st.compute_timings = True
         self._solver.setup(self._p, qp.q.copy(), self._a_eq, qp.lower[self._equal].copy(),
                            self._g, *self._general_bounds(qp), *self._variable_bounds(qp))
-        self._fresh = True
+        # The workspace holds this QP: its first solve needs no update.
+        self._setup_qp: QpData | None = qp
 
     def _general_bounds(self, qp: QpData) -> tuple[np.ndarray, np.ndarray]:
         return qp.lower[self._general].copy(), qp.upper[self._general].copy()
@@ -533,8 +544,9 @@ class PiqpBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
-        if self._fresh:
-            self._fresh = False
+        begin = time.perf_counter()
+        if qp is self._setup_qp:
+            self._setup_qp = None
         else:
             self._a_eq.data[:] = qp.A.data[self._eq_source]
             self._g.data[:] = qp.A.data[self._g_source]
@@ -546,21 +558,76 @@ class PiqpBackend(QpBackend):
                 p_matrix = self._p
             self._solver.update(P=p_matrix, c=qp.q, A=self._a_eq, b=qp.lower[self._equal],
                                 G=self._g, h_l=h_l, h_u=h_u, x_l=x_l, x_u=x_u)
+        start = time.perf_counter()
         status = self._solver.solve()
-        info = self._solver.result.info
+        elapsed = time.perf_counter() - start
+        result = self._solver.result
         solved = status == self._piqp.PIQP_SOLVED
-        x = np.array(self._solver.result.x) if solved else None
+        x = np.array(result.x) if solved else None
         if x is not None and not np.isfinite(x).all():
             x, solved = None, False
+        y = None
+        if solved:
+            # Multipliers in OSQP's convention (one per row of l <= Az <= u, positive where the
+            # upper bound is active), checked against stationarity P z + q + A'y = 0.
+            y = np.zeros(self.n_constraints)
+            y[self._equal] = result.y
+            y[self._general] = np.asarray(result.z_u) - np.asarray(result.z_l)
+            y[self._bound_rows] = (np.asarray(result.z_bu) - np.asarray(result.z_bl))[self._bound_cols]
         return QpSolution(
-            x=x, y=None,
+            x=x, y=y,
             status=SolverStatus.SOLVED if solved else (
                 SolverStatus.MAX_ITERATIONS if status == self._piqp.PIQP_MAX_ITER_REACHED
                 else SolverStatus.FAILED),
-            iterations=int(info.iter),
-            solve_time_s=float(info.run_time),
+            iterations=int(result.info.iter),
+            solve_time_s=elapsed,
             detail="" if solved else str(status),
+            update_time_s=start - begin,
         )
+
+
+@register_backend("osqp-piqp")
+class OsqpPiqpBackend(QpBackend):
+    """OSQP (warm-started ADMM) with an iteration cap, and PIQP for the QPs it does not finish.
+
+    ADMM is fastest while the active set stays put, which is most cycles, and slow exactly when
+    it changes (a pedestrian steps out, slack becomes active: hundreds to thousands of
+    iterations, and centimetres from the exact answer when stopped early). An interior-point
+    method needs 10-50 iterations whatever the active set. So OSQP runs up to
+    ``settings.max_iter`` iterations; a QP it has not solved by then (or solved only
+    inaccurately) is handed to PIQP from scratch, whose multipliers then warm-start OSQP's next
+    cycle. :attr:`handovers` counts the hand-overs; the solution's ``detail`` says ``piqp``.
+    """
+
+    supports_warm_start = True
+
+    @classmethod
+    def available(cls) -> bool:
+        """True when PIQP is installed."""
+        return PiqpBackend.available()
+
+    def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
+        super().__init__(settings, qp, option)
+        self._osqp = OsqpBackend(settings, qp)
+        self._piqp = PiqpBackend(settings, qp)
+        self.handovers = 0
+        """QPs handed to PIQP so far."""
+        self.solves = 0
+        """QPs solved so far."""
+
+    def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
+              ) -> QpSolution:
+        self.solves += 1
+        first = self._osqp.solve(qp, x0, y0)
+        if first.status is SolverStatus.SOLVED:
+            return first
+        self.handovers += 1
+        second = self._piqp.solve(qp)
+        iterations = first.iterations + second.iterations if first.iterations >= 0 else second.iterations
+        return QpSolution(second.x, second.y, second.status, iterations,
+                          first.solve_time_s + second.solve_time_s,
+                          detail="piqp" if second.status.usable else second.detail,
+                          update_time_s=first.update_time_s + second.update_time_s)
 
 
 def available_backends() -> list[str]:

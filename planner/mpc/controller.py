@@ -102,6 +102,9 @@ class MpcController:
         self.layout = self.qp.layout
         self._backend: QpBackend | None = None
         self._backend_name = self.settings.backend
+        self.qp_recorder: Callable[[QpData, np.ndarray | None, np.ndarray | None], None] | None = None
+        """Called with every QP and its warm start (primal, dual) just before it is solved: a
+        hook to capture the closed loop's QPs (``benchmarks.solver_timing`` keeps hard ones)."""
         # Fail early on an unknown backend name, before the first closed-loop cycle.
         check_backend_name(self._backend_name)
         self.reset()
@@ -168,21 +171,30 @@ class MpcController:
             curvature = float(curvature)
         envelope = checked_envelope(envelope)
         trusted = self._trusted(state)
+        if not trusted and self._plan is not None:
+            # A cold start needs a clean solver too: OSQP keeps its last iterate and adapted
+            # step size, which after a bad state stall it for thousands of iterations.
+            self._backend = None
         x_lin, u_lin = self._linearization_point(state, curvature, trusted)
         previous_input = self._plan.inputs[0] if self._plan is not None else np.zeros(NU)
         z_warm, y_warm = self._warm_start(state, x_lin, u_lin) if trusted else (None, None)
 
-        iterations, solve_time = 0, 0.0
+        iterations, solve_time, update_time = 0, 0.0, 0.0
         solution: QpSolution | None = None
-        for _ in range(self.settings.sqp_iterations):
+        rounds = self.settings.sqp_iterations if trusted else max(
+            self.settings.sqp_iterations, self.settings.cold_start_sqp_iterations)
+        for _ in range(rounds):
             qp = self.qp.update(state, x_lin, u_lin, curvature, envelope, speed_ref_mps,
                                 lateral_ref_m, previous_input)
             if self._backend is None:
                 self._backend = make_backend(self._backend_name, self.settings, qp)
+            if self.qp_recorder is not None:
+                self.qp_recorder(qp, z_warm, y_warm)
             solution = self._solve_checked(self._backend, qp, z_warm, y_warm)
             # -1 (not reported by the backend) stays -1
             iterations = -1 if solution.iterations < 0 or iterations < 0 else iterations + solution.iterations
             solve_time += solution.solve_time_s
+            update_time += solution.update_time_s
             if not solution.status.usable or solution.x is None:
                 break
             x_lin = self.qp.unshift_states(solution.x, state[0])
@@ -192,7 +204,7 @@ class MpcController:
             if solution is None:
                 solution = QpSolution(None, None, SolverStatus.UNSOLVED, -1, 0.0)
             return self._fallback(state, envelope, curvature, solution, iterations, solve_time,
-                                  start)
+                                  update_time, start)
 
         z = solution.x
         slack = np.concatenate([[0.0], np.maximum(self.layout.lateral_slack(z), 0.0)])
@@ -200,7 +212,8 @@ class MpcController:
         plan = Plan(states=x_lin, inputs=u_lin, envelope=envelope, slack=slack,
                     speed_slack=speed_slack, status=solution.status, iterations=iterations,
                     solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
-                    backend=self._backend_name, fallback=False)
+                    backend=self._backend_name, fallback=False, detail=solution.detail,
+                    update_time_s=update_time)
         self._plan, self._dual, self._fallback_age = plan, solution.y, 0
         return plan
 
@@ -282,7 +295,8 @@ class MpcController:
         return inputs
 
     def _fallback(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
-                  solution: QpSolution, iterations: int, solve_time: float, start: float) -> Plan:
+                  solution: QpSolution, iterations: int, solve_time: float, update_time: float,
+                  start: float) -> Plan:
         n = self.layout.N
         self._fallback_age += 1
         if self._plan is not None and self._fallback_age < n:
@@ -296,7 +310,8 @@ class MpcController:
         plan = Plan(states=states, inputs=inputs, envelope=envelope, slack=lateral,
                     speed_slack=speed, status=solution.status, iterations=iterations,
                     solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
-                    backend=self._backend_name, fallback=True, detail=solution.detail)
+                    backend=self._backend_name, fallback=True, detail=solution.detail,
+                    update_time_s=update_time)
         # Kept to continue the fallback if the next solve fails too; the next solve itself starts
         # cold (see _trusted), and the solver's duals no longer fit anything.
         self._plan, self._dual = plan, None

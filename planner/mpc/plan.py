@@ -83,7 +83,11 @@ class Plan:
     fallback: bool
     """True when the QP failed and this is the previous plan shifted or a braking profile."""
     detail: str = ""
-    """More about a failure (the exception type of a :attr:`SolverStatus.SOLVER_ERROR`)."""
+    """More about the solve: the exception type of a :attr:`SolverStatus.SOLVER_ERROR`, or
+    ``piqp`` when the ``osqp-piqp`` backend handed the QP to PIQP."""
+    update_time_s: float = 0.0
+    """Time spent handing the cycle's QP values to the solver, summed over the cycle [s]; with
+    :attr:`solve_time_s` the solver's share of :attr:`total_time_s`."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", SolverStatus(self.status))

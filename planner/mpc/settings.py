@@ -35,6 +35,11 @@ class MpcSettings:
     sqp_iterations: int = 1
     """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
     solution."""
+    cold_start_sqp_iterations: int = 3
+    """QP solves of a cycle without a trusted previous plan (the first, or after a bad state):
+    the first linearisation is a coasting guess, around which the body rows are far from
+    exact during a manoeuvre (a cold plan put the body 0.5 m outside the corridor where the
+    third re-linearisation is within millimetres)."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -59,11 +64,17 @@ class MpcSettings:
     weight_position_regularization: float = 1e-4
     """Small weight on the along-road position's deviation from the linearisation point; keeps the
     Hessian positive definite (an unpenalised ``s`` makes it singular) [1/m^2]."""
-    weight_slack_l1: float = 1000.0
+    weight_slack_l1: float = 100.0
     """Exact (L1) penalty on envelope slack [1/m]; large enough that a reachable envelope is met
-    exactly."""
-    weight_slack_l2: float = 100.0
-    """Quadratic penalty on envelope slack [1/m^2]."""
+    exactly (the multipliers of the corridor rows stay well below it). Measured on the learned
+    policy's closed loop (8 study scenarios x 3 seeds, 3,398 QPs): 1,000 spread the multipliers
+    over 1e3-2e4 and loosened OSQP's relative dual tolerance (it scales with the 1,000 in q):
+    75 QPs over 1,000 iterations and plans up to 9 cm from the exact solution; 100 gives none
+    over 1,000 (p99 230) and the same envelope violation (0.0 cm), 30 cuts the tail further but
+    lost 2 cm of minimum hazard clearance."""
+    weight_slack_l2: float = 10.0
+    """Quadratic penalty on envelope slack [1/m^2] (100 was measured to slow ADMM on QPs with
+    active slack without changing the closed loop)."""
     terminal_lqr: bool = True
     """Use the discrete LQR cost-to-go of the linearised model as terminal cost; otherwise the
     stage weights."""
@@ -110,6 +121,10 @@ class MpcSettings:
             raise InvalidInputError(
                 f"sqp_iterations must be an integer in [1, 50], got {self.sqp_iterations!r}"
             )
+        if (not isinstance(self.cold_start_sqp_iterations, int)
+                or not 1 <= self.cold_start_sqp_iterations <= 50):
+            raise InvalidInputError("cold_start_sqp_iterations must be an integer in [1, 50], got "
+                                    f"{self.cold_start_sqp_iterations!r}")
         if self.lateral_reference not in ("centre", "offset"):
             raise InvalidInputError(
                 f"lateral_reference must be 'centre' or 'offset', got {self.lateral_reference!r}"

@@ -193,3 +193,82 @@ def test_nan_curvature_gives_a_fallback_not_an_exception() -> None:
     bad = mpc.solve(good.states[1], Envelope.unbounded(-10, 300), lambda s: np.full_like(s, np.nan), 8.0)
     assert bad.fallback and bad.status == "invalid-qp-data"
     np.testing.assert_allclose(bad.inputs[:-1], good.inputs[1:])
+
+
+def _random_envelope(hazard_s: float, hazard_length: float, right_bound: float, left_bound: float,
+                     speed_cap: float) -> Envelope:
+    """A feasible corridor: the road [-1.75, left_bound], narrowed on the right beside a hazard."""
+    start, end = hazard_s - 0.5 * hazard_length, hazard_s + 0.5 * hazard_length
+    s = np.arange(-20.0, 260.0, 0.5)
+    right = np.interp(s, [start - 15.0, start, end, end + 5.0], [-1.75, right_bound, right_bound, -1.75])
+    speed_upper = np.where((s > start - 20.0) & (s < end), speed_cap, 13.0)
+    return Envelope(s, right, np.full_like(s, left_bound), np.zeros_like(s), speed_upper)
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    hazard_s=st.floats(35.0, 60.0),
+    hazard_length=st.floats(3.0, 10.0),
+    right_bound=st.floats(-1.2, 0.6),
+    left_bound=st.floats(3.0, 5.25),
+    speed_cap=st.floats(6.0, 11.0),
+    d0=st.floats(-0.5, 0.8),
+    heading0=st.floats(-0.2, 0.2),
+)
+def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_errors(
+        hazard_s: float, hazard_length: float, right_bound: float, left_bound: float,
+        speed_cap: float, d0: float, heading0: float) -> None:
+    """The nonlinear rollout of every plan's inputs keeps the body inside within 1 cm.
+
+    The start (offset and heading error) must itself be inside; the corridor leaves the car at
+    least 0.6 m of room beside the hazard. Settings are the planner's (OSQP without polishing).
+    """
+    from hypothesis import assume
+
+    from planner import PlannerSettings
+    from planner.mpc import body_lateral_extent
+
+    envelope = _random_envelope(hazard_s, hazard_length, right_bound, left_bound, speed_cap)
+    x0 = np.array([0.0, d0, heading0, 9.0, 0.0])
+    right, left = body_lateral_extent(x0[None], PARAMS)
+    assume(right[0] >= -1.75 + 0.05 and left[0] <= left_bound - 0.05)
+    mpc = MpcController(PARAMS, PlannerSettings().mpc)
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
+    worst = 0.0
+    for _ in range(90):
+        state = plant.state.copy()
+        plan = mpc.solve(state, envelope, 0.0, 10.0)
+        assert not plan.fallback
+        rollout = limited_rollout(mpc.qp.model, state, plan.inputs, 0.1, 0.0)
+        lateral, _ = envelope_violation(rollout, envelope, PARAMS)
+        worst = max(worst, float(lateral.max()))
+        plant.step(plan.first_input)
+    assert worst <= 0.01
+    assert plant.state[0] > hazard_s + 0.5 * hazard_length  # it did pass the hazard
+
+
+@pytest.mark.parametrize("backend", ["osqp", "osqp-piqp"])
+def test_good_states_after_bad_ones_are_planned_at_once_without_reset(backend: str) -> None:
+    """Steering at 10 rad, then an ego 1e6 m off the road, then good states again.
+
+    The plans made from the bad states cannot be trusted as linearisation point or warm start;
+    the first good cycle starts cold, so none of the good cycles is a fallback.
+    """
+    from planner import PlannerSettings
+
+    from dataclasses import replace
+
+    mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, backend=backend))
+    envelope = hazard_envelope()
+    good = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+    assert not mpc.solve(good, envelope, 0.0, 12.0).fallback
+    mpc.solve(np.array([1.0, 0.0, 0.0, 10.0, 10.0]), envelope, 0.0, 12.0)
+    mpc.solve(np.array([2.0, 1e6, 0.0, 10.0, 0.0]), envelope, 0.0, 12.0)
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([3.0, 0.0, 0.0, 10.0, 0.0]),
+                  PlantSettings(dt_s=0.1), 0.0)
+    plans = []
+    for _ in range(20):
+        plans.append(mpc.solve(plant.state.copy(), envelope, 0.0, 12.0))
+        plant.step(plans[-1].first_input)
+    assert not any(p.fallback for p in plans)
+    assert mpc.previous_plan is plans[-1]

@@ -1,0 +1,74 @@
+"""The hardest QPs of the learned policy's closed loop (a fixture): bounded and exact.
+
+``data/hard_qps.npz`` holds the 8 QPs (with the warm start the controller gave them) that took
+OSQP the most iterations over the 8 study scenarios x 3 seeds, captured with
+``preempt bench solver --capture-hard-qps tests/planner/data/hard_qps.npz``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.solver_timing import read_qp_set, write_qp_set
+from planner import PlannerSettings
+from planner.mpc import QpLayout, exact_qp_solution, make_backend
+
+FIXTURE = Path(__file__).parent / "data" / "hard_qps.npz"
+HARD = read_qp_set(FIXTURE)
+SETTINGS = PlannerSettings().mpc
+LAYOUT = QpLayout(SETTINGS.horizon_steps)
+# PIQP needs 10-50 iterations whatever the QP; the bound is OSQP's cap plus that.
+PIQP_ITERATIONS = 60
+
+
+def _lateral_distance(x: np.ndarray, exact: np.ndarray) -> float:
+    return float(np.abs(LAYOUT.states(x)[:, 1] - LAYOUT.states(exact)[:, 1]).max())
+
+
+def test_fixture_is_hard_for_osqp_alone() -> None:
+    """Without the cap and the hand-over, OSQP needs more than the cap on these QPs."""
+    alone = replace(SETTINGS, backend="osqp", max_iter=10_000)
+    iterations = []
+    for item in HARD:
+        solution = make_backend("osqp", alone, item.qp).solve(item.qp, item.warm_x, item.warm_y)
+        iterations.append(solution.iterations)
+    assert max(iterations) > SETTINGS.max_iter
+
+
+@pytest.mark.parametrize("index", range(len(HARD)), ids=[q.label for q in HARD])
+def test_hard_qp_solves_within_the_bound_and_1_cm_of_an_exact_solve(index: int) -> None:
+    item = HARD[index]
+    solution = make_backend(SETTINGS.backend, SETTINGS, item.qp).solve(item.qp, item.warm_x, item.warm_y)
+    assert solution.status.usable and solution.x is not None
+    assert solution.iterations <= SETTINGS.max_iter + PIQP_ITERATIONS
+    for solver in ("clarabel", "piqp"):
+        exact = exact_qp_solution(item.qp, solver)
+        assert exact.x is not None
+        assert _lateral_distance(solution.x, exact.x) <= 0.01
+
+
+def test_qp_set_file_round_trip(tmp_path: Path) -> None:
+    path = write_qp_set(HARD[:2], tmp_path / "set.npz")
+    back = read_qp_set(path)
+    assert [q.label for q in back] == [q.label for q in HARD[:2]]
+    for a, b in zip(back, HARD[:2], strict=True):
+        np.testing.assert_array_equal(a.qp.A.toarray(), b.qp.A.toarray())
+        np.testing.assert_array_equal(a.qp.q, b.qp.q)
+        np.testing.assert_array_equal(a.qp.upper, b.qp.upper)
+        assert (a.warm_x is None) == (b.warm_x is None)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_qp_set_file_errors_name_the_file(tmp_path: Path) -> None:
+    from common import InvalidInputError
+
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not an npz")
+    with pytest.raises(InvalidInputError, match="bad.npz"):
+        read_qp_set(bad)
+    with pytest.raises(InvalidInputError, match="no QPs"):
+        write_qp_set([], tmp_path / "empty.npz")
