@@ -23,26 +23,187 @@ from constraints import Envelope
 from planner.mpc.backends import available_backends, exact_qp_solution
 from planner.mpc.controller import MpcController
 from planner.mpc.nmpc import NonlinearMpc
-from planner.mpc.plan import envelope_violation
+from planner.mpc.plan import Plan, envelope_violation
 from planner.mpc.qp import QpData, corridor_over_body
 from planner.mpc.settings import MpcSettings
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 __all__ = [
+    "DOMPC_VARIANT",
     "NMPC_VARIANT",
+    "QP_SET_FORMAT",
+    "QP_SET_VERSION",
+    "CapturedQp",
+    "DoMpcController",
+    "HardQpRow",
     "SolverTimingRow",
     "benchmark_curvature",
+    "capture_closed_loop_qps",
+    "default_variants",
+    "format_hard_qp_timing",
     "format_solver_timing",
     "hazard_envelope",
+    "read_qp_set",
+    "replay_iterations",
+    "run_hard_qp_timing",
     "run_solver_timing",
+    "select_hard_qps",
     "time_variant",
     "time_variants",
+    "write_qp_set",
     "write_solver_timing_csv",
     "write_solver_timing_plot",
 ]
 
 NMPC_VARIANT = "casadi-ipopt-nmpc"
 """Name of the nonlinear-MPC variant in the benchmark table."""
+DOMPC_VARIANT = "do-mpc"
+"""Name of the do-mpc variant (the same problem in do-mpc 5 with IPOPT; needs the ``bench``
+extra)."""
+
+
+class DoMpcController:
+    """The MPC's problem written for do-mpc (IPOPT), for the benchmark's peer comparison.
+
+    Same discrete RK4 bicycle, stage and input-change weights, terminal LQR weight, actuator
+    and state bounds, and the exact body corners against the corridor (looked up along the
+    previous plan shifted by one step, as the QP does) as soft constraints with the L1 slack
+    weight (do-mpc's soft constraints are linear in their slack, so the L2 term is left out).
+    do-mpc warm-starts IPOPT from its previous solution. Same interface as
+    :class:`planner.MpcController` (``solve`` returns a :class:`planner.Plan`).
+    """
+
+    def __init__(self, params: VehicleParams, settings: MpcSettings) -> None:
+        try:
+            import casadi as ca
+            import do_mpc
+        except ImportError as error:  # pragma: no cover - depends on the installation
+            raise InvalidInputError('the do-mpc variant needs do-mpc: pip install "preemptive-planner[bench]"'
+                                    ) from error
+        from planner.mpc.qp import MpcQp
+
+        self.params, self.settings = params, settings
+        self.helper = MpcQp(params, settings)
+        p, st = params, settings
+        n = self.N = st.horizon_steps
+        step = self.helper.model.discrete_function(st.dt_s)
+        model = do_mpc.model.Model("discrete", "SX")
+        x = model.set_variable("_x", "x", shape=(5, 1))
+        u = model.set_variable("_u", "u", shape=(2, 1))
+        names = ("kappa", "lo", "hi", "vlo", "vhi", "d_ref", "v_ref", "s_ref")
+        tvp = {name: model.set_variable("_tvp", name) for name in names}
+        model.set_rhs("x", step(x, u, tvp["kappa"]))
+        model.setup()
+        mpc = do_mpc.controller.MPC(model)
+        mpc.settings.n_horizon = n
+        mpc.settings.t_step = st.dt_s
+        mpc.settings.store_full_solution = False
+        mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                                    "ipopt.max_iter": 500}
+        terminal = self.helper.terminal_weight(12.0, 0.0)
+        err = x[1:] - ca.vertcat(tvp["d_ref"], 0.0, tvp["v_ref"], 0.0)
+        lterm = (st.weight_position_regularization * (x[0] - tvp["s_ref"]) ** 2
+                 + st.weight_lateral * (x[1] - tvp["d_ref"]) ** 2 + st.weight_heading * x[2] ** 2
+                 + st.weight_speed * (x[3] - tvp["v_ref"]) ** 2 + st.weight_steer * x[4] ** 2
+                 + st.weight_accel * u[0] ** 2 + st.weight_steer_rate * u[1] ** 2)
+        mpc.set_objective(lterm=lterm, mterm=ca.bilin(ca.DM(terminal), err, err))
+        mpc.set_rterm(u=np.array([st.weight_accel_change, st.weight_steer_rate_change]))
+        decel = p.max_emergency_decel_mps2 if st.use_emergency_braking else p.max_decel_mps2
+        mpc.bounds["lower", "_u", "u"] = np.array([-decel, -p.max_steer_rate_radps])
+        mpc.bounds["upper", "_u", "u"] = np.array([p.max_accel_mps2, p.max_steer_rate_radps])
+        mpc.bounds["lower", "_x", "x"] = np.array([-np.inf, -np.inf, -np.inf, 0.0, -p.max_steer_rad])
+        mpc.bounds["upper", "_x", "x"] = np.array([np.inf, np.inf, np.inf, p.max_speed_mps,
+                                                   p.max_steer_rad])
+        w = p.half_width_m
+        for label, length in (("front", p.body_front_m), ("rear", -p.rear_overhang_m)):
+            along = x[1] + length * ca.sin(x[2])
+            mpc.set_nl_cons(f"{label}_right", tvp["lo"] - (along - w * ca.cos(x[2])), ub=0.0,
+                            soft_constraint=True, penalty_term_cons=st.weight_slack_l1)
+            mpc.set_nl_cons(f"{label}_left", along + w * ca.cos(x[2]) - tvp["hi"], ub=0.0,
+                            soft_constraint=True, penalty_term_cons=st.weight_slack_l1)
+        mpc.set_nl_cons("speed_low", tvp["vlo"] - x[3], ub=0.0, soft_constraint=True,
+                        penalty_term_cons=st.weight_slack_l1)
+        mpc.set_nl_cons("speed_high", x[3] - tvp["vhi"], ub=0.0, soft_constraint=True,
+                        penalty_term_cons=st.weight_slack_l1)
+        self._names = names
+        self._values = np.zeros((n + 1, len(names)))
+        self._template = mpc.get_tvp_template()
+
+        def tvp_fun(t_now: float) -> object:
+            for k in range(n + 1):
+                for j, name in enumerate(names):
+                    self._template["_tvp", k, name] = self._values[k, j]
+            return self._template
+
+        mpc.set_tvp_fun(tvp_fun)
+        mpc.setup()
+        self._mpc = mpc
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous solution."""
+        self._plan: Plan | None = None
+        self._started = False
+
+    def solve(self, state: np.ndarray, envelope: Envelope,
+              curvature: float | Callable[[np.ndarray], np.ndarray] = 0.0,
+              speed_ref_mps: float = 10.0) -> Plan:
+        """Plan from ``state`` (see :meth:`planner.MpcController.solve`)."""
+        from planner.mpc.controller import checked_envelope, limited_rollout
+
+        start = time.perf_counter()
+        state = np.asarray(state, float).copy()
+        envelope = checked_envelope(envelope)
+        n, dt, helper = self.N, self.settings.dt_s, self.helper
+        if self._plan is None:
+            u_lin = np.zeros((n, 2))
+            x_lin = limited_rollout(helper.model, state, u_lin, dt, curvature)
+        else:
+            x_lin = np.vstack([self._plan.states[1:], self._plan.states[-1:]])
+            x_lin[n, 0] += dt * max(x_lin[n, 3], 0.0)
+            u_lin = np.vstack([self._plan.inputs[1:], self._plan.inputs[-1:]])
+        x_lin[0] = state
+        previous = self._plan.inputs[0] if self._plan is not None else np.zeros(2)
+        helper.update(state, x_lin, u_lin, curvature, envelope, speed_ref_mps, None, previous)
+        lo, hi, vlo, vhi = helper.corridor
+        kappa = (np.broadcast_to(np.asarray(curvature(x_lin[:, 0]), float), (n + 1,))
+                 if callable(curvature) else np.full(n + 1, float(curvature)))
+        # do-mpc's row k applies to x_k (the constraints of x_0 cannot be met by any input, so
+        # row 0 repeats knot 1).
+        values = self._values
+        values[:, 0] = kappa
+        for j, series in enumerate((lo, hi, vlo, vhi, helper.lateral_ref, helper.speed_ref), start=1):
+            values[1:, j] = series
+            values[0, j] = series[0]
+        values[:, 7] = x_lin[:, 0]
+        mpc = self._mpc
+        if not self._started:
+            mpc.x0 = state
+            mpc.u0 = previous
+            mpc.set_initial_guess()
+            self._started = True
+        mpc.u0 = previous
+        solve_start = time.perf_counter()
+        first = np.asarray(mpc.make_step(state), float).ravel()
+        solve_time = time.perf_counter() - solve_start
+        stats = mpc.solver_stats
+        success = bool(stats.get("success", False))
+        states = np.array([np.asarray(mpc.opt_x_num["_x", k, 0, -1], float).ravel() for k in range(n + 1)])
+        inputs = np.array([np.asarray(mpc.opt_x_num["_u", k, 0], float).ravel() for k in range(n)])
+        inputs[0] = first
+        from planner.mpc.plan import SolverStatus
+
+        fallback = not success or not np.isfinite(states).all()
+        if fallback:
+            states = limited_rollout(helper.model, state, inputs, dt, curvature)
+        lateral, speed = envelope_violation(states, envelope, self.params)
+        plan = Plan(states=states, inputs=inputs, envelope=envelope, slack=lateral,
+                    speed_slack=speed, status=SolverStatus.SOLVED if success else SolverStatus.FAILED,
+                    iterations=int(stats.get("iter_count", -1)), solve_time_s=solve_time,
+                    total_time_s=time.perf_counter() - start, backend=DOMPC_VARIANT,
+                    fallback=fallback, detail="" if success else str(stats.get("return_status")))
+        self._plan = plan
+        return plan
 
 
 @dataclass(frozen=True)
@@ -67,7 +228,9 @@ class SolverTimingRow:
     cpu_p99_ms: float
     """99th percentile per-cycle CPU time [ms]."""
     solver_median_ms: float
-    """Median of the solver's own solve time [ms]."""
+    """Median of the solver's own time (handing over the values and solving) [ms]."""
+    overhead: float
+    """Median cycle time / median solver time: how much of the cycle is not the solver's."""
     iterations_median: float
     """Median solver iterations per cycle (-1 if not reported)."""
     iterations_max: int
@@ -146,15 +309,20 @@ class _ClosedLoopRun:
                  settings: MpcSettings, envelope: Envelope, curvature: Callable[[np.ndarray], np.ndarray],
                  speed_ref_mps: float, initial_speed_mps: float, reference_solver: str | None) -> None:
         self.variant, self.horizon_steps = variant, horizon_steps
-        self.nmpc = variant == NMPC_VARIANT
+        self.nmpc = variant in (NMPC_VARIANT, DOMPC_VARIANT)
         self.params, self.envelope, self.curvature = params, envelope, curvature
         self.speed_ref_mps = speed_ref_mps
         self.reference_solver = None if self.nmpc else reference_solver
         backend = "osqp" if self.nmpc else variant
         self.settings = MpcSettings(**{**asdict(settings), "horizon_steps": horizon_steps,
                                        "backend": backend})
-        self.controller: MpcController | NonlinearMpc = (
-            NonlinearMpc(params, self.settings) if self.nmpc else MpcController(params, self.settings))
+        self.controller: MpcController | NonlinearMpc | DoMpcController
+        if variant == NMPC_VARIANT:
+            self.controller = NonlinearMpc(params, self.settings)
+        elif variant == DOMPC_VARIANT:
+            self.controller = DoMpcController(params, self.settings)
+        else:
+            self.controller = MpcController(params, self.settings)
         self.plant = Plant(KinematicBicycle(params, "frenet"),
                            np.array([0.0, 0.0, 0.0, initial_speed_mps, 0.0]),
                            PlantSettings(dt_s=self.settings.dt_s, substeps=4), curvature)
@@ -170,7 +338,8 @@ class _ClosedLoopRun:
         plan = self.controller.solve(x, self.envelope, self.curvature, self.speed_ref_mps)
         self.cycle_s[self.k] = time.perf_counter() - start
         self.cpu_s[self.k] = time.process_time() - cpu_start
-        self.solver_s[self.k], self.iterations[self.k] = plan.solve_time_s, plan.iterations
+        self.solver_s[self.k] = plan.solve_time_s + plan.update_time_s
+        self.iterations[self.k] = plan.iterations
         self.fallbacks += int(plan.fallback)
         if self.reference_solver is not None and not plan.fallback:
             self.distance_m = max(self.distance_m,
@@ -194,6 +363,7 @@ class _ClosedLoopRun:
             cpu_median_ms=float(np.median(self.cpu_s[:self.k]) * ms),
             cpu_p99_ms=float(np.percentile(self.cpu_s[:self.k], 99) * ms),
             solver_median_ms=float(np.median(self.solver_s[:self.k]) * ms),
+            overhead=float(np.median(cycle) / max(float(np.median(self.solver_s[:self.k])), 1e-12)),
             iterations_median=float(np.median(self.iterations[:self.k])),
             iterations_max=int(self.iterations[:self.k].max()),
             closed_loop_cost=_stage_costs(states, inputs, self.envelope, self.params, self.settings,
@@ -284,7 +454,7 @@ def run_solver_timing(
     progress: Callable[[str], None] | None = None,
 ) -> list[SolverTimingRow]:
     """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC."""
-    names = list(variants) if variants is not None else [*available_backends(), NMPC_VARIANT]
+    names = list(variants) if variants is not None else default_variants()
     rows = []
     for n in horizons:
         if progress is not None:
@@ -293,34 +463,62 @@ def run_solver_timing(
     return rows
 
 
+def default_variants() -> list[str]:
+    """Every QP backend available here, the IPOPT NMPC, and do-mpc when it is installed."""
+    import importlib.util
+
+    names = [*available_backends(), NMPC_VARIANT]
+    if importlib.util.find_spec("do_mpc") is not None:
+        names.append(DOMPC_VARIANT)
+    return names
+
+
 def format_solver_timing(rows: Sequence[SolverTimingRow]) -> str:
     """A fixed-width table of the rows."""
     header = (f"{'variant':<24} {'N':>4} {'med':>7} {'p95':>7} {'p99':>7} {'max':>7} {'cpu med':>7} "
-              f"{'cpu p99':>7} {'solver':>7} "
+              f"{'cpu p99':>7} {'solver':>7} {'ovh':>5} "
               f"{'it med':>6} {'it max':>6} {'cost':>10} {'viol cm':>7} {'exact cm':>8} {'fb':>3}")
     lines = [header, "-" * len(header)]
     for r in rows:
         lines.append(
             f"{r.variant:<24} {r.horizon_steps:>4} {r.cycle_median_ms:>7.3f} {r.cycle_p95_ms:>7.3f} "
             f"{r.cycle_p99_ms:>7.3f} {r.cycle_max_ms:>7.2f} {r.cpu_median_ms:>7.3f} {r.cpu_p99_ms:>7.3f} "
-            f"{r.solver_median_ms:>7.3f} "
+            f"{r.solver_median_ms:>7.3f} {r.overhead:>5.2f} "
             f"{r.iterations_median:>6.0f} {r.iterations_max:>6d} {r.closed_loop_cost:>10.2f} "
             f"{r.max_violation_cm:>7.3f} {r.max_exact_distance_cm:>8.4f} {r.fallbacks:>3d}"
         )
     lines.append("times in ms per cycle (linearise + assemble + solve), wall clock unless 'cpu' "
-                 "(process CPU time); solver = the solver's own time")
+                 "(process CPU time); solver = the solver's own time (update + solve); "
+                 "ovh = cycle / solver")
     return "\n".join(lines)
 
 
 def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
     """Write the rows as CSV (one column per :class:`SolverTimingRow` field)."""
-    path = Path(path)
+    import io
+
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=[f.name for f in fields(SolverTimingRow)])
+    writer.writeheader()
+    for row in rows:
+        writer.writerow(asdict(row))
+    return _write_atomically(Path(path), buffer.getvalue().encode())
+
+
+def _write_atomically(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder (all or nothing)."""
+    import os
+    import tempfile
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=[f.name for f in fields(SolverTimingRow)])
-        writer.writeheader()
-        for row in rows:
-            writer.writerow(asdict(row))
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
     return path
 
 
@@ -354,9 +552,12 @@ def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path) 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", ncols=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
     plt.close(fig)
-    return path
+    return _write_atomically(path, buffer.getvalue())
 
 
 # Captured closed-loop QPs ----------------------------------------------------------------------
@@ -465,9 +666,6 @@ def write_qp_set(qps: Sequence[CapturedQp], path: str | Path) -> Path:
     The file holds the two patterns once and the values of every QP stacked; a missing warm
     start is stored as a row of NaN.
     """
-    import os
-    import tempfile
-
     if not qps:
         raise InvalidInputError("no QPs to write")
     first = qps[0].qp
@@ -490,17 +688,11 @@ def write_qp_set(qps: Sequence[CapturedQp], path: str | Path) -> Path:
         "warm_x": warm([q.warm_x for q in qps], n), "warm_y": warm([q.warm_y for q in qps], m),
         "labels": np.array([q.label for q in qps]),
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            np.savez_compressed(stream, **arrays)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return _write_atomically(Path(path), buffer.getvalue())
 
 
 def read_qp_set(path: str | Path) -> list[CapturedQp]:
@@ -526,3 +718,105 @@ def read_qp_set(path: str | Path) -> list[CapturedQp]:
         out.append(CapturedQp(qp, None if np.isnan(warm_x).all() else warm_x.copy(),
                               None if np.isnan(warm_y).all() else warm_y.copy(), str(label)))
     return out
+
+
+@dataclass(frozen=True)
+class HardQpRow:
+    """One backend on the captured hard QPs."""
+
+    variant: str
+    """Backend name."""
+    qps: int
+    """QPs solved (each ``repeats`` times)."""
+    time_median_ms: float
+    """Median solver time per QP (update + solve) [ms]."""
+    time_p99_ms: float
+    """99th percentile [ms]."""
+    time_max_ms: float
+    """Largest [ms]."""
+    iterations_median: float
+    """Median iterations."""
+    iterations_max: int
+    """Most iterations."""
+    failures: int
+    """Solves that ended without a usable solution (the controller's fallback)."""
+    max_exact_distance_cm: float
+    """Largest lateral distance of a solution from the exact solve [cm]."""
+
+
+def run_hard_qp_timing(qps: Sequence[CapturedQp], variants: Sequence[str] = ("osqp", "osqp-piqp", "piqp"),
+                       settings: MpcSettings | None = None, repeats: int = 5,
+                       reference_solver: str | None = "clarabel") -> list[HardQpRow]:
+    """Every backend on every captured QP from its warm start, interleaved QP by QP.
+
+    Parameters
+    ----------
+    qps
+        Captured QPs of one pattern (:func:`read_qp_set`, :func:`capture_closed_loop_qps`).
+    variants
+        Backend names.
+    settings
+        MPC settings (``backend`` is overridden); the planner's defaults when None.
+    repeats
+        Solves per QP and backend (a fresh backend each round, so no QP warm-starts the next).
+    reference_solver
+        qpsolvers solver for the exact solve; None skips the distance.
+    """
+    from dataclasses import replace
+
+    from planner.mpc.backends import make_backend
+
+    if not qps:
+        raise InvalidInputError("no QPs to time")
+    if repeats < 1:
+        raise InvalidInputError(f"repeats must be >= 1, got {repeats}")
+    if settings is None:
+        from planner import PlannerSettings
+
+        settings = PlannerSettings().mpc
+    exact = ([exact_qp_solution(q.qp, reference_solver).x for q in qps] if reference_solver
+             else [None] * len(qps))
+    layout_n = settings.horizon_steps
+    from planner.mpc.qp import QpLayout
+
+    layout = QpLayout(layout_n)
+    times: dict[str, list[float]] = {v: [] for v in variants}
+    iterations: dict[str, list[int]] = {v: [] for v in variants}
+    failures = dict.fromkeys(variants, 0)
+    distance = dict.fromkeys(variants, 0.0)
+    for _ in range(repeats):
+        for index, item in enumerate(qps):
+            for variant in variants:
+                backend = make_backend(variant, replace(settings, backend=variant), item.qp)
+                solution = backend.solve(item.qp, item.warm_x, item.warm_y)
+                times[variant].append(solution.solve_time_s + solution.update_time_s)
+                iterations[variant].append(solution.iterations)
+                if not solution.status.usable or solution.x is None:
+                    failures[variant] += 1
+                elif exact[index] is not None:
+                    gap = np.abs(layout.states(solution.x)[:, 1] - layout.states(exact[index])[:, 1])
+                    distance[variant] = max(distance[variant], float(gap.max()))
+    rows = []
+    for variant in variants:
+        t = np.asarray(times[variant]) * 1e3
+        it = np.asarray(iterations[variant])
+        rows.append(HardQpRow(variant, len(qps), float(np.median(t)), float(np.percentile(t, 99)),
+                              float(t.max()), float(np.median(it)), int(it.max()), failures[variant],
+                              100.0 * distance[variant] if reference_solver else float("nan")))
+    return rows
+
+
+def format_hard_qp_timing(rows: Sequence[HardQpRow], bound: int | None = None) -> str:
+    """A fixed-width table of :func:`run_hard_qp_timing`."""
+    header = (f"{'variant':<16} {'QPs':>4} {'med ms':>7} {'p99 ms':>7} {'max ms':>7} {'it med':>6} "
+              f"{'it max':>6} {'fail':>4} {'exact cm':>8}")
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lines.append(f"{r.variant:<16} {r.qps:>4} {r.time_median_ms:>7.3f} {r.time_p99_ms:>7.3f} "
+                     f"{r.time_max_ms:>7.2f} {r.iterations_median:>6.0f} {r.iterations_max:>6d} "
+                     f"{r.failures:>4d} {r.max_exact_distance_cm:>8.4f}")
+    note = "captured hard QPs of the learned policy's closed loop, each from its own warm start"
+    if bound is not None:
+        note += f"; OSQP iteration cap {bound} (fail = the controller's fallback)"
+    lines.append(note)
+    return "\n".join(lines)

@@ -66,3 +66,34 @@ def test_benchmark_outputs(tmp_path) -> None:
 def test_time_variant_rejects_no_steps() -> None:
     with pytest.raises(InvalidInputError, match="steps"):
         time_variant("osqp", 10, steps=0)
+
+
+def test_do_mpc_runs_the_same_problem_at_the_same_closed_loop_cost() -> None:
+    pytest.importorskip("do_mpc", reason="do-mpc is in the 'bench' extra")
+    import warnings
+
+    from benchmarks.solver_timing import DOMPC_VARIANT, time_variants
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        qp, dompc = time_variants(["osqp", DOMPC_VARIANT], 20, steps=60, reference_solver=None,
+                                  settle_s=0.0)
+    assert dompc.fallbacks == 0 and qp.fallbacks == 0
+    assert dompc.closed_loop_cost == pytest.approx(qp.closed_loop_cost, rel=0.02)
+    assert dompc.overhead >= 1.0
+
+
+def test_hard_qp_workload_on_the_fixture() -> None:
+    from pathlib import Path
+
+    from benchmarks.solver_timing import format_hard_qp_timing, read_qp_set, run_hard_qp_timing
+
+    fixture = Path(__file__).parents[1] / "planner" / "data" / "hard_qps.npz"
+    qps = read_qp_set(fixture)[:2]
+    rows = run_hard_qp_timing(qps, ("osqp-piqp", "piqp"), repeats=1)
+    assert [r.variant for r in rows] == ["osqp-piqp", "piqp"]
+    assert all(r.failures == 0 and r.max_exact_distance_cm <= 1.0 for r in rows)
+    text = format_hard_qp_timing(rows, 200)
+    assert "osqp-piqp" in text and "cap 200" in text
+    with pytest.raises(InvalidInputError, match="repeats"):
+        run_hard_qp_timing(qps, ("piqp",), repeats=0)

@@ -254,9 +254,9 @@ def test_good_states_after_bad_ones_are_planned_at_once_without_reset(backend: s
     The plans made from the bad states cannot be trusted as linearisation point or warm start;
     the first good cycle starts cold, so none of the good cycles is a fallback.
     """
-    from planner import PlannerSettings
-
     from dataclasses import replace
+
+    from planner import PlannerSettings
 
     mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, backend=backend))
     envelope = hazard_envelope()

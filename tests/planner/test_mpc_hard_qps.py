@@ -68,7 +68,7 @@ def test_qp_set_file_errors_name_the_file(tmp_path: Path) -> None:
 
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not an npz")
-    with pytest.raises(InvalidInputError, match="bad.npz"):
+    with pytest.raises(InvalidInputError, match=r"bad\.npz"):
         read_qp_set(bad)
     with pytest.raises(InvalidInputError, match="no QPs"):
         write_qp_set([], tmp_path / "empty.npz")
