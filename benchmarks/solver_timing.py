@@ -328,7 +328,8 @@ class _ClosedLoopRun:
                            PlantSettings(dt_s=self.settings.dt_s, substeps=4), curvature)
         self.cycle_s, self.solver_s, self.iterations = np.empty(steps), np.empty(steps), np.empty(steps)
         self.cpu_s = np.empty(steps)
-        self.states, self.inputs = [self.plant.state.copy()], []
+        self.states: list[np.ndarray] = [self.plant.state.copy()]
+        self.inputs: list[np.ndarray] = []
         self.distance_m, self.fallbacks, self.k = 0.0, 0, 0
 
     def cycle(self) -> None:
@@ -435,7 +436,8 @@ def time_variant(variant: str, horizon_steps: int, steps: int = 200, **options: 
     return time_variants([variant], horizon_steps, steps, **options)[0]  # type: ignore[arg-type]
 
 
-def _exact_distance(controller: MpcController | NonlinearMpc, states: np.ndarray, solver: str) -> float:
+def _exact_distance(controller: MpcController | NonlinearMpc | DoMpcController, states: np.ndarray,
+                    solver: str) -> float:
     """Largest lateral distance [m] between a plan and the exact solve of the QP it came from."""
     qp = controller.qp  # type: ignore[union-attr]
     data = QpData(P=qp.P, q=qp.q, A=qp.A, lower=qp.l, upper=qp.u, P_changed=False)
@@ -793,8 +795,8 @@ def run_hard_qp_timing(qps: Sequence[CapturedQp], variants: Sequence[str] = ("os
                 iterations[variant].append(solution.iterations)
                 if not solution.status.usable or solution.x is None:
                     failures[variant] += 1
-                elif exact[index] is not None:
-                    gap = np.abs(layout.states(solution.x)[:, 1] - layout.states(exact[index])[:, 1])
+                elif (reference := exact[index]) is not None:
+                    gap = np.abs(layout.states(solution.x)[:, 1] - layout.states(reference)[:, 1])
                     distance[variant] = max(distance[variant], float(gap.max()))
     rows = []
     for variant in variants:

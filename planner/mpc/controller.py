@@ -197,7 +197,7 @@ class MpcController:
             update_time += solution.update_time_s
             if not solution.status.usable or solution.x is None:
                 break
-            x_lin = self.qp.unshift_states(solution.x, state[0])
+            x_lin = self.qp.unshift_states(solution.x, state[_S])
             u_lin = self.layout.inputs(solution.x).copy()
             z_warm, y_warm = solution.x, solution.y
         if solution is None or not solution.status.usable or solution.x is None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from constraints import Envelope
 from planner.mpc.qp import corridor_over_body
-from vehicle import VehicleParams
+from vehicle import FrenetState, VehicleParams
 
 __all__ = ["Plan", "SolverStatus", "body_lateral_extent", "envelope_violation"]
 
@@ -122,7 +122,7 @@ def body_lateral_extent(states: np.ndarray, params: VehicleParams) -> tuple[np.n
     front and rear bumper.
     """
     states = np.atleast_2d(states)
-    d, psi = states[:, 1], states[:, 2]
+    d, psi = states[:, FrenetState.D], states[:, FrenetState.HEADING_ERROR]
     lon = np.array([params.body_front_m, -params.rear_overhang_m])
     along = d[:, None] + lon[None, :] * np.sin(psi)[:, None]
     across = params.half_width_m * np.cos(psi)[:, None]
@@ -138,9 +138,10 @@ def envelope_violation(states: np.ndarray, envelope: Envelope, params: VehiclePa
     the distance outside the speed band there. Zero where inside.
     """
     states = np.atleast_2d(states)
-    lo, hi, vlo, vhi = corridor_over_body(envelope, states[:, 0], params.rear_overhang_m,
+    lo, hi, vlo, vhi = corridor_over_body(envelope, states[:, FrenetState.S], params.rear_overhang_m,
                                           params.body_front_m)
     right, left = body_lateral_extent(states, params)
     lateral = np.maximum(np.maximum(lo - right, left - hi), 0.0)
-    speed = np.maximum(np.maximum(vlo - states[:, 3], states[:, 3] - vhi), 0.0)
+    speed_now = states[:, FrenetState.SPEED]
+    speed = np.maximum(np.maximum(vlo - speed_now, speed_now - vhi), 0.0)
     return lateral, speed

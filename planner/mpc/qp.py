@@ -41,11 +41,13 @@ import scipy.sparse as sp
 
 from constraints import Envelope
 from planner.mpc.settings import MpcSettings
-from vehicle import KinematicBicycle, VehicleParams
+from vehicle import FrenetState, KinematicBicycle, VehicleParams
 
 __all__ = ["MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]
 
-NX, NU = 5, 2
+NX, NU = len(FrenetState), 2
+_S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
+                            FrenetState.SPEED, FrenetState.STEER)
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
@@ -469,8 +471,8 @@ class MpcQp:
             The input applied in the previous cycle (for the input-change penalty).
         """
         lay, n, p, st = self.layout, self.N, self.params, self.settings
-        s_origin = float(state[0])
-        s_lin = x_lin[:, 0]
+        s_origin = float(state[_S])
+        s_lin = x_lin[:, _S]
         if callable(curvature):
             kappa_all = np.broadcast_to(np.asarray(curvature(s_lin), float), (n + 1,))
             kappa, kappa_terminal = kappa_all[:n], float(kappa_all[n])
@@ -480,7 +482,7 @@ class MpcQp:
         w_in = self._w_in
         xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
         xs[:] = x_lin
-        xs[:, 0] -= s_origin
+        xs[:, _S] -= s_origin
         w_in[NX * (n + 1):NX * (n + 1) + NU * n] = u_lin.ravel()
         w_in[NX * (n + 1) + NU * n:] = kappa
         self._evaluate()
@@ -493,7 +495,7 @@ class MpcQp:
         data[self._pos_dyn_A] = -a_all[:, self._a_mask].ravel()
         data[self._pos_dyn_B] = -b_all[:, self._b_mask].ravel()
         # body corners (front-right, rear-right, front-left, rear-left) at knots 1..N
-        psi = x_lin[1:, 2]
+        psi = x_lin[1:, _PSI]
         lon = np.array([p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m])
         side = np.array([-1.0, -1.0, 1.0, 1.0]) * p.half_width_m
         sin, cos = np.sin(psi)[:, None], np.cos(psi)[:, None]
@@ -505,7 +507,7 @@ class MpcQp:
                                               p.body_front_m)
         lower, upper = self.l, self.u
         lower[:NX] = upper[:NX] = np.asarray(state, float)
-        lower[0] = upper[0] = 0.0
+        lower[_S] = upper[_S] = 0.0
         lower[lay.row_dyn:lay.row_fp] = upper[lay.row_dyn:lay.row_fp] = affine.ravel()
         fp_l = lower[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
         fp_u = upper[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
@@ -520,10 +522,10 @@ class MpcQp:
         q = self.q
         q[:lay.el0] = 0.0
         qx = q[lay.x0:lay.u0].reshape(n + 1, NX)
-        qx[:n, 0] = -2.0 * st.weight_position_regularization * (s_lin[:n] - s_origin)
-        qx[1:n, 1] = -2.0 * st.weight_lateral * d_ref[:-1]
-        qx[1:n, 3] = -2.0 * st.weight_speed * v_ref[:-1]
-        qx[n, 0] = -2.0 * st.weight_position_regularization * (s_lin[n] - s_origin)
+        qx[:n, _S] = -2.0 * st.weight_position_regularization * (s_lin[:n] - s_origin)
+        qx[1:n, _D] = -2.0 * st.weight_lateral * d_ref[:-1]
+        qx[1:n, _V] = -2.0 * st.weight_speed * v_ref[:-1]
+        qx[n, _S] = -2.0 * st.weight_position_regularization * (s_lin[n] - s_origin)
         terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
         ref_n = np.array([d_ref[-1], 0.0, v_ref[-1], 0.0])
         # elementwise, not BLAS: a BLAS call may wake its worker threads, which then spin and
@@ -567,5 +569,5 @@ class MpcQp:
     def unshift_states(self, z: np.ndarray, s_origin: float) -> np.ndarray:
         """The solution's states with the absolute along-road position restored, (N+1, 5)."""
         states = self.layout.states(z).copy()
-        states[:, 0] += s_origin
+        states[:, _S] += s_origin
         return states
