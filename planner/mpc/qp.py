@@ -50,6 +50,7 @@ _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ER
                             FrenetState.SPEED, FrenetState.STEER)
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
 
 
@@ -223,6 +224,40 @@ def _jit_directory() -> str:
     return path
 
 
+def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
+    """One step ``(x, u, kappa) -> (A, B, c)`` of the linearised model, in SX."""
+    lin = model.linearization_function(dt_s)
+    xs, us, ks = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("kappa")
+    x_next, a_step, b_step = lin(xs, us, ks)
+    return ca.Function("mpc_affine_step", [xs, us, ks],
+                       [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
+
+
+def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -> ca.Function:
+    """A CasADi function, compiled to C when ``jit`` (interpreted if compiling fails)."""
+    function = ca.Function(name, inputs, outputs)
+    if jit:
+        try:
+            function = ca.Function(f"{name}_jit", inputs, outputs, {
+                "jit": True, "compiler": "shell", "jit_name": name,
+                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}})
+        except RuntimeError as error:
+            # Without a working C compiler the interpreted function is kept (slower, same result).
+            warnings.warn(f"C compilation of {name} failed ({error}); using the interpreted "
+                          "CasADi function", RuntimeWarning, stacklevel=3)
+    return function
+
+
+def _scatter(template: np.ndarray, positions: np.ndarray, values: ca.MX) -> ca.MX:
+    """``template`` with ``values`` written at ``positions`` (a constant sparse scatter)."""
+    base = np.array(template, float)
+    base[positions] = 0.0
+    count = int(positions.size)
+    scatter = ca.DM(ca.Sparsity.triplet(base.size, count, [int(i) for i in positions],
+                                        list(range(count))), 1.0)
+    return ca.DM(base) + ca.mtimes(scatter, values)
+
+
 def _fused_linearization(model: KinematicBicycle, settings: MpcSettings) -> ca.Function:
     """CasADi function ``[X (5(N+1)); U (2N); kappa (N)] -> [A (25N); B (10N); c (5N)]``.
 
@@ -297,6 +332,16 @@ class MpcQp:
         self.l = np.zeros(lay.n_constraints)
         self.u = np.zeros(lay.n_constraints)
         self._fill_constant_bounds(lay, n)
+        # The whole per-cycle assembly (linearisation, corner rows, bounds, linear cost) is one
+        # compiled function writing straight into the QP's arrays; Python only looks up the
+        # corridor and the references. Measured on the learned policy's closed loop: the
+        # NumPy assembly took about as long as OSQP's own solve.
+        self._assembly = self._build_assembly()
+        self._a_in = np.zeros(self._assembly.size1_in(0))
+        self._a_buffer, self._assemble = self._assembly.buffer()
+        self._a_buffer.set_arg(0, memoryview(self._a_in))
+        for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
+            self._a_buffer.set_res(index, memoryview(array))
 
     # Pattern construction ------------------------------------------------------------------
     def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
@@ -378,6 +423,73 @@ class MpcQp:
         self.l[lay.row_speed + 1:lay.row_input:2] = -inf
         # slack enters the cost linearly (exact penalty)
         self.q[lay.el0:] = st.weight_slack_l1
+
+    def _build_assembly(self) -> ca.Function:
+        """CasADi function ``w -> (A.data, l, u, q)`` of one cycle (see :meth:`update`).
+
+        ``w`` stacks the linearisation states (``s`` relative to the current one) and inputs,
+        the curvature per step, the measured state, the corridor (lateral lower, upper, speed
+        lower, upper at knots 1..N), the lateral and speed references at knots 1..N, the
+        previous input and the terminal weight (column-major).
+        """
+        key = (self.params, self.settings)
+        if key in _ASSEMBLY_CACHE:
+            return _ASSEMBLY_CACHE[key]
+        lay, n, p, st = self.layout, self.N, self.params, self.settings
+        sizes = [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
+        w = ca.MX.sym("w", sum(sizes))
+        parts = ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(sizes)]).astype(int)))
+        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = parts
+        X = ca.reshape(x_flat, NX, n + 1)
+        A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
+                                                                ca.reshape(kappa, 1, n))
+        a_vec, b_vec = ca.vec(A), ca.vec(B)
+        ai, aj = np.nonzero(self._a_mask)
+        bi, bj = np.nonzero(self._b_mask)
+        steps = np.arange(n)[:, None]
+        index_a = ((NX * steps + aj[None, :]) * NX + ai[None, :]).ravel()
+        index_b = ((NU * steps + bj[None, :]) * NX + bi[None, :]).ravel()
+        psi = X[int(_PSI), 1:].T
+        lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
+        side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
+        sin, cos = ca.sin(psi), ca.cos(psi)
+        slope = [lon[c] * cos - side[c] * sin for c in range(_FP_ROWS)]
+        offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
+        # (knot, corner) in knot-major order, as the pattern's rows
+        slope_vec = ca.vec(ca.horzcat(*slope).T)
+        a_data = _scatter(self.A.data,
+                          np.concatenate([self._pos_dyn_A, self._pos_dyn_B, self._pos_fp_psi]),
+                          ca.vertcat(-a_vec[index_a.tolist()], -b_vec[index_b.tolist()], slope_vec))
+        knots = np.arange(n)
+        fp = lay.row_fp + _FP_ROWS * knots
+        init = ca.vertcat(0.0, state[1:])
+        low_rows = np.concatenate([np.arange(NX), lay.row_dyn + np.arange(NX * n), fp, fp + 1,
+                                   lay.row_speed + 2 * knots])
+        low_values = ca.vertcat(init, ca.vec(affine), lo - offset[0], lo - offset[1], vlo)
+        up_rows = np.concatenate([np.arange(NX), lay.row_dyn + np.arange(NX * n), fp + 2, fp + 3,
+                                  lay.row_speed + 2 * knots + 1])
+        up_values = ca.vertcat(init, ca.vec(affine), hi - offset[2], hi - offset[3], vhi)
+        lower = _scatter(self.l, low_rows, low_values)
+        upper = _scatter(self.u, up_rows, up_values)
+        template_q = self.q.copy()
+        template_q[:lay.el0] = 0.0
+        inner = np.arange(1, n)
+        w_reg = st.weight_position_regularization
+        terminal_ref = ca.vertcat(d_ref[n - 1], 0.0, v_ref[n - 1], 0.0)
+        q_rows = np.concatenate([lay.x0 + NX * np.arange(n + 1) + int(_S),
+                                 lay.x0 + NX * inner + int(_D), lay.x0 + NX * inner + int(_V),
+                                 lay.x0 + NX * n + 1 + np.arange(NX - 1), lay.u0 + np.arange(NU)])
+        q_values = ca.vertcat(
+            -2.0 * w_reg * X[int(_S), :].T, -2.0 * st.weight_lateral * d_ref[:n - 1],
+            -2.0 * st.weight_speed * v_ref[:n - 1],
+            -2.0 * ca.mtimes(ca.reshape(terminal, NX - 1, NX - 1), terminal_ref),
+            -2.0 * ca.DM([st.weight_accel_change, st.weight_steer_rate_change]) * u_prev)
+        q = _scatter(template_q, q_rows, q_values)
+        function = _compiled(f"mpc_assembly_{n}", [w],
+                             [ca.densify(a_data), ca.densify(lower), ca.densify(upper), ca.densify(q)],
+                             st.jit)
+        _ASSEMBLY_CACHE[key] = function
+        return function
 
     # Terminal cost -------------------------------------------------------------------------
     def _terminal_table_key(self) -> tuple[float, ...]:
@@ -470,7 +582,7 @@ class MpcQp:
         previous_input
             The input applied in the previous cycle (for the input-change penalty).
         """
-        lay, n, p, st = self.layout, self.N, self.params, self.settings
+        n, p = self.N, self.params
         s_origin = float(state[_S])
         s_lin = x_lin[:, _S]
         if callable(curvature):
@@ -479,60 +591,29 @@ class MpcQp:
         else:
             kappa = np.full(n, float(curvature))
             kappa_terminal = float(curvature)
-        w_in = self._w_in
+        lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
+                                              p.body_front_m)
+        d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
+        v_ref = np.clip(np.clip(float(speed_ref_mps), vlo, vhi), 0.0, p.max_speed_mps)
+        terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
+        w_in = self._a_in
         xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
         xs[:] = x_lin
         xs[:, _S] -= s_origin
-        w_in[NX * (n + 1):NX * (n + 1) + NU * n] = u_lin.ravel()
-        w_in[NX * (n + 1) + NU * n:] = kappa
-        self._evaluate()
-        out = self._w_out
-        a_all = out[:NX * NX * n].reshape(n, NX, NX).transpose(0, 2, 1)  # [k, row, col]
-        b_all = out[NX * NX * n:NX * NX * n + NX * NU * n].reshape(n, NU, NX).transpose(0, 2, 1)
-        affine = out[NX * NX * n + NX * NU * n:].reshape(n, NX)
-
-        data = self.A.data
-        data[self._pos_dyn_A] = -a_all[:, self._a_mask].ravel()
-        data[self._pos_dyn_B] = -b_all[:, self._b_mask].ravel()
-        # body corners (front-right, rear-right, front-left, rear-left) at knots 1..N
-        psi = x_lin[1:, _PSI]
-        lon = np.array([p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m])
-        side = np.array([-1.0, -1.0, 1.0, 1.0]) * p.half_width_m
-        sin, cos = np.sin(psi)[:, None], np.cos(psi)[:, None]
-        slope = lon * cos - side * sin
-        offset = lon * sin + side * cos - slope * psi[:, None]
-        data[self._pos_fp_psi] = slope.ravel()
-
-        lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
-                                              p.body_front_m)
-        lower, upper = self.l, self.u
-        lower[:NX] = upper[:NX] = np.asarray(state, float)
-        lower[_S] = upper[_S] = 0.0
-        lower[lay.row_dyn:lay.row_fp] = upper[lay.row_dyn:lay.row_fp] = affine.ravel()
-        fp_l = lower[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
-        fp_u = upper[lay.row_fp:lay.row_speed].reshape(n, _FP_ROWS)
-        fp_l[:, :2] = lo[:, None] - offset[:, :2]  # the other sides are +/-inf (constant)
-        fp_u[:, 2:] = hi[:, None] - offset[:, 2:]
-        lower[lay.row_speed:lay.row_input:2] = vlo
-        upper[lay.row_speed + 1:lay.row_input:2] = vhi
-
-        # references
-        d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
-        v_ref = np.clip(np.clip(float(speed_ref_mps), vlo, vhi), 0.0, p.max_speed_mps)
-        q = self.q
-        q[:lay.el0] = 0.0
-        qx = q[lay.x0:lay.u0].reshape(n + 1, NX)
-        qx[:n, _S] = -2.0 * st.weight_position_regularization * (s_lin[:n] - s_origin)
-        qx[1:n, _D] = -2.0 * st.weight_lateral * d_ref[:-1]
-        qx[1:n, _V] = -2.0 * st.weight_speed * v_ref[:-1]
-        qx[n, _S] = -2.0 * st.weight_position_regularization * (s_lin[n] - s_origin)
-        terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
-        ref_n = np.array([d_ref[-1], 0.0, v_ref[-1], 0.0])
-        # elementwise, not BLAS: a BLAS call may wake its worker threads, which then spin and
-        # compete with this thread for the cores (measured: p99 cycle time 9 ms instead of 2.4)
-        qx[n, 1:] = -2.0 * (terminal * ref_n).sum(axis=1)
-        w_ch = np.array([st.weight_accel_change, st.weight_steer_rate_change])
-        q[lay.u0:lay.u0 + NU] = -2.0 * w_ch * np.asarray(previous_input, float)
+        at = NX * (n + 1)
+        w_in[at:at + NU * n] = u_lin.ravel()
+        at += NU * n
+        w_in[at:at + n] = kappa
+        at += n
+        w_in[at:at + NX] = state
+        at += NX
+        for values in (lo, hi, vlo, vhi, d_ref, v_ref):
+            w_in[at:at + n] = values
+            at += n
+        w_in[at:at + NU] = previous_input
+        w_in[at + NU:] = terminal.ravel(order="F")
+        self._assemble()
+        q, lower, upper = self.q, self.l, self.u
 
         key = self._terminal_cache_key(float(v_ref[-1]), kappa_terminal)
         changed = key != self._terminal_key

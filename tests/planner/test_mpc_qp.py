@@ -117,3 +117,64 @@ def test_hessian_is_positive_definite() -> None:
 def test_settings_reject_bad_values(field: str, value: object, match: str) -> None:
     with pytest.raises(InvalidInputError, match=match):
         MpcSettings(**{field: value})
+
+
+def test_compiled_assembly_matches_a_numpy_reference() -> None:
+    """Rows and linear cost of one assembled QP against the formulas written out in NumPy."""
+    from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
+    from planner.mpc.qp import corridor_over_body
+
+    params = VehicleParams()
+    settings = MpcSettings(horizon_steps=12, jit=False)
+    qp = MpcQp(params, settings)
+    n, lay = 12, qp.layout
+    rng = np.random.default_rng(3)
+    x_lin = np.column_stack([40.0 + 1.1 * np.arange(n + 1), rng.uniform(-0.5, 0.5, n + 1),
+                             rng.uniform(-0.2, 0.2, n + 1), rng.uniform(8, 12, n + 1),
+                             rng.uniform(-0.1, 0.1, n + 1)])
+    u_lin = rng.uniform(-0.5, 0.5, (n, 2))
+    state, previous = x_lin[0].copy(), np.array([0.3, -0.05])
+    envelope = hazard_envelope(hazard_s_m=50.0)
+    data = qp.update(state, x_lin, u_lin, benchmark_curvature, envelope, 9.0, None, previous)
+    lo, hi, vlo, vhi = corridor_over_body(envelope, x_lin[1:, 0], params.rear_overhang_m,
+                                          params.body_front_m)
+    psi = x_lin[1:, 2]
+    lon = np.array([params.body_front_m, -params.rear_overhang_m] * 2)
+    side = np.array([-1.0, -1.0, 1.0, 1.0]) * params.half_width_m
+    slope = lon * np.cos(psi)[:, None] - side * np.sin(psi)[:, None]
+    offset = lon * np.sin(psi)[:, None] + side * np.cos(psi)[:, None] - slope * psi[:, None]
+    fp_l = data.lower[lay.row_fp:lay.row_speed].reshape(n, 4)
+    fp_u = data.upper[lay.row_fp:lay.row_speed].reshape(n, 4)
+    np.testing.assert_allclose(fp_l[:, :2], lo[:, None] - offset[:, :2], atol=1e-12)
+    np.testing.assert_allclose(fp_u[:, 2:], hi[:, None] - offset[:, 2:], atol=1e-12)
+    assert np.isneginf(fp_l[:, 2:]).all() and np.isposinf(fp_u[:, :2]).all()
+    np.testing.assert_allclose(data.lower[lay.row_speed:lay.row_input:2], vlo)
+    np.testing.assert_allclose(data.upper[lay.row_speed + 1:lay.row_input:2], vhi)
+    dense = data.A.toarray()
+    rows = lay.row_fp + 4 * np.arange(n)
+    np.testing.assert_allclose(dense[rows, lay.x0 + 5 * (np.arange(n) + 1) + 2], slope[:, 0], atol=1e-12)
+    # dynamics rows: x_{k+1} - A_k x_k - B_k u_k = c_k with the model's own Jacobians
+    lin = qp.model.linearization_function(settings.dt_s)
+    kappa = benchmark_curvature(x_lin[:, 0])
+    for k in (0, n - 1):
+        x_rel = x_lin[k].copy()
+        x_rel[0] -= state[0]
+        x_next, a_k, b_k = (np.asarray(m) for m in lin(x_rel, u_lin[k], kappa[k]))
+        row = slice(lay.row_dyn + 5 * k, lay.row_dyn + 5 * k + 5)
+        np.testing.assert_allclose(-dense[row, lay.x0 + 5 * k:lay.x0 + 5 * k + 5], a_k, atol=1e-12)
+        np.testing.assert_allclose(-dense[row, lay.u0 + 2 * k:lay.u0 + 2 * k + 2], b_k, atol=1e-12)
+        affine = x_next.ravel() - a_k @ x_rel - b_k @ u_lin[k]
+        np.testing.assert_allclose(data.lower[row], affine, atol=1e-10)
+    cfg = settings
+    qx = data.q[:lay.u0].reshape(n + 1, 5)
+    w_reg = cfg.weight_position_regularization
+    np.testing.assert_allclose(qx[:, 0], -2 * w_reg * (x_lin[:, 0] - state[0]))
+    np.testing.assert_allclose(qx[1:n, 1], -2 * cfg.weight_lateral * qp.lateral_ref[:-1])
+    np.testing.assert_allclose(qx[1:n, 3], -2 * cfg.weight_speed * qp.speed_ref[:-1])
+    terminal = qp.terminal_weight(float(qp.speed_ref[-1]), float(kappa[-1]))
+    ref_n = np.array([qp.lateral_ref[-1], 0.0, qp.speed_ref[-1], 0.0])
+    np.testing.assert_allclose(qx[n, 1:], -2 * terminal @ ref_n, atol=1e-10)
+    w_change = np.array([cfg.weight_accel_change, cfg.weight_steer_rate_change])
+    np.testing.assert_allclose(data.q[lay.u0:lay.u0 + 2], -2 * w_change * previous)
+    np.testing.assert_allclose(data.q[lay.el0:], cfg.weight_slack_l1)
+    np.testing.assert_allclose(data.lower[:5], np.r_[0.0, state[1:]])
