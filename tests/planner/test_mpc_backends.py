@@ -7,6 +7,7 @@ import pytest
 
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
+from constraints import Envelope
 from planner import MpcController, MpcSettings, available_backends
 from planner.mpc import BACKENDS, QpData, exact_qp_solution, make_backend
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
@@ -87,3 +88,42 @@ def test_unknown_qpsolvers_solver_is_rejected(manoeuvre_qp: QpData) -> None:
         make_backend("qpsolvers:nosuchsolver", MpcSettings(horizon_steps=N), manoeuvre_qp)
     with pytest.raises(InvalidInputError, match="unknown QP backend"):
         make_backend("qpsolvers", MpcSettings(horizon_steps=N), manoeuvre_qp)
+
+
+def test_a_backend_is_one_registered_class(manoeuvre_qp: QpData) -> None:
+    """Registering a class is all it takes: names, construction and the controller see it."""
+    from planner.mpc import OsqpBackend, QpBackend, QpSolution, register_backend
+    from planner.mpc.backends import _REGISTRY
+
+    @register_backend("test-delegate")
+    class Delegate(QpBackend):
+        supports_warm_start = True
+
+        def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
+            super().__init__(settings, qp, option)
+            self.inner = OsqpBackend(settings, qp)
+
+        def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
+                  ) -> QpSolution:
+            return self.inner.solve(qp, x0, y0)
+
+    try:
+        assert "test-delegate" in available_backends() and BACKENDS["test-delegate"] is Delegate
+        mpc = MpcController(PARAMS, MpcSettings(horizon_steps=N, backend="test-delegate", jit=False))
+        plan = mpc.solve(np.array([0.0, 0.0, 0.0, 10.0, 0.0]), Envelope.unbounded(0.0, 300.0), 0.0, 10.0)
+        assert plan.status.usable and plan.backend == "test-delegate"
+        with pytest.raises(InvalidInputError, match="already registered"):
+            register_backend("test-delegate")(Delegate)
+    finally:
+        _REGISTRY.pop("test-delegate", None)
+    with pytest.raises(InvalidInputError, match="unknown QP backend"):
+        MpcController(PARAMS, MpcSettings(horizon_steps=N, backend="test-delegate"))
+
+
+@pytest.mark.parametrize(("status", "usable"), [("solved", True), ("solved-inaccurate", True),
+                                                ("max-iterations", False), ("solver-error", False)])
+def test_solver_status_is_one_readable_enum(status: str, usable: bool) -> None:
+    from planner.mpc import SolverStatus
+
+    value = SolverStatus(status)
+    assert value.usable is usable and value == status and f"{value}" == status
