@@ -273,12 +273,14 @@ class EnvelopeGenerator:
             Ego position in the road frame [m] (``d`` gives its sub-lane, see
             :func:`constraints.sub_lane_offset_m` to go from a sub-lane index to ``d``).
         ego_heading_rad
-            Ego heading relative to the road [rad]; it does not change the road-frame envelope
-            (use :func:`constraints.envelope_in_ego_frame` for the ego-frame view).
+            Ego heading relative to the road [rad]: near the ego the bounds are relaxed to admit
+            the body at this heading (use :func:`constraints.envelope_in_ego_frame` for the
+            ego-frame view).
         ego_speed_mps
             Ego speed [m/s]; sets the distance horizon.
         hazards
-            Perceived hazards in any order.
+            Perceived hazards in any order; those away from the ego lane are ignored
+            (:func:`relevant_hazards`).
         road_type
             ``"uni"`` or ``"bi"``.
         road

@@ -8,6 +8,8 @@
   updated in place; the single-variable rows become variable bounds). Interior-point, so no
   warm start, but its iteration count hardly depends on the active set (8-25 on the captured
   hard QPs, where ADMM needs hundreds);
+* ``osqp-piqp``: OSQP capped at ``max_iter`` iterations, PIQP for the QPs it does not finish
+  (the planner's default: a bounded cycle, exact plans where the active set changes);
 * ``osqp-setup-every-cycle``: OSQP set up from scratch every cycle (how several stacks call it);
 * ``qpsolvers:<solver>``: any solver that qpsolvers reaches (for cross-checks; no warm start).
 
