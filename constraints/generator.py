@@ -51,7 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -72,18 +72,33 @@ _Profile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.n
 
 
 class HazardLike(Protocol):
-    """What the generator reads of a perceived hazard (``scenarios.Hazard`` satisfies it)."""
+    """What the generator reads of a perceived hazard (``scenarios.Hazard`` satisfies it).
 
-    s_m: float
-    """Centre along the road [m]."""
-    d_m: float
-    """Lateral offset of the centre [m], positive left."""
-    length_m: float
-    """Length along the road [m]."""
-    width_m: float
-    """Width across the road [m]."""
-    side: str
-    """``"right"`` or ``"left"``."""
+    Read-only members, so frozen dataclasses satisfy it too.
+    """
+
+    @property
+    def s_m(self) -> float:
+        """Centre along the road [m]."""
+
+    @property
+    def d_m(self) -> float:
+        """Lateral offset of the centre [m], positive left."""
+
+    @property
+    def length_m(self) -> float:
+        """Length along the road [m]."""
+
+    @property
+    def width_m(self) -> float:
+        """Width across the road [m]."""
+
+    @property
+    def side(self) -> str:
+        """``"right"`` or ``"left"``."""
+
+
+_H = TypeVar("_H", bound=HazardLike)
 
 
 @dataclass(frozen=True)
@@ -151,8 +166,8 @@ class GeneratorSettings:
                       unit="m")
 
 
-def relevant_hazards(hazards: Sequence[HazardLike], lane_width_m: float, relevance_m: float = 1.0
-                     ) -> tuple[HazardLike, ...]:
+def relevant_hazards(hazards: Sequence[_H], lane_width_m: float, relevance_m: float = 1.0
+                     ) -> tuple[_H, ...]:
     """The hazards next to the ego lane: those whose lane-side flank is within ``relevance_m``.
 
     The ego lane is centred on ``d = 0`` with width ``lane_width_m``; a hazard's lane-side flank
