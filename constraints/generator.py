@@ -129,6 +129,11 @@ class GeneratorSettings:
     """Difference in intrusion onto the lane beyond which a hazard is out of distribution [m]."""
     overlap_limit: float = 0.5
     """Box overlap (fraction of the shorter box) beyond which OVERLAP_LIMIT is flagged."""
+    # Chosen by measurement over constraining the reference point to the learned centre corridor
+    # (with body rows for the physical bounds only): on the learned closed loop the body corridor
+    # alone took the body outside the learned envelope from 10.6 to 0.0 cm (median) and the QPs
+    # over 1,000 iterations from 75 to 7, with one corridor and one set of body rows per knot;
+    # the alternative adds a second set of soft rows to every QP.
     body_corridor: bool = True
     """Widen the reference-point corridor by the footprint a car following the mean path sweeps
     (heading and length, see the module docstring); False widens by the half width only."""
