@@ -189,7 +189,8 @@ def _triangles(pycrcc: Any, geometry: shapely.Geometry) -> Any:
 
 def road_boundary(scenario: Scenario, margin_m: float = 20.0) -> shapely.Geometry:
     """The road boundary obstacle: the network's bounding box, grown by ``margin_m``, minus
-    the union of its lanelets."""
+    the union of its lanelets.
+    """
     polys = [ll.polygon.shapely_object.buffer(1e-3) for ll in scenario.lanelet_network.lanelets]
     union = shapely.union_all(polys)
     area = shapely.box(*union.bounds).buffer(margin_m, join_style="mitre")
@@ -198,7 +199,8 @@ def road_boundary(scenario: Scenario, margin_m: float = 20.0) -> shapely.Geometr
 
 def ks_trajectory(log: EpisodeLog, dt: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
     """``(times, states)`` of the episode on a grid of ``dt`` as CommonRoad KS states:
-    x, y of the centre of gravity (``lr`` ahead of the rear axle), steering angle, speed, heading."""
+    x, y of the centre of gravity (``lr`` ahead of the rear axle), steering angle, speed, heading.
+    """
     t, st = _resample(log, dt)
     x = st[:, 0] + params.lr_m * np.cos(st[:, 2])
     y = st[:, 1] + params.lr_m * np.sin(st[:, 2])

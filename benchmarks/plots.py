@@ -49,7 +49,8 @@ def _save(fig: Any, path: str | Path) -> Path:
 
 def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
     """Road edges, lane line, hazards and the pedestrians' start points on a map axis, with
-    legend entries; returns the outline's points (rows x, y) for fitting the axes."""
+    legend entries; returns the outline's points (rows x, y) for fitting the axes.
+    """
     road = spec.road
     path = road.reference_path
     s = np.linspace(max(s_lo, 0.0), min(s_hi, path.length_m), 200)
@@ -74,7 +75,8 @@ def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
 def _fit_map(ax: Any, points: np.ndarray, margin_m: float = 1.5) -> None:
     """Axes limits that fit the road. Equal scales when the road's extent allows a readable
     panel; a long straight road (much longer than wide) is drawn with the lateral scale
-    stretched, said in the axis label, instead of a thin strip in a mostly empty panel."""
+    stretched, said in the axis label, instead of a thin strip in a mostly empty panel.
+    """
     x_lo, y_lo = points.min(axis=0) - margin_m
     x_hi, y_hi = points.max(axis=0) + margin_m
     ax.set_xlim(x_lo, x_hi)

@@ -11,6 +11,7 @@ from cli._common import (
     add_overwrite,
     add_progress,
     add_seed,
+    as_flag,
     comma_list,
     non_negative_float,
     positive_int,
@@ -50,13 +51,18 @@ def register(targets: argparse._SubParsersAction) -> None:
     timing.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned",
                         help="comma-separated policies")
     timing.add_argument("--seeds", type=positive_int, default=3, help="seeds per study scenario")
+    timing.add_argument("--variant", action="append", default=[], metavar="LABEL:KEY=VALUE,...",
+                        help="also run the policies with these MpcSettings overrides, interleaved "
+                             "episode by episode (repeatable), e.g. 'osqp:backend=osqp,max_iter=4000'; "
+                             "the defaults run as 'default'")
     add_json(timing)
     timing.set_defaults(handler=_run_timing)
 
 
 def check_sweep_folder(out: str, overwrite: bool) -> None:
     """A folder that holds something other than a sweep is refused unless ``--overwrite``
-    (the benchmark would write its summary files over the user's); a sweep folder resumes."""
+    (the benchmark would write its summary files over the user's); a sweep folder resumes.
+    """
     from pathlib import Path
 
     from common.atomic import check_output
@@ -73,6 +79,27 @@ def _check_policies(names: list[str]) -> None:
     unknown = [n for n in names if n not in POLICIES]
     if unknown:
         raise InvalidInputError(f"--policies: unknown {unknown}; registered: {','.join(POLICIES)}")
+
+
+def _parse_variant(text: str) -> tuple[str, dict[str, object]]:
+    """``LABEL:KEY=VALUE,...`` -> (label, overrides); values are read as JSON when they parse."""
+    import json
+
+    from common import InvalidInputError
+
+    label, _, body = text.partition(":")
+    if not label or not body:
+        raise InvalidInputError(f"--variant {text!r}: expected LABEL:KEY=VALUE[,KEY=VALUE...]")
+    overrides: dict[str, object] = {}
+    for item in body.split(","):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InvalidInputError(f"--variant {text!r}: {item!r} is not KEY=VALUE")
+        try:
+            overrides[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key.strip()] = value
+    return label, overrides
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -125,11 +152,13 @@ def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
     _check_policies(args.policies)
-    timings = time_planner_cycles(args.policies, seeds=range(args.seeds))
+    variants = None
+    if args.variant:
+        with as_flag("--variant"):
+            variants = {"default": {}, **dict(_parse_variant(text) for text in args.variant)}
+    timings = time_planner_cycles(args.policies, seeds=range(args.seeds), mpc_variants=variants)
     console.say(format_cycle_timing(timings))
-    console.summary({"command": "bench closed-loop-timing",
-                     "policies": [{"policy": t.policy, "cycles": t.cycles, "median_ms": t.median_ms,
-                                   "p99_ms": t.p99_ms, "max_ms": t.max_ms,
-                                   "stages_median_ms": t.stage_median_ms}
-                                  for t in timings]})
+    from dataclasses import asdict
+
+    console.summary({"command": "bench closed-loop-timing", "timings": [asdict(t) for t in timings]})
     return 0

@@ -16,7 +16,14 @@ from constraints.ego_frame import (
 )
 from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
-from constraints.generator import EnvelopeGenerator, GeneratorSettings, HazardLike, ModelChoice
+from constraints.generator import (
+    EnvelopeGenerator,
+    GeneratorSettings,
+    HazardLike,
+    ModelChoice,
+    body_reach_m,
+    relevant_hazards,
+)
 from constraints.generators import (
     LEARNED_HAZARDS,
     LearnedHazardGenerator,
@@ -76,6 +83,7 @@ __all__ = [
     "StaticObstacleGenerator",
     "StaticObstacleSettings",
     "TrainingSettings",
+    "body_reach_m",
     "cluster_keyframes",
     "default_models",
     "dtw_path",
@@ -83,6 +91,7 @@ __all__ = [
     "extract_keyframes",
     "hand_over",
     "plot_envelope_figure",
+    "relevant_hazards",
     "repair_envelope",
     "standard_aggregator",
     "stopping_speed_limit_mps",

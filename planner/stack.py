@@ -32,7 +32,14 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
-from constraints import ConstraintAggregator, ConstraintContext, ConstraintGenerator, Envelope, RoadLayout
+from constraints import (
+    ConstraintAggregator,
+    ConstraintContext,
+    ConstraintGenerator,
+    Envelope,
+    RoadLayout,
+    relevant_hazards,
+)
 from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Road
 from vehicle import VehicleParams
@@ -111,10 +118,12 @@ class PerceivedHazard:
 class PlannerSettings:
     """Settings of :class:`Planner`."""
 
-    mpc: MpcSettings = field(default_factory=lambda: MpcSettings(polishing=False))
-    """Low-level settings: horizon N = 50 steps of 0.1 s; OSQP without polishing, which keeps
-    every cycle at tens of iterations (the envelope margins absorb its centimetre-level error,
-    and a polish that fails is re-solved much tighter, costing thousands of iterations)."""
+    mpc: MpcSettings = field(default_factory=lambda: MpcSettings(
+        polishing=False, backend="osqp-piqp", max_iter=200))
+    """Low-level settings: horizon N = 50 steps of 0.1 s; warm-started OSQP without polishing
+    (tens of iterations per cycle), capped at 200 iterations, with PIQP for the QPs it does not
+    finish by then (about 1 % of the learned policy's cycles, where the active set changes):
+    the cycle stays bounded and those plans are exact (see ``planner.mpc.OsqpPiqpBackend``)."""
     horizon_s: float = 5.0
     """Time horizon of the constraint generators [s]."""
     min_horizon_m: float = 30.0
@@ -291,30 +300,19 @@ class Planner:
         """
         perceived_objects = validate_objects(perceived_objects)
         hazards, pedestrians, oncoming = [], [], []
-        layout = self.layout
-        near_lo = layout.right_edge_d_m - self.settings.hazard_relevance_m
-        near_hi = layout.own_lane_left_d_m + self.settings.hazard_relevance_m
-        relevant = []
         for obj in perceived_objects:
             if obj.kind == "hazard":
                 # The side the scene says (scenarios.ObservedObject.side); the sign of d otherwise.
                 side = getattr(obj, "side", "") or ("right" if obj.d_m < 0 else "left")
-                hazard = PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
-                                         float(obj.width_m), side)
-                hazards.append(hazard)
-                inner = hazard.d_m + (0.5 if side == "right" else -0.5) * hazard.width_m
-                if near_lo <= inner <= near_hi:
-                    relevant.append(hazard)
+                hazards.append(PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
+                                               float(obj.width_m), side))
             elif obj.kind == "pedestrian":
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":
                 oncoming.append(obj)
-        # A hazard standing across the ego lane's centre line is an obstacle in the lane, not a
-        # hazard beside it; no learned model covers it or what stands next to it (overlapping
-        # along the road): constraints.StaticObstacleGenerator passes or stops for those.
-        blocking = [h for h in hazards if abs(h.d_m) < 0.5 * h.width_m]
-        relevant = [h for h in relevant if not any(
-            abs(h.s_m - b.s_m) < 0.5 * (h.length_m + b.length_m) for b in blocking)]
+        # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
+        relevant = relevant_hazards(hazards, self.layout.lane_width_m,
+                                    self.settings.hazard_relevance_m)
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),
@@ -334,7 +332,7 @@ class Planner:
         envelope = envelopes.get(name) if name is not None else None
         if envelope is None:
             return reference
-        previous = getattr(self.controller, "_plan", None)
+        previous = self.controller.previous_plan
         if previous is not None and previous.states.shape[0] == n + 1:
             s_pred = np.concatenate([previous.states[1:, 0], [previous.states[-1, 0]]])
             s_pred = np.maximum(s_pred, frenet_state[0])

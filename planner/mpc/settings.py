@@ -29,11 +29,17 @@ class MpcSettings:
     dt_s: float = 0.1
     """Prediction step [s]."""
     backend: str = "osqp"
-    """QP backend: a key of :data:`planner.SOLVER_BACKENDS` (``osqp``, ``casadi-osqp``) or
-    ``qpsolvers:<solver>`` (e.g. ``qpsolvers:piqp``)."""
+    """QP backend: a name registered in :data:`planner.mpc.BACKENDS` (``osqp``, ``piqp``,
+    ``casadi-osqp``...) or ``qpsolvers:<solver>`` (e.g. ``qpsolvers:clarabel``); see
+    :func:`planner.available_backends`."""
     sqp_iterations: int = 1
     """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
     solution."""
+    cold_start_sqp_iterations: int = 3
+    """QP solves of a cycle without a trusted previous plan (the first, or after a bad state):
+    the first linearisation is a coasting guess, around which the body rows are far from
+    exact during a manoeuvre (a cold plan put the body 0.5 m outside the corridor where the
+    third re-linearisation is within millimetres)."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -58,11 +64,17 @@ class MpcSettings:
     weight_position_regularization: float = 1e-4
     """Small weight on the along-road position's deviation from the linearisation point; keeps the
     Hessian positive definite (an unpenalised ``s`` makes it singular) [1/m^2]."""
-    weight_slack_l1: float = 1000.0
+    weight_slack_l1: float = 100.0
     """Exact (L1) penalty on envelope slack [1/m]; large enough that a reachable envelope is met
-    exactly."""
-    weight_slack_l2: float = 100.0
-    """Quadratic penalty on envelope slack [1/m^2]."""
+    exactly (the multipliers of the corridor rows stay well below it). Measured on the learned
+    policy's closed loop (8 study scenarios x 3 seeds, 3,398 QPs): 1,000 spread the multipliers
+    over 1e3-2e4 and loosened OSQP's relative dual tolerance (it scales with the 1,000 in q):
+    75 QPs over 1,000 iterations and plans up to 9 cm from the exact solution; 100 gives none
+    over 1,000 (p99 230) and the same envelope violation (0.0 cm), 30 cuts the tail further but
+    lost 2 cm of minimum hazard clearance."""
+    weight_slack_l2: float = 10.0
+    """Quadratic penalty on envelope slack [1/m^2] (100 was measured to slow ADMM on QPs with
+    active slack without changing the closed loop)."""
     terminal_lqr: bool = True
     """Use the discrete LQR cost-to-go of the linearised model as terminal cost; otherwise the
     stage weights."""
@@ -85,6 +97,14 @@ class MpcSettings:
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
     """Wall-clock limit per QP solve [s]; 0 means none."""
+    osqp_scaling: int = 10
+    """OSQP's Ruiz equilibration iterations (0 switches scaling off)."""
+    osqp_rho: float = 0.1
+    """OSQP's initial ADMM step size rho."""
+    osqp_adaptive_rho: bool = True
+    """Let OSQP adapt rho (each change refactorises the KKT matrix)."""
+    osqp_check_dualgap: bool = True
+    """Let OSQP 1.x also require a small duality gap before it stops."""
     jit: bool = True
     """Compile the fused linearisation function to C (needs a C compiler; falls back to the
     CasADi virtual machine if compiling fails)."""
@@ -101,6 +121,10 @@ class MpcSettings:
             raise InvalidInputError(
                 f"sqp_iterations must be an integer in [1, 50], got {self.sqp_iterations!r}"
             )
+        if (not isinstance(self.cold_start_sqp_iterations, int)
+                or not 1 <= self.cold_start_sqp_iterations <= 50):
+            raise InvalidInputError("cold_start_sqp_iterations must be an integer in [1, 50], got "
+                                    f"{self.cold_start_sqp_iterations!r}")
         if self.lateral_reference not in ("centre", "offset"):
             raise InvalidInputError(
                 f"lateral_reference must be 'centre' or 'offset', got {self.lateral_reference!r}"
@@ -127,6 +151,13 @@ class MpcSettings:
                 f"check_termination must be an integer in [1, 1000], got {self.check_termination!r}"
             )
         require_range("time_limit_s", self.time_limit_s, 0.0, 60.0, low_inclusive=True, unit="s")
+        if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
+            raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
+        require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)
+        for name in ("osqp_adaptive_rho", "osqp_check_dualgap", "polishing", "warm_start",
+                     "terminal_lqr", "use_emergency_braking", "jit"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidInputError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
     @property
     def horizon_s(self) -> float:
