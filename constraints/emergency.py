@@ -7,18 +7,29 @@ count (the generator never sees a hidden one). A pedestrian is a threat when it 
 road, or walking towards it, and ahead of the ego's front bumper. For each threat the
 generator
 
-1. asks to **stop** when it can: the speed bound falls to zero at a stop line ``margin_m``
-   before the pedestrian, along the hardest braking profile ``v = sqrt(2 a (s_stop - s_front))``,
-   so the low level brakes as hard as it must and no harder, and the body brakes in a straight
-   line (within ``straight_braking_margin_m`` of where it is; otherwise the low level could
-   "slow down" along ``s`` by turning away);
-2. when stopping is impossible (the required deceleration exceeds ``decel_mps2``), it asks
-   instead to **swerve within the road** at no more than the current speed: over the stretch
-   where the body would meet the pedestrian, the lateral corridor excludes the strip the
-   pedestrian can occupy until the ego has passed, on whichever side leaves room for the body
-   inside the road edges, parked hazards and oncoming cars (the side away from the
-   pedestrian's walking direction first). If neither side has room, the ego brakes as hard
-   as it can in a straight line.
+1. asks to **stop** whenever a stop short of the pedestrian's near edge is physically
+   possible: the ego covers ``v t_l + v^2 / (2 a)`` (``t_l`` = ``latency_s``, ``a`` =
+   ``decel_mps2``) before it stands, and that must be shorter than the gap from its front
+   bumper to the pedestrian's near edge. The stop line is ``margin_m`` before the pedestrian
+   when braking at ``a`` still reaches it, else where braking at ``a`` from now ends (a car
+   creeping up to a pedestrian still stops, with the gap physics leaves it). The speed bound
+   falls to zero at the stop line along ``v = sqrt(2 a (s_stop - s_front))``, so the low level
+   brakes as hard as it must and no harder, in a straight line (within
+   ``straight_braking_margin_m`` of where it is; otherwise the low level could "slow down"
+   along ``s`` by turning away);
+2. when stopping is impossible, it asks instead to **swerve within the road** at no more than
+   the current speed, but only when a swerve is feasible: the lateral shift the body needs
+   before its front reaches the pedestrian must be within :meth:`EmergencyGenerator.swerve_reach_m`
+   (a curvature ramp limited by ``swerve_curvature_rate_1pms``, then a lateral acceleration of
+   at most ``swerve_lateral_accel_mps2``). Over the stretch where the body would meet the
+   pedestrian, the lateral corridor excludes the strip the pedestrian can occupy until the ego
+   has passed, on whichever side leaves room for the body inside the road edges, parked hazards
+   and oncoming cars (the side away from the pedestrian's walking direction first);
+3. otherwise (no stop, no feasible swerve) it brakes as hard as it can in a straight line,
+   which sheds the most speed before an impact that cannot be avoided.
+
+While a visible pedestrian is a threat the speed bound never exceeds the current speed: the
+ego never accelerates towards it.
 """
 
 from __future__ import annotations
@@ -57,7 +68,15 @@ class EmergencySettings:
     decel_mps2: float = 8.0
     """Deceleration the ego can brake with in an emergency, positive [m/s^2]."""
     margin_m: float = 1.0
-    """Distance to keep between the front bumper and a pedestrian when stopping [m]."""
+    """Distance to keep between the front bumper and a pedestrian when stopping, where braking
+    at ``decel_mps2`` still reaches it; otherwise the stop line is where that braking ends [m]."""
+    latency_s: float = 0.1
+    """Time from this cycle to the braking taking effect (one control period, the command is
+    held for it), used to judge whether a stop is still possible [s]."""
+    swerve_lateral_accel_mps2: float = 4.0
+    """Lateral acceleration a swerve may use, for its feasibility [m/s^2]."""
+    swerve_curvature_rate_1pms: float = 0.2
+    """How fast the path curvature can build up (steering rate over wheelbase) [1/(m s)]."""
     lateral_margin_m: float = 0.5
     """Clearance between the body and the pedestrian's strip when swerving [m]."""
     road_margin_m: float = 0.2
@@ -75,6 +94,11 @@ class EmergencySettings:
                      "straight_braking_margin_m"):
             require_range(name, getattr(self, name), 0.0, 20.0, low_inclusive=True, unit="m")
         require_range("knot_spacing_m", self.knot_spacing_m, 0.0, 50.0, unit="m")
+        require_range("latency_s", self.latency_s, 0.0, 5.0, low_inclusive=True, unit="s")
+        require_range("swerve_lateral_accel_mps2", self.swerve_lateral_accel_mps2, 0.0, 30.0,
+                      unit="m/s^2")
+        require_range("swerve_curvature_rate_1pms", self.swerve_curvature_rate_1pms, 0.0, 10.0,
+                      unit="1/(m s)")
 
 
 class EmergencyGenerator:
@@ -130,6 +154,27 @@ class EmergencyGenerator:
                 out.append(p)
         return out
 
+    def swerve_reach_m(self, speed_mps: float, distance_m: float) -> float:
+        """Lateral shift the body can make before it has travelled ``distance_m`` at ``speed_mps`` [m].
+
+        The path curvature builds up at ``swerve_curvature_rate_1pms`` per second after
+        ``latency_s`` (lateral offset ``v^2 c t^3 / 6``), and the lateral acceleration stays
+        within ``swerve_lateral_accel_mps2`` (offset ``a t^2 / 2``); the smaller one counts.
+        """
+        st = self.settings
+        speed = max(float(speed_mps), 0.0)
+        if speed <= 0.0 or distance_m <= 0.0:
+            return 0.0
+        t = max(distance_m / speed - st.latency_s, 0.0)
+        ramp = speed * speed * st.swerve_curvature_rate_1pms * t**3 / 6.0
+        return float(min(ramp, 0.5 * st.swerve_lateral_accel_mps2 * t * t))
+
+    def stop_possible(self, speed_mps: float, gap_m: float) -> bool:
+        """Whether the ego can stand before covering ``gap_m`` (latency, then ``decel_mps2``)."""
+        st = self.settings
+        speed = max(float(speed_mps), 0.0)
+        return gap_m > 0.0 and speed * st.latency_s + speed * speed / (2.0 * st.decel_mps2) < gap_m
+
     def envelope(self, ego_s_m: float, ego_d_m: float, ego_speed_mps: float, s_end_m: float,
                  pedestrians: Sequence[PedestrianObservation], road_right_m: float,
                  road_left_m: float, hazards: Sequence[Any] = (),
@@ -145,32 +190,39 @@ class EmergencyGenerator:
         if not threats:
             return None
         st = self.settings
+        speed = max(float(ego_speed_mps), 0.0)
+        front_now = ego_s_m + self.body_front_m
+        braking_m = speed * speed / (2.0 * st.decel_mps2)
+
+        def stop_line(p: PedestrianObservation) -> float:
+            # margin_m where braking at decel_mps2 still reaches it, else where that braking ends
+            near = p.s_m - p.radius_m
+            return near - min(st.margin_m, max(near - front_now - braking_m, 0.0))
+
         n = max(2, int(np.ceil((s_end_m - ego_s_m) / st.knot_spacing_m)) + 1)
         s_end = max(s_end_m, ego_s_m + 1e-3)
         s = np.linspace(ego_s_m, s_end, n)
         # Knots at every stop line and conflict-zone edge, so interpolation keeps them exact.
         extra = []
         for p in threats:
-            stop = p.s_m - p.radius_m - st.margin_m - self.body_front_m
             zone_start = p.s_m - p.radius_m - self.body_front_m
             zone_end = p.s_m + p.radius_m + self.rear_overhang_m
-            extra += [stop, zone_start - 1e-3, zone_start, zone_end, zone_end + 1e-3]
+            extra += [stop_line(p) - self.body_front_m, zone_start - 1e-3, zone_start, zone_end,
+                      zone_end + 1e-3]
         extra_arr = np.asarray(extra)
         s = np.union1d(s, extra_arr[(extra_arr > ego_s_m) & (extra_arr < s_end)])
         n = s.size
         front = s + self.body_front_m
-        speed_hi = np.full(n, np.inf)
+        # Never faster than now towards a visible pedestrian.
+        speed_hi = np.full(n, speed)
         lower = np.full(n, -np.inf)
         upper = np.full(n, np.inf)
-        speed = max(float(ego_speed_mps), 0.0)
         half = 0.5 * self.width_m
         for p in threats:
-            s_stop = p.s_m - p.radius_m - st.margin_m
-            gap = s_stop - (ego_s_m + self.body_front_m)
-            stop_profile = np.sqrt(2.0 * st.decel_mps2 * np.maximum(s_stop - front, 0.0))
-            if gap > 0.0 and speed * speed / (2.0 * gap) <= st.decel_mps2:
-                # The stop is reachable: brake in a straight line. Without a lateral bound the
-                # low level could "slow down" along s by turning away (s advances at v cos(psi)).
+            stop_profile = np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop_line(p) - front, 0.0))
+            if self.stop_possible(speed, p.s_m - p.radius_m - front_now):
+                # Brake in a straight line. Without a lateral bound the low level could "slow
+                # down" along s by turning away (s advances at v cos(psi)).
                 speed_hi = np.minimum(speed_hi, stop_profile)
                 lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
                 upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
@@ -200,20 +252,22 @@ class EmergencyGenerator:
                         right_edge = max(right_edge, car.d_m + 0.5 * car.width_m)
             room_left = (left_edge - st.road_margin_m) - strip_hi
             room_right = strip_lo - (right_edge + st.road_margin_m)
+            reach_m = self.swerve_reach_m(speed, p.s_m - p.radius_m - front_now)
+            shift = {"left": strip_hi - (ego_d_m - half), "right": (ego_d_m + half) - strip_lo}
             sides = ["left", "right"] if p.vd_mps <= 0.0 else ["right", "left"]
             zone = (front >= p.s_m - p.radius_m) & (s - self.rear_overhang_m <= p.s_m + p.radius_m)
             for side in sides:
                 # A swerve keeps the speed (no faster): braking to a stop half-way through it
                 # would leave the car standing in the other lane.
+                if shift[side] > reach_m:
+                    continue  # the car cannot get there in time
                 if side == "left" and room_left >= self.width_m:
                     lower = np.where(zone, np.maximum(lower, strip_hi), lower)
-                    speed_hi = np.minimum(speed_hi, speed)
                     break
                 if side == "right" and room_right >= self.width_m:
                     upper = np.where(zone, np.minimum(upper, strip_lo), upper)
-                    speed_hi = np.minimum(speed_hi, speed)
                     break
-            else:  # no room either side: brake hardest in a straight line
+            else:  # no stop and no feasible swerve: brake hardest in a straight line
                 speed_hi = np.minimum(speed_hi, stop_profile)
                 lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
                 upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)

@@ -67,11 +67,16 @@ def test_emergency_stops_when_it_can_and_swerves_when_it_cannot():
     stop_line = 40.0 - 0.3 - 1.0 - PARAMS.body_front_m
     assert env.at(stop_line + 0.5)[3][0] == pytest.approx(0.0)
     assert np.isfinite(env.lateral_upper_m).all()  # brake in a straight line
-    close = PedestrianObservation(s_m=12.0, d_m=-1.2, vd_mps=1.4)
+    # 11 m from the bumper at 13 m/s: no stop (11.9 m needed), but 0.5 m of swerve is feasible
+    close = PedestrianObservation(s_m=11.3 + PARAMS.body_front_m, d_m=-1.2, vd_mps=0.0)
     env = gen.generate(_context(speed=13.0, pedestrians=(close,)))
-    lo, _hi, _, vhi = env.at(12.0 - PARAMS.body_front_m + 0.5)
-    # walking left fast: the swerve goes right is impossible (road edge), so left of its reach
+    lo, _hi, _, vhi = env.at(close.s_m - PARAMS.body_front_m + 0.5)
+    # the right side is closed by the road edge, so the swerve passes left of it
     assert lo[0] > close.d_m and vhi[0] <= 13.0 + 1e-9
+    late = PedestrianObservation(s_m=12.0, d_m=-1.2, vd_mps=1.4)  # a 2 m swerve in 0.6 s: infeasible
+    env = gen.generate(_context(speed=13.0, pedestrians=(late,)))
+    lo, hi, _, vhi = env.at(0.0)
+    assert hi[0] - lo[0] < 3.0 and vhi[0] < 13.0  # brakes hardest in a straight line
     behind = PedestrianObservation(s_m=-5.0, d_m=0.0)
     assert gen.generate(_context(pedestrians=(behind,))) is None
     assert gen.generate(_context()) is None
@@ -86,7 +91,9 @@ def test_emergency_does_not_swerve_into_oncoming_car():
     env = gen.generate(_context(speed=13.0, pedestrians=(ped,), oncoming=(car,), traffic="bi"))
     lo, hi, _, _vhi = env.at(12.0 - PARAMS.body_front_m + 0.5)
     assert hi[0] - lo[0] < 3.0  # no swerve: braking in its lane
-    assert env.at(12.0 - 1.3 - PARAMS.body_front_m + 0.2)[3][0] < 2.0
+    # hardest braking: below the current speed now, zero at the pedestrian's near edge
+    assert env.at(0.0)[3][0] < 13.0
+    assert env.at(12.0 - 0.3 - PARAMS.body_front_m)[3][0] == pytest.approx(0.0, abs=1e-6)
 
 
 class _FixedSpeedCap:
