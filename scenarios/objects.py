@@ -17,6 +17,7 @@ from scenarios.road import Road
 
 __all__ = [
     "HAZARD_SIZES_M",
+    "PEDESTRIAN_TRIGGERS",
     "Hazard",
     "OncomingVehicle",
     "Pedestrian",
@@ -28,6 +29,9 @@ HAZARD_SIZES_M: dict[str, tuple[float, float]] = {"van": (5.2, 2.0), "truck": (9
 """Default (length, width) [m] of the study's hazard kinds."""
 
 Closeness = Literal["near", "far"]
+PedestrianTrigger = Literal["tta", "aimed"]
+PEDESTRIAN_TRIGGERS: tuple[str, ...] = ("tta", "aimed")
+"""When a pedestrian walks out: at a time to arrival, or aimed at the car (see :class:`Pedestrian`)."""
 Side = Literal["right", "left"]
 
 NEAR_FRACTION_ON_LANE = 0.10
@@ -175,7 +179,16 @@ class Pedestrian:
     """A pedestrian waiting just ahead of a hazard, hidden from the ego, who may walk out.
 
     The pedestrian stands ``gap_m`` ahead of the hazard's front end, laterally at the hazard's
-    centre, and walks across the road (away from the hazard's side) once triggered.
+    centre, and walks across the road (away from the hazard's side) once triggered:
+
+    * ``trigger="tta"``: when the ego's time to arrive at the pedestrian (front bumper to its
+      near edge, at the current speed) drops to ``trigger_tta_s``, or the distance to
+      ``trigger_distance_m``. The ego's lateral position plays no part, so a car that is
+      already offset away from the hazard meets a pedestrian who has further to walk.
+    * ``trigger="aimed"``: timed, as in Euro NCAP's pedestrian tests, so that with no reaction
+      the pedestrian's centre reaches the car's predicted footprint (the ego holding its speed
+      and lateral position) at ``aim_fraction`` of its width from the near side just as the
+      front bumper arrives: every car meets the same conflict wherever it drives.
     """
 
     hazard_index: int = 0
@@ -192,8 +205,16 @@ class Pedestrian:
     """Gap between the hazard's front end and the pedestrian's body [m]."""
     radius_m: float = 0.3
     """Radius of the pedestrian's footprint disc [m]."""
+    trigger: PedestrianTrigger = "tta"
+    """``"tta"`` (time to arrival / distance) or ``"aimed"`` (at the car's footprint)."""
+    aim_fraction: float = 0.5
+    """Aimed trigger: where across the car's front the pedestrian is aimed, from its near side
+    (0) to its far side (1); Euro NCAP uses 0.25, 0.5 and 0.75."""
 
     def __post_init__(self) -> None:
+        if self.trigger not in PEDESTRIAN_TRIGGERS:
+            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, got {self.trigger!r}")
+        require_range("aim_fraction", self.aim_fraction, 0.0, 1.0, low_inclusive=True, high_inclusive=True)
         if not isinstance(self.hazard_index, int) or self.hazard_index < 0:
             raise InvalidInputError(f"hazard_index must be a non-negative integer, got {self.hazard_index!r}")
         require_range("emergence_probability", self.emergence_probability, 0.0, 1.0, low_inclusive=True)

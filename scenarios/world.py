@@ -18,7 +18,7 @@ import shapely
 
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
-from scenarios.objects import rectangle_footprint
+from scenarios.objects import Pedestrian, rectangle_footprint
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
 
@@ -162,23 +162,55 @@ class World:
         """Advance pedestrians and oncoming cars by ``dt_s`` given the ego's Cartesian state."""
         ego_state = require_finite_array("ego_state", ego_state)
         require_range("dt_s", dt_s, 0.0, 10.0, unit="s")
-        s_ego, _ = self.road.reference_path.to_frenet(ego_state[0], ego_state[1])
+        self._last_dt_s = dt_s
+        s_ego, d_ego = self.road.reference_path.to_frenet(ego_state[0], ego_state[1])
         s_front = float(s_ego) + self.vehicle_params.body_front_m
         speed = max(float(ego_state[3]), 0.1)
         for spec, state in zip(self.spec.pedestrians, self.pedestrians, strict=True):
             if state.will_emerge and not state.walking and state.emerged_at_s is None:
-                gap = state.s_m - spec.radius_m - s_front
-                by_tta = spec.trigger_tta_s is not None and 0.0 <= gap / speed <= spec.trigger_tta_s
-                by_dist = spec.trigger_distance_m is not None and 0.0 <= gap <= spec.trigger_distance_m
-                if by_tta or by_dist:
+                if spec.trigger == "aimed":
+                    late_s = self._aimed_lateness_s(spec, state, s_front, float(d_ego), speed)
+                    fire = late_s is not None
+                else:
+                    gap = state.s_m - spec.radius_m - s_front
+                    by_tta = spec.trigger_tta_s is not None and 0.0 <= gap / speed <= spec.trigger_tta_s
+                    by_dist = spec.trigger_distance_m is not None and 0.0 <= gap <= spec.trigger_distance_m
+                    fire, late_s = by_tta or by_dist, None
+                if fire:
                     state.walking = True
                     state.emerged_at_s = self.time_s
+                    if late_s:
+                        # The aimed start fell inside the last period: walk the part already
+                        # missed, so the timing does not depend on the 0.1 s grid.
+                        state.d_m += state.direction * spec.walking_speed_mps * late_s
             if state.walking:
                 state.d_m += state.direction * spec.walking_speed_mps * dt_s
                 far_side = self.road.left_edge_d_m if state.direction > 0 else self.road.right_edge_d_m
                 if state.direction * (state.d_m - far_side) > _CLEAR_BEYOND_ROAD_M:
                     state.walking = False
         self.time_s += dt_s
+
+    def _aimed_lateness_s(self, spec: Pedestrian, state: PedestrianState, s_front_m: float,
+                          d_ego_m: float, speed_mps: float) -> float | None:
+        """How long ago the aimed pedestrian should have started, or None while it is too early.
+
+        With the ego holding its speed and lateral position, its front bumper reaches the
+        pedestrian's ``s`` in ``t_car``; the pedestrian needs ``t_walk`` to reach the aim point
+        (``aim_fraction`` of the body width from its near side). It starts once
+        ``t_car <= t_walk``; the difference is how late this period's check is.
+        """
+        width = self.vehicle_params.width_m
+        d_aim = d_ego_m + state.direction * (spec.aim_fraction - 0.5) * width
+        walk_m = state.direction * (d_aim - state.d_m)
+        ahead_m = state.s_m - s_front_m
+        if walk_m <= 0.0 or ahead_m < 0.0:
+            return None  # already across the aim point, or the car is past it
+        t_walk = walk_m / spec.walking_speed_mps
+        t_car = ahead_m / speed_mps
+        if t_car > t_walk:
+            return None
+        # At most one control period late: a later start is a car that sped up, not the grid.
+        return min(t_walk - t_car, self._last_dt_s)
 
     # Geometry -------------------------------------------------------------------------------
     def pedestrian_xy(self, index: int) -> tuple[float, float]:
