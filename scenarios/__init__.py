@@ -17,15 +17,24 @@ from scenarios.driver import DriverParams, SimulatedDriver
 from scenarios.episode import EpisodeRecord, drive_episode
 from scenarios.families import (
     FAMILIES,
+    JITTER_RANGES,
     OOTD_FAMILIES,
     family_names,
     family_scenario,
+    jitter_scenario,
     register_family,
     resolve_scenario,
 )
 from scenarios.frames import from_hazard_frame, to_hazard_frame
 from scenarios.network import NetworkHazard, RoadNetwork, RouteSegment, Street, default_network, load_network
-from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian, hazard_lateral_offset_m
+from scenarios.objects import (
+    HAZARD_SIZES_M,
+    PEDESTRIAN_TRIGGERS,
+    Hazard,
+    OncomingVehicle,
+    Pedestrian,
+    hazard_lateral_offset_m,
+)
 from scenarios.population import (
     ParameterDistribution,
     PopulationConfig,
@@ -49,8 +58,10 @@ from scenarios.world import ObservedObject, PedestrianState, World, ego_footprin
 
 __all__ = [
     "FAMILIES",
+    "JITTER_RANGES",
     "HAZARD_SIZES_M",
     "OOTD_FAMILIES",
+    "PEDESTRIAN_TRIGGERS",
     "SIMULATED_NOTE",
     "STUDY_SCENARIO_NAMES",
     "SUB_LANE_WIDTH_M",
@@ -93,6 +104,7 @@ __all__ = [
     "estimate_onset_distance_m",
     "family_names",
     "family_scenario",
+    "jitter_scenario",
     "from_hazard_frame",
     "hazard_lateral_offset_m",
     "import_rosbag",

@@ -13,10 +13,16 @@ An episode of the closed-loop benchmark is ``(family, variation, policy, seed)``
 * ``network``: variation ``i`` drives street ``i mod n`` of the default road network
   (:func:`scenarios.default_network`) with a pedestrian behind one of its hazards.
 
-The pedestrian walks out with probability 0.3, as in the study; the episode's seed decides.
-The study scenarios keep the study's pedestrian (walks out when the ego is 2 s away); the
-out-of-training cases use a later one (1.2 s), and random and network variations draw the
-time from [0.6, 2.0] s.
+The pedestrian walks out with probability 0.3, as in the study (``emergence`` changes it; 1.0
+gives efficient paired runs); the episode's seed decides. The study scenarios keep the study's
+pedestrian (walks out when the ego is 2 s away); the out-of-training cases use a later one
+(1.2 s), and random and network variations draw the time from [0.6, 2.0] s. ``trigger="aimed"``
+times every pedestrian at the car's footprint instead (:class:`scenarios.Pedestrian`).
+
+Given a ``seed``, :func:`family_scenario` jitters the scene (:func:`jitter_scenario`): every
+episode of a benchmark is then a distinct scene, reproducible from ``(family, variation,
+seed)`` and the same for every policy, so paired comparisons stay paired. The ranges are
+:data:`JITTER_RANGES`.
 
 A new family is one function ``variation -> ScenarioSpec`` decorated with
 :func:`register_family` in this module (or in the user's code before it is looked up).
@@ -26,6 +32,8 @@ family with an optional ``:variation``, or a scenario file.
 
 from __future__ import annotations
 
+import dataclasses
+import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -37,8 +45,8 @@ from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestria
 from scenarios.road import PathSegment, ReferencePath, Road
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
 
-__all__ = ["FAMILIES", "OOTD_FAMILIES", "family_names", "family_scenario", "register_family",
-           "resolve_scenario"]
+__all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "family_names", "family_scenario",
+           "jitter_scenario", "register_family", "resolve_scenario"]
 
 FamilyFunction = Callable[[int], ScenarioSpec]
 """Builds the scenario of one variation."""
@@ -173,14 +181,99 @@ register_family("random")(_random)
 register_family("network")(_network)
 
 
-def family_scenario(family: str, variation: int = 0) -> ScenarioSpec:
-    """The scenario of one family and variation (see the module docstring)."""
+JITTER_RANGES: dict[str, tuple[float, float]] = {
+    "lane_width_m": (3.0, 3.75),
+    "hazard_shift_m": (-5.0, 5.0),
+    "hazard_each_m": (-0.5, 0.5),
+    "hazard_lateral_m": (-0.15, 0.15),
+    "pedestrian_tta_factor": (0.75, 1.25),
+    "pedestrian_gap_m": (0.2, 0.8),
+    "walking_speed_mps": (1.1, 1.7),
+    "aim_fraction": (0.25, 0.75),
+    "ego_speed_factor": (0.85, 1.1),
+    "speed_limit_factor": (0.92, 1.08),
+    "oncoming_shift_m": (-10.0, 10.0),
+    "oncoming_speed_factor": (0.85, 1.15),
+}
+"""Ranges of the per-episode jitter (uniform draws). Lane widths of urban streets are
+3.0-3.75 m; the whole group of hazards moves along the road and each one a little on its own,
+and sideways relative to its curb (``closeness`` keeps its meaning); the pedestrian's trigger
+time is scaled, its start gap and walking speed drawn (adults cross at 1.1-1.7 m/s), and an
+aimed pedestrian is aimed at 25-75 % of the car's width (Euro NCAP's impact points); the ego's
+start speed and the speed limit are scaled; oncoming cars start and drive differently."""
+
+
+def _u(rng: np.random.Generator, key: str) -> float:
+    low, high = JITTER_RANGES[key]
+    return float(rng.uniform(low, high))
+
+
+def jitter_scenario(spec: ScenarioSpec, seed: int) -> ScenarioSpec:
+    """The scene of ``spec`` with every quantity in :data:`JITTER_RANGES` drawn from ``seed``.
+
+    The draws come from their own stream (seeded by the seed and the scenario's name), so they
+    do not depend on the policy or on the world's own draws (whether the pedestrian walks out).
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
+    rng = np.random.default_rng([int(seed), zlib.crc32(spec.name.encode()), 7919])
+    old = spec.road
+    road = dataclasses.replace(old, lane_width_m=_u(rng, "lane_width_m"),
+                               speed_limit_mps=old.speed_limit_mps * _u(rng, "speed_limit_factor"))
+    shift = _u(rng, "hazard_shift_m")
+    hazards = []
+    for h in spec.hazards:
+        # Keep the hazard where it stands relative to its own curb, then nudge it sideways.
+        edge_change = (road.right_edge_d_m - old.right_edge_d_m if h.side == "right"
+                       else road.left_edge_d_m - old.left_edge_d_m)
+        outward = -1.0 if h.side == "right" else 1.0
+        d = h.d_m + edge_change + outward * _u(rng, "hazard_lateral_m")
+        hazards.append(dataclasses.replace(h, s_m=h.s_m + shift + _u(rng, "hazard_each_m"), d_m=d))
+    pedestrians = []
+    for p in spec.pedestrians:
+        tta = None if p.trigger_tta_s is None else p.trigger_tta_s * _u(rng, "pedestrian_tta_factor")
+        pedestrians.append(dataclasses.replace(
+            p, trigger_tta_s=tta, gap_m=_u(rng, "pedestrian_gap_m"),
+            walking_speed_mps=_u(rng, "walking_speed_mps"), aim_fraction=_u(rng, "aim_fraction")))
+    oncoming = [dataclasses.replace(c, s_start_m=c.s_start_m + _u(rng, "oncoming_shift_m"),
+                                    speed_mps=c.speed_mps * _u(rng, "oncoming_speed_factor"))
+                for c in spec.oncoming]
+    start_speed = min(spec.ego_start_speed_mps * _u(rng, "ego_speed_factor"), road.speed_limit_mps)
+    end = min(spec.end_s_m + max(shift, 0.0), road.reference_path.length_m)
+    return dataclasses.replace(spec, road=road, hazards=tuple(hazards), pedestrians=tuple(pedestrians),
+                               oncoming=tuple(oncoming), ego_start_speed_mps=start_speed, end_s_m=end)
+
+
+def family_scenario(family: str, variation: int = 0, *, seed: int | None = None,
+                    emergence: float | None = None, trigger: str | None = None) -> ScenarioSpec:
+    """The scenario of one family and variation (see the module docstring).
+
+    Parameters
+    ----------
+    family, variation
+        Which scene.
+    seed
+        Jitter the scene from this seed (:func:`jitter_scenario`); None keeps it exact.
+    emergence
+        Probability that each pedestrian walks out; None keeps the family's (0.3).
+    trigger
+        ``"tta"`` or ``"aimed"`` for every pedestrian; None keeps the family's (``"tta"``).
+    """
     function = FAMILIES.get(family)
     if function is None:
         raise InvalidInputError(f"unknown scenario family {family!r}; choose one of {list(FAMILIES)}")
     if isinstance(variation, bool) or not isinstance(variation, (int, np.integer)) or variation < 0:
         raise InvalidInputError(f"variation must be a non-negative integer, got {variation!r}")
-    return function(int(variation))
+    spec = function(int(variation))
+    changes: dict[str, object] = {}
+    if emergence is not None:
+        changes["emergence_probability"] = emergence
+    if trigger is not None:
+        changes["trigger"] = trigger
+    if changes:  # Pedestrian validates the values
+        spec = dataclasses.replace(spec, pedestrians=tuple(dataclasses.replace(p, **changes)  # type: ignore[arg-type]
+                                                           for p in spec.pedestrians))
+    return spec if seed is None else jitter_scenario(spec, seed)
 
 
 def resolve_scenario(text: str | Path) -> ScenarioSpec:
