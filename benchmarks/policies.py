@@ -11,6 +11,14 @@
                    its style drawn from the default population by the episode's seed.
 =================  ==========================================================================
 
+Ablations and the rule's tuning grid are policies too (registered here at import, so worker
+processes know them): ``learned-lateral-only`` / ``learned-speed-only`` (only that part of the
+learned envelope), ``<policy>-no-emergency`` for every planner policy, ``learned-ksigma-K`` for
+K in :data:`KSIGMA_ABLATION`, ``learned-clearance-C`` for C in :data:`CLEARANCE_ABLATION_M`
+(their models come from a study re-run with that clearance, see
+:func:`benchmarks.closed_loop_benchmark.clearance_models`) and ``rule-gNN`` for the points of
+:data:`RULE_GRID`.
+
 A new policy is one factory ``(params, models) -> Policy`` decorated with
 :func:`register_policy` in this module. Every planner policy keeps one :class:`~planner.stack.Planner` (so the MPC's QP is built once)
 and only switches road between episodes.
@@ -18,21 +26,35 @@ and only switches road between episodes.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from benchmarks.closed_loop import Policy, PolicyStep
 from common import InvalidInputError
-from constraints import ScenarioModelSet
-from planner import Planner, PlannerSettings, default_generators
+from constraints import (
+    ConstraintContext,
+    ConstraintGenerator,
+    EmergencyGenerator,
+    Envelope,
+    EnvelopeGenerator,
+    GeneratorSettings,
+    LearnedHazardGenerator,
+    OcclusionSpeedLimitGenerator,
+    OcclusionSpeedLimitSettings,
+    ScenarioModelSet,
+    default_models,
+)
+from planner import Planner, PlannerSettings, default_generators, register_generator_set
 from scenarios import ScenarioSpec, SimulatedDriver, default_population_config, draw_population
 from vehicle import VehicleParams
 
-__all__ = ["POLICIES", "HumanPolicy", "PlannerPolicy", "PolicyEntry", "make_policy", "policy_names",
-           "register_policy"]
+__all__ = ["ABLATION_POLICIES", "CLEARANCE_ABLATION_M", "KSIGMA_ABLATION", "POLICIES", "RULE_GRID",
+           "HumanPolicy", "PlannerPolicy", "PolicyEntry", "make_policy", "policy_names", "register_policy",
+           "rule_grid_policy"]
 
 PolicyFactory = Callable[[VehicleParams | None, ScenarioModelSet | None], Policy]
 """Builds one policy for a vehicle (and, where it uses them, scenario models)."""
@@ -126,6 +148,9 @@ class HumanPolicy:
     """
 
     name = "human"
+    includes_perception_latency = True
+    """The simulated driver's reaction time already covers seeing, recognising and acting, so a
+    benchmark gives it the world as it is now instead of adding its perception latency again."""
 
     def __init__(self, params: VehicleParams | None = None, population_size: int = 24) -> None:
         self.params = params if params is not None else VehicleParams()
@@ -171,3 +196,101 @@ def make_policy(name: str, params: VehicleParams | None = None,
     if entry is None:
         raise InvalidInputError(f"unknown policy {name!r}; choose one of {list(POLICIES)}")
     return entry.factory(params, models)
+
+
+# Ablations and the rule's tuning grid ---------------------------------------------------------
+
+KSIGMA_ABLATION = (0.5, 1.0, 2.0)
+"""Envelope spreads (in standard deviations) of the ``learned-ksigma-K`` ablation rows."""
+CLEARANCE_ABLATION_M = (1.0, 1.5, 2.0, 2.5)
+"""Driver clearance assumptions (one-way road; two-way is 0.8 of it, the default population's
+ratio) of the ``learned-clearance-C`` rows, each trained on a study re-run with it [m]."""
+
+RULE_GRID: tuple[OcclusionSpeedLimitSettings, ...] = tuple(
+    OcclusionSpeedLimitSettings(decel_mps2=a, reaction_time_s=tr, walking_speed_mps=w)
+    for a, tr, w in itertools.product((3.0, 5.0), (0.3, 0.8), (0.0, 1.2, 2.0)))
+"""Parameter points of the rule's Pareto front (policies ``rule-g00`` ...): assumed braking,
+reaction time, and the walking speed credited to a hidden pedestrian (0: no credit)."""
+
+
+def rule_grid_policy(index: int) -> str:
+    """Policy name of point ``index`` of :data:`RULE_GRID`."""
+    return f"rule-g{index:02d}"
+
+
+class _PartOfLearned:
+    """Only the lateral or only the speed part of the learned envelope (an ablation)."""
+
+    hard = False
+
+    def __init__(self, inner: LearnedHazardGenerator, part: str) -> None:
+        self.inner = inner
+        self.part = part
+        self.name = inner.name
+        # Without its lateral part the learned corridor is no path to follow.
+        self.provides_lateral_reference = part == "lateral"
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        envelope = self.inner.generate(context)
+        if envelope is None:
+            return None
+        inf = np.full(envelope.s_m.size, np.inf)
+        if self.part == "lateral":
+            return replace(envelope, speed_upper_mps=inf)
+        return replace(envelope, lateral_lower_m=-inf, lateral_upper_m=inf)
+
+
+def _learned_generator(models: ScenarioModelSet | None, k_sigma: float = 1.0) -> LearnedHazardGenerator:
+    return LearnedHazardGenerator(EnvelopeGenerator(models if models is not None else default_models(),
+                                                    GeneratorSettings(k_sigma=k_sigma)))
+
+
+def _without_emergency(generators: list[ConstraintGenerator]) -> list[ConstraintGenerator]:
+    return [g for g in generators if not isinstance(g, EmergencyGenerator)]
+
+
+def _register_planner(name: str, colour: str, factory: Callable[[VehicleParams, ScenarioModelSet | None],
+                                                                list[ConstraintGenerator]],
+                      uses_models: bool = False) -> None:
+    register_generator_set(name)(factory)
+    register_policy(name, colour, uses_learned_models=uses_models)(
+        lambda params, models, _name=name: PlannerPolicy(_name, params, models=models))
+
+
+def _with_learned(base: str, swap: Callable[[LearnedHazardGenerator], ConstraintGenerator]
+                  ) -> Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]:
+    def factory(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+        return [swap(g) if isinstance(g, LearnedHazardGenerator) else g
+                for g in default_generators(params, base, models)]
+    return factory
+
+
+_register_planner("learned-lateral-only", "tab:cyan",
+                  _with_learned("learned", lambda g: _PartOfLearned(g, "lateral")), True)
+_register_planner("learned-speed-only", "tab:purple",
+                  _with_learned("learned", lambda g: _PartOfLearned(g, "speed")), True)
+for _base in ("lane-keeping", "rule", "learned"):
+    _register_planner(f"{_base}-no-emergency", "0.4",
+                      lambda params, models, _base=_base: _without_emergency(
+                          default_generators(params, _base, models)), _base == "learned")
+for _k in KSIGMA_ABLATION:
+    _register_planner(f"learned-ksigma-{_k:g}", "tab:blue",
+                      lambda params, models, _k=_k: [
+                          _learned_generator(models, _k) if isinstance(g, LearnedHazardGenerator) else g
+                          for g in default_generators(params, "learned", models)], True)
+for _c in CLEARANCE_ABLATION_M:
+    # The models are the clearance study's: the benchmark passes them in (uses_models).
+    _register_planner(f"learned-clearance-{_c:g}", "tab:blue",
+                      lambda params, models: default_generators(params, "learned", models), True)
+for _i, _settings in enumerate(RULE_GRID):
+    _register_planner(rule_grid_policy(_i), "tab:orange",
+                      lambda params, models, _s=_settings: [
+                          OcclusionSpeedLimitGenerator(params.body_front_m, _s, params.half_width_m)
+                          if isinstance(g, OcclusionSpeedLimitGenerator) else g
+                          for g in default_generators(params, "rule", models)])
+
+ABLATION_POLICIES: tuple[str, ...] = (
+    "learned-lateral-only", "learned-speed-only", "lane-keeping-no-emergency", "rule-no-emergency",
+    "learned-no-emergency", *(f"learned-ksigma-{k:g}" for k in KSIGMA_ABLATION),
+    *(f"learned-clearance-{c:g}" for c in CLEARANCE_ABLATION_M))
+"""The ablation rows of ``preempt bench closed-loop --ablations``, in table order."""

@@ -1,0 +1,312 @@
+"""Statistics of the closed-loop benchmark: rates, paired tests and clustered ratio intervals.
+
+Episodes are *paired*: every policy drives the same jittered scene with the same seed, so two
+policies are compared on identical episodes with McNemar's exact test (the discordant pairs
+are binomial with p = 1/2 under the null; :func:`scipy.stats.binomtest`, as statsmodels is not
+a dependency). Episodes are *not independent*: every family is one road layout seen many times
+with small jitter, so the collision-rate ratio's interval comes from a bootstrap that resamples
+whole scenarios (clusters) with all their episodes, for both policies together
+(:func:`bootstrap_ratios`). scipy's :func:`scipy.stats.bootstrap` resamples single
+observations, which would treat the episodes of one scene as independent; hence the short
+resampling loop here. A ratio is a *claim* only when the lower end of its 95 % interval is
+above 1.
+
+Two events are scored per episode in which the pedestrian walked out: a pedestrian collision,
+and a *near miss or collision* (the body came closer than :data:`NEAR_MISS_M` to the
+pedestrian, or hit it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from benchmarks.metrics import wilson_interval
+from common import InvalidInputError
+from common.validation import require_range
+
+__all__ = [
+    "EVENTS",
+    "NEAR_MISS_M",
+    "PairedComparison",
+    "PolicyRates",
+    "bootstrap_ratios",
+    "compare_policies",
+    "episode_event",
+    "format_comparisons",
+    "format_rates",
+    "mcnemar_exact_p",
+    "policy_rates",
+    "ratio_interval",
+]
+
+NEAR_MISS_M = 0.5
+"""Body-to-pedestrian distance below which an episode counts as a near miss [m]."""
+
+EVENTS = ("collision", "near_miss")
+"""Scored events: ``"collision"`` (pedestrian hit) and ``"near_miss"`` (hit or closer than
+:data:`NEAR_MISS_M`)."""
+
+
+def episode_event(record: dict[str, Any], event: str) -> bool:
+    """Whether an episode record shows ``event`` (one of :data:`EVENTS`)."""
+    if event not in EVENTS:
+        raise InvalidInputError(f"event must be one of {list(EVENTS)}, got {event!r}")
+    hit = record.get("collision") == "pedestrian"
+    if event == "collision":
+        return hit
+    distance = record.get("min_pedestrian_distance_m")
+    return hit or (distance is not None and math.isfinite(distance) and distance < NEAR_MISS_M)
+
+
+def mcnemar_exact_p(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value from the discordant pair counts.
+
+    Parameters
+    ----------
+    only_a, only_b
+        Pairs in which only the first / only the second policy had the event.
+    """
+    for name, value in (("only_a", only_a), ("only_b", only_b)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise InvalidInputError(f"{name} must be a non-negative integer, got {value!r}")
+    n = int(only_a) + int(only_b)
+    if n == 0:
+        return 1.0
+    from scipy.stats import binomtest
+
+    return float(binomtest(int(only_a), n, 0.5, alternative="two-sided").pvalue)
+
+
+def _ratio(events_a: float, trials_a: float, events_b: float, trials_b: float) -> float:
+    """``rate_a / rate_b``; inf when only b is zero, NaN when undefined."""
+    if trials_a <= 0 or trials_b <= 0:
+        return math.nan
+    rate_a, rate_b = events_a / trials_a, events_b / trials_b
+    if rate_b == 0.0:
+        return math.inf if rate_a > 0.0 else math.nan
+    return rate_a / rate_b
+
+
+def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_a: Sequence[float],
+                     events_b: Sequence[float], trials_b: Sequence[float], n_boot: int = 4000,
+                     seed: int = 0) -> np.ndarray:
+    """Bootstrap distribution of ``rate_a / rate_b``, resampling whole clusters.
+
+    Each paired episode ``i`` belongs to ``clusters[i]`` and carries, per policy, its event
+    count and trial count (0 or 1 each: an episode without emergence is no trial). A resample
+    draws as many clusters as there are, with replacement, and sums events and trials of every
+    episode in them. Resamples where the ratio is undefined (both rates zero) are dropped;
+    ``rate_b = 0 < rate_a`` gives ``inf``.
+    """
+    arrays = [np.asarray(x, dtype=float) for x in (events_a, trials_a, events_b, trials_b)]
+    n = len(clusters)
+    if any(a.shape != (n,) for a in arrays):
+        raise InvalidInputError("clusters, events and trials must have the same length")
+    if not isinstance(n_boot, int) or n_boot < 1:
+        raise InvalidInputError(f"n_boot must be a positive integer, got {n_boot!r}")
+    if n == 0:
+        return np.empty(0)
+    _, index = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    k = int(index.max()) + 1
+    sums = np.stack([np.bincount(index, weights=a, minlength=k) for a in arrays])  # (4, k)
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, k, size=(n_boot, k))
+    counts = np.stack([np.bincount(row, minlength=k) for row in draws])  # (n_boot, k)
+    ea, ta, eb, tb = (counts @ sums.T).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate_a = ea / ta
+        rate_b = eb / tb
+        ratio = np.where(rate_b > 0, rate_a / rate_b, np.where(rate_a > 0, np.inf, np.nan))
+    return ratio[np.isfinite(ratio) | np.isposinf(ratio)]
+
+
+def ratio_interval(ratios: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """Percentile interval of a bootstrap distribution that may hold ``inf`` (no interpolation)."""
+    require_range("confidence", confidence, 0.0, 1.0, high_inclusive=False)
+    values = np.asarray(ratios, dtype=float)
+    if values.size == 0:
+        return math.nan, math.nan
+    alpha = 0.5 * (1.0 - confidence)
+    # inverted_cdf picks sample values, so an inf tail stays inf instead of turning into NaN.
+    low, high = np.quantile(values, [alpha, 1.0 - alpha], method="inverted_cdf")
+    return float(low), float(high)
+
+
+@dataclass(frozen=True)
+class PolicyRates:
+    """Per-policy event rates over the episodes in which the pedestrian walked out."""
+
+    policy: str
+    """Policy name."""
+    episodes: int
+    """Episodes of the policy."""
+    emerged: int
+    """Episodes in which the pedestrian walked out (the trials)."""
+    collisions: int
+    """Pedestrian collisions among them."""
+    near_misses: int
+    """Collisions or passes closer than :data:`NEAR_MISS_M` among them."""
+    travel_time_s: float
+    """Mean travel time over the episodes that reached the goal [s]."""
+    goal_rate: float
+    """Share of episodes that reached the goal."""
+
+    def rate(self, event: str) -> float:
+        """Events per emerged pedestrian (NaN without emergence)."""
+        count = self.collisions if event == "collision" else self.near_misses
+        return count / self.emerged if self.emerged else math.nan
+
+    def interval(self, event: str) -> tuple[float, float]:
+        """95 % Wilson interval of :meth:`rate` (ignores clustering; see the comparisons)."""
+        count = self.collisions if event == "collision" else self.near_misses
+        return wilson_interval(count, self.emerged)
+
+
+def policy_rates(records: Iterable[dict[str, Any]], order: Sequence[str] = ()) -> dict[str, PolicyRates]:
+    """:class:`PolicyRates` per policy from episode records (``order`` first)."""
+    acc: dict[str, list[float]] = {}
+    for r in records:
+        a = acc.setdefault(r["policy"], [0, 0, 0, 0, 0.0, 0])
+        a[0] += 1
+        if r.get("pedestrian_emerged"):
+            a[1] += 1
+            a[2] += episode_event(r, "collision")
+            a[3] += episode_event(r, "near_miss")
+        t = r.get("travel_time_s")
+        if r.get("outcome") == "goal" and t is not None and math.isfinite(t):
+            a[4] += t
+            a[5] += 1
+    rank = {n: i for i, n in enumerate(order)}
+    out = {}
+    for name in sorted(acc, key=lambda n: rank.get(n, len(rank))):
+        e, m, c, nm, tt, g = acc[name]
+        out[name] = PolicyRates(name, int(e), int(m), int(c), int(nm), tt / g if g else math.nan,
+                                g / e if e else math.nan)
+    return out
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """A candidate policy against a baseline on the same episodes, for one event."""
+
+    baseline: str
+    """Policy compared against (the ratio's numerator)."""
+    candidate: str
+    """Policy compared (the ratio's denominator)."""
+    event: str
+    """``"collision"`` or ``"near_miss"``."""
+    pairs: int
+    """Episodes both policies drove in which the pedestrian walked out for at least one."""
+    clusters: int
+    """Distinct scenarios among the pairs."""
+    baseline_events: int
+    """Events of the baseline in the pairs."""
+    candidate_events: int
+    """Events of the candidate in the pairs."""
+    only_baseline: int
+    """Pairs in which only the baseline had the event."""
+    only_candidate: int
+    """Pairs in which only the candidate had the event."""
+    mcnemar_p: float
+    """Two-sided exact McNemar p-value."""
+    ratio: float
+    """Baseline rate / candidate rate ("times fewer"); inf when the candidate had none."""
+    ratio_low: float
+    """Lower end of the 95 % cluster-bootstrap interval of the ratio."""
+    ratio_high: float
+    """Upper end (may be inf)."""
+    travel_time_change: float
+    """Candidate's mean travel time over the baseline's, minus 1, on episodes both finished."""
+
+    @property
+    def claim(self) -> bool:
+        """The ratio is reported as a claim only when its 95 % lower bound exceeds 1."""
+        return bool(math.isfinite(self.ratio_low) and self.ratio_low > 1.0)
+
+
+def _episode_id(record: dict[str, Any]) -> str:
+    return f"{record['family']}/{record['variation']}/{record['seed']}"
+
+
+def compare_policies(records: Iterable[dict[str, Any]], baseline: str, candidate: str,
+                     event: str = "collision", n_boot: int = 4000, seed: int = 0) -> PairedComparison:
+    """Paired comparison of two policies over the episodes both drove (see the module docstring).
+
+    Records need ``policy``, ``family``, ``variation``, ``seed``, ``pedestrian_emerged``,
+    ``collision``, ``min_pedestrian_distance_m``, ``outcome``, ``travel_time_s`` and
+    ``scenario`` (the cluster: the scene's name, shared by all its jittered episodes).
+    """
+    by_policy: dict[str, dict[str, dict[str, Any]]] = {baseline: {}, candidate: {}}
+    for r in records:
+        if r["policy"] in by_policy:
+            by_policy[r["policy"]][_episode_id(r)] = r
+    common = sorted(set(by_policy[baseline]) & set(by_policy[candidate]))
+    clusters, ea, ta, eb, tb = [], [], [], [], []
+    only_a = only_b = 0
+    times_a, times_b = [], []
+    for key in common:
+        ra, rb = by_policy[baseline][key], by_policy[candidate][key]
+        if ra.get("outcome") == "goal" and rb.get("outcome") == "goal":
+            times_a.append(float(ra["travel_time_s"]))
+            times_b.append(float(rb["travel_time_s"]))
+        emerged_a, emerged_b = bool(ra.get("pedestrian_emerged")), bool(rb.get("pedestrian_emerged"))
+        if not (emerged_a or emerged_b):
+            continue
+        hit_a = emerged_a and episode_event(ra, event)
+        hit_b = emerged_b and episode_event(rb, event)
+        only_a += hit_a and not hit_b
+        only_b += hit_b and not hit_a
+        clusters.append(str(ra.get("scenario", ra["family"])))
+        ea.append(float(hit_a))
+        ta.append(float(emerged_a))
+        eb.append(float(hit_b))
+        tb.append(float(emerged_b))
+    ratio = _ratio(sum(ea), sum(ta), sum(eb), sum(tb))
+    low, high = ratio_interval(bootstrap_ratios(clusters, ea, ta, eb, tb, n_boot, seed))
+    change = (float(np.mean(times_b)) / float(np.mean(times_a)) - 1.0) if times_a else math.nan
+    return PairedComparison(baseline, candidate, event, len(clusters), len(set(clusters)), int(sum(ea)),
+                            int(sum(eb)), int(only_a), int(only_b), mcnemar_exact_p(int(only_a), int(only_b)),
+                            ratio, low, high, change)
+
+
+def _f(value: float, digits: int = 2) -> str:
+    if math.isinf(value):
+        return "inf"
+    return "n/a" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def format_rates(rates: dict[str, PolicyRates], labels: dict[str, str] | None = None) -> str:
+    """Markdown table: collision and near-miss rates with Wilson intervals, travel time."""
+    labels = labels or {}
+    lines = [f"| policy | episodes | emerged | collision rate [95 % CI] | collision or < {NEAR_MISS_M:g} m "
+             "[95 % CI] | reached goal | travel time [s] |", "|---|---:|---:|---|---|---:|---:|"]
+    for name, r in rates.items():
+        cells = []
+        for event, count in (("collision", r.collisions), ("near_miss", r.near_misses)):
+            lo, hi = r.interval(event)
+            cells.append("n/a" if not r.emerged else f"{count}/{r.emerged} = {r.rate(event):.3f} "
+                         f"[{lo:.3f}, {hi:.3f}]")
+        lines.append(f"| {labels.get(name, name)} | {r.episodes} | {r.emerged} | {cells[0]} | {cells[1]} | "
+                     f"{_f(100 * r.goal_rate, 0)} % | {_f(r.travel_time_s)} |")
+    return "\n".join(lines)
+
+
+def format_comparisons(comparisons: Sequence[PairedComparison], labels: dict[str, str] | None = None) -> str:
+    """Markdown table of paired comparisons (ratio = baseline rate / candidate rate)."""
+    labels = labels or {}
+    lines = ["| candidate vs baseline | event | pairs (scenarios) | events baseline / candidate | "
+             "discordant (baseline only / candidate only) | McNemar p | ratio [95 % cluster CI] | claim | "
+             "travel time change |", "|---|---|---:|---:|---:|---:|---|---|---:|"]
+    for c in comparisons:
+        claim = f"yes: {c.ratio_low:.2f}x or more fewer" if c.claim else "no (lower bound <= 1)"
+        lines.append(f"| {labels.get(c.candidate, c.candidate)} vs {labels.get(c.baseline, c.baseline)} | "
+                     f"{c.event} | {c.pairs} ({c.clusters}) | {c.baseline_events} / {c.candidate_events} | "
+                     f"{c.only_baseline} / {c.only_candidate} | {c.mcnemar_p:.3g} | {_f(c.ratio)} "
+                     f"[{_f(c.ratio_low)}, {_f(c.ratio_high)}] | {claim} | "
+                     f"{_f(100 * c.travel_time_change, 1)} % |")
+    return "\n".join(lines)
