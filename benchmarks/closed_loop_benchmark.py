@@ -1,15 +1,27 @@
 """The closed-loop benchmark: the episode list, the episode function, and the report.
 
 An episode is ``(family, variation, policy, seed)`` (:class:`benchmarks.sweep.EpisodeSpec`); the
-families are :mod:`scenarios.families`. The episode's seed decides whether the pedestrian walks
-out, so every policy meets identical episodes. Every policy perceives with
-:data:`PERCEPTION_LATENCY_S` (0.3 s) of latency.
+families are :mod:`scenarios.families`. The episode's seed jitters the scene
+(:func:`scenarios.jitter_scenario`) and decides whether the pedestrian walks out, so every
+policy meets identical episodes and no two episodes are the same scene. Planner policies
+perceive with :data:`PERCEPTION_LATENCY_S` (0.3 s) of latency; the simulated human gets the
+world as it is, as its reaction time already covers perception (it would count twice).
+
+A run covers one or both pedestrian triggers (``tta``: a fixed time to arrival; ``aimed``: at
+the car's footprint), each in its own sub-directory, and writes per trigger: the policies'
+collision and near-miss rates, paired comparisons (McNemar, cluster-bootstrap ratio,
+:mod:`benchmarks.statistics`), the ablation rows, the tuned rule's Pareto front and the
+minimum-distance distributions.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import math
+import os
+import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -20,26 +32,49 @@ import numpy as np
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.metrics import episode_metrics, format_summary_table, summarize_by_policy
-from benchmarks.policies import POLICIES, make_policy
+from benchmarks.policies import (
+    ABLATION_POLICIES,
+    CLEARANCE_ABLATION_M,
+    POLICIES,
+    RULE_GRID,
+    make_policy,
+    rule_grid_policy,
+)
+from benchmarks.statistics import (
+    EVENTS,
+    PairedComparison,
+    compare_policies,
+    format_comparisons,
+    format_rates,
+    policy_rates,
+)
 from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep
 from common import InvalidInputError
-from scenarios import OOTD_FAMILIES, STUDY_SCENARIO_NAMES, family_scenario
+from common.validation import require_range
+from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
 
 __all__ = [
     "PERCEPTION_LATENCY_S",
     "BenchmarkEpisodeRunner",
     "BenchmarkReport",
     "CycleTiming",
+    "ParetoPoint",
     "benchmark_episodes",
+    "clearance_models",
     "format_cycle_timing",
+    "rule_pareto",
     "run_benchmark_episode",
     "run_closed_loop_benchmark",
     "time_planner_cycles",
 ]
 
 PERCEPTION_LATENCY_S = 0.3
-"""Perception latency of the benchmark's episodes [s]: what a policy sees is 3 control periods
-old (detection and tracking), so a pedestrian stepping out is reacted to as a real car would."""
+"""Perception latency of the benchmark's planner policies [s]: what a policy sees is 3 control
+periods old (detection and tracking), so a pedestrian stepping out is reacted to as a real car
+would."""
+
+TUNING_SEED_OFFSET = 1_000_000
+"""The rule is tuned on episodes with seeds from here on, disjoint from the benchmark's."""
 
 
 def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = None,
@@ -47,10 +82,12 @@ def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = 
     """The benchmark sweep: ``n_scenarios`` episodes, each run by every policy.
 
     40 % are study scenarios (cycled, a new seed each), 20 % out-of-training, 10 % network
-    streets and 30 % random variations.
+    streets and 30 % random variations; the seed of episode ``i`` is ``base_seed + i``.
     """
     if not isinstance(n_scenarios, int) or n_scenarios < 1:
         raise InvalidInputError(f"n_scenarios must be a positive integer, got {n_scenarios!r}")
+    if not isinstance(base_seed, int) or base_seed < 0:
+        raise InvalidInputError(f"base_seed must be a non-negative integer, got {base_seed!r}")
     policies = tuple(POLICIES) if policies is None else tuple(policies)
     for policy in policies:
         if policy not in POLICIES:
@@ -87,32 +124,64 @@ def _policy(name: str, models_path: str | None) -> Any:
     return _POLICY_CACHE[key]
 
 
+def episode_latency_s(policy: Any, latency_s: float) -> float:
+    """Perception latency to simulate for ``policy``: none for one whose own reaction time
+    already includes perception (``includes_perception_latency``, the simulated human)."""
+    return 0.0 if getattr(policy, "includes_perception_latency", False) else float(latency_s)
+
+
 @dataclass(frozen=True)
 class BenchmarkEpisodeRunner:
-    """Picklable episode function for sweeps, with the learned policy's model file."""
+    """Picklable episode function for sweeps: model files, latency, trigger, emergence, jitter."""
 
     models_path: str | None = None
-    """Scenario-model file of the learned policy; None uses the shipped models."""
+    """Scenario-model file of the learned policies; None uses the shipped models."""
     perception_latency_s: float = PERCEPTION_LATENCY_S
-    """Perception latency of every policy [s]."""
+    """Perception latency of the planner policies [s] (the human has its own reaction time)."""
+    trigger: str = "tta"
+    """Pedestrian trigger of every episode: ``"tta"`` or ``"aimed"``."""
+    emergence: float | None = None
+    """Probability that the pedestrian walks out; None keeps the families' 0.3."""
+    jitter: bool = True
+    """Jitter every scene from the episode's seed."""
+    policy_models: tuple[tuple[str, str], ...] = ()
+    """``(policy, model file)`` pairs overriding ``models_path`` (the clearance ablation)."""
+
+    def __post_init__(self) -> None:
+        require_range("perception_latency_s", self.perception_latency_s, 0.0, 5.0, low_inclusive=True,
+                      unit="s")
+        if self.trigger not in PEDESTRIAN_TRIGGERS:
+            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, got {self.trigger!r}")
+        if self.emergence is not None:
+            require_range("emergence", self.emergence, 0.0, 1.0, low_inclusive=True)
 
     def __call__(self, spec: EpisodeSpec) -> dict[str, Any]:
         """Run one episode and return its record."""
-        return _run_episode(spec, self.models_path, self.perception_latency_s)
+        models = dict(self.policy_models).get(spec.policy, self.models_path)
+        return _run_episode(spec, models, self)
 
 
 def run_benchmark_episode(spec: EpisodeSpec) -> dict[str, Any]:
-    """Run one benchmark episode (shipped models, :data:`PERCEPTION_LATENCY_S`); return its record."""
-    return _run_episode(spec, None, PERCEPTION_LATENCY_S)
+    """Run one benchmark episode (shipped models, defaults of :class:`BenchmarkEpisodeRunner`)."""
+    return _run_episode(spec, None, BenchmarkEpisodeRunner())
 
 
-def _run_episode(spec: EpisodeSpec, models_path: str | None, latency_s: float) -> dict[str, Any]:
+def episode_scenario(spec: EpisodeSpec, runner: BenchmarkEpisodeRunner) -> Any:
+    """The (jittered) scene of an episode under a runner's trigger and emergence."""
+    return family_scenario(spec.family, spec.variation, seed=spec.seed if runner.jitter else None,
+                           emergence=runner.emergence, trigger=runner.trigger)
+
+
+def _run_episode(spec: EpisodeSpec, models_path: str | None, runner: BenchmarkEpisodeRunner) -> dict[str, Any]:
     t0 = time.perf_counter()
     policy = _policy(spec.policy, models_path)
-    scenario = family_scenario(spec.family, spec.variation)
-    log = run_episode(scenario, policy, spec.seed, ClosedLoopSettings(perception_latency_s=latency_s))
+    scenario = episode_scenario(spec, runner)
+    latency = episode_latency_s(policy, runner.perception_latency_s)
+    log = run_episode(scenario, policy, spec.seed, ClosedLoopSettings(perception_latency_s=latency))
     record = episode_metrics(log)
     record["scenario"] = scenario.name
+    record["trigger"] = runner.trigger
+    record["perception_latency_s"] = latency
     record["steps"] = log.n_steps
     record["wall_time_s"] = time.perf_counter() - t0
     return record
@@ -120,32 +189,147 @@ def _run_episode(spec: EpisodeSpec, models_path: str | None, latency_s: float) -
 
 @dataclass(frozen=True)
 class BenchmarkReport:
-    """Where a benchmark run put its outputs, and its headline table."""
+    """Where a benchmark run put its outputs, and its headline tables."""
 
     out_dir: Path
     """Output directory."""
     table_markdown: str
-    """The per-policy table (also in ``summary.md``)."""
+    """The report (also in ``summary.md``)."""
     files: dict[str, Path]
-    """Named output files (``records``, ``csv``, ``summary``, plots, ``gif``)."""
+    """Named output files (``records``, ``csv``, ``summary``, plots, ``gif``), per trigger
+    prefixed ``<trigger>/``."""
     sweep: SweepSummary
-    """What the sweep ran."""
+    """What the last sweep ran."""
+    comparisons: dict[str, list[PairedComparison]] = dataclasses.field(default_factory=dict)
+    """Paired comparisons per trigger."""
 
 
 _CSV_SKIP = ("cycle_time_histogram",)
 
 
-def write_episode_csv(records: Iterable[dict[str, Any]], path: Path) -> Path:
-    """One row per episode with every scalar field of the records."""
-    writer = None
-    with path.open("w", newline="", encoding="utf-8") as handle:
-        for record in records:
-            row = {k: v for k, v in record.items() if k not in _CSV_SKIP}
-            if writer is None:
-                writer = csv.DictWriter(handle, fieldnames=sorted(row), extrasaction="ignore")
-                writer.writeheader()
-            writer.writerow(row)
+def _atomic_text(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
+
+
+def write_episode_csv(records: Iterable[dict[str, Any]], path: Path) -> Path:
+    """One row per episode with every scalar field of the records (written atomically)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as handle:
+            writer = None
+            for record in records:
+                row = {k: v for k, v in record.items() if k not in _CSV_SKIP}
+                if writer is None:
+                    writer = csv.DictWriter(handle, fieldnames=sorted(row), extrasaction="ignore")
+                    writer.writeheader()
+                writer.writerow(row)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def clearance_models(out_dir: str | Path, clearances: Sequence[float] = CLEARANCE_ABLATION_M,
+                     n_drivers: int = 24, seed: int = 0) -> dict[str, Path]:
+    """Re-run the default study once per driver-clearance assumption and train models on it.
+
+    The population's ``clearance_uni_m`` mean is set to each value and ``clearance_bi_m`` to
+    0.8 of it (the default population's ratio); everything else is the default study. Returns
+    ``{"learned-clearance-C": model file}``; files already there are reused (resumable).
+    """
+    from constraints import TrainingSettings, train_models
+    from scenarios import default_population_config, load_demonstrations, run_study
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    base = default_population_config()
+    files: dict[str, Path] = {}
+    for c in clearances:
+        require_range("clearance", c, 0.0, 10.0, unit="m")
+        path = out / f"models-clearance-{c:g}.json"
+        files[f"learned-clearance-{c:g}"] = path
+        if path.exists():
+            continue
+        params = dict(base.parameters)
+        for name, value in (("clearance_uni_m", c), ("clearance_bi_m", 0.8 * c)):
+            dist = params[name]
+            params[name] = dataclasses.replace(dist, mean=value, min=min(dist.min, value),
+                                               max=max(dist.max, value))
+        config = dataclasses.replace(base, name=f"{base.name}-clearance-{c:g}", parameters=params)
+        study = out / f"study-clearance-{c:g}"
+        run_study(study, n_drivers=n_drivers, seed=seed, config=config, overwrite=True)
+        models = train_models(load_demonstrations(study), TrainingSettings())
+        models.save(path)
+    return files
+
+
+@dataclass(frozen=True)
+class ParetoPoint:
+    """One parameter point of the rule on the tuning episodes."""
+
+    policy: str
+    """Policy name (``rule-gNN``)."""
+    label: str
+    """Its parameters in words."""
+    collision_rate: float
+    """Pedestrian collisions per emerged pedestrian."""
+    near_miss_rate: float
+    """Collisions or near misses per emerged pedestrian."""
+    travel_time_s: float
+    """Mean travel time to the goal [s]."""
+    on_front: bool
+    """No other point has both a lower-or-equal collision rate and travel time (one lower)."""
+
+
+def _rule_label(index: int) -> str:
+    s = RULE_GRID[index]
+    walk = f"walk {s.walking_speed_mps:g} m/s" if s.walking_speed_mps > 0 else "no walk credit"
+    return f"a {s.decel_mps2:g} m/s^2, t_r {s.reaction_time_s:g} s, {walk}"
+
+
+def rule_pareto(records: Iterable[dict[str, Any]]) -> tuple[list[ParetoPoint], str]:
+    """The rule grid's collision-rate vs travel-time points, the front, and the best point.
+
+    The best point (the benchmark's rule baseline) has the lowest collision rate, ties broken
+    by the lower near-miss rate, then the lower travel time.
+    """
+    grid = {rule_grid_policy(i): i for i in range(len(RULE_GRID))}
+    rates = policy_rates(r for r in records if r["policy"] in grid)
+    if not rates:
+        raise InvalidInputError("no rule-grid records to build the Pareto front from")
+    raw = [(name, r.rate("collision"), r.rate("near_miss"), r.travel_time_s) for name, r in rates.items()]
+    points = []
+    for name, c, nm, t in raw:
+        dominated = any((c2 <= c and t2 <= t) and (c2 < c or t2 < t) for _n, c2, _m, t2 in raw)
+        points.append(ParetoPoint(name, _rule_label(grid[name]), c, nm, t, not dominated))
+    best = min(points, key=lambda p: (np.nan_to_num(p.collision_rate, nan=9.0),
+                                      np.nan_to_num(p.near_miss_rate, nan=9.0),
+                                      np.nan_to_num(p.travel_time_s, nan=1e9)))
+    return sorted(points, key=lambda p: p.travel_time_s), best.policy
+
+
+def _format_pareto(points: Sequence[ParetoPoint], best: str) -> str:
+    lines = ["| point | parameters | collision rate | collision or near miss | travel time [s] | on front |",
+             "|---|---|---:|---:|---:|---|"]
+    for p in points:
+        mark = " (best: the baseline)" if p.policy == best else ""
+        lines.append(f"| {p.policy}{mark} | {p.label} | {p.collision_rate:.3f} | {p.near_miss_rate:.3f} | "
+                     f"{p.travel_time_s:.2f} | {'yes' if p.on_front else ''} |")
+    return "\n".join(lines)
+
+
+HEADLINE_PAIRS = (("lane-keeping", "learned"), ("rule", "learned"), ("human", "learned"))
+"""(baseline, candidate) pairs of the headline comparisons; ``rule`` is the tuned point."""
 
 
 def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
@@ -154,17 +338,21 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                               progress: bool = True, plots: bool = True,
                               gif_episode: EpisodeSpec | None = None,
                               models_path: str | Path | None = None,
-                              perception_latency_s: float = PERCEPTION_LATENCY_S) -> BenchmarkReport:
-    """Run (or resume) the benchmark sweep and write its table, CSV, plots and GIF.
+                              perception_latency_s: float = PERCEPTION_LATENCY_S,
+                              triggers: Sequence[str] = ("tta",), emergence: float | None = None,
+                              ablations: bool = False, tune_rule: int = 0, base_seed: int = 0,
+                              n_boot: int = 4000) -> BenchmarkReport:
+    """Run (or resume) the benchmark and write its report, CSV, plots and GIF.
 
     Parameters
     ----------
     out_dir
-        Output directory; ``episodes.jsonl`` in it makes the run resumable.
+        Output directory; per trigger a sub-directory whose ``episodes.jsonl`` makes the run
+        resumable.
     n_scenarios
-        Episodes per policy.
+        Episodes per policy and trigger.
     policies
-        Policies compared.
+        Policies compared (default: lane-keeping, rule, learned, human).
     executor, address, workers, progress
         See :func:`benchmarks.sweep.run_sweep`.
     plots
@@ -173,53 +361,148 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         Episode animated in the GIF; default: the first study episode of the learned policy in
         which the pedestrian walks out.
     models_path
-        Scenario models of the learned policy (a ``preempt train`` file); default: the shipped ones.
-        Records of a resumed run must come from the same models.
+        Scenario models of the learned policies (a ``preempt train`` file); default: the shipped
+        ones. Records of a resumed run must come from the same models.
     perception_latency_s
-        Perception latency of every policy [s] (a resumed run must use the same).
+        Perception latency of the planner policies [s] (a resumed run must use the same).
+    triggers
+        Pedestrian triggers, each run separately: ``"tta"`` and/or ``"aimed"``.
+    emergence
+        Probability that the pedestrian walks out (None: the families' 0.3).
+    ablations
+        Add the ablation rows (:data:`benchmarks.policies.ABLATION_POLICIES`); the clearance rows
+        re-run the study and retrain first (:func:`clearance_models`).
+    tune_rule
+        When positive, tune the rule over :data:`benchmarks.policies.RULE_GRID` on this many
+        separate episodes (seeds from :data:`TUNING_SEED_OFFSET`) per trigger, and use the best
+        point as the ``rule`` row; 0 keeps the rule's default parameters.
+    base_seed
+        Seed of the first episode.
+    n_boot
+        Bootstrap resamples of the ratio intervals.
     """
+    triggers = tuple(dict.fromkeys(triggers))
+    if not triggers or any(t not in PEDESTRIAN_TRIGGERS for t in triggers):
+        raise InvalidInputError(f"triggers must be a non-empty subset of {list(PEDESTRIAN_TRIGGERS)}, "
+                                f"got {list(triggers)}")
+    if not isinstance(tune_rule, int) or tune_rule < 0:
+        raise InvalidInputError(f"tune_rule must be a non-negative integer, got {tune_rule!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    episodes = benchmark_episodes(n_scenarios, policies)
-    records_path = out / "episodes.jsonl"
-    runner = BenchmarkEpisodeRunner(None if models_path is None else str(models_path),
-                                    float(perception_latency_s))
-    sweep = run_sweep(episodes, records_path, runner, executor=executor,  # type: ignore[arg-type]
+    main = list(policies) if policies is not None else ["lane-keeping", "rule", "learned", "human"]
+    policy_models: dict[str, str] = {}
+    if ablations:
+        main += [p for p in ABLATION_POLICIES if p not in main]
+        policy_models = {k: str(v) for k, v in clearance_models(out / "clearance").items()}
+    files: dict[str, Path] = {}
+    sections = [f"# Closed-loop benchmark: {n_scenarios} episodes per policy and trigger", "",
+                f"Perception latency {perception_latency_s:g} s for the planner policies (the simulated "
+                "human's own reaction time covers perception). Every episode is a jittered scene "
+                "(`scenarios.JITTER_RANGES`), identical for every policy; pedestrian emergence "
+                f"probability {0.3 if emergence is None else emergence:g}; episode seeds from {base_seed}.",
+                "", "Rates are per episode in which the pedestrian walked out, with 95 % Wilson "
+                "intervals (which assume independent episodes). Ratios are baseline rate / candidate "
+                "rate (\"times fewer\") on identical episodes, with 95 % bootstrap intervals that "
+                "resample whole scenarios; a ratio is a claim only when its lower bound exceeds 1. "
+                "McNemar's exact test uses the discordant pairs.", ""]
+    comparisons: dict[str, list[PairedComparison]] = {}
+    sweep = None
+    summary_json: dict[str, Any] = {}
+    for trigger in triggers:
+        sub = out / trigger
+        sub.mkdir(parents=True, exist_ok=True)
+        runner = BenchmarkEpisodeRunner(None if models_path is None else str(models_path),
+                                        float(perception_latency_s), trigger, emergence, True,
+                                        tuple(sorted(policy_models.items())))
+        labels: dict[str, str] = {}
+        run_policies = list(main)
+        pareto_text = ""
+        if tune_rule:
+            grid = [rule_grid_policy(i) for i in range(len(RULE_GRID))]
+            tuning = benchmark_episodes(tune_rule, grid, base_seed + TUNING_SEED_OFFSET)
+            run_sweep(tuning, sub / "rule_tuning.jsonl", runner, executor=executor,  # type: ignore[arg-type]
                       address=address, workers=workers, progress=progress)
-    wanted = {e.key for e in episodes}
-    summaries = summarize_by_policy((r for r in read_records(records_path) if r["key"] in wanted),
-                                    order=tuple(POLICIES))
-    table = format_summary_table(summaries)
-    files = {"records": records_path,
-             "csv": write_episode_csv((r for r in read_records(records_path) if r["key"] in wanted),
-                                      out / "episodes.csv")}
-    lines = [f"# Closed-loop benchmark: {n_scenarios} episodes per policy", "",
-             f"Perception latency {perception_latency_s:g} s for every policy.", "",
-             "Collision rate: pedestrian collisions per episode in which the pedestrian walked out, "
-             "with the 95 % Wilson interval. Means are over episodes where the figure is defined "
-             "(travel time: episodes that reached the goal). Cycle time: the whole planner call "
-             "(perception input, generators, aggregation, MPC) over every cycle.", "", table, ""]
-    summary_path = out / "summary.md"
-    summary_path.write_text("\n".join(lines), encoding="utf-8")
-    files["summary"] = summary_path
-    (out / "summary.json").write_text(json.dumps({
-        name: {"episodes": s.episodes, "emerged": s.emerged, "pedestrian_collisions": s.pedestrian_collisions,
-               "pedestrian_collision_rate": s.pedestrian_collision_rate,
-               "pedestrian_collision_interval": list(s.pedestrian_collision_interval),
-               "hazard_collisions": s.hazard_collisions, "boundary_collisions": s.boundary_collisions,
-               "oncoming_collisions": s.oncoming_collisions, "timeouts": s.timeouts,
-               "travel_time_s": s.mean("travel_time_s"),
-               "cycle_time_median_ms": s.cycle_time_ms(0.5), "cycle_time_p99_ms": s.cycle_time_ms(0.99)}
-        for name, s in summaries.items()}, indent=2, allow_nan=True), encoding="utf-8")
-    files["summary_json"] = out / "summary.json"
-    if plots:
-        from planner import plots as plotting
+            keys = {e.key for e in tuning}
+            points, best = rule_pareto(r for r in read_records(sub / "rule_tuning.jsonl") if r["key"] in keys)
+            pareto_text = (f"Rule tuned on {tune_rule} separate episodes (seeds from "
+                           f"{base_seed + TUNING_SEED_OFFSET}); best point **{best}** is the `rule` row.\n\n"
+                           + _format_pareto(points, best))
+            _atomic_text(sub / "rule_pareto.md", pareto_text + "\n")
+            files[f"{trigger}/rule_pareto"] = sub / "rule_pareto.md"
+            summary_json.setdefault(trigger, {})["rule_pareto"] = [dataclasses.asdict(p) for p in points]
+            summary_json[trigger]["rule_best"] = best
+            if plots:
+                from benchmarks import plots as plotting
 
-        files.update(plotting.benchmark_plots(records_path, wanted, out))
-        chosen = gif_episode or _choose_gif_episode(records_path, wanted)
-        if chosen is not None:
-            files.update(plotting.episode_figures(chosen, out, perception_latency_s=perception_latency_s))
-    return BenchmarkReport(out_dir=out, table_markdown=table, files=files, sweep=sweep)
+                files[f"{trigger}/rule_pareto_plot"] = plotting.plot_rule_pareto(
+                    points, best, sub / "rule_pareto.png")
+            run_policies = [best if p == "rule" else p for p in run_policies]
+            labels[best] = f"rule (tuned {best}: {_rule_label(int(best[-2:]))})"
+        episodes = benchmark_episodes(n_scenarios, run_policies, base_seed)
+        records_path = sub / "episodes.jsonl"
+        sweep = run_sweep(episodes, records_path, runner, executor=executor,  # type: ignore[arg-type]
+                          address=address, workers=workers, progress=progress)
+        wanted = {e.key for e in episodes}
+
+        def records(path: Path = records_path, wanted: set[str] = wanted) -> Iterable[dict[str, Any]]:
+            return (r for r in read_records(path) if r["key"] in wanted)
+
+        rule_name = next((p for p in run_policies if p == "rule" or p.startswith("rule-g")), "rule")
+        order = [p for p in run_policies if p not in ABLATION_POLICIES]
+        rates = policy_rates(records(), order=run_policies)
+        all_records = list(records())
+        pairs = [(rule_name if b == "rule" else b, c) for b, c in HEADLINE_PAIRS]
+        pairs = [(b, c) for b, c in pairs if b in rates and c in rates]
+        headline = [compare_policies(all_records, b, c, event, n_boot) for b, c in pairs for event in EVENTS]
+        ablation_rows = [p for p in run_policies if p in ABLATION_POLICIES]
+        ablation_cmp = [compare_policies(all_records, "lane-keeping", p, "collision", n_boot)
+                        for p in ablation_rows if "lane-keeping" in rates]
+        comparisons[trigger] = headline + ablation_cmp
+        summaries = summarize_by_policy(iter(all_records), order=tuple(run_policies))
+        section = [f"## Trigger `{trigger}`", "", "### Policies", "",
+                   format_rates({k: v for k, v in rates.items() if k in order}, labels), "",
+                   "### Paired comparisons", "", format_comparisons(headline, labels), ""]
+        if ablation_rows:
+            section += ["### Ablations (each against lane keeping, collisions)", "",
+                        format_rates({k: rates[k] for k in ablation_rows}), "",
+                        format_comparisons(ablation_cmp, labels), ""]
+        if pareto_text:
+            section += ["### Rule baseline: Pareto front", "", pareto_text, ""]
+        section += ["### Details", "", format_summary_table(summaries), ""]
+        sections += section
+        files[f"{trigger}/records"] = records_path
+        files[f"{trigger}/csv"] = write_episode_csv(iter(all_records), sub / "episodes.csv")
+        summary_json.setdefault(trigger, {}).update({
+            "policies": {k: dataclasses.asdict(v) for k, v in rates.items()},
+            "comparisons": [{**dataclasses.asdict(c), "claim": c.claim} for c in comparisons[trigger]],
+            "labels": labels})
+        if plots:
+            from benchmarks import plots as plotting
+
+            files[f"{trigger}/min_distance_plot"] = plotting.plot_min_distance(
+                all_records, [p for p in order], sub / "min_distance.png", labels)
+            files.update({f"{trigger}/{k}": v for k, v in
+                          plotting.benchmark_plots(records_path, wanted, sub).items()})
+            chosen = gif_episode or _choose_gif_episode(records_path, wanted)
+            if chosen is not None:
+                files.update({f"{trigger}/{k}": v for k, v in plotting.episode_figures(
+                    chosen, sub, policies=[p for p in order], perception_latency_s=perception_latency_s,
+                    runner=runner).items()})
+    text = "\n".join(sections)
+    files["summary"] = _atomic_text(out / "summary.md", text)
+    files["summary_json"] = _atomic_text(out / "summary.json", json.dumps(
+        summary_json, indent=2, allow_nan=True, default=_json_default))
+    if sweep is None:  # unreachable: triggers is non-empty
+        raise InvalidInputError("no trigger was run")
+    return BenchmarkReport(out_dir=out, table_markdown=text, files=files, sweep=sweep, comparisons=comparisons)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
 def _choose_gif_episode(records_path: Path, wanted: set[str]) -> EpisodeSpec | None:

@@ -15,8 +15,8 @@ import numpy as np
 from benchmarks.episode_log import EpisodeLog
 from common import PlannerError
 
-__all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_policy_comparison"]
-
+__all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_min_distance",
+           "plot_policy_comparison", "plot_rule_pareto"]
 
 
 def _colour(policy: str, default: str = "0.5") -> str:
@@ -226,20 +226,84 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
 
 
 def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,
-                    perception_latency_s: float = 0.0) -> dict[str, Path]:
-    """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``."""
+                    perception_latency_s: float = 0.0, runner: Any = None) -> dict[str, Path]:
+    """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``.
+
+    ``runner`` (a :class:`benchmarks.closed_loop_benchmark.BenchmarkEpisodeRunner`) gives the
+    episode's jittered scene, trigger and emergence; without it the unjittered family scene is
+    used. The simulated human gets no perception latency (its reaction time covers it).
+    """
     from benchmarks.closed_loop import ClosedLoopSettings, run_episode
-    from benchmarks.closed_loop_benchmark import family_scenario
+    from benchmarks.closed_loop_benchmark import episode_latency_s, episode_scenario, family_scenario
     from benchmarks.policies import POLICIES, make_policy
 
-    spec = family_scenario(episode.family, episode.variation)
+    if runner is not None:
+        spec = episode_scenario(episode, runner)
+    else:
+        spec = family_scenario(episode.family, episode.variation)
     out = Path(out_dir)
     logs = {}
     for name in policies or tuple(POLICIES):
-        logs[name] = run_episode(spec, make_policy(name), episode.seed,
-                                 ClosedLoopSettings(perception_latency_s=perception_latency_s))
+        policy = make_policy(name)
+        latency = episode_latency_s(policy, perception_latency_s)
+        logs[name] = run_episode(spec, policy, episode.seed, ClosedLoopSettings(perception_latency_s=latency))
     files = {"trajectories_plot": plot_policy_comparison(list(logs.values()), spec,
                                                          out / "trajectories_and_speeds.png")}
     chosen = logs.get(episode.policy) or next(iter(logs.values()))
     files["gif"] = animate_episode(chosen, spec, out / f"episode_{chosen.policy}.gif")
     return files
+
+
+def plot_min_distance(records: Sequence[dict[str, Any]], policies: Sequence[str], path: str | Path,
+                      labels: dict[str, str] | None = None) -> Path:
+    """Distribution of the closest body-to-pedestrian distance per policy, over the episodes in
+    which the pedestrian walked out: an empirical CDF (collisions at 0) with the 0.5 m near-miss
+    line, and a histogram of the first 2 m."""
+    from benchmarks.statistics import NEAR_MISS_M
+
+    plt = _pyplot()
+    labels = labels or {}
+    fig, (ax_cdf, ax_hist) = plt.subplots(1, 2, figsize=(12, 4))
+    bins = np.linspace(0.0, 2.0, 21)
+    for name in policies:
+        d = np.array([r["min_pedestrian_distance_m"] for r in records
+                      if r["policy"] == name and r.get("pedestrian_emerged")
+                      and r.get("min_pedestrian_distance_m") is not None], dtype=float)
+        d = d[np.isfinite(d)]
+        if d.size == 0:
+            continue
+        colour = _colour(name)
+        x = np.sort(d)
+        ax_cdf.step(x, np.arange(1, x.size + 1) / x.size, where="post", color=colour,
+                    label=f"{labels.get(name, name)} (n = {x.size})")
+        ax_hist.hist(np.clip(d, 0.0, 2.0), bins=bins, histtype="step", color=colour, lw=1.5,
+                     label=labels.get(name, name))
+    for ax in (ax_cdf, ax_hist):
+        ax.axvline(NEAR_MISS_M, color="k", ls=":", lw=1)
+        ax.set_xlabel("closest distance body to pedestrian [m] (0 = collision)")
+    ax_cdf.set_xlim(0.0, 4.0)
+    ax_cdf.set_ylabel("share of emerged-pedestrian episodes")
+    ax_cdf.set_title("empirical CDF (dotted: near-miss threshold)")
+    ax_hist.set_ylabel("episodes")
+    ax_hist.set_title("histogram, 0-2 m (last bin: 2 m and more)")
+    ax_cdf.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_rule_pareto(points: Sequence[Any], best: str, path: str | Path) -> Path:
+    """Collision rate against travel time of the rule's parameter points, the front joined."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for p in points:
+        ax.plot(p.travel_time_s, p.collision_rate, "o", color="tab:orange" if p.on_front else "0.6")
+        ax.annotate(p.policy[-3:], (p.travel_time_s, p.collision_rate), fontsize=7,
+                    xytext=(3, 3), textcoords="offset points")
+    front = sorted((p for p in points if p.on_front), key=lambda p: p.travel_time_s)
+    ax.plot([p.travel_time_s for p in front], [p.collision_rate for p in front], "-", color="tab:orange")
+    chosen = next(p for p in points if p.policy == best)
+    ax.plot(chosen.travel_time_s, chosen.collision_rate, "*", ms=14, color="tab:red", label=f"best: {best}")
+    ax.set_xlabel("mean travel time [s]")
+    ax.set_ylabel("pedestrian collision rate")
+    ax.set_title("rule baseline: collision rate vs travel time")
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -100,8 +100,9 @@ def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_
     Each paired episode ``i`` belongs to ``clusters[i]`` and carries, per policy, its event
     count and trial count (0 or 1 each: an episode without emergence is no trial). A resample
     draws as many clusters as there are, with replacement, and sums events and trials of every
-    episode in them. Resamples where the ratio is undefined (both rates zero) are dropped;
-    ``rate_b = 0 < rate_a`` gives ``inf``.
+    episode in them. ``rate_b = 0 < rate_a`` gives ``inf``; a resample with both rates zero
+    shows no difference and counts as a ratio of 1 (dropping it would push the interval
+    towards ``inf`` whenever events are rare, claiming what the data cannot show).
     """
     arrays = [np.asarray(x, dtype=float) for x in (events_a, trials_a, events_b, trials_b)]
     n = len(clusters)
@@ -121,8 +122,9 @@ def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_
     with np.errstate(divide="ignore", invalid="ignore"):
         rate_a = ea / ta
         rate_b = eb / tb
-        ratio = np.where(rate_b > 0, rate_a / rate_b, np.where(rate_a > 0, np.inf, np.nan))
-    return ratio[np.isfinite(ratio) | np.isposinf(ratio)]
+        ratio = np.where(rate_b > 0, rate_a / rate_b, np.where(rate_a > 0, np.inf, 1.0))
+    # A resample without trials for a policy (no emergence drawn) has no ratio at all.
+    return ratio[(ta > 0) & (tb > 0)]
 
 
 def ratio_interval(ratios: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
@@ -226,7 +228,7 @@ class PairedComparison:
     @property
     def claim(self) -> bool:
         """The ratio is reported as a claim only when its 95 % lower bound exceeds 1."""
-        return bool(math.isfinite(self.ratio_low) and self.ratio_low > 1.0)
+        return bool(self.ratio_low > 1.0)  # False for NaN
 
 
 def _episode_id(record: dict[str, Any]) -> str:
@@ -303,7 +305,7 @@ def format_comparisons(comparisons: Sequence[PairedComparison], labels: dict[str
              "discordant (baseline only / candidate only) | McNemar p | ratio [95 % cluster CI] | claim | "
              "travel time change |", "|---|---|---:|---:|---:|---:|---|---|---:|"]
     for c in comparisons:
-        claim = f"yes: {c.ratio_low:.2f}x or more fewer" if c.claim else "no (lower bound <= 1)"
+        claim = f"yes: {_f(c.ratio_low)}x or more fewer" if c.claim else "no (lower bound <= 1)"
         lines.append(f"| {labels.get(c.candidate, c.candidate)} vs {labels.get(c.baseline, c.baseline)} | "
                      f"{c.event} | {c.pairs} ({c.clusters}) | {c.baseline_events} / {c.candidate_events} | "
                      f"{c.only_baseline} / {c.only_candidate} | {c.mcnemar_p:.3g} | {_f(c.ratio)} "

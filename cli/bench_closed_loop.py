@@ -24,6 +24,25 @@ def register(targets: argparse._SubParsersAction) -> None:
                         help="local worker processes (default: all cores)")
     parser.add_argument("--perception-latency", type=float, default=0.3,
                         help="age of what every policy sees [s] (default 0.3)")
+    parser.add_argument("--trigger", default="tta", choices=["tta", "aimed", "both"],
+                        help="pedestrian trigger: fixed time to arrival (tta), timed at the car's "
+                             "footprint as in Euro NCAP (aimed), or both, each in OUT/<trigger> "
+                             "(default tta)")
+    parser.add_argument("--emergence", type=float, default=0.3, metavar="P",
+                        help="probability that the pedestrian walks out (default 0.3, the study's; "
+                             "1.0 for efficient paired runs)")
+    parser.add_argument("--ablations", action="store_true",
+                        help="add the ablation rows: learned lateral/speed only, no emergency "
+                             "generator, k-sigma 0.5/1/2, driver clearance 1.0-2.5 m (re-runs the "
+                             "study and retrains per clearance)")
+    parser.add_argument("--tune-rule", type=int, default=0, metavar="N",
+                        help="tune the rule over its parameter grid on N separate episodes per "
+                             "trigger and use the best point as the rule row (default 0: untuned)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument("--models", default=None, help="scenario-model file of the learned policy "
+                                                       "(default: the shipped models)")
+    parser.add_argument("--bootstrap", type=int, default=4000,
+                        help="bootstrap resamples of the ratio intervals (default 4000)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots and the GIF")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(handler=_run)
@@ -40,10 +59,15 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    triggers = ("tta", "aimed") if args.trigger == "both" else (args.trigger,)
     report = run_closed_loop_benchmark(args.out, args.episodes, policies, executor=args.executor,
                                        address=args.address, workers=args.workers,
                                        progress=not args.no_progress, plots=not args.no_plots,
-                                       perception_latency_s=args.perception_latency)
+                                       perception_latency_s=args.perception_latency,
+                                       triggers=triggers, emergence=args.emergence,
+                                       ablations=args.ablations, tune_rule=args.tune_rule,
+                                       base_seed=args.seed, models_path=args.models,
+                                       n_boot=args.bootstrap)
     print(report.table_markdown)
     print(f"\n{report.sweep.n_run} episodes run, {report.sweep.n_skipped} already on disk")
     for name, path in report.files.items():
