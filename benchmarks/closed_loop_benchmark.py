@@ -151,7 +151,8 @@ class BenchmarkEpisodeRunner:
         require_range("perception_latency_s", self.perception_latency_s, 0.0, 5.0, low_inclusive=True,
                       unit="s")
         if self.trigger not in PEDESTRIAN_TRIGGERS:
-            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, got {self.trigger!r}")
+            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, "
+                                    f"got {self.trigger!r}")
         if self.emergence is not None:
             require_range("emergence", self.emergence, 0.0, 1.0, low_inclusive=True)
 
@@ -172,7 +173,8 @@ def episode_scenario(spec: EpisodeSpec, runner: BenchmarkEpisodeRunner) -> Any:
                            emergence=runner.emergence, trigger=runner.trigger)
 
 
-def _run_episode(spec: EpisodeSpec, models_path: str | None, runner: BenchmarkEpisodeRunner) -> dict[str, Any]:
+def _run_episode(spec: EpisodeSpec, models_path: str | None,
+                 runner: BenchmarkEpisodeRunner) -> dict[str, Any]:
     t0 = time.perf_counter()
     policy = _policy(spec.policy, models_path)
     scenario = episode_scenario(spec, runner)
@@ -475,7 +477,17 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         summary_json.setdefault(trigger, {}).update({
             "policies": {k: dataclasses.asdict(v) for k, v in rates.items()},
             "comparisons": [{**dataclasses.asdict(c), "claim": c.claim} for c in comparisons[trigger]],
-            "labels": labels})
+            "labels": labels,
+            "details": {name: {
+                "episodes": s.episodes, "emerged": s.emerged, "pedestrian_collisions": s.pedestrian_collisions,
+                "pedestrian_collision_rate": s.pedestrian_collision_rate,
+                "pedestrian_collision_interval": list(s.pedestrian_collision_interval),
+                "hazard_collisions": s.hazard_collisions, "boundary_collisions": s.boundary_collisions,
+                "oncoming_collisions": s.oncoming_collisions, "timeouts": s.timeouts,
+                "travel_time_s": s.mean("travel_time_s"),
+                "min_pedestrian_distance_m": s.mean("min_pedestrian_distance_m"),
+                "cycle_time_median_ms": s.cycle_time_ms(0.5), "cycle_time_p99_ms": s.cycle_time_ms(0.99)}
+                for name, s in summaries.items()}})
         if plots:
             from benchmarks import plots as plotting
 
@@ -494,7 +506,8 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         summary_json, indent=2, allow_nan=True, default=_json_default))
     if sweep is None:  # unreachable: triggers is non-empty
         raise InvalidInputError("no trigger was run")
-    return BenchmarkReport(out_dir=out, table_markdown=text, files=files, sweep=sweep, comparisons=comparisons)
+    return BenchmarkReport(out_dir=out, table_markdown=text, files=files, sweep=sweep,
+                           comparisons=comparisons)
 
 
 def _json_default(value: Any) -> Any:

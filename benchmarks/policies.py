@@ -20,8 +20,9 @@ K in :data:`KSIGMA_ABLATION`, ``learned-clearance-C`` for C in :data:`CLEARANCE_
 :data:`RULE_GRID`.
 
 A new policy is one factory ``(params, models) -> Policy`` decorated with
-:func:`register_policy` in this module. Every planner policy keeps one :class:`~planner.stack.Planner` (so the MPC's QP is built once)
-and only switches road between episodes.
+:func:`register_policy` in this module. Every planner policy keeps one
+:class:`~planner.stack.Planner` (so the MPC's QP is built once) and only switches road between
+episodes.
 """
 
 from __future__ import annotations
@@ -223,7 +224,7 @@ class _PartOfLearned:
 
     hard = False
 
-    def __init__(self, inner: LearnedHazardGenerator, part: str) -> None:
+    def __init__(self, inner: ConstraintGenerator, part: str) -> None:
         self.inner = inner
         self.part = part
         self.name = inner.name
@@ -245,49 +246,74 @@ def _learned_generator(models: ScenarioModelSet | None, k_sigma: float = 1.0) ->
                                                     GeneratorSettings(k_sigma=k_sigma)))
 
 
-def _without_emergency(generators: list[ConstraintGenerator]) -> list[ConstraintGenerator]:
-    return [g for g in generators if not isinstance(g, EmergencyGenerator)]
+GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
+Swap = Callable[[ConstraintGenerator, VehicleParams, ScenarioModelSet | None], ConstraintGenerator | None]
 
 
-def _register_planner(name: str, colour: str, factory: Callable[[VehicleParams, ScenarioModelSet | None],
-                                                                list[ConstraintGenerator]],
+def _register_planner(name: str, colour: str, factory: GeneratorSetFactory,
                       uses_models: bool = False) -> None:
     register_generator_set(name)(factory)
-    register_policy(name, colour, uses_learned_models=uses_models)(
-        lambda params, models, _name=name: PlannerPolicy(_name, params, models=models))
+
+    def policy(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
+        return PlannerPolicy(name, params, models=models)
+
+    register_policy(name, colour, uses_learned_models=uses_models)(policy)
 
 
-def _with_learned(base: str, swap: Callable[[LearnedHazardGenerator], ConstraintGenerator]
-                  ) -> Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]:
+def _swapping(base: str, swap: Swap) -> GeneratorSetFactory:
+    """The ``base`` set with every generator passed through ``swap`` (None drops it)."""
+
     def factory(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
-        return [swap(g) if isinstance(g, LearnedHazardGenerator) else g
-                for g in default_generators(params, base, models)]
+        out = (swap(g, params, models) for g in default_generators(params, base, models))
+        return [g for g in out if g is not None]
+
     return factory
 
 
-_register_planner("learned-lateral-only", "tab:cyan",
-                  _with_learned("learned", lambda g: _PartOfLearned(g, "lateral")), True)
-_register_planner("learned-speed-only", "tab:purple",
-                  _with_learned("learned", lambda g: _PartOfLearned(g, "speed")), True)
+def _only_part(part: str) -> Swap:
+    def swap(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+             ) -> ConstraintGenerator | None:
+        return _PartOfLearned(g, part) if isinstance(g, LearnedHazardGenerator) else g
+    return swap
+
+
+def _drop_emergency(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+                    ) -> ConstraintGenerator | None:
+    return None if isinstance(g, EmergencyGenerator) else g
+
+
+def _keep(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+          ) -> ConstraintGenerator | None:
+    return g
+
+
+def _k_sigma(k: float) -> Swap:
+    def swap(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+             ) -> ConstraintGenerator | None:
+        return _learned_generator(models, k) if isinstance(g, LearnedHazardGenerator) else g
+    return swap
+
+
+def _rule_point(settings: OcclusionSpeedLimitSettings) -> Swap:
+    def swap(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+             ) -> ConstraintGenerator | None:
+        if isinstance(g, OcclusionSpeedLimitGenerator):
+            return OcclusionSpeedLimitGenerator(params.body_front_m, settings, params.half_width_m)
+        return g
+    return swap
+
+
+_register_planner("learned-lateral-only", "tab:cyan", _swapping("learned", _only_part("lateral")), True)
+_register_planner("learned-speed-only", "tab:purple", _swapping("learned", _only_part("speed")), True)
 for _base in ("lane-keeping", "rule", "learned"):
-    _register_planner(f"{_base}-no-emergency", "0.4",
-                      lambda params, models, _base=_base: _without_emergency(
-                          default_generators(params, _base, models)), _base == "learned")
+    _register_planner(f"{_base}-no-emergency", "0.4", _swapping(_base, _drop_emergency), _base == "learned")
 for _k in KSIGMA_ABLATION:
-    _register_planner(f"learned-ksigma-{_k:g}", "tab:blue",
-                      lambda params, models, _k=_k: [
-                          _learned_generator(models, _k) if isinstance(g, LearnedHazardGenerator) else g
-                          for g in default_generators(params, "learned", models)], True)
+    _register_planner(f"learned-ksigma-{_k:g}", "tab:blue", _swapping("learned", _k_sigma(_k)), True)
 for _c in CLEARANCE_ABLATION_M:
     # The models are the clearance study's: the benchmark passes them in (uses_models).
-    _register_planner(f"learned-clearance-{_c:g}", "tab:blue",
-                      lambda params, models: default_generators(params, "learned", models), True)
+    _register_planner(f"learned-clearance-{_c:g}", "tab:blue", _swapping("learned", _keep), True)
 for _i, _settings in enumerate(RULE_GRID):
-    _register_planner(rule_grid_policy(_i), "tab:orange",
-                      lambda params, models, _s=_settings: [
-                          OcclusionSpeedLimitGenerator(params.body_front_m, _s, params.half_width_m)
-                          if isinstance(g, OcclusionSpeedLimitGenerator) else g
-                          for g in default_generators(params, "rule", models)])
+    _register_planner(rule_grid_policy(_i), "tab:orange", _swapping("rule", _rule_point(_settings)))
 
 ABLATION_POLICIES: tuple[str, ...] = (
     "learned-lateral-only", "learned-speed-only", "lane-keeping-no-emergency", "rule-no-emergency",

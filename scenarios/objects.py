@@ -213,7 +213,8 @@ class Pedestrian:
 
     def __post_init__(self) -> None:
         if self.trigger not in PEDESTRIAN_TRIGGERS:
-            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, got {self.trigger!r}")
+            raise InvalidInputError(f"trigger must be one of {list(PEDESTRIAN_TRIGGERS)}, "
+                                    f"got {self.trigger!r}")
         require_range("aim_fraction", self.aim_fraction, 0.0, 1.0, low_inclusive=True, high_inclusive=True)
         if not isinstance(self.hazard_index, int) or self.hazard_index < 0:
             raise InvalidInputError(f"hazard_index must be a non-negative integer, got {self.hazard_index!r}")

@@ -132,7 +132,7 @@ def test_200_random_episodes_finish():
 def test_planner_policy_requires_reset_and_known_names():
     with pytest.raises(InvalidInputError, match="call reset"):
         PlannerPolicy("lane-keeping").act(np.zeros(5), [], 0.0)
-    with pytest.raises(InvalidInputError, match="unknown policy .reckless.; choose one of"):
+    with pytest.raises(InvalidInputError, match=r"unknown policy .reckless.; choose one of"):
         make_policy("reckless")
     with pytest.raises(InvalidInputError, match="unknown scenario family"):
         family_scenario("moon-base")

@@ -61,10 +61,10 @@ def test_bench_closed_loop_streams_and_resumes(tmp_path, capsys):
     assert "| human | 2 |" in first and "2 episodes run, 0 already on disk" in first
     assert main(args) == 0
     assert "0 episodes run, 2 already on disk" in capsys.readouterr().out
-    lines = (out / "episodes.jsonl").read_text().splitlines()
+    lines = (out / "tta" / "episodes.jsonl").read_text().splitlines()  # one folder per trigger
     assert len(lines) == 2
-    rows = (out / "episodes.csv").read_text().splitlines()
+    rows = (out / "tta" / "episodes.csv").read_text().splitlines()
     assert len(rows) == 3 and "pedestrian_collision" in rows[0]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["human"]["episodes"] == 2
-    assert np.isnan(summary["human"]["cycle_time_median_ms"])  # the human has no planner
+    assert summary["tta"]["policies"]["human"]["episodes"] == 2
+    assert np.isnan(summary["tta"]["details"]["human"]["cycle_time_median_ms"])  # the human has no planner
