@@ -13,9 +13,15 @@ For every good demonstration of a scenario:
 
 The scenario's key-frame sequences are then aligned and averaged by DTW barycentre averaging
 (:mod:`constraints.alignment`), giving the mean and standard deviation of ``y``, ``x`` and speed at
-every mean key-frame. D_thresh is where the mean departs from its initial lateral offset or
-speed by more than the onset thresholds; the active behaviour ends where it last differs from
-its final value by more than those thresholds (not before the hazard's front).
+every mean key-frame. D_thresh, where the model switches on, is the drivers' own: the mean over
+the scenario's demonstrations of the study analysis' onset estimate
+(:func:`scenarios.estimate_onset_distance_m`, a hinge fitted to the rise of each run's lateral
+deviation), so the model starts where the data it was trained on starts. (Where the *mean*
+curve first departs by ``onset_lateral_m`` comes 5-8 m later: a half-cosine rise leaves the
+baseline slowly, and averaging runs with different onsets flattens it further.) Without any
+evading demonstration, D_thresh is where the mean departs from its initial lateral offset or
+speed by more than the onset thresholds. The active behaviour ends where the mean last differs
+from its final value by more than those thresholds (not before the hazard's front).
 """
 
 from __future__ import annotations
@@ -71,6 +77,9 @@ class TrainingSettings:
     """Lateral departure from the initial mean that marks D_thresh [m]."""
     onset_speed_mps: float = 0.5
     """Speed departure from the initial mean that marks D_thresh [m/s]."""
+    onset_from_demonstrations: bool = True
+    """D_thresh from the demonstrations' own onsets (the analysis' estimator, averaged); False
+    uses the departure of the mean curve by ``onset_lateral_m`` / ``onset_speed_mps``."""
     spread_along_road: bool = True
     """Fold the key-frames' spread along the road into the lateral and speed spread (see
     :func:`_at_fixed_distance`); False stores the plain per-key-frame spread."""
@@ -239,7 +248,23 @@ def train_scenario_model(
         driver_ids=tuple(sorted(set(drivers))),
     )
     d_thresh, active_end = _behaviour_extent(provisional, settings)
+    if settings.onset_from_demonstrations:
+        onsets = [_demonstration_onset_m(t) for t in tracks]
+        finite = [o for o in onsets if np.isfinite(o)]
+        if finite:
+            d_thresh = float(np.mean(finite))
     return _with_extent(provisional, d_thresh, active_end)
+
+
+def _demonstration_onset_m(track: _Track) -> float:
+    """Onset distance of one demonstration with the study analysis' estimator (NaN: no evasion)."""
+    from scenarios import AnalysisSettings, estimate_onset_distance_m
+
+    analysis = AnalysisSettings()
+    lo, hi = analysis.baseline_window_m
+    base = (track.y_m >= lo) & (track.y_m <= hi)
+    x0 = float(np.median(track.x_m[base])) if np.any(base) else float(track.x_m[0])
+    return estimate_onset_distance_m(track.y_m, track.x_m - x0, analysis)
 
 
 def _behaviour_extent(model: ScenarioModel, settings: TrainingSettings) -> tuple[float, float]:

@@ -76,9 +76,9 @@ def test_envelope_mean_follows_mean_demonstration_within_one_sigma(trained, stud
 
 def test_behaviour_starts_near_the_demonstrated_onset(trained):
     # The synthetic drivers start moving 35 m (van, one-way) and 15 m (truck, two-way) before the
-    # hazard, with a 15 m ramp; D_thresh is where the mean has moved by the onset threshold.
-    assert 25.0 < trained["van-near-uni"].d_thresh_m < 36.0
-    assert 5.0 < trained["truck-far-bi"].d_thresh_m < 16.0
+    # hazard (sd 3 m across drivers), with a 15 m ramp; D_thresh is the drivers' own onset.
+    assert 32.0 < trained["van-near-uni"].d_thresh_m < 39.0
+    assert 12.0 < trained["truck-far-bi"].d_thresh_m < 18.0
 
 
 def test_training_needs_good_demonstrations(study_runs):
