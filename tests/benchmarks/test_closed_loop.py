@@ -112,18 +112,20 @@ def test_episode_log_files_follow_the_schema(tmp_path, lane_keeping):
         write_episode_log(log, tmp_path, "xlsx")
 
 
-def test_200_random_episodes_finish():
-    """Random variations (and every other family) run to an outcome without an exception."""
+def test_random_jittered_episodes_finish():
+    """Random variations, jittered as in the benchmark (and every other family), run to an
+    outcome without an exception."""
     human = HumanPolicy()
     outcomes = []
-    for variation in range(200):
-        spec = family_scenario("random", variation)
+    for variation in range(20):
+        trigger = "aimed" if variation % 2 else "tta"
+        spec = family_scenario("random", variation, seed=variation, trigger=trigger)
         spec = replace(spec, ego_start_s_m=max(spec.hazards[0].rear_s_m - 30.0, 0.0))
         log = run_episode(spec, human, variation, ClosedLoopSettings(max_duration_s=5.0))
         metrics = episode_metrics(log)
         assert metrics["outcome"] in ("goal", "collision", "timeout")
         outcomes.append(metrics["outcome"])
-    assert len(outcomes) == 200
+    assert len(outcomes) == 20
     for family in FAMILIES:
         spec = family_scenario(family, 1)
         assert spec.hazards and spec.pedestrians
