@@ -199,7 +199,7 @@ class BenchmarkReport:
     """The report (also in ``summary.md``)."""
     files: dict[str, Path]
     """Named output files (``records``, ``csv``, ``summary``, plots, ``gif``), per trigger
-    prefixed ``<trigger>/``."""
+    prefixed ``<trigger>/``; the first trigger's also without the prefix."""
     sweep: SweepSummary
     """What the last sweep ran."""
     comparisons: dict[str, list[PairedComparison]] = dataclasses.field(default_factory=dict)
@@ -500,6 +500,8 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                 files.update({f"{trigger}/{k}": v for k, v in plotting.episode_figures(
                     chosen, sub, policies=[p for p in order], perception_latency_s=perception_latency_s,
                     runner=runner).items()})
+    for key, value in list(files.items()):  # the first trigger's files also without the prefix
+        files.setdefault(key.split("/", 1)[1], value)
     text = "\n".join(sections)
     files["summary"] = _atomic_text(out / "summary.md", text)
     files["summary_json"] = _atomic_text(out / "summary.json", json.dumps(

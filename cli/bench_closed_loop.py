@@ -9,10 +9,12 @@ def register(targets: argparse._SubParsersAction) -> None:
     """Add the ``closed-loop`` and ``closed-loop-timing`` benchmark targets."""
     parser = targets.add_parser(
         "closed-loop", help="compare lane keeping, rule-based, learned and human policies in closed loop",
-        description="Run every policy on the same episodes (study scenarios, out-of-training cases, "
-                    "network streets, random variations), streaming one record per episode to "
-                    "OUT/episodes.jsonl (an interrupted run resumes), then write the Markdown table, "
-                    "the CSV of every episode, PNG plots and a GIF.")
+        description="Run every policy on the same jittered episodes (study scenarios, out-of-training "
+                    "cases, network streets, random variations), per pedestrian trigger, streaming "
+                    "one record per episode to OUT/<trigger>/episodes.jsonl (an interrupted run "
+                    "resumes), then write OUT/summary.md (collision and near-miss rates, paired "
+                    "McNemar tests, cluster-bootstrap ratios, ablations, the tuned rule's Pareto "
+                    "front), the CSV of every episode, PNG plots and a GIF.")
     parser.add_argument("--out", default="closed_loop_benchmark", help="output directory")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per policy (default 500)")
     parser.add_argument("--policies", default="lane-keeping,rule,learned,human",
