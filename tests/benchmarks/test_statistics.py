@@ -98,3 +98,14 @@ def test_near_miss_and_rates():
     assert rates.travel_time_s == pytest.approx(10.0)
     with pytest.raises(InvalidInputError, match="event must be one of"):
         episode_event(records[0], "crash")
+
+
+def test_rare_events_do_not_make_a_claim():
+    """1 collision against 0 in 10 scenarios: resamples without any event show no difference
+    (ratio 1), so the lower bound stays at 1 and nothing is claimed."""
+    clusters = list(range(10))
+    ea = [1] + [0] * 9
+    ratios = bootstrap_ratios(clusters, ea, [1] * 10, [0] * 10, [1] * 10, n_boot=2000, seed=0)
+    assert set(np.unique(ratios)) <= {1.0, math.inf}
+    low, high = ratio_interval(ratios)
+    assert (low, high) == (1.0, math.inf)
