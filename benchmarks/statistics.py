@@ -5,11 +5,12 @@ policies are compared on identical episodes with McNemar's exact test (the disco
 are binomial with p = 1/2 under the null; :func:`scipy.stats.binomtest`, as statsmodels is not
 a dependency). Episodes are *not independent*: every family is one road layout seen many times
 with small jitter, so the collision-rate ratio's interval comes from a bootstrap that resamples
-whole scenarios (clusters) with all their episodes, for both policies together
-(:func:`bootstrap_ratios`). scipy's :func:`scipy.stats.bootstrap` resamples single
+whole scenarios (clusters) with all their episodes, for both policies together, each
+resample's rates drawn from their Jeffreys posteriors so that a count of zero keeps its
+uncertainty (:func:`bootstrap_ratios`). scipy's :func:`scipy.stats.bootstrap` resamples single
 observations, which would treat the episodes of one scene as independent; hence the short
 resampling loop here. A ratio is a *claim* only when the lower end of its 95 % interval is
-above 1.
+above 1 and McNemar's test rejects equal rates at the 5 % level.
 
 Two events are scored per episode in which the pedestrian walked out: a pedestrian collision,
 and a *near miss or collision* (the body came closer than :data:`NEAR_MISS_M` to the
@@ -94,7 +95,7 @@ def _ratio(events_a: float, trials_a: float, events_b: float, trials_b: float) -
 
 def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_a: Sequence[float],
                      events_b: Sequence[float], trials_b: Sequence[float], n_boot: int = 4000,
-                     seed: int = 0) -> np.ndarray:
+                     seed: int = 0, jeffreys: bool = False) -> np.ndarray:
     """Bootstrap distribution of ``rate_a / rate_b``, resampling whole clusters.
 
     Each paired episode ``i`` belongs to ``clusters[i]`` and carries, per policy, its event
@@ -103,6 +104,13 @@ def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_
     episode in them. ``rate_b = 0 < rate_a`` gives ``inf``; a resample with both rates zero
     shows no difference and counts as a ratio of 1 (dropping it would push the interval
     towards ``inf`` whenever events are rare, claiming what the data cannot show).
+
+    With ``jeffreys`` each resample's rates are drawn from their Jeffreys posteriors
+    ``Beta(e + 1/2, t - e + 1/2)`` instead of taken as ``e / t``. Resampling alone cannot show
+    the uncertainty of a count of zero (every resample of a policy without events has rate 0,
+    so 5 collisions against none would give an interval at infinity); the draw adds the
+    binomial uncertainty of small counts, which makes the interval conservative, as a claim
+    needs. The benchmark's report uses it.
     """
     arrays = [np.asarray(x, dtype=float) for x in (events_a, trials_a, events_b, trials_b)]
     n = len(clusters)
@@ -119,6 +127,10 @@ def bootstrap_ratios(clusters: Sequence[Any], events_a: Sequence[float], trials_
     draws = rng.integers(0, k, size=(n_boot, k))
     counts = np.stack([np.bincount(row, minlength=k) for row in draws])  # (n_boot, k)
     ea, ta, eb, tb = (counts @ sums.T).T
+    if jeffreys:
+        valid = (ta > 0) & (tb > 0)
+        ea, ta, eb, tb = ea[valid], ta[valid], eb[valid], tb[valid]
+        return rng.beta(ea + 0.5, ta - ea + 0.5) / rng.beta(eb + 0.5, tb - eb + 0.5)
     with np.errstate(divide="ignore", invalid="ignore"):
         rate_a = ea / ta
         rate_b = eb / tb
@@ -219,7 +231,8 @@ class PairedComparison:
     ratio: float
     """Baseline rate / candidate rate ("times fewer"); inf when the candidate had none."""
     ratio_low: float
-    """Lower end of the 95 % cluster-bootstrap interval of the ratio."""
+    """Lower end of the 95 % cluster-bootstrap interval of the ratio (Jeffreys-smoothed rates,
+    see :func:`bootstrap_ratios`)."""
     ratio_high: float
     """Upper end (may be inf)."""
     travel_time_change: float
@@ -227,8 +240,9 @@ class PairedComparison:
 
     @property
     def claim(self) -> bool:
-        """The ratio is reported as a claim only when its 95 % lower bound exceeds 1."""
-        return bool(self.ratio_low > 1.0)  # False for NaN
+        """The ratio is a claim only when its 95 % lower bound exceeds 1 and McNemar's exact
+        test rejects equal rates at 5 % (False for NaN bounds)."""
+        return bool(self.ratio_low > 1.0 and self.mcnemar_p < 0.05)
 
 
 def _episode_id(record: dict[str, Any]) -> str:
@@ -269,7 +283,7 @@ def compare_policies(records: Iterable[dict[str, Any]], baseline: str, candidate
         eb.append(float(hit_b))
         tb.append(float(emerged_b))
     ratio = _ratio(sum(ea), sum(ta), sum(eb), sum(tb))
-    low, high = ratio_interval(bootstrap_ratios(clusters, ea, ta, eb, tb, n_boot, seed))
+    low, high = ratio_interval(bootstrap_ratios(clusters, ea, ta, eb, tb, n_boot, seed, jeffreys=True))
     change = (float(np.mean(times_b)) / float(np.mean(times_a)) - 1.0) if times_a else math.nan
     return PairedComparison(baseline, candidate, event, len(clusters), len(set(clusters)), int(sum(ea)),
                             int(sum(eb)), int(only_a), int(only_b), mcnemar_exact_p(int(only_a), int(only_b)),
@@ -305,7 +319,10 @@ def format_comparisons(comparisons: Sequence[PairedComparison], labels: dict[str
              "discordant (baseline only / candidate only) | McNemar p | ratio [95 % cluster CI] | claim | "
              "travel time change |", "|---|---|---:|---:|---:|---:|---|---|---:|"]
     for c in comparisons:
-        claim = f"yes: {_f(c.ratio_low)}x or more fewer" if c.claim else "no (lower bound <= 1)"
+        if c.claim:
+            claim = f"yes: {_f(c.ratio_low)}x or more fewer"
+        else:
+            claim = "no (lower bound <= 1)" if not c.ratio_low > 1.0 else "no (McNemar p >= 0.05)"
         lines.append(f"| {labels.get(c.candidate, c.candidate)} vs {labels.get(c.baseline, c.baseline)} | "
                      f"{c.event} | {c.pairs} ({c.clusters}) | {c.baseline_events} / {c.candidate_events} | "
                      f"{c.only_baseline} / {c.only_candidate} | {c.mcnemar_p:.3g} | {_f(c.ratio)} "

@@ -109,3 +109,24 @@ def test_rare_events_do_not_make_a_claim():
     assert set(np.unique(ratios)) <= {1.0, math.inf}
     low, high = ratio_interval(ratios)
     assert (low, high) == (1.0, math.inf)
+
+
+@pytest.mark.parametrize(("hits", "claim", "plain_low"), [(12, True, math.inf), (3, False, 1.0)])
+def test_zero_events_keep_their_uncertainty(hits, claim, plain_low):
+    """k collisions against none in 30 single-episode scenarios. Plain resampling gives an
+    interval at infinity (every resample of the candidate has rate 0); the Jeffreys draw keeps
+    a finite, conservative lower bound: for 12 vs 0 about 4 (the exact 0/30 upper bound 0.116
+    against the 12/30 lower bound 0.23 allows only ~2-5x), for 3 vs 0 below 1."""
+    records = []
+    for seed in range(30):
+        records.append(_record("base", seed, hit=seed < hits, scenario=f"s{seed}"))
+        records.append(_record("cand", seed, scenario=f"s{seed}"))
+    c = compare_policies(records, "base", "cand", n_boot=4000)
+    assert math.isinf(c.ratio)
+    assert math.isfinite(c.ratio_low) and c.ratio_low < 8.0
+    assert c.claim == claim
+    # plain resampling: 12 vs 0 gives [inf, inf]; 3 vs 0 misses every hit in 4 % of resamples
+    events = [float(i < hits) for i in range(30)]
+    plain = ratio_interval(bootstrap_ratios(list(range(30)), events, [1.0] * 30, [0.0] * 30, [1.0] * 30,
+                                            n_boot=2000))
+    assert plain[0] == plain_low
