@@ -61,11 +61,14 @@ __all__ = [
     "ParetoPoint",
     "benchmark_episodes",
     "clearance_models",
+    "episode_latency_s",
+    "episode_scenario",
     "format_cycle_timing",
     "rule_pareto",
     "run_benchmark_episode",
     "run_closed_loop_benchmark",
     "time_planner_cycles",
+    "write_episode_csv",
 ]
 
 PERCEPTION_LATENCY_S = 0.3
