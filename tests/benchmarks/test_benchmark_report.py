@@ -118,3 +118,17 @@ def test_benchmark_runs_both_triggers_into_their_folders(tmp_path):
     assert "## Trigger `aimed`" in report.table_markdown
     with pytest.raises(InvalidInputError, match="triggers must be a non-empty subset"):
         run_closed_loop_benchmark(tmp_path / "c", 1, ["human"], triggers=("sometimes",))
+
+
+def test_cli_options_reach_the_benchmark(tmp_path, capsys):
+    from cli import main
+
+    out = tmp_path / "cli"
+    args = ["bench", "closed-loop", "--out", str(out), "--episodes", "1", "--policies", "human",
+            "--trigger", "both", "--emergence", "1.0", "--seed", "7", "--bootstrap", "50",
+            "--workers", "1", "--no-plots", "--no-progress"]
+    assert main(args) == 0
+    assert "## Trigger `tta`" in capsys.readouterr().out
+    for trigger in ("tta", "aimed"):
+        record = json.loads((out / trigger / "episodes.jsonl").read_text())
+        assert (record["trigger"], record["seed"], record["pedestrian_emerged"]) == (trigger, 7, True)
