@@ -58,8 +58,8 @@ from scenarios.world import ObservedObject, PedestrianState, World, ego_footprin
 
 __all__ = [
     "FAMILIES",
-    "JITTER_RANGES",
     "HAZARD_SIZES_M",
+    "JITTER_RANGES",
     "OOTD_FAMILIES",
     "PEDESTRIAN_TRIGGERS",
     "SIMULATED_NOTE",
@@ -104,11 +104,11 @@ __all__ = [
     "estimate_onset_distance_m",
     "family_names",
     "family_scenario",
-    "jitter_scenario",
     "from_hazard_frame",
     "hazard_lateral_offset_m",
     "import_rosbag",
     "import_rosbag_index",
+    "jitter_scenario",
     "load_demonstrations",
     "load_network",
     "load_population_config",
