@@ -14,6 +14,7 @@ from cli._common import (
     as_flag,
     comma_list,
     non_negative_float,
+    non_negative_int,
     positive_int,
 )
 
@@ -22,11 +23,12 @@ def register(targets: argparse._SubParsersAction) -> None:
     """Add the ``closed-loop`` and ``closed-loop-timing`` benchmark targets."""
     parser = targets.add_parser(
         "closed-loop", help="compare lane keeping, rule-based, learned and human policies in closed loop",
-        description="Run every policy on the same episodes (study scenarios, out-of-training cases, "
-                    "network streets, random variations), streaming one record per episode to "
-                    "OUT/episodes.jsonl (an interrupted run resumes; a run with other settings is "
-                    "refused), then write the Markdown table, the CSV of every episode, PNG plots "
-                    "and a GIF.")
+        description="Run every policy on the same jittered episodes (study scenarios, out-of-training "
+                    "cases, network streets, random variations), per pedestrian trigger, streaming "
+                    "one record per episode to OUT/<trigger>/episodes.jsonl (an interrupted run "
+                    "resumes; a run with other settings is refused), then write OUT/summary.md (collision and near-miss rates, paired "
+                    "McNemar tests, cluster-bootstrap ratios, ablations, the tuned rule's Pareto "
+                    "front), the CSV of every episode, PNG plots and a GIF.")
     parser.add_argument("--out", default="closed_loop_benchmark", help="output directory")
     parser.add_argument("--episodes", type=positive_int, default=500, help="episodes per policy")
     parser.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned,human",
@@ -37,7 +39,24 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=positive_int, default=None,
                         help="local worker processes (default: all cores)")
     parser.add_argument("--perception-latency", type=non_negative_float, default=0.3,
-                        help="age of what every policy sees [s]")
+                        help="age of what the planner policies see [s]")
+    parser.add_argument("--trigger", default="tta", choices=["tta", "aimed", "both"],
+                        help="pedestrian trigger: fixed time to arrival (tta), timed at the car's "
+                             "footprint as in Euro NCAP (aimed), or both, each in OUT/<trigger>")
+    parser.add_argument("--emergence", type=non_negative_float, default=0.3, metavar="P",
+                        help="probability that the pedestrian walks out (the study's 0.3; 1.0 for "
+                             "efficient paired runs)")
+    parser.add_argument("--ablations", action="store_true",
+                        help="add the ablation rows: learned lateral/speed only, no emergency "
+                             "generator, k-sigma 0.5/1/2, driver clearance 1.0-2.5 m (re-runs the "
+                             "study and retrains per clearance)")
+    parser.add_argument("--tune-rule", type=non_negative_int, default=0, metavar="N",
+                        help="tune the rule over its parameter grid on N separate episodes per "
+                             "trigger and use the best point as the rule row (0: untuned)")
+    parser.add_argument("--models", default=None, help="scenario-model file of the learned policy "
+                                                       "(default: the shipped models)")
+    parser.add_argument("--bootstrap", type=positive_int, default=4000,
+                        help="bootstrap resamples of the ratio intervals")
     add_seed(parser, "the first episode (episode i uses SEED + i)")
     add_no_plots(parser, "the PNG plots and the GIF")
     add_overwrite(parser)
@@ -68,7 +87,9 @@ def check_sweep_folder(out: str, overwrite: bool) -> None:
     from common.atomic import check_output
 
     folder = Path(out)
-    is_sweep = (folder / "episodes.jsonl").exists() or (folder / "episodes.settings.json").exists()
+    # One sweep per pedestrian trigger, each in its own sub-folder (OUT/tta, OUT/aimed).
+    is_sweep = any((folder / sub / name).exists() for sub in ("tta", "aimed")
+                   for name in ("episodes.jsonl", "episodes.settings.json"))
     check_output(folder, overwrite=overwrite or is_sweep, kind="dir")
 
 
@@ -112,16 +133,18 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
     _check_policies(args.policies)
+    triggers = ("tta", "aimed") if args.trigger == "both" else (args.trigger,)
     names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
-             "models_sha256": "the model file"}
+             "emergence": "--emergence", "models_sha256": "the model file (--models)"}
     try:
-        with output_lock(args.out):
-            report = run_closed_loop_benchmark(args.out, args.episodes, args.policies,
-                                               executor=args.executor, address=args.address,
-                                               workers=args.workers, progress=console.progress,
-                                               plots=not args.no_plots,
-                                               perception_latency_s=args.perception_latency,
-                                               base_seed=args.seed, overwrite=args.overwrite)
+        with output_lock(args.out), as_flag("--trigger / --emergence / --tune-rule"):
+            report = run_closed_loop_benchmark(
+                args.out, args.episodes, args.policies, executor=args.executor,
+                address=args.address, workers=args.workers, progress=console.progress,
+                plots=not args.no_plots, perception_latency_s=args.perception_latency,
+                triggers=triggers, emergence=args.emergence, ablations=args.ablations,
+                tune_rule=args.tune_rule, base_seed=args.seed, models_path=args.models,
+                n_boot=args.bootstrap, overwrite=args.overwrite)
     except SettingsMismatchError as error:
         differences = []
         for text in error.differences:

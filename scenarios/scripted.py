@@ -124,7 +124,8 @@ class ScriptedUser:
     def footprint(self, t_s: float) -> shapely.Geometry | None:
         """What it occupies at ``t_s``: its body at the interpolated pose, or (set-based) the
         occupancy set of that sample or the union of the two sets around it; None when it is
-        not in the scenario then."""
+        not in the scenario then.
+        """
         if not self.active(t_s):
             return None
         if not self.set_based:
