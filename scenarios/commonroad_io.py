@@ -127,7 +127,8 @@ def _check_shape(shape: Any, path: Path, element: str) -> None:
 
 
 def _polygon_of(shape: Any, path: Path, element: str) -> shapely.Geometry:
-    """A shapely geometry of a commonroad-io occupancy (rectangle, circle, polygon)."""
+    """A shapely geometry of a commonroad-io shape or occupancy (rectangle, circle, polygon)."""
+    shape = getattr(shape, "shape", shape)  # an Occupancy holds its shape
     name = type(shape).__name__
     if "Group" in name:
         raise _fail(path, element, f"unsupported shape {name} (use a rectangle, circle or polygon)")
@@ -382,6 +383,11 @@ def _hazard_from(road: Road, geometry: shapely.Geometry, obstacle_type: str) -> 
                   side)  # type: ignore[arg-type]
 
 
+def _step_of(time_step: Any) -> int:
+    """The (first) step of an integer or interval time step."""
+    return int(getattr(time_step, "start", time_step) or 0)
+
+
 def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: str) -> ScriptedUser:
     shape = obstacle.obstacle_shape
     name = type(shape).__name__
@@ -403,10 +409,10 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
     if prediction is not None and hasattr(prediction, "trajectory"):
         first = obstacle.initial_state.time_step
         states += [s for s in prediction.trajectory.state_list if s.time_step > first]
-    elif prediction is not None and hasattr(prediction, "occupancies"):
-        for key in sorted(prediction.occupancies, key=lambda k: int(getattr(k, "start", k) or 0)):
-            step = int(getattr(key, "start", key) or 0)
-            geometry = _polygon_of(prediction.occupancies[key], path, f"{element} <occupancy time {step}>")
+    elif prediction is not None and hasattr(prediction, "occupancy_set"):
+        for occupancy in sorted(prediction.occupancy_set, key=lambda o: _step_of(o.time_step)):
+            step = _step_of(occupancy.time_step)
+            geometry = _polygon_of(occupancy, path, f"{element} <occupancy time {step}>")
             if geometry.geom_type != "Polygon":
                 geometry = geometry.convex_hull
             occ_t.append((step - t0_step) * dt)
@@ -456,10 +462,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     _require_commonroad()
     from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
     from commonroad.common.util import FileFormat, Interval
-    from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
-    from commonroad.geometry.obstacle_shapes.polygon_obstacle_shape import PolygonObstacleShape
-    from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
-    from commonroad.geometry.occupancy.rect_occupancy import RectOccupancy
+    from commonroad.geometry.shape import Circle, Polygon, Rectangle
     from commonroad.planning.goal import GoalRegion
     from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
     from commonroad.prediction.prediction import TrajectoryPrediction
@@ -516,10 +519,10 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
         if bends:
             poly = h.footprint(road)
             xy = np.asarray(poly.exterior.coords)[:-1]
-            shape: Any = PolygonObstacleShape(xy - np.array([float(x), float(y)]))
+            shape: Any = Polygon(xy - np.array([float(x), float(y)]))
             orientation = 0.0
         else:
-            shape = RectObstacleShape(width=h.width_m, length=h.length_m)
+            shape = Rectangle(length=h.length_m, width=h.width_m)
             orientation = heading
         scenario.add_objects(StaticObstacle(next_id, ObstacleType.PARKED_VEHICLE, shape,
                                             InitialState(time_step=0, position=np.array([float(x), float(y)]),
@@ -535,7 +538,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
             cx, cy = ref.to_cartesian(s, d)
             states.append((k, float(cx), float(cy), float(ref.heading(s)) + math.pi, car.speed_mps))
         scenario.add_objects(_dynamic(DynamicObstacle, ObstacleType.CAR, next_id,
-                                      RectObstacleShape(width=car.width_m, length=car.length_m), states,
+                                      Rectangle(length=car.length_m, width=car.width_m), states,
                                       InitialState, PMState, Trajectory, TrajectoryPrediction, CustomState))
         next_id += 1
 
@@ -559,7 +562,7 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
             heading = float(ref.heading(s_p)) + direction * 0.5 * math.pi
             states.append((k, float(px), float(py), heading, ped.walking_speed_mps if t > t_go else 0.0))
         scenario.add_objects(_dynamic(DynamicObstacle, ObstacleType.PEDESTRIAN, next_id,
-                                      CircleObstacleShape(ped.radius_m), states,
+                                      Circle(ped.radius_m), states,
                                       InitialState, PMState, Trajectory, TrajectoryPrediction, CustomState))
         next_id += 1
 
@@ -570,8 +573,8 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     initial = InitialState(time_step=0, position=cog, orientation=heading0,
                            velocity=spec.ego_start_speed_mps, yaw_rate=0.0, slip_angle=0.0, acceleration=0.0)
     gx, gy = ref.to_cartesian(spec.end_s_m, 0.0)
-    goal_shape = RectOccupancy(shapely.Point(float(gx), float(gy)), width=w, length=10.0,
-                               orientation=float(ref.heading(spec.end_s_m)))
+    goal_shape = Rectangle(length=10.0, width=w, center=np.array([float(gx), float(gy)]),
+                           orientation=float(ref.heading(spec.end_s_m)))
     goal = GoalRegion([CustomState(time_step=Interval(0, n_steps), position=goal_shape)])
     problems = PlanningProblemSet([PlanningProblem(next_id, initial, goal)])
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")

@@ -9,13 +9,10 @@ import numpy as np
 import shapely
 from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
 from commonroad.common.util import FileFormat, Interval
-from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
-from commonroad.geometry.obstacle_shapes.polygon_obstacle_shape import PolygonObstacleShape
-from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
-from commonroad.geometry.occupancy.polygon_occupancy import PolygonOccupancy
+from commonroad.geometry.shape import Circle, Polygon, Rectangle
 from commonroad.planning.goal import GoalRegion
 from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
-from commonroad.prediction.prediction import SetBasedPrediction, TrajectoryPrediction
+from commonroad.prediction.prediction import Occupancy, SetBasedPrediction, TrajectoryPrediction
 from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
 from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType, StaticObstacle
 from commonroad.scenario.scenario import Scenario, ScenarioID
@@ -62,12 +59,12 @@ def trajectory_obstacle(obstacle_id: int, kind: ObstacleType, shape: object, xy:
 def occupancy_pedestrian(obstacle_id: int, x: float, y0: float, steps: int, rise: float,
                          half: float = 0.4) -> DynamicObstacle:
     """A pedestrian with a set-based prediction: boxes growing in +y by ``rise`` per step."""
-    occupancies = {}
+    occupancies = []
     for k in range(1, steps + 1):
         box = np.array([[x - half, y0 - half], [x + half, y0 - half], [x + half, y0 + half + rise * k],
                         [x - half, y0 + half + rise * k]])
-        occupancies[k] = PolygonOccupancy(shapely.Polygon(box))
-    return DynamicObstacle(obstacle_id, ObstacleType.PEDESTRIAN, CircleObstacleShape(0.35),
+        occupancies.append(Occupancy(k, Polygon(box)))
+    return DynamicObstacle(obstacle_id, ObstacleType.PEDESTRIAN, Circle(0.35),
                            initial(x, y0, 0.5 * math.pi, 1.5), SetBasedPrediction(1, occupancies))
 
 
@@ -93,12 +90,12 @@ def write(path: Path, lanelets: list[Lanelet], obstacles: list[object], start: I
 def parked(obstacle_id: int, x: float, y: float, length: float = 5.2, width: float = 2.0,
            heading: float = 0.0) -> StaticObstacle:
     """A parked vehicle."""
-    shape = RectObstacleShape(width=width, length=length)
+    shape = Rectangle(length=length, width=width)
     return StaticObstacle(obstacle_id, ObstacleType.PARKED_VEHICLE, shape,
                           initial(x, y, heading, 0.0))
 
 
 def polygon_obstacle(obstacle_id: int, xy: np.ndarray) -> StaticObstacle:
     """A static obstacle with a polygon outline (vertices relative to its position (0, 0))."""
-    return StaticObstacle(obstacle_id, ObstacleType.PARKED_VEHICLE, PolygonObstacleShape(xy),
+    return StaticObstacle(obstacle_id, ObstacleType.PARKED_VEHICLE, Polygon(xy),
                           initial(0.0, 0.0, 0.0, 0.0))

@@ -9,8 +9,7 @@ import pytest
 
 pytest.importorskip("commonroad", reason="CommonRoad tests need the 'commonroad' extra (commonroad-io)")
 
-from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
-from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
+from commonroad.geometry.shape import Circle, Rectangle
 from commonroad.scenario.obstacle import ObstacleType
 
 from common import ScenarioFileError
@@ -20,7 +19,7 @@ from tests.scenarios import commonroad_files as cr
 from vehicle import VehicleParams
 
 LR = VehicleParams.bmw_320i().lr_m
-CAR_SHAPE = RectObstacleShape(width=1.8, length=4.5)
+CAR_SHAPE = Rectangle(length=4.5, width=1.8)
 
 
 def test_parked_van_near_the_lane_is_a_near_right_hazard(tmp_path):
@@ -81,7 +80,7 @@ def test_two_way_road_with_an_oncoming_car_on_a_025_s_grid(tmp_path):
 def test_occluded_pedestrian_is_hidden_then_seen(tmp_path):
     van = cr.parked(5, 60.0, -2.55)
     walk = np.column_stack([np.full(50, 63.3), np.linspace(-2.55, 1.0, 50)])
-    ped = cr.trajectory_obstacle(6, ObstacleType.PEDESTRIAN, CircleObstacleShape(0.3), walk, 0.5 * math.pi,
+    ped = cr.trajectory_obstacle(6, ObstacleType.PEDESTRIAN, Circle(0.3), walk, 0.5 * math.pi,
                                  0.7)
     path = cr.write(tmp_path / "occluded.xml", [cr.lane(cr.straight(), 1)], [van, ped], cr.initial(20.0, 0.0))
     spec = load_scenario(path)
@@ -190,11 +189,12 @@ def test_network_streets_round_trip_through_xml(tmp_path, variation):
 
 
 def test_unsupported_obstacle_shape(tmp_path):
-    from commonroad.geometry.obstacle_shapes.truck_shape import TruckDimensions, TruckShape
+    from commonroad.geometry.shape import ShapeGroup
     from commonroad.scenario.obstacle import StaticObstacle
 
-    truck = TruckShape(TruckDimensions(length=9.0, width=2.5, wheelbase=5.0, dist_from_rear_to_rear_axle=1.5,
-                                       cabin_length=2.0, dist_from_rear_axle_to_hitch=0.5))
+    # A tractor and its trailer as one obstacle: a shape group, which the loader does not read.
+    truck = ShapeGroup([Rectangle(length=3.0, width=2.5, center=np.array([3.0, 0.0])),
+                        Rectangle(length=6.0, width=2.5, center=np.array([-1.5, 0.0]))])
     obstacle = StaticObstacle(5, ObstacleType.TRUCK, truck, cr.initial(60.0, -3.0, 0.0, 0.0))
     path = cr.write(tmp_path / "truck.xml", [cr.lane(cr.straight(), 1)], [obstacle], cr.initial(20.0, 0.0))
     with pytest.raises(ScenarioFileError, match=r"truck\.xml.*staticObstacle id=5.*unsupported shape"):
