@@ -1,79 +1,109 @@
 """CommonRoad's verdict on a driven episode, and the episode as a CommonRoad solution file.
 
-:func:`check_episode` re-reads the episode's CommonRoad XML and judges the driven trajectory,
-resampled onto the file's own time grid, with the drivability checker's collision library
-(``commonroad_dc.pycrcc``):
+:func:`check_episode` re-reads the episode's CommonRoad XML, resamples the driven trajectory
+onto the file's own time grid and lets commonroad-drivability-checker judge it with its own
+Python API (``commonroad_dc``):
 
-* **collision** of the ego's body (the project's footprint: a box of the ego's length and
-  width around its geometric centre) with every obstacle at every time step of the grid:
-  static obstacles, dynamic obstacles' trajectories and set-based occupancies (the recorded
-  ego trajectory the loader leaves out is left out here too);
-* **road compliance**: the body against CommonRoad's road boundary obstacle, the area around
-  the lanelet network minus its lanelets, triangulated (the drivability checker's
-  ``triangulation`` boundary);
-* **kinematic feasibility** for CommonRoad's KS model (commonroad-vehicle-models, the
-  ego's parameter set): for every step of the grid, a constant steering velocity and
-  acceleration within the model's bounds must carry the KS state to the next one (position
-  within ``position_tolerance_m``, heading, speed and steering angle within theirs);
-* **goal**: commonroad-io's :meth:`GoalRegion.is_reached` on the KS states.
+* **collision**: the ego's body (the project's footprint, a box of the ego's length and width
+  around its geometric centre) becomes a commonroad-io ``DynamicObstacle`` with a trajectory
+  prediction, turned into a time-variant collision object by the checker's
+  ``create_collision_object``, and is tested against ``create_collision_checker(scenario)``
+  (static obstacles, dynamic obstacles' trajectories and set-based occupancies). The recorded
+  ego trajectory the loader leaves out (``ignored_obstacle_ids``) is removed from the scenario
+  first. Each obstacle is also tested on its own (which ones were touched), and the checker's
+  ``time_slice`` gives the first grid step of contact;
+* **road compliance**: the same body against the checker's ``create_road_boundary_obstacle``
+  with its default method (``obb_rectangles``: thin oriented rectangles along the outline of
+  the union of all lanelets, so a body that crosses the road's edge touches them; the
+  ``triangulation`` method needs the non-free ``triangle`` package);
+* **solution file**: the trajectory is written as a CommonRoad solution file (KS model, the
+  vehicle type of the ego's preset, KS positions at the centre of gravity), read back with
+  commonroad-io's ``CommonRoadSolutionReader`` and checked by the drivability checker's
+  ``solution_checker``: it starts at the planning problem's initial state, it is kinematically
+  feasible for CommonRoad's KS model with the vehicle type's own parameters
+  (``feasibility_checker.trajectory_feasibility`` with ``VehicleDynamics.KS``), CommonRoad's
+  vehicle shape at those states touches no obstacle (``obstacle_collision``), and it reaches
+  the goal (``goal_reached``).
 
-commonroad-drivability-checker 2025.4's Python helpers (``create_collision_checker``, the
-boundary construction, the feasibility and solution checkers) import
-``commonroad.geometry.shape``, which commonroad-io 2026.1 no longer has; the checker's C++
-collision core ``pycrcc`` is used directly instead, with the same shapes.
+The project's own verdicts (what its world reported, ``EpisodeLog.collision``) are kept next to
+CommonRoad's in :class:`CommonRoadVerdict`.
 
-:func:`write_solution` writes the trajectory as a CommonRoad solution file (KS model, the
-vehicle type of the ego's preset, KS positions at the centre of gravity as CommonRoad defines
-them), which commonroad-io's :class:`CommonRoadSolutionReader` reads back.
+Needs commonroad-io 2024.x: commonroad-drivability-checker 2025.4's Python layer imports
+``commonroad.geometry.shape``, which commonroad-io 2026.1 removed (the ``commonroad`` extra
+pins the range).
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import shapely
 
 from benchmarks.episode_log import EpisodeLog
 from common import InvalidInputError, PlannerError
-from common.validation import require_range
 from scenarios.commonroad_io import read_commonroad_file
 from scenarios.scripted import ScriptedScenarioSpec
 from vehicle import VehicleParams
 
 if TYPE_CHECKING:  # the optional extra: only for annotations
+    from commonroad.planning.planning_problem import PlanningProblemSet
     from commonroad.scenario.scenario import Scenario
 
-__all__ = ["COMMONROAD_VEHICLE_TYPES", "CommonRoadVerdict", "FeasibilitySettings", "check_episode",
+__all__ = ["COMMONROAD_VEHICLE_TYPES", "CommonRoadVerdict", "SolutionCheck", "check_episode", "check_solution",
            "ks_trajectory", "write_solution"]
 
 COMMONROAD_VEHICLE_TYPES = {"ford-escort": 1, "bmw-320i": 2, "vw-vanagon": 3}
-"""CommonRoad vehicle type id of each matching :class:`vehicle.VehicleParams` preset."""
+"""CommonRoad vehicle type id of each matching :class:`vehicle.VehicleParams` preset (the
+presets are commonroad-vehicle-models' ``parameters_vehicle1/2/3``)."""
 
 _INSTALL_HINT = 'CommonRoad checks need the "commonroad" extra: pip install "preemptive-planner[commonroad]"'
 
 
 @dataclass(frozen=True)
-class FeasibilitySettings:
-    """Tolerances of the KS feasibility check (the resampled states are not exact KS samples)."""
+class SolutionCheck:
+    """The drivability checker's solution checker on a solution file read back by commonroad-io."""
 
-    position_tolerance_m: float = 0.05
-    """Largest position error after one step with the best admissible inputs [m]."""
-    heading_tolerance_rad: float = 0.01
-    """Largest heading error [rad]."""
-    speed_tolerance_mps: float = 0.05
-    """Largest speed error [m/s]."""
-    steer_tolerance_rad: float = 0.01
-    """Largest steering-angle error [rad]."""
+    path: str
+    """The solution file checked."""
+    starts_at_initial_state: bool
+    """``solution_checker.starts_at_correct_state``: the first state is the planning problem's."""
+    ks_feasible: bool
+    """``feasibility_checker.trajectory_feasibility`` for the KS model of the file's vehicle type."""
+    ks_infeasible_step: int
+    """Time step of the first state the KS model cannot reach (-1: feasible)."""
+    obstacle_collision: bool
+    """``solution_checker.obstacle_collision``: CommonRoad's vehicle shape at the KS states
+    (centred at the centre of gravity) touches an obstacle."""
+    goal_reached: bool
+    """``solution_checker.goal_reached``."""
+    messages: tuple[str, ...] = ()
+    """What the checker said about each failed check."""
 
-    def __post_init__(self) -> None:
-        for name in ("position_tolerance_m", "heading_tolerance_rad", "speed_tolerance_mps",
-                     "steer_tolerance_rad"):
-            require_range(name, getattr(self, name), 0.0, 10.0)
+    @property
+    def valid(self) -> bool:
+        """Every check passed."""
+        return self.starts_at_initial_state and self.ks_feasible and not self.obstacle_collision \
+            and self.goal_reached
+
+    @property
+    def failures(self) -> tuple[str, ...]:
+        """Names of the failed checks."""
+        names = []
+        if not self.starts_at_initial_state:
+            names.append("start")
+        if not self.ks_feasible:
+            names.append("ks")
+        if self.obstacle_collision:
+            names.append("collision")
+        if not self.goal_reached:
+            names.append("goal")
+        return tuple(names)
 
 
 @dataclass(frozen=True)
@@ -81,25 +111,34 @@ class CommonRoadVerdict:
     """CommonRoad's verdict on one episode next to the project's own."""
 
     collision: bool
-    """True when the body touches any obstacle at a step of the file's grid."""
+    """``create_collision_checker(scenario)`` says the body touches an obstacle on the file's grid."""
     collided_obstacle_ids: tuple[int, ...]
-    """Ids of the obstacles touched."""
+    """Ids of the obstacles touched (each tested on its own)."""
     first_collision_time_s: float
     """Time of the first touch [s] (NaN: none)."""
     road_compliant: bool
-    """True when the body never touches the road boundary obstacle."""
-    kinematically_feasible: bool
-    """True when every step is reachable by CommonRoad's KS model within its input bounds."""
-    worst_feasibility_error: float
-    """Largest normalised residual of the KS reconstruction (<= 1 is feasible)."""
-    goal_reached: bool
-    """commonroad-io's goal check on the KS states."""
+    """True when the body never touches ``create_road_boundary_obstacle``'s boundary."""
+    first_off_road_time_s: float
+    """Time of the first touch of the road boundary [s] (NaN: none)."""
+    solution: SolutionCheck
+    """The solution checker on the written solution file."""
     min_distance_m: dict[int, float] = field(default_factory=dict)
-    """Smallest distance between the body and each obstacle over the grid [m] (0: touched)."""
+    """Smallest distance between the body and each obstacle over the grid [m] (0: touched;
+    commonroad-io's shapes, measured with shapely)."""
     project_collision: str | None = None
     """What the project's world reported (``EpisodeLog.collision``)."""
     n_steps: int = 0
     """Steps of the file's grid checked."""
+
+    @property
+    def kinematically_feasible(self) -> bool:
+        """The checker's KS feasibility of the written trajectory."""
+        return self.solution.ks_feasible
+
+    @property
+    def goal_reached(self) -> bool:
+        """The checker's goal check of the written trajectory."""
+        return self.solution.goal_reached
 
     @property
     def project_collided(self) -> bool:
@@ -107,9 +146,19 @@ class CommonRoadVerdict:
         return self.project_collision not in (None, "road_boundary")
 
     @property
+    def project_road_compliant(self) -> bool:
+        """The project's road verdict: its world never reported leaving the road."""
+        return self.project_collision != "road_boundary"
+
+    @property
     def agree(self) -> bool:
         """Whether the project's and CommonRoad's obstacle-collision verdicts agree."""
         return self.project_collided == self.collision
+
+    @property
+    def road_agree(self) -> bool:
+        """Whether the project's and CommonRoad's road verdicts agree."""
+        return self.project_road_compliant == self.road_compliant
 
     def as_metrics(self) -> dict[str, Any]:
         """Flat metrics for tables and ``metrics.json``."""
@@ -118,34 +167,28 @@ class CommonRoadVerdict:
             "commonroad_collided_ids": list(self.collided_obstacle_ids),
             "commonroad_first_collision_s": self.first_collision_time_s,
             "commonroad_road_compliant": self.road_compliant,
+            "commonroad_first_off_road_s": self.first_off_road_time_s,
             "commonroad_ks_feasible": self.kinematically_feasible,
-            "commonroad_ks_worst_error": self.worst_feasibility_error,
+            "commonroad_ks_infeasible_step": self.solution.ks_infeasible_step,
             "commonroad_goal_reached": self.goal_reached,
+            "commonroad_solution_valid": self.solution.valid,
+            "commonroad_solution_failures": list(self.solution.failures),
+            "commonroad_solution_starts_at_initial_state": self.solution.starts_at_initial_state,
+            "commonroad_solution_obstacle_collision": self.solution.obstacle_collision,
             "commonroad_min_distance_m": {str(k): v for k, v in self.min_distance_m.items()},
             "project_collision": self.project_collision,
+            "project_road_compliant": self.project_road_compliant,
             "verdicts_agree": self.agree,
+            "road_verdicts_agree": self.road_agree,
         }
 
 
-def _import() -> Any:
-    import importlib
-
+def _module(name: str) -> Any:
     try:
-        # Through importlib: the package's pycrcc.pyi stub does not parse, which stops mypy.
-        return importlib.import_module("commonroad_dc.pycrcc")
+        # Through importlib: the checker's pycrcc.pyi stub does not parse, which stops mypy.
+        return importlib.import_module(name)
     except ImportError as error:  # pragma: no cover - depends on the installation
-        raise PlannerError(_INSTALL_HINT) from error
-
-
-def _vehicle_parameters(preset: str) -> Any:
-    vtype = COMMONROAD_VEHICLE_TYPES.get(preset)
-    if vtype is None:
-        raise InvalidInputError(f"vehicle preset {preset!r} has no CommonRoad vehicle type; use one of "
-                                f"{sorted(COMMONROAD_VEHICLE_TYPES)}")
-    import importlib
-
-    return importlib.import_module(f"vehiclemodels.parameters_vehicle{vtype}").__dict__[
-        f"parameters_vehicle{vtype}"]()
+        raise PlannerError(f"{_INSTALL_HINT} ({error})") from error
 
 
 def _resample(log: EpisodeLog, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -158,44 +201,6 @@ def _resample(log: EpisodeLog, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return t, out
 
 
-def _body(state: np.ndarray, params: VehicleParams) -> tuple[float, float, float]:
-    """Centre of the ego's body and its heading."""
-    offset = 0.5 * (params.body_front_m - params.rear_overhang_m)
-    return (float(state[0] + offset * math.cos(state[2])), float(state[1] + offset * math.sin(state[2])),
-            float(state[2]))
-
-
-def _pycrcc_shape(pycrcc: Any, occupancy: Any) -> tuple[Any, shapely.Geometry]:
-    """A pycrcc shape (and its shapely twin) of a commonroad-io occupancy."""
-    geometry = occupancy.shapely_object
-    name = type(occupancy).__name__
-    c = (geometry.centroid.x, geometry.centroid.y)
-    if "Rect" in name:
-        return pycrcc.RectOBB(0.5 * occupancy.length, 0.5 * occupancy.width, float(occupancy.orientation),
-                              float(c[0]), float(c[1])), geometry
-    if "Circle" in name:
-        return pycrcc.Circle(float(occupancy.radius), float(c[0]), float(c[1])), geometry
-    return _triangles(pycrcc, geometry), geometry
-
-
-def _triangles(pycrcc: Any, geometry: shapely.Geometry) -> Any:
-    group = pycrcc.ShapeGroup()
-    triangles = shapely.constrained_delaunay_triangles(geometry)
-    for tri in shapely.get_parts(triangles):
-        xy = shapely.get_coordinates(tri)[:3]
-        group.add_shape(pycrcc.Triangle(*xy.reshape(-1).tolist()))
-    return group
-
-
-def road_boundary(scenario: Scenario, margin_m: float = 20.0) -> shapely.Geometry:
-    """The road boundary obstacle: the network's bounding box, grown by ``margin_m``, minus
-    the union of its lanelets."""
-    polys = [ll.polygon.shapely_object.buffer(1e-3) for ll in scenario.lanelet_network.lanelets]
-    union = shapely.union_all(polys)
-    area = shapely.box(*union.bounds).buffer(margin_m, join_style="mitre")
-    return area.difference(union)
-
-
 def ks_trajectory(log: EpisodeLog, dt: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
     """``(times, states)`` of the episode on a grid of ``dt`` as CommonRoad KS states:
     x, y of the centre of gravity (``lr`` ahead of the rear axle), steering angle, speed, heading."""
@@ -205,47 +210,47 @@ def ks_trajectory(log: EpisodeLog, dt: float, params: VehicleParams) -> tuple[np
     return t, np.column_stack([x, y, st[:, 4], st[:, 3], st[:, 2]])
 
 
-def _feasibility(ks: np.ndarray, dt: float, vehicle: Any, settings: FeasibilitySettings) -> float:
-    """Worst normalised residual of a per-step input reconstruction for the KS model."""
-    from scipy.integrate import solve_ivp
-    from scipy.optimize import least_squares
-    from vehiclemodels.vehicle_dynamics_ks import vehicle_dynamics_ks
+def _ego_obstacle(states: np.ndarray, t0: int, params: VehicleParams, obstacle_id: int) -> Any:
+    """The driven body as a commonroad-io dynamic obstacle with a trajectory prediction."""
+    from commonroad.geometry.shape import Rectangle
+    from commonroad.prediction.prediction import TrajectoryPrediction
+    from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
+    from commonroad.scenario.state import CustomState, InitialState
+    from commonroad.scenario.trajectory import Trajectory
 
-    # KS's own state is at the rear axle.
-    rear = ks.copy()
-    rear[:, 0] -= vehicle.b * np.cos(ks[:, 4])
-    rear[:, 1] -= vehicle.b * np.sin(ks[:, 4])
-    scale = np.array([settings.position_tolerance_m, settings.position_tolerance_m,
-                      settings.steer_tolerance_rad, settings.speed_tolerance_mps,
-                      settings.heading_tolerance_rad])
-    lo = [vehicle.steering.v_min, -vehicle.longitudinal.a_max]
-    hi = [vehicle.steering.v_max, vehicle.longitudinal.a_max]
-    worst = 0.0
-    for k in range(len(rear) - 1):
-        x0, x1 = rear[k], rear[k + 1]
-        bounds_ok = (vehicle.steering.min - 1e-6 <= x1[2] <= vehicle.steering.max + 1e-6
-                     and vehicle.longitudinal.v_min - 1e-6 <= x1[3] <= vehicle.longitudinal.v_max + 1e-6)
-        if not bounds_ok:
-            return math.inf
+    # The project's body: a box around the geometric centre, not CommonRoad's box at the
+    # centre of gravity, so that both verdicts judge the same footprint.
+    offset = 0.5 * (params.body_front_m - params.rear_overhang_m)
+    cx = states[:, 0] + offset * np.cos(states[:, 2])
+    cy = states[:, 1] + offset * np.sin(states[:, 2])
+    shape = Rectangle(length=params.length_m, width=params.width_m)
+    initial = InitialState(time_step=t0, position=np.array([cx[0], cy[0]]), orientation=float(states[0, 2]),
+                           velocity=float(states[0, 3]), acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    rest = [CustomState(time_step=t0 + k, position=np.array([cx[k], cy[k]]), orientation=float(states[k, 2]),
+                        velocity=float(states[k, 3])) for k in range(1, len(states))]
+    prediction = TrajectoryPrediction(Trajectory(t0 + 1, rest), shape) if rest else None
+    return DynamicObstacle(obstacle_id, ObstacleType.CAR, shape, initial, prediction)
 
-        def step(u: np.ndarray, x0: np.ndarray = x0) -> np.ndarray:
-            sol = solve_ivp(lambda _t, x: vehicle_dynamics_ks(list(x), list(u), vehicle), (0.0, dt), x0,
-                            rtol=1e-8, atol=1e-9)
-            return sol.y[:, -1]
 
-        def residual(u: np.ndarray, x1: np.ndarray = x1) -> np.ndarray:
-            r = step(u) - x1
-            r[4] = (r[4] + math.pi) % (2 * math.pi) - math.pi
-            return r / scale
+def _first_contact(checker: Any, ego: Any, t0: int, n: int, dt: float) -> float:
+    """Time [s] of the first grid step at which ``checker`` touches the ego (NaN: none)."""
+    for k in range(n):
+        body = ego.obstacle_at_time(t0 + k)
+        if body is not None and checker.time_slice(t0 + k).collide(body):
+            return k * dt
+    return math.nan
 
-        guess = np.clip([(x1[2] - x0[2]) / dt, (x1[3] - x0[3]) / dt], lo, hi)
-        fit = least_squares(residual, guess, bounds=(lo, hi), xtol=1e-10, ftol=1e-10)
-        worst = max(worst, float(np.max(np.abs(fit.fun))))
-    return worst
+
+def _without_recorded_ego(scenario: Scenario, spec: ScriptedScenarioSpec) -> Scenario:
+    for oid in spec.ignored_obstacle_ids:
+        obstacle = scenario.obstacle_by_id(oid)
+        if obstacle is not None:
+            scenario.remove_obstacle(obstacle)
+    return scenario
 
 
 def check_episode(log: EpisodeLog, spec: ScriptedScenarioSpec, params: VehicleParams | None = None,
-                  feasibility: FeasibilitySettings | None = None) -> CommonRoadVerdict:
+                  solution_path: str | os.PathLike | None = None) -> CommonRoadVerdict:
     """CommonRoad's verdict on an episode driven on a CommonRoad scenario (module docstring).
 
     Parameters
@@ -256,58 +261,126 @@ def check_episode(log: EpisodeLog, spec: ScriptedScenarioSpec, params: VehiclePa
         The scenario it was driven on, as :func:`scenarios.load_scenario` read it from XML.
     params
         The ego (default: the scenario's vehicle preset).
-    feasibility
-        Tolerances of the KS check.
+    solution_path
+        Where to write the solution file that is checked (default: a temporary file).
+
+    Raises
+    ------
+    InvalidInputError
+        When ``spec`` was not read from a CommonRoad file or its preset has no CommonRoad vehicle.
+    PlannerError
+        When the ``commonroad`` extra is missing.
     """
-    if not isinstance(spec, ScriptedScenarioSpec) or not spec.source_path:
-        raise InvalidInputError("check_episode needs a scenario read from a CommonRoad file")
-    pycrcc = _import()
+    _require_commonroad_spec(spec, "check_episode")
+    dispatch = _module("commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch")
+    boundary_module = _module("commonroad_dc.boundary.boundary")
+    pycrcc = _module("commonroad_dc.pycrcc")
     preset = spec.vehicle_preset or "bmw-320i"
     params = params if params is not None else VehicleParams.preset(preset)
-    feasibility = feasibility if feasibility is not None else FeasibilitySettings()
     scenario, problems = read_commonroad_file(spec.source_path)
+    scenario = _without_recorded_ego(scenario, spec)
     pp = problems.planning_problem_dict[spec.planning_problem_id]
     t0 = int(pp.initial_state.time_step)
     dt = float(scenario.dt)
     times, states = _resample(log, dt)
-    bodies = [_body(st, params) for st in states]
-    hl, hw = 0.5 * params.length_m, 0.5 * params.width_m
-    ego_shapes = [pycrcc.RectOBB(hl, hw, h, x, y) for x, y, h in bodies]
-    ego_geoms = [shapely.affinity.rotate(shapely.box(x - hl, y - hw, x + hl, y + hw), h, origin=(x, y),
-                                         use_radians=True) for x, y, h in bodies]
-    ignored = set(spec.ignored_obstacle_ids)
+    n = len(times)
+    ego = _ego_obstacle(states, t0, params, scenario.generate_object_id())
+    ego_co = dispatch.create_collision_object(ego)
+
+    checker = dispatch.create_collision_checker(scenario)
+    collision = bool(checker.collide(ego_co))
+    first = _first_contact(checker, ego_co, t0, n, dt) if collision else math.nan
     collided: list[int] = []
-    first = math.nan
     distances: dict[int, float] = {}
+    bodies = [ego.occupancy_at_time(t0 + k).shape.shapely_object for k in range(n)]
     for obstacle in scenario.obstacles:
-        oid = int(obstacle.obstacle_id)
-        if oid in ignored or obstacle.obstacle_type.value == "roadBoundary":
+        if obstacle.obstacle_type.value == "roadBoundary":
             continue
-        best, hit = math.inf, False
-        for k, (ego, geom) in enumerate(zip(ego_shapes, ego_geoms, strict=True)):
-            occupancy = obstacle.occupancy_at_time(t0 + k)
-            if occupancy is None:
-                continue
-            occ = getattr(occupancy, "shape", occupancy)
-            shape, twin = _pycrcc_shape(pycrcc, occ)
-            if ego.collide(shape):
-                hit = True
-                first = float(times[k]) if math.isnan(first) else min(first, float(times[k]))
-            best = min(best, float(shapely.distance(geom, twin)))
-        distances[oid] = 0.0 if hit else best
+        oid = int(obstacle.obstacle_id)
+        single = pycrcc.CollisionChecker()
+        single.add_collision_object(dispatch.create_collision_object(obstacle))
+        hit = bool(single.collide(ego_co))
         if hit:
             collided.append(oid)
-    boundary = _triangles(pycrcc, road_boundary(scenario))
-    compliant = not any(ego.collide(boundary) for ego in ego_shapes)
-    vehicle = _vehicle_parameters(preset)
-    _t, ks = ks_trajectory(log, dt, params)
-    worst = _feasibility(ks, dt, vehicle, feasibility)
-    goal = _goal_reached(pp, ks, t0)
-    return CommonRoadVerdict(collision=bool(collided), collided_obstacle_ids=tuple(collided),
-                             first_collision_time_s=first, road_compliant=compliant,
-                             kinematically_feasible=worst <= 1.0, worst_feasibility_error=worst,
-                             goal_reached=goal, min_distance_m=distances, project_collision=log.collision,
-                             n_steps=len(times))
+        best = math.inf
+        for k, body in enumerate(bodies):
+            occupancy = obstacle.occupancy_at_time(t0 + k)
+            if occupancy is not None:
+                best = min(best, float(body.distance(occupancy.shape.shapely_object)))
+        distances[oid] = 0.0 if hit else best
+
+    _boundary_obstacle, boundary = boundary_module.create_road_boundary_obstacle(scenario)
+    road = pycrcc.CollisionChecker()
+    road.add_collision_object(boundary)
+    off_road = bool(road.collide(ego_co))
+    first_off = _first_contact(road, ego_co, t0, n, dt) if off_road else math.nan
+
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(solution_path) if solution_path is not None else Path(tmp) / "solution.xml"
+        write_solution(log, spec, target, params)
+        solution = _check_solution(target, scenario, problems)
+    return CommonRoadVerdict(collision=collision, collided_obstacle_ids=tuple(collided),
+                             first_collision_time_s=first, road_compliant=not off_road,
+                             first_off_road_time_s=first_off, solution=solution, min_distance_m=distances,
+                             project_collision=log.collision, n_steps=n)
+
+
+def check_solution(solution_path: str | os.PathLike, spec: ScriptedScenarioSpec) -> SolutionCheck:
+    """The drivability checker's solution checks on a solution file for ``spec``'s CommonRoad file.
+
+    The file is read with commonroad-io's ``CommonRoadSolutionReader``; the recorded ego the
+    loader left out is left out of the collision check.
+    """
+    _require_commonroad_spec(spec, "check_solution")
+    scenario, problems = read_commonroad_file(spec.source_path)
+    return _check_solution(Path(solution_path), _without_recorded_ego(scenario, spec), problems)
+
+
+def _check_solution(path: Path, scenario: Scenario, problems: PlanningProblemSet) -> SolutionCheck:
+    from commonroad.common.solution import CommonRoadSolutionReader
+
+    checker = _module("commonroad_dc.feasibility.solution_checker")
+    feasibility = _module("commonroad_dc.feasibility.feasibility_checker")
+    dynamics = _module("commonroad_dc.feasibility.vehicle_dynamics")
+    solution = CommonRoadSolutionReader.open(str(path))
+    messages: list[str] = []
+
+    def raises(check: Any, *args: Any) -> bool:
+        # The solution checker raises on a failed check (and returns True or False otherwise).
+        try:
+            check(*args)
+        except checker.SolutionCheckerException as error:
+            messages.append(f"{check.__name__}: {error}")
+            return True
+        return False
+
+    starts = not raises(checker.starts_at_correct_state, solution, problems)
+    collision = raises(checker.obstacle_collision, scenario, problems, solution)
+    goal = not raises(checker.goal_reached, scenario, problems, solution)
+    feasible, infeasible_step = True, -1
+    for pps in solution.planning_problem_solutions:
+        vehicle = dynamics.VehicleDynamics.KS(pps.vehicle_type)
+        try:
+            ok, inputs = feasibility.trajectory_feasibility(pps.trajectory, vehicle, float(scenario.dt))
+        except feasibility.FeasibilityException as error:
+            ok, inputs = False, None
+            messages.append(f"trajectory_feasibility: {error}")
+        if not ok:
+            feasible = False
+            done = len(inputs.state_list) if inputs is not None else 0
+            infeasible_step = int(pps.trajectory.initial_time_step) + done
+    return SolutionCheck(path=str(path), starts_at_initial_state=starts, ks_feasible=feasible,
+                         ks_infeasible_step=infeasible_step, obstacle_collision=collision, goal_reached=goal,
+                         messages=tuple(messages))
+
+
+def _require_commonroad_spec(spec: ScriptedScenarioSpec, what: str) -> None:
+    if not isinstance(spec, ScriptedScenarioSpec) or not spec.source_path:
+        raise InvalidInputError(f"{what} needs a scenario read from a CommonRoad file")
+    preset = spec.vehicle_preset or "bmw-320i"
+    if preset not in COMMONROAD_VEHICLE_TYPES:
+        raise InvalidInputError(f"vehicle preset {preset!r} has no CommonRoad vehicle type; use one of "
+                                f"{sorted(COMMONROAD_VEHICLE_TYPES)}")
 
 
 def _ks_states(ks: np.ndarray, t0: int) -> list[Any]:
@@ -315,10 +388,6 @@ def _ks_states(ks: np.ndarray, t0: int) -> list[Any]:
 
     return [KSState(time_step=t0 + k, position=np.array([row[0], row[1]]), steering_angle=float(row[2]),
                     velocity=float(row[3]), orientation=float(row[4])) for k, row in enumerate(ks)]
-
-
-def _goal_reached(pp: Any, ks: np.ndarray, t0: int) -> bool:
-    return any(pp.goal.is_reached(state) for state in _ks_states(ks, t0))
 
 
 def write_solution(log: EpisodeLog, spec: ScriptedScenarioSpec, out_path: str | os.PathLike,
