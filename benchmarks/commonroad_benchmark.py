@@ -2,9 +2,10 @@
 
 One episode per (file, policy), seed 0, the ego the loader names (CommonRoad's BMW 320i), no
 perception latency. Each row holds CommonRoad's collision verdict and road compliance, KS
-feasibility, whether the goal was reached (commonroad-io's goal check), the project's own
-collision verdict, the minimum distance to each obstacle, the travel time and the planner's
-cycle time. A file or policy that fails is reported in its row (``error``), not raised.
+feasibility, whether the goal was reached, the drivability checker's solution checks on the
+written solution file, the project's own collision verdict, the minimum distance to each
+obstacle, the travel time and the planner's cycle time. A file or policy that fails is reported
+in its row (``error``), not raised.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
-from benchmarks.commonroad_check import check_episode, write_solution
+from benchmarks.commonroad_check import check_episode
 from benchmarks.policies import make_policy
 from common import InvalidInputError, PlannerError
 from scenarios import load_scenario
@@ -29,8 +30,8 @@ from vehicle import VehicleParams
 __all__ = ["CommonRoadBenchmarkReport", "CommonRoadRow", "run_commonroad_benchmark"]
 
 COLUMNS = ("scenario", "policy", "cr_collision", "cr_collided_ids", "road_compliant", "ks_feasible",
-           "goal_reached", "project_collision", "verdicts_agree", "min_distance_m", "travel_time_s",
-           "cycle_median_ms", "cycle_p99_ms", "error")
+           "goal_reached", "solution_valid", "solution_failures", "project_collision", "verdicts_agree",
+           "min_distance_m", "travel_time_s", "cycle_median_ms", "cycle_p99_ms", "error")
 """Columns of the CSV, in order."""
 
 
@@ -51,7 +52,12 @@ class CommonRoadRow:
     ks_feasible: bool | None = None
     """KS feasibility of the driven trajectory."""
     goal_reached: bool | None = None
-    """commonroad-io's goal check."""
+    """The solution checker's goal check."""
+    solution_valid: bool | None = None
+    """The drivability checker's solution checks all pass (start, KS feasibility, obstacle
+    collision of CommonRoad's vehicle box, goal)."""
+    solution_failures: str = ""
+    """Names of the failed solution checks, ``;``-separated."""
     project_collision: str = ""
     """The project's collision kind ("" for none)."""
     verdicts_agree: bool | None = None
@@ -103,16 +109,18 @@ def _fmt(value: object) -> str:
 def markdown_table(rows: Sequence[CommonRoadRow]) -> str:
     """The rows as a Markdown table."""
     head = ["scenario", "policy", "CR collision", "road compliant", "KS feasible", "goal reached",
-            "project collision", "agree", "min distance [m] (id: m)", "travel time [s]",
+            "CR solution check", "project collision", "agree", "min distance [m] (id: m)", "travel time [s]",
             "cycle median [ms]", "cycle p99 [ms]", "error"]
     keys = ["scenario", "policy", "cr_collision", "road_compliant", "ks_feasible", "goal_reached",
-            "project_collision", "verdicts_agree", "min_distance_m", "travel_time_s", "cycle_median_ms",
-            "cycle_p99_ms", "error"]
+            "solution_valid", "project_collision", "verdicts_agree", "min_distance_m", "travel_time_s",
+            "cycle_median_ms", "cycle_p99_ms", "error"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         cells = [_fmt(getattr(row, k)) for k in keys]
         if row.cr_collision and row.cr_collided_ids:
             cells[2] = f"yes ({row.cr_collided_ids})"
+        if row.solution_valid is not None:
+            cells[6] = "valid" if row.solution_valid else f"fails: {row.solution_failures}"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -151,14 +159,15 @@ def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.Pat
             vehicle = VehicleParams.preset(preset)
             log = run_episode(spec, make_policy(policy, vehicle), seed,  # type: ignore[arg-type]
                               ClosedLoopSettings(vehicle=vehicle))
-            verdict = check_episode(log, spec, vehicle)  # type: ignore[arg-type]
-            write_solution(log, spec, solutions / f"{path.stem}__{policy}.xml", vehicle)  # type: ignore[arg-type]
+            verdict = check_episode(log, spec, vehicle,  # type: ignore[arg-type]
+                                    solution_path=solutions / f"{path.stem}__{policy}.xml")
             cycles = log.cycle_times_s[np.isfinite(log.cycle_times_s)] * 1e3
             rows.append(CommonRoadRow(
                 scenario=path.stem, policy=policy, cr_collision=verdict.collision,
                 cr_collided_ids=";".join(str(i) for i in verdict.collided_obstacle_ids),
                 road_compliant=verdict.road_compliant, ks_feasible=verdict.kinematically_feasible,
-                goal_reached=verdict.goal_reached, project_collision=log.collision or "",
+                goal_reached=verdict.goal_reached, solution_valid=verdict.solution.valid,
+                solution_failures=";".join(verdict.solution.failures), project_collision=log.collision or "",
                 verdicts_agree=verdict.agree,
                 min_distance_m="; ".join(f"{k}: {v:.2f}" for k, v in verdict.min_distance_m.items()),
                 travel_time_s=float(log.times_s[-1]),

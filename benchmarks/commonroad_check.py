@@ -55,8 +55,8 @@ if TYPE_CHECKING:  # the optional extra: only for annotations
     from commonroad.planning.planning_problem import PlanningProblemSet
     from commonroad.scenario.scenario import Scenario
 
-__all__ = ["COMMONROAD_VEHICLE_TYPES", "CommonRoadVerdict", "SolutionCheck", "check_episode", "check_solution",
-           "ks_trajectory", "write_solution"]
+__all__ = ["COMMONROAD_VEHICLE_TYPES", "CommonRoadVerdict", "SolutionCheck", "check_episode",
+           "check_solution", "ks_trajectory", "write_solution"]
 
 COMMONROAD_VEHICLE_TYPES = {"ford-escort": 1, "bmw-320i": 2, "vw-vanagon": 3}
 """CommonRoad vehicle type id of each matching :class:`vehicle.VehicleParams` preset (the
@@ -202,8 +202,10 @@ def _resample(log: EpisodeLog, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ks_trajectory(log: EpisodeLog, dt: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
-    """``(times, states)`` of the episode on a grid of ``dt`` as CommonRoad KS states:
-    x, y of the centre of gravity (``lr`` ahead of the rear axle), steering angle, speed, heading."""
+    """``(times, states)`` of the episode on a grid of ``dt`` as CommonRoad KS states.
+
+    x, y of the centre of gravity (``lr`` ahead of the rear axle), steering angle, speed, heading.
+    """
     t, st = _resample(log, dt)
     x = st[:, 0] + params.lr_m * np.cos(st[:, 2])
     y = st[:, 1] + params.lr_m * np.sin(st[:, 2])

@@ -89,13 +89,14 @@ def _run(args: argparse.Namespace) -> int:
     metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
     solution = None
     if getattr(spec, "source_path", "").lower().endswith(".xml"):
-        from benchmarks.commonroad_check import check_episode, write_solution
+        from benchmarks.commonroad_check import check_episode
 
-        verdict = check_episode(log, spec, vehicle)  # type: ignore[arg-type]
+        solution = out / "solution.xml"  # written and checked by check_episode
+        verdict = check_episode(log, spec, vehicle, solution_path=solution)  # type: ignore[arg-type]
         metrics.update(verdict.as_metrics())
-        solution = write_solution(log, spec, out / "solution.xml", vehicle)  # type: ignore[arg-type]
         console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
-                    f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}")
+                    f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}, "
+                    f"solution valid {verdict.solution.valid}")
     files = [atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
     files += write_episode_log(log, out, args.format)
     if solution is not None:

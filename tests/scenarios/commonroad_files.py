@@ -6,7 +6,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import shapely
 from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
 from commonroad.common.util import FileFormat, Interval
 from commonroad.geometry.shape import Circle, Polygon, Rectangle
