@@ -426,6 +426,7 @@ def write_solution(log: EpisodeLog, spec: ScriptedScenarioSpec, out_path: str | 
         vehicle_type=VehicleType(COMMONROAD_VEHICLE_TYPES[preset]), cost_function=CostFunction.SM1,
         trajectory=trajectory)])
     out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)  # CommonRoadSolutionWriter needs the folder
     tmp_name = f".{out.stem}.tmp{out.suffix or '.xml'}"
     CommonRoadSolutionWriter(solution).write_to_file(output_path=str(out.parent), filename=tmp_name,
                                                      overwrite=True)

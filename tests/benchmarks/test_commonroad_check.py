@@ -163,8 +163,8 @@ def test_the_recorded_ego_is_left_out_of_commonroad_checks(tmp_path):
 
 def test_solution_file_is_read_back_by_commonroad(tmp_path):
     spec, log = _episode(tmp_path, "scenario", [cr.parked(5, 45.0, -4.5)])
-    out = write_solution(log, spec, tmp_path / "solution.xml")
-    assert not list(tmp_path.glob(".*tmp*"))
+    out = write_solution(log, spec, tmp_path / "new" / "solution.xml")  # the folder is made
+    assert not list((tmp_path / "new").glob(".*tmp*"))
     verdict = check_episode(log, spec, solution_path=tmp_path / "checked.xml")
     assert verdict.solution.path == str(tmp_path / "checked.xml") and (tmp_path / "checked.xml").is_file()
     assert verdict.solution.valid and verdict.solution.failures == ()
