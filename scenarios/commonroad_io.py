@@ -1,7 +1,8 @@
 """CommonRoad scenarios in and out: read a CommonRoad XML as a project scenario, write one.
 
 Needs the optional extra ``commonroad`` (``pip install "preemptive-planner[commonroad]"``); the
-import happens on the first call.
+import happens on the first call. Written for commonroad-io 2024.x, the range the extra pins
+(its shapes ``commonroad.geometry.shape``, which the drivability checker needs and 2026.1 removed).
 
 Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xml``):
 
