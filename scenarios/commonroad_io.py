@@ -75,10 +75,19 @@ _DEFAULT_LIMIT_MPS = 13.9
 
 
 def _require_commonroad() -> None:
+    import importlib
+    from importlib import metadata
+
     try:
-        import commonroad  # noqa: F401
-    except ImportError as error:  # pragma: no cover - depends on the installation
+        installed = metadata.version("commonroad-io")
+    except metadata.PackageNotFoundError as error:  # pragma: no cover - depends on the installation
         raise ScenarioFileError(_INSTALL_HINT) from error
+    try:
+        importlib.import_module("commonroad.geometry.shape")
+    except ImportError as error:  # pragma: no cover - depends on the installation
+        raise ScenarioFileError(f"commonroad-io {installed} is outside the range the 'commonroad' extra "
+                                f"pins (>=2024.1,<2026: it has no commonroad.geometry.shape, which the "
+                                f"drivability checker needs); {_INSTALL_HINT}") from error
 
 
 @contextlib.contextmanager

@@ -8,6 +8,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("commonroad", reason="CommonRoad checks need the 'commonroad' extra (commonroad-io)")
+pytest.importorskip("commonroad.geometry.shape",
+                    reason="needs commonroad-io 2024.x, the range the 'commonroad' extra pins "
+                           "(2026.1 has no commonroad.geometry.shape)")
 pytest.importorskip("commonroad_dc", reason="CommonRoad checks need commonroad-drivability-checker")
 pytest.importorskip("vehiclemodels", reason="CommonRoad checks need commonroad-vehicle-models")
 

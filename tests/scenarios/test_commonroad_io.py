@@ -8,6 +8,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("commonroad", reason="CommonRoad tests need the 'commonroad' extra (commonroad-io)")
+pytest.importorskip("commonroad.geometry.shape",
+                    reason="needs commonroad-io 2024.x, the range the 'commonroad' extra pins "
+                           "(2026.1 has no commonroad.geometry.shape)")
 
 from commonroad.geometry.shape import Circle, Rectangle
 from commonroad.scenario.obstacle import ObstacleType
