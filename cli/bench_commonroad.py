@@ -10,10 +10,11 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser = targets.add_parser(
         "commonroad", help="drive every CommonRoad XML of a folder with each policy; CommonRoad's verdicts",
         description="Drive every *.xml in DIR with each policy (one episode, seed 0, CommonRoad's BMW "
-                    "320i as the ego) and judge it with CommonRoad's collision checker (obstacles, "
-                    "road boundary), KS feasibility and goal check. Writes OUT/commonroad.csv, "
-                    "OUT/commonroad.md and a solution file per episode in OUT/solutions/. Needs the "
-                    "'commonroad' extra.")
+                    "320i as the ego) and judge it with commonroad-drivability-checker: its collision "
+                    "checker (obstacles, road boundary obstacle) and its solution checker on the "
+                    "written solution file (start, KS feasibility, collision, goal). Writes "
+                    "OUT/commonroad.csv, OUT/commonroad.md and a solution file per episode in "
+                    "OUT/solutions/. Needs the 'commonroad' extra (commonroad-io 2024.x).")
     parser.add_argument("directory", metavar="DIR", help="folder of CommonRoad .xml files")
     parser.add_argument("--out", default="commonroad_benchmark", help="output directory")
     parser.add_argument("--policies", default="lane-keeping,rule,learned,human",
