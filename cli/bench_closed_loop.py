@@ -137,7 +137,7 @@ def _run(args: argparse.Namespace) -> int:
     names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
              "emergence": "--emergence", "models_sha256": "the model file (--models)"}
     try:
-        with output_lock(args.out), as_flag("--trigger / --emergence / --tune-rule"):
+        with output_lock(args.out):
             report = run_closed_loop_benchmark(
                 args.out, args.episodes, args.policies, executor=args.executor,
                 address=args.address, workers=args.workers, progress=console.progress,

@@ -78,7 +78,7 @@ def test_bad_arguments_name_the_flag(argv, capsys):
 def test_unknown_policy_is_checked_against_the_registry(tmp_path, capsys):
     drive = ["drive", "--scenario", "van-near-uni", "--out", str(tmp_path / "d")]
     assert main([*drive, "--policy", "nope"]) == 2
-    assert "unknown policy 'nope'; choose one of ['lane-keeping', 'rule', 'learned', 'human']" in \
+    assert "unknown policy 'nope'; choose one of ['lane-keeping', 'rule', 'learned', 'human'," in \
         capsys.readouterr().err
     assert main(["bench", "closed-loop", "--out", str(tmp_path / "b"), "--policies", "rule,nope"]) == 2
     assert "--policies: unknown ['nope']" in capsys.readouterr().err
