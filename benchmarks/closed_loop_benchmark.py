@@ -129,8 +129,10 @@ def _policy(name: str, models_path: str | None) -> Any:
 
 
 def episode_latency_s(policy: Any, latency_s: float) -> float:
-    """Perception latency to simulate for ``policy``: none for one whose own reaction time
-    already includes perception (``includes_perception_latency``, the simulated human).
+    """Perception latency to simulate for ``policy``.
+
+    None for one whose own reaction time already includes perception (``includes_perception_latency``, the
+    simulated human).
     """
     return 0.0 if getattr(policy, "includes_perception_latency", False) else float(latency_s)
 

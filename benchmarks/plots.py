@@ -48,8 +48,9 @@ def _save(fig: Any, path: str | Path) -> Path:
 
 
 def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
-    """Road edges, lane line, hazards and the pedestrians' start points on a map axis, with
-    legend entries; returns the outline's points (rows x, y) for fitting the axes.
+    """Road edges, lane line, hazards and the pedestrians' start points on a map axis.
+
+    Each gets a legend entry; returns the outline's points (rows x, y) for fitting the axes.
     """
     road = spec.road
     path = road.reference_path
@@ -73,8 +74,10 @@ def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
 
 
 def _fit_map(ax: Any, points: np.ndarray, margin_m: float = 1.5) -> None:
-    """Axes limits that fit the road. Equal scales when the road's extent allows a readable
-    panel; a long straight road (much longer than wide) is drawn with the lateral scale
+    """Axes limits that fit the road.
+
+    Equal scales when the road's extent allows a readable panel; a long straight road (much longer than
+    wide) is drawn with the lateral scale
     stretched, said in the axis label, instead of a thin strip in a mostly empty panel.
     """
     x_lo, y_lo = points.min(axis=0) - margin_m
@@ -295,8 +298,10 @@ def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] |
 
 def plot_min_distance(records: Sequence[dict[str, Any]], policies: Sequence[str], path: str | Path,
                       labels: dict[str, str] | None = None) -> Path:
-    """Distribution of the closest body-to-pedestrian distance per policy, over the episodes in
-    which the pedestrian walked out: an empirical CDF (collisions at 0) with the 0.5 m near-miss
+    """Distribution of the closest body-to-pedestrian distance per policy.
+
+    Over the episodes in which the pedestrian walked out: an empirical CDF (collisions at 0) with the 0.5 m
+    near-miss
     line, and a histogram of the first 2 m.
     """
     from benchmarks.statistics import NEAR_MISS_M

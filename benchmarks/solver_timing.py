@@ -509,7 +509,8 @@ def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -
 
 def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path, steps: int | None = None
                              ) -> Path:
-    """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant;
+    """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant.
+
     ``steps`` (the closed loop's cycles) goes into the title.
     """
     try:

@@ -240,8 +240,10 @@ class PairedComparison:
 
     @property
     def claim(self) -> bool:
-        """The ratio is a claim only when its 95 % lower bound exceeds 1 and McNemar's exact
-        test rejects equal rates at 5 % (False for NaN bounds).
+        """Whether the ratio is a claim.
+
+        Only when its 95 % lower bound exceeds 1 and McNemar's exact test rejects equal rates at
+        5 % (False for NaN bounds).
         """
         return bool(self.ratio_low > 1.0 and self.mcnemar_p < 0.05)
 

@@ -26,7 +26,8 @@ def register(targets: argparse._SubParsersAction) -> None:
         description="Run every policy on the same jittered episodes (study scenarios, out-of-training "
                     "cases, network streets, random variations), per pedestrian trigger, streaming "
                     "one record per episode to OUT/<trigger>/episodes.jsonl (an interrupted run "
-                    "resumes; a run with other settings is refused), then write OUT/summary.md (collision and near-miss rates, paired "
+                    "resumes; a run with other settings is refused), then write OUT/summary.md "
+                    "(collision and near-miss rates, paired "
                     "McNemar tests, cluster-bootstrap ratios, ablations, the tuned rule's Pareto "
                     "front), the CSV of every episode, PNG plots and a GIF.")
     parser.add_argument("--out", default="closed_loop_benchmark", help="output directory")
@@ -79,7 +80,8 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 
 def check_sweep_folder(out: str, overwrite: bool) -> None:
-    """A folder that holds something other than a sweep is refused unless ``--overwrite``
+    """A folder that holds something other than a sweep is refused unless ``--overwrite``.
+
     (the benchmark would write its summary files over the user's); a sweep folder resumes.
     """
     from pathlib import Path

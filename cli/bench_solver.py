@@ -141,7 +141,8 @@ def _run(args: argparse.Namespace) -> int:
         # PIQP is one of the backends timed here, so the exact solve is Clarabel's when it is there.
         import qpsolvers
 
-        exact = "clarabel" if reference is not None and "clarabel" in qpsolvers.available_solvers else reference
+        has_clarabel = "clarabel" in qpsolvers.available_solvers
+        exact = "clarabel" if reference is not None and has_clarabel else reference
         hard = run_hard_qp_timing(qps, ("osqp", "osqp-piqp", "piqp"), settings, reference_solver=exact)
         console.say("")
         console.say(format_hard_qp_timing(hard, settings.max_iter))

@@ -30,7 +30,7 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_range
-from scenarios.objects import Hazard
+from scenarios.objects import Closeness, Hazard
 from scenarios.road import Road
 from scenarios.spec import ScenarioSpec
 from scenarios.world import ObservedObject
@@ -360,7 +360,7 @@ class SimulatedDriver:
         return False
 
 
-def _closeness_of(road: Road, obj: ObservedObject) -> str:
+def _closeness_of(road: Road, obj: ObservedObject) -> Closeness:
     """Whether a seen hazard stands partly on the road (near) or clear of it (far)."""
     inner = obj.d_m + (0.5 if obj.d_m < 0 else -0.5) * obj.width_m
     on_road = inner > road.right_edge_d_m if obj.d_m < 0 else inner < road.left_edge_d_m

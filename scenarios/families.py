@@ -42,7 +42,7 @@ import numpy as np
 from common import InvalidInputError, Registry
 from scenarios.network import default_network
 from scenarios.objects import Hazard, OncomingVehicle, Pedestrian
-from scenarios.road import PathSegment, ReferencePath, Road
+from scenarios.road import PathSegment, ReferencePath, Road, Traffic
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
 
 __all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "family_names", "family_scenario",
@@ -91,7 +91,7 @@ def _scenario(name: str, road: Road, hazards: list[Hazard], ped_hazard: int, *, 
     )
 
 
-def _straight_road(traffic: str, length_m: float = 260.0, speed_limit_mps: float = 11.2) -> Road:
+def _straight_road(traffic: Traffic, length_m: float = 260.0, speed_limit_mps: float = 11.2) -> Road:
     return Road(ReferencePath.straight(length_m), traffic=traffic, speed_limit_mps=speed_limit_mps,
                 name=f"straight-{traffic}")
 
@@ -118,7 +118,7 @@ def _ootd(family: str, variation: int = 0) -> ScenarioSpec:
 
 def _random(variation: int) -> ScenarioSpec:
     rng = np.random.default_rng([variation, 1234])
-    traffic = "bi" if rng.random() < 0.5 else "uni"
+    traffic: Traffic = "bi" if rng.random() < 0.5 else "uni"
     limit = float(rng.uniform(8.5, 13.9))
     curvature = float(rng.choice([0.0, 0.0, rng.uniform(-0.008, 0.008)]))
     # Left: parked at the left curb of a one-way street (the far side from the ego's lane).
@@ -133,7 +133,7 @@ def _random(variation: int) -> ScenarioSpec:
         hazard = Hazard.parked(road, s, kind, closeness, side)
         hazards.append(hazard)
         s = hazard.front_s_m + float(rng.uniform(0.5, 15.0)) + 0.5 * 9.0
-    oncoming = ()
+    oncoming: tuple[OncomingVehicle, ...] = ()
     if road.traffic == "bi":
         oncoming = (OncomingVehicle(s_start_m=hazards[0].s_m + float(rng.uniform(40.0, 120.0)), lane=1,
                                     speed_mps=float(rng.uniform(7.0, 11.0))),)
@@ -152,7 +152,7 @@ def _network(variation: int) -> ScenarioSpec:
     hazards = segment.hazard_objects()
     right = [i for i, h in enumerate(hazards) if h.side == "right"]
     rng = np.random.default_rng([variation, 99])
-    oncoming = ()
+    oncoming: tuple[OncomingVehicle, ...] = ()
     if road.traffic == "bi":
         oncoming = (OncomingVehicle(s_start_m=segment.length_m, lane=1, speed_mps=9.0),)
     spec = _scenario(f"network-{segment.street.name.replace(' ', '-').lower()}"
@@ -162,11 +162,24 @@ def _network(variation: int) -> ScenarioSpec:
     return spec
 
 
+def _study_family(name: str) -> FamilyFunction:
+    def family(variation: int) -> ScenarioSpec:
+        return study_scenario(name, emergence_probability=_EMERGENCE)
+
+    return family
+
+
+def _ootd_family(name: str) -> FamilyFunction:
+    def family(variation: int) -> ScenarioSpec:
+        return _ootd(name, variation)
+
+    return family
+
+
 for _name in STUDY_SCENARIO_NAMES:
-    register_family(_name)(
-        lambda variation, _name=_name: study_scenario(_name, emergence_probability=_EMERGENCE))
+    register_family(_name)(_study_family(_name))
 for _name in OOTD_FAMILIES:
-    register_family(_name)(lambda variation, _name=_name: _ootd(_name, variation))
+    register_family(_name)(_ootd_family(_name))
 register_family("random")(_random)
 register_family("network")(_network)
 

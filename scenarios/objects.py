@@ -6,7 +6,7 @@ Positions are given in the road frame (``s`` along the reference path, ``d`` pos
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import shapely
@@ -99,8 +99,9 @@ class Hazard:
         length_m: float | None = None,
         width_m: float | None = None,
     ) -> Hazard:
-        """A hazard of a study kind parked at ``s_m`` at the ``side`` road edge, with the lateral
-        offset its closeness implies (:func:`hazard_lateral_offset_m`).
+        """A hazard of a study kind parked at ``s_m`` at the ``side`` road edge.
+
+        With the lateral offset its closeness implies (:func:`hazard_lateral_offset_m`).
         """
         if (length_m is None or width_m is None) and kind not in HAZARD_SIZES_M:
             raise InvalidInputError(
@@ -110,9 +111,8 @@ class Hazard:
         default = HAZARD_SIZES_M.get(kind, (0.0, 0.0))
         length = default[0] if length_m is None else length_m
         width = default[1] if width_m is None else width_m
-        return cls(
-            s_m, hazard_lateral_offset_m(road, width, closeness, side), length, width, kind, closeness, side
-        )  # type: ignore[arg-type]
+        d_m = hazard_lateral_offset_m(road, width, closeness, side)  # checks closeness and side
+        return cls(s_m, d_m, length, width, kind, cast(Closeness, closeness), cast(Side, side))
 
     @property
     def sign(self) -> float:
@@ -160,8 +160,9 @@ class Hazard:
 def rectangle_footprint(
     road: Road, s_m: float, d_m: float, length_m: float, width_m: float, samples: int = 5
 ) -> shapely.Polygon:
-    """World polygon of a road-aligned box centred at ``(s, d)``, its long sides sampled along
-    the road so it bends with the path.
+    """World polygon of a road-aligned box centred at ``(s.
+
+    D)``, its long sides sampled along the road so it bends with the path.
     """
     path = road.reference_path
     if samples == 2:

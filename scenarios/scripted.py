@@ -1,5 +1,7 @@
-"""Scripted road users: pedestrians and cars replayed from a recorded trajectory or a set-based
-prediction, on the time grid of the file they came from.
+"""Scripted road users: pedestrians and cars replayed from a file.
+
+They follow a recorded trajectory or a set-based prediction, on the time grid of the file they
+came from.
 
 A :class:`ScriptedUser` does not react to the ego. Between two samples of its grid its pose is
 interpolated linearly (the control period of the closed loop, 0.1 s, need not divide the
@@ -122,8 +124,10 @@ class ScriptedUser:
                                 for a, b in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
 
     def footprint(self, t_s: float) -> shapely.Geometry | None:
-        """What it occupies at ``t_s``: its body at the interpolated pose, or (set-based) the
-        occupancy set of that sample or the union of the two sets around it; None when it is
+        """What it occupies at ``t_s``.
+
+        Its body at the interpolated pose, or (set-based) the occupancy set of that sample or the union of
+        the two sets around it; None when it is
         not in the scenario then.
         """
         if not self.active(t_s):

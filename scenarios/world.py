@@ -331,8 +331,10 @@ class World:
         return self.scripted_users[index].footprint(self.time_s)
 
     def _scripted_observations(self, ego_pose: np.ndarray, horizon_s: float = 5.0) -> list[ObservedObject]:
-        """Scripted users in line of sight. A pedestrian with occupancy sets is reported once per
-        set of the next ``horizon_s`` (and its footprint now) as a standing pedestrian whose
+        """Scripted users in line of sight.
+
+        A pedestrian with occupancy sets is reported once per set of the next ``horizon_s`` (and its
+        footprint now) as a standing pedestrian whose
         road-frame square covers that set, so the emergency constraints keep clear of every set.
         Cars driving against the road are ``"oncoming"``, others ``"car"``; indices continue
         after the spec's pedestrians/oncoming cars.
@@ -380,8 +382,9 @@ class World:
         return out
 
     def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
-        """What the ego body touches: ``"pedestrian"``, ``"hazard"``, ``"oncoming"``,
-        ``"road_boundary"``, or ``None``.
+        """What the ego body touches.
+
+        ``"pedestrian"``, ``"hazard"``, ``"oncoming"``, ``"road_boundary"``, or ``None``.
         """
         params = vehicle_params if vehicle_params is not None else self.vehicle_params
         body = ego_footprint(ego_state, params)
