@@ -35,6 +35,12 @@ plugins:
             merge_init_into_class: true
 nav:
   - Overview: index.md
+  - Guides:
+      - "The command line": cli.md
+      - "The MPC low level": mpc-low-level.md
+      - "The closed-loop benchmark": benchmark.md
+      - "CommonRoad in and out": commonroad.md
+      - "Recording demonstrations": recorder.md
   - Tiers:
       - "Data flow": tiers/data-flow.md
       - "common: errors and validation": tiers/common.md
