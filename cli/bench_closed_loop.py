@@ -91,7 +91,8 @@ def check_sweep_folder(out: str, overwrite: bool) -> None:
     folder = Path(out)
     # One sweep per pedestrian trigger, each in its own sub-folder (OUT/tta, OUT/aimed).
     is_sweep = any((folder / sub / name).exists() for sub in ("tta", "aimed")
-                   for name in ("episodes.jsonl", "episodes.settings.json"))
+                   for name in ("episodes.jsonl", "episodes.settings.json", "rule_tuning.jsonl",
+                                "rule_tuning.settings.json"))
     check_output(folder, overwrite=overwrite or is_sweep, kind="dir")
 
 
