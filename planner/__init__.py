@@ -10,7 +10,7 @@ its own. Everything else of the tier is reachable from its module (``planner.mpc
 from planner.generators import GENERATOR_SETS, InsetRoadLimits, default_generators, register_generator_set
 from planner.mpc import MpcController, MpcSettings, Plan, available_backends
 from planner.route import Route, plan_route
-from planner.stack import LANE_CENTRE, PerceivedHazard, Planner, PlannerResult, PlannerSettings
+from planner.stack import LANE_CENTRE, Planner, PlannerResult, PlannerSettings
 
 __all__ = [
     "GENERATOR_SETS",
@@ -18,7 +18,6 @@ __all__ = [
     "InsetRoadLimits",
     "MpcController",
     "MpcSettings",
-    "PerceivedHazard",
     "Plan",
     "Planner",
     "PlannerResult",

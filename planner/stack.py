@@ -41,10 +41,10 @@ from constraints import (
     relevant_hazards,
 )
 from planner.mpc import MpcController, MpcSettings, Plan
-from scenarios import Road
+from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
-__all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "PerceivedHazard", "Planner", "PlannerResult", "PlannerSettings",
+__all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerSettings",
            "validate_objects"]
 
 _LOG = logging.getLogger(__name__)
@@ -96,22 +96,6 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
 
 LANE_CENTRE = "lane-centre"
 """``PlannerSettings.reference_generator`` value that tracks the lane centre whatever the generators."""
-
-
-@dataclass(frozen=True)
-class PerceivedHazard:
-    """A parked hazard as the constraint generators read it (road frame)."""
-
-    s_m: float
-    """Centre along the road [m]."""
-    d_m: float
-    """Centre lateral offset [m], positive left."""
-    length_m: float
-    """Extent along the road [m]."""
-    width_m: float
-    """Extent across the road [m]."""
-    side: str
-    """``"right"`` or ``"left"`` of the ego lane's centre line."""
 
 
 @dataclass(frozen=True)
@@ -302,10 +286,10 @@ class Planner:
         hazards, pedestrians, oncoming = [], [], []
         for obj in perceived_objects:
             if obj.kind == "hazard":
-                # The side the scene says (scenarios.ObservedObject.side); the sign of d otherwise.
-                side = getattr(obj, "side", "") or ("right" if obj.d_m < 0 else "left")
-                hazards.append(PerceivedHazard(float(obj.s_m), float(obj.d_m), float(obj.length_m),
-                                               float(obj.width_m), side))
+                # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
+                # (scenarios.ObservedObject.side), the sign of d otherwise.
+                hazards.append(Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m, obj.width_m,
+                                               getattr(obj, "side", "")))
             elif obj.kind == "pedestrian":
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":

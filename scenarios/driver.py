@@ -30,7 +30,7 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_range
-from scenarios.objects import Closeness, Hazard
+from scenarios.objects import Hazard
 from scenarios.road import Road
 from scenarios.spec import ScenarioSpec
 from scenarios.world import ObservedObject
@@ -297,15 +297,8 @@ class SimulatedDriver:
 
         for obj in visible_objects:
             if obj.kind == "hazard" and obj.index not in self._evasions:
-                hazard = Hazard(
-                    obj.s_m,
-                    obj.d_m,
-                    obj.length_m,
-                    obj.width_m,
-                    "seen",
-                    _closeness_of(self.road, obj),
-                    "right" if obj.d_m < 0 else "left",
-                )
+                hazard = Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m, obj.width_m,
+                                         obj.side)
                 # D_thresh is where the path visibly departs (what the analysis measures), so the
                 # driver turns the wheel half a steering time-constant of travel earlier.
                 onset = (
@@ -358,10 +351,3 @@ class SimulatedDriver:
             if ahead and crossing and abs(pd_now - d) < hw + 3.0:
                 return True
         return False
-
-
-def _closeness_of(road: Road, obj: ObservedObject) -> Closeness:
-    """Whether a seen hazard stands partly on the road (near) or clear of it (far)."""
-    inner = obj.d_m + (0.5 if obj.d_m < 0 else -0.5) * obj.width_m
-    on_road = inner > road.right_edge_d_m if obj.d_m < 0 else inner < road.left_edge_d_m
-    return "near" if on_road else "far"

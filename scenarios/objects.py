@@ -89,6 +89,20 @@ class Hazard:
             raise InvalidInputError(f"side must be 'right' or 'left', got {self.side!r}")
 
     @classmethod
+    def observed(cls, road: Road, s_m: float, d_m: float, length_m: float, width_m: float,
+                 side: str = "", kind: str = "seen") -> Hazard:
+        """A hazard as perception reports it: its closeness is read off the road.
+
+        *near* when its road-side flank stands on the road, else *far*; ``side`` is the road
+        edge it is parked at (the sign of ``d`` when perception does not say).
+        """
+        chosen = side or ("right" if d_m < 0 else "left")
+        inner = d_m + (0.5 if chosen == "right" else -0.5) * width_m
+        on_road = inner > road.right_edge_d_m if chosen == "right" else inner < road.left_edge_d_m
+        return cls(float(s_m), float(d_m), float(length_m), float(width_m), kind,
+                   "near" if on_road else "far", cast(Side, chosen))
+
+    @classmethod
     def parked(
         cls,
         road: Road,

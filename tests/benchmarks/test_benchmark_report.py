@@ -19,7 +19,6 @@ from benchmarks.policies import ABLATION_POLICIES, RULE_GRID, rule_grid_policy
 from benchmarks.sweep import EpisodeSpec
 from common import InvalidInputError
 from constraints import ConstraintContext, RoadLayout
-from planner import PerceivedHazard
 from scenarios import study_scenario
 
 
@@ -87,7 +86,7 @@ def _learned_envelope(policy_name):
     h = spec.hazards[0]
     context = ConstraintContext(ego_s_m=h.s_m - 30.0, ego_d_m=0.0, ego_heading_rad=0.0, ego_speed_mps=10.0,
                                 layout=RoadLayout.from_road(spec.road), road=spec.road,
-                                hazards=(PerceivedHazard(h.s_m, h.d_m, h.length_m, h.width_m, h.side),))
+                                hazards=(h,))
     generator = next(g for g in policy.generators if g.name == "learned-hazards")
     return generator, generator.generate(context)
 

@@ -19,8 +19,8 @@ from constraints import (
     RoadLayout,
     stopping_speed_limit_mps,
 )
-from planner import MpcSettings, PerceivedHazard, Planner, PlannerSettings, default_generators
-from scenarios import ObservedObject, study_scenario
+from planner import MpcSettings, Planner, PlannerSettings, default_generators
+from scenarios import Hazard, ObservedObject, study_scenario
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
@@ -43,7 +43,7 @@ def _context(s=0.0, d=0.0, speed=10.0, hazards=(), pedestrians=(), oncoming=(), 
 
 def test_rule_limit_follows_visible_distance_and_ends_past_the_hazard():
     gen = OcclusionSpeedLimitGenerator(PARAMS.body_front_m, OcclusionSpeedLimitSettings(creep_speed_mps=1.5))
-    van = PerceivedHazard(50.0, -2.55, 5.2, 2.0, "right")
+    van = Hazard(50.0, -2.55, 5.2, 2.0, "van", "near", "right")
     env = gen.generate(_context(hazards=(van,)))
     conflict = 50.0 + 2.6 + 1.0
     knots = env.s_m[env.s_m + PARAMS.body_front_m < conflict]
