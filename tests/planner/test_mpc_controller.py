@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
@@ -205,6 +205,47 @@ def _random_envelope(hazard_s: float, hazard_length: float, right_bound: float, 
     return Envelope(s, right, np.full_like(s, left_bound), np.zeros_like(s), speed_upper)
 
 
+def _best_road_violation(x0: np.ndarray, left_bound: float, braking: bool, steps: int = 20) -> float:
+    """Smallest worst body violation of the road [-1.75, left_bound] reachable from ``x0`` [m].
+
+    An independent reference for the start's recoverability: IPOPT on the nonlinear RK4 model
+    (the exact corners, no linearisation, no soft constraints) over the first ``steps`` knots,
+    with the actuator limits; ``braking=False`` holds the speed (steering alone). IPOPT finds a
+    local minimum, so the figure is an upper bound on the true one; it is re-checked by the
+    rollout of IPOPT's own inputs (a certificate, whatever IPOPT reports).
+    """
+    import casadi as ca
+
+    from planner.mpc import body_lateral_extent
+
+    step = KinematicBicycle(PARAMS, "frenet").discrete_function(0.1)
+    opti = ca.Opti()
+    x, u, worst = opti.variable(5, steps + 1), opti.variable(2, steps), opti.variable()
+    opti.subject_to(x[:, 0] == x0)
+    decel = PARAMS.max_emergency_decel_mps2 if braking else 0.0
+    accel = PARAMS.max_accel_mps2 if braking else 0.0
+    for k in range(steps):
+        opti.subject_to(x[:, k + 1] == step(x[:, k], u[:, k], 0.0))
+        opti.subject_to(opti.bounded(-decel, u[0, k], accel))
+        opti.subject_to(opti.bounded(-PARAMS.max_steer_rate_radps, u[1, k], PARAMS.max_steer_rate_radps))
+        opti.subject_to(opti.bounded(-PARAMS.max_steer_rad, x[4, k + 1], PARAMS.max_steer_rad))
+    for k in range(steps + 1):
+        for along in (PARAMS.body_front_m, -PARAMS.rear_overhang_m):
+            lateral = x[1, k] + along * ca.sin(x[2, k])
+            opti.subject_to(lateral - PARAMS.half_width_m * ca.cos(x[2, k]) >= -1.75 - worst)
+            opti.subject_to(lateral + PARAMS.half_width_m * ca.cos(x[2, k]) <= left_bound + worst)
+    opti.minimize(worst + 1e-6 * ca.sumsqr(u))
+    opti.set_initial(x, np.tile(x0[:, None], (1, steps + 1)))
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "tol": 1e-10})
+    try:
+        inputs = np.atleast_2d(opti.solve().value(u)).T
+    except RuntimeError:
+        return float("inf")
+    rollout = limited_rollout(KinematicBicycle(PARAMS, "frenet"), x0, inputs, 0.1, 0.0)
+    right, left = body_lateral_extent(rollout, PARAMS)
+    return float(max((-1.75 - right).max(), (left - left_bound).max()))
+
+
 @settings(max_examples=12, deadline=None)
 @given(
     hazard_s=st.floats(35.0, 60.0),
@@ -215,23 +256,31 @@ def _random_envelope(hazard_s: float, hazard_length: float, right_bound: float, 
     d0=st.floats(-0.5, 0.8),
     heading0=st.floats(-0.2, 0.2),
 )
+# Found by hypothesis: a start 14 cm inside the road edge, heading 0.19 rad towards it at 9 m/s.
+# No admissible input keeps that body inside (best 2.5 cm outside with emergency braking, see
+# the regression test below); the generator now rejects it.
+@example(hazard_s=35.0, hazard_length=3.0, right_bound=0.0, left_bound=3.0, speed_cap=6.0,
+         d0=0.0, heading0=-0.1875)
 def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_errors(
         hazard_s: float, hazard_length: float, right_bound: float, left_bound: float,
         speed_cap: float, d0: float, heading0: float) -> None:
     """The nonlinear rollout of every plan's inputs keeps the body inside within 1 cm.
 
-    The start (offset and heading error) must itself be inside; the corridor leaves the car at
-    least 0.6 m of room beside the hazard. Settings are the planner's (OSQP without polishing).
+    Feasible means: (i) the start can be kept inside the road by steering alone at its speed
+    (checked by :func:`_best_road_violation`: a start inside the road but heading towards an
+    edge faster than the steering-rate limit can turn it is not, whatever the controller);
+    (ii) the corridor leaves the car at least 0.55 m of room beside the hazard, reached over
+    15 m ramps (slope <= 0.16, well inside the car's turning ability at the speed cap).
+    Settings are the planner's (OSQP without polishing, PIQP hand-over).
     """
-    from hypothesis import assume
-
     from planner import PlannerSettings
     from planner.mpc import body_lateral_extent
 
     envelope = _random_envelope(hazard_s, hazard_length, right_bound, left_bound, speed_cap)
     x0 = np.array([0.0, d0, heading0, 9.0, 0.0])
     right, left = body_lateral_extent(x0[None], PARAMS)
-    assume(right[0] >= -1.75 + 0.05 and left[0] <= left_bound - 0.05)
+    assume(right[0] >= -1.75 and left[0] <= left_bound)  # cheap pre-check before IPOPT
+    assume(_best_road_violation(x0, left_bound, braking=False) <= 0.0)
     mpc = MpcController(PARAMS, PlannerSettings().mpc)
     plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
     worst = 0.0
@@ -245,6 +294,36 @@ def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_e
         plant.step(plan.first_input)
     assert worst <= 0.01
     assert plant.state[0] > hazard_s + 0.5 * hazard_length  # it did pass the hazard
+
+
+def test_unrecoverable_heading_error_is_infeasible_and_the_plan_stays_near_the_best_recovery() -> None:
+    """The counterexample hypothesis found is infeasible, and the MPC is near the best it allows.
+
+    From d = 0 with heading error -0.1875 rad at 9 m/s the front-right corner is 14 cm inside
+    the road edge and drifts out at 1.7 m/s; the steering rate limit (0.6 rad/s) turns it back
+    too late: the best admissible recovery (IPOPT, exact model) leaves 2.5 cm with emergency
+    braking and more by steering alone. The plan's rollout must not be worse than steering
+    alone by more than 2 mm (it does not brake hard to save a centimetre: with L1 slack
+    weight 100 a centimetre costs 1, an emergency stop far more in speed tracking).
+    """
+    from planner import PlannerSettings
+
+    x0 = np.array([0.0, 0.0, -0.1875, 9.0, 0.0])
+    with_braking = _best_road_violation(x0, 3.0, braking=True)
+    steering_only = _best_road_violation(x0, 3.0, braking=False)
+    assert 0.01 < with_braking <= steering_only
+    envelope = _random_envelope(35.0, 3.0, 0.0, 3.0, 6.0)
+    mpc = MpcController(PARAMS, PlannerSettings().mpc)
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
+    worst = 0.0
+    for _ in range(15):
+        state = plant.state.copy()
+        plan = mpc.solve(state, envelope, 0.0, 10.0)
+        assert not plan.fallback
+        rollout = limited_rollout(mpc.qp.model, state, plan.inputs, 0.1, 0.0)
+        worst = max(worst, float(envelope_violation(rollout, envelope, PARAMS)[0].max()))
+        plant.step(plan.first_input)
+    assert worst <= steering_only + 0.002
 
 
 @pytest.mark.parametrize("backend", ["osqp", "osqp-piqp"])
