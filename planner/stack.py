@@ -122,8 +122,10 @@ class PlannerSettings:
         polishing=False, backend="osqp-piqp", max_iter=200))
     """Low-level settings: horizon N = 50 steps of 0.1 s; warm-started OSQP without polishing
     (tens of iterations per cycle), capped at 200 iterations, with PIQP for the QPs it does not
-    finish by then (about 1 % of the learned policy's cycles, where the active set changes):
-    the cycle stays bounded and those plans are exact (see ``planner.mpc.OsqpPiqpBackend``)."""
+    finish by then (about 1 % of the learned policy's cycles, where the active set changes) and
+    for the solutions whose inputs do not keep the body inside through the QP's own dynamics
+    (``MpcSettings.consistency_tolerance_m``): the cycle stays bounded and those plans are exact
+    (see ``planner.mpc.OsqpPiqpBackend``)."""
     horizon_s: float = 5.0
     """Time horizon of the constraint generators [s]."""
     min_horizon_m: float = 30.0

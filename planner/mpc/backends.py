@@ -623,6 +623,14 @@ class OsqpPiqpBackend(QpBackend):
         first = self._osqp.solve(qp, x0, y0)
         if first.status is SolverStatus.SOLVED:
             return first
+        return self.hand_over(qp, first)
+
+    def hand_over(self, qp: QpData, first: QpSolution) -> QpSolution:
+        """Solve ``qp`` with PIQP after OSQP's ``first`` attempt.
+
+        Used when OSQP did not solve it, or when the caller rejects its solution; iterations
+        and times of both attempts are summed.
+        """
         self.handovers += 1
         second = self._piqp.solve(qp)
         iterations = first.iterations + second.iterations if first.iterations >= 0 else second.iterations

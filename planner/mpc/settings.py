@@ -91,6 +91,11 @@ class MpcSettings:
     """Relative tolerance of the iterative QP solvers."""
     polishing: bool = True
     """Let OSQP polish its solution (an active-set refinement after the ADMM iterations)."""
+    consistency_tolerance_m: float = 0.003
+    """``osqp-piqp`` only: an OSQP solution whose inputs, driven through the QP's own dynamics,
+    put a body corner further than this outside its row (beyond the slack) goes to PIQP [m].
+    ADMM meets each dynamics row only to its tolerance, and the residuals compound along the
+    horizon; 3 mm leaves room for the linearisation error within the 1 cm promise."""
     max_iter: int = 4000
     """Iteration limit of the iterative QP solvers."""
     check_termination: int = 10
@@ -144,6 +149,7 @@ class MpcSettings:
             )
         require_range("eps_abs", self.eps_abs, 0.0, 1.0)
         require_range("eps_rel", self.eps_rel, 0.0, 1.0, low_inclusive=True)
+        require_range("consistency_tolerance_m", self.consistency_tolerance_m, 0.0, 1.0, unit="m")
         if not isinstance(self.max_iter, int) or not 1 <= self.max_iter <= 10_000_000:
             raise InvalidInputError(f"max_iter must be an integer in [1, 1e7], got {self.max_iter!r}")
         if not isinstance(self.check_termination, int) or not 1 <= self.check_termination <= 1000:

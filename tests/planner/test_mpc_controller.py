@@ -261,6 +261,10 @@ def _best_road_violation(x0: np.ndarray, left_bound: float, braking: bool, steps
 # the regression test below); the generator now rejects it.
 @example(hazard_s=35.0, hazard_length=3.0, right_bound=0.0, left_bound=3.0, speed_cap=6.0,
          d0=0.0, heading0=-0.1875)
+# Found by hypothesis too, feasible: an unpolished OSQP plan whose inputs, driven through the
+# QP's own dynamics, left the body 1.05 cm outside at the horizon's end (its states were inside).
+@example(hazard_s=35.0, hazard_length=5.0, right_bound=0.59375, left_bound=3.0, speed_cap=7.5,
+         d0=0.0, heading0=0.0)
 def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_errors(
         hazard_s: float, hazard_length: float, right_bound: float, left_bound: float,
         speed_cap: float, d0: float, heading0: float) -> None:
@@ -351,3 +355,34 @@ def test_good_states_after_bad_ones_are_planned_at_once_without_reset(backend: s
         plant.step(plans[-1].first_input)
     assert not any(p.fallback for p in plans)
     assert mpc.previous_plan is plans[-1]
+
+
+@pytest.mark.parametrize("rate_error", [0.0, 1e-3, 1e-2])
+def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float) -> None:
+    """The states implied by a solution's inputs (forward substitution over the knots) agree
+    with SciPy's sparse triangular solve of the same dynamics rows, also for inputs the
+    solution's states do not match (a steering-rate error on every step)."""
+    from scipy.sparse.linalg import spsolve_triangular
+
+    from planner import PlannerSettings
+
+    mpc = MpcController(PARAMS, PlannerSettings().mpc)
+    envelope = _random_envelope(40.0, 5.0, 0.5, 3.0, 8.0)
+    state = np.array([0.0, 0.3, 0.05, 9.0, 0.0])
+    plan = mpc.solve(state, envelope, 0.0, 10.0)
+    qp = mpc.qp.update(state, np.asarray(plan.states), np.asarray(plan.inputs), 0.0, envelope,
+                       10.0, None, np.zeros(2))
+    z = mpc._backend.solve(qp).x.copy()
+    lay = mpc.layout
+    lay.inputs(z)[:, 1] += rate_error
+    rows = qp.A[:lay.row_fp]
+    states = spsolve_triangular(rows[:, :lay.u0].tocsr(),
+                                qp.lower[:lay.row_fp] - rows[:, lay.u0:] @ z[lay.u0:], lower=True)
+    implied = z.copy()
+    implied[:lay.u0] = states
+    corners = (qp.A @ implied)[lay.row_fp:lay.row_speed]
+    reference = max(0.0, float(np.maximum(qp.lower[lay.row_fp:lay.row_speed] - corners,
+                                          corners - qp.upper[lay.row_fp:lay.row_speed]).max()))
+    assert mpc._dynamics_gap(qp, z) == pytest.approx(reference, abs=1e-9)
+    if rate_error >= 1e-2:
+        assert reference > 0.01  # a steering error the plan's own states hide
