@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -91,6 +90,15 @@ def _finite_or_nan(value: float) -> float:
     return float(value) if np.isfinite(value) else float("nan")
 
 
+@dataclass(frozen=True)
+class _LoggedBody:
+    """The ego's body dimensions as the episode log records them (a ``BodyDimensions``)."""
+
+    body_front_m: float
+    rear_overhang_m: float
+    half_width_m: float
+
+
 def episode_metrics(log: Any) -> dict[str, Any]:
     """Figures of one episode from its log (see :class:`~benchmarks.episode_log.EpisodeLog`).
 
@@ -116,8 +124,7 @@ def episode_metrics(log: Any) -> dict[str, Any]:
         s_h = float(log.hazard_s_m[0])
         if s.size > 1 and s[-1] >= s_h >= s[0]:
             hazard_speed = float(np.interp(s_h, s, speed))
-    body = SimpleNamespace(body_front_m=log.ego_body_front_m, rear_overhang_m=log.ego_rear_overhang_m,
-                           half_width_m=0.5 * log.ego_width_m)
+    body = _LoggedBody(log.ego_body_front_m, log.ego_rear_overhang_m, 0.5 * log.ego_width_m)
     frenet = np.column_stack([s, d, log.ego_heading_error_rad])
     right, left = body_lateral_extent(frenet, body)
     over_left = left - log.envelope_upper_m

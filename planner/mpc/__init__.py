@@ -17,12 +17,13 @@ from planner.mpc.backends import (
 )
 from planner.mpc.controller import MpcController, checked_envelope, limited_rollout
 from planner.mpc.nmpc import NonlinearMpc
-from planner.mpc.plan import Plan, SolverStatus, body_lateral_extent, envelope_violation
+from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
 from planner.mpc.qp import MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
 from planner.mpc.settings import LateralReference, MpcSettings
 
 __all__ = [
     "BACKENDS",
+    "BodyDimensions",
     "CasadiOsqpBackend",
     "LateralReference",
     "MpcController",

@@ -207,6 +207,7 @@ class OsqpBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         start = time.perf_counter()
         if qp is self._setup_qp:
             self._setup_qp = None
@@ -244,6 +245,7 @@ class OsqpSetupEveryCycleBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         st = self.settings
         # Assemble both matrices from (row, column, value) triplets, as such stacks do per cycle.
         p_coo, a_coo = qp.P.tocoo(), qp.A.tocoo()
@@ -302,7 +304,7 @@ class CasadiOsqpBackend(QpBackend):
         # polishing failed (the osqp backend then re-solves tighter), so with polishing it runs
         # 100x tighter from the start.
         tighter = 0.01 if settings.polishing else 1.0
-        options = {
+        options: dict[str, Any] = {
             "osqp": {"verbose": False, "eps_abs": tighter * settings.eps_abs,
                      "eps_rel": tighter * settings.eps_rel,
                      "polish": settings.polishing, "max_iter": settings.max_iter},
@@ -332,12 +334,14 @@ class CasadiOsqpBackend(QpBackend):
         self._buffer, self._evaluate = self._function.buffer()
         for i, array in enumerate((self._h, self._g, self._a, self._lba, self._uba, self._x0,
                                    self._lam_a0, self._lam_x0)):
-            self._buffer.set_arg(i, memoryview(array))
-        self._buffer.set_res(0, memoryview(self._x))
-        self._buffer.set_res(1, memoryview(self._lam_a))
+            # CasADi's type stubs ask for a size; the binding takes it from the buffer.
+            self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._x))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(1, memoryview(self._lam_a))  # type: ignore[call-arg, arg-type]
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         self._h[:] = qp.P.data[self._h_source]
         self._g[:] = qp.q
         self._a[:] = qp.A.data
@@ -439,10 +443,11 @@ class QpsolversBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         return _solve_with_qpsolvers(qp, self.solver, self.tolerances)
 
 
-def _solve_with_qpsolvers(qp: QpData, solver: str, tolerances: dict[str, float]) -> QpSolution:
+def _solve_with_qpsolvers(qp: QpData, solver: str, tolerances: Mapping[str, Any]) -> QpSolution:
     problem = _qpsolvers_problem(qp)
     start = time.perf_counter()
     try:
@@ -546,6 +551,7 @@ class PiqpBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         begin = time.perf_counter()
         if qp is self._setup_qp:
             self._setup_qp = None
@@ -619,6 +625,7 @@ class OsqpPiqpBackend(QpBackend):
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
         self.solves += 1
         first = self._osqp.solve(qp, x0, y0)
         if first.status is SolverStatus.SOLVED:
@@ -641,8 +648,9 @@ class OsqpPiqpBackend(QpBackend):
 
 
 def available_backends() -> list[str]:
-    """Names of the registered backends that can be built here, sorted (``name:option`` for
-    backends that take an option).
+    """Names of the registered backends that can be built here, sorted.
+
+    (``name:option`` for backends that take an option).
     """
     names: list[str] = []
     for name, cls in _REGISTRY.items():

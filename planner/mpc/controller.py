@@ -345,8 +345,9 @@ class MpcController:
         return z, y
 
     def braking_inputs(self, state: np.ndarray) -> np.ndarray:
-        """A braking profile within the actuator limits: full comfortable braking to standstill,
-        the steering wheel returned towards straight, shape (N, 2).
+        """A braking profile within the actuator limits.
+
+        Full comfortable braking to standstill, the steering wheel returned towards straight, shape (N, 2).
         """
         p, dt, n = self.params, self.settings.dt_s, self.layout.N
         inputs = np.zeros((n, NU))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -91,10 +92,11 @@ class NonlinearMpc:
         cost += st.weight_slack_l2 * (ca.sumsqr(EL) + ca.sumsqr(EV))
         z = ca.vertcat(ca.vec(X), ca.vec(U), EL, EV)
         nlp = {"x": z, "p": params_sym, "f": cost, "g": ca.vertcat(*g)}
-        options = {"ipopt": {"print_level": 0, "tol": tolerance, "warm_start_init_point": "yes",
-                             "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
-                             "mu_init": 1e-3, "max_iter": 500},
-                   "print_time": False, "error_on_fail": False}
+        options: dict[str, Any] = {
+            "ipopt": {"print_level": 0, "tol": tolerance, "warm_start_init_point": "yes",
+                      "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
+                      "mu_init": 1e-3, "max_iter": 500},
+            "print_time": False, "error_on_fail": False}
         self._solver = ca.nlpsol("nmpc", "ipopt", nlp, options)
         inf = np.inf
         decel = p.max_emergency_decel_mps2 if st.use_emergency_braking else p.max_decel_mps2

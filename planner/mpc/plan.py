@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Protocol
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from constraints import Envelope
 from planner.mpc.qp import corridor_over_body
 from vehicle import FrenetState, VehicleParams
 
-__all__ = ["Plan", "SolverStatus", "body_lateral_extent", "envelope_violation"]
+__all__ = ["BodyDimensions", "Plan", "SolverStatus", "body_lateral_extent", "envelope_violation"]
 
 
 class SolverStatus(StrEnum):
@@ -112,11 +113,28 @@ class Plan:
         return float(self.slack.max(initial=0.0))
 
 
-def body_lateral_extent(states: np.ndarray, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+class BodyDimensions(Protocol):
+    """What the body-extent functions read of a car: a :class:`VehicleParams` satisfies it."""
+
+    @property
+    def body_front_m(self) -> float:
+        """Rear axle to front bumper [m]."""
+
+    @property
+    def rear_overhang_m(self) -> float:
+        """Rear axle to rear bumper [m]."""
+
+    @property
+    def half_width_m(self) -> float:
+        """Half the body width [m]."""
+
+
+def body_lateral_extent(states: np.ndarray, params: BodyDimensions) -> tuple[np.ndarray, np.ndarray]:
     """Rightmost and leftmost lateral offset of the body's four corners, each shape (T,) [m].
 
     ``states`` needs the columns (s, d, heading error); ``params`` anything with ``body_front_m``,
-    ``rear_overhang_m`` and ``half_width_m`` (a :class:`VehicleParams`).
+    ``rear_overhang_m`` and ``half_width_m`` (:class:`BodyDimensions`, e.g. a
+    :class:`VehicleParams`).
 
     Uses the exact (not linearised) corner positions ``d + l sin(psi) +/- w cos(psi)`` for the
     front and rear bumper.

@@ -173,8 +173,9 @@ class _Pattern:
 
 
 def bounds_at(envelope: Envelope, s_m: np.ndarray) -> np.ndarray:
-    """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)) (see
-    :meth:`constraints.Envelope.bounds_at`).
+    """All four bounds at positions ``s_m`` at once, shape.
+
+    (4, len(s_m)) (see :meth:`constraints.Envelope.bounds_at`).
     """
     return envelope.bounds_at(s_m)
 
@@ -318,8 +319,9 @@ class MpcQp:
         self._w_in = np.zeros(self._fused.size1_in(0))
         self._w_out = np.zeros(self._fused.size1_out(0))
         self._buffer, self._evaluate = self._fused.buffer()
-        self._buffer.set_arg(0, memoryview(self._w_in))
-        self._buffer.set_res(0, memoryview(self._w_out))
+        # CasADi's type stubs ask for a size; the binding takes it from the buffer.
+        self._buffer.set_arg(0, memoryview(self._w_in))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._w_out))  # type: ignore[call-arg, arg-type]
         # Structural sparsity of the step Jacobians (entries that can be non-zero).
         lin = self.model.linearization_function(settings.dt_s)
         self._a_mask = np.array(ca.DM(lin.sparsity_out(1), 1)) != 0
@@ -340,9 +342,10 @@ class MpcQp:
         self._assembly = self._build_assembly()
         self._a_in = np.zeros(self._assembly.size1_in(0))
         self._a_buffer, self._assemble = self._assembly.buffer()
-        self._a_buffer.set_arg(0, memoryview(self._a_in))
+        # CasADi's type stubs ask for a size; the binding takes it from the buffer.
+        self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
         for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
-            self._a_buffer.set_res(index, memoryview(array))
+            self._a_buffer.set_res(index, memoryview(array))  # type: ignore[call-arg, arg-type]
 
     # Pattern construction ------------------------------------------------------------------
     def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
@@ -389,7 +392,7 @@ class MpcQp:
         pat.add("stage", idx, idx, np.tile(stage, n))
         # terminal: s diagonal, then the full upper triangle of the (d, psi, v, steer) block
         xn = lay.x0 + NX * n
-        pat.add("terminal_s", [xn], [xn], stage[0])
+        pat.add("terminal_s", np.array([xn]), np.array([xn]), stage[0])
         ti, tj = np.triu_indices(NX - 1)
         pat.add("terminal", xn + 1 + ti, xn + 1 + tj, 0.0)
         w_in = np.array([st.weight_accel, st.weight_steer_rate])
