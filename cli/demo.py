@@ -90,7 +90,8 @@ def _run(args: argparse.Namespace) -> int:
                                            progress=console.progress, plots=not args.no_plots,
                                            models_path=models_path, base_seed=args.seed,
                                            overwrite=args.overwrite)
-        written += list(report.files.values())
+        # The report names the first trigger's files twice (with and without the trigger prefix).
+        written += [f for f in dict.fromkeys(report.files.values()) if f not in written]
         console.say(f"      {took('benchmark', t)}")
     console.say()
     console.say(report.table_markdown)
