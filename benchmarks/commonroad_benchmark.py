@@ -24,6 +24,7 @@ from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.commonroad_check import check_episode
 from benchmarks.policies import make_policy
 from common import InvalidInputError, PlannerError
+from common.atomic import atomic_write_text
 from scenarios import load_scenario
 from vehicle import VehicleParams
 
@@ -88,12 +89,6 @@ class CommonRoadBenchmarkReport:
     """The Markdown table."""
     files: dict[str, Path] = field(default_factory=dict)
     """``csv``, ``markdown`` and the solutions folder."""
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def _fmt(value: object) -> str:
@@ -188,8 +183,8 @@ def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.Pat
     writer.writerow(COLUMNS)
     for row in rows:
         writer.writerow(row.values())
-    _write_atomic(out / "commonroad.csv", buffer.getvalue())
-    _write_atomic(out / "commonroad.md", table)
+    atomic_write_text(out / "commonroad.csv", buffer.getvalue())
+    atomic_write_text(out / "commonroad.md", table)
     return CommonRoadBenchmarkReport(tuple(rows), table, {"csv": out / "commonroad.csv",
                                                           "markdown": out / "commonroad.md",
                                                           "solutions": solutions})

@@ -47,6 +47,7 @@ import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
 from common import InvalidInputError, PlannerError
+from common.atomic import atomic_save
 from scenarios.commonroad_io import read_commonroad_file
 from scenarios.scripted import ScriptedScenarioSpec
 from vehicle import VehicleParams
@@ -425,10 +426,8 @@ def write_solution(log: EpisodeLog, spec: ScriptedScenarioSpec, out_path: str | 
         planning_problem_id=spec.planning_problem_id, vehicle_model=VehicleModel.KS,
         vehicle_type=VehicleType(COMMONROAD_VEHICLE_TYPES[preset]), cost_function=CostFunction.SM1,
         trajectory=trajectory)])
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)  # CommonRoadSolutionWriter needs the folder
-    tmp_name = f".{out.stem}.tmp{out.suffix or '.xml'}"
-    CommonRoadSolutionWriter(solution).write_to_file(output_path=str(out.parent), filename=tmp_name,
-                                                     overwrite=True)
-    os.replace(out.parent / tmp_name, out)
-    return out
+    def write(tmp: Path) -> None:
+        CommonRoadSolutionWriter(solution).write_to_file(output_path=str(tmp.parent), filename=tmp.name,
+                                                         overwrite=True)
+
+    return atomic_save(out_path, write)

@@ -51,6 +51,7 @@ import numpy as np
 import shapely
 
 from common import InvalidInputError, ScenarioFileError
+from common.atomic import atomic_save
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road
 from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
@@ -587,18 +588,15 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
                            orientation=float(ref.heading(spec.end_s_m)))
     goal = GoalRegion([CustomState(time_step=Interval(0, n_steps), position=goal_shape)])
     problems = PlanningProblemSet([PlanningProblem(next_id, initial, goal)])
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
+    writer = CommonRoadFileWriter(scenario, problems, author="preemptive-planner", affiliation="",
+                                  source=f"preemptive-planner scenario {spec.name}", tags=set(),
+                                  file_format=FileFormat.XML)
+
+    def write(tmp: Path) -> None:
         with _quiet():
-            CommonRoadFileWriter(scenario, problems, author="preemptive-planner", affiliation="",
-                                 source=f"preemptive-planner scenario {spec.name}", tags=set(),
-                                 file_format=FileFormat.XML).write_to_file(
-                str(tmp), OverwriteExistingFile.ALWAYS)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+            writer.write_to_file(str(tmp), OverwriteExistingFile.ALWAYS)
+
+    return atomic_save(path, write)
 
 
 def _segments_over(ref: ReferencePath, s_lo: float, s_hi: float) -> list[Any]:

@@ -26,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from common import InvalidInputError, ScenarioFileError
+from common.atomic import atomic_write_text
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -436,14 +437,7 @@ def save_calibration(calibration: Calibration, path: str | os.PathLike) -> Path:
         text = json.dumps(calibration.to_dict(), indent=2) + "\n"
     else:
         raise InvalidInputError(f"calibration files must end in .toml or .json, got {path.name!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return atomic_write_text(path, text)
 
 
 def load_calibration(path: str | os.PathLike) -> Calibration:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError
+from common.atomic import atomic_save
 from common.validation import require_range
 from scenarios.episode import EpisodeRecord
 from scenarios.recorder._pygame import require_pygame
@@ -100,14 +101,8 @@ def save_surface_png(surface: object, path: str | os.PathLike) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise InvalidInputError(f"screenshots are PNG files; the name must end in .png, got {path.name!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.png")
-    try:
-        pygame.image.save(surface, str(tmp))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    # The temporary file keeps the .png suffix, from which pygame picks the format.
+    return atomic_save(path, lambda tmp: pygame.image.save(surface, str(tmp)))
 
 
 class SimulatorWindow:
