@@ -55,7 +55,9 @@ from constraints import LEARNED_HAZARDS
 from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
 
 __all__ = [
+    "EPISODE_RECORDS",
     "PERCEPTION_LATENCY_S",
+    "TUNING_RECORDS",
     "BenchmarkEpisodeRunner",
     "BenchmarkReport",
     "CycleTiming",
@@ -65,6 +67,7 @@ __all__ = [
     "episode_latency_s",
     "episode_scenario",
     "format_cycle_timing",
+    "holds_benchmark_records",
     "rule_pareto",
     "run_benchmark_episode",
     "run_closed_loop_benchmark",
@@ -214,6 +217,19 @@ class BenchmarkReport:
 
 
 _CSV_SKIP = ("cycle_time_histogram",)
+
+
+EPISODE_RECORDS = "episodes.jsonl"
+"""Records of one trigger's episodes, in ``OUT/<trigger>/``."""
+TUNING_RECORDS = "rule_tuning.jsonl"
+"""Records of one trigger's rule-tuning episodes, in ``OUT/<trigger>/``."""
+
+
+def holds_benchmark_records(out_dir: str | Path) -> bool:
+    """Whether ``out_dir`` holds records (or recorded settings) of a benchmark run to resume."""
+    folder = Path(out_dir)
+    return any((folder / trigger / name).exists() or settings_path(folder / trigger / name).exists()
+               for trigger in PEDESTRIAN_TRIGGERS for name in (EPISODE_RECORDS, TUNING_RECORDS))
 
 
 def write_episode_csv(records: Iterable[dict[str, Any]], path: Path) -> Path:
@@ -426,12 +442,12 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         if tune_rule:
             grid = [rule_grid_policy(i) for i in range(len(RULE_GRID))]
             tuning = benchmark_episodes(tune_rule, grid, base_seed + TUNING_SEED_OFFSET)
-            run_sweep(tuning, sub / "rule_tuning.jsonl", runner, executor=executor,  # type: ignore[arg-type]
+            run_sweep(tuning, sub / TUNING_RECORDS, runner, executor=executor,  # type: ignore[arg-type]
                       address=address, workers=workers, progress=progress,
                       settings={**settings, "trigger": trigger}, overwrite=overwrite)
-            files[f"{trigger}/rule_tuning_settings"] = settings_path(sub / "rule_tuning.jsonl")
+            files[f"{trigger}/rule_tuning_settings"] = settings_path(sub / TUNING_RECORDS)
             keys = {e.key for e in tuning}
-            points, best = rule_pareto(r for r in read_records(sub / "rule_tuning.jsonl") if r["key"] in keys)
+            points, best = rule_pareto(r for r in read_records(sub / TUNING_RECORDS) if r["key"] in keys)
             pareto_text = (f"Rule tuned on {tune_rule} separate episodes (seeds from "
                            f"{base_seed + TUNING_SEED_OFFSET}); best point **{best}** is the `rule` row.\n\n"
                            + _format_pareto(points, best))
@@ -447,7 +463,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
             run_policies = [best if p == "rule" else p for p in run_policies]
             labels[best] = f"rule (tuned {best}: {_rule_label(int(best[-2:]))})"
         episodes = benchmark_episodes(n_scenarios, run_policies, base_seed)
-        records_path = sub / "episodes.jsonl"
+        records_path = sub / EPISODE_RECORDS
         sweep = run_sweep(episodes, records_path, runner, executor=executor,  # type: ignore[arg-type]
                           address=address, workers=workers, progress=progress,
                           settings={**settings, "trigger": trigger}, overwrite=overwrite)

@@ -84,16 +84,10 @@ def check_sweep_folder(out: str, overwrite: bool) -> None:
 
     (the benchmark would write its summary files over the user's); a sweep folder resumes.
     """
-    from pathlib import Path
-
+    from benchmarks.closed_loop_benchmark import holds_benchmark_records
     from common.atomic import check_output
 
-    folder = Path(out)
-    # One sweep per pedestrian trigger, each in its own sub-folder (OUT/tta, OUT/aimed).
-    is_sweep = any((folder / sub / name).exists() for sub in ("tta", "aimed")
-                   for name in ("episodes.jsonl", "episodes.settings.json", "rule_tuning.jsonl",
-                                "rule_tuning.settings.json"))
-    check_output(folder, overwrite=overwrite or is_sweep, kind="dir")
+    check_output(out, overwrite=overwrite or holds_benchmark_records(out), kind="dir")
 
 
 def _check_policies(names: list[str]) -> None:
