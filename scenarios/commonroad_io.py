@@ -384,14 +384,12 @@ def _hazard_from(road: Road, geometry: shapely.Geometry, obstacle_type: str) -> 
     length, width = float(np.ptp(s)), float(np.ptp(d))
     sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * float(d.min() + d.max())
     side = "right" if dc - road.right_edge_d_m <= road.left_edge_d_m - dc else "left"
-    inner = d.max() if side == "right" else d.min()
-    on_road = inner > road.right_edge_d_m if side == "right" else inner < road.left_edge_d_m
     kind = obstacle_type
     for name, (hl, hw) in HAZARD_SIZES_M.items():
         if abs(length - hl) < 0.05 and abs(width - hw) < 0.05:
             kind = name  # a study kind keeps its name through a round trip
-    return Hazard(sc, dc, max(length, 1e-3), max(width, 1e-3), kind, "near" if on_road else "far",
-                  side)  # type: ignore[arg-type]
+    # Closeness the way perception reads it: near when the road-side flank is on the road.
+    return Hazard.observed(road, sc, dc, max(length, 1e-3), max(width, 1e-3), side, kind)
 
 
 def _step_of(time_step: Any) -> int:
