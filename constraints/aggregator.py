@@ -148,6 +148,19 @@ def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelop
                    speed_upper_mps=vhi, flags=envelope.flags | {EnvelopeFlag.REPAIRED})
 
 
+def _intersection(bounds: list[np.ndarray], size: int) -> np.ndarray:
+    """Pointwise intersection of (4, n) bound arrays; unbounded (speed from 0) without any."""
+    out = np.empty((4, size))
+    if not bounds:
+        out[0], out[1], out[2], out[3] = -np.inf, np.inf, 0.0, np.inf
+        return out
+    stack = np.stack(bounds)
+    out[0::2] = stack[:, 0::2].max(axis=0)
+    out[1::2] = stack[:, 1::2].min(axis=0)
+    np.maximum(out[2], 0.0, out=out[2])
+    return out
+
+
 class ConstraintAggregator:
     """Intersect the envelopes of registered generators and repair conflicts.
 
@@ -212,21 +225,17 @@ class ConstraintAggregator:
             hard_mask.append(bool(getattr(generator, "hard", False)))
         knots = np.unique(np.concatenate([[start, end], *(e.s_m for e in envelopes)]))
         grid = knots[(knots >= start) & (knots <= end)]
-        # Rows: lateral lower, lateral upper, speed lower, speed upper; the unbounded envelope.
-        combined = np.empty((4, grid.size))
-        combined[0], combined[1], combined[2], combined[3] = -np.inf, np.inf, 0.0, np.inf
-        hard = combined.copy()
+        # Rows: lateral lower, lateral upper, speed lower, speed upper. Every envelope on the grid
+        # at once (E, 4, n), then one reduction per side: the unbounded envelope when none applies.
         flags: set[str] = set()
-        for envelope, is_hard in zip(envelopes, hard_mask, strict=True):
-            bounds = envelope.at(grid)
-            for target in (combined, hard) if is_hard else (combined,):
-                np.maximum(target[0], bounds[0], out=target[0])
-                np.minimum(target[1], bounds[1], out=target[1])
-                np.maximum(target[2], bounds[2], out=target[2])
-                np.minimum(target[3], bounds[3], out=target[3])
+        for envelope in envelopes:
             flags |= envelope.flags
+        bounds = [e.bounds_at(grid) for e in envelopes]
+        combined = _intersection(bounds, grid.size)
         result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
                           source="+".join(names) or "unbounded", flags=frozenset(flags))
         if result.is_valid():
             return result
+        hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard],
+                             grid.size)
         return repair_envelope(result, Envelope(grid, hard[0], hard[1], hard[2], hard[3], source="hard"))

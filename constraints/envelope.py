@@ -15,12 +15,31 @@ that does not restrict a quantity uses infinite bounds there.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from common import InvalidInputError
 
 __all__ = ["Envelope", "EnvelopeFlag"]
+
+_FIELDS = ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps")
+
+
+class _LookupTables(NamedTuple):
+    """What :meth:`Envelope.bounds_at` needs, computed once per envelope."""
+
+    values: np.ndarray
+    """The four bounds stacked, (4, K), read-only."""
+    constant: bool
+    """True when every bound is the same at every knot (then no interpolation is needed)."""
+    rows: np.ndarray
+    """Values at the knots of the rows interpolated, (4, K) or (12, K): the bounds with
+    infinities as 0, then (when any bound is infinite) indicators of ``-inf`` and of ``+inf``."""
+    change: np.ndarray
+    """Change of ``rows`` over each segment, (rows, K-1)."""
+    knot_index: np.ndarray
+    """0, 1, ..., K-1 as floats: interpolated, it gives segment and fraction in one call."""
 
 
 class EnvelopeFlag:
@@ -55,28 +74,48 @@ class Envelope:
     """Which generator (or combination) made it."""
     flags: frozenset[str] = field(default_factory=frozenset)
     """Diagnostics such as :attr:`EnvelopeFlag.REPAIRED`."""
+    _data: np.ndarray = field(init=False, repr=False, compare=False)
+    """The five arrays above as the rows of one read-only (5, K) array (they are its views)."""
 
     def __post_init__(self) -> None:
-        arrays = {}
-        for name in ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps",
-                     "speed_upper_mps"):
-            value = np.array(getattr(self, name), dtype=float, copy=True).reshape(-1)
-            value.setflags(write=False)
-            arrays[name] = value
-            object.__setattr__(self, name, value)
-        k = arrays["s_m"].size
+        # One (5, K) array holds all five fields (each a read-only row view): one conversion and
+        # one NaN scan per envelope, which generators and the aggregator build every cycle.
+        try:
+            data = np.array([getattr(self, name) for name in _FIELDS], dtype=float)
+        except (ValueError, TypeError):
+            data = None  # ragged or not numeric: the field-by-field check below says which
+        if data is None or data.ndim != 2:
+            data = self._stack_checked()
+        if data.shape[1] == 0:
+            raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
+        if np.isnan(data).any():
+            self._raise_for_nan(data)
+        s = data[0]
+        if not np.isfinite(s).all() or (s[1:] <= s[:-1]).any():
+            raise InvalidInputError("s_m must be finite and strictly increasing")
+        data.setflags(write=False)
+        for index, name in enumerate(_FIELDS):
+            object.__setattr__(self, name, data[index])
+        object.__setattr__(self, "_data", data)
+        object.__setattr__(self, "flags", frozenset(self.flags))
+
+    def _stack_checked(self) -> np.ndarray:
+        """The five fields as one (5, K) array, or the error naming the field that does not fit."""
+        arrays = [np.array(getattr(self, name), dtype=float).reshape(-1) for name in _FIELDS]
+        k = arrays[0].size
         if k == 0:
             raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
-        for name, value in arrays.items():
+        for name, value in zip(_FIELDS, arrays, strict=True):
             if value.size != k:
                 raise InvalidInputError(f"{name} has {value.size} knots, s_m has {k}")
-            if np.isnan(value).any():
-                raise InvalidInputError(
-                    f"{name} contains NaN at knots {np.flatnonzero(np.isnan(value))[:5].tolist()}"
-                )
-        if not np.isfinite(arrays["s_m"]).all() or (np.diff(arrays["s_m"]) <= 0).any():
-            raise InvalidInputError("s_m must be finite and strictly increasing")
-        object.__setattr__(self, "flags", frozenset(self.flags))
+        return np.vstack(arrays)
+
+    @staticmethod
+    def _raise_for_nan(data: np.ndarray) -> None:
+        for name, value in zip(_FIELDS, data, strict=True):
+            bad = np.flatnonzero(np.isnan(value))
+            if bad.size:
+                raise InvalidInputError(f"{name} contains NaN at knots {bad[:5].tolist()}")
 
     # Queries -------------------------------------------------------------------------------
     @property
@@ -100,29 +139,33 @@ class Envelope:
 
         Lateral lower, lateral upper, speed lower, speed upper (read-only).
         """
-        return self._lookup()[0]
+        return self._lookup().values
 
     def bounds_at(self, s_m: float | np.ndarray) -> np.ndarray:
         """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)).
 
         Linear between knots, constant beyond the first and last knot; a position between two
-        knots takes an infinite bound if either knot has one (infinite bounds stay infinite).
-        One index search serves all four bounds; the per-envelope tables are built on first use.
+        knots takes an infinite bound if either knot has one (infinite bounds stay infinite; a
+        segment between ``-inf`` and ``+inf`` takes ``-inf``). The per-envelope tables are
+        built on first use.
         """
-        values, finite, slope, infinite_rows = self._lookup()
+        tables = self._lookup()
         knots = self.s_m
         s = np.atleast_1d(np.asarray(s_m, dtype=float))
-        if knots.size == 1:
-            return np.repeat(values, s.size, axis=1)
-        idx = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, knots.size - 2)
-        t = np.clip((s - knots[idx]) / (knots[idx + 1] - knots[idx]), 0.0, 1.0)
-        out = finite[:, idx] + t * slope[:, idx]
-        for row in infinite_rows:
-            left, right = values[row, idx], values[row, idx + 1]
-            for sign in (np.inf, -np.inf):
-                out[row] = np.where(((left == sign) & (t < 1.0)) | ((right == sign) & (t > 0.0)),
-                                    sign, out[row])
-        return out
+        if tables.constant:
+            return np.repeat(tables.values[:, :1], s.size, axis=1)
+        # Interpolating the knot numbers gives segment and fraction in one search: a few NumPy
+        # calls for all bounds, which generators, aggregator and MPC call several times a cycle.
+        position = np.interp(s, knots, tables.knot_index)
+        segment = position.astype(np.intp)
+        np.minimum(segment, knots.size - 2, out=segment)
+        fraction = position - segment
+        inner = tables.rows[:, segment] + fraction * tables.change[:, segment]
+        if inner.shape[0] == 4:
+            return inner
+        # An interpolated infinity indicator is > 0 exactly inside a segment next to an infinite
+        # knot and on that knot, which is the rule above.
+        return np.where(inner[4:8] > 0.0, -np.inf, np.where(inner[8:] > 0.0, np.inf, inner[:4]))
 
     def at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Bounds at positions ``s_m``: (lateral lower, lateral upper, speed lower, speed upper).
@@ -132,17 +175,21 @@ class Envelope:
         out = self.bounds_at(s_m)
         return out[0], out[1], out[2], out[3]
 
-    def _lookup(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
-        """(stacked values, values with infinities as 0, per-segment slopes, rows with an infinity)."""
-        cached = self.__dict__.get("_lookup_tables")
+    def _lookup(self) -> _LookupTables:
+        """The interpolation tables, built on first use and kept (the envelope is immutable)."""
+        cached: _LookupTables | None = self.__dict__.get("_lookup_tables")
         if cached is None:
-            values = np.vstack([self.lateral_lower_m, self.lateral_upper_m, self.speed_lower_mps,
-                                self.speed_upper_mps])
-            values.setflags(write=False)
-            finite = np.where(np.isfinite(values), values, 0.0)
-            slope = np.diff(finite, axis=1) if values.shape[1] > 1 else np.zeros((4, 1))
-            rows = tuple(int(i) for i in np.flatnonzero(~np.isfinite(values).all(axis=1)))
-            cached = (values, finite, slope, rows)
+            values = self._data[1:]
+            if values.shape[1] == 1 or (values[:, 1:] == values[:, :-1]).all():
+                # Constant bounds (road edges, a speed limit): nothing to interpolate.
+                cached = _LookupTables(values, True, values, values, values[0])
+            else:
+                finite = np.isfinite(values)
+                rows = np.where(finite, values, 0.0)
+                if not finite.all():
+                    rows = np.vstack([rows, values == -np.inf, values == np.inf]).astype(float)
+                cached = _LookupTables(values, False, rows, np.diff(rows, axis=1),
+                                       np.arange(values.shape[1], dtype=float))
             # A cache, not state: the dataclass is frozen and its arrays read-only.
             object.__setattr__(self, "_lookup_tables", cached)
         return cached

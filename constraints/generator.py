@@ -49,6 +49,7 @@ narrower than the car somewhere is flagged :attr:`EnvelopeFlag.NARROWER_THAN_CAR
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
@@ -230,6 +231,38 @@ class ModelChoice:
     """Extra room given on the hazard's lane side for a wider hazard [m]."""
 
 
+@dataclass(frozen=True)
+class _HazardPlan:
+    """Everything of a learned envelope that depends on the hazards only, not on the ego.
+
+    Parked hazards stand still, so the generator keeps one per hazard configuration and each
+    cycle only samples it on the ego's grid and blends in the ego's pose.
+    """
+
+    choices: tuple[ModelChoice, ...]
+    """The model of each relevant hazard, ordered along the road."""
+    flags: frozenset[str]
+    """Out-of-distribution and overlap flags."""
+    active: Callable[[np.ndarray], np.ndarray]
+    """Road positions the hazards restrict (D_thresh point to the last key-frame)."""
+    profile: _Profile
+    """Mean path, its spread, mean speed and its spread at road positions."""
+    half_width_m: float
+    """Half width of the demonstration cars [m]."""
+    path_s_m: np.ndarray | None
+    """Samples of the mean path over the restricted stretch (with two steps either side), every
+    ``path_step_m``; None without the body corridor."""
+    reach_lower_m: np.ndarray | None
+    """Reference-point lower bound minus the body's reach to the right at each sample (the last
+    one repeated, for the window reduction) [m]."""
+    reach_upper_m: np.ndarray | None
+    """Upper bound plus the reach to the left, as :attr:`reach_lower_m` [m]."""
+
+
+_PLAN_CACHE_SIZE = 32
+"""Hazard configurations whose plans a generator keeps (a scene rarely has more in view)."""
+
+
 class EnvelopeGenerator:
     """Learned hazard envelopes from a :class:`ScenarioModelSet` (see the module docstring).
 
@@ -252,6 +285,8 @@ class EnvelopeGenerator:
         self._features = np.array([[m.hazard_length_m, m.hazard_width_m, m.hazard_intrusion_m]
                                    for m in models.models])
         self._road_types = np.array([m.road_type for m in models.models])
+        self._unit_grid = np.linspace(0.0, 1.0, s.grid_points)
+        self._plans: dict[tuple[Any, ...], _HazardPlan] = {}
 
     # Model selection -----------------------------------------------------------------------
     def choose_model(self, hazard: HazardLike, road_type: str,
@@ -277,7 +312,7 @@ class EnvelopeGenerator:
         """
         if horizon_m is None:
             horizon_m = max(ego_speed_mps * self.settings.horizon_s, self.settings.min_horizon_m)
-        return np.linspace(ego_s_m, ego_s_m + horizon_m, self.settings.grid_points)
+        return ego_s_m + horizon_m * self._unit_grid
 
     def generate(
         self,
@@ -335,24 +370,15 @@ class EnvelopeGenerator:
         speed_lo, speed_hi = np.zeros(s.size), np.full(s.size, inf)
         flags: set[str] = set()
         st = self.settings
-        ordered = sorted(relevant_hazards(hazards, lane_width, st.hazard_relevance_m),
-                         key=lambda h: h.s_m)
-        if ordered:
-            choices = [self.choose_model(h, road_type, lane_width) for h in ordered]
-            if any(c.out_of_distribution for c in choices):
-                flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
-            if len(ordered) == 1:
-                active, profile = self._single(s, ordered[0], choices[0])
-            else:
-                active, profile, overlapped = self._combined(s, ordered, choices)
-                if overlapped:
-                    flags.add(EnvelopeFlag.OVERLAP_LIMIT)
-            k = st.k_sigma
-            half = np.array([c.model.demo_half_width_m for c in choices]).max()
-            d_mu, d_sd, v_mu, v_sd = profile(s)
+        plan = self._plan(hazards, road_type, lane_width)
+        if plan is not None:
+            flags |= plan.flags
+            k, half = st.k_sigma, plan.half_width_m
+            active = plan.active(s)
+            d_mu, d_sd, v_mu, v_sd = plan.profile(s)
             if st.body_corridor:
-                lateral_lo, lateral_hi = self._body_corridor(s, profile, k, half)
-                right, left = body_reach_m(np.tan(ego_heading_rad), st.body_front_m,
+                lateral_lo, lateral_hi = self._body_corridor(s, plan)
+                right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
                                            st.rear_overhang_m, half)
                 ego_lo, ego_hi = d0 - float(right), d0 + float(left)
             else:
@@ -377,54 +403,107 @@ class EnvelopeGenerator:
                         speed_lower_mps=speed_lo, speed_upper_mps=speed_hi, source="learned",
                         flags=frozenset(flags))
 
-    def _body_corridor(self, s: np.ndarray, profile: _Profile, k: float, half_width_m: float
-                       ) -> tuple[np.ndarray, np.ndarray]:
-        """Lateral bounds at the knots ``s`` for the body of a car following the mean path.
+    def _plan(self, hazards: Sequence[HazardLike], road_type: str, lane_width_m: float
+              ) -> _HazardPlan | None:
+        """The hazard-only part of the envelope (None without relevant hazards), kept per configuration.
 
-        The mean path and its spread are sampled every ``path_step_m``; at each sample the
-        body's reach at the path's slope gives the reference-point bound plus the reach. A
-        knot takes the extreme over every reference position whose body covers any point of
-        the two segments next to it, ``[s_{i-1} - l_f, s_{i+1} + l_r]``: the envelope is linear
-        between knots, so both ends of a segment then bound everything the segment must admit.
+        The key holds every hazard attribute the plan reads, so a hazard that moves or changes
+        size (or a perception estimate that jitters) gets a new plan: the cache saves time for
+        parked hazards and never changes a result.
         """
         st = self.settings
-        front, rear = st.body_front_m, st.rear_overhang_m
-        before = np.concatenate([s[:1], s[:-1]]) - front
-        after = np.concatenate([s[1:], s[-1:]]) + rear
-        step = st.path_step_m
-        t = np.arange(before[0] - step, after[-1] + 2.0 * step, step)
-        d_mu, d_sd, _, _ = profile(t)
-        right, left = body_reach_m(np.gradient(d_mu, step), front, rear, half_width_m)
-        raw_lo = d_mu - k * d_sd - right
-        raw_hi = d_mu + k * d_sd + left
+        ordered = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m),
+                         key=lambda h: h.s_m)
+        if not ordered:
+            return None
+        key = (road_type, float(lane_width_m), *((float(h.s_m), float(h.d_m), float(h.length_m),
+                                                  float(h.width_m), hazard_side_sign(h))
+                                                 for h in ordered))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._build_plan(ordered, road_type, lane_width_m)
+            if len(self._plans) >= _PLAN_CACHE_SIZE:
+                del self._plans[next(iter(self._plans))]  # the oldest
+            self._plans[key] = plan
+        return plan
+
+    def _build_plan(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float
+                    ) -> _HazardPlan:
+        st = self.settings
+        choices = tuple(self.choose_model(h, road_type, lane_width_m) for h in ordered)
+        flags: set[str] = set()
+        if any(c.out_of_distribution for c in choices):
+            flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
+        if len(ordered) == 1:
+            active, profile, (start, end) = self._single(ordered[0], choices[0])
+        else:
+            active, profile, (start, end), overlapped = self._combined(ordered, choices)
+            if overlapped:
+                flags.add(EnvelopeFlag.OVERLAP_LIMIT)
+        half = float(max(c.model.demo_half_width_m for c in choices))
+        path = lower = upper = None
+        if st.body_corridor:
+            # The profile is held constant outside [start, end], so two samples beyond either
+            # end (zero slope there) stand for the whole road outside.
+            step = st.path_step_m
+            path = np.arange(start - 2.0 * step, end + 3.0 * step, step)
+            d_mu, d_sd, _, _ = profile(path)
+            right, left = body_reach_m(np.gradient(d_mu, step), st.body_front_m, st.rear_overhang_m,
+                                       half)
+            raw_lo = d_mu - st.k_sigma * d_sd - right
+            raw_hi = d_mu + st.k_sigma * d_sd + left
+            lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
+        return _HazardPlan(choices, frozenset(flags), active, profile, half, path, lower, upper)
+
+    def _body_corridor(self, s: np.ndarray, plan: _HazardPlan) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral bounds at the knots ``s`` for the body of a car following the mean path.
+
+        The mean path and its spread are sampled every ``path_step_m`` (once per hazard
+        configuration, :class:`_HazardPlan`); at each sample the body's reach at the path's
+        slope gives the reference-point bound plus the reach. A knot takes the extreme over
+        every reference position whose body covers any point of the two segments next to it,
+        ``[s_{i-1} - l_f, s_{i+1} + l_r]``: the envelope is linear between knots, so both ends
+        of a segment then bound everything the segment must admit.
+        """
+        st = self.settings
+        path, lower, upper = plan.path_s_m, plan.reach_lower_m, plan.reach_upper_m
+        if path is None or lower is None or upper is None:
+            raise InvalidInputError("this plan was built without the body corridor")
+        before = np.concatenate([s[:1], s[:-1]]) - st.body_front_m
+        after = np.concatenate([s[1:], s[-1:]]) + st.rear_overhang_m
         # Samples bracketing each window; reduceat over (first, last) pairs takes the extreme of
-        # raw[first:last] at the even results (a padded copy keeps last == len(t) valid).
-        first = np.maximum(np.searchsorted(t, before, side="right") - 1, 0)
-        last = np.minimum(np.searchsorted(t, after, side="left") + 1, t.size)
+        # raw[first:last] at the even results (the repeated last sample keeps last == len valid).
+        # Windows past either end of the samples take the end sample, which holds there.
+        first = np.searchsorted(path, before, side="right") - 1
+        np.clip(first, 0, path.size - 1, out=first)
+        last = np.searchsorted(path, after, side="left") + 1
+        np.clip(last, 1, path.size, out=last)
         pairs = np.empty(2 * s.size, dtype=np.intp)
         pairs[0::2], pairs[1::2] = first, last
-        lower = np.minimum.reduceat(np.append(raw_lo, raw_lo[-1]), pairs)[0::2]
-        upper = np.maximum.reduceat(np.append(raw_hi, raw_hi[-1]), pairs)[0::2]
-        return lower, upper
+        return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
     @staticmethod
-    def _single(s: np.ndarray, hazard: HazardLike, choice: ModelChoice
-                ) -> tuple[np.ndarray, _Profile]:
+    def _single(hazard: HazardLike, choice: ModelChoice
+                ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, tuple[float, float]]:
+        """Where one hazard restricts the road, its profile there, and that stretch's ends [m]."""
         model = choice.model
-        y = s - hazard.s_m
         low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
-        active = (y >= low) & (y <= high)
+        centre = float(hazard.s_m)
+
+        def active(x: np.ndarray) -> np.ndarray:
+            y = x - centre
+            return (y >= low) & (y <= high)
 
         def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             # Held at the active stretch's ends: a car whose body reaches into the stretch from
             # outside is taken to drive there as at the stretch's end.
-            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.clip(x - hazard.s_m, low, high))
+            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.clip(x - centre, low, high))
             return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd
 
-        return active, profile
+        return active, profile, (centre + low, centre + high)
 
-    def _combined(self, s: np.ndarray, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
-                  ) -> tuple[np.ndarray, _Profile, bool]:
+    def _combined(self, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
+                  ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, tuple[float, float], bool]:
         """Join the hazards' behaviours at the hand-over points (own model curves, PCHIP bridges)."""
         first, last = choices[0].model, choices[-1].model
         start = hazards[0].s_m - first.d_thresh_m
@@ -462,7 +541,9 @@ class EnvelopeGenerator:
         table = np.vstack(values)
         distinct = np.concatenate([[True], np.diff(knot_s) > 1e-6])
         knot_s, table = knot_s[distinct], table[distinct]
-        active = (s >= start) & (s <= end)
+        def active(x: np.ndarray) -> np.ndarray:
+            return (x >= start) & (x <= end)
+
         low = max(float(knot_s[0]), start) if knot_s.size else start
         high = min(float(knot_s[-1]), end) if knot_s.size else end
         bridge: Callable[[np.ndarray], np.ndarray]
@@ -490,4 +571,4 @@ class EnvelopeGenerator:
                         hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd])
             return out[:, 0], np.maximum(out[:, 1], 0.0), out[:, 2], np.maximum(out[:, 3], 0.0)
 
-        return active, profile, overlapped
+        return active, profile, (float(start), float(end)), overlapped

@@ -62,17 +62,27 @@ class LearnedHazardGenerator:
 
 
 class RoadLimitsGenerator:
-    """The body stays between the road's edges (hard)."""
+    """The body stays between the road's edges, optionally ``margin_m`` inside them (hard).
+
+    Parameters
+    ----------
+    name
+        Label in the aggregate's source.
+    margin_m
+        How far inside each edge the bound lies [m].
+    """
 
     hard = True
 
-    def __init__(self, name: str = "road-limits") -> None:
+    def __init__(self, name: str = "road-limits", margin_m: float = 0.0) -> None:
         self.name = name
+        self.margin_m = require_range("margin_m", margin_m, 0.0, 2.0, low_inclusive=True, unit="m")
 
     def generate(self, context: ConstraintContext) -> Envelope:
-        """Constant bounds at the road edges."""
+        """Constant bounds at the road edges (moved inwards by the margin)."""
         layout = context.layout
-        return _constant(context, layout.right_edge_d_m, layout.left_edge_d_m, np.inf, self.name)
+        return _constant(context, layout.right_edge_d_m + self.margin_m,
+                         layout.left_edge_d_m - self.margin_m, np.inf, self.name)
 
 
 @dataclass(frozen=True)

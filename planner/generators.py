@@ -19,15 +19,11 @@ A new set is one function ``(params, models) -> list of generators`` registered 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 
 from common import Registry
-from common.validation import require_range
 from constraints import (
-    ConstraintContext,
     ConstraintGenerator,
     EmergencyGenerator,
-    Envelope,
     EnvelopeGenerator,
     LearnedHazardGenerator,
     OcclusionSpeedLimitGenerator,
@@ -54,25 +50,15 @@ def register_generator_set(name: str) -> Callable[[GeneratorSetFactory], Generat
     return GENERATOR_SETS.register(name)
 
 
-class InsetRoadLimits:
+class InsetRoadLimits(RoadLimitsGenerator):
     """The road edges, moved ``margin_m`` inwards (hard).
 
     The low level meets its bounds only to its solver tolerance, and a body exactly on the curb line already
     counts as leaving the road.
     """
 
-    hard = True
-
     def __init__(self, margin_m: float = 0.15, name: str = "road-limits") -> None:
-        self.margin_m = require_range("margin_m", margin_m, 0.0, 2.0, low_inclusive=True, unit="m")
-        self.name = name
-        self._inner = RoadLimitsGenerator(name)
-
-    def generate(self, context: ConstraintContext) -> Envelope:
-        """Constant bounds ``margin_m`` inside the road edges."""
-        edges = self._inner.generate(context)
-        return replace(edges, lateral_lower_m=edges.lateral_lower_m + self.margin_m,
-                       lateral_upper_m=edges.lateral_upper_m - self.margin_m)
+        super().__init__(name, margin_m)
 
 
 def _base(params: VehicleParams) -> list[ConstraintGenerator]:

@@ -74,3 +74,52 @@ def test_bad_envelopes_are_rejected(kwargs, message):
     with pytest.raises(InvalidInputError, match=message):
         _env(kwargs["s"], kwargs["lo"], kwargs["hi"], [0.0] * len(kwargs["s"]),
              [1.0] * len(kwargs["s"]))
+
+
+def _reference_bound(knots: list[float], values: list[float], x: float) -> float:
+    """The documented interpolation rule, one position at a time in plain Python."""
+    if x <= knots[0]:
+        return values[0]
+    if x >= knots[-1]:
+        return values[-1]
+    i = max(j for j, k in enumerate(knots) if k <= x)
+    if x == knots[i]:
+        return values[i]
+    left, right = values[i], values[i + 1]
+    if -np.inf in (left, right):
+        return -np.inf
+    if np.inf in (left, right):
+        return np.inf
+    t = (x - knots[i]) / (knots[i + 1] - knots[i])
+    return left + t * (right - left)
+
+
+_BOUND = st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf]))
+
+
+@given(st.lists(st.tuples(st.floats(0.1, 5.0), _BOUND, _BOUND, _BOUND, _BOUND), min_size=1,
+                max_size=10),
+       st.lists(st.floats(-5.0, 60.0), min_size=1, max_size=12))
+def test_bounds_at_matches_a_plain_python_reference(rows, positions):
+    """Linear inside, held outside, infinite wherever a segment touches an infinity."""
+    knots = np.cumsum([r[0] for r in rows]).tolist()
+    columns = [[r[c] for r in rows] for c in range(1, 5)]
+    env = Envelope(knots, *columns)
+    # Knots themselves are probed too: there a finite knot keeps its own value.
+    probe = np.array(positions + knots)
+    got = env.bounds_at(probe)
+    for c, values in enumerate(columns):
+        expected = [_reference_bound(knots, values, float(x)) for x in probe]
+        np.testing.assert_allclose(got[c], expected, atol=1e-9)
+
+
+def test_fields_are_read_only_views_of_one_checked_array():
+    env = _env([0.0, 1.0], [0.0, 0.5], [1.0, 1.5])
+    for name in ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(env, name)[0] = 9.0
+    # Scalars and lists of different lengths get the field-by-field message, not NumPy's.
+    with pytest.raises(InvalidInputError, match="speed_upper_mps has 1 knots, s_m has 2"):
+        Envelope([0.0, 1.0], [0.0, 0.0], [1.0, 1.0], [0.0, 0.0], 5.0)
+    single = Envelope(3.0, -1.0, 1.0, 0.0, 5.0)
+    assert single.n_knots == 1 and single.at(10.0)[1].tolist() == [1.0]

@@ -177,7 +177,7 @@ def test_joined_spline_passes_through_each_hazards_keyframes_on_its_side_of_the_
     before = first_keys[first_keys < handed.s_m]
     after = second_keys[second_keys >= handed.s_m]
     s = np.concatenate([before, after])
-    _, profile, _ = generator._combined(s, hazards, choices)
+    _, profile, _, _ = generator._combined(hazards, choices)
     d_mu, _, v_mu, _ = profile(s)
     expected_d = (
         np.concatenate(
