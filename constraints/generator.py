@@ -143,7 +143,10 @@ class GeneratorSettings:
     (the default :class:`vehicle.VehicleParams`)."""
     rear_overhang_m: float = 0.95
     """Distance from the demonstration car's rear axle to its rear bumper [m]."""
-    path_step_m: float = 0.25
+    # The samples are taken once per hazard configuration, so a fine step costs little per
+    # cycle. Against a 0.011 m reference over the 8 study scenarios the sampled bounds were off
+    # by up to 8.5 cm at 0.25 m, 1.7 cm at 0.05 m and 0.7 cm at 0.02 m.
+    path_step_m: float = 0.02
     """Sampling step of the mean path for the swept footprint [m]."""
     hazard_relevance_m: float = 1.0
     """Hazards whose lane-side flank lies further than this from the ego lane are ignored [m]

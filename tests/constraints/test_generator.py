@@ -353,3 +353,32 @@ def test_van_at_the_left_curb_does_not_pull_a_direct_generate_or_aggregate(train
     s = np.linspace(80.0, 110.0, 31)
     np.testing.assert_array_equal(with_van.at(s)[0], without.at(s)[0])
     np.testing.assert_array_equal(with_van.at(s)[1], without.at(s)[1])
+
+
+def _same_envelope(a, b) -> None:
+    for name in ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.flags == b.flags
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hazards=st.lists(hazard_strategy, min_size=1, max_size=3),
+       moved=st.floats(-5.0, 5.0).filter(lambda x: abs(x) > 1e-3),
+       ego=st.lists(st.tuples(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
+                              st.floats(0.0, 15.0)), min_size=2, max_size=4))
+def test_kept_hazard_plans_never_change_an_envelope(trained, hazards, moved, ego):
+    """A generator that keeps plans gives what a fresh one gives, also after a hazard moved."""
+    kept = EnvelopeGenerator(trained)
+    shifted = [Hazard(s_m=h.s_m + moved, d_m=h.d_m, length_m=h.length_m, width_m=h.width_m,
+                      side=h.side) for h in hazards]
+    for scene in (hazards, shifted, hazards):
+        for s, d, heading, speed in ego:
+            _same_envelope(kept.generate(s, d, heading, speed, scene, "uni"),
+                           EnvelopeGenerator(trained).generate(s, d, heading, speed, scene, "uni"))
+
+
+def test_kept_hazard_plans_are_bounded(trained):
+    generator = EnvelopeGenerator(trained)
+    for i in range(100):
+        generator.generate(0.0, 0.0, 0.0, 8.0, [Hazard(s_m=40.0 + 0.5 * i, d_m=-2.55)], "uni")
+    assert len(generator._plans) <= 32
