@@ -204,6 +204,43 @@ class OsqpBackend(QpBackend):
             raise SolverError(f"OSQP setup failed: {error!r}") from error
         # The workspace holds this QP: its first solve needs no update.
         self._setup_qp: QpData | None = qp
+        # osqp-python's OSQP object wraps a compiled solver (``_solver``); its solve() and
+        # update() add about 9 and 5 us per cycle in Python (a namespace of every info field,
+        # bound clipping, a derivative cache) to a cycle whose QP solve takes a few hundred.
+        # The compiled solver is called directly, with the bounds clipped to OSQP's infinity
+        # into buffers of our own as the wrapper would; without it the wrapper is used.
+        self._ext = getattr(self._solver, "_solver", None)
+        if not all(hasattr(self._ext, name) for name in ("solve", "update_data_vec", "update_data_mat",
+                                                         "info", "solution")):
+            self._ext = None
+        self._infinity = float(self._solver.constant("OSQP_INFTY"))
+        self._lower = np.empty(qp.lower.size)
+        self._upper = np.empty(qp.upper.size)
+
+    def _update(self, qp: QpData) -> None:
+        if self._ext is None:
+            if qp.P_changed:
+                self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Px=qp.P.data, Ax=qp.A.data)
+            else:
+                self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Ax=qp.A.data)
+            return
+        np.maximum(qp.lower, -self._infinity, out=self._lower)
+        np.minimum(qp.upper, self._infinity, out=self._upper)
+        self._ext.update_data_vec(q=qp.q, l=self._lower, u=self._upper)
+        self._ext.update_data_mat(P_x=qp.P.data if qp.P_changed else None, P_i=None,
+                                  A_x=qp.A.data, A_i=None)
+
+    def _run(self) -> tuple[int, int, int, float, np.ndarray, np.ndarray]:
+        """Solve once: (status, polish status, iterations, solve + polish time [s], x, y)."""
+        if self._ext is None:
+            result = self._solver.solve(raise_error=False)
+            info, x, y = result.info, result.x, result.y
+        else:
+            self._ext.solve()
+            info, solution = self._ext.info, self._ext.solution
+            x, y = solution.x, solution.y
+        return (int(info.status_val), int(info.status_polish), int(info.iter),
+                float(info.solve_time + info.polish_time), x, y)
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
@@ -211,27 +248,26 @@ class OsqpBackend(QpBackend):
         start = time.perf_counter()
         if qp is self._setup_qp:
             self._setup_qp = None
-        elif qp.P_changed:
-            self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Px=qp.P.data, Ax=qp.A.data)
         else:
-            self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Ax=qp.A.data)
+            self._update(qp)
         if self.settings.warm_start and x0 is not None and y0 is not None:
             self._solver.warm_start(x=x0, y=y0)
         update_time = time.perf_counter() - start
-        result = self._solver.solve(raise_error=False)
-        info = result.info
-        iterations, solve_time = int(info.iter), float(info.solve_time + info.polish_time)
-        if self.settings.polishing and int(info.status_val) == 1 and int(info.status_polish) != 1:
+        status, polish, iterations, solve_time, x, y = self._run()
+        if self.settings.polishing and status == 1 and polish != 1:
             # Polishing guessed the active set wrong: continue (warm) at 100x tighter tolerances,
             # which rarely costs more than a few dozen iterations and restores the exact answer.
             st = self.settings
             self._solver.update_settings(eps_abs=0.01 * st.eps_abs, eps_rel=0.01 * st.eps_rel)
-            result = self._solver.solve(raise_error=False)
+            status, polish, more, more_time, x, y = self._run()
             self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel)
-            info = result.info
-            iterations += int(info.iter)
-            solve_time += float(info.solve_time + info.polish_time)
-        return _osqp_solution(result, iterations, solve_time, update_time)
+            iterations += more
+            solve_time += more_time
+        code = _OSQP_STATUS.get(status, SolverStatus.UNSOLVED)
+        solved = code.usable
+        return QpSolution(x=np.array(x) if solved else None, y=np.array(y) if solved else None,
+                          status=code, iterations=iterations, solve_time_s=solve_time,
+                          update_time_s=update_time)
 
 
 @register_backend("osqp-setup-every-cycle")

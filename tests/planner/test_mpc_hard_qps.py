@@ -72,3 +72,20 @@ def test_qp_set_file_errors_name_the_file(tmp_path: Path) -> None:
         read_qp_set(bad)
     with pytest.raises(InvalidInputError, match="no QPs"):
         write_qp_set([], tmp_path / "empty.npz")
+
+
+def test_osqp_called_directly_matches_its_python_wrapper() -> None:
+    """The backend's direct calls to OSQP's compiled solver give what osqp-python's wrapper gives."""
+    from planner.mpc import OsqpBackend
+
+    for item in HARD:
+        direct = OsqpBackend(SETTINGS, item.qp)
+        wrapped = OsqpBackend(SETTINGS, item.qp)
+        assert direct._ext is not None
+        wrapped._ext = None
+        for backend in (direct, wrapped):
+            backend.solve(item.qp)  # the set-up QP, then an update of every value
+        a, b = (backend.solve(item.qp, item.warm_x, item.warm_y) for backend in (direct, wrapped))
+        assert a.status == b.status and a.iterations == b.iterations
+        if a.x is not None and b.x is not None:
+            np.testing.assert_array_equal(a.x, b.x)
