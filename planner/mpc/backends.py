@@ -143,6 +143,14 @@ class QpBackend(ABC):
               ) -> QpSolution:
         """Solve a QP of the pattern given at construction, warm-started from ``x0``/``y0``."""
 
+    def restart(self) -> bool:
+        """Forget the last iterate and whatever the solver adapted since its set-up.
+
+        The next solve then behaves as the first one of a new backend, without the cost of a new
+        set-up. Returns False when this backend cannot do that (the caller builds a new one).
+        """
+        return False
+
 
 _B = TypeVar("_B", bound=type[QpBackend])
 _REGISTRY: dict[str, type[QpBackend]] = {}
@@ -216,6 +224,17 @@ class OsqpBackend(QpBackend):
         self._infinity = float(self._solver.constant("OSQP_INFTY"))
         self._lower = np.empty(qp.lower.size)
         self._upper = np.empty(qp.upper.size)
+
+    def restart(self) -> bool:
+        """Start the next solve from zero at the set-up step size (see :meth:`QpBackend.restart`).
+
+        OSQP otherwise continues from its last iterate and its adapted ``rho``, which after a bad
+        state or in a new episode stalls it for thousands of iterations.
+        """
+        self._solver.warm_start(x=np.zeros(self.n_variables), y=np.zeros(self.n_constraints))
+        if self.settings.osqp_adaptive_rho:
+            self._solver.update_settings(rho=self.settings.osqp_rho)
+        return True
 
     def _update(self, qp: QpData) -> None:
         if self._ext is None:
@@ -597,7 +616,9 @@ class PiqpBackend(QpBackend):
             h_l, h_u = self._general_bounds(qp)
             x_l, x_u = self._variable_bounds(qp)
             p_matrix = None
-            if qp.P_changed:
+            # Compared, not taken from ``qp.P_changed``: that flag is relative to the builder's
+            # previous QP, and a hybrid backend hands PIQP only some of them.
+            if not np.array_equal(self._p.data, qp.P.data):
                 self._p.data[:] = qp.P.data
                 p_matrix = self._p
             self._solver.update(P=p_matrix, c=qp.q, A=self._a_eq, b=qp.lower[self._equal],
@@ -653,11 +674,17 @@ class OsqpPiqpBackend(QpBackend):
     def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
         super().__init__(settings, qp, option)
         self._osqp = OsqpBackend(settings, qp)
-        self._piqp = PiqpBackend(settings, qp)
+        # PIQP's workspace is built at the first hand-over: most runs need few or none, and its
+        # set-up costs about as much as OSQP's (1 ms at N = 50).
+        self._piqp: PiqpBackend | None = None
         self.handovers = 0
         """QPs handed to PIQP so far."""
         self.solves = 0
         """QPs solved so far."""
+
+    def restart(self) -> bool:
+        """Restart OSQP (see :meth:`OsqpBackend.restart`); PIQP keeps nothing between solves."""
+        return self._osqp.restart()
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
@@ -675,6 +702,8 @@ class OsqpPiqpBackend(QpBackend):
         and times of both attempts are summed.
         """
         self.handovers += 1
+        if self._piqp is None:
+            self._piqp = PiqpBackend(self.settings, qp)
         second = self._piqp.solve(qp)
         iterations = first.iterations + second.iterations if first.iterations >= 0 else second.iterations
         return QpSolution(second.x, second.y, second.status, iterations,

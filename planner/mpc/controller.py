@@ -117,8 +117,8 @@ class MpcController:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the previous plan and the solver's warm start."""
-        self._backend = None
+        """Forget the previous plan and the solver's warm start (its workspace is kept)."""
+        self._backend = self._restarted(getattr(self, "_backend", None))
         self._plan: Plan | None = None
         self._dual: np.ndarray | None = None
         self._fallback_age = 0
@@ -181,7 +181,7 @@ class MpcController:
         if not trusted and self._plan is not None:
             # A cold start needs a clean solver too: OSQP keeps its last iterate and adapted
             # step size, which after a bad state stall it for thousands of iterations.
-            self._backend = None
+            self._backend = self._restarted(self._backend)
         x_lin, u_lin = self._linearization_point(state, curvature, trusted)
         previous_input = self._plan.inputs[0] if self._plan is not None else np.zeros(NU)
         z_warm, y_warm = self._warm_start(state, x_lin, u_lin) if trusted else (None, None)
@@ -229,6 +229,11 @@ class MpcController:
         return plan
 
     # Helpers -------------------------------------------------------------------------------
+    @staticmethod
+    def _restarted(backend: QpBackend | None) -> QpBackend | None:
+        """The backend restarted in place, or None (build a new one) when it cannot be."""
+        return backend if backend is not None and backend.restart() else None
+
     @staticmethod
     def _solve_checked(backend: QpBackend, qp: QpData, z_warm: np.ndarray | None,
                        y_warm: np.ndarray | None) -> QpSolution:

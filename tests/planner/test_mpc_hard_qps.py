@@ -89,3 +89,35 @@ def test_osqp_called_directly_matches_its_python_wrapper() -> None:
         assert a.status == b.status and a.iterations == b.iterations
         if a.x is not None and b.x is not None:
             np.testing.assert_array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("index", range(len(HARD)))
+def test_a_restarted_backend_solves_as_a_new_one(index: int) -> None:
+    """After other QPs, restart() leaves OSQP as a fresh set-up would: same iterations, same answer."""
+    alone = replace(SETTINGS, backend="osqp", max_iter=10_000)
+    target = HARD[index]
+    used = make_backend("osqp", alone, HARD[index - 1].qp)
+    for item in HARD:
+        used.solve(item.qp, item.warm_x, item.warm_y)
+    assert used.restart()
+    again = used.solve(target.qp)
+    new = make_backend("osqp", alone, target.qp).solve(target.qp)
+    assert again.status == new.status == "solved"
+    assert again.iterations == new.iterations
+    assert again.x is not None and new.x is not None
+    np.testing.assert_allclose(again.x, new.x, rtol=0, atol=1e-7)  # update vs set-up scaling
+
+
+def test_piqp_after_skipped_cycles_uses_the_current_hessian() -> None:
+    """A hand-over sees the QP's Hessian even when it changed in cycles PIQP did not see."""
+    item = HARD[0]
+    hybrid = make_backend("osqp-piqp", SETTINGS, item.qp)
+    hybrid.hand_over(item.qp, hybrid.solve(item.qp))  # PIQP's workspace now holds this QP
+    heavier = item.qp.P.copy()
+    heavier.data *= 1.5
+    # P_changed=False: relative to the builder's previous QP (a cycle PIQP was not handed)
+    changed = replace(item.qp, P=heavier, P_changed=False)
+    got = hybrid.hand_over(changed, hybrid.solve(changed))
+    exact = exact_qp_solution(changed, "clarabel")
+    assert got.x is not None and exact.x is not None
+    np.testing.assert_allclose(got.x, exact.x, atol=1e-5)
