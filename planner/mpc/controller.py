@@ -108,7 +108,6 @@ class MpcController:
         self.layout = self.qp.layout
         self._backend: QpBackend | None = None
         self._backend_name = self.settings.backend
-        self._block_positions: tuple[int, np.ndarray, np.ndarray] | None = None
         self.qp_recorder: Callable[[QpData, np.ndarray | None, np.ndarray | None], None] | None = None
         """Called with every QP and its warm start (primal, dual) just before it is solved: a
         hook to capture the closed loop's QPs (``benchmarks.solver_timing`` keeps hard ones)."""
@@ -200,7 +199,7 @@ class MpcController:
             solution = self._solve_checked(self._backend, qp, z_warm, y_warm)
             if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None
-                    and self._dynamics_gap(qp, solution.x) > self.settings.consistency_tolerance_m):
+                    and self._dynamics_gap(solution.x) > self.settings.consistency_tolerance_m):
                 solution = self._backend.hand_over(qp, solution)
             # -1 (not reported by the backend) stays -1
             iterations = -1 if solution.iterations < 0 or iterations < 0 else iterations + solution.iterations
@@ -247,58 +246,19 @@ class MpcController:
             return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, 0.0,
                               detail=type(error).__name__)
 
-    def _dynamics_gap(self, qp: QpData, z: np.ndarray) -> float:
+    def _dynamics_gap(self, z: np.ndarray) -> float:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].
 
         An ADMM iterate meets each dynamics row only to its tolerance (about 1e-3); a 1e-3 rad
         steering residual per step compounds into decimetres at the horizon's end, where the
         plan's own states are inside but the car driving its inputs is not (measured: 1 cm
         and, at a tighter eps_rel, 28 cm). The states are re-derived from the inputs through
-        the QP's own (linear) dynamics rows, and the body corners checked against their rows
-        with the solution's slack. The state correction ``delta`` solves the block-bidiagonal
-        system ``D_{k+1} delta_{k+1} + S_k delta_k = -r_{k+1}`` (``r`` the rows' residual), a
-        forward substitution over the knots on blocks read from ``A``'s values through
-        positions found once (the sparsity is fixed): tens of microseconds, where slicing
-        ``A`` with SciPy and a sparse triangular solve took 0.7 ms.
+        the last QP's own (linear) dynamics rows, and the body corners checked against their
+        rows with the solution's slack, by one compiled function
+        (:meth:`MpcQp.implied_corner_gap`): about 14 us, where a forward substitution over
+        the knots in NumPy took about 200 us and a SciPy sparse triangular solve 0.7 ms.
         """
-        lay = self.layout
-        if self._block_positions is None or self._block_positions[0] != qp.A.nnz:
-            self._block_positions = (qp.A.nnz, *self._find_block_positions(qp))
-        _, diag_pos, sub_pos = self._block_positions
-        data = np.append(qp.A.data, 0.0)  # position -1 (no entry) reads the appended zero
-        diag, sub = data[diag_pos], data[sub_pos]  # (N+1, 5) and (N, 5, 5)
-        residual = (qp.A @ z - qp.lower)[:lay.row_fp].reshape(lay.N + 1, NX)
-        delta = np.empty((lay.N + 1, NX))
-        delta[0] = -residual[0] / diag[0]
-        for k in range(lay.N):
-            delta[k + 1] = (-residual[k + 1] - sub[k] @ delta[k]) / diag[k + 1]
-        implied = z.copy()
-        implied[:lay.u0] += delta.ravel()
-        corners = (qp.A @ implied)[lay.row_fp:lay.row_speed]
-        gap = np.maximum(qp.lower[lay.row_fp:lay.row_speed] - corners,
-                         corners - qp.upper[lay.row_fp:lay.row_speed])
-        return float(max(gap.max(), 0.0))
-
-    def _find_block_positions(self, qp: QpData) -> tuple[np.ndarray, np.ndarray]:
-        """Positions in ``A.data`` of the dynamics rows' state blocks.
-
-        The diagonal blocks' diagonals (N+1, 5) and the sub-diagonal blocks (N, 5, 5); -1
-        where ``A`` has no entry.
-        """
-        lay = self.layout
-        pattern = qp.A.copy()
-        pattern.data = np.arange(1.0, pattern.nnz + 1.0)  # 1-based, so 0 means no entry
-        position = pattern[:lay.row_fp, :lay.u0].toarray().astype(int) - 1
-        blocks = position.reshape(lay.N + 1, NX, lay.N + 1, NX)
-        knots = np.arange(lay.N + 1)
-        diag_blocks = blocks[knots, :, knots, :]  # (N+1, 5, 5)
-        off = diag_blocks.copy()
-        off[:, np.arange(NX), np.arange(NX)] = -1
-        if (off >= 0).any():
-            raise InvalidInputError("the dynamics rows' diagonal blocks must be diagonal")
-        diag_pos = diag_blocks[:, np.arange(NX), np.arange(NX)]
-        sub_pos = blocks[knots[1:], :, knots[:-1], :]  # (N, 5, 5)
-        return diag_pos, sub_pos
+        return self.qp.implied_corner_gap(z)
 
     def _trusted(self, state: np.ndarray) -> bool:
         """Whether the previous plan may serve as linearisation point and warm start now.

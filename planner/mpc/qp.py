@@ -39,6 +39,7 @@ import control
 import numpy as np
 import scipy.sparse as sp
 
+from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
@@ -51,6 +52,7 @@ _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ER
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_CONSISTENCY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
 
 
@@ -346,6 +348,14 @@ class MpcQp:
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
         for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
             self._a_buffer.set_res(index, memoryview(array))  # type: ignore[call-arg, arg-type]
+        # The consistency check reads the same packed input the assembly last read (no copy).
+        self._consistency = self._build_consistency()
+        self._c_z = np.zeros(lay.n_variables)
+        self._c_gap = np.zeros(1)
+        self._c_buffer, self._check = self._consistency.buffer()
+        self._c_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
+        self._c_buffer.set_arg(1, memoryview(self._c_z))  # type: ignore[call-arg, arg-type]
+        self._c_buffer.set_res(0, memoryview(self._c_gap))  # type: ignore[call-arg, arg-type]
 
     # Pattern construction ------------------------------------------------------------------
     def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
@@ -428,6 +438,33 @@ class MpcQp:
         # slack enters the cost linearly (exact penalty)
         self.q[lay.el0:] = st.weight_slack_l1
 
+    def _input_size(self) -> int:
+        """Length of the packed per-cycle input ``w`` (see :meth:`_build_assembly`)."""
+        return int(sum(self._input_sizes()))
+
+    def _input_sizes(self) -> list[int]:
+        n = self.N
+        return [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
+
+    def _split_input(self, w: ca.MX) -> list[ca.MX]:
+        """The parts of ``w``, in the order :meth:`_build_assembly` documents."""
+        return ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(self._input_sizes())])
+                                    .astype(int)))
+
+    def _corner_terms(self, psi: ca.MX) -> tuple[list[ca.MX], list[ca.MX]]:
+        """Slope (on ``psi``) and offset of the four corner rows, linearised at ``psi`` (N x 1).
+
+        Corner ``c``'s lateral offset is ``d + slope_c psi + offset_c`` to first order; the
+        assembly writes ``slope_c`` into ``A`` and moves ``offset_c`` into the bounds.
+        """
+        p = self.params
+        lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
+        side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
+        sin, cos = ca.sin(psi), ca.cos(psi)
+        slope = [lon[c] * cos - side[c] * sin for c in range(_FP_ROWS)]
+        offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
+        return slope, offset
+
     def _build_assembly(self) -> ca.Function:
         """CasADi function ``w -> (A.data, l, u, q)`` of one cycle (see :meth:`update`).
 
@@ -439,11 +476,10 @@ class MpcQp:
         key = (self.params, self.settings)
         if key in _ASSEMBLY_CACHE:
             return _ASSEMBLY_CACHE[key]
-        lay, n, p, st = self.layout, self.N, self.params, self.settings
-        sizes = [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
-        w = ca.MX.sym("w", sum(sizes))
-        parts = ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(sizes)]).astype(int)))
-        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = parts
+        lay, n, st = self.layout, self.N, self.settings
+        w = ca.MX.sym("w", self._input_size())
+        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = (
+            self._split_input(w))
         X = ca.reshape(x_flat, NX, n + 1)
         A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
                                                                 ca.reshape(kappa, 1, n))
@@ -453,12 +489,7 @@ class MpcQp:
         steps = np.arange(n)[:, None]
         index_a = ((NX * steps + aj[None, :]) * NX + ai[None, :]).ravel()
         index_b = ((NU * steps + bj[None, :]) * NX + bi[None, :]).ravel()
-        psi = X[int(_PSI), 1:].T
-        lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
-        side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
-        sin, cos = ca.sin(psi), ca.cos(psi)
-        slope = [lon[c] * cos - side[c] * sin for c in range(_FP_ROWS)]
-        offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
+        slope, offset = self._corner_terms(X[int(_PSI), 1:].T)
         # (knot, corner) in knot-major order, as the pattern's rows
         slope_vec = ca.vec(ca.horzcat(*slope).T)
         a_data = _scatter(self.A.data,
@@ -493,6 +524,51 @@ class MpcQp:
                              [ca.densify(a_data), ca.densify(lower), ca.densify(upper), ca.densify(q)],
                              st.jit)
         _ASSEMBLY_CACHE[key] = function
+        return function
+
+    def _build_consistency(self, fold: str = "mapaccum") -> ca.Function:
+        """CasADi function ``(w, z) -> gap`` (see :meth:`implied_corner_gap`).
+
+        From the same packed input ``w`` as :meth:`_build_assembly` it recomputes the step
+        Jacobians and affine terms, rolls ``x_{k+1} = A_k x_k + B_k u_k + c_k`` forward from
+        the initial-state row with ``z``'s inputs, and checks the four corner rows (with
+        ``z``'s lateral slack) against the bounds the assembly writes.
+        """
+        key = (self.params, self.settings, fold)
+        if key in _CONSISTENCY_CACHE:
+            return _CONSISTENCY_CACHE[key]
+        lay, n, st = self.layout, self.N, self.settings
+        w = ca.MX.sym("w", self._input_size())
+        z = ca.MX.sym("z", lay.n_variables)
+        x_flat, u_flat, kappa, state, lo, hi, *_ = self._split_input(w)
+        X = ca.reshape(x_flat, NX, n + 1)
+        A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
+                                                                ca.reshape(kappa, 1, n))
+        inputs = ca.reshape(z[lay.u0:lay.el0], NU, n)
+        x0 = ca.vertcat(0.0, state[1:])
+        if fold == "mapaccum":
+            xs, a_k, b_k, c_k, u_k = (ca.SX.sym("x", NX), ca.SX.sym("a", NX * NX),
+                                      ca.SX.sym("b", NX * NU), ca.SX.sym("c", NX), ca.SX.sym("u", NU))
+            roll = ca.Function("mpc_roll_step", [xs, a_k, b_k, c_k, u_k],
+                               [ca.reshape(a_k, NX, NX) @ xs + ca.reshape(b_k, NX, NU) @ u_k + c_k])
+            states = roll.mapaccum("mpc_roll", n)(x0, ca.reshape(A, NX * NX, n),
+                                                  ca.reshape(B, NX * NU, n), affine, inputs)
+        else:
+            x, rolled = x0, []
+            for k in range(n):
+                x = (A[:, NX * k:NX * (k + 1)] @ x + B[:, NU * k:NU * (k + 1)] @ inputs[:, k]
+                     + affine[:, k])
+                rolled.append(x)
+            states = ca.horzcat(*rolled)
+        d, psi = states[int(_D), :].T, states[int(_PSI), :].T
+        slope, offset = self._corner_terms(X[int(_PSI), 1:].T)
+        slack = z[lay.el0:lay.ev0]
+        # right corners (+slack) have a lower bound only, left corners (-slack) an upper one
+        rows = [d + slope[c] * psi + sign * slack for c, sign in enumerate((1.0, 1.0, -1.0, -1.0))]
+        gap = ca.vertcat(lo - offset[0] - rows[0], lo - offset[1] - rows[1],
+                         rows[2] - (hi - offset[2]), rows[3] - (hi - offset[3]))
+        function = _compiled(f"mpc_consistency_{n}", [w, z], [ca.fmax(0.0, ca.mmax(gap))], st.jit)
+        _CONSISTENCY_CACHE[key] = function
         return function
 
     # Terminal cost -------------------------------------------------------------------------
@@ -629,6 +705,25 @@ class MpcQp:
         self.speed_ref = v_ref
         self.corridor = (lo, hi, vlo, vhi)
         return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed)
+
+    def implied_corner_gap(self, z: np.ndarray) -> float:
+        """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].
+
+        The states are rolled through the last :meth:`update`'s linear dynamics rows from its
+        initial-state row, using only ``z``'s inputs; the four corner rows are then evaluated
+        on them with ``z``'s lateral slack and compared with that QP's bounds. Returns
+        ``max(0, lower - row, row - upper)`` over all corner rows; 0 when they are all met.
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (n_variables,).
+        """
+        if np.shape(z) != self._c_z.shape:
+            raise InvalidInputError(f"z must have shape {self._c_z.shape}, got {np.shape(z)}")
+        self._c_z[:] = z
+        self._check()
+        return float(self._c_gap[0])
 
     def lateral_reference(self, lo: np.ndarray, hi: np.ndarray,
                           lateral_ref_m: float | np.ndarray | None) -> np.ndarray:

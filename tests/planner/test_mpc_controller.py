@@ -357,16 +357,19 @@ def test_good_states_after_bad_ones_are_planned_at_once_without_reset(backend: s
     assert mpc.previous_plan is plans[-1]
 
 
+@pytest.mark.parametrize("jit", [True, False])
 @pytest.mark.parametrize("rate_error", [0.0, 1e-3, 1e-2])
-def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float) -> None:
-    """The states implied by a solution's inputs (forward substitution over the knots) agree
-    with SciPy's sparse triangular solve of the same dynamics rows, also for inputs the
+def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float, jit: bool) -> None:
+    """The states implied by a solution's inputs (the compiled roll-out, C or interpreted)
+    agree with SciPy's sparse triangular solve of the same dynamics rows, also for inputs the
     solution's states do not match (a steering-rate error on every step)."""
+    from dataclasses import replace
+
     from scipy.sparse.linalg import spsolve_triangular
 
     from planner import PlannerSettings
 
-    mpc = MpcController(PARAMS, PlannerSettings().mpc)
+    mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, jit=jit))
     envelope = _random_envelope(40.0, 5.0, 0.5, 3.0, 8.0)
     state = np.array([0.0, 0.3, 0.05, 9.0, 0.0])
     plan = mpc.solve(state, envelope, 0.0, 10.0)
@@ -383,6 +386,6 @@ def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float) -> No
     corners = (qp.A @ implied)[lay.row_fp:lay.row_speed]
     reference = max(0.0, float(np.maximum(qp.lower[lay.row_fp:lay.row_speed] - corners,
                                           corners - qp.upper[lay.row_fp:lay.row_speed]).max()))
-    assert mpc._dynamics_gap(qp, z) == pytest.approx(reference, abs=1e-9)
+    assert mpc._dynamics_gap(z) == pytest.approx(reference, abs=1e-9)
     if rate_error >= 1e-2:
         assert reference > 0.01  # a steering error the plan's own states hide
