@@ -237,6 +237,22 @@ def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
                        [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
 
 
+def _tangent_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
+    """One linearised step ``(x, x_lin, u_lin, kappa, u) -> A x + B u + c``, in SX.
+
+    The same affine map as :func:`_affine_step`'s, written as
+    ``f(x_lin, u_lin) + J (x - x_lin, u - u_lin)`` with ``J`` the step's Jacobian, so forward
+    mode (one directional derivative) gives it without forming ``A`` and ``B``: half the
+    instructions.
+    """
+    step = model.discrete_function(dt_s)
+    xs, x_lin, u_lin = ca.SX.sym("x", NX), ca.SX.sym("x_lin", NX), ca.SX.sym("u_lin", NU)
+    ks, us = ca.SX.sym("kappa"), ca.SX.sym("u", NU)
+    x_next = step(x_lin, u_lin, ks)
+    tangent = ca.jtimes(x_next, ca.vertcat(x_lin, u_lin), ca.vertcat(xs - x_lin, us - u_lin))
+    return ca.Function("mpc_tangent_step", [xs, x_lin, u_lin, ks, us], [x_next + tangent])
+
+
 def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -> ca.Function:
     """A CasADi function, compiled to C when ``jit`` (interpreted if compiling fails)."""
     function = ca.Function(name, inputs, outputs)
@@ -526,15 +542,15 @@ class MpcQp:
         _ASSEMBLY_CACHE[key] = function
         return function
 
-    def _build_consistency(self, fold: str = "mapaccum") -> ca.Function:
+    def _build_consistency(self) -> ca.Function:
         """CasADi function ``(w, z) -> gap`` (see :meth:`implied_corner_gap`).
 
-        From the same packed input ``w`` as :meth:`_build_assembly` it recomputes the step
-        Jacobians and affine terms, rolls ``x_{k+1} = A_k x_k + B_k u_k + c_k`` forward from
-        the initial-state row with ``z``'s inputs, and checks the four corner rows (with
-        ``z``'s lateral slack) against the bounds the assembly writes.
+        From the same packed input ``w`` as :meth:`_build_assembly` it rolls the linearised
+        dynamics ``x_{k+1} = A_k x_k + B_k u_k + c_k`` forward from the initial-state row with
+        ``z``'s inputs, and checks the four corner rows (with ``z``'s lateral slack) against
+        the bounds the assembly writes.
         """
-        key = (self.params, self.settings, fold)
+        key = (self.params, self.settings)
         if key in _CONSISTENCY_CACHE:
             return _CONSISTENCY_CACHE[key]
         lay, n, st = self.layout, self.N, self.settings
@@ -542,24 +558,13 @@ class MpcQp:
         z = ca.MX.sym("z", lay.n_variables)
         x_flat, u_flat, kappa, state, lo, hi, *_ = self._split_input(w)
         X = ca.reshape(x_flat, NX, n + 1)
-        A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
-                                                                ca.reshape(kappa, 1, n))
-        inputs = ca.reshape(z[lay.u0:lay.el0], NU, n)
-        x0 = ca.vertcat(0.0, state[1:])
-        if fold == "mapaccum":
-            xs, a_k, b_k, c_k, u_k = (ca.SX.sym("x", NX), ca.SX.sym("a", NX * NX),
-                                      ca.SX.sym("b", NX * NU), ca.SX.sym("c", NX), ca.SX.sym("u", NU))
-            roll = ca.Function("mpc_roll_step", [xs, a_k, b_k, c_k, u_k],
-                               [ca.reshape(a_k, NX, NX) @ xs + ca.reshape(b_k, NX, NU) @ u_k + c_k])
-            states = roll.mapaccum("mpc_roll", n)(x0, ca.reshape(A, NX * NX, n),
-                                                  ca.reshape(B, NX * NU, n), affine, inputs)
-        else:
-            x, rolled = x0, []
-            for k in range(n):
-                x = (A[:, NX * k:NX * (k + 1)] @ x + B[:, NU * k:NU * (k + 1)] @ inputs[:, k]
-                     + affine[:, k])
-                rolled.append(x)
-            states = ca.horzcat(*rolled)
+        # A fold over the knots (mapaccum: one small kernel in a loop). Measured (N = 50, C):
+        # rolling the mapped _affine_step's A_k, B_k, c_k took 14 us a call, the same unrolled
+        # 18 us (and 0.8 s instead of 0.4 s to compile); the tangent step (forward mode, no
+        # Jacobian matrices) 6.5 us against 8.6 us for the mapaccum of A_k, B_k, c_k.
+        roll = _tangent_step(self.model, st.dt_s).mapaccum("mpc_implied_states", n)
+        states = roll(ca.vertcat(0.0, state[1:]), X[:, :n], ca.reshape(u_flat, NU, n),
+                      ca.reshape(kappa, 1, n), ca.reshape(z[lay.u0:lay.el0], NU, n))
         d, psi = states[int(_D), :].T, states[int(_PSI), :].T
         slope, offset = self._corner_terms(X[int(_PSI), 1:].T)
         slack = z[lay.el0:lay.ev0]
