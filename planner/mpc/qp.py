@@ -237,22 +237,6 @@ def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
                        [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
 
 
-def _tangent_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
-    """One linearised step ``(x, x_lin, u_lin, kappa, u) -> A x + B u + c``, in SX.
-
-    The same affine map as :func:`_affine_step`'s, written as
-    ``f(x_lin, u_lin) + J (x - x_lin, u - u_lin)`` with ``J`` the step's Jacobian, so forward
-    mode (one directional derivative) gives it without forming ``A`` and ``B``: half the
-    instructions.
-    """
-    step = model.discrete_function(dt_s)
-    xs, x_lin, u_lin = ca.SX.sym("x", NX), ca.SX.sym("x_lin", NX), ca.SX.sym("u_lin", NU)
-    ks, us = ca.SX.sym("kappa"), ca.SX.sym("u", NU)
-    x_next = step(x_lin, u_lin, ks)
-    tangent = ca.jtimes(x_next, ca.vertcat(x_lin, u_lin), ca.vertcat(xs - x_lin, us - u_lin))
-    return ca.Function("mpc_tangent_step", [xs, x_lin, u_lin, ks, us], [x_next + tangent])
-
-
 def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -> ca.Function:
     """A CasADi function, compiled to C when ``jit`` (interpreted if compiling fails)."""
     function = ca.Function(name, inputs, outputs)
@@ -364,13 +348,13 @@ class MpcQp:
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
         for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
             self._a_buffer.set_res(index, memoryview(array))  # type: ignore[call-arg, arg-type]
-        # The consistency check reads the same packed input the assembly last read (no copy).
+        # The consistency check reads the QP the assembly last wrote, in place (no copy).
         self._consistency = self._build_consistency()
         self._c_z = np.zeros(lay.n_variables)
         self._c_gap = np.zeros(1)
         self._c_buffer, self._check = self._consistency.buffer()
-        self._c_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
-        self._c_buffer.set_arg(1, memoryview(self._c_z))  # type: ignore[call-arg, arg-type]
+        for index, array in enumerate((self.A.data, self.l, self.u, self._c_z)):
+            self._c_buffer.set_arg(index, memoryview(array))  # type: ignore[call-arg, arg-type]
         self._c_buffer.set_res(0, memoryview(self._c_gap))  # type: ignore[call-arg, arg-type]
 
     # Pattern construction ------------------------------------------------------------------
@@ -454,33 +438,6 @@ class MpcQp:
         # slack enters the cost linearly (exact penalty)
         self.q[lay.el0:] = st.weight_slack_l1
 
-    def _input_size(self) -> int:
-        """Length of the packed per-cycle input ``w`` (see :meth:`_build_assembly`)."""
-        return int(sum(self._input_sizes()))
-
-    def _input_sizes(self) -> list[int]:
-        n = self.N
-        return [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
-
-    def _split_input(self, w: ca.MX) -> list[ca.MX]:
-        """The parts of ``w``, in the order :meth:`_build_assembly` documents."""
-        return ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(self._input_sizes())])
-                                    .astype(int)))
-
-    def _corner_terms(self, psi: ca.MX) -> tuple[list[ca.MX], list[ca.MX]]:
-        """Slope (on ``psi``) and offset of the four corner rows, linearised at ``psi`` (N x 1).
-
-        Corner ``c``'s lateral offset is ``d + slope_c psi + offset_c`` to first order; the
-        assembly writes ``slope_c`` into ``A`` and moves ``offset_c`` into the bounds.
-        """
-        p = self.params
-        lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
-        side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
-        sin, cos = ca.sin(psi), ca.cos(psi)
-        slope = [lon[c] * cos - side[c] * sin for c in range(_FP_ROWS)]
-        offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
-        return slope, offset
-
     def _build_assembly(self) -> ca.Function:
         """CasADi function ``w -> (A.data, l, u, q)`` of one cycle (see :meth:`update`).
 
@@ -492,10 +449,11 @@ class MpcQp:
         key = (self.params, self.settings)
         if key in _ASSEMBLY_CACHE:
             return _ASSEMBLY_CACHE[key]
-        lay, n, st = self.layout, self.N, self.settings
-        w = ca.MX.sym("w", self._input_size())
-        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = (
-            self._split_input(w))
+        lay, n, p, st = self.layout, self.N, self.params, self.settings
+        sizes = [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
+        w = ca.MX.sym("w", sum(sizes))
+        parts = ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(sizes)]).astype(int)))
+        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = parts
         X = ca.reshape(x_flat, NX, n + 1)
         A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
                                                                 ca.reshape(kappa, 1, n))
@@ -505,7 +463,12 @@ class MpcQp:
         steps = np.arange(n)[:, None]
         index_a = ((NX * steps + aj[None, :]) * NX + ai[None, :]).ravel()
         index_b = ((NU * steps + bj[None, :]) * NX + bi[None, :]).ravel()
-        slope, offset = self._corner_terms(X[int(_PSI), 1:].T)
+        psi = X[int(_PSI), 1:].T
+        lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
+        side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
+        sin, cos = ca.sin(psi), ca.cos(psi)
+        slope = [lon[c] * cos - side[c] * sin for c in range(_FP_ROWS)]
+        offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
         # (knot, corner) in knot-major order, as the pattern's rows
         slope_vec = ca.vec(ca.horzcat(*slope).T)
         a_data = _scatter(self.A.data,
@@ -543,36 +506,56 @@ class MpcQp:
         return function
 
     def _build_consistency(self) -> ca.Function:
-        """CasADi function ``(w, z) -> gap`` (see :meth:`implied_corner_gap`).
+        """CasADi function ``(A.data, l, u, z) -> gap`` (see :meth:`implied_corner_gap`).
 
-        From the same packed input ``w`` as :meth:`_build_assembly` it rolls the linearised
-        dynamics ``x_{k+1} = A_k x_k + B_k u_k + c_k`` forward from the initial-state row with
-        ``z``'s inputs, and checks the four corner rows (with ``z``'s lateral slack) against
-        the bounds the assembly writes.
+        It reads the QP's own rows: the initial-state row gives ``x_0``, the dynamics rows
+        ``x_{k+1} - A_k x_k - B_k u_k = c_k`` (``A_k``, ``B_k`` from ``A``'s values at the
+        pattern's positions, ``c_k`` from their bound) are rolled forward with ``z``'s inputs,
+        and the corner rows (coefficient 1 on ``d``, the slope from ``A`` on ``psi``, +-1 on
+        the slack) are compared with their bounds. The coefficient of ``x_{k+1}`` (and of
+        ``x_0`` in the initial-state row) is the pattern's constant 1.
         """
         key = (self.params, self.settings)
         if key in _CONSISTENCY_CACHE:
             return _CONSISTENCY_CACHE[key]
-        lay, n, st = self.layout, self.N, self.settings
-        w = ca.MX.sym("w", self._input_size())
+        lay, n = self.layout, self.N
+        # One knot's step x_{k+1} = c_k + A_k x_k + B_k u_k on the structural non-zeros only,
+        # with A_k, B_k as the QP stores them (negated, in the pattern's row-major order).
+        ai, aj = np.nonzero(self._a_mask)
+        bi, bj = np.nonzero(self._b_mask)
+        xs, a_k, b_k = ca.SX.sym("x", NX), ca.SX.sym("a", ai.size), ca.SX.sym("b", bi.size)
+        c_k, u_k = ca.SX.sym("c", NX), ca.SX.sym("u", NU)
+        x_next = [c_k[i] for i in range(NX)]
+        for entry, (i, j) in enumerate(zip(ai.tolist(), aj.tolist(), strict=True)):
+            x_next[i] -= a_k[entry] * xs[j]
+        for entry, (i, j) in enumerate(zip(bi.tolist(), bj.tolist(), strict=True)):
+            x_next[i] -= b_k[entry] * u_k[j]
+        step = ca.Function("mpc_row_step", [xs, a_k, b_k, c_k, u_k], [ca.vertcat(*x_next)])
+        a_data = ca.MX.sym("a_data", self.A.nnz)
+        lower, upper = ca.MX.sym("l", lay.n_constraints), ca.MX.sym("u", lay.n_constraints)
         z = ca.MX.sym("z", lay.n_variables)
-        x_flat, u_flat, kappa, state, lo, hi, *_ = self._split_input(w)
-        X = ca.reshape(x_flat, NX, n + 1)
-        # A fold over the knots (mapaccum: one small kernel in a loop). Measured (N = 50, C):
-        # rolling the mapped _affine_step's A_k, B_k, c_k took 14 us a call, the same unrolled
-        # 18 us (and 0.8 s instead of 0.4 s to compile); the tangent step (forward mode, no
-        # Jacobian matrices) 6.5 us against 8.6 us for the mapaccum of A_k, B_k, c_k.
-        roll = _tangent_step(self.model, st.dt_s).mapaccum("mpc_implied_states", n)
-        states = roll(ca.vertcat(0.0, state[1:]), X[:, :n], ca.reshape(u_flat, NU, n),
-                      ca.reshape(kappa, 1, n), ca.reshape(z[lay.u0:lay.el0], NU, n))
-        d, psi = states[int(_D), :].T, states[int(_PSI), :].T
-        slope, offset = self._corner_terms(X[int(_PSI), 1:].T)
-        slack = z[lay.el0:lay.ev0]
-        # right corners (+slack) have a lower bound only, left corners (-slack) an upper one
-        rows = [d + slope[c] * psi + sign * slack for c, sign in enumerate((1.0, 1.0, -1.0, -1.0))]
-        gap = ca.vertcat(lo - offset[0] - rows[0], lo - offset[1] - rows[1],
-                         rows[2] - (hi - offset[2]), rows[3] - (hi - offset[3]))
-        function = _compiled(f"mpc_consistency_{n}", [w, z], [ca.fmax(0.0, ca.mmax(gap))], st.jit)
+        # A fold over the knots (mapaccum: one small kernel in a loop), not N unrolled steps:
+        # measured in the learned policy's closed loop (N = 50, C), median 12.6 us against
+        # 13-14 us a call (the unrolled code is faster warm, 1.9 us against 2.9 us, but three
+        # times larger and slower with the caches cold after OSQP) and 0.2 s against 0.5 s to
+        # compile. Reading A, B, c from the QP's arrays, rather than re-linearising from the
+        # assembly's input (forward-mode tangent step, or the mapped _affine_step), saves the
+        # model's RK4 derivatives: 3 us against 8 us (tangent) and 14 us (mapped) warm.
+        states = step.mapaccum("mpc_implied_states", n)(
+            lower[lay.row_init:lay.row_init + NX],
+            ca.reshape(a_data[self._pos_dyn_A.tolist()], ai.size, n),
+            ca.reshape(a_data[self._pos_dyn_B.tolist()], bi.size, n),
+            ca.reshape(lower[lay.row_dyn:lay.row_fp], NX, n),
+            ca.reshape(z[lay.u0:lay.el0], NU, n))
+        # corner rows in the pattern's (knot, corner) order: (4, N) column-major
+        d = ca.repmat(states[int(_D), :], _FP_ROWS, 1)
+        psi = ca.repmat(states[int(_PSI), :], _FP_ROWS, 1)
+        slope = ca.reshape(a_data[self._pos_fp_psi.tolist()], _FP_ROWS, n)
+        slack = ca.DM([1.0, 1.0, -1.0, -1.0]) @ z[lay.el0:lay.ev0].T
+        rows = ca.vec(d + slope * psi + slack)
+        gap = ca.vertcat(lower[lay.row_fp:lay.row_speed] - rows, rows - upper[lay.row_fp:lay.row_speed])
+        function = _compiled(f"mpc_consistency_{n}", [a_data, lower, upper, z],
+                             [ca.fmax(0.0, ca.mmax(gap))], self.settings.jit)
         _CONSISTENCY_CACHE[key] = function
         return function
 
@@ -715,9 +698,10 @@ class MpcQp:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].
 
         The states are rolled through the last :meth:`update`'s linear dynamics rows from its
-        initial-state row, using only ``z``'s inputs; the four corner rows are then evaluated
-        on them with ``z``'s lateral slack and compared with that QP's bounds. Returns
-        ``max(0, lower - row, row - upper)`` over all corner rows; 0 when they are all met.
+        initial-state row, using only ``z``'s inputs (``z``'s own states are ignored); the
+        four corner rows are then evaluated on them with ``z``'s lateral slack and compared
+        with that QP's bounds. Returns ``max(0, lower - row, row - upper)`` over all corner
+        rows: 0 when they are all met.
 
         Parameters
         ----------
