@@ -99,6 +99,9 @@ class QpLayout:
                             (self.row_speed, n, 2), (self.row_input, n, NU),
                             (self.row_state, n, 2), (self.row_slack, n, 1),
                             (self.row_slack + n, n, 1))
+        # The shifts as one gather each (a tenth of the block-by-block copies' time).
+        self._primal_shift = shift_blocks(np.arange(self.n_variables), self.primal_blocks)
+        self._dual_shift = shift_blocks(np.arange(self.n_constraints), self.dual_blocks)
 
     def states(self, z: np.ndarray) -> np.ndarray:
         """The state block of a solution, shape (N+1, 5) (a view)."""
@@ -118,11 +121,11 @@ class QpLayout:
 
     def shift_primal(self, z: np.ndarray) -> np.ndarray:
         """A solution moved one step ahead in time (the last knot repeated)."""
-        return shift_blocks(z, self.primal_blocks)
+        return z[self._primal_shift]
 
     def shift_dual(self, y: np.ndarray) -> np.ndarray:
         """Constraint multipliers moved one step ahead in time (the last knot repeated)."""
-        return shift_blocks(y, self.dual_blocks)
+        return y[self._dual_shift]
 
 
 def shift_blocks(vector: np.ndarray, blocks: tuple[tuple[int, int, int], ...]) -> np.ndarray:
@@ -662,7 +665,9 @@ class MpcQp:
         lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
                                               p.body_front_m)
         d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
-        v_ref = np.clip(np.clip(float(speed_ref_mps), vlo, vhi), 0.0, p.max_speed_mps)
+        # np.clip's own definition, without its Python-level dispatch (4 us a call)
+        v_ref = np.minimum(np.maximum(np.minimum(np.maximum(float(speed_ref_mps), vlo), vhi), 0.0),
+                           p.max_speed_mps)
         terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
         w_in = self._a_in
         xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
@@ -730,6 +735,8 @@ class MpcQp:
         low, high = lo + w, hi - w
         room = low <= high
         clipped = np.minimum(np.maximum(ref, low), high)
+        if room.all():  # the usual case; the centre below costs as much again
+            return clipped
         bounded = np.isfinite(low) & np.isfinite(high)
         centre = np.where(bounded, 0.5 * (np.where(bounded, low, 0.0) + np.where(bounded, high, 0.0)),
                           ref)

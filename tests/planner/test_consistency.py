@@ -1,4 +1,8 @@
-"""The compiled consistency check of the MPC's QP against an independent sparse solve."""
+"""The MPC's per-cycle work outside the solver against independent references.
+
+The compiled consistency check (a sparse triangular solve), the warm start's shifts (block by
+block) and the lateral reference (knot by knot).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ from scipy.sparse.linalg import spsolve_triangular
 
 from common import InvalidInputError
 from constraints import Envelope
-from planner.mpc import MpcQp, MpcSettings, QpData, QpLayout
+from planner.mpc import MpcQp, MpcSettings, QpData, QpLayout, shift_blocks
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
@@ -124,3 +128,52 @@ def test_a_decision_vector_of_the_wrong_size_is_rejected() -> None:
     qp = _qp(False)
     with pytest.raises(InvalidInputError, match=r"z must have shape \(\d+,\), got \(3,\)"):
         qp.implied_corner_gap(np.zeros(3))
+
+
+@pytest.mark.parametrize("horizon", [1, 4, 50])
+def test_layout_shifts_equal_the_block_by_block_shift(horizon: int) -> None:
+    layout = QpLayout(horizon)
+    rng = np.random.default_rng(horizon)
+    z, y = rng.normal(size=layout.n_variables), rng.normal(size=layout.n_constraints)
+    np.testing.assert_array_equal(layout.shift_primal(z), shift_blocks(z, layout.primal_blocks))
+    np.testing.assert_array_equal(layout.shift_dual(y), shift_blocks(y, layout.dual_blocks))
+    assert not np.shares_memory(layout.shift_dual(y), y)
+
+
+def _reference_lateral(lo: float, hi: float, ref: float, half_width: float) -> float:
+    """One knot of the lateral reference: clipped into the room the body leaves, or the centre."""
+    low, high = lo + half_width, hi - half_width
+    if low <= high:
+        return min(max(ref, low), high)
+    if np.isfinite(low) and np.isfinite(high):
+        return 0.5 * (low + high)
+    return ref
+
+
+
+@settings(max_examples=80, deadline=None)
+@given(lower=st.lists(st.one_of(st.floats(-3.0, 3.0), st.just(-np.inf)), min_size=HORIZON,
+                      max_size=HORIZON),
+       upper=st.lists(st.one_of(st.floats(-3.0, 3.0), st.just(np.inf)), min_size=HORIZON,
+                      max_size=HORIZON),
+       given_ref=st.one_of(st.none(), st.lists(st.floats(-3.0, 3.0), min_size=HORIZON + 1,
+                                               max_size=HORIZON + 1)))
+def test_lateral_reference_matches_a_knot_by_knot_reference(
+        lower: list[float], upper: list[float], given_ref: list[float] | None) -> None:
+    """Also where the corridor is narrower than the body (then its centre, or the reference
+    where one side is open); the default rule is the corridor's centre where both sides are
+    bounded, else the preferred offset."""
+    qp = _qp(False)
+    lo, hi = np.array(lower), np.array(upper)
+    ref = np.array(given_ref) if given_ref is not None else None
+    result = qp.lateral_reference(lo, hi, ref)
+    offset, half = qp.settings.lateral_offset_m, PARAMS.half_width_m
+    assert qp.settings.lateral_reference == "centre"
+    for k in range(HORIZON):
+        if ref is not None:
+            wanted = float(ref[k + 1])
+        elif np.isfinite(lo[k]) and np.isfinite(hi[k]):
+            wanted = 0.5 * (lo[k] + hi[k])
+        else:
+            wanted = offset
+        assert result[k] == _reference_lateral(lo[k], hi[k], wanted, half)
