@@ -255,8 +255,8 @@ class MpcController:
         and, at a tighter eps_rel, 28 cm). The states are re-derived from the inputs through
         the last QP's own (linear) dynamics rows, and the body corners checked against their
         rows with the solution's slack, by one compiled function
-        (:meth:`MpcQp.implied_corner_gap`): about 12 us a cycle in the closed loop, where a
-        forward substitution over the knots in NumPy took 170-240 us and a SciPy sparse
+        (:meth:`MpcQp.implied_corner_gap`): about 13 us a cycle in the closed loop, where a
+        forward substitution over the knots in NumPy took about 180 us and a SciPy sparse
         triangular solve 0.7 ms.
         """
         return self.qp.implied_corner_gap(z)
