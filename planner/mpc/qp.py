@@ -39,6 +39,7 @@ import control
 import numpy as np
 import scipy.sparse as sp
 
+from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
@@ -51,6 +52,7 @@ _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ER
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_CONSISTENCY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
 
 
@@ -97,6 +99,9 @@ class QpLayout:
                             (self.row_speed, n, 2), (self.row_input, n, NU),
                             (self.row_state, n, 2), (self.row_slack, n, 1),
                             (self.row_slack + n, n, 1))
+        # The shifts as one gather each: 0.8 us against 5.7 us block by block (N = 50).
+        self._primal_shift = shift_blocks(np.arange(self.n_variables), self.primal_blocks)
+        self._dual_shift = shift_blocks(np.arange(self.n_constraints), self.dual_blocks)
 
     def states(self, z: np.ndarray) -> np.ndarray:
         """The state block of a solution, shape (N+1, 5) (a view)."""
@@ -116,11 +121,11 @@ class QpLayout:
 
     def shift_primal(self, z: np.ndarray) -> np.ndarray:
         """A solution moved one step ahead in time (the last knot repeated)."""
-        return shift_blocks(z, self.primal_blocks)
+        return z[self._primal_shift]
 
     def shift_dual(self, y: np.ndarray) -> np.ndarray:
         """Constraint multipliers moved one step ahead in time (the last knot repeated)."""
-        return shift_blocks(y, self.dual_blocks)
+        return y[self._dual_shift]
 
 
 def shift_blocks(vector: np.ndarray, blocks: tuple[tuple[int, int, int], ...]) -> np.ndarray:
@@ -346,6 +351,14 @@ class MpcQp:
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
         for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
             self._a_buffer.set_res(index, memoryview(array))  # type: ignore[call-arg, arg-type]
+        # The consistency check reads the QP the assembly last wrote, in place (no copy).
+        self._consistency = self._build_consistency()
+        self._c_z = np.zeros(lay.n_variables)
+        self._c_gap = np.zeros(1)
+        self._c_buffer, self._check = self._consistency.buffer()
+        for index, array in enumerate((self.A.data, self.l, self.u, self._c_z)):
+            self._c_buffer.set_arg(index, memoryview(array))  # type: ignore[call-arg, arg-type]
+        self._c_buffer.set_res(0, memoryview(self._c_gap))  # type: ignore[call-arg, arg-type]
 
     # Pattern construction ------------------------------------------------------------------
     def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
@@ -495,6 +508,60 @@ class MpcQp:
         _ASSEMBLY_CACHE[key] = function
         return function
 
+    def _build_consistency(self) -> ca.Function:
+        """CasADi function ``(A.data, l, u, z) -> gap`` (see :meth:`implied_corner_gap`).
+
+        It reads the QP's own rows: the initial-state row gives ``x_0``, the dynamics rows
+        ``x_{k+1} - A_k x_k - B_k u_k = c_k`` (``A_k``, ``B_k`` from ``A``'s values at the
+        pattern's positions, ``c_k`` from their bound) are rolled forward with ``z``'s inputs,
+        and the corner rows (coefficient 1 on ``d``, the slope from ``A`` on ``psi``, +-1 on
+        the slack) are compared with their bounds. The coefficient of ``x_{k+1}`` (and of
+        ``x_0`` in the initial-state row) is the pattern's constant 1.
+        """
+        key = (self.params, self.settings)
+        if key in _CONSISTENCY_CACHE:
+            return _CONSISTENCY_CACHE[key]
+        lay, n = self.layout, self.N
+        # One knot's step x_{k+1} = c_k + A_k x_k + B_k u_k on the structural non-zeros only,
+        # with A_k, B_k as the QP stores them (negated, in the pattern's row-major order).
+        ai, aj = np.nonzero(self._a_mask)
+        bi, bj = np.nonzero(self._b_mask)
+        xs, a_k, b_k = ca.SX.sym("x", NX), ca.SX.sym("a", ai.size), ca.SX.sym("b", bi.size)
+        c_k, u_k = ca.SX.sym("c", NX), ca.SX.sym("u", NU)
+        x_next = [c_k[i] for i in range(NX)]
+        for entry, (i, j) in enumerate(zip(ai.tolist(), aj.tolist(), strict=True)):
+            x_next[i] -= a_k[entry] * xs[j]
+        for entry, (i, j) in enumerate(zip(bi.tolist(), bj.tolist(), strict=True)):
+            x_next[i] -= b_k[entry] * u_k[j]
+        step = ca.Function("mpc_row_step", [xs, a_k, b_k, c_k, u_k], [ca.vertcat(*x_next)])
+        a_data = ca.MX.sym("a_data", self.A.nnz)
+        lower, upper = ca.MX.sym("l", lay.n_constraints), ca.MX.sym("u", lay.n_constraints)
+        z = ca.MX.sym("z", lay.n_variables)
+        # A fold over the knots (mapaccum: one small kernel in a loop), not N unrolled steps:
+        # measured in the learned policy's closed loop (N = 50, C), median 12.6 us against
+        # 13-14 us a call (the unrolled code is faster warm, 1.9 us against 2.9 us, but three
+        # times larger and slower with the caches cold after OSQP) and 0.2 s against 0.5 s to
+        # compile. Reading A, B, c from the QP's arrays, rather than re-linearising from the
+        # assembly's input (forward-mode tangent step, or the mapped _affine_step), saves the
+        # model's RK4 derivatives: 3 us against 8 us (tangent) and 14 us (mapped) warm.
+        states = step.mapaccum("mpc_implied_states", n)(
+            lower[lay.row_init:lay.row_init + NX],
+            ca.reshape(a_data[self._pos_dyn_A.tolist()], ai.size, n),
+            ca.reshape(a_data[self._pos_dyn_B.tolist()], bi.size, n),
+            ca.reshape(lower[lay.row_dyn:lay.row_fp], NX, n),
+            ca.reshape(z[lay.u0:lay.el0], NU, n))
+        # corner rows in the pattern's (knot, corner) order: (4, N) column-major
+        d = ca.repmat(states[int(_D), :], _FP_ROWS, 1)
+        psi = ca.repmat(states[int(_PSI), :], _FP_ROWS, 1)
+        slope = ca.reshape(a_data[self._pos_fp_psi.tolist()], _FP_ROWS, n)
+        slack = ca.DM([1.0, 1.0, -1.0, -1.0]) @ z[lay.el0:lay.ev0].T
+        rows = ca.vec(d + slope * psi + slack)
+        gap = ca.vertcat(lower[lay.row_fp:lay.row_speed] - rows, rows - upper[lay.row_fp:lay.row_speed])
+        function = _compiled(f"mpc_consistency_{n}", [a_data, lower, upper, z],
+                             [ca.fmax(0.0, ca.mmax(gap))], self.settings.jit)
+        _CONSISTENCY_CACHE[key] = function
+        return function
+
     # Terminal cost -------------------------------------------------------------------------
     def _terminal_table_key(self) -> tuple[float, ...]:
         st, p = self.settings, self.params
@@ -598,7 +665,9 @@ class MpcQp:
         lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
                                               p.body_front_m)
         d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
-        v_ref = np.clip(np.clip(float(speed_ref_mps), vlo, vhi), 0.0, p.max_speed_mps)
+        # np.clip's own definition, without its Python-level dispatch (4 us a call)
+        v_ref = np.minimum(np.maximum(np.minimum(np.maximum(float(speed_ref_mps), vlo), vhi), 0.0),
+                           p.max_speed_mps)
         terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
         w_in = self._a_in
         xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
@@ -630,6 +699,26 @@ class MpcQp:
         self.corridor = (lo, hi, vlo, vhi)
         return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed)
 
+    def implied_corner_gap(self, z: np.ndarray) -> float:
+        """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].
+
+        The states are rolled through the last :meth:`update`'s linear dynamics rows from its
+        initial-state row, using only ``z``'s inputs (``z``'s own states are ignored); the
+        four corner rows are then evaluated on them with ``z``'s lateral slack and compared
+        with that QP's bounds. Returns ``max(0, lower - row, row - upper)`` over all corner
+        rows: 0 when they are all met.
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (n_variables,).
+        """
+        if np.shape(z) != self._c_z.shape:
+            raise InvalidInputError(f"z must have shape {self._c_z.shape}, got {np.shape(z)}")
+        self._c_z[:] = z
+        self._check()
+        return float(self._c_gap[0])
+
     def lateral_reference(self, lo: np.ndarray, hi: np.ndarray,
                           lateral_ref_m: float | np.ndarray | None) -> np.ndarray:
         """Lateral reference at knots 1..N, clipped into the corridor the body allows [m]."""
@@ -646,6 +735,8 @@ class MpcQp:
         low, high = lo + w, hi - w
         room = low <= high
         clipped = np.minimum(np.maximum(ref, low), high)
+        if room.all():  # the usual case; the centre below costs as much again
+            return clipped
         bounded = np.isfinite(low) & np.isfinite(high)
         centre = np.where(bounded, 0.5 * (np.where(bounded, low, 0.0) + np.where(bounded, high, 0.0)),
                           ref)
