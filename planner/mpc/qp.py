@@ -50,7 +50,6 @@ NX, NU = len(FrenetState), 2
 _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
                             FrenetState.SPEED, FrenetState.STEER)
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
-_FUSED_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _CONSISTENCY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
@@ -265,44 +264,6 @@ def _scatter(template: np.ndarray, positions: np.ndarray, values: ca.MX) -> ca.M
     return ca.DM(base) + ca.mtimes(scatter, values)
 
 
-def _fused_linearization(model: KinematicBicycle, settings: MpcSettings) -> ca.Function:
-    """CasADi function ``[X (5(N+1)); U (2N); kappa (N)] -> [A (25N); B (10N); c (5N)]``.
-
-    ``A``/``B`` are the step Jacobians (column-major per step), ``c`` the affine remainder
-    ``f(x_k, u_k) - A_k x_k - B_k u_k`` (step after step).
-    """
-    n = settings.horizon_steps
-    p = model.params
-    key = (p.lf_m, p.lr_m, settings.dt_s, n, settings.jit)
-    if key in _FUSED_CACHE:
-        return _FUSED_CACHE[key]
-    lin = model.linearization_function(settings.dt_s)
-    # One step (x, u, kappa) -> (A, B, c) in SX, mapped over the horizon in MX: the compiled code
-    # then loops over one small kernel instead of inlining N copies of it.
-    xs, us, ks = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("kappa")
-    x_next, a_step, b_step = lin(xs, us, ks)
-    step = ca.Function("mpc_affine_step", [xs, us, ks],
-                       [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
-    w = ca.MX.sym("w", NX * (n + 1) + NU * n + n)
-    X = ca.reshape(w[:NX * (n + 1)], NX, n + 1)
-    U = ca.reshape(w[NX * (n + 1):NX * (n + 1) + NU * n], NU, n)
-    kappa = ca.reshape(w[NX * (n + 1) + NU * n:], 1, n)
-    A, B, affine = step.map(n)(X[:, :n], U, kappa)
-    out = ca.densify(ca.vertcat(ca.vec(A), ca.vec(B), ca.vec(affine)))
-    function = ca.Function(f"mpc_linearization_{n}", [w], [out])
-    if settings.jit:
-        try:
-            function = ca.Function(f"mpc_linearization_{n}_jit", [w], [out], {
-                "jit": True, "compiler": "shell", "jit_name": f"mpc_linearization_{n}",
-                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}})
-        except RuntimeError as error:
-            # Without a working C compiler the interpreted function is kept (slower, same result).
-            warnings.warn(f"C compilation of the MPC linearisation failed ({error}); using the "
-                          "interpreted CasADi function", RuntimeWarning, stacklevel=3)
-    _FUSED_CACHE[key] = function
-    return function
-
-
 class MpcQp:
     """Builds the QP of one real-time iteration, updating a fixed sparsity pattern in place.
 
@@ -320,13 +281,6 @@ class MpcQp:
         self.model = KinematicBicycle(params, "frenet")
         self.layout = lay = QpLayout(settings.horizon_steps)
         n = self.N = settings.horizon_steps
-        self._fused = _fused_linearization(self.model, settings)
-        self._w_in = np.zeros(self._fused.size1_in(0))
-        self._w_out = np.zeros(self._fused.size1_out(0))
-        self._buffer, self._evaluate = self._fused.buffer()
-        # CasADi's type stubs ask for a size; the binding takes it from the buffer.
-        self._buffer.set_arg(0, memoryview(self._w_in))  # type: ignore[call-arg, arg-type]
-        self._buffer.set_res(0, memoryview(self._w_out))  # type: ignore[call-arg, arg-type]
         # Structural sparsity of the step Jacobians (entries that can be non-zero).
         lin = self.model.linearization_function(settings.dt_s)
         self._a_mask = np.array(ca.DM(lin.sparsity_out(1), 1)) != 0

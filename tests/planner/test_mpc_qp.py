@@ -11,39 +11,32 @@ from hypothesis import strategies as st
 from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc import MpcQp, MpcSettings, QpLayout, corridor_over_body
-from planner.mpc.qp import bounds_at
+from planner.mpc.qp import _affine_step, bounds_at
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
 
 
-def test_fused_linearization_matches_finite_differences_of_the_model() -> None:
-    """A_k, B_k, c_k from the fused function reproduce central differences of the RK4 step."""
-    n = 3
-    qp = MpcQp(PARAMS, MpcSettings(horizon_steps=n, jit=False))
+def test_linearised_step_matches_finite_differences_of_the_model() -> None:
+    """A_k, B_k, c_k of the assembly's step kernel reproduce central differences of the RK4 step."""
+    qp = MpcQp(PARAMS, MpcSettings(horizon_steps=3, jit=False))
+    step_function = _affine_step(qp.model, 0.1)
     rng = np.random.default_rng(3)
-    states = np.column_stack([rng.uniform(0, 10, n + 1), rng.normal(0, 0.5, n + 1),
-                              rng.normal(0, 0.2, n + 1), rng.uniform(3, 15, n + 1),
-                              rng.normal(0, 0.1, n + 1)])
-    inputs = rng.normal(0, 1, (n, 2))
-    kappa = 0.01
-    qp._w_in[:5 * (n + 1)] = states.ravel()
-    qp._w_in[5 * (n + 1):5 * (n + 1) + 2 * n] = inputs.ravel()
-    qp._w_in[5 * (n + 1) + 2 * n:] = kappa
-    qp._evaluate()
-    out = qp._w_out
-    a_all = out[:25 * n].reshape(n, 5, 5).transpose(0, 2, 1)
-    b_all = out[25 * n:35 * n].reshape(n, 2, 5).transpose(0, 2, 1)
-    affine = out[35 * n:].reshape(n, 5)
-    h = 1e-6
-    for k in range(n):
-        x, u = states[k], inputs[k]
-        step = lambda xx, uu: qp.model.step(xx, uu, 0.1, kappa)  # noqa: E731
+    kappa, h = 0.01, 1e-6
+
+    def step(xx: np.ndarray, uu: np.ndarray) -> np.ndarray:
+        return qp.model.step(xx, uu, 0.1, kappa)
+
+    for _ in range(3):
+        x = np.array([rng.uniform(0, 10), rng.normal(0, 0.5), rng.normal(0, 0.2), rng.uniform(3, 15),
+                      rng.normal(0, 0.1)])
+        u = rng.normal(0, 1, 2)
+        a, b, c = (np.asarray(m) for m in step_function(x, u, kappa))
         a_fd = np.column_stack([(step(x + h * e, u) - step(x - h * e, u)) / (2 * h) for e in np.eye(5)])
         b_fd = np.column_stack([(step(x, u + h * e) - step(x, u - h * e)) / (2 * h) for e in np.eye(2)])
-        np.testing.assert_allclose(a_all[k], a_fd, atol=1e-6)
-        np.testing.assert_allclose(b_all[k], b_fd, atol=1e-6)
-        np.testing.assert_allclose(a_all[k] @ x + b_all[k] @ u + affine[k], step(x, u), atol=1e-12)
+        np.testing.assert_allclose(a, a_fd, atol=1e-6)
+        np.testing.assert_allclose(b, b_fd, atol=1e-6)
+        np.testing.assert_allclose(a @ x + b @ u + c.ravel(), step(x, u), atol=1e-12)
 
 
 @st.composite
