@@ -239,18 +239,28 @@ def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
                        [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
 
 
+# Compiled for the machine it runs on (the code is generated and compiled at run time): -O3
+# with the host's instruction set took the assembly from 19.5 to 16.6 us against -O2 (N = 50).
+# A compiler that rejects -march=native gets the portable flags.
+_JIT_FLAGS = (["-O3", "-march=native"], ["-O2"])
+
+
 def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -> ca.Function:
     """A CasADi function, compiled to C when ``jit`` (interpreted if compiling fails)."""
     function = ca.Function(name, inputs, outputs)
-    if jit:
+    if not jit:
+        return function
+    errors = []
+    for flags in _JIT_FLAGS:
         try:
-            function = ca.Function(f"{name}_jit", inputs, outputs, {
+            return ca.Function(f"{name}_jit", inputs, outputs, {
                 "jit": True, "compiler": "shell", "jit_name": name,
-                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}})
+                "jit_options": {"flags": flags, "verbose": False, "directory": _jit_directory()}})
         except RuntimeError as error:
-            # Without a working C compiler the interpreted function is kept (slower, same result).
-            warnings.warn(f"C compilation of {name} failed ({error}); using the interpreted "
-                          "CasADi function", RuntimeWarning, stacklevel=3)
+            errors.append(str(error))
+    # Without a working C compiler the interpreted function is kept (slower, same result).
+    warnings.warn(f"C compilation of {name} failed ({errors[-1]}); using the interpreted CasADi "
+                  "function", RuntimeWarning, stacklevel=3)
     return function
 
 

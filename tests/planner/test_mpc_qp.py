@@ -171,3 +171,20 @@ def test_compiled_assembly_matches_a_numpy_reference() -> None:
     np.testing.assert_allclose(data.q[lay.u0:lay.u0 + 2], -2 * w_change * previous)
     np.testing.assert_allclose(data.q[lay.el0:], cfg.weight_slack_l1)
     np.testing.assert_allclose(data.lower[:5], np.r_[0.0, state[1:]])
+
+
+def test_compilation_falls_back_to_portable_flags_then_to_the_interpreter(monkeypatch) -> None:
+    import casadi as ca
+
+    import planner.mpc.qp as qp_module
+
+    x = ca.MX.sym("x", 2)
+    bad = ["-flag-no-compiler-knows"]
+    monkeypatch.setattr(qp_module, "_JIT_FLAGS", (bad, ["-O1"]))
+    portable = qp_module._compiled("fallback_check", [x], [2.0 * x], jit=True)
+    assert portable.name() == "fallback_check_jit"
+    np.testing.assert_allclose(np.asarray(portable([1.0, 2.0])).ravel(), [2.0, 4.0])
+    monkeypatch.setattr(qp_module, "_JIT_FLAGS", (bad,))
+    with pytest.warns(RuntimeWarning, match="C compilation of fallback_check failed"):
+        interpreted = qp_module._compiled("fallback_check", [x], [2.0 * x], jit=True)
+    assert interpreted.name() == "fallback_check"
