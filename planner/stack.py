@@ -24,7 +24,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -263,7 +263,9 @@ class Planner:
         self.road = road
         self.layout = RoadLayout.from_road(road)
         self._path = road.reference_path
-        self._curvature = self._path.curvature
+        # A straight road hands the controller a number: no curvature look-up per knot and cycle.
+        self._curvature: float | Callable[[np.ndarray], np.ndarray] = (
+            0.0 if self._path.is_straight else self._path.curvature)
         self.controller.reset()
 
     def reset(self) -> None:

@@ -196,8 +196,15 @@ class ReferencePath:
         }
 
     # Evaluation ------------------------------------------------------------------------------
+    @property
+    def is_straight(self) -> bool:
+        """True when the curvature is zero everywhere (every piece straight)."""
+        return not bool(np.any(self._k))
+
     def _index(self, s: np.ndarray) -> np.ndarray:
-        return np.clip(np.searchsorted(self._s0, s, side="right") - 1, 0, len(self.segments) - 1)
+        index = np.searchsorted(self._s0, s, side="right") - 1
+        # np.clip's definition without its Python-level dispatch (a few us per call).
+        return np.minimum(np.maximum(index, 0), len(self.segments) - 1)
 
     def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per-point segment start pose, curvature and distance along it.

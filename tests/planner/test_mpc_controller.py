@@ -394,3 +394,15 @@ def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float, jit: 
     assert mpc._dynamics_gap(z) == pytest.approx(reference, abs=1e-9)
     if rate_error >= 1e-2:
         assert reference > 0.01  # a steering error the plan's own states hide
+
+
+def test_a_constant_curvature_plans_as_the_same_curvature_function() -> None:
+    """The planner hands straight roads a number; the plans equal those of kappa(s) = 0."""
+    envelope = hazard_envelope(road_length_m=200.0)
+    state = np.array([20.0, 0.1, 0.02, 9.0, 0.0])
+    number, function = (MpcController(PARAMS, MpcSettings(horizon_steps=30)) for _ in range(2))
+    for _ in range(3):
+        a = number.solve(state, envelope, 0.0, 10.0)
+        b = function.solve(state, envelope, lambda s: np.zeros_like(s), 10.0)
+        np.testing.assert_array_equal(a.states, b.states)
+        state = a.states[1]

@@ -68,6 +68,8 @@ def test_curvature_is_piecewise_constant_and_zero_outside():
         CURVED.curvature([-1.0, 10.0, 40.0, 80.0, 110.0, 200.0]), [0.0, 0.0, 0.02, -0.05, 0.0, 0.0]
     )
     assert CURVED.length_m == pytest.approx(125.0)
+    assert STRAIGHT.is_straight and not CURVED.is_straight
+    assert ReferencePath([(10.0, 0.0), (5.0, 0.0)]).is_straight
 
 
 def test_straight_frenet_of_left_offset_is_positive():
