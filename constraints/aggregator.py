@@ -230,7 +230,9 @@ class ConstraintAggregator:
         flags: set[str] = set()
         for envelope in envelopes:
             flags |= envelope.flags
-        bounds = [e.bounds_at(grid) for e in envelopes]
+        # An envelope whose knots are the grid (the learned one, usually) is its own values there.
+        bounds = [e.stacked_bounds if e.s_m.size == grid.size and np.array_equal(e.s_m, grid)
+                  else e.bounds_at(grid) for e in envelopes]
         combined = _intersection(bounds, grid.size)
         result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
                           source="+".join(names) or "unbounded", flags=frozenset(flags))

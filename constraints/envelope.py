@@ -219,6 +219,15 @@ class Envelope:
         return replace(self, flags=self.flags | set(flags))
 
     @classmethod
+    def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,
+                 speed_lower_mps: float = 0.0, speed_upper_mps: float = np.inf,
+                 source: str = "constant") -> Envelope:
+        """The same bounds everywhere between two positions (two knots)."""
+        data = np.array([[s_start_m, s_end_m], [lateral_lower_m] * 2, [lateral_upper_m] * 2,
+                         [speed_lower_mps] * 2, [speed_upper_mps] * 2], dtype=float)
+        return cls(data[0], data[1], data[2], data[3], data[4], source=source)
+
+    @classmethod
     def unbounded(cls, s_start_m: float, s_end_m: float, source: str = "unbounded") -> Envelope:
         """An envelope that restricts nothing between two positions."""
         inf = np.inf

@@ -28,9 +28,7 @@ __all__ = ["LEARNED_HAZARDS", "LearnedHazardGenerator", "OwnLaneAllowanceGenerat
 def _constant(context: ConstraintContext, lower: float, upper: float, speed_upper: float,
               source: str) -> Envelope:
     """Bounds that do not change over the context's horizon."""
-    s = np.array([context.ego_s_m, context.s_end_m])
-    return Envelope(s_m=s, lateral_lower_m=np.full(2, lower), lateral_upper_m=np.full(2, upper),
-                    speed_lower_mps=np.zeros(2), speed_upper_mps=np.full(2, speed_upper), source=source)
+    return Envelope.constant(context.ego_s_m, context.s_end_m, lower, upper, 0.0, speed_upper, source)
 
 
 LEARNED_HAZARDS = "learned-hazards"
