@@ -589,6 +589,9 @@ class CycleTiming:
     """Cycles that returned the fallback plan."""
     handovers: int = 0
     """Cycles whose QP was handed from OSQP to PIQP (``osqp-piqp`` backend)."""
+    refinements: int = 0
+    """Cycles whose OSQP solution was continued at tighter tolerances to pass the consistency
+    check (``MpcSettings.consistency_refine_iterations``) instead of going to PIQP."""
     episodes: int = 0
     """Episodes run."""
     emergency_episodes: int = 0
@@ -685,6 +688,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
                 record["iterations"] = np.array([r.plan.iterations for r in steps])
                 record["fallbacks"] = int(sum(r.plan.fallback for r in steps))
                 record["handovers"] = int(sum(r.plan.detail == "piqp" for r in steps))
+                record["refinements"] = int(sum(r.plan.detail == "refined" for r in steps))
                 records[label].append(record)
     out = []
     for label, _ in runners:
@@ -710,6 +714,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
             iterations_p99=float(np.percentile(iterations, 99)),
             qps_over_1000_iterations=int((iterations >= 1000).sum()),
             fallbacks=sum(r["fallbacks"] for r in mine), handovers=sum(r["handovers"] for r in mine),
+            refinements=sum(r["refinements"] for r in mine),
             episodes=len(mine), emergency_episodes=len(mine) - len(calm),
             body_outside_median_cm=100.0 * pick("aggregate", 50),
             body_outside_p99_cm=100.0 * pick("aggregate", 99),
@@ -733,12 +738,14 @@ def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50)
                      f"{st['perception']:.3f} | {st['generators']:.3f} | {st['mpc']:.3f} | "
                      f"{t.solver_median_ms:.3f} | {t.overhead:.2f} | "
                      f"{100 * t.mpc_outside_solver_share:.0f} % |")
-    lines += ["", "| policy | iterations p99 | QPs >= 1000 it | fallbacks | PIQP hand-overs | episodes "
-              "(emergency) | body outside envelope median / p99 [cm] | outside learned median / p99 [cm] | "
-              "min hazard clearance [cm] (all) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines += ["", "| policy | iterations p99 | QPs >= 1000 it | fallbacks | refined / PIQP hand-overs | "
+              "episodes (emergency) | body outside envelope median / p99 [cm] | "
+              "outside learned median / p99 [cm] | min hazard clearance [cm] (all) |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for t in timings:
         lines.append(f"| {t.policy} | {t.iterations_p99:.0f} | {t.qps_over_1000_iterations} | "
-                     f"{t.fallbacks} | {t.handovers} | {t.episodes} ({t.emergency_episodes}) | "
+                     f"{t.fallbacks} | {t.refinements} / {t.handovers} | "
+                     f"{t.episodes} ({t.emergency_episodes}) | "
                      f"{t.body_outside_median_cm:.2f} / {t.body_outside_p99_cm:.2f} | "
                      f"{t.learned_outside_median_cm:.2f} / {t.learned_outside_p99_cm:.2f} | "
                      f"{t.min_clearance_cm:.1f} ({t.min_clearance_all_cm:.1f}) |")

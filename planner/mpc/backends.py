@@ -229,7 +229,7 @@ class OsqpBackend(QpBackend):
         """Start the next solve from zero at the set-up step size (see :meth:`QpBackend.restart`).
 
         OSQP otherwise continues from its last iterate and its adapted ``rho``, which after a bad
-        state or in a new episode stalls it for thousands of iterations.
+        state stalls it for thousands of iterations.
         """
         self._solver.warm_start(x=np.zeros(self.n_variables), y=np.zeros(self.n_constraints))
         if self.settings.osqp_adaptive_rho:
@@ -260,6 +260,24 @@ class OsqpBackend(QpBackend):
             x, y = solution.x, solution.y
         return (int(info.status_val), int(info.status_polish), int(info.iter),
                 float(info.solve_time + info.polish_time), x, y)
+
+    def refine(self, tolerance_factor: float, max_iter: int) -> QpSolution:
+        """Continue the last solve at ``tolerance_factor`` times its tolerances.
+
+        From where it stopped (the workspace keeps the QP), for at most ``max_iter`` more
+        iterations.
+        """
+        st = self.settings
+        self._solver.update_settings(eps_abs=tolerance_factor * st.eps_abs,
+                                     eps_rel=tolerance_factor * st.eps_rel, max_iter=max_iter)
+        try:
+            status, _polish, iterations, solve_time, x, y = self._run()
+        finally:
+            self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=st.max_iter)
+        code = _OSQP_STATUS.get(status, SolverStatus.UNSOLVED)
+        return QpSolution(x=np.array(x) if code.usable else None,
+                          y=np.array(y) if code.usable else None, status=code,
+                          iterations=iterations, solve_time_s=solve_time)
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
@@ -694,6 +712,18 @@ class OsqpPiqpBackend(QpBackend):
         if first.status is SolverStatus.SOLVED:
             return first
         return self.hand_over(qp, first)
+
+    def refine(self, first: QpSolution, max_iter: int) -> QpSolution:
+        """OSQP's ``first`` solution continued at 10x tighter tolerances.
+
+        See :meth:`OsqpBackend.refine`; iterations and times of both are summed, ``detail`` says
+        ``refined``.
+        """
+        more = self._osqp.refine(0.1, max_iter)
+        return QpSolution(more.x, more.y, more.status, first.iterations + more.iterations,
+                          first.solve_time_s + more.solve_time_s,
+                          detail="refined" if more.status.usable else more.detail,
+                          update_time_s=first.update_time_s)
 
     def hand_over(self, qp: QpData, first: QpSolution) -> QpSolution:
         """Solve ``qp`` with PIQP after OSQP's ``first`` attempt.

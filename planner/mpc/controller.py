@@ -116,8 +116,13 @@ class MpcController:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the previous plan and the solver's warm start (its workspace is kept)."""
-        self._backend = self._restarted(getattr(self, "_backend", None))
+        """Forget the previous plan and the solver (the next solve sets up a new one).
+
+        A new set-up, not :meth:`QpBackend.restart`: an episode after a reset then runs bit for
+        bit as it would with a new controller (a restarted OSQP differs from a fresh one in the
+        last bits, which a closed loop can grow into centimetres).
+        """
+        self._backend = None
         self._plan: Plan | None = None
         self._dual: np.ndarray | None = None
         self._fallback_age = 0
@@ -200,7 +205,7 @@ class MpcController:
             if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None
                     and self._dynamics_gap(solution.x) > self.settings.consistency_tolerance_m):
-                solution = self._backend.hand_over(qp, solution)
+                solution = self._consistent(self._backend, qp, solution)
             # -1 (not reported by the backend) stays -1
             iterations = -1 if solution.iterations < 0 or iterations < 0 else iterations + solution.iterations
             solve_time += solution.solve_time_s
@@ -250,6 +255,17 @@ class MpcController:
         except (ValueError, RuntimeError, ArithmeticError) as error:
             return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, 0.0,
                               detail=type(error).__name__)
+
+    def _consistent(self, backend: OsqpPiqpBackend, qp: QpData, solution: QpSolution) -> QpSolution:
+        """A solution that passes the consistency check: OSQP refined, else PIQP's."""
+        limit = self.settings.consistency_refine_iterations
+        if limit > 0:
+            refined = backend.refine(solution, limit)
+            if (refined.status.usable and refined.x is not None
+                    and self._dynamics_gap(refined.x) <= self.settings.consistency_tolerance_m):
+                return refined
+            solution = refined
+        return backend.hand_over(qp, solution)
 
     def _dynamics_gap(self, z: np.ndarray) -> float:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].

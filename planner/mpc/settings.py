@@ -96,6 +96,11 @@ class MpcSettings:
     put a body corner further than this outside its row (beyond the slack) goes to PIQP [m].
     ADMM meets each dynamics row only to its tolerance, and the residuals compound along the
     horizon; 3 mm leaves room for the linearisation error within the 1 cm promise."""
+    consistency_refine_iterations: int = 25
+    """``osqp-piqp`` only: before such a QP goes to PIQP, OSQP continues from where it stopped at
+    10x tighter tolerances for at most this many iterations, and the solution is kept if it
+    passes the check then (0: straight to PIQP). Measured on the learned closed loop: most such
+    QPs pass after 10-20 more iterations (0.15-0.35 ms), where PIQP takes 1.6 ms."""
     max_iter: int = 4000
     """Iteration limit of the iterative QP solvers."""
     check_termination: int = 10
@@ -150,6 +155,10 @@ class MpcSettings:
         require_range("eps_abs", self.eps_abs, 0.0, 1.0)
         require_range("eps_rel", self.eps_rel, 0.0, 1.0, low_inclusive=True)
         require_range("consistency_tolerance_m", self.consistency_tolerance_m, 0.0, 1.0, unit="m")
+        if (not isinstance(self.consistency_refine_iterations, int)
+                or not 0 <= self.consistency_refine_iterations <= 10_000):
+            raise InvalidInputError("consistency_refine_iterations must be an integer in [0, 10000], "
+                                    f"got {self.consistency_refine_iterations!r}")
         if not isinstance(self.max_iter, int) or not 1 <= self.max_iter <= 10_000_000:
             raise InvalidInputError(f"max_iter must be an integer in [1, 1e7], got {self.max_iter!r}")
         if not isinstance(self.check_termination, int) or not 1 <= self.check_termination <= 1000:

@@ -15,7 +15,7 @@ from scipy.sparse.linalg import spsolve_triangular
 
 from common import InvalidInputError
 from constraints import Envelope
-from planner.mpc import MpcQp, MpcSettings, QpData, QpLayout, shift_blocks
+from planner.mpc import MpcController, MpcQp, MpcSettings, QpData, QpLayout, shift_blocks
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
@@ -177,3 +177,40 @@ def test_lateral_reference_matches_a_knot_by_knot_reference(
         else:
             wanted = offset
         assert result[k] == _reference_lateral(lo[k], hi[k], wanted, half)
+
+
+@pytest.mark.parametrize("refine", [0, 25])
+def test_solutions_failing_the_check_are_refined_or_handed_to_piqp(refine: int) -> None:
+    """Every plan passes the check: OSQP refined within the cap, else PIQP's (never refined at 0)."""
+    from planner.mpc.backends import OsqpPiqpBackend
+    from vehicle import KinematicBicycle, Plant, PlantSettings
+
+    mpc_settings = MpcSettings(horizon_steps=30, backend="osqp-piqp", polishing=False, max_iter=200,
+                               consistency_tolerance_m=1e-3, consistency_refine_iterations=refine)
+    mpc = MpcController(PARAMS, mpc_settings)
+    passed: list[tuple[str, float]] = []
+    inner = mpc._consistent
+
+    def recorded(backend: OsqpPiqpBackend, qp, solution):
+        out = inner(backend, qp, solution)
+        passed.append((out.detail, mpc._dynamics_gap(out.x) if out.x is not None else np.nan))
+        return out
+
+    mpc._consistent = recorded  # type: ignore[method-assign]
+    # A stretch narrower than the car: the corner slack is active there, which is where ADMM's
+    # dynamics residuals put the driven body outside its rows.
+    s = np.arange(0.0, 200.0, 0.5)
+    narrow = (s > 40.0) & (s < 60.0)
+    envelope = Envelope(s, np.where(narrow, -0.4, -1.75), np.where(narrow, 0.6, 5.25), np.zeros_like(s),
+                        np.full_like(s, 12.0))
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([20.0, 0.0, 0.0, 9.0, 0.0]),
+                  PlantSettings(dt_s=0.1))
+    for _ in range(60):
+        plant.step(mpc.solve(plant.state.copy(), envelope, 0.0, 10.0).first_input)
+    details = [d for d, _ in passed]
+    assert passed, "the loose tolerances must produce solutions that fail the check"
+    assert ("refined" in details) == (refine > 0)
+    for detail, gap in passed:
+        assert detail in ("refined", "piqp")
+        if detail == "refined":
+            assert gap <= mpc_settings.consistency_tolerance_m
