@@ -455,14 +455,19 @@ def run_solver_timing(
     steps: int = 200,
     reference_solver: str | None = "piqp",
     progress: Callable[[str], None] | None = None,
+    settings: MpcSettings | None = None,
 ) -> list[SolverTimingRow]:
-    """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC."""
+    """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC.
+
+    ``settings`` are the MPC settings of every variant (backend and horizon replaced);
+    :class:`MpcSettings` () when None, the planner passes its own (``PlannerSettings().mpc``).
+    """
     names = list(variants) if variants is not None else default_variants()
     rows = []
     for n in horizons:
         if progress is not None:
             progress(f"N={n}: {', '.join(names)}")
-        rows += time_variants(names, n, steps=steps, reference_solver=reference_solver)
+        rows += time_variants(names, n, steps=steps, settings=settings, reference_solver=reference_solver)
     return rows
 
 

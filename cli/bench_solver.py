@@ -124,8 +124,10 @@ def _run(args: argparse.Namespace) -> int:
     with console.bar(len(args.horizons), "horizons", unit="N") as bar:
         for horizon in args.horizons:
             bar.set_postfix_str(f"N={horizon}")
+            # The settings the planner runs (no polishing, OSQP capped at 200 iterations with
+            # PIQP behind it), so the figures are those of the default stack.
             rows += run_solver_timing(horizons=[horizon], variants=args.variants, steps=args.steps,
-                                      reference_solver=reference)
+                                      reference_solver=reference, settings=PlannerSettings().mpc)
             bar.update(1)
     console.say(format_solver_timing(rows))
     written = [write_solver_timing_csv(rows, out / "solver_timing.csv")]
