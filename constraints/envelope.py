@@ -139,7 +139,7 @@ class Envelope:
 
         Lateral lower, lateral upper, speed lower, speed upper (read-only).
         """
-        return self._lookup().values
+        return self._data[1:]
 
     def bounds_at(self, s_m: float | np.ndarray) -> np.ndarray:
         """All four bounds at positions ``s_m`` at once, shape (4, len(s_m)).

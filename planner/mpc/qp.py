@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from common import InvalidInputError
 from constraints import Envelope
+from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
 
@@ -52,6 +53,7 @@ _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ER
 _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _CONSISTENCY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_CORRIDOR_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
 
 
@@ -323,6 +325,26 @@ class MpcQp:
         for index, array in enumerate((self.A.data, self.l, self.u, self._c_z)):
             self._c_buffer.set_arg(index, memoryview(array))  # type: ignore[call-arg, arg-type]
         self._c_buffer.set_res(0, memoryview(self._c_gap))  # type: ignore[call-arg, arg-type]
+        # The corridor and the references at knots 1..N occupy six consecutive blocks of the
+        # assembly's input; the compiled look-up (jit only: interpreted it is slower than NumPy)
+        # writes them there.
+        at = NX * (n + 1) + NU * n + n + NX
+        self._references = self._a_in[at:at + 6 * n]
+        self._corridor_call: Any = None
+        if settings.jit:
+            function = self._build_corridor()
+            k = CORRIDOR_KNOTS
+            self._k_in = np.zeros(function.size1_in(0))
+            self._k_buffer, self._corridor_call = function.buffer()
+            self._k_buffer.set_arg(0, memoryview(self._k_in))  # type: ignore[call-arg, arg-type]
+            self._k_buffer.set_res(0, memoryview(self._references))  # type: ignore[call-arg, arg-type]
+            self._k_s, self._k_knots = self._k_in[:n], self._k_in[n:n + k]
+            self._k_values = self._k_in[n + k:n + 5 * k].reshape(4, k)
+            self._k_wanted = self._k_in[n + 5 * k:2 * n + 5 * k]
+            # Knots past the envelope's last are +inf (see corridor_function): written once, and
+            # again only where a longer envelope of an earlier cycle left real ones.
+            self._k_knots[:] = np.inf
+            self._k_count = 0
 
     # Pattern construction ------------------------------------------------------------------
     def _build_constraint_pattern(self, lay: QpLayout, n: int) -> None:
@@ -526,6 +548,73 @@ class MpcQp:
         _CONSISTENCY_CACHE[key] = function
         return function
 
+    def _build_corridor(self) -> ca.Function:
+        """The compiled :func:`planner.mpc.corridor.corridor_function` of this vehicle and horizon."""
+        p = self.params
+        key = (self.N, p.rear_overhang_m, p.body_front_m, p.half_width_m, p.max_speed_mps)
+        if key not in _CORRIDOR_CACHE:
+            function = corridor_function(*key)
+            packed = ca.MX.sym("corridor_in", function.size1_in(0))
+            _CORRIDOR_CACHE[key] = _compiled(f"mpc_corridor_{self.N}", [packed],
+                                             function.call([packed]), jit=True)
+        return _CORRIDOR_CACHE[key]
+
+    def _compiled_references(self, envelope: Envelope, s_m: np.ndarray,
+                             lateral_ref_m: float | np.ndarray | None, speed_ref_mps: float) -> bool:
+        """Corridor and references by the compiled look-up; False (nothing written) when it can't."""
+        count = envelope.n_knots
+        if self._corridor_call is None or count > CORRIDOR_KNOTS:
+            return False
+        self._k_knots[:count] = envelope.s_m
+        if count < self._k_count:
+            self._k_knots[count:self._k_count] = np.inf
+        self._k_count = count
+        self._k_values[:, :count] = envelope.stacked_bounds
+        self._k_s[:] = s_m
+        st = self.settings
+        if lateral_ref_m is None:
+            self._k_wanted[:] = st.lateral_offset_m
+            self._k_in[-2] = 1.0 if st.lateral_reference == "centre" else 0.0
+        else:
+            self._k_wanted[:] = np.broadcast_to(np.asarray(lateral_ref_m, float), (self.N + 1,))[1:]
+            self._k_in[-2] = 0.0
+        self._k_in[-1] = speed_ref_mps
+        self._corridor_call()
+        return True
+
+    def references(self, envelope: Envelope, s_m: np.ndarray, lateral_ref_m: float | np.ndarray | None,
+                   speed_ref_mps: float) -> np.ndarray:
+        """Corridor and references at the knots ``s_m`` (N,) in NumPy, shape (6, N).
+
+        Rows: lateral lower, upper, speed lower, upper over the body's stretch
+        (:func:`corridor_over_body`), lateral reference (:meth:`lateral_reference`) and speed
+        reference (the wanted speed clipped into the band and to the vehicle's limit). The
+        compiled look-up computes the same; this is its reference and its fallback.
+        """
+        p = self.params
+        lo, hi, vlo, vhi = corridor_over_body(envelope, s_m, p.rear_overhang_m, p.body_front_m)
+        d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
+        # np.clip's own definition, without its Python-level dispatch (4 us a call)
+        v_ref = np.minimum(np.maximum(np.minimum(np.maximum(float(speed_ref_mps), vlo), vhi), 0.0),
+                           p.max_speed_mps)
+        return np.vstack([lo, hi, vlo, vhi, d_ref, v_ref])
+
+    @property
+    def corridor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Lateral lower, upper, speed lower, upper at knots 1..N of the last :meth:`update` (copies)."""
+        rows = self._references.reshape(6, self.N)
+        return rows[0].copy(), rows[1].copy(), rows[2].copy(), rows[3].copy()
+
+    @property
+    def lateral_ref(self) -> np.ndarray:
+        """Lateral reference at knots 1..N of the last :meth:`update` [m] (a copy)."""
+        return self._references.reshape(6, self.N)[4].copy()
+
+    @property
+    def speed_ref(self) -> np.ndarray:
+        """Speed reference at knots 1..N of the last :meth:`update` [m/s] (a copy)."""
+        return self._references.reshape(6, self.N)[5].copy()
+
     # Terminal cost -------------------------------------------------------------------------
     def _terminal_table_key(self) -> tuple[float, ...]:
         st, p = self.settings, self.params
@@ -617,7 +706,7 @@ class MpcQp:
         previous_input
             The input applied in the previous cycle (for the input-change penalty).
         """
-        n, p = self.N, self.params
+        n = self.N
         s_origin = float(state[_S])
         s_lin = x_lin[:, _S]
         if callable(curvature):
@@ -626,13 +715,12 @@ class MpcQp:
         else:
             kappa = np.full(n, float(curvature))
             kappa_terminal = float(curvature)
-        lo, hi, vlo, vhi = corridor_over_body(envelope, s_lin[1:], p.rear_overhang_m,
-                                              p.body_front_m)
-        d_ref = self.lateral_reference(lo, hi, lateral_ref_m)
-        # np.clip's own definition, without its Python-level dispatch (4 us a call)
-        v_ref = np.minimum(np.maximum(np.minimum(np.maximum(float(speed_ref_mps), vlo), vhi), 0.0),
-                           p.max_speed_mps)
-        terminal = self.terminal_weight(float(v_ref[-1]), kappa_terminal)
+        # The corridor and references land in their blocks of the assembly's input.
+        if not self._compiled_references(envelope, s_lin[1:], lateral_ref_m, float(speed_ref_mps)):
+            self._references.reshape(6, n)[:] = self.references(envelope, s_lin[1:], lateral_ref_m,
+                                                                speed_ref_mps)
+        v_terminal = float(self._references[-1])
+        terminal = self.terminal_weight(v_terminal, kappa_terminal)
         w_in = self._a_in
         xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
         xs[:] = x_lin
@@ -643,24 +731,18 @@ class MpcQp:
         w_in[at:at + n] = kappa
         at += n
         w_in[at:at + NX] = state
-        at += NX
-        for values in (lo, hi, vlo, vhi, d_ref, v_ref):
-            w_in[at:at + n] = values
-            at += n
+        at += NX + 6 * n
         w_in[at:at + NU] = previous_input
         w_in[at + NU:] = terminal.ravel(order="F")
         self._assemble()
         q, lower, upper = self.q, self.l, self.u
 
-        key = self._terminal_cache_key(float(v_ref[-1]), kappa_terminal)
+        key = self._terminal_cache_key(v_terminal, kappa_terminal)
         changed = key != self._terminal_key
         if changed:
             ti, tj = self._terminal_iu
             self.P.data[self._pos_terminal] = 2.0 * terminal[ti, tj]
         self._terminal_key = key
-        self.lateral_ref = d_ref
-        self.speed_ref = v_ref
-        self.corridor = (lo, hi, vlo, vhi)
         return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed)
 
     def implied_corner_gap(self, z: np.ndarray) -> float:

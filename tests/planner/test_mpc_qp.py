@@ -188,3 +188,42 @@ def test_compilation_falls_back_to_portable_flags_then_to_the_interpreter(monkey
     with pytest.warns(RuntimeWarning, match="C compilation of fallback_check failed"):
         interpreted = qp_module._compiled("fallback_check", [x], [2.0 * x], jit=True)
     assert interpreted.name() == "fallback_check"
+
+
+_REFERENCE_QPS: dict[str, MpcQp] = {}
+
+
+def _reference_qp(rule: str) -> MpcQp:
+    if rule not in _REFERENCE_QPS:  # compiling takes a few seconds: once per rule
+        _REFERENCE_QPS[rule] = MpcQp(PARAMS, MpcSettings(horizon_steps=12, lateral_reference=rule))
+    return _REFERENCE_QPS[rule]
+
+
+@st.composite
+def long_envelopes(draw: st.DrawFn) -> Envelope:
+    count = draw(st.integers(1, 140))
+    s = np.cumsum(draw(st.lists(st.floats(0.05, 6.0), min_size=count, max_size=count)))
+    bound = st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf]))
+    return Envelope(s, *(np.array(draw(st.lists(bound, min_size=count, max_size=count)))
+                         for _ in range(4)))
+
+
+@settings(max_examples=80, deadline=None)
+@given(envelope=long_envelopes(), positions=st.lists(st.floats(-10.0, 400.0), min_size=12, max_size=12),
+       rule=st.sampled_from(["centre", "offset"]),
+       wanted=st.one_of(st.none(), st.floats(-3.0, 3.0),
+                        st.lists(st.floats(-3.0, 3.0), min_size=13, max_size=13)),
+       speed=st.floats(0.0, 40.0))
+def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule, wanted, speed) -> None:
+    """The compiled look-up gives NumPy's corridor and references, or declines (over its size)."""
+    qp = _reference_qp(rule)
+    s = np.array(positions)
+    lateral = None if wanted is None else np.asarray(wanted, float)
+    expected = qp.references(envelope, s, lateral, speed)
+    if not qp._compiled_references(envelope, s, lateral, speed):
+        assert envelope.n_knots > 128
+        return
+    got = qp._references.reshape(6, 12)
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
+    np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
+    np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=0, atol=1e-9)
