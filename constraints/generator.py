@@ -392,13 +392,16 @@ class EnvelopeGenerator:
             speed_lo = np.where(active, np.maximum(v_mu - k * v_sd, 0.0), 0.0)
             speed_hi = np.where(active, np.maximum(v_mu + k * v_sd, 0.0), inf)
             blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
-            weight = np.clip(1.0 - (s - s0) / blend, 0.0, 1.0) if blend > 0 else np.zeros(s.size)
+            # np.minimum(np.maximum(...)) is np.clip without its Python-level dispatch (several
+            # us a call, on the per-cycle path).
+            weight = (np.minimum(np.maximum(1.0 - (s - s0) / blend, 0.0), 1.0) if blend > 0
+                      else np.zeros(s.size))
             lateral_lo = lateral_lo - weight * np.maximum(lateral_lo - ego_lo, 0.0)
             lateral_hi = lateral_hi + weight * np.maximum(ego_hi - lateral_hi, 0.0)
             speed_lo = speed_lo - weight * np.maximum(speed_lo - v0, 0.0)
             speed_hi = speed_hi + weight * np.maximum(v0 - speed_hi, 0.0)
-            lateral_lo = np.where(active, np.clip(lateral_lo, right_edge, left_edge), -inf)
-            lateral_hi = np.where(active, np.clip(lateral_hi, right_edge, left_edge), inf)
+            lateral_lo = np.where(active, np.minimum(np.maximum(lateral_lo, right_edge), left_edge), -inf)
+            lateral_hi = np.where(active, np.minimum(np.maximum(lateral_hi, right_edge), left_edge), inf)
             # 1 um: a corridor exactly as wide as the car is not narrower than it.
             if (active & (lateral_hi - lateral_lo < 2.0 * half - 1e-6)).any():
                 flags.add(EnvelopeFlag.NARROWER_THAN_CAR)
@@ -478,9 +481,9 @@ class EnvelopeGenerator:
         # raw[first:last] at the even results (the repeated last sample keeps last == len valid).
         # Windows past either end of the samples take the end sample, which holds there.
         first = np.searchsorted(path, before, side="right") - 1
-        np.clip(first, 0, path.size - 1, out=first)
+        np.minimum(np.maximum(first, 0, out=first), path.size - 1, out=first)
         last = np.searchsorted(path, after, side="left") + 1
-        np.clip(last, 1, path.size, out=last)
+        np.minimum(np.maximum(last, 1, out=last), path.size, out=last)
         pairs = np.empty(2 * s.size, dtype=np.intp)
         pairs[0::2], pairs[1::2] = first, last
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
@@ -500,7 +503,7 @@ class EnvelopeGenerator:
         def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             # Held at the active stretch's ends: a car whose body reaches into the stretch from
             # outside is taken to drive there as at the stretch's end.
-            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.clip(x - centre, low, high))
+            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.minimum(np.maximum(x - centre, low), high))
             return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd
 
         return active, profile, (centre + low, centre + high)

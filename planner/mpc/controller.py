@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -246,9 +247,10 @@ class MpcController:
         NaN can come from the caller's curvature function or a state the model cannot handle
         (``1 - kappa d = 0``); the closed loop then gets a fallback plan, not an exception.
         """
-        if not (np.isfinite(qp.q).all() and np.isfinite(qp.A.data).all()
-                and np.isfinite(qp.P.data).all() and not np.isnan(qp.lower).any()
-                and not np.isnan(qp.upper).any()):
+        # A sum is finite exactly when every term is (short of an overflow, which is no usable
+        # QP either); the bounds may hold infinities but no NaN.
+        if not (math.isfinite(float(qp.q.sum()) + float(qp.A.data.sum()) + float(qp.P.data.sum()))
+                and not np.isnan(qp.lower).any() and not np.isnan(qp.upper).any()):
             return QpSolution(None, None, SolverStatus.INVALID_QP_DATA, -1, 0.0)
         try:
             return backend.solve(qp, z_warm, y_warm)
