@@ -575,6 +575,11 @@ class CycleTiming:
     """Largest [ms]."""
     stage_median_ms: dict[str, float]
     """Median per stage: ``perception``, ``generators`` (with aggregation), ``mpc`` [ms]."""
+    p99_running_ms: float = float("nan")
+    """99th percentile without each episode's first cycle, which sets the solver up after the
+    planner's reset and starts the MPC cold [ms]."""
+    first_cycle_max_ms: float = float("nan")
+    """Largest first cycle of an episode [ms]."""
     solver_median_ms: float = float("nan")
     """Median time of the QP solver itself per cycle (handing over the values and solving) [ms]."""
     overhead: float = float("nan")
@@ -694,6 +699,9 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
     for label, _ in runners:
         mine = records[label]
         all_times = np.concatenate([r["times"] for r in mine])[warmup_cycles:] * 1e3
+        first = np.zeros(sum(len(r["times"]) for r in mine), dtype=bool)
+        first[np.cumsum([0] + [len(r["times"]) for r in mine[:-1]])] = True
+        first = first[warmup_cycles:]
         total, solver, mpc = all_times[:, 3], all_times[:, 4], all_times[:, 2]
         iterations = np.concatenate([r["iterations"] for r in mine])
         calm = [r for r in mine if not r["emergency"]]
@@ -706,6 +714,8 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
         out.append(CycleTiming(
             policy=label, cycles=int(total.size), median_ms=float(np.median(total)),
             p99_ms=float(np.percentile(total, 99)), max_ms=float(total.max()),
+            p99_running_ms=float(np.percentile(total[~first], 99)),
+            first_cycle_max_ms=float(total[first].max()) if first.any() else float("nan"),
             stage_median_ms={k: float(np.median(all_times[:, i]))
                              for i, k in enumerate(("perception", "generators", "mpc"))},
             solver_median_ms=float(np.median(solver)),
@@ -728,17 +738,21 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
 def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50) -> str:
     """Markdown tables of :func:`time_planner_cycles`: times, then solver and envelope figures."""
     lines = [f"| policy (N = {horizon_steps}) | cycles | median [ms] | p99 [ms] | p99/median | "
-             "max [ms] | perception | generators + aggregation | MPC | solver | overhead "
-             "(cycle/solver) | MPC outside solver |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "p99 without first cycles (ratio) | first cycle max | max [ms] | perception | "
+             "generators + aggregation | MPC | solver | overhead (cycle/solver) | MPC outside solver |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for t in timings:
         st = t.stage_median_ms
         lines.append(f"| {t.policy} | {t.cycles} | {t.median_ms:.3f} | {t.p99_ms:.3f} | "
-                     f"{t.p99_ms / t.median_ms:.2f} | {t.max_ms:.2f} | "
+                     f"{t.p99_ms / t.median_ms:.2f} | {t.p99_running_ms:.3f} "
+                     f"({t.p99_running_ms / t.median_ms:.2f}) | {t.first_cycle_max_ms:.2f} | "
+                     f"{t.max_ms:.2f} | "
                      f"{st['perception']:.3f} | {st['generators']:.3f} | {st['mpc']:.3f} | "
                      f"{t.solver_median_ms:.3f} | {t.overhead:.2f} | "
                      f"{100 * t.mpc_outside_solver_share:.0f} % |")
-    lines += ["", "| policy | iterations p99 | QPs >= 1000 it | fallbacks | refined / PIQP hand-overs | "
+    lines += ["", "The first cycle of an episode sets the solver up after the planner's reset and "
+              "starts the MPC cold.", "",
+              "| policy | iterations p99 | QPs >= 1000 it | fallbacks | refined / PIQP hand-overs | "
               "episodes (emergency) | body outside envelope median / p99 [cm] | "
               "outside learned median / p99 [cm] | min hazard clearance [cm] (all) |",
               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]

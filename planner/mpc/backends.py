@@ -222,6 +222,7 @@ class OsqpBackend(QpBackend):
                                                          "info", "solution")):
             self._ext = None
         self._infinity = float(self._solver.constant("OSQP_INFTY"))
+        self._max_iter = settings.max_iter
         self._lower = np.empty(qp.lower.size)
         self._upper = np.empty(qp.upper.size)
 
@@ -261,6 +262,11 @@ class OsqpBackend(QpBackend):
         return (int(info.status_val), int(info.status_polish), int(info.iter),
                 float(info.solve_time + info.polish_time), x, y)
 
+    def set_max_iter(self, max_iter: int) -> None:
+        """Change OSQP's iteration limit for the following solves."""
+        self._max_iter = max_iter
+        self._solver.update_settings(max_iter=max_iter)
+
     def refine(self, tolerance_factor: float, max_iter: int) -> QpSolution:
         """Continue the last solve at ``tolerance_factor`` times its tolerances.
 
@@ -273,7 +279,7 @@ class OsqpBackend(QpBackend):
         try:
             status, _polish, iterations, solve_time, x, y = self._run()
         finally:
-            self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=st.max_iter)
+            self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=self._max_iter)
         code = _OSQP_STATUS.get(status, SolverStatus.UNSOLVED)
         return QpSolution(x=np.array(x) if code.usable else None,
                           y=np.array(y) if code.usable else None, status=code,
@@ -699,17 +705,30 @@ class OsqpPiqpBackend(QpBackend):
         """QPs handed to PIQP so far."""
         self.solves = 0
         """QPs solved so far."""
+        self._short = False  # OSQP on its short limit (after a hand-over)
 
     def restart(self) -> bool:
         """Restart OSQP (see :meth:`OsqpBackend.restart`); PIQP keeps nothing between solves."""
+        self._limit(short=False)
         return self._osqp.restart()
+
+    def _limit(self, short: bool) -> None:
+        if short != self._short:
+            st = self.settings
+            self._osqp.set_max_iter(st.max_iter_after_handover if short else st.max_iter)
+            self._short = short
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
-        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`)."""
+        """Solve ``qp`` warm-started from ``x0`` / ``y0`` (see :meth:`QpBackend.solve`).
+
+        After a hand-over OSQP gets ``settings.max_iter_after_handover`` iterations, until it
+        solves a QP within them again.
+        """
         self.solves += 1
         first = self._osqp.solve(qp, x0, y0)
         if first.status is SolverStatus.SOLVED:
+            self._limit(short=False)
             return first
         return self.hand_over(qp, first)
 
@@ -732,6 +751,7 @@ class OsqpPiqpBackend(QpBackend):
         and times of both attempts are summed.
         """
         self.handovers += 1
+        self._limit(short=True)
         if self._piqp is None:
             self._piqp = PiqpBackend(self.settings, qp)
         second = self._piqp.solve(qp)

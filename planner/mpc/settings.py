@@ -103,6 +103,12 @@ class MpcSettings:
     QPs pass after 10-20 more iterations (0.15-0.35 ms), where PIQP takes 1.6 ms."""
     max_iter: int = 4000
     """Iteration limit of the iterative QP solvers."""
+    max_iter_after_handover: int = 25
+    """``osqp-piqp`` only: OSQP's iteration limit in the cycles right after a hand-over to PIQP,
+    until OSQP solves one again within it. Hand-overs come in runs (an emergency stop changes
+    the active set for several cycles); measured on the learned closed loop, OSQP then used its
+    whole limit again in almost every following cycle, so a short one bounds those cycles at
+    PIQP's time plus a few OSQP iterations."""
     check_termination: int = 10
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
@@ -161,6 +167,10 @@ class MpcSettings:
                                     f"got {self.consistency_refine_iterations!r}")
         if not isinstance(self.max_iter, int) or not 1 <= self.max_iter <= 10_000_000:
             raise InvalidInputError(f"max_iter must be an integer in [1, 1e7], got {self.max_iter!r}")
+        if (not isinstance(self.max_iter_after_handover, int)
+                or not 1 <= self.max_iter_after_handover <= 10_000_000):
+            raise InvalidInputError("max_iter_after_handover must be an integer in [1, 1e7], got "
+                                    f"{self.max_iter_after_handover!r}")
         if not isinstance(self.check_termination, int) or not 1 <= self.check_termination <= 1000:
             raise InvalidInputError(
                 f"check_termination must be an integer in [1, 1000], got {self.check_termination!r}"

@@ -121,3 +121,20 @@ def test_piqp_after_skipped_cycles_uses_the_current_hessian() -> None:
     exact = exact_qp_solution(changed, "clarabel")
     assert got.x is not None and exact.x is not None
     np.testing.assert_allclose(got.x, exact.x, atol=1e-5)
+
+
+def test_after_a_hand_over_osqp_gets_the_short_limit_until_it_solves_again() -> None:
+    item = HARD[0]
+    hybrid = make_backend("osqp-piqp", SETTINGS, item.qp)
+    handed = hybrid.solve(item.qp, item.warm_x, item.warm_y)
+    assert handed.detail == "piqp" and handed.iterations >= SETTINGS.max_iter
+    assert hybrid._osqp._max_iter == SETTINGS.max_iter_after_handover
+    # the same QP from PIQP's exact answer: OSQP solves it within the short limit
+    again = hybrid.solve(item.qp, handed.x, handed.y)
+    assert again.detail == "" and again.iterations <= SETTINGS.max_iter_after_handover
+    assert hybrid._osqp._max_iter == SETTINGS.max_iter
+    # and a short-limited OSQP that does not finish hands over after its short limit
+    hybrid.hand_over(item.qp, again)
+    short = hybrid.solve(HARD[1].qp, HARD[1].warm_x, HARD[1].warm_y)
+    assert short.detail == "piqp"
+    assert short.iterations <= SETTINGS.max_iter_after_handover + PIQP_ITERATIONS
