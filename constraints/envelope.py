@@ -35,7 +35,8 @@ class _LookupTables(NamedTuple):
     """True when every bound is the same at every knot (then no interpolation is needed)."""
     rows: np.ndarray
     """Values at the knots of the rows interpolated, (4, K) or (12, K): the bounds with
-    infinities as 0, then (when any bound is infinite) indicators of ``-inf`` and of ``+inf``."""
+    infinities as 0, then (when any bound is infinite) indicators of ``-inf`` and of ``+inf``;
+    empty for a constant envelope."""
     change: np.ndarray
     """Change of ``rows`` over each segment, (rows, K-1)."""
     knot_index: np.ndarray
@@ -182,7 +183,8 @@ class Envelope:
             values = self._data[1:]
             if values.shape[1] == 1 or (values[:, 1:] == values[:, :-1]).all():
                 # Constant bounds (road edges, a speed limit): nothing to interpolate.
-                cached = _LookupTables(values, True, values, values, values[0])
+                nothing = np.empty((4, 0))
+                cached = _LookupTables(values, True, nothing, nothing, np.empty(0))
             else:
                 finite = np.isfinite(values)
                 rows = np.where(finite, values, 0.0)

@@ -422,9 +422,11 @@ class EnvelopeGenerator:
                          key=lambda h: h.s_m)
         if not ordered:
             return None
-        key = (road_type, float(lane_width_m), *((float(h.s_m), float(h.d_m), float(h.length_m),
-                                                  float(h.width_m), hazard_side_sign(h))
-                                                 for h in ordered))
+        # The settings and models are part of the key too: a generator given new ones (the
+        # attributes are public) must not serve plans made with the old.
+        key = (st, id(self.models), road_type, float(lane_width_m),
+               *((float(h.s_m), float(h.d_m), float(h.length_m), float(h.width_m), hazard_side_sign(h))
+                 for h in ordered))
         plan = self._plans.get(key)
         if plan is None:
             plan = self._build_plan(ordered, road_type, lane_width_m)

@@ -4,6 +4,7 @@ from planner.mpc.backends import (
     BACKENDS,
     CasadiOsqpBackend,
     OsqpBackend,
+    OsqpPiqpBackend,
     OsqpSetupEveryCycleBackend,
     PiqpBackend,
     QpBackend,
@@ -16,6 +17,7 @@ from planner.mpc.backends import (
     register_backend,
 )
 from planner.mpc.controller import MpcController, checked_envelope, limited_rollout
+from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
 from planner.mpc.qp import MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
@@ -23,6 +25,7 @@ from planner.mpc.settings import LateralReference, MpcSettings
 
 __all__ = [
     "BACKENDS",
+    "CORRIDOR_KNOTS",
     "BodyDimensions",
     "CasadiOsqpBackend",
     "LateralReference",
@@ -31,6 +34,7 @@ __all__ = [
     "MpcSettings",
     "NonlinearMpc",
     "OsqpBackend",
+    "OsqpPiqpBackend",
     "OsqpSetupEveryCycleBackend",
     "PiqpBackend",
     "Plan",
@@ -45,6 +49,7 @@ __all__ = [
     "bounds_at",
     "check_backend_name",
     "checked_envelope",
+    "corridor_function",
     "corridor_over_body",
     "envelope_violation",
     "exact_qp_solution",
