@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from common.validation import require_range
+from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 
@@ -120,10 +121,8 @@ class EmergencyGenerator:
 
     def __init__(self, body_front_m: float, rear_overhang_m: float, width_m: float,
                  settings: EmergencySettings | None = None) -> None:
-        self.body_front_m = require_range("body_front_m", body_front_m, 0.0, 30.0, unit="m")
-        self.rear_overhang_m = require_range("rear_overhang_m", rear_overhang_m, 0.0, 30.0,
-                                             low_inclusive=True, unit="m")
-        self.width_m = require_range("width_m", width_m, 0.0, 10.0, unit="m")
+        self.body_front_m, self.rear_overhang_m, self.width_m = require_body_dimensions(
+            body_front_m, rear_overhang_m, width_m)
         self.settings = settings if settings is not None else EmergencySettings()
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
