@@ -115,6 +115,27 @@ def _commit(tmp: Path, path: Path) -> None:
     _fsync_dir(path.parent)
 
 
+@contextlib.contextmanager
+def _replacing(path: Path) -> Iterator[Path]:
+    """A new temporary sibling of ``path`` that replaces it when the ``with`` block succeeds.
+
+    A file-system error becomes the project's :class:`OutputError` naming ``path``; whatever
+    happens, the temporary file does not outlive the block.
+    """
+    _ensure_parent(path)
+    tmp = _temp_sibling(path)
+    try:
+        yield tmp
+        _commit(tmp, path)
+    except OSError as error:
+        if isinstance(error, OutputError):
+            raise
+        raise output_error(path, error) from None
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
 def atomic_save(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
     """Let ``write(temp_path)`` produce the file, then move it to ``path`` atomically.
 
@@ -128,22 +149,12 @@ def atomic_save(path: str | os.PathLike, write: Callable[[Path], object]) -> Pat
         an empty file.
     """
     path = Path(path)
-    _ensure_parent(path)
-    tmp = _temp_sibling(path)
-    try:
+    with _replacing(path) as tmp:
         write(tmp)
         if tmp.stat().st_size == 0:
             raise OutputError(f"cannot write {path}: the writer produced an empty file")
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
-        _commit(tmp, path)
-    except OSError as error:
-        if isinstance(error, OutputError):
-            raise
-        raise output_error(path, error) from None
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
     return path
 
 
@@ -156,16 +167,11 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             handle.flush()
 
     if not data:
-        # An empty output is legitimate here (atomic_save refuses empty files from writers).
+        # An empty output is legitimate here (atomic_save refuses empty files from writers):
+        # the new temporary file is already empty.
         path = Path(path)
-        _ensure_parent(path)
-        tmp = _temp_sibling(path)
-        try:
-            _commit(tmp, path)
-        except OSError as error:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
-            raise output_error(path, error) from None
+        with _replacing(path):
+            pass
         return path
     return atomic_save(path, write)
 
@@ -184,23 +190,11 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", *, encoding: str | Non
     """
     if mode not in ("w", "wb"):
         raise InvalidInputError(f"atomic_open mode must be 'w' or 'wb', got {mode!r}")
-    path = Path(path)
-    _ensure_parent(path)
-    tmp = _temp_sibling(path)
-    try:
-        kwargs = {} if mode == "wb" else {"encoding": encoding, "newline": newline}
-        with open(tmp, mode, **kwargs) as handle:  # type: ignore[call-overload]
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        _commit(tmp, path)
-    except OSError as error:
-        if isinstance(error, OutputError):
-            raise
-        raise output_error(path, error) from None
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    kwargs = {} if mode == "wb" else {"encoding": encoding, "newline": newline}
+    with _replacing(Path(path)) as tmp, open(tmp, mode, **kwargs) as handle:  # type: ignore[call-overload]
+        yield handle
+        handle.flush()
+        os.fsync(handle.fileno())
 
 
 @contextlib.contextmanager
