@@ -29,8 +29,6 @@ _FIELDS = ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "spee
 class _LookupTables(NamedTuple):
     """What :meth:`Envelope.bounds_at` needs, computed once per envelope."""
 
-    values: np.ndarray
-    """The four bounds stacked, (4, K), read-only."""
     constant: bool
     """True when every bound is the same at every knot (then no interpolation is needed)."""
     rows: np.ndarray
@@ -154,7 +152,7 @@ class Envelope:
         knots = self.s_m
         s = np.atleast_1d(np.asarray(s_m, dtype=float))
         if tables.constant:
-            return np.repeat(tables.values[:, :1], s.size, axis=1)
+            return np.repeat(self._data[1:, :1], s.size, axis=1)
         # Interpolating the knot numbers gives segment and fraction in one search: a few NumPy
         # calls for all bounds, which generators, aggregator and MPC call several times a cycle.
         position = np.interp(s, knots, tables.knot_index)
@@ -184,13 +182,13 @@ class Envelope:
             if values.shape[1] == 1 or (values[:, 1:] == values[:, :-1]).all():
                 # Constant bounds (road edges, a speed limit): nothing to interpolate.
                 nothing = np.empty((4, 0))
-                cached = _LookupTables(values, True, nothing, nothing, np.empty(0))
+                cached = _LookupTables(True, nothing, nothing, np.empty(0))
             else:
                 finite = np.isfinite(values)
                 rows = np.where(finite, values, 0.0)
                 if not finite.all():
                     rows = np.vstack([rows, values == -np.inf, values == np.inf]).astype(float)
-                cached = _LookupTables(values, False, rows, np.diff(rows, axis=1),
+                cached = _LookupTables(False, rows, np.diff(rows, axis=1),
                                        np.arange(values.shape[1], dtype=float))
             # A cache, not state: the dataclass is frozen and its arrays read-only.
             object.__setattr__(self, "_lookup_tables", cached)

@@ -92,14 +92,14 @@ class QpSolution:
     KKT matrix there when the constraint matrix changed)."""
 
 
-def _osqp_solution(result: Any, iterations: int, solve_time_s: float, update_time_s: float = 0.0
-                   ) -> QpSolution:
-    """A :class:`QpSolution` from an osqp-python result (primal and dual only when solved)."""
-    status = _OSQP_STATUS.get(int(result.info.status_val), SolverStatus.UNSOLVED)
+def _osqp_solution(status_val: int, x: np.ndarray, y: np.ndarray, iterations: int,
+                   solve_time_s: float, update_time_s: float = 0.0) -> QpSolution:
+    """A :class:`QpSolution` from OSQP's status code and iterate (primal and dual only when solved)."""
+    status = _OSQP_STATUS.get(int(status_val), SolverStatus.UNSOLVED)
     solved = status.usable
     return QpSolution(
-        x=np.array(result.x) if solved else None,
-        y=np.array(result.y) if solved else None,
+        x=np.array(x) if solved else None,
+        y=np.array(y) if solved else None,
         status=status,
         iterations=iterations,
         solve_time_s=solve_time_s,
@@ -280,10 +280,7 @@ class OsqpBackend(QpBackend):
             status, _polish, iterations, solve_time, x, y = self._run()
         finally:
             self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=self._max_iter)
-        code = _OSQP_STATUS.get(status, SolverStatus.UNSOLVED)
-        return QpSolution(x=np.array(x) if code.usable else None,
-                          y=np.array(y) if code.usable else None, status=code,
-                          iterations=iterations, solve_time_s=solve_time)
+        return _osqp_solution(status, x, y, iterations, solve_time)
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> QpSolution:
@@ -306,11 +303,7 @@ class OsqpBackend(QpBackend):
             self._solver.update_settings(eps_abs=st.eps_abs, eps_rel=st.eps_rel)
             iterations += more
             solve_time += more_time
-        code = _OSQP_STATUS.get(status, SolverStatus.UNSOLVED)
-        solved = code.usable
-        return QpSolution(x=np.array(x) if solved else None, y=np.array(y) if solved else None,
-                          status=code, iterations=iterations, solve_time_s=solve_time,
-                          update_time_s=update_time)
+        return _osqp_solution(status, x, y, iterations, solve_time, update_time)
 
 
 @register_backend("osqp-setup-every-cycle")
@@ -335,7 +328,7 @@ class OsqpSetupEveryCycleBackend(QpBackend):
         solver.setup(p_matrix, qp.q.copy(), a_matrix, qp.lower.copy(), qp.upper.copy(), **options)
         result = solver.solve(raise_error=False)
         info = result.info
-        return _osqp_solution(result, int(info.iter),
+        return _osqp_solution(info.status_val, result.x, result.y, int(info.iter),
                               float(info.setup_time + info.solve_time + info.polish_time))
 
 
