@@ -251,6 +251,27 @@ def _best_road_violation(x0: np.ndarray, left_bound: float, braking: bool, steps
     return float(max((-1.75 - right).max(), (left - left_bound).max()))
 
 
+def _worst_rollout_violation(x0: np.ndarray, envelope: Envelope, steps: int) -> tuple[float, Plant]:
+    """Closed loop of the planner's MPC from ``x0``, no cycle falling back.
+
+    Returns the largest distance by which the nonlinear rollout of a plan's inputs takes the body
+    outside ``envelope`` [m], and the plant after the last step.
+    """
+    from planner import PlannerSettings
+
+    mpc = MpcController(PARAMS, PlannerSettings().mpc)
+    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
+    worst = 0.0
+    for _ in range(steps):
+        state = plant.state.copy()
+        plan = mpc.solve(state, envelope, 0.0, 10.0)
+        assert not plan.fallback
+        rollout = limited_rollout(mpc.qp.model, state, plan.inputs, 0.1, 0.0)
+        worst = max(worst, float(envelope_violation(rollout, envelope, PARAMS)[0].max()))
+        plant.step(plan.first_input)
+    return worst, plant
+
+
 @settings(max_examples=12, deadline=None)
 @given(
     hazard_s=st.floats(35.0, 60.0),
@@ -282,7 +303,6 @@ def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_e
     15 m ramps (slope <= 0.16, well inside the car's turning ability at the speed cap).
     Settings are the planner's (OSQP without polishing, PIQP hand-over).
     """
-    from planner import PlannerSettings
     from planner.mpc import body_lateral_extent
 
     envelope = _random_envelope(hazard_s, hazard_length, right_bound, left_bound, speed_cap)
@@ -290,17 +310,7 @@ def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_e
     right, left = body_lateral_extent(x0[None], PARAMS)
     assume(right[0] >= -1.75 and left[0] <= left_bound)  # cheap pre-check before IPOPT
     assume(_best_road_violation(x0, left_bound, braking=False) <= 0.0)
-    mpc = MpcController(PARAMS, PlannerSettings().mpc)
-    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
-    worst = 0.0
-    for _ in range(90):
-        state = plant.state.copy()
-        plan = mpc.solve(state, envelope, 0.0, 10.0)
-        assert not plan.fallback
-        rollout = limited_rollout(mpc.qp.model, state, plan.inputs, 0.1, 0.0)
-        lateral, _ = envelope_violation(rollout, envelope, PARAMS)
-        worst = max(worst, float(lateral.max()))
-        plant.step(plan.first_input)
+    worst, plant = _worst_rollout_violation(x0, envelope, 90)
     assert worst <= 0.01
     assert plant.state[0] > hazard_s + 0.5 * hazard_length  # it did pass the hazard
 
@@ -315,23 +325,12 @@ def test_unrecoverable_heading_error_is_infeasible_and_the_plan_stays_near_the_b
     alone by more than 2 mm (it does not brake hard to save a centimetre: with L1 slack
     weight 100 a centimetre costs 1, an emergency stop far more in speed tracking).
     """
-    from planner import PlannerSettings
-
     x0 = np.array([0.0, 0.0, -0.1875, 9.0, 0.0])
     with_braking = _best_road_violation(x0, 3.0, braking=True)
     steering_only = _best_road_violation(x0, 3.0, braking=False)
     assert 0.01 < with_braking <= steering_only
     envelope = _random_envelope(35.0, 3.0, 0.0, 3.0, 6.0)
-    mpc = MpcController(PARAMS, PlannerSettings().mpc)
-    plant = Plant(KinematicBicycle(PARAMS, "frenet"), x0, PlantSettings(dt_s=0.1), 0.0)
-    worst = 0.0
-    for _ in range(15):
-        state = plant.state.copy()
-        plan = mpc.solve(state, envelope, 0.0, 10.0)
-        assert not plan.fallback
-        rollout = limited_rollout(mpc.qp.model, state, plan.inputs, 0.1, 0.0)
-        worst = max(worst, float(envelope_violation(rollout, envelope, PARAMS)[0].max()))
-        plant.step(plan.first_input)
+    worst, _ = _worst_rollout_violation(x0, envelope, 15)
     assert worst <= steering_only + 0.002
 
 
