@@ -225,17 +225,15 @@ class ConstraintAggregator:
             hard_mask.append(bool(getattr(generator, "hard", False)))
         knots = np.unique(np.concatenate([[start, end], *(e.s_m for e in envelopes)]))
         grid = knots[(knots >= start) & (knots <= end)]
+        flags = frozenset().union(*(e.flags for e in envelopes))
         # Rows: lateral lower, lateral upper, speed lower, speed upper. Every envelope on the grid
         # at once (E, 4, n), then one reduction per side: the unbounded envelope when none applies.
-        flags: set[str] = set()
-        for envelope in envelopes:
-            flags |= envelope.flags
         # An envelope whose knots are the grid (the learned one, usually) is its own values there.
         bounds = [e.stacked_bounds if e.s_m.size == grid.size and np.array_equal(e.s_m, grid)
                   else e.bounds_at(grid) for e in envelopes]
         combined = _intersection(bounds, grid.size)
         result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
-                          source="+".join(names) or "unbounded", flags=frozenset(flags))
+                          source="+".join(names) or "unbounded", flags=flags)
         if result.is_valid():
             return result
         hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard],
