@@ -699,9 +699,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
     for label, _ in runners:
         mine = records[label]
         all_times = np.concatenate([r["times"] for r in mine])[warmup_cycles:] * 1e3
-        first = np.zeros(sum(len(r["times"]) for r in mine), dtype=bool)
-        first[np.cumsum([0] + [len(r["times"]) for r in mine[:-1]])] = True
-        first = first[warmup_cycles:]
+        first = np.concatenate([np.arange(len(r["times"])) == 0 for r in mine])[warmup_cycles:]
         total, solver, mpc = all_times[:, 3], all_times[:, 4], all_times[:, 2]
         iterations = np.concatenate([r["iterations"] for r in mine])
         calm = [r for r in mine if not r["emergency"]]

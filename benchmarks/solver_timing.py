@@ -460,7 +460,8 @@ def run_solver_timing(
     """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC.
 
     ``settings`` are the MPC settings of every variant (backend and horizon replaced);
-    :class:`MpcSettings` () when None, the planner passes its own (``PlannerSettings().mpc``).
+    :class:`MpcSettings` () when None; ``preempt bench solver`` passes the planner's
+    (``PlannerSettings().mpc``).
     """
     names = list(variants) if variants is not None else default_variants()
     rows = []
