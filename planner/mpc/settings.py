@@ -71,7 +71,12 @@ class MpcSettings:
     over 1e3-2e4 and loosened OSQP's relative dual tolerance (it scales with the 1,000 in q):
     75 QPs over 1,000 iterations and plans up to 9 cm from the exact solution; 100 gives none
     over 1,000 (p99 230) and the same envelope violation (0.0 cm), 30 cuts the tail further but
-    lost 2 cm of minimum hazard clearance."""
+    lost 2 cm of minimum hazard clearance. Not exact everywhere: with the ``centre`` reference
+    and a corridor that opens into the next lane within a body length of the car (the solver
+    benchmark's hazard envelope, hazard at 41.5 m, 10 m long, passing at 6.25 m/s) the corridor
+    centre's pull outweighs 100, and an exact QP solve leaves the body 2.26 cm outside; 300
+    meets it but multiplied lane keeping's PIQP hand-overs (7 to 132 over 8 scenarios x 3
+    seeds)."""
     weight_slack_l2: float = 10.0
     """Quadratic penalty on envelope slack [1/m^2] (100 was measured to slow ADMM on QPs with
     active slack without changing the closed loop)."""
