@@ -16,7 +16,7 @@ from planner.mpc.backends import (
     make_backend,
     register_backend,
 )
-from planner.mpc.controller import MpcController, checked_envelope, limited_rollout
+from planner.mpc.controller import MpcController, checked_envelope, coasting_function, limited_rollout
 from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
@@ -49,6 +49,7 @@ __all__ = [
     "bounds_at",
     "check_backend_name",
     "checked_envelope",
+    "coasting_function",
     "corridor_function",
     "corridor_over_body",
     "envelope_violation",

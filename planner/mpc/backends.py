@@ -225,6 +225,15 @@ class OsqpBackend(QpBackend):
         self._max_iter = settings.max_iter
         self._lower = np.empty(qp.lower.size)
         self._upper = np.empty(qp.upper.size)
+        self._missed_p = False  # a QP with a new Hessian went past this workspace (see skip)
+
+    def skip(self, qp: QpData) -> None:
+        """Note that ``qp`` is solved elsewhere: its Hessian, if new, goes in with the next update.
+
+        ``P_changed`` is relative to the builder's previous QP, so after a skipped QP that changed
+        it the next one may say False for a Hessian this workspace has never seen.
+        """
+        self._missed_p = self._missed_p or qp.P_changed
 
     def restart(self) -> bool:
         """Start the next solve from zero at the set-up step size (see :meth:`QpBackend.restart`).
@@ -238,8 +247,10 @@ class OsqpBackend(QpBackend):
         return True
 
     def _update(self, qp: QpData) -> None:
+        new_p = qp.P_changed or self._missed_p
+        self._missed_p = False
         if self._ext is None:
-            if qp.P_changed:
+            if new_p:
                 self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Px=qp.P.data, Ax=qp.A.data)
             else:
                 self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Ax=qp.A.data)
@@ -247,7 +258,7 @@ class OsqpBackend(QpBackend):
         np.maximum(qp.lower, -self._infinity, out=self._lower)
         np.minimum(qp.upper, self._infinity, out=self._upper)
         self._ext.update_data_vec(q=qp.q, l=self._lower, u=self._upper)
-        self._ext.update_data_mat(P_x=qp.P.data if qp.P_changed else None, P_i=None,
+        self._ext.update_data_mat(P_x=qp.P.data if new_p else None, P_i=None,
                                   A_x=qp.A.data, A_i=None)
 
     def _run(self) -> tuple[int, int, int, float, np.ndarray, np.ndarray]:
@@ -691,9 +702,10 @@ class OsqpPiqpBackend(QpBackend):
     def __init__(self, settings: MpcSettings, qp: QpData, option: str | None = None) -> None:
         super().__init__(settings, qp, option)
         self._osqp = OsqpBackend(settings, qp)
-        # PIQP's workspace is built at the first hand-over: most runs need few or none, and its
-        # set-up costs about as much as OSQP's (1 ms at N = 50).
-        self._piqp: PiqpBackend | None = None
+        # Both workspaces are built here (PIQP's costs about as much as OSQP's, 1 ms at N = 50),
+        # which the controller does before the closed loop starts, so that the first hand-over
+        # of a run costs no more than the others.
+        self._piqp = PiqpBackend(settings, qp)
         self.handovers = 0
         """QPs handed to PIQP so far."""
         self.solves = 0
@@ -737,16 +749,19 @@ class OsqpPiqpBackend(QpBackend):
                           detail="refined" if more.status.usable else more.detail,
                           update_time_s=first.update_time_s)
 
-    def hand_over(self, qp: QpData, first: QpSolution) -> QpSolution:
-        """Solve ``qp`` with PIQP after OSQP's ``first`` attempt.
+    def hand_over(self, qp: QpData, first: QpSolution | None = None) -> QpSolution:
+        """Solve ``qp`` with PIQP, after OSQP's ``first`` attempt or (None) without one.
 
-        Used when OSQP did not solve it, or when the caller rejects its solution; iterations
-        and times of both attempts are summed.
+        Used when OSQP did not solve it, when the caller rejects its solution, or when the
+        caller knows that OSQP would need hundreds of iterations; iterations and times of both
+        attempts are summed. Either way OSQP is on its short limit from the next QP.
         """
         self.handovers += 1
+        if first is None:
+            self.solves += 1
+            self._osqp.skip(qp)
+            first = QpSolution(None, None, SolverStatus.UNSOLVED, 0, 0.0)
         self._limit(short=True)
-        if self._piqp is None:
-            self._piqp = PiqpBackend(self.settings, qp)
         second = self._piqp.solve(qp)
         iterations = first.iterations + second.iterations if first.iterations >= 0 else second.iterations
         return QpSolution(second.x, second.y, second.status, iterations,

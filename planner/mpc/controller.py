@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
 
+import casadi as ca
 import numpy as np
 
-from common import InvalidInputError
+from common import InvalidInputError, SolverError
 from common.validation import require_finite_array, require_range
 from constraints import Envelope, repair_envelope
 from planner.mpc.backends import (
@@ -23,7 +25,7 @@ from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, Input, KinematicBicycle, VehicleParams
 
-__all__ = ["MpcController", "checked_envelope", "limited_rollout"]
+__all__ = ["MpcController", "checked_envelope", "coasting_function", "limited_rollout"]
 
 Curvature = float | Callable[[np.ndarray], np.ndarray]
 
@@ -59,6 +61,22 @@ def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarr
         x[_V] = max(x[_V], 0.0)
         states[k + 1] = x
     return states
+
+
+def coasting_function(model: KinematicBicycle, horizon_steps: int, dt_s: float) -> ca.Function:
+    """CasADi function ``(state, kappa) -> states`` of the car coasting for ``horizon_steps``.
+
+    Zero inputs under a constant curvature, shape (N+1, 5): the same RK4 steps as
+    :func:`limited_rollout` of zero inputs, and its result while the speed is not negative and
+    the steering angle within its limit (then neither limit acts). One call takes about 27 us
+    at N = 50, the Python rollout about 740 us; it is the linearisation point of every cold
+    start, the first cycle of each episode among them.
+    """
+    step = model.discrete_function(dt_s)
+    state, kappa = ca.SX.sym("state", NX), ca.SX.sym("kappa")
+    states = step.mapaccum(horizon_steps)(state, ca.DM.zeros(NU, horizon_steps),
+                                          ca.repmat(kappa, 1, horizon_steps))
+    return ca.Function(f"coasting_{horizon_steps}", [state, kappa], [ca.horzcat(state, states).T])
 
 
 def checked_envelope(envelope: Envelope) -> Envelope:
@@ -114,19 +132,36 @@ class MpcController:
         hook to capture the closed loop's QPs (``benchmarks.solver_timing`` keeps hard ones)."""
         # Fail early on an unknown backend name, before the first closed-loop cycle.
         check_backend_name(self._backend_name)
+        self._coast = coasting_function(self.qp.model, self.layout.N, self.settings.dt_s)
         self.reset()
 
     def reset(self) -> None:
-        """Forget the previous plan and the solver (the next solve sets up a new one).
+        """Forget the previous plan, and set up a new solver.
 
         A new set-up, not :meth:`QpBackend.restart`: an episode after a reset then runs bit for
         bit as it would with a new controller (a restarted OSQP differs from a fresh one in the
-        last bits, which a closed loop can grow into centimetres).
+        last bits, which a closed loop can grow into centimetres). The set-up (about 1 ms for
+        OSQP at N = 50, as much again for PIQP) happens here, on a nominal QP of the same
+        sparsity, so that the first cycle of an episode only updates the values like any other;
+        if it fails, the first solve sets the solver up instead.
         """
-        self._backend = None
         self._plan: Plan | None = None
         self._dual: np.ndarray | None = None
         self._fallback_age = 0
+        self._backend = None
+        with contextlib.suppress(SolverError):
+            self._backend = make_backend(self._backend_name, self.settings, self._nominal_qp())
+
+    def _nominal_qp(self) -> QpData:
+        """A QP of this controller's sparsity: coasting at 10 m/s along a straight 3.5 m lane.
+
+        Every corridor and speed row bounded, which PIQP's set-up wants (it warns about rows
+        without a finite bound).
+        """
+        state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+        x_lin, u_lin = self._coasting(state, 0.0), np.zeros((self.layout.N, NU))
+        lane = Envelope.constant(-100.0, 1000.0, -1.75, 1.75, 0.0, 20.0, source="nominal")
+        return self.qp.update(state, x_lin, u_lin, 0.0, lane, 10.0, None, np.zeros(NU))
 
     @property
     def backend_name(self) -> str:
@@ -202,7 +237,15 @@ class MpcController:
                 self._backend = make_backend(self._backend_name, self.settings, qp)
             if self.qp_recorder is not None:
                 self.qp_recorder(qp, z_warm, y_warm)
-            solution = self._solve_checked(self._backend, qp, z_warm, y_warm)
+            # The speed band moved away from the warm start where the last plan was (knots
+            # 1..N-1; knot N is new), slack included: an emergency stop begins or ends, and the
+            # active set changes along the horizon, which ADMM takes hundreds of iterations
+            # over (MpcSettings.direct_handover_speed_mps).
+            at_once = (z_warm is not None and isinstance(self._backend, OsqpPiqpBackend)
+                       and self.qp.speed_rows_violation(x_lin[1:-1, _V],
+                                                        self.layout.speed_slack(z_warm)[:-1])
+                       > self.settings.direct_handover_speed_mps)
+            solution = self._solve_checked(self._backend, qp, z_warm, y_warm, at_once)
             if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None
                     and self._dynamics_gap(solution.x) > self.settings.consistency_tolerance_m):
@@ -241,8 +284,10 @@ class MpcController:
 
     @staticmethod
     def _solve_checked(backend: QpBackend, qp: QpData, z_warm: np.ndarray | None,
-                       y_warm: np.ndarray | None) -> QpSolution:
+                       y_warm: np.ndarray | None, at_once: bool = False) -> QpSolution:
         """Reject non-finite QP data before the solver, and turn a solver exception into a status.
+
+        ``at_once`` hands an ``osqp-piqp`` backend's QP to PIQP without OSQP's attempt.
 
         NaN can come from the caller's curvature function or a state the model cannot handle
         (``1 - kappa d = 0``); the closed loop then gets a fallback plan, not an exception.
@@ -253,6 +298,8 @@ class MpcController:
                 and not np.isnan(qp.lower).any() and not np.isnan(qp.upper).any()):
             return QpSolution(None, None, SolverStatus.INVALID_QP_DATA, -1, 0.0)
         try:
+            if at_once and isinstance(backend, OsqpPiqpBackend):
+                return backend.hand_over(qp)
             return backend.solve(qp, z_warm, y_warm)
         except (ValueError, RuntimeError, ArithmeticError) as error:
             return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, 0.0,
@@ -301,8 +348,7 @@ class MpcController:
         """The previous plan shifted by one step, or a coasting rollout without a trusted one."""
         n, dt = self.layout.N, self.settings.dt_s
         if self._plan is None or not trusted:
-            u_lin = np.zeros((n, NU))
-            return limited_rollout(self.qp.model, state, u_lin, self.settings.dt_s, curvature), u_lin
+            return self._coasting(state, curvature), np.zeros((n, NU))
         x_lin = np.empty((n + 1, NX))
         x_lin[:n] = self._plan.states[1:]
         x_lin[n] = self._plan.states[n]
@@ -312,6 +358,14 @@ class MpcController:
         u_lin[:-1] = self._plan.inputs[1:]
         u_lin[-1] = self._plan.inputs[-1]
         return x_lin, u_lin
+
+    def _coasting(self, state: np.ndarray, curvature: Curvature) -> np.ndarray:
+        """The states of coasting from ``state`` (zero inputs), shape (N+1, 5)."""
+        if (not callable(curvature) and state[_V] >= 0.0
+                and abs(state[_STEER]) <= self.params.max_steer_rad):
+            return np.asarray(self._coast(state, curvature))
+        return limited_rollout(self.qp.model, state, np.zeros((self.layout.N, NU)),
+                               self.settings.dt_s, curvature)
 
     def _warm_start(self, state: np.ndarray, x_lin: np.ndarray, u_lin: np.ndarray
                     ) -> tuple[np.ndarray | None, np.ndarray | None]:

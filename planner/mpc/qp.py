@@ -561,15 +561,32 @@ class MpcQp:
 
     def _compiled_references(self, envelope: Envelope, s_m: np.ndarray,
                              lateral_ref_m: float | np.ndarray | None, speed_ref_mps: float) -> bool:
-        """Corridor and references by the compiled look-up; False (nothing written) when it can't."""
-        count = envelope.n_knots
-        if self._corridor_call is None or count > CORRIDOR_KNOTS:
+        """Corridor and references by the compiled look-up; False (nothing written) when it can't.
+
+        A longer envelope than :data:`CORRIDOR_KNOTS` is handed over as the window of its knots
+        that the body's stretches reach (from the last knot at or before the first stretch's
+        start to the first at or after the last one's end), which gives the same bounds: every
+        stretch end lies on the same segment, and the same knots lie inside every stretch.
+        """
+        if self._corridor_call is None:
             return False
-        self._k_knots[:count] = envelope.s_m
+        knots, values = envelope.s_m, envelope.stacked_bounds
+        count = knots.size
+        if count > CORRIDOR_KNOTS:
+            p = self.params
+            first = max(int(np.searchsorted(knots, s_m.min() - p.rear_overhang_m, side="right")) - 1,
+                        0)
+            last = min(int(np.searchsorted(knots, s_m.max() + p.body_front_m, side="left")),
+                       count - 1)
+            if last - first + 1 > CORRIDOR_KNOTS:
+                return False
+            knots, values = knots[first:last + 1], values[:, first:last + 1]
+            count = knots.size
+        self._k_knots[:count] = knots
         if count < self._k_count:
             self._k_knots[count:self._k_count] = np.inf
         self._k_count = count
-        self._k_values[:, :count] = envelope.stacked_bounds
+        self._k_values[:, :count] = values
         self._k_s[:] = s_m
         st = self.settings
         if lateral_ref_m is None:
@@ -604,6 +621,17 @@ class MpcQp:
         """Lateral lower, upper, speed lower, upper at knots 1..N of the last :meth:`update` (copies)."""
         rows = self._references.reshape(6, self.N)
         return rows[0].copy(), rows[1].copy(), rows[2].copy(), rows[3].copy()
+
+    def speed_rows_violation(self, speeds_mps: np.ndarray, slack_mps: np.ndarray) -> float:
+        """How far speeds and speed slack at knots 1..k leave the last :meth:`update`'s band [m/s].
+
+        The speed rows' own measure, ``max(v - e - upper, lower - v - e)`` over those knots
+        (negative when all are inside); ``speeds_mps`` and ``slack_mps`` (k,), k <= N.
+        """
+        n, k = self.N, len(speeds_mps)
+        refs = self._references
+        return max(float((speeds_mps - slack_mps - refs[3 * n:3 * n + k]).max()),
+                   float((refs[2 * n:2 * n + k] - speeds_mps - slack_mps).max()))
 
     @property
     def lateral_ref(self) -> np.ndarray:

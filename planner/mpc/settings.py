@@ -71,12 +71,13 @@ class MpcSettings:
     over 1e3-2e4 and loosened OSQP's relative dual tolerance (it scales with the 1,000 in q):
     75 QPs over 1,000 iterations and plans up to 9 cm from the exact solution; 100 gives none
     over 1,000 (p99 230) and the same envelope violation (0.0 cm), 30 cuts the tail further but
-    lost 2 cm of minimum hazard clearance. Not exact everywhere: with the ``centre`` reference
-    and a corridor that opens into the next lane within a body length of the car (the solver
-    benchmark's hazard envelope, hazard at 41.5 m, 10 m long, passing at 6.25 m/s) the corridor
-    centre's pull outweighs 100, and an exact QP solve leaves the body 2.26 cm outside; 300
-    meets it but multiplied lane keeping's PIQP hand-overs (7 to 132 over 8 scenarios x 3
-    seeds)."""
+    lost 2 cm of minimum hazard clearance. Not exact for the corner rows everywhere: they hold
+    every corner to the tightest bound over the road the body covers, and with the ``centre``
+    reference and a corridor that opens into the next lane within a body length of the car
+    (the solver benchmark's hazard envelope, hazard at 41.5 m, 10 m long, passing at 6.25 m/s)
+    the centre's pull outweighs 100 and an exact QP solve trades 2.26 cm of the rows; the car's
+    rectangle itself stays inside the corridor's polygon. 300 meets the rows but multiplied lane
+    keeping's PIQP hand-overs (7 to 132 over 8 scenarios x 3 seeds)."""
     weight_slack_l2: float = 10.0
     """Quadratic penalty on envelope slack [1/m^2] (100 was measured to slow ADMM on QPs with
     active slack without changing the closed loop)."""
@@ -116,6 +117,13 @@ class MpcSettings:
     to PIQP again, the others needed 20-225 (median 150), where PIQP takes about as long as 80.
     25 is above the 10-20 iterations of a steady cycle, so OSQP takes over again when the
     manoeuvre is over."""
+    direct_handover_speed_mps: float = 1.0
+    """``osqp-piqp`` only: a warm-started cycle whose warm start (the last plan, shifted) leaves
+    the new speed band by more than this, slack included, at a knot the last plan covered
+    (1..N-1), goes to PIQP at once, without OSQP's attempt [m/s]; a large value sends none.
+    The band moves like this when an emergency stop begins (the limit drops under the plan)
+    or ends (a lower bound rises over a standing car), and ADMM then needs hundreds of
+    iterations."""
     check_termination: int = 10
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
@@ -183,6 +191,8 @@ class MpcSettings:
                 f"check_termination must be an integer in [1, 1000], got {self.check_termination!r}"
             )
         require_range("time_limit_s", self.time_limit_s, 0.0, 60.0, low_inclusive=True, unit="s")
+        require_range("direct_handover_speed_mps", self.direct_handover_speed_mps, 0.0, 1e9,
+                      low_inclusive=True, unit="m/s")
         if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
             raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
         require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
@@ -11,7 +12,8 @@ from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
-from planner.mpc import envelope_violation, limited_rollout
+from planner.mpc import coasting_function, envelope_violation, limited_rollout
+from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
@@ -47,6 +49,50 @@ def test_offset_reference_is_tracked() -> None:
     assert states[-1, 1] == pytest.approx(0.5, abs=0.01)
 
 
+def body_outside_corridor_m(states: np.ndarray, envelope: Envelope, params: VehicleParams
+                            ) -> np.ndarray:
+    """How far the car's rectangle reaches outside the envelope's corridor, per state [m].
+
+    Independent of the planner's corner rows: shapely intersects the body (a rectangle turned
+    by the heading error about the rear axle, on a straight road where ``(s, d)`` are plane
+    coordinates) with the corridor polygon between the bounds (constant beyond the end knots,
+    like the envelope), and measures the farthest point of the part outside (its boundary
+    sampled every 2 mm). Finite bounds only.
+    """
+    s = np.concatenate([[envelope.s_m[0] - 1e3], envelope.s_m, [envelope.s_m[-1] + 1e3]])
+    lo, hi = (np.concatenate([[b[0]], b, [b[-1]]])
+              for b in (envelope.lateral_lower_m, envelope.lateral_upper_m))
+    corridor = shapely.Polygon(np.column_stack([np.concatenate([s, s[::-1]]),
+                                                np.concatenate([hi, lo[::-1]])]))
+    box = shapely.box(-params.rear_overhang_m, -params.half_width_m, params.body_front_m,
+                      params.half_width_m)
+    outside = np.zeros(len(states))
+    for i, (s_i, d_i, psi) in enumerate(states[:, :3]):
+        body = shapely.affinity.translate(
+            shapely.affinity.rotate(box, psi, origin=(0.0, 0.0), use_radians=True), s_i, d_i)
+        part = body.difference(corridor)
+        if not part.is_empty:
+            points = shapely.points(shapely.get_coordinates(shapely.segmentize(part, 0.002)))
+            outside[i] = float(shapely.distance(corridor, points).max())
+    return outside
+
+
+def test_the_shapely_footprint_check_sees_a_body_across_a_bound() -> None:
+    """The reference itself: 0 inside, the overhang when the body crosses a bound."""
+    envelope = Envelope(np.array([0.0, 100.0]), [-1.75, -1.75], [1.75, 1.75], [0.0, 0.0],
+                        [20.0, 20.0])
+    inside = np.array([[50.0, 0.0, 0.0, 10.0, 0.0]])
+    across = np.array([[50.0, 1.0, 0.0, 10.0, 0.0]])
+    turned = np.array([[50.0, 0.0, 0.3, 10.0, 0.0]])
+    assert body_outside_corridor_m(inside, envelope, PARAMS)[0] == 0.0
+    assert body_outside_corridor_m(across, envelope, PARAMS)[0] == pytest.approx(
+        1.0 + PARAMS.half_width_m - 1.75, abs=1e-9)
+    # The front-left corner of a body turned by 0.3 rad about the rear axle.
+    corner = PARAMS.body_front_m * np.sin(0.3) + PARAMS.half_width_m * np.cos(0.3)
+    assert body_outside_corridor_m(turned, envelope, PARAMS)[0] == pytest.approx(corner - 1.75,
+                                                                                 abs=1e-9)
+
+
 @settings(max_examples=8, deadline=None)
 @given(
     hazard_s=st.floats(40.0, 60.0),
@@ -54,9 +100,17 @@ def test_offset_reference_is_tracked() -> None:
     hazard_left_edge=st.floats(-1.5, 0.3),
     speed_cap=st.floats(6.0, 11.0),
 )
+# The corridor opens into the next lane 6.5 m ahead of the start: the planner's corner rows hold
+# the whole body to the narrow bound until its rear has passed the step, and there the L1
+# penalty trades 2.3 cm of that margin, while the corner that crosses it is 4.8 m past the step.
+@example(hazard_s=41.5, hazard_length=10.0, hazard_left_edge=0.0, speed_cap=6.25)
 def test_footprint_stays_inside_random_feasible_hazard_envelopes(
         hazard_s: float, hazard_length: float, hazard_left_edge: float, speed_cap: float) -> None:
     """The plant's body stays inside the corridor (1 cm) and the speed inside the band (0.1 m/s).
+
+    The body is judged by shapely against the corridor's polygon, not by the planner's own
+    rule (every corner against the tightest bound over the road the body covers, which is
+    stricter than the geometry where the corridor steps; see ``MpcSettings.weight_slack_l1``).
 
     The speed band is looked up at the predicted positions. Its drop to the passing speed
     happens within one 0.5 m knot spacing (up to 14 m/s per metre), so a position 1 cm off the
@@ -68,14 +122,13 @@ def test_footprint_stays_inside_random_feasible_hazard_envelopes(
                                passing_speed_mps=speed_cap, road_length_m=200.0)
     mpc = MpcController(PARAMS, MpcSettings(horizon_steps=40))
     states, plans = closed_loop(mpc, envelope, 140, np.array([0.0, 0.0, 0.0, 9.0, 0.0]), 10.0)
-    lateral, speed = envelope_violation(states, envelope, PARAMS)
+    _lateral, speed = envelope_violation(states, envelope, PARAMS)
     behind = states.copy()
     behind[:, 0] -= 0.02
     speed = np.minimum(speed, envelope_violation(behind, envelope, PARAMS)[1])
-    assert lateral.max() <= 0.01
+    assert body_outside_corridor_m(states, envelope, PARAMS).max() <= 0.01
     assert speed.max() <= 0.1
     assert all(p.status == "solved" for p in plans)
-    assert max(p.max_slack_m for p in plans) <= 0.01
     assert states[:, 0].max() > hazard_s + hazard_length  # it did pass the hazard
 
 
@@ -405,3 +458,62 @@ def test_a_constant_curvature_plans_as_the_same_curvature_function() -> None:
         b = function.solve(state, envelope, lambda s: np.zeros_like(s), 10.0)
         np.testing.assert_array_equal(a.states, b.states)
         state = a.states[1]
+
+
+@pytest.mark.parametrize("state", [[3.0, 0.2, 0.05, 9.0, 0.01], [0.0, -0.4, -0.1, 0.0, -0.3]])
+@pytest.mark.parametrize("kappa", [0.0, 0.01])
+def test_compiled_coasting_equals_the_python_rollout_of_zero_inputs(state: list[float],
+                                                                     kappa: float) -> None:
+    model = KinematicBicycle(PARAMS, "frenet")
+    x0 = np.array(state)
+    got = np.asarray(coasting_function(model, 30, 0.1)(x0, kappa))
+    np.testing.assert_allclose(got, limited_rollout(model, x0, np.zeros((30, 2)), 0.1, kappa),
+                               rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("state", [[0.0, 0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 5.0, 1.2]])
+def test_coasting_outside_the_compiled_case_is_the_limited_rollout(state: list[float]) -> None:
+    """Reversing or steering past the limit: the limits act, so the Python rollout is used."""
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=20))
+    x0 = np.array(state)
+    want = limited_rollout(mpc.qp.model, x0, np.zeros((20, 2)), 0.1, 0.0)
+    np.testing.assert_array_equal(mpc._coasting(x0, 0.0), want)
+    assert want[1:, 3].min() >= 0.0 and np.abs(want[1:, 4]).max() <= PARAMS.max_steer_rad
+
+
+def test_the_solver_is_set_up_at_reset_silently_and_plans_as_one_set_up_on_the_first_qp(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    settings = MpcSettings(horizon_steps=20, backend="osqp-piqp")
+    ready = MpcController(PARAMS, settings)
+    ready.reset()
+    # PIQP prints a warning for rows without a finite bound, which a nominal QP must not have
+    assert capfd.readouterr() == ("", "")
+    lazy = MpcController(PARAMS, settings)
+    lazy._backend = None  # set up on the first QP itself, as a solve without a set-up does
+    state = np.array([20.0, 0.3, 0.0, 9.0, 0.0])
+    first = ready.solve(state, hazard_envelope(), 0.0, 12.0)
+    want = lazy.solve(state, hazard_envelope(), 0.0, 12.0)
+    assert first.status == want.status == "solved"
+    np.testing.assert_allclose(first.states, want.states, atol=2e-3)
+
+
+@require_extra("piqp")
+def test_a_speed_band_dropping_under_the_plan_goes_to_piqp_at_once() -> None:
+    """An emergency stop begins: PIQP solves the cycle without OSQP's attempt, and agrees with it."""
+    cruise = hazard_envelope(passing_speed_mps=10.0, cruise_speed_mps=10.0)
+    stop = Envelope(cruise.s_m, cruise.lateral_lower_m, cruise.lateral_upper_m,
+                    np.zeros_like(cruise.s_m), np.where(cruise.s_m > 25.0, 0.5, 12.0))
+    plans = {}
+    for label, threshold in (("at once", 1.0), ("osqp first", 1e9)):
+        mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp",
+                                                direct_handover_speed_mps=threshold))
+        state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+        for _ in range(5):
+            plan = mpc.solve(state, cruise, 0.0, 10.0)
+            state = plan.states[1]
+        plans[label] = mpc.solve(state, stop, 0.0, 10.0)
+    at_once, first = plans["at once"], plans["osqp first"]
+    assert at_once.detail == "piqp" and at_once.iterations < 60
+    assert first.iterations > at_once.iterations
+    assert first.status == at_once.status == "solved"
+    np.testing.assert_allclose(at_once.states[:, :2], first.states[:, :2], atol=0.01)

@@ -138,3 +138,21 @@ def test_after_a_hand_over_osqp_gets_the_short_limit_until_it_solves_again() -> 
     short = hybrid.solve(HARD[1].qp, HARD[1].warm_x, HARD[1].warm_y)
     assert short.detail == "piqp"
     assert short.iterations <= SETTINGS.max_iter_after_handover + PIQP_ITERATIONS
+
+
+def test_osqp_after_a_direct_hand_over_takes_the_hessian_it_did_not_see() -> None:
+    """A QP solved by PIQP alone may change the Hessian; OSQP's next update must carry it."""
+    item = HARD[0]
+    hybrid = make_backend("osqp-piqp", SETTINGS, item.qp)
+    hybrid.solve(item.qp, item.warm_x, item.warm_y)
+    heavier = item.qp.P.copy()
+    heavier.data *= 3.0
+    skipped = hybrid.hand_over(replace(item.qp, P=heavier, P_changed=True))  # no OSQP attempt
+    assert skipped.detail == "piqp"
+    # the next QP keeps that Hessian, so its flag (relative to the skipped QP) is False
+    after = replace(item.qp, P=heavier, P_changed=False)
+    hybrid._osqp.set_max_iter(20_000)
+    got = hybrid._osqp.solve(after, skipped.x, skipped.y)
+    exact = exact_qp_solution(after, "clarabel")
+    assert got.status.usable and got.x is not None and exact.x is not None
+    assert _lateral_distance(got.x, exact.x) < 0.005

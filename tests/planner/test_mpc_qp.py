@@ -106,6 +106,7 @@ def test_hessian_is_positive_definite() -> None:
     ("weight_lateral", -1.0, "weight_lateral"),
     ("max_iter", 0, "max_iter"),
     ("eps_abs", float("nan"), "eps_abs"),
+    ("direct_handover_speed_mps", -1.0, "direct_handover_speed_mps"),
 ])
 def test_settings_reject_bad_values(field: str, value: object, match: str) -> None:
     with pytest.raises(InvalidInputError, match=match):
@@ -223,6 +224,38 @@ def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule,
     if not qp._compiled_references(envelope, s, lateral, speed):
         assert envelope.n_knots > 128
         return
+    got = qp._references.reshape(6, 12)
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
+    np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
+    np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=0, atol=1e-9)
+
+
+@st.composite
+def dense_envelopes(draw: st.DrawFn) -> Envelope:
+    """Longer than the compiled look-up takes: 129-600 knots 0.3-1 m apart, some bounds infinite.
+
+    Drawn from a seeded generator: hypothesis' own draws of 600 x 5 numbers make too large an
+    example for it to shrink.
+    """
+    count = draw(st.integers(129, 600))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    s = np.cumsum(rng.uniform(0.3, 1.0, count))
+    bounds = rng.uniform(-5.0, 5.0, (4, count))
+    bounds[rng.random((4, count)) < 0.05] = np.inf
+    bounds[rng.random((4, count)) < 0.05] = -np.inf
+    return Envelope(s, *bounds)
+
+
+@settings(max_examples=40, deadline=None)
+@given(envelope=dense_envelopes(), start=st.floats(-20.0, 650.0),
+       steps=st.lists(st.floats(0.0, 1.2), min_size=12, max_size=12),
+       rule=st.sampled_from(["centre", "offset"]))
+def test_a_long_envelope_goes_to_the_compiled_look_up_as_the_window_the_body_reaches(
+        envelope, start, steps, rule) -> None:
+    qp = _reference_qp(rule)
+    s = start + np.cumsum(steps)
+    expected = qp.references(envelope, s, None, 10.0)
+    assert qp._compiled_references(envelope, s, None, 10.0)  # the stretches span < 128 knots
     got = qp._references.reshape(6, 12)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
     np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
