@@ -617,6 +617,11 @@ class PiqpBackend(QpBackend):
         st.verbose = False
         st.max_iter = min(settings.max_iter, 500)
         st.compute_timings = True
+        # The equilibration from the set-up is kept on updates: the QPs share their sparsity and
+        # scales (the controller sets up on a nominal one). Measured on the learned closed loop
+        # (8 scenarios x 3 seeds): the same iterations and hand-overs (197 vs 198), about 0.1 ms
+        # less per hand-over and a p99 cycle 0.1-0.2 ms lower.
+        st.preconditioner_reuse_on_update = True
         self._solver.setup(self._p, qp.q.copy(), self._a_eq, qp.lower[self._equal].copy(),
                            self._g, *self._general_bounds(qp), *self._variable_bounds(qp))
         # The workspace holds this QP: its first solve needs no update.
