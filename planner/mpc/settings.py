@@ -123,7 +123,10 @@ class MpcSettings:
     (1..N-1), goes to PIQP at once, without OSQP's attempt [m/s]; a large value sends none.
     The band moves like this when an emergency stop begins (the limit drops under the plan)
     or ends (a lower bound rises over a standing car), and ADMM then needs hundreds of
-    iterations."""
+    iterations. Measured on 8 scenarios x 3 seeds against a large value, interleaved: the
+    learned policy's p99 cycle 3.06 against 3.24 ms, with 198 against 203 hand-overs; lane
+    keeping the same p99 (2.75 against 2.73 ms) with 188 against 15 hand-overs (its emergency
+    band drops every second cycle, and OSQP solved those QPs in 40-180 iterations)."""
     check_termination: int = 10
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
