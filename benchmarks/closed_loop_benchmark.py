@@ -576,8 +576,8 @@ class CycleTiming:
     stage_median_ms: dict[str, float]
     """Median per stage: ``perception``, ``generators`` (with aggregation), ``mpc`` [ms]."""
     p99_running_ms: float = float("nan")
-    """99th percentile without each episode's first cycle, which sets the solver up after the
-    planner's reset and starts the MPC cold [ms]."""
+    """99th percentile without each episode's first cycle, which starts the MPC cold (a
+    linearisation around coasting and ``cold_start_sqp_iterations`` QPs) [ms]."""
     first_cycle_max_ms: float = float("nan")
     """Largest first cycle of an episode [ms]."""
     solver_median_ms: float = float("nan")
@@ -748,8 +748,8 @@ def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50)
                      f"{st['perception']:.3f} | {st['generators']:.3f} | {st['mpc']:.3f} | "
                      f"{t.solver_median_ms:.3f} | {t.overhead:.2f} | "
                      f"{100 * t.mpc_outside_solver_share:.0f} % |")
-    lines += ["", "The first cycle of an episode sets the solver up after the planner's reset and "
-              "starts the MPC cold.", "",
+    lines += ["", "The first cycle of an episode starts the MPC cold (several QPs around a coasting "
+              "rollout).", "",
               "| policy | iterations p99 | QPs >= 1000 it | fallbacks | refined / PIQP hand-overs | "
               "episodes (emergency) | body outside envelope median / p99 [cm] | "
               "outside learned median / p99 [cm] | min hazard clearance [cm] (all) |",
