@@ -13,6 +13,7 @@ from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
 from planner.mpc import coasting_function, envelope_violation, limited_rollout
+from scenarios import ego_footprint
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
@@ -53,24 +54,20 @@ def body_outside_corridor_m(states: np.ndarray, envelope: Envelope, params: Vehi
                             ) -> np.ndarray:
     """How far the car's rectangle reaches outside the envelope's corridor, per state [m].
 
-    Independent of the planner's corner rows: shapely intersects the body (a rectangle turned
-    by the heading error about the rear axle, on a straight road where ``(s, d)`` are plane
-    coordinates) with the corridor polygon between the bounds (constant beyond the end knots,
-    like the envelope), and measures the farthest point of the part outside (its boundary
-    sampled every 2 mm). Finite bounds only.
+    Independent of the planner's corner rows: shapely intersects the body
+    (:func:`scenarios.ego_footprint`; on a straight road ``(s, d, heading error)`` is a plane
+    pose) with the corridor polygon between the bounds (constant beyond the end knots, like the
+    envelope), and measures the farthest point of the part outside (its boundary sampled every
+    2 mm). Finite bounds only.
     """
     s = np.concatenate([[envelope.s_m[0] - 1e3], envelope.s_m, [envelope.s_m[-1] + 1e3]])
     lo, hi = (np.concatenate([[b[0]], b, [b[-1]]])
               for b in (envelope.lateral_lower_m, envelope.lateral_upper_m))
     corridor = shapely.Polygon(np.column_stack([np.concatenate([s, s[::-1]]),
                                                 np.concatenate([hi, lo[::-1]])]))
-    box = shapely.box(-params.rear_overhang_m, -params.half_width_m, params.body_front_m,
-                      params.half_width_m)
     outside = np.zeros(len(states))
-    for i, (s_i, d_i, psi) in enumerate(states[:, :3]):
-        body = shapely.affinity.translate(
-            shapely.affinity.rotate(box, psi, origin=(0.0, 0.0), use_radians=True), s_i, d_i)
-        part = body.difference(corridor)
+    for i, pose in enumerate(states[:, :3]):
+        part = ego_footprint(pose, params).difference(corridor)
         if not part.is_empty:
             points = shapely.points(shapely.get_coordinates(shapely.segmentize(part, 0.002)))
             outside[i] = float(shapely.distance(corridor, points).max())
