@@ -148,6 +148,38 @@ def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelop
                    speed_upper_mps=vhi, flags=envelope.flags | {EnvelopeFlag.REPAIRED})
 
 
+def _grid(start_m: float, end_m: float, knots: list[np.ndarray]) -> np.ndarray:
+    """The union of ``knots`` inside ``[start_m, end_m]`` and its two ends, sorted.
+
+    Usually one envelope (the learned one) has knots from exactly ``start_m`` to ``end_m`` and
+    the others (road edges, speed limit) only those two ends: that envelope's knots are then the
+    grid, without a sort.
+    """
+    spanning = None
+    for s in knots:
+        if s.size == 2 and s[0] == start_m and s[1] == end_m:
+            continue
+        if spanning is not None or s[0] != start_m or s[-1] != end_m:
+            spanning = None
+            break
+        spanning = s
+    else:
+        if spanning is not None:
+            return spanning
+    union = np.unique(np.concatenate([[start_m, end_m], *knots]))
+    return union[(union >= start_m) & (union <= end_m)]
+
+
+def _on_grid(envelope: Envelope, grid: np.ndarray) -> np.ndarray:
+    """An envelope's four bounds on the aggregator's grid, (4, n) (possibly a read-only view)."""
+    if envelope.s_m is grid or (envelope.s_m.size == grid.size and (envelope.s_m == grid).all()):
+        return envelope.stacked_bounds
+    column = envelope.constant_bounds()
+    if column is not None:
+        return np.repeat(column, grid.size, axis=1)
+    return envelope.bounds_at(grid)
+
+
 def _intersection(bounds: list[np.ndarray], size: int) -> np.ndarray:
     """Pointwise intersection of (4, n) bound arrays; unbounded (speed from 0) without any."""
     out = np.empty((4, size))
@@ -223,14 +255,13 @@ class ConstraintAggregator:
             envelopes.append(envelope)
             names.append(generator.name)
             hard_mask.append(bool(getattr(generator, "hard", False)))
-        knots = np.unique(np.concatenate([[start, end], *(e.s_m for e in envelopes)]))
-        grid = knots[(knots >= start) & (knots <= end)]
+        grid = _grid(start, end, [e.s_m for e in envelopes])
         flags = frozenset().union(*(e.flags for e in envelopes))
         # Rows: lateral lower, lateral upper, speed lower, speed upper. Every envelope on the grid
         # at once (E, 4, n), then one reduction per side: the unbounded envelope when none applies.
-        # An envelope whose knots are the grid (the learned one, usually) is its own values there.
-        bounds = [e.stacked_bounds if e.s_m.size == grid.size and np.array_equal(e.s_m, grid)
-                  else e.bounds_at(grid) for e in envelopes]
+        # An envelope whose knots are the grid (the learned one, usually) is its own values there,
+        # and a constant one (road edges, speed limit) its column.
+        bounds = [_on_grid(e, grid) for e in envelopes]
         combined = _intersection(bounds, grid.size)
         result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
                           source="+".join(names) or "unbounded", flags=flags)

@@ -14,8 +14,8 @@ that does not restrict a quantity uses infinite bounds there.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
 
 import numpy as np
 
@@ -24,21 +24,6 @@ from common import InvalidInputError
 __all__ = ["Envelope", "EnvelopeFlag"]
 
 _FIELDS = ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps")
-
-
-class _LookupTables(NamedTuple):
-    """What :meth:`Envelope.bounds_at` needs, computed once per envelope."""
-
-    constant: bool
-    """True when every bound is the same at every knot (then no interpolation is needed)."""
-    rows: np.ndarray
-    """Values at the knots of the rows interpolated, (4, K) or (12, K): the bounds with
-    infinities as 0, then (when any bound is infinite) indicators of ``-inf`` and of ``+inf``;
-    empty for a constant envelope."""
-    change: np.ndarray
-    """Change of ``rows`` over each segment, (rows, K-1)."""
-    knot_index: np.ndarray
-    """0, 1, ..., K-1 as floats: interpolated, it gives segment and fraction in one call."""
 
 
 class EnvelopeFlag:
@@ -75,6 +60,8 @@ class Envelope:
     """Diagnostics such as :attr:`EnvelopeFlag.REPAIRED`."""
     _data: np.ndarray = field(init=False, repr=False, compare=False)
     """The five arrays above as the rows of one read-only (5, K) array (they are its views)."""
+    _finite: bool = field(init=False, repr=False, compare=False)
+    """True when no bound is infinite (the look-up then needs no rule for infinities)."""
 
     def __post_init__(self) -> None:
         # One (5, K) array holds all five fields (each a read-only row view): one conversion and
@@ -87,15 +74,22 @@ class Envelope:
             data = self._stack_checked()
         if data.shape[1] == 0:
             raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
-        if np.isnan(data).any():
-            self._raise_for_nan(data)
         s = data[0]
-        if not np.isfinite(s).all() or (s[1:] <= s[:-1]).any():
+        # One scan answers the usual case (an aggregate is finite everywhere); only an envelope
+        # with infinities needs the NaN scan and the knots' own check.
+        finite = bool(np.isfinite(data).all())
+        if not finite:
+            if np.isnan(data).any():
+                self._raise_for_nan(data)
+            if not np.isfinite(s).all():
+                raise InvalidInputError("s_m must be finite and strictly increasing")
+        if (s[1:] <= s[:-1]).any():
             raise InvalidInputError("s_m must be finite and strictly increasing")
         data.setflags(write=False)
         for index, name in enumerate(_FIELDS):
             object.__setattr__(self, name, data[index])
         object.__setattr__(self, "_data", data)
+        object.__setattr__(self, "_finite", finite)
         object.__setattr__(self, "flags", frozenset(self.flags))
 
     def _stack_checked(self) -> np.ndarray:
@@ -145,26 +139,14 @@ class Envelope:
 
         Linear between knots, constant beyond the first and last knot; a position between two
         knots takes an infinite bound if either knot has one (infinite bounds stay infinite; a
-        segment between ``-inf`` and ``+inf`` takes ``-inf``). The per-envelope tables are
-        built on first use.
+        segment between ``-inf`` and ``+inf`` takes ``-inf``). A NaN position gives NaN bounds.
         """
-        tables = self._lookup()
-        knots = self.s_m
-        s = np.atleast_1d(np.asarray(s_m, dtype=float))
-        if tables.constant:
-            return np.repeat(self._data[1:, :1], s.size, axis=1)
-        # Interpolating the knot numbers gives segment and fraction in one search: a few NumPy
-        # calls for all bounds, which generators, aggregator and MPC call several times a cycle.
-        position = np.interp(s, knots, tables.knot_index)
-        segment = position.astype(np.intp)
-        np.minimum(segment, knots.size - 2, out=segment)
-        fraction = position - segment
-        inner = tables.rows[:, segment] + fraction * tables.change[:, segment]
-        if inner.shape[0] == 4:
-            return inner
-        # An interpolated infinity indicator is > 0 exactly inside a segment next to an infinite
-        # knot and on that knot, which is the rule above.
-        return np.where(inner[4:8] > 0.0, -np.inf, np.where(inner[8:] > 0.0, np.inf, inner[:4]))
+        return self._rows_at(self._data[1:], s_m)
+
+    def lateral_at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The corridor (lateral lower, lateral upper) at positions ``s_m``, as :meth:`bounds_at`."""
+        out = self._rows_at(self._data[1:3], s_m)
+        return out[0], out[1]
 
     def at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Bounds at positions ``s_m``: (lateral lower, lateral upper, speed lower, speed upper).
@@ -174,25 +156,77 @@ class Envelope:
         out = self.bounds_at(s_m)
         return out[0], out[1], out[2], out[3]
 
-    def _lookup(self) -> _LookupTables:
-        """The interpolation tables, built on first use and kept (the envelope is immutable)."""
-        cached: _LookupTables | None = self.__dict__.get("_lookup_tables")
-        if cached is None:
+    def constant_bounds(self) -> np.ndarray | None:
+        """The four bounds as a (4, 1) column when they are the same at every knot, else None.
+
+        Road edges and speed limits are such envelopes; the aggregator then needs no look-up.
+        """
+        cached = self.__dict__.get("_constant_column", False)
+        if cached is False:
             values = self._data[1:]
-            if values.shape[1] == 1 or (values[:, 1:] == values[:, :-1]).all():
-                # Constant bounds (road edges, a speed limit): nothing to interpolate.
-                nothing = np.empty((4, 0))
-                cached = _LookupTables(True, nothing, nothing, np.empty(0))
-            else:
-                finite = np.isfinite(values)
-                rows = np.where(finite, values, 0.0)
-                if not finite.all():
-                    rows = np.vstack([rows, values == -np.inf, values == np.inf]).astype(float)
-                cached = _LookupTables(False, rows, np.diff(rows, axis=1),
-                                       np.arange(values.shape[1], dtype=float))
+            cached = values[:, :1] if (values[:, 1:] == values[:, :-1]).all() else None
             # A cache, not state: the dataclass is frozen and its arrays read-only.
-            object.__setattr__(self, "_lookup_tables", cached)
+            object.__setattr__(self, "_constant_column", cached)
         return cached
+
+    def _rows_at(self, values: np.ndarray, s_m: float | np.ndarray) -> np.ndarray:
+        """``values`` (rows of bounds at the knots) at positions ``s_m``, by the envelope's rule.
+
+        Generators, the aggregator and the planner look up envelopes built in the same cycle,
+        so the look-up works on the knots directly: a handful of NumPy calls, with the rule for
+        infinities only when there are any (interpolating the knot numbers gives segment and
+        fraction in one search).
+        """
+        knots = self._data[0]
+        count = knots.size
+        if np.ndim(s_m) == 0:
+            return self._rows_at_scalar(values, float(s_m))
+        s = np.atleast_1d(np.asarray(s_m, dtype=float)).reshape(-1)
+        if count == 1:
+            return np.repeat(values[:, :1], s.size, axis=1)
+        position = np.interp(s, knots, np.arange(count, dtype=float))
+        # At most K-2 (the last knot is the end of the last segment); fmin takes K-2 for a NaN
+        # position, which then keeps its NaN fraction.
+        segment = np.fmin(position, count - 2).astype(np.intp)
+        fraction = position - segment
+        a, b = values[:, segment], values[:, segment + 1]
+        if self._finite:
+            return a + fraction * (b - a)
+        finite_a, finite_b = np.isfinite(a), np.isfinite(b)
+        base = np.where(finite_a, a, 0.0)
+        inner = base + fraction * (np.where(finite_b, b, 0.0) - base)
+        # An infinite knot rules the positions on it and strictly inside its segments.
+        from_a = ~finite_a & (fraction < 1.0)
+        from_b = ~finite_b & (fraction > 0.0)
+        out = np.where(from_a, a, np.where(from_b, b, inner))
+        return np.where(from_a & from_b, np.minimum(a, b), out)  # -inf before +inf
+
+    def _rows_at_scalar(self, values: np.ndarray, s_m: float) -> np.ndarray:
+        """:meth:`_rows_at` for one position, in plain floats (the same arithmetic)."""
+        knots = self._data[0]
+        count = knots.size
+        if count == 1:
+            return values[:, :1].copy()
+        position = float(np.interp(s_m, knots, np.arange(count, dtype=float)))
+        if math.isnan(position):
+            return np.full((values.shape[0], 1), np.nan)
+        segment = min(int(position), count - 2)
+        fraction = position - segment
+        out = np.empty((values.shape[0], 1))
+        for row, (a, b) in enumerate(zip(values[:, segment].tolist(),
+                                         values[:, segment + 1].tolist(), strict=True)):
+            finite_a, finite_b = math.isfinite(a), math.isfinite(b)
+            from_a, from_b = not finite_a and fraction < 1.0, not finite_b and fraction > 0.0
+            if from_a and from_b:
+                out[row, 0] = min(a, b)
+            elif from_a:
+                out[row, 0] = a
+            elif from_b:
+                out[row, 0] = b
+            else:
+                base = a if finite_a else 0.0
+                out[row, 0] = base + fraction * ((b if finite_b else 0.0) - base)
+        return out
 
     def resample(self, s_m: np.ndarray) -> Envelope:
         """The same envelope evaluated on new knots."""

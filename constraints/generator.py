@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol, TypeVar, overload
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -204,13 +204,26 @@ def relevant_hazards(hazards: Sequence[_H], lane_width_m: float, relevance_m: fl
                  if not any(abs(h.s_m - b.s_m) < 0.5 * (h.length_m + b.length_m) for b in blocking))
 
 
+@overload
+def body_reach_m(slope: float, body_front_m: float, rear_overhang_m: float,
+                 half_width_m: float) -> tuple[float, float]: ...
+@overload
+def body_reach_m(slope: np.ndarray, body_front_m: float, rear_overhang_m: float,
+                 half_width_m: float) -> tuple[np.ndarray, np.ndarray]: ...
 def body_reach_m(slope: np.ndarray | float, body_front_m: float, rear_overhang_m: float,
-                 half_width_m: float) -> tuple[np.ndarray, np.ndarray]:
+                 half_width_m: float) -> tuple[np.ndarray, np.ndarray] | tuple[float, float]:
     """How far a car's body reaches right and left of its reference point at a path slope.
 
     The heading is ``psi = atan(slope)``; the reach is ``max(-l_f sin psi, l_r sin psi) + w cos
     psi`` to the right and ``max(l_f sin psi, -l_r sin psi) + w cos psi`` to the left [m].
+    A number gives numbers (the ego's own heading, every cycle: no array calls), an array
+    arrays.
     """
+    if isinstance(slope, float | int):
+        cos_f = 1.0 / math.sqrt(1.0 + slope * slope)
+        sin_f, across_f = slope * cos_f, half_width_m * cos_f
+        return (max(-body_front_m * sin_f, rear_overhang_m * sin_f) + across_f,
+                max(body_front_m * sin_f, -rear_overhang_m * sin_f) + across_f)
     slope = np.asarray(slope, float)
     cos = 1.0 / np.sqrt(1.0 + slope * slope)
     sin = slope * cos
@@ -261,6 +274,11 @@ class _HazardPlan:
     reach_upper_m: np.ndarray | None
     """Upper bound plus the reach to the left, as :attr:`reach_lower_m` [m]."""
 
+
+_UNBOUNDED = np.array([[-np.inf], [np.inf], [0.0], [np.inf]])
+"""Lateral lower, lateral upper, speed lower and speed upper bound where no hazard restricts."""
+_WIDEN_SIGN = np.array([[-1.0], [1.0], [-1.0], [1.0]])
+"""The direction in which each of those bounds widens."""
 
 _PLAN_CACHE_SIZE = 32
 """Hazard configurations whose plans a generator keeps (a scene rarely has more in view)."""
@@ -368,45 +386,45 @@ class EnvelopeGenerator:
         if horizon_m is not None:
             require_range("horizon_m", horizon_m, 0.0, 1e4, unit="m")
         s = self.grid(s0, v0, horizon_m)
-        inf = np.inf
-        lateral_lo, lateral_hi = np.full(s.size, -inf), np.full(s.size, inf)
-        speed_lo, speed_hi = np.zeros(s.size), np.full(s.size, inf)
         flags: set[str] = set()
         st = self.settings
         plan = self._plan(hazards, road_type, lane_width)
-        if plan is not None:
+        if plan is None:
+            bounds = np.repeat(_UNBOUNDED, s.size, axis=1)
+        else:
             flags |= plan.flags
             k, half = st.k_sigma, plan.half_width_m
             active = plan.active(s)
             d_mu, d_sd, v_mu, v_sd = plan.profile(s)
+            # Rows: lateral lower, lateral upper, speed lower, speed upper, worked on together.
+            bounds = np.empty((4, s.size))
             if st.body_corridor:
-                lateral_lo, lateral_hi = self._body_corridor(s, plan)
+                bounds[0], bounds[1] = self._body_corridor(s, plan)
                 right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
                                            st.rear_overhang_m, half)
-                ego_lo, ego_hi = d0 - float(right), d0 + float(left)
+                ego_lo, ego_hi = d0 - right, d0 + left
             else:
-                lateral_lo, lateral_hi = d_mu - k * d_sd - half, d_mu + k * d_sd + half
+                bounds[0], bounds[1] = d_mu - k * d_sd - half, d_mu + k * d_sd + half
                 ego_lo, ego_hi = d0 - half, d0 + half
-            lateral_lo = np.where(active, lateral_lo, -inf)
-            lateral_hi = np.where(active, lateral_hi, inf)
-            speed_lo = np.where(active, np.maximum(v_mu - k * v_sd, 0.0), 0.0)
-            speed_hi = np.where(active, np.maximum(v_mu + k * v_sd, 0.0), inf)
+            bounds[2] = np.maximum(v_mu - k * v_sd, 0.0)
+            bounds[3] = np.maximum(v_mu + k * v_sd, 0.0)
+            bounds = np.where(active, bounds, _UNBOUNDED)
             blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
             # np.minimum(np.maximum(...)) is np.clip without its Python-level dispatch (several
             # us a call, on the per-cycle path).
             weight = (np.minimum(np.maximum(1.0 - (s - s0) / blend, 0.0), 1.0) if blend > 0
                       else np.zeros(s.size))
-            lateral_lo = lateral_lo - weight * np.maximum(lateral_lo - ego_lo, 0.0)
-            lateral_hi = lateral_hi + weight * np.maximum(ego_hi - lateral_hi, 0.0)
-            speed_lo = speed_lo - weight * np.maximum(speed_lo - v0, 0.0)
-            speed_hi = speed_hi + weight * np.maximum(v0 - speed_hi, 0.0)
-            lateral_lo = np.where(active, np.minimum(np.maximum(lateral_lo, right_edge), left_edge), -inf)
-            lateral_hi = np.where(active, np.minimum(np.maximum(lateral_hi, right_edge), left_edge), inf)
+            # Near the ego each bound widens to admit the ego as it is: lower bounds move down
+            # to it, upper bounds up (the sign of each row).
+            ego = np.array([[ego_lo], [ego_hi], [v0], [v0]])
+            bounds += (_WIDEN_SIGN * weight) * np.maximum(_WIDEN_SIGN * (ego - bounds), 0.0)
+            bounds[:2] = np.where(active, np.minimum(np.maximum(bounds[:2], right_edge), left_edge),
+                                  _UNBOUNDED[:2])
             # 1 um: a corridor exactly as wide as the car is not narrower than it.
-            if (active & (lateral_hi - lateral_lo < 2.0 * half - 1e-6)).any():
+            if (active & (bounds[1] - bounds[0] < 2.0 * half - 1e-6)).any():
                 flags.add(EnvelopeFlag.NARROWER_THAN_CAR)
-        return Envelope(s_m=s, lateral_lower_m=lateral_lo, lateral_upper_m=lateral_hi,
-                        speed_lower_mps=speed_lo, speed_upper_mps=speed_hi, source="learned",
+        return Envelope(s_m=s, lateral_lower_m=bounds[0], lateral_upper_m=bounds[1],
+                        speed_lower_mps=bounds[2], speed_upper_mps=bounds[3], source="learned",
                         flags=frozenset(flags))
 
     def _plan(self, hazards: Sequence[HazardLike], road_type: str, lane_width_m: float

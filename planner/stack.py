@@ -326,7 +326,7 @@ class Planner:
             s_pred = np.maximum(s_pred, frenet_state[0])
         else:
             s_pred = frenet_state[0] + max(frenet_state[3], 1.0) * mpc.dt_s * np.arange(n + 1)
-        lo, hi, _vlo, _vhi = envelope.at(s_pred)
+        lo, hi = envelope.lateral_at(s_pred)
         active = np.isfinite(lo) & np.isfinite(hi)
         return np.where(active, 0.5 * (np.where(active, lo, 0.0) + np.where(active, hi, 0.0)), reference)
 

@@ -111,6 +111,34 @@ def test_bounds_at_matches_a_plain_python_reference(rows, positions):
     for c, values in enumerate(columns):
         expected = [_reference_bound(knots, values, float(x)) for x in probe]
         np.testing.assert_allclose(got[c], expected, atol=1e-9)
+    # One position at a time (plain floats) and the corridor alone give the same numbers.
+    for i, x in enumerate(probe):
+        np.testing.assert_array_equal(env.bounds_at(float(x))[:, 0], got[:, i])
+    lower, upper = env.lateral_at(probe)
+    np.testing.assert_array_equal(np.vstack([lower, upper]), got[:2])
+
+
+@pytest.mark.parametrize("env", [
+    Envelope.unbounded(0.0, 10.0),
+    _env([0.0, 10.0], [-1.0, 0.0], [1.0, 3.0]),
+    _env([0.0, 10.0, 20.0], [-1.0, -np.inf, -1.0], [1.0, 1.0, np.inf]),
+], ids=["constant", "finite", "infinite"])
+def test_a_nan_position_gives_nan_bounds(env):
+    """Not an exception: the low level turns NaN into a rejected QP and a fallback plan."""
+    out = env.bounds_at([np.nan, 5.0])
+    assert np.isnan(out[:, 0]).all()
+    np.testing.assert_array_equal(out[:, 1], env.bounds_at(5.0)[:, 0])
+    scalar = env.bounds_at(np.nan)
+    assert scalar.shape == (4, 1) and np.isnan(scalar).all()
+
+
+def test_constant_bounds_are_one_column():
+    road = Envelope.constant(0.0, 50.0, -1.75, 5.25, 0.0, np.inf)
+    column = road.constant_bounds()
+    assert column is not None and column.shape == (4, 1)
+    assert column[:, 0].tolist() == [-1.75, 5.25, 0.0, np.inf]
+    assert _env([0.0, 10.0], [-1.0, 0.0], [1.0, 3.0]).constant_bounds() is None
+    assert Envelope(3.0, -1.0, 1.0, 0.0, 5.0).constant_bounds() is not None
 
 
 def test_fields_are_read_only_views_of_one_checked_array():

@@ -153,3 +153,47 @@ def test_context_is_validated():
         context(ego_speed_mps=-1.0)
     with pytest.raises(InvalidInputError, match="road_type"):
         RoadLayout(road_type="gravel")
+
+
+class KnotsGenerator:
+    """A user generator with knots at given fractions of the context's horizon (0 and 1: its ends)."""
+
+    def __init__(self, name, fractions, lower, width):
+        self.name, self.fractions, self.lower, self.width = name, sorted(set(fractions)), lower, width
+
+    def generate(self, context):
+        start, end = context.ego_s_m, context.s_end_m
+        s = [start + f * (end - start) if f not in (0.0, 1.0) else (start if f == 0.0 else end)
+             for f in self.fractions]
+        lower = self.lower + 0.1 * np.arange(len(s))
+        return Envelope(s, lower, lower + self.width, [0.0] * len(s), 10.0 + np.arange(len(s)),
+                        source=self.name)
+
+
+_FRACTIONS = st.lists(st.sampled_from([-0.5, 0.0, 0.1, 0.25, 0.5, 0.7, 1.0, 1.5]), min_size=1,
+                      max_size=6, unique=True)
+# Knots from exactly the horizon's start to its end, as the learned generator's.
+_SPANNING = st.lists(st.sampled_from([0.1, 0.25, 0.5, 0.7]), max_size=3).map(lambda f: [0.0, *f, 1.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.one_of(_FRACTIONS, _SPANNING), st.floats(-3, -1), st.floats(3, 5)),
+                min_size=1, max_size=4),
+       st.booleans())
+def test_aggregate_is_the_pointwise_intersection_on_the_union_of_knots(shapes, with_road):
+    """The grid is every knot inside the horizon plus its ends, the bounds each envelope's there."""
+    generators = [KnotsGenerator(f"user-{i}", f, low, w) for i, (f, low, w) in enumerate(shapes)]
+    if with_road:
+        generators += [RoadLimitsGenerator(), SpeedLimitGenerator()]
+    ctx = context(layout=RoadLayout(road_type="uni", speed_limit_mps=12.0))
+    envelopes = [g.generate(ctx) for g in generators]
+    start, end = ctx.ego_s_m, ctx.s_end_m
+    union = np.union1d([start, end], np.concatenate([e.s_m for e in envelopes]))
+    grid = union[(union >= start) & (union <= end)]
+    combined = ConstraintAggregator(generators).aggregate(ctx)
+    assert EnvelopeFlag.REPAIRED not in combined.flags  # every corridor holds [-0.5, 0] m
+    np.testing.assert_array_equal(combined.s_m, grid)
+    values = np.stack([e.bounds_at(grid) for e in envelopes])
+    np.testing.assert_array_equal(combined.lateral_lower_m, values[:, 0].max(axis=0))
+    np.testing.assert_array_equal(combined.lateral_upper_m, values[:, 1].min(axis=0))
+    np.testing.assert_array_equal(combined.speed_upper_mps, values[:, 3].min(axis=0))
