@@ -609,6 +609,9 @@ class PiqpBackend(QpBackend):
         self._equal, self._general = np.flatnonzero(equal), np.flatnonzero(general)
         self._bound_rows = np.flatnonzero(unit)
         self._bound_cols = a.indices[first[unit]]
+        # One bound row per variable (the MPC's layout) is a plain scatter; several need the
+        # tightest of them (ufunc.at, several times slower).
+        self._one_row_per_bound = bool(np.unique(self._bound_cols).size == self._bound_cols.size)
         self._a_eq, self._eq_source = _row_submatrix(qp.A, self._equal)
         self._g, self._g_source = _row_submatrix(qp.A, self._general)
         self._p = qp.P.copy()
@@ -633,8 +636,12 @@ class PiqpBackend(QpBackend):
     def _variable_bounds(self, qp: QpData) -> tuple[np.ndarray, np.ndarray]:
         lower = np.full(self.n_variables, -np.inf)
         upper = np.full(self.n_variables, np.inf)
-        np.maximum.at(lower, self._bound_cols, qp.lower[self._bound_rows])
-        np.minimum.at(upper, self._bound_cols, qp.upper[self._bound_rows])
+        if self._one_row_per_bound:
+            lower[self._bound_cols] = qp.lower[self._bound_rows]
+            upper[self._bound_cols] = qp.upper[self._bound_rows]
+        else:
+            np.maximum.at(lower, self._bound_cols, qp.lower[self._bound_rows])
+            np.minimum.at(upper, self._bound_cols, qp.upper[self._bound_rows])
         return lower, upper
 
     def solve(self, qp: QpData, x0: np.ndarray | None = None, y0: np.ndarray | None = None
@@ -716,6 +723,14 @@ class OsqpPiqpBackend(QpBackend):
         self.solves = 0
         """QPs solved so far."""
         self._short = False  # OSQP on its short limit (after a hand-over)
+
+    @property
+    def after_handover(self) -> bool:
+        """True right after a hand-over (OSQP on ``settings.max_iter_after_handover``).
+
+        Until OSQP solves a QP within that limit again.
+        """
+        return self._short
 
     def restart(self) -> bool:
         """Restart OSQP (see :meth:`OsqpBackend.restart`); PIQP keeps nothing between solves."""

@@ -240,11 +240,15 @@ class MpcController:
             # The speed band moved away from the warm start where the last plan was (knots
             # 1..N-1; knot N is new), slack included: an emergency stop begins or ends, and the
             # active set changes along the horizon, which ADMM takes hundreds of iterations
-            # over (MpcSettings.direct_handover_speed_mps).
-            at_once = (z_warm is not None and isinstance(self._backend, OsqpPiqpBackend)
-                       and self.qp.speed_rows_violation(x_lin[1:-1, _V],
-                                                        self.layout.speed_slack(z_warm)[:-1])
-                       > self.settings.direct_handover_speed_mps)
+            # over (MpcSettings.direct_handover_speed_mps); right after a hand-over, while the
+            # manoeuvre goes on, already when it moves at all.
+            at_once = False
+            if z_warm is not None and isinstance(self._backend, OsqpPiqpBackend):
+                st = self.settings
+                limit = (st.direct_handover_speed_after_handover_mps
+                         if self._backend.after_handover else st.direct_handover_speed_mps)
+                at_once = self.qp.speed_rows_violation(
+                    x_lin[1:-1, _V], self.layout.speed_slack(z_warm)[:-1]) > limit
             solution = self._solve_checked(self._backend, qp, z_warm, y_warm, at_once)
             if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None

@@ -127,6 +127,12 @@ class MpcSettings:
     learned policy's p99 cycle 3.06 against 3.24 ms, with 198 against 203 hand-overs; lane
     keeping the same p99 (2.75 against 2.73 ms) with 188 against 15 hand-overs (its emergency
     band drops every second cycle, and OSQP solved those QPs in 40-180 iterations)."""
+    direct_handover_speed_after_handover_mps: float = 0.01
+    """``osqp-piqp`` only: the same rule as :attr:`direct_handover_speed_mps`, with this
+    threshold, in the cycles right after a hand-over (OSQP on :attr:`max_iter_after_handover`)
+    [m/s]. Measured on the learned closed loop (8 scenarios x 3 seeds): of the 124 such cycles
+    OSQP solved 24 in time, and their warm starts left the band by at most 0.001 m/s; of the 100
+    it did not solve, 52 left it by 0.02-1.0 m/s, and each cost 0.6 ms of OSQP before PIQP."""
     check_termination: int = 10
     """OSQP checks its termination criteria every this many iterations."""
     time_limit_s: float = 0.0
@@ -196,6 +202,9 @@ class MpcSettings:
         require_range("time_limit_s", self.time_limit_s, 0.0, 60.0, low_inclusive=True, unit="s")
         require_range("direct_handover_speed_mps", self.direct_handover_speed_mps, 0.0, 1e9,
                       low_inclusive=True, unit="m/s")
+        require_range("direct_handover_speed_after_handover_mps",
+                      self.direct_handover_speed_after_handover_mps, 0.0, 1e9, low_inclusive=True,
+                      unit="m/s")
         if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
             raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
         require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)

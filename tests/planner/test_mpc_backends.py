@@ -10,6 +10,7 @@ from common import InvalidInputError
 from constraints import Envelope
 from planner import MpcController, MpcSettings, available_backends
 from planner.mpc import BACKENDS, QpData, exact_qp_solution, make_backend
+from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
@@ -127,3 +128,23 @@ def test_solver_status_is_one_readable_enum(status: str, usable: bool) -> None:
 
     value = SolverStatus(status)
     assert value.usable is usable and value == status and f"{value}" == status
+
+
+@require_extra("piqp", "clarabel")
+def test_piqp_takes_the_tightest_of_several_bound_rows_on_a_variable(manoeuvre_qp: QpData) -> None:
+    """A variable with two unit rows (not the MPC's layout) is held to the tighter of them."""
+    import scipy.sparse as sp
+
+    free = exact_qp_solution(manoeuvre_qp, "clarabel").x
+    column = int(np.argmax(np.abs(free)))
+    unit = sp.csc_matrix(([1.0, 1.0], ([0, 1], [column, column])),
+                         shape=(2, manoeuvre_qp.A.shape[1]))
+    tight = abs(free[column]) - 0.05  # the second row cuts into the free solution
+    qp = QpData(P=manoeuvre_qp.P, q=manoeuvre_qp.q, A=sp.vstack([manoeuvre_qp.A, unit]).tocsc(),
+                lower=np.concatenate([manoeuvre_qp.lower, [-tight, -1e3]]),
+                upper=np.concatenate([manoeuvre_qp.upper, [tight, 1e3]]), P_changed=True)
+    exact = exact_qp_solution(qp, "clarabel")
+    solution = make_backend("piqp", MpcSettings(horizon_steps=N, backend="piqp"), qp).solve(qp)
+    assert solution.status == "solved" and solution.x is not None
+    assert abs(solution.x[column]) == pytest.approx(tight, abs=1e-6)
+    np.testing.assert_allclose(solution.x, exact.x, atol=1e-5)

@@ -12,7 +12,7 @@ from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
-from planner.mpc import coasting_function, envelope_violation, limited_rollout
+from planner.mpc import OsqpPiqpBackend, coasting_function, envelope_violation, limited_rollout
 from scenarios import ego_footprint
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
@@ -512,5 +512,43 @@ def test_a_speed_band_dropping_under_the_plan_goes_to_piqp_at_once() -> None:
     at_once, first = plans["at once"], plans["osqp first"]
     assert at_once.detail == "piqp" and at_once.iterations < 60
     assert first.iterations > at_once.iterations
+    assert first.status == at_once.status == "solved"
+    np.testing.assert_allclose(at_once.states[:, :2], first.states[:, :2], atol=0.01)
+
+
+@require_extra("piqp")
+def test_right_after_a_hand_over_a_small_move_of_the_speed_band_goes_to_piqp_at_once() -> None:
+    """While a manoeuvre goes on (OSQP on its short limit), 0.2 m/s is enough; before, it is not."""
+    cruise = hazard_envelope(passing_speed_mps=10.0, cruise_speed_mps=10.0)
+
+    def band(upper_after_25_m: float) -> Envelope:
+        return Envelope(cruise.s_m, cruise.lateral_lower_m, cruise.lateral_upper_m,
+                        np.zeros_like(cruise.s_m), np.where(cruise.s_m > 25.0, upper_after_25_m, 12.0))
+
+    outcomes = {}
+    for label, threshold in (("at once", 0.01), ("osqp first", 1e9)):
+        mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp",
+                                                direct_handover_speed_after_handover_mps=threshold))
+        state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+        for _ in range(5):
+            plan = mpc.solve(state, cruise, 0.0, 10.0)
+            state = plan.states[1]
+        backend = mpc._backend
+        assert isinstance(backend, OsqpPiqpBackend) and not backend.after_handover
+        plan = mpc.solve(state, band(9.5), 0.0, 10.0)  # a drop of 0.5 m/s: not at once yet
+        assert plan.detail != "piqp" or plan.iterations > MpcSettings().max_iter_after_handover
+        plan = mpc.solve(plan.states[1], band(5.0), 0.0, 10.0)  # a manoeuvre begins
+        assert plan.detail == "piqp" and backend.after_handover
+        osqp_calls: list[int] = []
+        osqp_solve = backend._osqp.solve
+        backend._osqp.solve = (lambda *args, _solve=osqp_solve, _calls=osqp_calls:
+                               _calls.append(1) or _solve(*args))
+        handovers = backend.handovers
+        plan = mpc.solve(plan.states[1], band(4.8), 0.0, 10.0)  # and goes on
+        outcomes[label] = plan, backend.handovers - handovers, len(osqp_calls)
+    at_once, handed, osqp_ran = outcomes["at once"]
+    assert at_once.detail == "piqp" and handed == 1 and osqp_ran == 0
+    first, _, osqp_ran = outcomes["osqp first"]
+    assert osqp_ran == 1
     assert first.status == at_once.status == "solved"
     np.testing.assert_allclose(at_once.states[:, :2], first.states[:, :2], atol=0.01)

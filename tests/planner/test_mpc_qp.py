@@ -107,6 +107,7 @@ def test_hessian_is_positive_definite() -> None:
     ("max_iter", 0, "max_iter"),
     ("eps_abs", float("nan"), "eps_abs"),
     ("direct_handover_speed_mps", -1.0, "direct_handover_speed_mps"),
+    ("direct_handover_speed_after_handover_mps", float("nan"), "direct_handover_speed_after_handover"),
 ])
 def test_settings_reject_bad_values(field: str, value: object, match: str) -> None:
     with pytest.raises(InvalidInputError, match=match):
