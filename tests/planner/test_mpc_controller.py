@@ -494,21 +494,31 @@ def test_the_solver_is_set_up_at_reset_silently_and_plans_as_one_set_up_on_the_f
     np.testing.assert_allclose(first.states, want.states, atol=2e-3)
 
 
+_CRUISE = hazard_envelope(passing_speed_mps=10.0, cruise_speed_mps=10.0)
+
+
+def _band(upper_after_25_m: float) -> Envelope:
+    """The cruise corridor with the speed limited to ``upper_after_25_m`` past 25 m."""
+    return Envelope(_CRUISE.s_m, _CRUISE.lateral_lower_m, _CRUISE.lateral_upper_m,
+                    np.zeros_like(_CRUISE.s_m), np.where(_CRUISE.s_m > 25.0, upper_after_25_m, 12.0))
+
+
+def _cruising(**settings: float) -> tuple[MpcController, np.ndarray]:
+    """An ``osqp-piqp`` controller (N = 30) after five cycles at 10 m/s, and the state it reached."""
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp", **settings))
+    state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
+    for _ in range(5):
+        state = mpc.solve(state, _CRUISE, 0.0, 10.0).states[1]
+    return mpc, state
+
+
 @require_extra("piqp")
 def test_a_speed_band_dropping_under_the_plan_goes_to_piqp_at_once() -> None:
     """An emergency stop begins: PIQP solves the cycle without OSQP's attempt, and agrees with it."""
-    cruise = hazard_envelope(passing_speed_mps=10.0, cruise_speed_mps=10.0)
-    stop = Envelope(cruise.s_m, cruise.lateral_lower_m, cruise.lateral_upper_m,
-                    np.zeros_like(cruise.s_m), np.where(cruise.s_m > 25.0, 0.5, 12.0))
     plans = {}
     for label, threshold in (("at once", 1.0), ("osqp first", 1e9)):
-        mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp",
-                                                direct_handover_speed_mps=threshold))
-        state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
-        for _ in range(5):
-            plan = mpc.solve(state, cruise, 0.0, 10.0)
-            state = plan.states[1]
-        plans[label] = mpc.solve(state, stop, 0.0, 10.0)
+        mpc, state = _cruising(direct_handover_speed_mps=threshold)
+        plans[label] = mpc.solve(state, _band(0.5), 0.0, 10.0)
     at_once, first = plans["at once"], plans["osqp first"]
     assert at_once.detail == "piqp" and at_once.iterations < 60
     assert first.iterations > at_once.iterations
@@ -519,32 +529,21 @@ def test_a_speed_band_dropping_under_the_plan_goes_to_piqp_at_once() -> None:
 @require_extra("piqp")
 def test_right_after_a_hand_over_a_small_move_of_the_speed_band_goes_to_piqp_at_once() -> None:
     """While a manoeuvre goes on (OSQP on its short limit), 0.2 m/s is enough; before, it is not."""
-    cruise = hazard_envelope(passing_speed_mps=10.0, cruise_speed_mps=10.0)
-
-    def band(upper_after_25_m: float) -> Envelope:
-        return Envelope(cruise.s_m, cruise.lateral_lower_m, cruise.lateral_upper_m,
-                        np.zeros_like(cruise.s_m), np.where(cruise.s_m > 25.0, upper_after_25_m, 12.0))
-
     outcomes = {}
     for label, threshold in (("at once", 0.01), ("osqp first", 1e9)):
-        mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp",
-                                                direct_handover_speed_after_handover_mps=threshold))
-        state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
-        for _ in range(5):
-            plan = mpc.solve(state, cruise, 0.0, 10.0)
-            state = plan.states[1]
+        mpc, state = _cruising(direct_handover_speed_after_handover_mps=threshold)
         backend = mpc._backend
         assert isinstance(backend, OsqpPiqpBackend) and not backend.after_handover
-        plan = mpc.solve(state, band(9.5), 0.0, 10.0)  # a drop of 0.5 m/s: not at once yet
+        plan = mpc.solve(state, _band(9.5), 0.0, 10.0)  # a drop of 0.5 m/s: not at once yet
         assert plan.detail != "piqp" or plan.iterations > MpcSettings().max_iter_after_handover
-        plan = mpc.solve(plan.states[1], band(5.0), 0.0, 10.0)  # a manoeuvre begins
+        plan = mpc.solve(plan.states[1], _band(5.0), 0.0, 10.0)  # a manoeuvre begins
         assert plan.detail == "piqp" and backend.after_handover
         osqp_calls: list[int] = []
         osqp_solve = backend._osqp.solve
         backend._osqp.solve = (lambda *args, _solve=osqp_solve, _calls=osqp_calls:
                                _calls.append(1) or _solve(*args))
         handovers = backend.handovers
-        plan = mpc.solve(plan.states[1], band(4.8), 0.0, 10.0)  # and goes on
+        plan = mpc.solve(plan.states[1], _band(4.8), 0.0, 10.0)  # and goes on
         outcomes[label] = plan, backend.handovers - handovers, len(osqp_calls)
     at_once, handed, osqp_ran = outcomes["at once"]
     assert at_once.detail == "piqp" and handed == 1 and osqp_ran == 0
