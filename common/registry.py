@@ -68,6 +68,18 @@ class Registry(Mapping[str, T], Generic[T]):
             raise InvalidInputError(f"unknown {self.kind} {name!r}; "
                                     f"choose one of {list(self._items)}") from None
 
+    def remove(self, name: str) -> T:
+        """Take ``name`` out of the registry and return its item.
+
+        Raises
+        ------
+        InvalidInputError
+            For a name that is not registered.
+        """
+        item = self.lookup(name)
+        del self._items[name]
+        return item
+
     def names(self) -> tuple[str, ...]:
         """The registered names, in the order of registration."""
         return tuple(self._items)

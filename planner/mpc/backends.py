@@ -24,7 +24,6 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any, TypeVar
 
 import casadi as ca
@@ -33,7 +32,7 @@ import osqp
 import qpsolvers
 import scipy.sparse as sp
 
-from common import InvalidInputError, SolverError
+from common import InvalidInputError, Registry, SolverError
 from planner.mpc.plan import SolverStatus
 from planner.mpc.qp import QpData
 from planner.mpc.settings import MpcSettings
@@ -153,10 +152,9 @@ class QpBackend(ABC):
 
 
 _B = TypeVar("_B", bound=type[QpBackend])
-_REGISTRY: dict[str, type[QpBackend]] = {}
 
-BACKENDS: Mapping[str, type[QpBackend]] = MappingProxyType(_REGISTRY)
-"""Registered backend classes by name (read-only; add one with :func:`register_backend`)."""
+BACKENDS: Registry[type[QpBackend]] = Registry("QP backend")
+"""Registered backend classes by name (add one with :func:`register_backend`)."""
 
 
 def register_backend(name: str) -> Callable[[_B], _B]:
@@ -172,12 +170,10 @@ def register_backend(name: str) -> Callable[[_B], _B]:
         raise InvalidInputError(f"a backend name must be a non-empty string without ':', got {name!r}")
 
     def decorate(cls: _B) -> _B:
-        if name in _REGISTRY:
-            raise InvalidInputError(f"QP backend {name!r} is already registered")
         if not (isinstance(cls, type) and issubclass(cls, QpBackend)):
             raise InvalidInputError(f"{cls!r} is not a QpBackend subclass")
+        BACKENDS.add(name, cls)  # raises for a name already registered
         cls.name = name
-        _REGISTRY[name] = cls
         return cls
 
     return decorate
@@ -796,7 +792,7 @@ def available_backends() -> list[str]:
     (``name:option`` for backends that take an option).
     """
     names: list[str] = []
-    for name, cls in _REGISTRY.items():
+    for name, cls in BACKENDS.items():
         if not cls.available():
             continue
         names += [f"{name}:{option}" for option in cls.options()] if cls.takes_option else [name]
@@ -806,7 +802,7 @@ def available_backends() -> list[str]:
 def check_backend_name(name: str) -> tuple[type[QpBackend], str | None]:
     """The backend class and option of ``name``; raises for a name that is not registered."""
     family, _, option = str(name).partition(":")
-    cls = _REGISTRY.get(family)
+    cls = BACKENDS.get(family)
     if cls is None or cls.takes_option != bool(option):
         raise InvalidInputError(f"unknown QP backend {name!r}; choose one of {available_backends()}")
     return cls, option or None

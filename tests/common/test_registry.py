@@ -30,3 +30,15 @@ def test_a_name_is_registered_once() -> None:
         registry.add("a", 2)
     with pytest.raises(InvalidInputError, match="non-empty string"):
         registry.add("", 3)
+
+
+def test_an_item_can_be_taken_out() -> None:
+    registry: Registry[int] = Registry("thing")
+    registry.add("a", 1)
+    registry.add("b", 2)
+    assert registry.remove("a") == 1
+    assert registry.names() == ("b",) and "a" not in registry
+    with pytest.raises(InvalidInputError, match="unknown thing 'a'"):
+        registry.remove("a")
+    registry.add("a", 3)  # the name is free again
+    assert registry.names() == ("b", "a")

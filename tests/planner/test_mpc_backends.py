@@ -94,7 +94,6 @@ def test_unknown_qpsolvers_solver_is_rejected(manoeuvre_qp: QpData) -> None:
 def test_a_backend_is_one_registered_class(manoeuvre_qp: QpData) -> None:
     """Registering a class is all it takes: names, construction and the controller see it."""
     from planner.mpc import OsqpBackend, QpBackend, QpSolution, register_backend
-    from planner.mpc.backends import _REGISTRY
 
     @register_backend("test-delegate")
     class Delegate(QpBackend):
@@ -116,7 +115,7 @@ def test_a_backend_is_one_registered_class(manoeuvre_qp: QpData) -> None:
         with pytest.raises(InvalidInputError, match="already registered"):
             register_backend("test-delegate")(Delegate)
     finally:
-        _REGISTRY.pop("test-delegate", None)
+        BACKENDS.remove("test-delegate")
     with pytest.raises(InvalidInputError, match="unknown QP backend"):
         MpcController(PARAMS, MpcSettings(horizon_steps=N, backend="test-delegate"))
 
