@@ -54,7 +54,14 @@ from scenarios.spec import (
     scenario_from_dict,
     study_scenario,
 )
-from scenarios.study import SIMULATED_NOTE, StudyProtocol, StudyResult, run_study, simulate_runs
+from scenarios.study import (
+    SIMULATED_NOTE,
+    StudyProtocol,
+    StudyResult,
+    run_from_record,
+    run_study,
+    simulate_runs,
+)
 from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
 
 __all__ = [
@@ -122,6 +129,7 @@ __all__ = [
     "read_document",
     "register_family",
     "resolve_scenario",
+    "run_from_record",
     "run_study",
     "save_scenario",
     "scenario_from_dict",

@@ -29,7 +29,7 @@ from scenarios.population import (
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
 from vehicle import VehicleParams
 
-__all__ = ["SIMULATED_NOTE", "StudyProtocol", "StudyResult", "run_study", "simulate_runs"]
+__all__ = ["SIMULATED_NOTE", "StudyProtocol", "StudyResult", "run_from_record", "run_study", "simulate_runs"]
 
 SIMULATED_NOTE = "Simulated drivers calibrated to the paper's published Table 1, not recorded people."
 
@@ -94,7 +94,24 @@ class StudyResult:
         return len({r.driver_id for r in self.runs if r.collision == "pedestrian"})
 
 
-def _to_run(run_id: int, driver_id: int, spec: ScenarioSpec, record: EpisodeRecord) -> Run:
+def run_from_record(run_id: int, driver_id: int, spec: ScenarioSpec, record: EpisodeRecord) -> Run:
+    """One study run (the dataset's unit) from a driven episode of a study scenario.
+
+    Shared by the simulated study and the recorder, so a recorded person's run and a simulated
+    driver's have the same fields: the first hazard, its centre in the world frame, the ego
+    lane's edges, the trajectory and the pedestrian's.
+
+    Parameters
+    ----------
+    run_id
+        Number of the run in its dataset.
+    driver_id
+        The driver (simulated or recorded participant).
+    spec
+        The scenario driven (it has at least one hazard).
+    record
+        What happened in the episode.
+    """
     hazard = spec.hazards[0]
     hx, hy = spec.road.reference_path.to_cartesian(hazard.s_m, hazard.d_m)
     st = record.states
@@ -151,7 +168,7 @@ def simulate_runs(
             bar.update()
         for name, run_seed in zip(order, run_seeds[1:], strict=True):
             record = drive_episode(specs[name], params, int(run_seed), protocol.vehicle)
-            runs.append(_to_run(len(runs), driver_id, specs[name], record))
+            runs.append(run_from_record(len(runs), driver_id, specs[name], record))
             if bar is not None:
                 bar.update()
     if bar is not None:

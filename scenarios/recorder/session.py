@@ -37,7 +37,7 @@ from scenarios.recorder.inputs import InputSource
 from scenarios.recorder.view import FirstPersonView, Hud
 from scenarios.recorder.window import DriveOutcome, Screenshot, SimulatorWindow
 from scenarios.spec import ScenarioSpec, scenario_from_dict, study_scenario
-from scenarios.study import StudyProtocol, _to_run
+from scenarios.study import StudyProtocol, run_from_record
 from scenarios.world import World
 
 __all__ = [
@@ -252,7 +252,7 @@ class _Store:
     def commit(self, name: str, spec: ScenarioSpec, record: EpisodeRecord, pauses: int) -> Run:
         run_id = max((r.run_id for r in self.runs), default=-1) + 1
         # The study's own conversion, so recorded and simulated runs are written alike.
-        run = _to_run(run_id, int(self.entry["driver_id"]), spec, record)
+        run = run_from_record(run_id, int(self.entry["driver_id"]), spec, record)
         self.runs.append(run)
         self.entry["completed"].append(name)
         self.entry["run_ids"][name] = run_id
