@@ -145,7 +145,7 @@ class ScenarioSpec:
         """A JSON/TOML-friendly description (the format :func:`load_scenario` reads)."""
 
         def ped(p: Pedestrian) -> dict:
-            out = {
+            out: dict[str, float | str | None] = {
                 "hazard_index": p.hazard_index,
                 "emergence_probability": p.emergence_probability,
                 "walking_speed_mps": p.walking_speed_mps,
@@ -156,6 +156,10 @@ class ScenarioSpec:
                 out["trigger_tta_s"] = p.trigger_tta_s
             if p.trigger_distance_m is not None:
                 out["trigger_distance_m"] = p.trigger_distance_m
+            # The aimed trigger only when used: a tta file stays as earlier builds wrote it.
+            if p.trigger != "tta":
+                out["trigger"] = p.trigger
+                out["aim_fraction"] = p.aim_fraction
             return out
 
         return {
@@ -392,6 +396,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
             r.get(t, "trigger_distance_m", w, float, None),
             r.get(t, "gap_m", w, float, 0.4),
             r.get(t, "radius_m", w, float, 0.3),
+            trigger=r.get(t, "trigger", w, str, "tta"),
+            aim_fraction=r.get(t, "aim_fraction", w, float, 0.5),
         ),
     )
     oncoming = build_list(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -49,6 +50,21 @@ def test_user_scenario_with_curves_and_two_hazards_round_trips(tmp_path):
         end_s_m=180.0,
     )
     assert load_scenario(save_scenario(spec, tmp_path / "s.toml")) == spec
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_the_pedestrian_trigger_round_trips(tmp_path, suffix):
+    """An aimed pedestrian stays aimed (and where); a tta file holds no trigger keys."""
+    from scenarios import family_scenario
+
+    aimed = family_scenario("van-near-bi", trigger="aimed")
+    aimed = dataclasses.replace(aimed, pedestrians=tuple(
+        dataclasses.replace(p, aim_fraction=0.25) for p in aimed.pedestrians))
+    back = load_scenario(save_scenario(aimed, tmp_path / f"aimed{suffix}"))
+    assert back == aimed and back.pedestrians[0].trigger == "aimed"
+    assert back.pedestrians[0].aim_fraction == 0.25
+    tta = study_scenario("van-near-bi").to_dict()
+    assert not {"trigger", "aim_fraction"} & set(tta["pedestrians"][0])
 
 
 def _broken(tmp_path, mutate):
