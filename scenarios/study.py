@@ -112,6 +112,8 @@ def run_from_record(run_id: int, driver_id: int, spec: ScenarioSpec, record: Epi
     record
         What happened in the episode.
     """
+    if not spec.hazards:
+        raise InvalidInputError(f"scenario {spec.name!r} has no hazard; a study run is about one")
     hazard = spec.hazards[0]
     hx, hy = spec.road.reference_path.to_cartesian(hazard.s_m, hazard.d_m)
     st = record.states

@@ -118,3 +118,13 @@ def test_user_population_parameters_are_recovered(tmp_path):
         assert group.d_thresh_m == pytest.approx(25.0, rel=0.10), group
     for traffic, value in analysis.d_thresh_by_traffic_m.items():
         assert value == pytest.approx(25.0, rel=0.10), traffic
+
+
+def test_a_run_needs_a_scenario_with_a_hazard():
+    import dataclasses
+
+    from scenarios import run_from_record, study_scenario
+
+    bare = dataclasses.replace(study_scenario("van-near-uni"), hazards=(), pedestrians=())
+    with pytest.raises(InvalidInputError, match="has no hazard"):
+        run_from_record(0, 0, bare, None)
