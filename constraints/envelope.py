@@ -78,12 +78,9 @@ class Envelope:
         # One scan answers the usual case (an aggregate is finite everywhere); only an envelope
         # with infinities needs the NaN scan and the knots' own check.
         finite = bool(np.isfinite(data).all())
-        if not finite:
-            if np.isnan(data).any():
-                self._raise_for_nan(data)
-            if not np.isfinite(s).all():
-                raise InvalidInputError("s_m must be finite and strictly increasing")
-        if (s[1:] <= s[:-1]).any():
+        if not finite and np.isnan(data).any():
+            self._raise_for_nan(data)
+        if (not finite and not np.isfinite(s).all()) or (s[1:] <= s[:-1]).any():
             raise InvalidInputError("s_m must be finite and strictly increasing")
         data.setflags(write=False)
         for index, name in enumerate(_FIELDS):
