@@ -24,7 +24,7 @@ aggregator.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -138,14 +138,18 @@ def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelop
     crossed = lo > hi
     lo[crossed], hi[crossed] = envelope.lateral_upper_m[crossed], envelope.lateral_lower_m[crossed]
     if hard is not None:
-        hard_lo, hard_hi, _, _ = hard.at(envelope.s_m)
+        hard_lo, hard_hi = hard.lateral_at(envelope.s_m)
         inside = hard_lo <= hard_hi
-        lo = np.where(crossed & inside, np.clip(lo, hard_lo, hard_hi), lo)
-        hi = np.where(crossed & inside, np.clip(hi, hard_lo, hard_hi), hi)
+        # np.clip's own arithmetic, without its Python-level dispatch (a repair is on the
+        # per-cycle path whenever a learned swerve meets a road edge).
+        lo = np.where(crossed & inside, np.minimum(np.maximum(lo, hard_lo), hard_hi), lo)
+        hi = np.where(crossed & inside, np.minimum(np.maximum(hi, hard_lo), hard_hi), hi)
     slow = vlo > vhi
     vlo[slow] = vhi[slow]
-    return replace(envelope, lateral_lower_m=lo, lateral_upper_m=hi, speed_lower_mps=vlo,
-                   speed_upper_mps=vhi, flags=envelope.flags | {EnvelopeFlag.REPAIRED})
+    # Checked already: the knots are the envelope's, the bounds its own or clipped into the
+    # hard envelope's, neither of which holds NaN.
+    return Envelope._from_checked(np.vstack([envelope.s_m, lo, hi, vlo, vhi]), envelope.source,
+                                  envelope.flags | {EnvelopeFlag.REPAIRED})
 
 
 def _grid(start_m: float, end_m: float, knots: list[np.ndarray]) -> np.ndarray:
@@ -263,10 +267,12 @@ class ConstraintAggregator:
         # and a constant one (road edges, speed limit) its column.
         bounds = [_on_grid(e, grid) for e in envelopes]
         combined = _intersection(bounds, grid.size)
-        result = Envelope(grid, combined[0], combined[1], combined[2], combined[3],
-                          source="+".join(names) or "unbounded", flags=flags)
+        # Checked already: the grid is an envelope's knots or their sorted union inside the
+        # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
+        result = Envelope._from_checked(np.vstack([grid, combined]), "+".join(names) or "unbounded",
+                                        flags)
         if result.is_valid():
             return result
         hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard],
                              grid.size)
-        return repair_envelope(result, Envelope(grid, hard[0], hard[1], hard[2], hard[3], source="hard"))
+        return repair_envelope(result, Envelope._from_checked(np.vstack([grid, hard]), "hard", frozenset()))

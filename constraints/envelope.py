@@ -250,12 +250,35 @@ class Envelope:
         return replace(self, flags=self.flags | set(flags))
 
     @classmethod
+    def _from_checked(cls, data: np.ndarray, source: str, flags: frozenset[str]) -> Envelope:
+        """An envelope of a (5, K) float array that its maker has already checked.
+
+        For the per-cycle path only: the caller guarantees what ``__post_init__`` would check
+        (K >= 1, knots finite and strictly increasing, no NaN), and this skips the checks and
+        the copy into one array (about 9 us of the 12 an envelope of two knots costs).
+        """
+        envelope = object.__new__(cls)
+        data.setflags(write=False)
+        fields = envelope.__dict__
+        for index, name in enumerate(_FIELDS):
+            fields[name] = data[index]
+        fields["source"], fields["flags"], fields["_data"] = source, flags, data
+        fields["_finite"] = bool(np.isfinite(data).all())
+        return envelope
+
+    @classmethod
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,
                  speed_lower_mps: float = 0.0, speed_upper_mps: float = np.inf,
                  source: str = "constant") -> Envelope:
         """The same bounds everywhere between two positions (two knots)."""
         data = np.array([[s_start_m, s_end_m], [lateral_lower_m] * 2, [lateral_upper_m] * 2,
                          [speed_lower_mps] * 2, [speed_upper_mps] * 2], dtype=float)
+        # Six numbers are checked as floats; anything wrong goes through the full check, which
+        # says what (generators build two or three of these every cycle).
+        start, end = float(data[0, 0]), float(data[0, 1])
+        if (math.isfinite(start) and math.isfinite(end) and start < end
+                and not any(math.isnan(value) for value in data[1:, 0].tolist())):
+            return cls._from_checked(data, source, frozenset())
         return cls(data[0], data[1], data[2], data[3], data[4], source=source)
 
     @classmethod

@@ -151,3 +151,32 @@ def test_fields_are_read_only_views_of_one_checked_array():
         Envelope([0.0, 1.0], [0.0, 0.0], [1.0, 1.0], [0.0, 0.0], 5.0)
     single = Envelope(3.0, -1.0, 1.0, 0.0, 5.0)
     assert single.n_knots == 1 and single.at(10.0)[1].tolist() == [1.0]
+
+
+@pytest.mark.parametrize("bounds", [(-1.75, 5.25, 0.0, np.inf), (-np.inf, np.inf, 0.0, 13.9),
+                                    (0.5, -0.5, 2.0, 1.0)])
+def test_a_constant_envelope_is_the_one_the_full_check_builds(bounds):
+    fast = Envelope.constant(10.0, 60.0, *bounds, source="edges")
+    full = Envelope([10.0, 60.0], *([value] * 2 for value in bounds), source="edges")
+    np.testing.assert_array_equal(fast.stacked_bounds, full.stacked_bounds)
+    np.testing.assert_array_equal(fast.s_m, full.s_m)
+    assert (fast.source, fast.flags, fast._finite) == (full.source, full.flags, full._finite)
+    for name in ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
+        assert getattr(fast, name).base is fast.stacked_bounds.base
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(fast, name)[0] = 9.0
+    np.testing.assert_array_equal(fast.bounds_at([0.0, 30.0, 99.0]), full.bounds_at([0.0, 30.0, 99.0]))
+    assert fast.crossed().tolist() == full.crossed().tolist()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    ((5.0, 5.0, -1.0, 1.0), r"strictly increasing"),
+    ((6.0, 5.0, -1.0, 1.0), r"strictly increasing"),
+    ((np.inf, 5.0, -1.0, 1.0), r"finite and strictly increasing"),
+    ((np.nan, 5.0, -1.0, 1.0), r"s_m contains NaN"),
+    ((0.0, 5.0, np.nan, 1.0), r"lateral_lower_m contains NaN"),
+    ((0.0, 5.0, -1.0, 1.0, 0.0, np.nan), r"speed_upper_mps contains NaN"),
+])
+def test_a_bad_constant_envelope_gets_the_full_checks_message(args, message):
+    with pytest.raises(InvalidInputError, match=message):
+        Envelope.constant(*args)

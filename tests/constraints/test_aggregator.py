@@ -88,6 +88,20 @@ def test_crossed_speed_bounds_drop_to_the_upper_bound():
     assert repair_envelope(valid) is valid
 
 
+def test_a_repair_keeps_the_knots_source_and_flags_and_clips_into_the_hard_corridor():
+    crossed = Envelope([0.0, 5.0, 10.0], [-1.0, 2.0, 3.0], [1.0, 1.0, 0.5], [0.0] * 3, [np.inf] * 3,
+                       source="learned+edges", flags=frozenset({EnvelopeFlag.OUT_OF_DISTRIBUTION}))
+    hard = Envelope([0.0, 10.0], [-1.5, -1.5], [1.75, 1.75], [0.0, 0.0], [np.inf, np.inf])
+    repaired = repair_envelope(crossed, hard)
+    np.testing.assert_array_equal(repaired.s_m, crossed.s_m)
+    np.testing.assert_array_equal(repaired.lateral_lower_m, [-1.0, 1.0, 0.5])
+    np.testing.assert_array_equal(repaired.lateral_upper_m, [1.0, 1.75, 1.75])  # 3.0 clipped to 1.75
+    assert repaired.source == "learned+edges"
+    assert repaired.flags == {EnvelopeFlag.OUT_OF_DISTRIBUTION, EnvelopeFlag.REPAIRED}
+    assert repaired.is_valid() and not repaired._finite  # the speed bound is infinite
+    assert not repaired.stacked_bounds.flags.writeable
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     bounds=st.lists(st.tuples(st.floats(-5, 5), st.floats(0, 4), st.floats(0, 30)), min_size=1, max_size=5),
@@ -197,3 +211,8 @@ def test_aggregate_is_the_pointwise_intersection_on_the_union_of_knots(shapes, w
     np.testing.assert_array_equal(combined.lateral_lower_m, values[:, 0].max(axis=0))
     np.testing.assert_array_equal(combined.lateral_upper_m, values[:, 1].min(axis=0))
     np.testing.assert_array_equal(combined.speed_upper_mps, values[:, 3].min(axis=0))
+    # Built without the constructor's checks: the same envelope as one that passes them.
+    checked = Envelope(combined.s_m, combined.lateral_lower_m, combined.lateral_upper_m,
+                       combined.speed_lower_mps, combined.speed_upper_mps)
+    assert combined._finite == checked._finite
+    assert not combined.stacked_bounds.flags.writeable and not combined.s_m.flags.writeable
