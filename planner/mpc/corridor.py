@@ -29,7 +29,13 @@ import casadi as ca
 __all__ = ["CORRIDOR_KNOTS", "corridor_function"]
 
 CORRIDOR_KNOTS = 128
-"""Most envelope knots the function takes (the learned policy's aggregate has 51-70)."""
+"""Most envelope knots the function takes, or of the window of them the body's stretches reach.
+
+The learned policy's aggregate has 51-70 knots. 256 would take the solver benchmark's
+envelope (0.5 m apart, about 130 knots over the horizon) whole, but its larger table made the
+call 7 us slower in the closed loop (46 against 39 us), and the benchmark's cycle, run beside
+IPOPT and do-mpc, gained nothing from it.
+"""
 _LEVELS = CORRIDOR_KNOTS.bit_length() - 1  # 2**7 = 128 knots
 _LOWER_ROWS = (0, 2)  # lateral lower, speed lower (the rest are upper bounds)
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from common import InvalidInputError
 from constraints import Envelope
-from planner.mpc import MpcQp, MpcSettings, QpLayout, corridor_over_body
+from planner.mpc import CORRIDOR_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
 from planner.mpc.qp import _affine_step, bounds_at
 from vehicle import VehicleParams
 
@@ -223,7 +223,7 @@ def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule,
     lateral = None if wanted is None else np.asarray(wanted, float)
     expected = qp.references(envelope, s, lateral, speed)
     if not qp._compiled_references(envelope, s, lateral, speed):
-        assert envelope.n_knots > 128
+        assert envelope.n_knots > CORRIDOR_KNOTS
         return
     got = qp._references.reshape(6, 12)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
@@ -231,14 +231,28 @@ def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule,
     np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=0, atol=1e-9)
 
 
+def test_a_window_over_the_compiled_size_takes_the_numpy_look_up() -> None:
+    """Stretches reaching more knots than the compiled function holds: declined, NumPy's values."""
+    qp = _reference_qp("centre")
+    s_knots = np.arange(CORRIDOR_KNOTS + 40) * 0.25
+    lower = -1.0 - 0.1 * np.sin(s_knots)
+    envelope = Envelope(s_knots, lower, lower + 3.0, np.zeros_like(s_knots), np.full_like(s_knots, 9.0))
+    reach = np.linspace(2.0, s_knots[-1] - 2.0, 12)  # from the first knots to the last
+    assert not qp._compiled_references(envelope, reach, None, 10.0)
+    near = np.linspace(2.0, 8.0, 12)  # the same envelope, a window of some 40 knots
+    assert qp._compiled_references(envelope, near, None, 10.0)
+    np.testing.assert_allclose(qp._references.reshape(6, 12), qp.references(envelope, near, None, 10.0),
+                               rtol=0, atol=1e-9)
+
+
 @st.composite
 def dense_envelopes(draw: st.DrawFn) -> Envelope:
-    """Longer than the compiled look-up takes: 129-600 knots 0.3-1 m apart, some bounds infinite.
+    """Longer than the compiled look-up takes: up to 600 knots 0.3-1 m apart, some bounds infinite.
 
     Drawn from a seeded generator: hypothesis' own draws of 600 x 5 numbers make too large an
     example for it to shrink.
     """
-    count = draw(st.integers(129, 600))
+    count = draw(st.integers(CORRIDOR_KNOTS + 1, 600))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     s = np.cumsum(rng.uniform(0.3, 1.0, count))
     bounds = rng.uniform(-5.0, 5.0, (4, count))
@@ -256,7 +270,7 @@ def test_a_long_envelope_goes_to_the_compiled_look_up_as_the_window_the_body_rea
     qp = _reference_qp(rule)
     s = start + np.cumsum(steps)
     expected = qp.references(envelope, s, None, 10.0)
-    assert qp._compiled_references(envelope, s, None, 10.0)  # the stretches span < 128 knots
+    assert qp._compiled_references(envelope, s, None, 10.0)  # the stretches span few knots
     got = qp._references.reshape(6, 12)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
     np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
