@@ -82,12 +82,18 @@ class Envelope:
             self._raise_for_nan(data)
         if (not finite and not np.isfinite(s).all()) or (s[1:] <= s[:-1]).any():
             raise InvalidInputError("s_m must be finite and strictly increasing")
-        data.setflags(write=False)
-        for index, name in enumerate(_FIELDS):
-            object.__setattr__(self, name, data[index])
-        object.__setattr__(self, "_data", data)
-        object.__setattr__(self, "_finite", finite)
+        self._adopt(data, finite)
         object.__setattr__(self, "flags", frozenset(self.flags))
+
+    def _adopt(self, data: np.ndarray, finite: bool) -> None:
+        """Make the checked (5, K) ``data`` read-only and the five fields its rows."""
+        data.setflags(write=False)
+        # Straight into the instance dict, which is what object.__setattr__ does for these
+        # plain fields of a frozen dataclass, without a call per field.
+        fields = self.__dict__
+        for index, name in enumerate(_FIELDS):
+            fields[name] = data[index]
+        fields["_data"], fields["_finite"] = data, finite
 
     def _stack_checked(self) -> np.ndarray:
         """The five fields as one (5, K) array, or the error naming the field that does not fit."""
@@ -258,12 +264,8 @@ class Envelope:
         the copy into one array (about 9 us of the 12 an envelope of two knots costs).
         """
         envelope = object.__new__(cls)
-        data.setflags(write=False)
-        fields = envelope.__dict__
-        for index, name in enumerate(_FIELDS):
-            fields[name] = data[index]
-        fields["source"], fields["flags"], fields["_data"] = source, flags, data
-        fields["_finite"] = bool(np.isfinite(data).all())
+        envelope.__dict__["source"], envelope.__dict__["flags"] = source, flags
+        envelope._adopt(data, bool(np.isfinite(data).all()))
         return envelope
 
     @classmethod
