@@ -628,10 +628,10 @@ class MpcQp:
         The speed rows' own measure, ``max(v - e - upper, lower - v - e)`` over those knots
         (negative when all are inside); ``speeds_mps`` and ``slack_mps`` (k,), k <= N.
         """
-        n, k = self.N, len(speeds_mps)
-        refs = self._references
-        return max(float((speeds_mps - slack_mps - refs[3 * n:3 * n + k]).max()),
-                   float((refs[2 * n:2 * n + k] - speeds_mps - slack_mps).max()))
+        k = len(speeds_mps)
+        rows = self._references.reshape(6, self.N)  # the rows of :attr:`corridor` and the references
+        return max(float((speeds_mps - slack_mps - rows[3, :k]).max()),
+                   float((rows[2, :k] - speeds_mps - slack_mps).max()))
 
     @property
     def lateral_ref(self) -> np.ndarray:
