@@ -175,24 +175,45 @@ def _grid(start_m: float, end_m: float, knots: list[np.ndarray]) -> np.ndarray:
 
 
 def _on_grid(envelope: Envelope, grid: np.ndarray) -> np.ndarray:
-    """An envelope's four bounds on the aggregator's grid, (4, n) (possibly a read-only view)."""
+    """An envelope's four bounds on the aggregator's grid: (4, n), or its (4, 1) column when constant.
+
+    Possibly a read-only view.
+    """
     if envelope.s_m is grid or (envelope.s_m.size == grid.size and (envelope.s_m == grid).all()):
         return envelope.stacked_bounds
     column = envelope.constant_bounds()
     if column is not None:
-        return np.repeat(column, grid.size, axis=1)
+        return column
     return envelope.bounds_at(grid)
 
 
-def _intersection(bounds: list[np.ndarray], size: int) -> np.ndarray:
-    """Pointwise intersection of (4, n) bound arrays; unbounded (speed from 0) without any."""
-    out = np.empty((4, size))
-    if not bounds:
-        out[0], out[1], out[2], out[3] = -np.inf, np.inf, 0.0, np.inf
-        return out
-    stack = np.stack(bounds)
-    out[0::2] = stack[:, 0::2].max(axis=0)
-    out[1::2] = stack[:, 1::2].min(axis=0)
+def _intersection(bounds: list[np.ndarray], out: np.ndarray) -> np.ndarray:
+    """Pointwise intersection of (4, n) bounds and (4, 1) columns, written into ``out`` (4, n).
+
+    Unbounded (speed from 0) without any. The columns (road edges, speed limits, two or three
+    a cycle) are met first as plain floats and then once as one column, instead of being
+    spread to the grid one by one: the extremes are the same numbers either way.
+    """
+    lower = [-np.inf, -np.inf]  # lateral, speed
+    upper = [np.inf, np.inf]
+    arrays = []
+    for b in bounds:
+        if b.shape[1] != 1 or out.shape[1] == 1:
+            arrays.append(b)
+            continue
+        lat_lo, lat_hi, v_lo, v_hi = b[:, 0].tolist()
+        lower[0], lower[1] = max(lower[0], lat_lo), max(lower[1], v_lo)
+        upper[0], upper[1] = min(upper[0], lat_hi), min(upper[1], v_hi)
+    column = np.array([[lower[0]], [upper[0]], [lower[1]], [upper[1]]])
+    if not arrays:
+        out[:] = column
+    elif len(arrays) == 1:
+        np.maximum(arrays[0][0::2], column[0::2], out=out[0::2])
+        np.minimum(arrays[0][1::2], column[1::2], out=out[1::2])
+    else:
+        stack = np.stack(arrays)
+        np.maximum(stack[:, 0::2].max(axis=0), column[0::2], out=out[0::2])
+        np.minimum(stack[:, 1::2].min(axis=0), column[1::2], out=out[1::2])
     np.maximum(out[2], 0.0, out=out[2])
     return out
 
@@ -261,18 +282,20 @@ class ConstraintAggregator:
             hard_mask.append(bool(getattr(generator, "hard", False)))
         grid = _grid(start, end, [e.s_m for e in envelopes])
         flags = frozenset().union(*(e.flags for e in envelopes))
-        # Rows: lateral lower, lateral upper, speed lower, speed upper. Every envelope on the grid
-        # at once (E, 4, n), then one reduction per side: the unbounded envelope when none applies.
-        # An envelope whose knots are the grid (the learned one, usually) is its own values there,
-        # and a constant one (road edges, speed limit) its column.
+        # Rows: lateral lower, lateral upper, speed lower, speed upper. Every envelope on the grid,
+        # then one reduction per side: the unbounded envelope when none applies. An envelope
+        # whose knots are the grid (the learned one, usually) is its own values there, and a
+        # constant one (road edges, speed limit) its column.
         bounds = [_on_grid(e, grid) for e in envelopes]
-        combined = _intersection(bounds, grid.size)
+        data = np.empty((5, grid.size))
+        data[0] = grid
+        _intersection(bounds, data[1:])
         # Checked already: the grid is an envelope's knots or their sorted union inside the
         # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
-        result = Envelope._from_checked(np.vstack([grid, combined]), "+".join(names) or "unbounded",
-                                        flags)
+        result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags)
         if result.is_valid():
             return result
-        hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard],
-                             grid.size)
-        return repair_envelope(result, Envelope._from_checked(np.vstack([grid, hard]), "hard", frozenset()))
+        hard = np.empty((5, grid.size))
+        hard[0] = grid
+        _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard], hard[1:])
+        return repair_envelope(result, Envelope._from_checked(hard, "hard", frozenset()))

@@ -270,5 +270,5 @@ class EmergencyGenerator:
                 speed_hi = np.minimum(speed_hi, stop_profile)
                 lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
                 upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
-        return Envelope(s_m=s, lateral_lower_m=lower, lateral_upper_m=upper, speed_lower_mps=np.zeros(n),
-                        speed_upper_mps=speed_hi, source=self.name)
+        # The knots lie inside the horizon (a NaN one fails both comparisons above).
+        return Envelope._from_rows(s, np.vstack([lower, upper, np.zeros(n), speed_hi]), self.name)

@@ -269,6 +269,21 @@ class Envelope:
         return envelope
 
     @classmethod
+    def _from_rows(cls, s_m: np.ndarray, bounds: np.ndarray, source: str,
+                   flags: frozenset[str] = frozenset()) -> Envelope:
+        """An envelope of knots ``s_m`` (K,) and ``bounds`` (4, K) that a generator computed.
+
+        For the per-cycle path: the caller guarantees float arrays of these shapes and knots
+        that are not infinite; this checks the rest (no NaN anywhere, knots strictly increasing)
+        in two calls, and only a failure goes through the constructor, which says what is wrong.
+        """
+        data = np.empty((5, s_m.size))
+        data[0], data[1:] = s_m, bounds
+        if np.isnan(data).any() or (s_m[1:] <= s_m[:-1]).any():
+            return cls(s_m, bounds[0], bounds[1], bounds[2], bounds[3], source=source, flags=flags)
+        return cls._from_checked(data, source, flags)
+
+    @classmethod
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,
                  speed_lower_mps: float = 0.0, speed_upper_mps: float = np.inf,
                  source: str = "constant") -> Envelope:
@@ -280,7 +295,10 @@ class Envelope:
         start, end = float(data[0, 0]), float(data[0, 1])
         if (math.isfinite(start) and math.isfinite(end) and start < end
                 and not any(math.isnan(value) for value in data[1:, 0].tolist())):
-            return cls._from_checked(data, source, frozenset())
+            envelope = cls._from_checked(data, source, frozenset())
+            # Its bounds are one column by construction: the aggregator asks for it every cycle.
+            envelope.__dict__["_constant_column"] = envelope._data[1:, :1]
+            return envelope
         return cls(data[0], data[1], data[2], data[3], data[4], source=source)
 
     @classmethod

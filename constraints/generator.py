@@ -70,6 +70,8 @@ __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice"
 
 _Profile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 """Mean lateral offset, its std, mean speed and its std at road positions."""
+_SpeedProfile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""Mean speed and its std at road positions (the last two of a :data:`_Profile`)."""
 
 
 class HazardLike(Protocol):
@@ -263,6 +265,9 @@ class _HazardPlan:
     """Road positions the hazards restrict (D_thresh point to the last key-frame)."""
     profile: _Profile
     """Mean path, its spread, mean speed and its spread at road positions."""
+    speeds: _SpeedProfile
+    """The speed half of :attr:`profile`, the same numbers (the body corridor replaces the
+    lateral half on the ego's grid)."""
     half_width_m: float
     """Half width of the demonstration cars [m]."""
     path_s_m: np.ndarray | None
@@ -395,15 +400,16 @@ class EnvelopeGenerator:
             flags |= plan.flags
             k, half = st.k_sigma, plan.half_width_m
             active = plan.active(s)
-            d_mu, d_sd, v_mu, v_sd = plan.profile(s)
             # Rows: lateral lower, lateral upper, speed lower, speed upper, worked on together.
             bounds = np.empty((4, s.size))
             if st.body_corridor:
+                v_mu, v_sd = plan.speeds(s)
                 bounds[0], bounds[1] = self._body_corridor(s, plan)
                 right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
                                            st.rear_overhang_m, half)
                 ego_lo, ego_hi = d0 - right, d0 + left
             else:
+                d_mu, d_sd, v_mu, v_sd = plan.profile(s)
                 bounds[0], bounds[1] = d_mu - k * d_sd - half, d_mu + k * d_sd + half
                 ego_lo, ego_hi = d0 - half, d0 + half
             bounds[2] = np.maximum(v_mu - k * v_sd, 0.0)
@@ -423,9 +429,8 @@ class EnvelopeGenerator:
             # 1 um: a corridor exactly as wide as the car is not narrower than it.
             if (active & (bounds[1] - bounds[0] < 2.0 * half - 1e-6)).any():
                 flags.add(EnvelopeFlag.NARROWER_THAN_CAR)
-        return Envelope(s_m=s, lateral_lower_m=bounds[0], lateral_upper_m=bounds[1],
-                        speed_lower_mps=bounds[2], speed_upper_mps=bounds[3], source="learned",
-                        flags=frozenset(flags))
+        # Built every cycle: the knots are a grid from checked numbers, so not infinite.
+        return Envelope._from_rows(s, bounds, "learned", frozenset(flags))
 
     def _plan(self, hazards: Sequence[HazardLike], road_type: str, lane_width_m: float
               ) -> _HazardPlan | None:
@@ -460,12 +465,18 @@ class EnvelopeGenerator:
         flags: set[str] = set()
         if any(c.out_of_distribution for c in choices):
             flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
+        speeds: _SpeedProfile
         if len(ordered) == 1:
-            active, profile, (start, end) = self._single(ordered[0], choices[0])
+            active, profile, speeds, (start, end) = self._single(ordered[0], choices[0])
         else:
             active, profile, (start, end), overlapped = self._combined(ordered, choices)
             if overlapped:
                 flags.add(EnvelopeFlag.OVERLAP_LIMIT)
+            whole = profile
+
+            def speeds(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                _, _, v_mu, v_sd = whole(x)
+                return v_mu, v_sd
         half = float(max(c.model.demo_half_width_m for c in choices))
         path = lower = upper = None
         if st.body_corridor:
@@ -479,7 +490,8 @@ class EnvelopeGenerator:
             raw_lo = d_mu - st.k_sigma * d_sd - right
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
-        return _HazardPlan(choices, frozenset(flags), active, profile, half, path, lower, upper)
+        return _HazardPlan(choices, frozenset(flags), active, profile, speeds, half, path, lower,
+                           upper)
 
     def _body_corridor(self, s: np.ndarray, plan: _HazardPlan) -> tuple[np.ndarray, np.ndarray]:
         """Lateral bounds at the knots ``s`` for the body of a car following the mean path.
@@ -510,8 +522,9 @@ class EnvelopeGenerator:
 
     @staticmethod
     def _single(hazard: HazardLike, choice: ModelChoice
-                ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, tuple[float, float]]:
-        """Where one hazard restricts the road, its profile there, and that stretch's ends [m]."""
+                ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, _SpeedProfile,
+                           tuple[float, float]]:
+        """Where one hazard restricts the road, its profile and speed half there, its ends [m]."""
         model = choice.model
         low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
         centre = float(hazard.s_m)
@@ -526,7 +539,10 @@ class EnvelopeGenerator:
             x_mu, x_sd, v_mu, v_sd = model.evaluate(np.minimum(np.maximum(x - centre, low), high))
             return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd
 
-        return active, profile, (centre + low, centre + high)
+        def speeds(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return model.evaluate_speed(np.minimum(np.maximum(x - centre, low), high))
+
+        return active, profile, speeds, (centre + low, centre + high)
 
     def _combined(self, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
                   ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, tuple[float, float], bool]:

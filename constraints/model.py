@@ -191,6 +191,16 @@ class ScenarioModel:
         return (np.interp(y, t[0], t[1]), np.interp(y, t[0], t[2]), np.interp(y, t[0], t[3]),
                 np.interp(y, t[0], t[4]))
 
+    def evaluate_speed(self, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Speed mean and std [m/s] at hazard-relative distances ``y_m`` [m], as :meth:`evaluate`.
+
+        Half its work, for callers that take the lateral side from elsewhere (the learned
+        envelope's body corridor).
+        """
+        y = np.atleast_1d(np.asarray(y_m, dtype=float))
+        t = self._table
+        return np.interp(y, t[0], t[3]), np.interp(y, t[0], t[4])
+
     # Serialisation -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dictionary (floats written with full precision)."""

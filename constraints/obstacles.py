@@ -119,8 +119,10 @@ class StaticObstacleGenerator:
         for group in groups:
             z0, z1 = min(z[0] for z, _ in group), max(z[1] for z, _ in group)
             knots += [z0 - 1e-3, z0, z1, z1 + 1e-3, z0 - st.longitudinal_margin_m]
-        s = np.unique(np.clip(np.asarray(knots), context.ego_s_m, s_end))
-        s = np.union1d(s, np.linspace(context.ego_s_m, s_end, 12))
+        # One sort of the clipped knots and an even spread over the horizon (np.clip's and
+        # np.union1d's numbers, in plain floats and one np.unique).
+        clipped = [min(max(knot, context.ego_s_m), s_end) for knot in knots]
+        s = np.unique(np.concatenate([clipped, np.linspace(context.ego_s_m, s_end, 12)]))
         lower, upper = np.full(s.size, -np.inf), np.full(s.size, np.inf)
         speed_hi = np.full(s.size, np.inf)
         for group in groups:
@@ -135,8 +137,9 @@ class StaticObstacleGenerator:
             elif not wide:
                 stop = z0 - st.longitudinal_margin_m
                 speed_hi = np.minimum(speed_hi, np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0)))
-        return Envelope(s_m=s, lateral_lower_m=lower, lateral_upper_m=upper, speed_lower_mps=np.zeros(s.size),
-                        speed_upper_mps=speed_hi, source=self.name)
+        # The knots are clipped into the horizon, so not infinite (a NaN from a broken
+        # perception estimate gets the envelope's own message).
+        return Envelope._from_rows(s, np.vstack([lower, upper, np.zeros(s.size), speed_hi]), self.name)
 
     @staticmethod
     def _gaps(lo: float, hi: float, blocked: list[tuple[float, float]]) -> list[tuple[float, float]]:

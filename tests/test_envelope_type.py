@@ -167,6 +167,9 @@ def test_a_constant_envelope_is_the_one_the_full_check_builds(bounds):
             getattr(fast, name)[0] = 9.0
     np.testing.assert_array_equal(fast.bounds_at([0.0, 30.0, 99.0]), full.bounds_at([0.0, 30.0, 99.0]))
     assert fast.crossed().tolist() == full.crossed().tolist()
+    # Known to be one column from the start, and the column the full check finds.
+    assert "_constant_column" in fast.__dict__
+    np.testing.assert_array_equal(fast.constant_bounds(), full.constant_bounds())
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -180,3 +183,33 @@ def test_a_constant_envelope_is_the_one_the_full_check_builds(bounds):
 def test_a_bad_constant_envelope_gets_the_full_checks_message(args, message):
     with pytest.raises(InvalidInputError, match=message):
         Envelope.constant(*args)
+
+
+_ROWS_S = np.array([0.0, 2.0, 5.0, 9.0])
+_ROWS = np.array([[-1.0, -np.inf, -0.5, -1.0], [1.0, np.inf, 2.0, 1.5], [0.0, 0.0, 1.0, 0.0],
+                  [10.0, np.inf, 8.0, 10.0]])
+
+
+@pytest.mark.parametrize("rows", [_ROWS, np.nan_to_num(_ROWS, posinf=30.0, neginf=-30.0)],
+                         ids=["with-infinities", "finite"])
+def test_rows_a_generator_computed_make_the_envelope_the_constructor_makes(rows):
+    rows = rows.copy()
+    fast = Envelope._from_rows(_ROWS_S, rows, "gen", frozenset({"x"}))
+    full = Envelope(_ROWS_S, *rows, source="gen", flags={"x"})
+    np.testing.assert_array_equal(fast._data, full._data)
+    assert (fast.source, fast.flags, fast._finite) == (full.source, full.flags, full._finite)
+    assert not fast._data.flags.writeable
+    rows[0, 0] = 99.0  # the envelope holds its own copy
+    assert fast.lateral_lower_m[0] == full.lateral_lower_m[0]
+
+
+@pytest.mark.parametrize(("s_m", "rows", "message"), [
+    (_ROWS_S, np.where(np.arange(4) == 2, np.nan, _ROWS), r"lateral_lower_m contains NaN at knots \[2\]"),
+    (_ROWS_S, np.vstack([_ROWS[:3], [10.0, np.nan, 8.0, 10.0]]), r"speed_upper_mps contains NaN"),
+    (np.array([0.0, 2.0, 5.0, np.nan]), _ROWS, r"s_m contains NaN at knots \[3\]"),
+    (np.array([0.0, 2.0, 2.0, 9.0]), _ROWS, r"strictly increasing"),
+    (np.array([0.0, 5.0, 2.0, 9.0]), _ROWS, r"strictly increasing"),
+])
+def test_rows_that_fail_a_check_get_the_constructors_message(s_m, rows, message):
+    with pytest.raises(InvalidInputError, match=message):
+        Envelope._from_rows(s_m, rows, "gen")

@@ -180,7 +180,7 @@ class KnotsGenerator:
         s = [start + f * (end - start) if f not in (0.0, 1.0) else (start if f == 0.0 else end)
              for f in self.fractions]
         lower = self.lower + 0.1 * np.arange(len(s))
-        return Envelope(s, lower, lower + self.width, [0.0] * len(s), 10.0 + np.arange(len(s)),
+        return Envelope(s, lower, lower + self.width, 0.5 * np.arange(len(s)), 10.0 + np.arange(len(s)),
                         source=self.name)
 
 
@@ -210,6 +210,7 @@ def test_aggregate_is_the_pointwise_intersection_on_the_union_of_knots(shapes, w
     values = np.stack([e.bounds_at(grid) for e in envelopes])
     np.testing.assert_array_equal(combined.lateral_lower_m, values[:, 0].max(axis=0))
     np.testing.assert_array_equal(combined.lateral_upper_m, values[:, 1].min(axis=0))
+    np.testing.assert_array_equal(combined.speed_lower_mps, values[:, 2].max(axis=0))
     np.testing.assert_array_equal(combined.speed_upper_mps, values[:, 3].min(axis=0))
     # Built without the constructor's checks: the same envelope as one that passes them.
     checked = Envelope(combined.s_m, combined.lateral_lower_m, combined.lateral_upper_m,

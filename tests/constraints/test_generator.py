@@ -382,3 +382,27 @@ def test_kept_hazard_plans_are_bounded(trained):
     for i in range(100):
         generator.generate(0.0, 0.0, 0.0, 8.0, [Hazard(s_m=40.0 + 0.5 * i, d_m=-2.55)], "uni")
     assert len(generator._plans) <= 32
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hazards=st.lists(hazard_strategy, min_size=1, max_size=3),
+       ego=st.tuples(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
+                     st.floats(0.0, 15.0)),
+       road_type=st.sampled_from(["uni", "bi"]))
+def test_the_speed_band_is_the_full_profiles_with_or_without_the_body_corridor(
+        trained, hazards, ego, road_type):
+    """With the body corridor the band comes from the plan's speed half: the same numbers."""
+    s, d, heading, speed = ego
+    body = EnvelopeGenerator(trained).generate(s, d, heading, speed, hazards, road_type)
+    centre = EnvelopeGenerator(trained, GeneratorSettings(body_corridor=False)).generate(
+        s, d, heading, speed, hazards, road_type)
+    np.testing.assert_array_equal(body.s_m, centre.s_m)
+    np.testing.assert_array_equal(body.speed_lower_mps, centre.speed_lower_mps)
+    np.testing.assert_array_equal(body.speed_upper_mps, centre.speed_upper_mps)
+    plan = EnvelopeGenerator(trained)._plan(hazards, road_type, 3.5)
+    if plan is not None:
+        x = np.linspace(0.0, 260.0, 521)
+        _, _, v_mu, v_sd = plan.profile(x)
+        speeds = plan.speeds(x)
+        np.testing.assert_array_equal(speeds[0], v_mu)
+        np.testing.assert_array_equal(speeds[1], v_sd)

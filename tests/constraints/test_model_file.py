@@ -95,3 +95,12 @@ def test_shipped_default_models_load_and_cover_the_study():
     for model in models:
         assert model.n_demonstrations >= 2
         assert model.demo_vehicle_width_m > 0
+
+
+@pytest.mark.parametrize("y", [np.linspace(-80.0, 80.0, 161), 3.7], ids=["array", "scalar"])
+def test_the_speed_half_of_a_model_is_what_evaluate_gives(y):
+    for model in default_models():
+        _, _, v_mu, v_sd = model.evaluate(y)
+        speed_mu, speed_sd = model.evaluate_speed(y)
+        np.testing.assert_array_equal(speed_mu, v_mu)
+        np.testing.assert_array_equal(speed_sd, v_sd)

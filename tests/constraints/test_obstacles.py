@@ -92,3 +92,14 @@ def test_the_planner_hands_a_car_across_the_lane_centre_to_this_generator_only()
     envelope = planner.plan(ego, [beside, blocking, next_to_it]).envelopes["static-obstacles"]
     lo, hi, _, _ = envelope.at(np.array([90.0]))
     assert lo[0] == pytest.approx(0.25 + 0.3) and hi[0] == pytest.approx(2.75 - 0.3)
+
+
+def test_a_hazard_with_a_nan_position_gets_the_envelopes_message():
+    """A broken perception estimate is reported by name, not passed on as a NaN knot."""
+    from types import SimpleNamespace
+
+    from common import InvalidInputError
+
+    broken = SimpleNamespace(s_m=float("nan"), d_m=0.0, length_m=4.5, width_m=2.0, side="right")
+    with pytest.raises(InvalidInputError, match="s_m contains NaN"):
+        _generator().generate(_context(broken))
