@@ -230,7 +230,7 @@ class MpcController:
         solution: QpSolution | None = None
         rounds = self.settings.sqp_iterations if trusted else max(
             self.settings.sqp_iterations, self.settings.cold_start_sqp_iterations)
-        for _ in range(rounds):
+        for round_index in range(rounds):
             qp = self.qp.update(state, x_lin, u_lin, curvature, envelope, speed_ref_mps,
                                 lateral_ref_m, previous_input)
             if self._backend is None:
@@ -260,9 +260,13 @@ class MpcController:
             update_time += solution.update_time_s
             if not solution.status.usable or solution.x is None:
                 break
+            previous = x_lin
             x_lin = self.qp.unshift_states(solution.x, state[_S])
             u_lin = self.layout.inputs(solution.x).copy()
             z_warm, y_warm = solution.x, solution.y
+            if (not trusted and round_index + 1 < rounds
+                    and self._converged(previous, x_lin, self.settings.cold_start_tolerance_m)):
+                break
         if solution is None or not solution.status.usable or solution.x is None:
             if solution is None:
                 solution = QpSolution(None, None, SolverStatus.UNSOLVED, -1, 0.0)
@@ -319,6 +323,14 @@ class MpcController:
                 return refined
             solution = refined
         return backend.hand_over(qp, solution)
+
+    @staticmethod
+    def _converged(linearised: np.ndarray, solved: np.ndarray, tolerance_m: float) -> bool:
+        """Whether a solve moved the planned positions (s, d) by less than ``tolerance_m``.
+
+        ``linearised`` and ``solved`` are (N+1, 5) state trajectories.
+        """
+        return bool(np.abs(solved[:, :2] - linearised[:, :2]).max() < tolerance_m)
 
     def _dynamics_gap(self, z: np.ndarray) -> float:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].

@@ -40,6 +40,14 @@ class MpcSettings:
     the first linearisation is a coasting guess, around which the body rows are far from
     exact during a manoeuvre (a cold plan put the body 0.5 m outside the corridor where the
     third re-linearisation is within millimetres)."""
+    cold_start_tolerance_m: float = 0.05
+    """A cold start's re-linearisations end early once a QP solve moved the planned positions
+    (along-road position and lateral offset, at every knot) by less than this from its
+    linearisation point [m]; 0 always runs :attr:`cold_start_sqp_iterations`. One steady
+    real-time-iteration cycle moves them about as much (learned closed loop, 8 scenarios x 3
+    seeds: median 5 mm, 90th percentile 3.5 cm along the road and 5.6 cm across), and every
+    following cycle re-linearises. Measured there: in a calm episode's first cycle the second
+    solve moves the plan 2-3 cm along the road and under 1 mm across, a third 0.6-0.7 cm."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -165,6 +173,8 @@ class MpcSettings:
                 or not 1 <= self.cold_start_sqp_iterations <= 50):
             raise InvalidInputError("cold_start_sqp_iterations must be an integer in [1, 50], got "
                                     f"{self.cold_start_sqp_iterations!r}")
+        require_range("cold_start_tolerance_m", self.cold_start_tolerance_m, 0.0, 10.0,
+                      low_inclusive=True, unit="m")
         if self.lateral_reference not in ("centre", "offset"):
             raise InvalidInputError(
                 f"lateral_reference must be 'centre' or 'offset', got {self.lateral_reference!r}"

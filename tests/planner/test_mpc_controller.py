@@ -551,3 +551,38 @@ def test_right_after_a_hand_over_a_small_move_of_the_speed_band_goes_to_piqp_at_
     assert osqp_ran == 1
     assert first.status == at_once.status == "solved"
     np.testing.assert_allclose(at_once.states[:, :2], first.states[:, :2], atol=0.01)
+
+
+def _cold_plan(x0: np.ndarray, envelope: Envelope, tolerance_m: float) -> tuple[int, np.ndarray]:
+    """QPs solved by a new planner MPC's first cycle from ``x0``, and its plan's states."""
+    from dataclasses import replace
+
+    from planner import PlannerSettings
+
+    mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, cold_start_tolerance_m=tolerance_m))
+    solved: list[int] = []
+    mpc.qp_recorder = lambda qp, x, y: solved.append(1)
+    plan = mpc.solve(x0, envelope, 0.0, 10.0)
+    assert not plan.fallback
+    return len(solved), plan.states
+
+
+@pytest.mark.parametrize(("x0", "hazard", "rounds"), [
+    (np.array([0.0, 0.0, 0.0, 10.0, 0.0]), False, 1),  # cruising in the lane: one solve
+    (np.array([0.0, 0.6, 0.2, 10.0, 0.0]), False, 3),  # heading for the edge: every round
+    (np.array([0.0, 0.0, 0.0, 10.0, 0.0]), True, 3),  # a hazard ahead to slow down for
+])
+def test_a_cold_start_stops_re_linearising_once_a_solve_barely_moves_the_plan(
+        x0: np.ndarray, hazard: bool, rounds: int) -> None:
+    envelope = (_random_envelope(40.0, 6.0, -0.3, 3.0, 8.0) if hazard
+                else Envelope.constant(-20.0, 300.0, -1.75, 1.75, 0.0, 13.0))
+    early, early_states = _cold_plan(x0, envelope, 0.05)
+    full, full_states = _cold_plan(x0, envelope, 0.0)
+    assert (early, full) == (rounds, 3)
+    # What the skipped solve would have changed: less than the tolerance, at every knot.
+    assert np.abs(early_states[:, :2] - full_states[:, :2]).max() < 0.05
+
+
+def test_the_cold_start_tolerance_is_validated() -> None:
+    with pytest.raises(InvalidInputError, match=r"cold_start_tolerance_m"):
+        MpcSettings(cold_start_tolerance_m=-0.01)
