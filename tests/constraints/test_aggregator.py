@@ -180,8 +180,9 @@ class KnotsGenerator:
         s = [start + f * (end - start) if f not in (0.0, 1.0) else (start if f == 0.0 else end)
              for f in self.fractions]
         lower = self.lower + 0.1 * np.arange(len(s))
-        return Envelope(s, lower, lower + self.width, 0.5 * np.arange(len(s)), 10.0 + np.arange(len(s)),
-                        source=self.name)
+        # A speed floor of its own (1-3 m/s), so single-knot envelopes (columns) have one too.
+        return Envelope(s, lower, lower + self.width, -self.lower + 0.5 * np.arange(len(s)),
+                        10.0 + np.arange(len(s)), source=self.name)
 
 
 _FRACTIONS = st.lists(st.sampled_from([-0.5, 0.0, 0.1, 0.25, 0.5, 0.7, 1.0, 1.5]), min_size=1,

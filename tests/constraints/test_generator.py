@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from common import InvalidInputError
@@ -389,6 +389,8 @@ def test_kept_hazard_plans_are_bounded(trained):
        ego=st.tuples(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-0.3, 0.3),
                      st.floats(0.0, 15.0)),
        road_type=st.sampled_from(["uni", "bi"]))
+@example(hazards=[Hazard(s_m=100.0, d_m=-2.55), Hazard(s_m=112.0, d_m=-2.55)],
+         ego=(60.0, 0.0, 0.0, 10.0), road_type="uni")  # two joined hazards
 def test_the_speed_band_is_the_full_profiles_with_or_without_the_body_corridor(
         trained, hazards, ego, road_type):
     """With the body corridor the band comes from the plan's speed half: the same numbers."""
