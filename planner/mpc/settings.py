@@ -36,7 +36,8 @@ class MpcSettings:
     """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
     solution."""
     cold_start_sqp_iterations: int = 3
-    """QP solves of a cycle without a trusted previous plan (the first, or after a bad state):
+    """Most QP solves of a cycle without a trusted previous plan (the first, or after a bad state;
+    fewer once they converge, :attr:`cold_start_tolerance_m`):
     the first linearisation is a coasting guess, around which the body rows are far from
     exact during a manoeuvre (a cold plan put the body 0.5 m outside the corridor where the
     third re-linearisation is within millimetres)."""
