@@ -187,13 +187,17 @@ def _on_grid(envelope: Envelope, grid: np.ndarray) -> np.ndarray:
     return envelope.bounds_at(grid)
 
 
-def _intersection(bounds: list[np.ndarray], out: np.ndarray) -> np.ndarray:
-    """Pointwise intersection of (4, n) bounds and (4, 1) columns, written into ``out`` (4, n).
+def _intersection(bounds: list[np.ndarray], grid: np.ndarray) -> np.ndarray:
+    """Pointwise intersection of (4, n) bounds and (4, 1) columns on ``grid`` (n,).
 
-    Unbounded (speed from 0) without any. The columns (road edges, speed limits, two or three
-    a cycle) are met first as plain floats and then once as one column, instead of being
-    spread to the grid one by one: the extremes are the same numbers either way.
+    Returns the (5, n) array of an envelope: the grid, then the four bounds; unbounded (speed
+    from 0) without any. The columns (road edges, speed limits, two or three a cycle) are met
+    first as plain floats and then once as one column, instead of being spread to the grid one
+    by one: the extremes are the same numbers either way.
     """
+    data = np.empty((5, grid.size))
+    data[0] = grid
+    out = data[1:]
     lower = [-np.inf, -np.inf]  # lateral, speed
     upper = [np.inf, np.inf]
     arrays = []
@@ -215,7 +219,7 @@ def _intersection(bounds: list[np.ndarray], out: np.ndarray) -> np.ndarray:
         np.maximum(stack[:, 0::2].max(axis=0), column[0::2], out=out[0::2])
         np.minimum(stack[:, 1::2].min(axis=0), column[1::2], out=out[1::2])
     np.maximum(out[2], 0.0, out=out[2])
-    return out
+    return data
 
 
 class ConstraintAggregator:
@@ -287,15 +291,11 @@ class ConstraintAggregator:
         # whose knots are the grid (the learned one, usually) is its own values there, and a
         # constant one (road edges, speed limit) its column.
         bounds = [_on_grid(e, grid) for e in envelopes]
-        data = np.empty((5, grid.size))
-        data[0] = grid
-        _intersection(bounds, data[1:])
         # Checked already: the grid is an envelope's knots or their sorted union inside the
         # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
-        result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags)
+        result = Envelope._from_checked(_intersection(bounds, grid), "+".join(names) or "unbounded",
+                                        flags)
         if result.is_valid():
             return result
-        hard = np.empty((5, grid.size))
-        hard[0] = grid
-        _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard], hard[1:])
+        hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard], grid)
         return repair_envelope(result, Envelope._from_checked(hard, "hard", frozenset()))

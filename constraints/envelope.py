@@ -72,18 +72,26 @@ class Envelope:
             data = None  # ragged or not numeric: the field-by-field check below says which
         if data is None or data.ndim != 2:
             data = self._stack_checked()
+        self._adopt(data, self._check(data))
+        object.__setattr__(self, "flags", frozenset(self.flags))
+
+    @classmethod
+    def _check(cls, data: np.ndarray) -> bool:
+        """Check a (5, K) float array of the fields; True when no value in it is infinite.
+
+        Raises :class:`InvalidInputError` for no knots, a NaN, or knots that are not finite and
+        strictly increasing. One scan answers the usual case (an aggregate is finite
+        everywhere); only an array with infinities needs the NaN scan and the knots' own check.
+        """
         if data.shape[1] == 0:
             raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
         s = data[0]
-        # One scan answers the usual case (an aggregate is finite everywhere); only an envelope
-        # with infinities needs the NaN scan and the knots' own check.
         finite = bool(np.isfinite(data).all())
         if not finite and np.isnan(data).any():
-            self._raise_for_nan(data)
+            cls._raise_for_nan(data)
         if (not finite and not np.isfinite(s).all()) or (s[1:] <= s[:-1]).any():
             raise InvalidInputError("s_m must be finite and strictly increasing")
-        self._adopt(data, finite)
-        object.__setattr__(self, "flags", frozenset(self.flags))
+        return finite
 
     def _adopt(self, data: np.ndarray, finite: bool) -> None:
         """Make the checked (5, K) ``data`` read-only and the five fields its rows."""
@@ -256,16 +264,18 @@ class Envelope:
         return replace(self, flags=self.flags | set(flags))
 
     @classmethod
-    def _from_checked(cls, data: np.ndarray, source: str, flags: frozenset[str]) -> Envelope:
+    def _from_checked(cls, data: np.ndarray, source: str, flags: frozenset[str],
+                      finite: bool | None = None) -> Envelope:
         """An envelope of a (5, K) float array that its maker has already checked.
 
         For the per-cycle path only: the caller guarantees what ``__post_init__`` would check
         (K >= 1, knots finite and strictly increasing, no NaN), and this skips the checks and
         the copy into one array (about 9 us of the 12 an envelope of two knots costs).
+        ``finite`` is whether no value is infinite, when the caller knows it.
         """
         envelope = object.__new__(cls)
         envelope.__dict__["source"], envelope.__dict__["flags"] = source, flags
-        envelope._adopt(data, bool(np.isfinite(data).all()))
+        envelope._adopt(data, bool(np.isfinite(data).all()) if finite is None else finite)
         return envelope
 
     @classmethod
@@ -273,15 +283,13 @@ class Envelope:
                    flags: frozenset[str] = frozenset()) -> Envelope:
         """An envelope of knots ``s_m`` (K,) and ``bounds`` (4, K) that a generator computed.
 
-        For the per-cycle path: the caller guarantees float arrays of these shapes and knots
-        that are not infinite; this checks the rest (no NaN anywhere, knots strictly increasing)
-        in two calls, and only a failure goes through the constructor, which says what is wrong.
+        For the per-cycle path: the caller guarantees float arrays of these shapes; this makes
+        the constructor's own checks (:meth:`_check`, with its messages) on the one array,
+        without the dataclass machinery around them.
         """
         data = np.empty((5, s_m.size))
         data[0], data[1:] = s_m, bounds
-        if np.isnan(data).any() or (s_m[1:] <= s_m[:-1]).any():
-            return cls(s_m, bounds[0], bounds[1], bounds[2], bounds[3], source=source, flags=flags)
-        return cls._from_checked(data, source, flags)
+        return cls._from_checked(data, source, flags, cls._check(data))
 
     @classmethod
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,
