@@ -45,7 +45,7 @@ def require_finite_array(name: str, value: object, shape: tuple[int, ...] | None
     array = np.asarray(value, dtype=float)
     if shape is not None and array.shape != shape:
         raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():  # the method, not np.all: 1 us less a call
         bad = np.flatnonzero(~np.isfinite(array.ravel()))
         raise InvalidInputError(
             f"{name} must be finite; entries {bad.tolist()[:5]} are NaN or infinite"

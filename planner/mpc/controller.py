@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from collections.abc import Callable
 
@@ -300,10 +299,7 @@ class MpcController:
         NaN can come from the caller's curvature function or a state the model cannot handle
         (``1 - kappa d = 0``); the closed loop then gets a fallback plan, not an exception.
         """
-        # A sum is finite exactly when every term is (short of an overflow, which is no usable
-        # QP either); the bounds may hold infinities but no NaN.
-        if not (math.isfinite(float(qp.q.sum()) + float(qp.A.data.sum()) + float(qp.P.data.sum()))
-                and not np.isnan(qp.lower).any() and not np.isnan(qp.upper).any()):
+        if not qp.is_finite():
             return QpSolution(None, None, SolverStatus.INVALID_QP_DATA, -1, 0.0)
         try:
             if at_once and isinstance(backend, OsqpPiqpBackend):

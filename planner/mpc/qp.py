@@ -73,6 +73,23 @@ class QpData:
     """Upper bounds, shape (m,); ``+inf`` where unbounded."""
     P_changed: bool
     """True when ``P``'s values differ from the previous QP of the same builder."""
+    finite: bool | None = None
+    """Whether ``P``, ``q`` and ``A`` hold only finite values and the bounds no NaN, as the
+    builder found while writing them; None when nobody checked (see :meth:`is_finite`). It
+    describes the builder's arrays: a copy with other arrays (``dataclasses.replace``) should
+    set it back to None."""
+
+    def is_finite(self) -> bool:
+        """True when ``P``, ``q`` and ``A`` are finite and no bound is NaN (bounds may be infinite).
+
+        Takes :attr:`finite` when the builder set it, else checks the arrays.
+        """
+        if self.finite is not None:
+            return self.finite
+        # A sum is finite exactly when every term is (short of an overflow, which is no usable
+        # QP either).
+        return (math.isfinite(float(self.q.sum()) + float(self.A.data.sum()) + float(self.P.data.sum()))
+                and not np.isnan(self.lower).any() and not np.isnan(self.upper).any())
 
 
 class QpLayout:
@@ -315,8 +332,10 @@ class MpcQp:
         self._a_buffer, self._assemble = self._assembly.buffer()
         # CasADi's type stubs ask for a size; the binding takes it from the buffer.
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
-        for index, array in enumerate((self.A.data, self.l, self.u, self.q)):
+        self._unfit = np.zeros(1)
+        for index, array in enumerate((self.A.data, self.l, self.u, self.q, self._unfit)):
             self._a_buffer.set_res(index, memoryview(array))  # type: ignore[call-arg, arg-type]
+        self._p_finite = bool(np.isfinite(self.P.data).all())
         # The consistency check reads the QP the assembly last wrote, in place (no copy).
         self._consistency = self._build_consistency()
         self._c_z = np.zeros(lay.n_variables)
@@ -428,7 +447,7 @@ class MpcQp:
         self.q[lay.el0:] = st.weight_slack_l1
 
     def _build_assembly(self) -> ca.Function:
-        """CasADi function ``w -> (A.data, l, u, q)`` of one cycle (see :meth:`update`).
+        """CasADi function ``w -> (A.data, l, u, q, unfit)`` of one cycle (see :meth:`update`).
 
         ``w`` stacks the linearisation states (``s`` relative to the current one) and inputs,
         the curvature per step, the measured state, the corridor (lateral lower, upper, speed
@@ -488,9 +507,16 @@ class MpcQp:
             -2.0 * ca.mtimes(ca.reshape(terminal, NX - 1, NX - 1), terminal_ref),
             -2.0 * ca.DM([st.weight_accel_change, st.weight_steer_rate_change]) * u_prev)
         q = _scatter(template_q, q_rows, q_values)
+        # 1 when the QP is unfit for a solver (QpData.is_finite's test, here on the values just
+        # written: 2 us in C, against 8 us for the same reductions in NumPy afterwards). NaN
+        # comes in through the curvature or a state the model cannot handle (1 - kappa d = 0).
+        # ``|v| <= inf`` is false exactly for NaN (CasADi folds ``v == v`` to true).
+        nan_bounds = ca.sum1(ca.if_else(ca.fabs(ca.vertcat(lower, upper)) <= ca.inf, 0.0, 1.0))
+        unfit = ca.logic_or(ca.logic_not(ca.fabs(ca.sum1(a_data) + ca.sum1(q)) < ca.inf),
+                            nan_bounds > 0.0)
         function = _compiled(f"mpc_assembly_{n}", [w],
-                             [ca.densify(a_data), ca.densify(lower), ca.densify(upper), ca.densify(q)],
-                             st.jit)
+                             [ca.densify(a_data), ca.densify(lower), ca.densify(upper), ca.densify(q),
+                              unfit], st.jit)
         _ASSEMBLY_CACHE[key] = function
         return function
 
@@ -593,7 +619,11 @@ class MpcQp:
             self._k_wanted[:] = st.lateral_offset_m
             self._k_in[-2] = 1.0 if st.lateral_reference == "centre" else 0.0
         else:
-            self._k_wanted[:] = np.broadcast_to(np.asarray(lateral_ref_m, float), (self.N + 1,))[1:]
+            if isinstance(lateral_ref_m, np.ndarray) and lateral_ref_m.shape == (self.N + 1,):
+                self._k_wanted[:] = lateral_ref_m[1:]  # what the stack passes: 2 us less
+            else:
+                self._k_wanted[:] = np.broadcast_to(np.asarray(lateral_ref_m, float),
+                                                    (self.N + 1,))[1:]
             self._k_in[-2] = 0.0
         self._k_in[-1] = speed_ref_mps
         self._corridor_call()
@@ -770,8 +800,10 @@ class MpcQp:
         if changed:
             ti, tj = self._terminal_iu
             self.P.data[self._pos_terminal] = 2.0 * terminal[ti, tj]
+            self._p_finite = bool(np.isfinite(self.P.data).all())
         self._terminal_key = key
-        return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed)
+        return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed,
+                      finite=self._p_finite and not self._unfit[0])
 
     def implied_corner_gap(self, z: np.ndarray) -> float:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -11,7 +13,7 @@ from hypothesis import strategies as st
 from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc import CORRIDOR_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
-from planner.mpc.qp import _affine_step, bounds_at
+from planner.mpc.qp import QpData, _affine_step, bounds_at
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
@@ -275,3 +277,60 @@ def test_a_long_envelope_goes_to_the_compiled_look_up_as_the_window_the_body_rea
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
     np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
     np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=0, atol=1e-9)
+
+
+def _numpy_is_finite(qp: QpData) -> bool:
+    """The test of QpData.is_finite, element by element (the reference)."""
+    return bool(np.isfinite(qp.P.data).all() and np.isfinite(qp.q).all()
+                and np.isfinite(qp.A.data).all() and not np.isnan(qp.lower).any()
+                and not np.isnan(qp.upper).any())
+
+
+@pytest.mark.parametrize("jit", [False, True])
+@pytest.mark.parametrize(("case", "fit"), [
+    ("calm", True), ("nan curvature", False), ("on the centre of curvature", False),
+    ("nan linearisation speed", False), ("nan in the bounds only", False),
+    ("nan terminal weight", False)])
+def test_the_builders_finite_flag_matches_an_element_wise_check(jit: bool, case: str, fit: bool
+                                                                ) -> None:
+    """The assembly's own flag, the fallback check of a QP without one, and NumPy agree."""
+    builder = MpcQp(PARAMS, MpcSettings(horizon_steps=8, jit=jit))
+    n = builder.N
+    state = np.array([0.0, 0.5, 0.0, 8.0, 0.0])
+    x_lin = np.tile(state, (n + 1, 1))
+    x_lin[:, 0] = 0.8 * np.arange(n + 1)
+    curvature: float = 0.0
+    if case == "nan curvature":
+        curvature = float("nan")
+    elif case == "on the centre of curvature":
+        curvature = 2.0  # 1 - kappa d = 0 at d = 0.5 m
+    elif case == "nan linearisation speed":
+        x_lin[4, 3] = np.nan
+    elif case == "nan in the bounds only":
+        # A NaN lower corridor bound at one knot (no envelope holds one): it reaches two corner
+        # rows' lower bounds and nothing else, as the lateral reference is not taken from it.
+        numpy_references = builder.references
+
+        def references(*args: object) -> np.ndarray:
+            rows = numpy_references(*args)  # type: ignore[arg-type]
+            rows[0, 3] = np.nan
+            return rows
+
+        builder._compiled_references = lambda *args: False  # type: ignore[method-assign]
+        builder.references = references  # type: ignore[method-assign]
+    elif case == "nan terminal weight":
+        builder.terminal_weight = lambda speed, kappa: np.full((4, 4), np.nan)  # type: ignore[method-assign]
+    lane = Envelope.constant(-10.0, 100.0, -1.75, 1.75, 0.0, 15.0)
+    qp = builder.update(state, x_lin, np.zeros((n, 2)), curvature, lane, 8.0, None,
+                        np.zeros(2))
+    if case == "nan in the bounds only":
+        assert np.isfinite(qp.q).all() and np.isfinite(qp.A.data).all()
+    assert qp.finite is fit
+    assert _numpy_is_finite(qp) is fit
+    assert replace(qp, finite=None).is_finite() is fit
+    if case == "nan terminal weight":
+        # a new terminal weight makes the Hessian finite again, and the flag follows
+        del builder.terminal_weight
+        again = builder.update(state, x_lin, np.zeros((n, 2)), curvature, lane, 3.0, None,
+                               np.zeros(2))
+        assert again.P_changed and again.finite and _numpy_is_finite(again)
