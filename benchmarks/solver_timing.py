@@ -25,7 +25,7 @@ from planner.mpc.backends import available_backends, exact_qp_solution
 from planner.mpc.controller import MpcController
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import Plan, envelope_violation
-from planner.mpc.qp import QpData, corridor_over_body
+from planner.mpc.qp import QpData, QpLayout, corridor_over_body
 from planner.mpc.settings import MpcSettings
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
@@ -331,10 +331,15 @@ class _ClosedLoopRun:
         self.cpu_s = np.empty(steps)
         self.states: list[np.ndarray] = [self.plant.state.copy()]
         self.inputs: list[np.ndarray] = []
-        self.distance_m, self.fallbacks, self.k = 0.0, 0, 0
+        self.fallbacks, self.k = 0, 0
+        # (QP, planned lateral offsets) of every cycle to compare with the exact solve, after the
+        # timed loop: solved in between, the tight reference solve would evict this variant's
+        # data from the caches before each of its own cycles, which the NMPC variants (no
+        # reference) are spared.
+        self._checks: list[tuple[QpData, np.ndarray]] = []
 
     def cycle(self) -> None:
-        """Plan, time it, check it against the exact QP, apply the first input."""
+        """Plan, time it, keep its QP for the exact check, apply the first input."""
         x = self.plant.state.copy()
         start, cpu_start = time.perf_counter(), time.process_time()
         plan = self.controller.solve(x, self.envelope, self.curvature, self.speed_ref_mps)
@@ -344,15 +349,27 @@ class _ClosedLoopRun:
         self.iterations[self.k] = plan.iterations
         self.fallbacks += int(plan.fallback)
         if self.reference_solver is not None and not plan.fallback:
-            self.distance_m = max(self.distance_m,
-                                  _exact_distance(self.controller, plan.states, self.reference_solver))
+            qp = self.controller.qp  # type: ignore[union-attr]
+            self._checks.append((QpData(P=qp.P.copy(), q=qp.q.copy(), A=qp.A.copy(),
+                                        lower=qp.l.copy(), upper=qp.u.copy(), P_changed=False),
+                                 plan.states[:, 1].copy()))
         self.states.append(self.plant.step(plan.first_input))
         self.inputs.append(self.plant.last_applied)
         self.k += 1
 
+    def exact_distance_m(self) -> float:
+        """Largest lateral distance [m] between a plan and the exact solve of its QP (0 unchecked)."""
+        distance = 0.0
+        if self.reference_solver is not None:
+            layout = self.controller.qp.layout  # type: ignore[union-attr]
+            for qp, lateral in self._checks:
+                distance = max(distance, _exact_distance(qp, layout, lateral, self.reference_solver))
+        return distance
+
     def summary(self) -> SolverTimingRow:
-        """The run's row of the table."""
+        """The run's row of the table (the exact check runs here, after the timed cycles)."""
         states, inputs = np.asarray(self.states), np.asarray(self.inputs)
+        distance_m = self.exact_distance_m()
         violation, _ = envelope_violation(states, self.envelope, self.params)
         cycle, ms = self.cycle_s[:self.k], 1e3
         return SolverTimingRow(
@@ -371,7 +388,7 @@ class _ClosedLoopRun:
             closed_loop_cost=_stage_costs(states, inputs, self.envelope, self.params, self.settings,
                                           self.speed_ref_mps),
             max_violation_cm=float(violation.max() * 100.0),
-            max_exact_distance_cm=(float(self.distance_m * 100.0) if self.reference_solver
+            max_exact_distance_cm=(float(distance_m * 100.0) if self.reference_solver
                                    else float("nan")),
             fallbacks=self.fallbacks,
         )
@@ -389,11 +406,17 @@ def time_variants(
     initial_speed_mps: float = 10.0,
     reference_solver: str | None = "piqp",
     settle_s: float = 1.0,
+    block_cycles: int = 1,
 ) -> list[SolverTimingRow]:
-    """Run the variants' closed loops in lockstep (one cycle each in turn) and summarise them.
+    """Run the variants' closed loops interleaved and summarise them.
 
-    Interleaving the cycles exposes every variant to the same machine load, so their time
-    ratios stay meaningful on a busy machine.
+    Interleaving exposes every variant to the same machine load, so their time ratios stay
+    meaningful on a busy machine. With ``block_cycles = 1`` they run in lockstep, one cycle
+    each in turn: every cycle then starts with the caches full of the other variants' data (an
+    IPOPT or do-mpc cycle touches far more memory than a QP cycle), which penalises the
+    lightest variant most. Larger blocks run that many consecutive cycles of a variant before
+    the next one's, as a controller runs in a planner, and still alternate often enough to
+    share the machine's load. Each variant's closed loop is the same either way.
 
     Parameters
     ----------
@@ -415,9 +438,13 @@ def time_variants(
         qpsolvers solver for the exact QP solve at tight tolerance; None skips that check.
     settle_s
         Pause between building the controllers and the first timed cycle [s].
+    block_cycles
+        Consecutive cycles of one variant before the next variant's turn (1: lockstep).
     """
     if steps < 1:
         raise InvalidInputError(f"steps must be >= 1, got {steps}")
+    if not isinstance(block_cycles, int) or isinstance(block_cycles, bool) or block_cycles < 1:
+        raise InvalidInputError(f"block_cycles must be an integer >= 1, got {block_cycles!r}")
     params = params if params is not None else VehicleParams()
     settings = settings if settings is not None else MpcSettings()
     envelope = envelope if envelope is not None else hazard_envelope(cruise_speed_mps=speed_ref_mps)
@@ -426,9 +453,10 @@ def time_variants(
     # Building the controllers calls LAPACK (the terminal LQR); its worker threads keep spinning
     # for a while afterwards and would be billed to the first cycles. Let them go to sleep.
     time.sleep(settle_s)
-    for _ in range(steps):
+    for first in range(0, steps, block_cycles):
         for run in runs:
-            run.cycle()
+            for _ in range(min(block_cycles, steps - first)):
+                run.cycle()
     return [run.summary() for run in runs]
 
 
@@ -437,16 +465,12 @@ def time_variant(variant: str, horizon_steps: int, steps: int = 200, **options: 
     return time_variants([variant], horizon_steps, steps, **options)[0]  # type: ignore[arg-type]
 
 
-def _exact_distance(controller: MpcController | NonlinearMpc | DoMpcController, states: np.ndarray,
-                    solver: str) -> float:
-    """Largest lateral distance [m] between a plan and the exact solve of the QP it came from."""
-    qp = controller.qp  # type: ignore[union-attr]
-    data = QpData(P=qp.P, q=qp.q, A=qp.A, lower=qp.l, upper=qp.u, P_changed=False)
-    exact = exact_qp_solution(data, solver)
+def _exact_distance(qp: QpData, layout: QpLayout, lateral_m: np.ndarray, solver: str) -> float:
+    """Largest distance [m] between planned lateral offsets (N+1,) and the exact solve of ``qp``."""
+    exact = exact_qp_solution(qp, solver)
     if exact.x is None:
         return float("nan")
-    exact_states = qp.layout.states(exact.x)
-    return float(np.abs(exact_states[:, 1] - states[:, 1]).max())
+    return float(np.abs(layout.states(exact.x)[:, 1] - lateral_m).max())
 
 
 def run_solver_timing(
@@ -456,19 +480,21 @@ def run_solver_timing(
     reference_solver: str | None = "piqp",
     progress: Callable[[str], None] | None = None,
     settings: MpcSettings | None = None,
+    block_cycles: int = 1,
 ) -> list[SolverTimingRow]:
-    """Every variant at every horizon (variants in lockstep); default: all backends and the NMPC.
+    """Every variant at every horizon, interleaved; default: all backends and the NMPC.
 
     ``settings`` are the MPC settings of every variant (backend and horizon replaced);
     :class:`MpcSettings` () when None; ``preempt bench solver`` passes the planner's
-    (``PlannerSettings().mpc``).
+    (``PlannerSettings().mpc``). ``block_cycles`` as for :func:`time_variants` (1: lockstep).
     """
     names = list(variants) if variants is not None else default_variants()
     rows = []
     for n in horizons:
         if progress is not None:
             progress(f"N={n}: {', '.join(names)}")
-        rows += time_variants(names, n, steps=steps, settings=settings, reference_solver=reference_solver)
+        rows += time_variants(names, n, steps=steps, settings=settings, reference_solver=reference_solver,
+                              block_cycles=block_cycles)
     return rows
 
 
@@ -766,10 +792,7 @@ def run_hard_qp_timing(qps: Sequence[CapturedQp], variants: Sequence[str] = ("os
         settings = PlannerSettings().mpc
     exact = ([exact_qp_solution(q.qp, reference_solver).x for q in qps] if reference_solver
              else [None] * len(qps))
-    layout_n = settings.horizon_steps
-    from planner.mpc.qp import QpLayout
-
-    layout = QpLayout(layout_n)
+    layout = QpLayout(settings.horizon_steps)
     times: dict[str, list[float]] = {v: [] for v in variants}
     iterations: dict[str, list[int]] = {v: [] for v in variants}
     failures = dict.fromkeys(variants, 0)

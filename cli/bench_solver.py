@@ -25,14 +25,19 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser = targets.add_parser(
         "solver", help="MPC cycle time for every QP backend, IPOPT NMPC, do-mpc and setup-every-cycle OSQP",
         description="Workload 1: every variant drives the same closed loop past a parked hazard, "
-                    "cycle by cycle in lockstep. Workload 2: every QP backend solves the hardest QPs "
-                    "of the learned policy's closed loop (captured now, or read with --hard-qps).")
+                    "the variants interleaved (cycle by cycle in lockstep, or in blocks of "
+                    "--block-cycles). Workload 2: every QP backend solves the hardest QPs of the "
+                    "learned policy's closed loop (captured now, or read with --hard-qps).")
     parser.add_argument("--horizons", type=comma_list(positive_int), default="25,50,100,200",
                         help="comma-separated horizon lengths N")
     parser.add_argument("--variants", type=comma_list(), default=None,
                         help="comma-separated variants (default: every available backend, the NMPC and "
                              "do-mpc)")
     parser.add_argument("--steps", type=positive_int, default=200, help="closed-loop cycles per run")
+    parser.add_argument("--block-cycles", type=positive_int, default=1,
+                        help="consecutive cycles of one variant before the next one's turn; 1 (the "
+                             "default) runs them in lockstep, where each cycle starts with the caches "
+                             "full of the other variants' data")
     parser.add_argument("--reference", default=AUTO,
                         help="qpsolvers solver for the exact QP check; 'auto' takes the first installed "
                              f"of {','.join(_PREFERRED)} (skipping the check, with a note, when none is), "
@@ -127,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
             # The settings the planner runs (no polishing, OSQP capped at 200 iterations with
             # PIQP behind it), so the figures are those of the default stack.
             rows += run_solver_timing(horizons=[horizon], variants=args.variants, steps=args.steps,
-                                      reference_solver=reference, settings=PlannerSettings().mpc)
+                                      reference_solver=reference, settings=PlannerSettings().mpc,
+                                      block_cycles=args.block_cycles)
             bar.update(1)
     console.say(format_solver_timing(rows))
     written = [write_solver_timing_csv(rows, out / "solver_timing.csv")]

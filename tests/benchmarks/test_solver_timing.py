@@ -10,15 +10,19 @@ import pytest
 
 from benchmarks.solver_timing import (
     NMPC_VARIANT,
+    benchmark_curvature,
     format_solver_timing,
     hazard_envelope,
     time_variant,
+    time_variants,
     write_solver_timing_csv,
     write_solver_timing_plot,
 )
 from common import InvalidInputError
-from planner.mpc import MpcSettings, NonlinearMpc
-from vehicle import VehicleParams
+from planner.mpc import MpcController, MpcSettings, NonlinearMpc
+from planner.mpc.backends import exact_qp_solution
+from planner.mpc.qp import QpData
+from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 
 def test_hazard_envelope_narrows_beside_the_hazard() -> None:
@@ -97,3 +101,41 @@ def test_hard_qp_workload_on_the_fixture() -> None:
     assert "osqp-piqp" in text and "cap 200" in text
     with pytest.raises(InvalidInputError, match="repeats"):
         run_hard_qp_timing(qps, ("piqp",), repeats=0)
+
+
+def test_blocks_of_cycles_run_the_same_closed_loops_as_lockstep() -> None:
+    """Interleaving changes when a variant's cycles run, never what they compute."""
+    def figures(block: int) -> list[tuple[float, ...]]:
+        rows = time_variants(["osqp", "piqp"], 12, steps=14, reference_solver="piqp", settle_s=0.0,
+                             block_cycles=block)
+        return [(r.closed_loop_cost, r.iterations_median, r.iterations_max, r.max_violation_cm,
+                 r.max_exact_distance_cm, r.fallbacks) for r in rows]
+
+    lockstep = figures(1)
+    assert figures(5) == lockstep  # 14 cycles: blocks of 5, 5 and 4
+    assert figures(100) == lockstep  # one block each: the variants one after the other
+    with pytest.raises(InvalidInputError, match="block_cycles"):
+        time_variants(["osqp"], 12, steps=4, settle_s=0.0, block_cycles=0)
+
+
+def test_the_exact_check_after_the_loop_is_the_check_after_each_cycle() -> None:
+    """The distance to the exact QP solution, kept for after the timed loop, as if taken inline."""
+    horizon, steps = 12, 15
+    row = time_variant("osqp", horizon, steps=steps, reference_solver="piqp", settle_s=0.0)
+    # The benchmark's closed loop by hand, the exact solve right after each cycle.
+    params = VehicleParams()
+    controller = MpcController(params, MpcSettings(horizon_steps=horizon, backend="osqp"))
+    plant = Plant(KinematicBicycle(params, "frenet"), np.array([0.0, 0.0, 0.0, 10.0, 0.0]),
+                  PlantSettings(dt_s=controller.settings.dt_s, substeps=4), benchmark_curvature)
+    envelope, largest = hazard_envelope(cruise_speed_mps=12.0), 0.0
+    for _ in range(steps):
+        plan = controller.solve(plant.state.copy(), envelope, benchmark_curvature, 12.0)
+        qp = controller.qp
+        exact = exact_qp_solution(QpData(P=qp.P, q=qp.q, A=qp.A, lower=qp.l, upper=qp.u,
+                                         P_changed=False), "piqp")
+        assert exact.x is not None
+        largest = max(largest, float(np.abs(qp.layout.states(exact.x)[:, 1]
+                                            - plan.states[:, 1]).max()))
+        plant.step(plan.first_input)
+    assert row.max_exact_distance_cm == pytest.approx(100.0 * largest, abs=1e-9)
+    assert row.max_exact_distance_cm > 0.0  # a check that compared nothing would give 0

@@ -64,6 +64,7 @@ def test_negative_seeds_are_usage_errors(argv, capsys):
 
 @pytest.mark.parametrize("argv", [
     ["bench", "solver", "--horizons", "25,x"],
+    ["bench", "solver", "--block-cycles", "0"],
     ["bench", "closed-loop", "--episodes", "0"],
     ["bench", "closed-loop", "--policies", ","],
     ["demo", "--drivers", "0"],
