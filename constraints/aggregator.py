@@ -131,20 +131,25 @@ class ConstraintGenerator(Protocol):
 
 def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelope:
     """Repair crossed knots (see the module docstring); returns ``envelope`` itself when valid."""
-    if envelope.is_valid():
+    lo, hi = envelope.lateral_lower_m, envelope.lateral_upper_m
+    vlo, vhi = envelope.speed_lower_mps, envelope.speed_upper_mps
+    crossed, slow = lo > hi, vlo > vhi
+    lateral = bool(crossed.any())
+    if not (lateral or slow.any()):
         return envelope
-    lo, hi = envelope.lateral_lower_m.copy(), envelope.lateral_upper_m.copy()
-    vlo, vhi = envelope.speed_lower_mps.copy(), envelope.speed_upper_mps.copy()
-    crossed = lo > hi
-    lo[crossed], hi[crossed] = envelope.lateral_upper_m[crossed], envelope.lateral_lower_m[crossed]
-    if hard is not None:
-        hard_lo, hard_hi = hard.lateral_at(envelope.s_m)
-        inside = hard_lo <= hard_hi
-        # np.clip's own arithmetic, without its Python-level dispatch (a repair is on the
-        # per-cycle path whenever a learned swerve meets a road edge).
-        lo = np.where(crossed & inside, np.minimum(np.maximum(lo, hard_lo), hard_hi), lo)
-        hi = np.where(crossed & inside, np.minimum(np.maximum(hi, hard_lo), hard_hi), hi)
-    slow = vlo > vhi
+    if lateral:
+        lo, hi = lo.copy(), hi.copy()
+        lo[crossed], hi[crossed] = envelope.lateral_upper_m[crossed], envelope.lateral_lower_m[crossed]
+        if hard is not None:
+            hard_lo, hard_hi = hard.lateral_at(envelope.s_m)
+            inside = hard_lo <= hard_hi
+            # np.clip's own arithmetic, without its Python-level dispatch (a repair is on the
+            # per-cycle path whenever a learned swerve meets a road edge).
+            lo = np.where(crossed & inside, np.minimum(np.maximum(lo, hard_lo), hard_hi), lo)
+            hi = np.where(crossed & inside, np.minimum(np.maximum(hi, hard_lo), hard_hi), hi)
+    # Else the corridor is kept as it is (np.vstack copies it): an emergency stop whose braking
+    # band falls below a speed floor crosses only the speed band, every cycle of the stop.
+    vlo = vlo.copy()
     vlo[slow] = vhi[slow]
     # Checked already: the knots are the envelope's, the bounds its own or clipped into the
     # hard envelope's, neither of which holds NaN.
@@ -297,5 +302,9 @@ class ConstraintAggregator:
                                         flags)
         if result.is_valid():
             return result
+        if not (result.lateral_lower_m > result.lateral_upper_m).any():
+            # Only the speed band crossed (an emergency stop's braking band under a speed
+            # floor, every cycle of the stop): the repair needs no hard corridor.
+            return repair_envelope(result)
         hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard], grid)
         return repair_envelope(result, Envelope._from_checked(hard, "hard", frozenset()))

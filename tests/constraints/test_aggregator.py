@@ -218,3 +218,65 @@ def test_aggregate_is_the_pointwise_intersection_on_the_union_of_knots(shapes, w
                        combined.speed_lower_mps, combined.speed_upper_mps)
     assert combined._finite == checked._finite
     assert not combined.stacked_bounds.flags.writeable and not combined.s_m.flags.writeable
+
+
+def _reference_repair(envelope: Envelope, hard: Envelope | None) -> np.ndarray:
+    """The repair rule written out knot by knot: (5, K) knots and bounds."""
+    out = np.vstack([envelope.s_m, envelope.stacked_bounds]).copy()
+    hard_rows = hard.bounds_at(envelope.s_m) if hard is not None else None
+    for k in range(envelope.s_m.size):
+        lo, hi, vlo, vhi = out[1:, k]
+        if lo > hi:
+            lo, hi = hi, lo
+            if hard_rows is not None and hard_rows[0, k] <= hard_rows[1, k]:
+                lo = min(max(lo, hard_rows[0, k]), hard_rows[1, k])
+                hi = min(max(hi, hard_rows[0, k]), hard_rows[1, k])
+        if vlo > vhi:
+            vlo = vhi
+        out[1:, k] = lo, hi, vlo, vhi
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(rows=st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(0, 15), st.floats(0, 15)),
+                     min_size=2, max_size=8),
+       hard_lo=st.floats(-2.5, 0.0), hard_hi=st.floats(-0.5, 2.5), with_hard=st.booleans())
+def test_repair_follows_the_rule_knot_by_knot(rows, hard_lo, hard_hi, with_hard):
+    """Crossed corridor pairs swapped and clipped into the hard corridor, a crossed speed band
+    dropped to its upper bound; a valid envelope comes back as itself."""
+    lo, hi, vlo, vhi = (np.array(column) for column in zip(*rows, strict=True))
+    envelope = Envelope(np.arange(lo.size, dtype=float), lo, hi, vlo, vhi)
+    hard = (Envelope([-1.0, 20.0], [hard_lo] * 2, [hard_hi] * 2, [0.0] * 2, [np.inf] * 2)
+            if with_hard else None)
+    repaired = repair_envelope(envelope, hard)
+    if envelope.is_valid():
+        assert repaired is envelope
+        return
+    np.testing.assert_array_equal(np.vstack([repaired.s_m, repaired.stacked_bounds]),
+                                  _reference_repair(envelope, hard))
+    assert EnvelopeFlag.REPAIRED in repaired.flags
+    if not (lo > hi).any():  # only the speed band crossed: the hard corridor plays no part
+        np.testing.assert_array_equal(repaired.stacked_bounds, repair_envelope(envelope).stacked_bounds)
+
+
+def test_a_braking_band_under_a_speed_floor_is_repaired_in_the_aggregate():
+    """Only the speed band crossed (as in every cycle of an emergency stop under a speed floor)."""
+    class SpeedBand:
+        hard = False
+
+        def __init__(self, name, lower, upper):
+            self.name, self.lower, self.upper = name, lower, upper
+
+        def generate(self, context):
+            s = [context.ego_s_m, context.ego_s_m + 20.0, context.s_end_m]
+            return Envelope(s, [-np.inf] * 3, [np.inf] * 3, self.lower, self.upper, source=self.name)
+
+    aggregator = ConstraintAggregator([RoadLimitsGenerator(), SpeedLimitGenerator(),
+                                       SpeedBand("floor", [6.0, 6.0, 6.0], [np.inf] * 3),
+                                       SpeedBand("braking", [0.0] * 3, [8.0, 3.0, 0.0])])
+    env = aggregator.aggregate(context(layout=RoadLayout(speed_limit_mps=12.0)))
+    assert env.is_valid() and EnvelopeFlag.REPAIRED in env.flags
+    np.testing.assert_array_equal(env.speed_upper_mps, [8.0, 3.0, 0.0])
+    np.testing.assert_array_equal(env.speed_lower_mps, [6.0, 3.0, 0.0])
+    np.testing.assert_array_equal(env.lateral_lower_m, -1.75)
+    np.testing.assert_array_equal(env.lateral_upper_m, 5.25)
