@@ -508,7 +508,8 @@ class MpcQp:
             -2.0 * ca.DM([st.weight_accel_change, st.weight_steer_rate_change]) * u_prev)
         q = _scatter(template_q, q_rows, q_values)
         # 1 when the QP is unfit for a solver (QpData.is_finite's test, here on the values just
-        # written: 2 us in C, against 8 us for the same reductions in NumPy afterwards). NaN
+        # written: no measurable cost, 19.9 against 20.2 us a call warm, where the same
+        # reductions in NumPy afterwards took 6 us warm and 11 us in the closed loop). NaN
         # comes in through the curvature or a state the model cannot handle (1 - kappa d = 0).
         # ``|v| <= inf`` is false exactly for NaN (CasADi folds ``v == v`` to true).
         nan_bounds = ca.sum1(ca.if_else(ca.fabs(ca.vertcat(lower, upper)) <= ca.inf, 0.0, 1.0))
