@@ -350,9 +350,8 @@ class _ClosedLoopRun:
         self.fallbacks += int(plan.fallback)
         if self.reference_solver is not None and not plan.fallback:
             qp = self.controller.qp  # type: ignore[union-attr]
-            self._checks.append((QpData(P=qp.P.copy(), q=qp.q.copy(), A=qp.A.copy(),
-                                        lower=qp.l.copy(), upper=qp.u.copy(), P_changed=False),
-                                 plan.states[:, 1].copy()))
+            self._checks.append((_copy_qp(QpData(P=qp.P, q=qp.q, A=qp.A, lower=qp.l, upper=qp.u,
+                                                 P_changed=False)), plan.states[:, 1].copy()))
         self.states.append(self.plant.step(plan.first_input))
         self.inputs.append(self.plant.last_applied)
         self.k += 1
