@@ -131,12 +131,12 @@ class ConstraintGenerator(Protocol):
 
 def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelope:
     """Repair crossed knots (see the module docstring); returns ``envelope`` itself when valid."""
+    if envelope.is_valid():
+        return envelope
     lo, hi = envelope.lateral_lower_m, envelope.lateral_upper_m
     vlo, vhi = envelope.speed_lower_mps, envelope.speed_upper_mps
     crossed, slow = lo > hi, vlo > vhi
     lateral = bool(crossed.any())
-    if not (lateral or slow.any()):
-        return envelope
     if lateral:
         lo, hi = lo.copy(), hi.copy()
         lo[crossed], hi[crossed] = envelope.lateral_upper_m[crossed], envelope.lateral_lower_m[crossed]
@@ -152,9 +152,10 @@ def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelop
     vlo = vlo.copy()
     vlo[slow] = vhi[slow]
     # Checked already: the knots are the envelope's, the bounds its own or clipped into the
-    # hard envelope's, neither of which holds NaN.
+    # hard envelope's, neither of which holds NaN; and no longer crossed (the swapped pairs are
+    # ordered, and clipping both ends into one interval keeps them so).
     return Envelope._from_checked(np.vstack([envelope.s_m, lo, hi, vlo, vhi]), envelope.source,
-                                  envelope.flags | {EnvelopeFlag.REPAIRED})
+                                  envelope.flags | {EnvelopeFlag.REPAIRED}, valid=True)
 
 
 def _grid(start_m: float, end_m: float, knots: list[np.ndarray]) -> np.ndarray:

@@ -134,8 +134,15 @@ class Envelope:
         )
 
     def is_valid(self) -> bool:
-        """True when no bound is crossed anywhere."""
-        return not bool(self.crossed().any())
+        """True when no bound is crossed anywhere.
+
+        Worked out once per envelope (its bounds are read-only): the aggregator asks for it of
+        every aggregate, and the controller again of the same envelope in the same cycle.
+        """
+        valid = self.__dict__.get("_valid")
+        if valid is None:
+            valid = self.__dict__["_valid"] = not bool(self.crossed().any())
+        return valid
 
     @property
     def stacked_bounds(self) -> np.ndarray:
@@ -265,17 +272,20 @@ class Envelope:
 
     @classmethod
     def _from_checked(cls, data: np.ndarray, source: str, flags: frozenset[str],
-                      finite: bool | None = None) -> Envelope:
+                      finite: bool | None = None, valid: bool | None = None) -> Envelope:
         """An envelope of a (5, K) float array that its maker has already checked.
 
         For the per-cycle path only: the caller guarantees what ``__post_init__`` would check
         (K >= 1, knots finite and strictly increasing, no NaN), and this skips the checks and
         the copy into one array (about 9 us of the 12 an envelope of two knots costs).
-        ``finite`` is whether no value is infinite, when the caller knows it.
+        ``finite`` is whether no value is infinite, and ``valid`` whether no bound is crossed
+        (:meth:`is_valid`), when the caller knows it.
         """
         envelope = object.__new__(cls)
         envelope.__dict__["source"], envelope.__dict__["flags"] = source, flags
         envelope._adopt(data, bool(np.isfinite(data).all()) if finite is None else finite)
+        if valid is not None:
+            envelope.__dict__["_valid"] = valid
         return envelope
 
     @classmethod

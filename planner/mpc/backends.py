@@ -82,7 +82,7 @@ class QpSolution:
     iterations: int
     """Solver iterations (-1 when the backend does not report them)."""
     solve_time_s: float
-    """The solver's own solve time, as it reports it (wall clock if it does not) [s]."""
+    """Wall time of the call that solves the QP (after its values are handed over) [s]."""
     detail: str = ""
     """More about the solve: the exception type of a :attr:`SolverStatus.SOLVER_ERROR`, or
     ``piqp`` when a hybrid backend handed the QP over."""
@@ -259,15 +259,19 @@ class OsqpBackend(QpBackend):
 
     def _run(self) -> tuple[int, int, int, float, np.ndarray, np.ndarray]:
         """Solve once: (status, polish status, iterations, solve + polish time [s], x, y)."""
+        # The wall time of the call, as for the other backends: OSQP's own solve and polish
+        # timers leave out part of its work in the call (about 18 us of 280 at N = 50).
+        start = time.perf_counter()
         if self._ext is None:
             result = self._solver.solve(raise_error=False)
+            elapsed = time.perf_counter() - start
             info, x, y = result.info, result.x, result.y
         else:
             self._ext.solve()
+            elapsed = time.perf_counter() - start
             info, solution = self._ext.info, self._ext.solution
             x, y = solution.x, solution.y
-        return (int(info.status_val), int(info.status_polish), int(info.iter),
-                float(info.solve_time + info.polish_time), x, y)
+        return int(info.status_val), int(info.status_polish), int(info.iter), elapsed, x, y
 
     def set_max_iter(self, max_iter: int) -> None:
         """Change OSQP's iteration limit for the following solves."""
@@ -332,11 +336,12 @@ class OsqpSetupEveryCycleBackend(QpBackend):
         a_matrix = sp.coo_matrix((a_coo.data, (a_coo.row, a_coo.col)), shape=qp.A.shape).tocsc()
         solver = osqp.OSQP()
         options = {**_osqp_options(st), "warm_starting": False}
+        start = time.perf_counter()  # the set-up is part of this backend's solve
         solver.setup(p_matrix, qp.q.copy(), a_matrix, qp.lower.copy(), qp.upper.copy(), **options)
         result = solver.solve(raise_error=False)
-        info = result.info
-        return _osqp_solution(info.status_val, result.x, result.y, int(info.iter),
-                              float(info.setup_time + info.solve_time + info.polish_time))
+        elapsed = time.perf_counter() - start
+        return _osqp_solution(result.info.status_val, result.x, result.y, int(result.info.iter),
+                              elapsed)
 
 
 def _full_symmetric_pattern(upper: sp.csc_matrix) -> tuple[sp.csc_matrix, np.ndarray]:

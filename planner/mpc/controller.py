@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Callable
 
@@ -223,7 +224,8 @@ class MpcController:
             self._backend = self._restarted(self._backend)
         x_lin, u_lin = self._linearization_point(state, curvature, trusted)
         previous_input = self._plan.inputs[0] if self._plan is not None else np.zeros(NU)
-        z_warm, y_warm = self._warm_start(state, x_lin, u_lin) if trusted else (None, None)
+        z_warm: np.ndarray | None = None
+        y_warm: np.ndarray | None = None
 
         iterations, solve_time, update_time = 0, 0.0, 0.0
         solution: QpSolution | None = None
@@ -234,6 +236,8 @@ class MpcController:
                                 lateral_ref_m, previous_input)
             if self._backend is None:
                 self._backend = make_backend(self._backend_name, self.settings, qp)
+            if round_index == 0 and trusted:
+                z_warm, y_warm = self._warm_start()
             if self.qp_recorder is not None:
                 self.qp_recorder(qp, z_warm, y_warm)
             # The speed band moved away from the warm start where the last plan was (knots
@@ -273,8 +277,11 @@ class MpcController:
                                   update_time, start)
 
         z = solution.x
-        slack = np.concatenate([[0.0], np.maximum(self.layout.lateral_slack(z), 0.0)])
-        speed_slack = np.concatenate([[0.0], np.maximum(self.layout.speed_slack(z), 0.0)])
+        slack, speed_slack = np.zeros(self.layout.N + 1), np.zeros(self.layout.N + 1)
+        np.maximum(self.layout.lateral_slack(z), 0.0, out=slack[1:])
+        np.maximum(self.layout.speed_slack(z), 0.0, out=speed_slack[1:])
+        for array in (x_lin, u_lin, slack, speed_slack):
+            array.setflags(write=False)  # the plan's own from here: it keeps them, uncopied
         plan = Plan(states=x_lin, inputs=u_lin, envelope=envelope, slack=slack,
                     speed_slack=speed_slack, status=solution.status, iterations=iterations,
                     solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
@@ -352,8 +359,7 @@ class MpcController:
         plan = self._plan
         if plan is None or plan.fallback:
             return False
-        gap = np.abs(plan.states[1] - state)
-        return bool(np.all(gap <= _TRUST_RADIUS))
+        return bool((np.abs(plan.states[1] - state) <= _TRUST_RADIUS).all())
 
     def _linearization_point(self, state: np.ndarray, curvature: Curvature, trusted: bool
                              ) -> tuple[np.ndarray, np.ndarray]:
@@ -364,7 +370,7 @@ class MpcController:
         x_lin = np.empty((n + 1, NX))
         x_lin[:n] = self._plan.states[1:]
         x_lin[n] = self._plan.states[n]
-        x_lin[n, _S] += dt * max(x_lin[n, _V], 0.0) * np.cos(x_lin[n, _PSI])
+        x_lin[n, _S] += dt * max(float(x_lin[n, _V]), 0.0) * math.cos(x_lin[n, _PSI])
         x_lin[0] = state
         u_lin = np.empty((n, NU))
         u_lin[:-1] = self._plan.inputs[1:]
@@ -379,18 +385,12 @@ class MpcController:
         return limited_rollout(self.qp.model, state, np.zeros((self.layout.N, NU)),
                                self.settings.dt_s, curvature)
 
-    def _warm_start(self, state: np.ndarray, x_lin: np.ndarray, u_lin: np.ndarray
-                    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    def _warm_start(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The last plan shifted as primal (after :meth:`MpcQp.update` around it) and its duals."""
         if self._plan is None or not self.settings.warm_start:
             return None, None
         lay = self.layout
-        z = np.zeros(lay.n_variables)
-        xs = lay.states(z)
-        xs[:] = x_lin
-        xs[:, _S] -= state[_S]
-        lay.inputs(z)[:] = u_lin
-        lay.lateral_slack(z)[:-1] = self._plan.slack[2:]
-        lay.speed_slack(z)[:-1] = self._plan.speed_slack[2:]
+        z = self.qp.linearization_primal(self._plan.slack[2:], self._plan.speed_slack[2:])
         y = lay.shift_dual(self._dual) if self._dual is not None else np.zeros(lay.n_constraints)
         return z, y
 

@@ -52,7 +52,10 @@ class SolverStatus(StrEnum):
     @property
     def usable(self) -> bool:
         """True when the solution may be used as a plan (solved, or solved inaccurately)."""
-        return self in (SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE)
+        return self in _USABLE  # a set, not the two members looked up on the class each call
+
+
+_USABLE = frozenset({SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE})
 
 
 @dataclass(frozen=True)
@@ -91,11 +94,17 @@ class Plan:
     :attr:`solve_time_s` the solver's share of :attr:`total_time_s`."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "status", SolverStatus(self.status))
+        if type(self.status) is not SolverStatus:
+            object.__setattr__(self, "status", SolverStatus(self.status))
         for name in ("states", "inputs", "slack", "speed_slack"):
-            value = np.array(getattr(self, name), dtype=float, copy=True)
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
+            value = getattr(self, name)
+            # A float array that owns its memory and is read-only cannot change under the plan
+            # (the controller hands over its own like this): kept. Anything else is copied.
+            if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+                    and value.base is None and not value.flags.writeable):
+                value = np.array(value, dtype=float, copy=True)
+                value.setflags(write=False)
+                object.__setattr__(self, name, value)
 
     @property
     def first_input(self) -> np.ndarray:

@@ -718,7 +718,10 @@ class MpcQp:
         position is left out: nothing depends on it and it is not penalised, so it would make
         the Riccati equation ill-posed.
         """
-        key = self._terminal_cache_key(speed_mps, curvature)
+        return self._cached_terminal_weight(self._terminal_cache_key(speed_mps, curvature))
+
+    def _cached_terminal_weight(self, key: tuple[float, float]) -> np.ndarray:
+        """:meth:`terminal_weight` of a cache key, solved on the first request."""
         weight = self._terminal_cache.get(key)
         if weight is None:
             weight = self._terminal_cache[key] = self._solve_terminal_weight(key)
@@ -768,43 +771,55 @@ class MpcQp:
         n = self.N
         s_origin = float(state[_S])
         s_lin = x_lin[:, _S]
+        w_in = self._a_in
+        at = NX * (n + 1) + NU * n  # the curvature block of the assembly's input
         if callable(curvature):
             kappa_all = np.broadcast_to(np.asarray(curvature(s_lin), float), (n + 1,))
-            kappa, kappa_terminal = kappa_all[:n], float(kappa_all[n])
+            w_in[at:at + n], kappa_terminal = kappa_all[:n], float(kappa_all[n])
         else:
-            kappa = np.full(n, float(curvature))
             kappa_terminal = float(curvature)
+            w_in[at:at + n] = kappa_terminal
         # The corridor and references land in their blocks of the assembly's input.
         if not self._compiled_references(envelope, s_lin[1:], lateral_ref_m, float(speed_ref_mps)):
             self._references.reshape(6, n)[:] = self.references(envelope, s_lin[1:], lateral_ref_m,
                                                                 speed_ref_mps)
-        v_terminal = float(self._references[-1])
-        terminal = self.terminal_weight(v_terminal, kappa_terminal)
-        w_in = self._a_in
-        xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
-        xs[:] = x_lin
-        xs[:, _S] -= s_origin
-        at = NX * (n + 1)
-        w_in[at:at + NU * n] = u_lin.ravel()
-        at += NU * n
-        w_in[at:at + n] = kappa
-        at += n
-        w_in[at:at + NX] = state
-        at += NX + 6 * n
-        w_in[at:at + NU] = previous_input
-        w_in[at + NU:] = terminal.ravel(order="F")
-        self._assemble()
-        q, lower, upper = self.q, self.l, self.u
-
-        key = self._terminal_cache_key(v_terminal, kappa_terminal)
+        key = self._terminal_cache_key(float(self._references[-1]), kappa_terminal)
+        # Its block of the input (and of P) is rewritten only when the cost-to-go changes, which
+        # is now and then (see _terminal_cache_key).
         changed = key != self._terminal_key
         if changed:
+            terminal = self._cached_terminal_weight(key)
+            w_in[at + n + NX + 6 * n + NU:] = terminal.ravel(order="F")
             ti, tj = self._terminal_iu
             self.P.data[self._pos_terminal] = 2.0 * terminal[ti, tj]
             self._p_finite = bool(np.isfinite(self.P.data).all())
-        self._terminal_key = key
-        return QpData(P=self.P, q=q, A=self.A, lower=lower, upper=upper, P_changed=changed,
+            self._terminal_key = key
+        xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
+        xs[:] = x_lin
+        xs[:, _S] -= s_origin
+        w_in[NX * (n + 1):at] = u_lin.ravel()
+        w_in[at + n:at + n + NX] = state
+        at += n + NX + 6 * n
+        w_in[at:at + NU] = previous_input
+        self._assemble()
+        return QpData(P=self.P, q=self.q, A=self.A, lower=self.l, upper=self.u, P_changed=changed,
                       finite=self._p_finite and not self._unfit[0])
+
+    def linearization_primal(self, lateral_slack_m: np.ndarray, speed_slack_mps: np.ndarray
+                             ) -> np.ndarray:
+        """The last :meth:`update`'s linearisation point as a QP variable vector, (n_variables,).
+
+        States (along-road position relative to the measured one) and inputs as the assembly
+        took them, then the slacks ``e_1 .. e_{N-1}`` given (N-1,) each and 0 at knot N: the
+        warm start of a cycle linearised around the last plan.
+        """
+        lay = self.layout
+        z = np.empty(lay.n_variables)
+        z[:lay.el0] = self._a_in[:lay.el0]  # the assembly's input starts with states, inputs
+        z[lay.el0:lay.ev0 - 1] = lateral_slack_m
+        z[lay.ev0:-1] = speed_slack_mps
+        z[lay.ev0 - 1] = z[-1] = 0.0
+        return z
 
     def implied_corner_gap(self, z: np.ndarray) -> float:
         """How far the states implied by ``z``'s inputs put the body outside the corner rows [m].

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -255,6 +257,9 @@ def test_repair_follows_the_rule_knot_by_knot(rows, hard_lo, hard_hi, with_hard)
     np.testing.assert_array_equal(np.vstack([repaired.s_m, repaired.stacked_bounds]),
                                   _reference_repair(envelope, hard))
     assert EnvelopeFlag.REPAIRED in repaired.flags
+    # the validity the repair records is what a fresh check of its bounds finds
+    assert repaired.is_valid() and not repaired.crossed().any()
+    assert Envelope(repaired.s_m, *repaired.stacked_bounds).is_valid()
     if not (lo > hi).any():  # only the speed band crossed: the hard corridor plays no part
         np.testing.assert_array_equal(repaired.stacked_bounds, repair_envelope(envelope).stacked_bounds)
 
@@ -280,3 +285,11 @@ def test_a_braking_band_under_a_speed_floor_is_repaired_in_the_aggregate():
     np.testing.assert_array_equal(env.speed_lower_mps, [6.0, 3.0, 0.0])
     np.testing.assert_array_equal(env.lateral_lower_m, -1.75)
     np.testing.assert_array_equal(env.lateral_upper_m, 5.25)
+
+
+def test_validity_is_worked_out_once_and_a_copy_works_it_out_again():
+    crossed = Envelope([0.0, 10.0], [0.5, 0.5], [-0.5, -0.5], [0.0, 0.0], [10.0, 10.0])
+    assert not crossed.is_valid()
+    assert crossed.__dict__["_valid"] is False  # kept: the bounds are read-only
+    fixed = replace(crossed, lateral_lower_m=np.array([-1.0, -1.0]))
+    assert fixed.is_valid() and not crossed.is_valid()

@@ -12,7 +12,14 @@ from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
-from planner.mpc import OsqpPiqpBackend, coasting_function, envelope_violation, limited_rollout
+from planner.mpc import (
+    OsqpPiqpBackend,
+    Plan,
+    SolverStatus,
+    coasting_function,
+    envelope_violation,
+    limited_rollout,
+)
 from scenarios import ego_footprint
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
@@ -219,6 +226,48 @@ def test_plan_is_read_only_and_exposes_the_first_input() -> None:
     assert plan.total_time_s >= plan.solve_time_s > 0.0
     with pytest.raises(ValueError, match="read-only"):
         plan.states[0, 0] = 1.0
+
+
+def test_a_plan_copies_the_arrays_it_is_given_unless_they_are_its_own_already() -> None:
+    """Writable arrays or views are copied (their owner may change them later); a read-only
+    float array that owns its memory, which is what the controller hands over, is kept."""
+    n = 4
+    states, inputs = np.zeros((n + 1, 5)), np.zeros((n, 2))
+    owned = np.zeros(n + 1)
+    owned.setflags(write=False)
+    view = np.zeros(2 * (n + 1))[::2]
+    view.setflags(write=False)
+    plan = Plan(states=states, inputs=inputs, envelope=Envelope.unbounded(0.0, 10.0), slack=owned,
+                speed_slack=view, status="solved", iterations=1, solve_time_s=0.0,
+                total_time_s=0.0, backend="osqp", fallback=False)
+    assert plan.slack is owned and plan.status is SolverStatus.SOLVED
+    assert plan.states is not states and plan.speed_slack is not view
+    states[0, 0] = 1.0
+    assert plan.states[0, 0] == 0.0 and not plan.states.flags.writeable
+
+
+def test_the_warm_start_is_the_last_plan_shifted() -> None:
+    """States (along-road position relative to the measured one), inputs and slacks of the last
+    plan moved one step, built independently here from the plan."""
+    mpc = MpcController(PARAMS, MpcSettings(horizon_steps=12))
+    state = np.array([0.0, 0.2, 0.0, 8.0, 0.0])
+    lane = Envelope.constant(-10.0, 300.0, -1.0, 1.0, 0.0, 7.0)
+    first = mpc.solve(state, lane, 0.0, 9.0)
+    seen: list[np.ndarray] = []
+    mpc.qp_recorder = lambda qp, z, y: seen.append(np.array(z))
+    now = first.states[1].copy()
+    mpc.solve(now, lane, 0.0, 9.0)
+    lay, n = mpc.layout, 12
+    expected = np.zeros(lay.n_variables)
+    x = np.vstack([first.states[1:], first.states[-1:]])
+    x[-1, 0] += 0.1 * max(x[-1, 3], 0.0) * np.cos(x[-1, 2])
+    x[0] = now
+    x[:, 0] -= now[0]
+    expected[:lay.u0] = x.ravel()
+    expected[lay.u0:lay.el0] = np.vstack([first.inputs[1:], first.inputs[-1:]]).ravel()
+    expected[lay.el0:lay.el0 + n - 1] = first.slack[2:]
+    expected[lay.ev0:lay.ev0 + n - 1] = first.speed_slack[2:]
+    np.testing.assert_allclose(seen[0], expected, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [

@@ -319,7 +319,7 @@ def test_the_builders_finite_flag_matches_an_element_wise_check(jit: bool, case:
         builder._compiled_references = lambda *args: False  # type: ignore[method-assign]
         builder.references = references  # type: ignore[method-assign]
     elif case == "nan terminal weight":
-        builder.terminal_weight = lambda speed, kappa: np.full((4, 4), np.nan)  # type: ignore[method-assign]
+        builder._cached_terminal_weight = lambda key: np.full((4, 4), np.nan)  # type: ignore[method-assign]
     lane = Envelope.constant(-10.0, 100.0, -1.75, 1.75, 0.0, 15.0)
     qp = builder.update(state, x_lin, np.zeros((n, 2)), curvature, lane, 8.0, None,
                         np.zeros(2))
@@ -330,7 +330,7 @@ def test_the_builders_finite_flag_matches_an_element_wise_check(jit: bool, case:
     assert replace(qp, finite=None).is_finite() is fit
     if case == "nan terminal weight":
         # a new terminal weight makes the Hessian finite again, and the flag follows
-        del builder.terminal_weight
+        del builder._cached_terminal_weight
         again = builder.update(state, x_lin, np.zeros((n, 2)), curvature, lane, 3.0, None,
                                np.zeros(2))
         assert again.P_changed and again.finite and _numpy_is_finite(again)
