@@ -1,7 +1,8 @@
 """The corridor look-up and the references of one cycle as one CasADi function.
 
 For the knots 1..N of the linearisation trajectory the QP needs the tightest bounds over the
-stretch of road the body covers (:func:`planner.mpc.qp.corridor_over_body`), the lateral
+stretch of road the body covers (:func:`planner.mpc.qp.corridor_over_body`, with its rule for
+a speed band crossed over the stretch), the lateral
 reference clipped into what the body allows and the speed reference clipped into the band
 (:meth:`planner.mpc.qp.MpcQp.lateral_reference`). In NumPy that is some forty small array
 operations, and in the closed loop, right after OSQP's solve has filled the caches with its
@@ -129,6 +130,7 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
                                 ca.inf)
             bounds.append(ca.fmin(ca.fmin(at_start[row], at_end[row]), inside))
     lo, hi, vlo, vhi = bounds
+    vlo = ca.fmin(vlo, vhi)  # corridor_over_body's rule for a speed band crossed over the body
     # The lateral reference (MpcQp.lateral_reference): the wanted one, or the centre where the
     # corridor is bounded; clipped into the room the half width leaves, that room's centre
     # where there is none.

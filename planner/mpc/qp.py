@@ -208,8 +208,11 @@ def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front
     """Tightest bounds over the stretch ``[s - rear_m, s + front_m]`` for each position ``s``.
 
     Bounds are piecewise linear between knots, so the extremes over a stretch are attained at
-    its ends or at a knot inside it. Returns (lateral lower, lateral upper, speed lower, speed
-    upper), each of the shape of ``s_m``.
+    its ends or at a knot inside it. Where the speed band is crossed over a stretch (its lower
+    bound somewhere above its upper bound somewhere else), the lower bound drops to the upper
+    one, the aggregator's rule (:func:`constraints.repair_envelope`); the lateral corridor is
+    left as it is (the body then does not fit, which the QP's slack shows). Returns (lateral
+    lower, lateral upper, speed lower, speed upper), each of the shape of ``s_m``.
     """
     s = np.atleast_1d(np.asarray(s_m, float))
     count = s.size
@@ -233,6 +236,10 @@ def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front
         inner_upper = np.minimum.reduceat(padded[1::2], pairs, axis=1)[:, 0::2]
         lower = np.where(has, np.maximum(lower, inner_lower), lower)
         upper = np.where(has, np.minimum(upper, inner_upper), upper)
+    # A braking band that falls along the road, lower = upper after the aggregator's repair
+    # (an emergency stop under a speed floor), is otherwise crossed over every stretch: the
+    # speed slack is then active at every knot, and OSQP needs hundreds of iterations.
+    np.minimum(lower[1], upper[1], out=lower[1])
     shape = np.shape(s_m)
     return (lower[0].reshape(shape), upper[0].reshape(shape), lower[1].reshape(shape),
             upper[1].reshape(shape))

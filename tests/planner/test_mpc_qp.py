@@ -53,7 +53,8 @@ def envelopes(draw: st.DrawFn) -> Envelope:
 @settings(max_examples=60, deadline=None)
 @given(envelopes(), st.lists(st.floats(-10.0, 80.0), min_size=1, max_size=8))
 def test_bounds_and_corridor_match_dense_sampling(envelope: Envelope, positions: list[float]) -> None:
-    """One-search interpolation equals Envelope.at; the body-span extremes equal dense sampling."""
+    """One-search interpolation equals Envelope.at; the body-span extremes equal dense sampling,
+    with a speed band crossed over the body dropped to its upper bound."""
     s = np.array(positions)
     np.testing.assert_allclose(bounds_at(envelope, s), np.array(envelope.at(s)), atol=1e-9)
     rear, front = 0.95, 3.75
@@ -63,7 +64,8 @@ def test_bounds_and_corridor_match_dense_sampling(envelope: Envelope, positions:
         grid = np.concatenate([np.linspace(x - rear, x + front, 401), knots])
         lo, hi, vlo, vhi = envelope.at(grid)
         for value, expected in zip((got[0][j], got[1][j], got[2][j], got[3][j]),
-                                   (lo.max(), hi.min(), vlo.max(), vhi.min()), strict=True):
+                                   (lo.max(), hi.min(), min(vlo.max(), vhi.min()), vhi.min()),
+                                   strict=True):
             assert value == pytest.approx(expected, abs=1e-9)
 
 
