@@ -229,8 +229,11 @@ class MpcController:
 
         iterations, solve_time, update_time = 0, 0.0, 0.0
         solution: QpSolution | None = None
-        rounds = self.settings.sqp_iterations if trusted else max(
-            self.settings.sqp_iterations, self.settings.cold_start_sqp_iterations)
+        st = self.settings
+        # A warm cycle has one more round, used only when its plan moved along the road and
+        # left the corridor there (_moved_outside).
+        rounds = st.sqp_iterations + 1 if trusted else max(st.sqp_iterations,
+                                                            st.cold_start_sqp_iterations)
         for round_index in range(rounds):
             qp = self.qp.update(state, x_lin, u_lin, curvature, envelope, speed_ref_mps,
                                 lateral_ref_m, previous_input)
@@ -247,7 +250,6 @@ class MpcController:
             # manoeuvre goes on, already when it moves at all.
             at_once = False
             if z_warm is not None and isinstance(self._backend, OsqpPiqpBackend):
-                st = self.settings
                 limit = (st.direct_handover_speed_after_handover_mps
                          if self._backend.after_handover else st.direct_handover_speed_mps)
                 at_once = self.qp.speed_rows_violation(
@@ -267,9 +269,14 @@ class MpcController:
             x_lin = self.qp.unshift_states(solution.x, state[_S])
             u_lin = self.layout.inputs(solution.x).copy()
             z_warm, y_warm = solution.x, solution.y
-            if (not trusted and round_index + 1 < rounds
-                    and self._converged(previous, x_lin, self.settings.cold_start_tolerance_m)):
-                break
+            if round_index + 1 < rounds:
+                if trusted:
+                    done = (round_index + 1 >= st.sqp_iterations
+                            and not self._moved_outside(previous, x_lin, solution.x, envelope))
+                else:
+                    done = self._converged(previous, x_lin, st.cold_start_tolerance_m)
+                if done:
+                    break
         if solution is None or not solution.status.usable or solution.x is None:
             if solution is None:
                 solution = QpSolution(None, None, SolverStatus.UNSOLVED, -1, 0.0)
@@ -326,6 +333,22 @@ class MpcController:
                 return refined
             solution = refined
         return backend.hand_over(qp, solution)
+
+    def _moved_outside(self, linearised: np.ndarray, solved: np.ndarray, z: np.ndarray,
+                           envelope: Envelope) -> bool:
+        """Whether a plan that moved along the road puts the body outside the corridor there.
+
+        The QP's corridor rows hold the bounds at ``linearised``'s positions; when some knot of
+        ``solved`` is more than ``settings.relinearize_tolerance_m`` away from them, its body
+        is checked against the corridor at its own positions (exact corners, beyond its slack),
+        and more than ``settings.consistency_tolerance_m`` outside asks for another round.
+        """
+        st = self.settings
+        if float(np.abs(solved[:, _S] - linearised[:, _S]).max()) <= st.relinearize_tolerance_m:
+            return False
+        outside = envelope_violation(solved[1:], envelope, self.params)[0]
+        return bool((outside - np.maximum(self.layout.lateral_slack(z), 0.0)).max()
+                    > st.consistency_tolerance_m)
 
     @staticmethod
     def _converged(linearised: np.ndarray, solved: np.ndarray, tolerance_m: float) -> bool:

@@ -34,7 +34,7 @@ class MpcSettings:
     :func:`planner.available_backends`."""
     sqp_iterations: int = 1
     """QP solves per cycle; 1 is the real-time iteration, more re-linearise around the last QP
-    solution."""
+    solution. A warm cycle may take one more (:attr:`relinearize_tolerance_m`)."""
     cold_start_sqp_iterations: int = 3
     """Most QP solves of a cycle without a trusted previous plan (the first, or after a bad state;
     fewer once they converge, :attr:`cold_start_tolerance_m`):
@@ -49,6 +49,16 @@ class MpcSettings:
     seeds: median 5 mm, 90th percentile 3.5 cm along the road and 5.6 cm across), and every
     following cycle re-linearises. Measured there: in a calm episode's first cycle the second
     solve moves the plan 2-3 cm along the road and under 1 mm across, a third 0.6-0.7 cm."""
+    relinearize_tolerance_m: float = 0.1
+    """A warm cycle is solved once more, linearised around its own plan, when that plan moved
+    some knot's along-road position by more than this from the linearisation point and its
+    body (exact corners) is then more than :attr:`consistency_tolerance_m` outside the
+    corridor there, beyond its slack [m]; a large value never does. The QP's corridor rows
+    hold the bounds at the linearisation point's positions, so a plan that lands elsewhere
+    was held to another stretch of road. Found by the footprint test: a speed cap slowed the
+    plan by 0.17 m at the horizon's end, beside a corridor ramp of slope 0.45, and left its
+    body 1.5 cm outside with no slack (0.3 cm after the second round). In the learned closed
+    loop (8 scenarios x 3 seeds) it re-solves 54 cycles, all of emergency stops."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -174,6 +184,8 @@ class MpcSettings:
                 or not 1 <= self.cold_start_sqp_iterations <= 50):
             raise InvalidInputError("cold_start_sqp_iterations must be an integer in [1, 50], got "
                                     f"{self.cold_start_sqp_iterations!r}")
+        require_range("relinearize_tolerance_m", self.relinearize_tolerance_m, 0.0, 1e9,
+                      low_inclusive=True, unit="m")
         require_range("cold_start_tolerance_m", self.cold_start_tolerance_m, 0.0, 10.0,
                       low_inclusive=True, unit="m")
         if self.lateral_reference not in ("centre", "offset"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import shapely
@@ -390,6 +392,11 @@ def _worst_rollout_violation(x0: np.ndarray, envelope: Envelope, steps: int) -> 
 # QP's own dynamics, left the body 1.05 cm outside at the horizon's end (its states were inside).
 @example(hazard_s=35.0, hazard_length=5.0, right_bound=0.59375, left_bound=3.0, speed_cap=7.5,
          d0=0.0, heading0=0.0)
+# And this one: the speed cap slowed a plan by 0.17 m at the horizon's end, beside the falling
+# ramp after the hazard, where the QP held the corridor of the linearisation point's positions:
+# 1.7 cm outside in a single round (MpcSettings.relinearize_tolerance_m).
+@example(hazard_s=35.375, hazard_length=3.0, right_bound=0.5, left_bound=3.0, speed_cap=6.5,
+         d0=0.0, heading0=0.0)
 def test_planned_footprint_stays_inside_random_feasible_envelopes_from_heading_errors(
         hazard_s: float, hazard_length: float, right_bound: float, left_bound: float,
         speed_cap: float, d0: float, heading0: float) -> None:
@@ -635,3 +642,32 @@ def test_a_cold_start_stops_re_linearising_once_a_solve_barely_moves_the_plan(
 def test_the_cold_start_tolerance_is_validated() -> None:
     with pytest.raises(InvalidInputError, match=r"cold_start_tolerance_m"):
         MpcSettings(cold_start_tolerance_m=-0.01)
+
+
+def test_a_plan_that_moved_along_the_road_and_left_the_corridor_there_is_solved_again() -> None:
+    """The second round runs when the rule asks for it, and puts the plan back inside.
+
+    The footprint test's third example: a speed cap ahead slows the plan, which lands behind
+    the positions its corridor was looked up at, beside the falling ramp after the hazard.
+    """
+    from planner import PlannerSettings
+
+    envelope = _random_envelope(35.375, 3.0, 0.5, 3.0, 6.5)
+    worst, second_rounds = {}, {}
+    solves: list[int] = []
+    for tolerance in (0.1, 1e9):
+        mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, relinearize_tolerance_m=tolerance))
+        plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([0.0, 0.0, 0.0, 9.0, 0.0]),
+                      PlantSettings(dt_s=0.1), 0.0)
+        mpc.qp_recorder = lambda qp, z, y: solves.append(1)
+        worst[tolerance], second_rounds[tolerance] = 0.0, 0
+        for cycle in range(12):
+            before = len(solves)
+            plan = mpc.solve(plant.state.copy(), envelope, 0.0, 10.0)
+            if cycle > 0:  # the first is a cold start, with rounds of its own
+                second_rounds[tolerance] += len(solves) - before - 1
+            outside = envelope_violation(plan.states, envelope, PARAMS)[0] - plan.slack
+            worst[tolerance] = max(worst[tolerance], float(outside.max()))
+            plant.step(plan.first_input)
+    assert second_rounds[1e9] == 0 and worst[1e9] > 0.01
+    assert second_rounds[0.1] >= 1 and worst[0.1] <= 0.005
