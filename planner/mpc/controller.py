@@ -339,12 +339,14 @@ class MpcController:
         """Whether a plan that moved along the road puts the body outside the corridor there.
 
         The QP's corridor rows hold the bounds at ``linearised``'s positions; when some knot of
-        ``solved`` is more than ``settings.relinearize_tolerance_m`` away from them, its body
-        is checked against the corridor at its own positions (exact corners, beyond its slack),
-        and more than ``settings.consistency_tolerance_m`` outside asks for another round.
+        ``solved`` is more than ``settings.relinearize_tolerance_m`` (and at most
+        ``settings.relinearize_max_move_m``) away from them, its body is checked against the
+        corridor at its own positions (exact corners, beyond its slack), and more than
+        ``settings.consistency_tolerance_m`` outside asks for another round.
         """
         st = self.settings
-        if float(np.abs(solved[:, _S] - linearised[:, _S]).max()) <= st.relinearize_tolerance_m:
+        moved = float(np.abs(solved[:, _S] - linearised[:, _S]).max())
+        if not st.relinearize_tolerance_m < moved <= st.relinearize_max_move_m:
             return False
         outside = envelope_violation(solved[1:], envelope, self.params)[0]
         return bool((outside - np.maximum(self.layout.lateral_slack(z), 0.0)).max()

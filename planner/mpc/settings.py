@@ -57,8 +57,14 @@ class MpcSettings:
     hold the bounds at the linearisation point's positions, so a plan that lands elsewhere
     was held to another stretch of road. Found by the footprint test: a speed cap slowed the
     plan by 0.17 m at the horizon's end, beside a corridor ramp of slope 0.45, and left its
-    body 1.5 cm outside with no slack (0.3 cm after the second round). In the learned closed
-    loop (8 scenarios x 3 seeds) it re-solves 54 cycles, all of emergency stops."""
+    body 1.5 cm outside with no slack (0.3 cm after the second round)."""
+    relinearize_max_move_m: float = 1.0
+    """No second round (:attr:`relinearize_tolerance_m`) for a plan that moved further than this
+    along the road [m]. Such a plan is an emergency stop's (the speed band fell under the last
+    plan), which the following cycles re-linearise in turn. Measured on the learned closed loop
+    (8 scenarios x 3 seeds), without this bound: 54 second rounds, all in emergency stops, 51
+    of them after a move of more than 1 m; they took the cycle's p99 from 2.8 to 3.8 times
+    its median, and after 28 moves of more than 10 m the plan was still outside in 20."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -185,6 +191,8 @@ class MpcSettings:
             raise InvalidInputError("cold_start_sqp_iterations must be an integer in [1, 50], got "
                                     f"{self.cold_start_sqp_iterations!r}")
         require_range("relinearize_tolerance_m", self.relinearize_tolerance_m, 0.0, 1e9,
+                      low_inclusive=True, unit="m")
+        require_range("relinearize_max_move_m", self.relinearize_max_move_m, 0.0, 1e9,
                       low_inclusive=True, unit="m")
         require_range("cold_start_tolerance_m", self.cold_start_tolerance_m, 0.0, 10.0,
                       low_inclusive=True, unit="m")
