@@ -335,7 +335,7 @@ class MpcController:
         return backend.hand_over(qp, solution)
 
     def _moved_outside(self, linearised: np.ndarray, solved: np.ndarray, z: np.ndarray,
-                           envelope: Envelope) -> bool:
+                       envelope: Envelope) -> bool:
         """Whether a plan that moved along the road puts the body outside the corridor there.
 
         The QP's corridor rows hold the bounds at ``linearised``'s positions; when some knot of

@@ -639,9 +639,12 @@ def test_a_cold_start_stops_re_linearising_once_a_solve_barely_moves_the_plan(
     assert np.abs(early_states[:, :2] - full_states[:, :2]).max() < 0.05
 
 
-def test_the_cold_start_tolerance_is_validated() -> None:
-    with pytest.raises(InvalidInputError, match=r"cold_start_tolerance_m"):
-        MpcSettings(cold_start_tolerance_m=-0.01)
+@pytest.mark.parametrize("name", ["cold_start_tolerance_m", "relinearize_tolerance_m",
+                                  "relinearize_max_move_m"])
+@pytest.mark.parametrize("value", [-0.01, float("nan")])
+def test_the_re_linearisation_tolerances_are_validated(name: str, value: float) -> None:
+    with pytest.raises(InvalidInputError, match=name):
+        MpcSettings(**{name: value})
 
 
 def test_a_plan_that_moved_along_the_road_and_left_the_corridor_there_is_solved_again() -> None:
