@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import gc
 import hashlib
 import json
 import math
@@ -614,6 +615,10 @@ class CycleTiming:
     """Smallest body-to-hazard distance over the episodes without an emergency [cm]."""
     min_clearance_all_cm: float = float("nan")
     """Smallest body-to-hazard distance over all episodes [cm]."""
+    cyclic_garbage: int = 0
+    """Objects in reference cycles the episodes left behind, found by a collection after each
+    (:func:`time_planner_cycles` pauses the collector while an episode runs; 0 shows that the
+    pause hid no work of the planner's)."""
 
 
 def _episode_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
@@ -683,7 +688,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
         spec = family_scenario(family)
         for seed in seeds:
             for label, policy in runners:
-                log = run_episode(spec, policy, seed, ClosedLoopSettings(keep_details=True))
+                log, garbage = _run_collector_paused(spec, policy, seed)
                 steps = log.extra["steps"]
                 record = _episode_figures(spec, log, policy.params)
                 stages = ("perception", "generators", "mpc", "total")
@@ -694,6 +699,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
                 record["fallbacks"] = int(sum(r.plan.fallback for r in steps))
                 record["handovers"] = int(sum(r.plan.detail == "piqp" for r in steps))
                 record["refinements"] = int(sum(r.plan.detail == "refined" for r in steps))
+                record["garbage"] = garbage
                 records[label].append(record)
     out = []
     for label, _ in runners:
@@ -729,8 +735,32 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
             learned_outside_median_cm=100.0 * pick("learned", 50),
             learned_outside_p99_cm=100.0 * pick("learned", 99),
             min_clearance_cm=100.0 * pick("clearance", 0),
-            min_clearance_all_cm=100.0 * pick("clearance", 0, mine)))
+            min_clearance_all_cm=100.0 * pick("clearance", 0, mine),
+            cyclic_garbage=sum(r["garbage"] for r in mine)))
     return out
+
+
+def _run_collector_paused(spec: Any, policy: Any, seed: int) -> tuple[Any, int]:
+    """One timed episode with Python's cyclic garbage collector paused.
+
+    Returns the episode's log and the number of objects in reference cycles a collection found
+    right after it. The harness keeps every cycle's details, so the collector's allocation count
+    climbs while an episode runs, and its passes, which traverse everything kept so far, land
+    inside timed cycles: measured on the learned policy (8 scenarios x 3 seeds), one
+    generation-2 pass of 92-102 ms in a single cycle (the table's maximum) and passes of about
+    0.2 ms in one cycle of 30. The planner itself leaves no reference cycles (the count, 0 in
+    every episode, is :attr:`CycleTiming.cyclic_garbage`), so the pause removes only the
+    harness's own cost, and a count above 0 would show that it hid some of the planner's.
+    """
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        log = run_episode(spec, policy, seed, ClosedLoopSettings(keep_details=True))
+    finally:
+        if enabled:
+            gc.enable()
+    return log, gc.collect()
 
 
 def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50) -> str:
@@ -761,6 +791,10 @@ def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50)
                      f"{t.body_outside_median_cm:.2f} / {t.body_outside_p99_cm:.2f} | "
                      f"{t.learned_outside_median_cm:.2f} / {t.learned_outside_p99_cm:.2f} | "
                      f"{t.min_clearance_cm:.1f} ({t.min_clearance_all_cm:.1f}) |")
+    garbage = ", ".join(f"{t.policy} {t.cyclic_garbage}" for t in timings)
     lines.append("\nEnvelope figures over the episodes without an emergency manoeuvre; times are wall "
-                 "clock on a possibly shared machine: compare rows, not absolute values.")
+                 "clock on a possibly shared machine: compare rows, not absolute values. Python's "
+                 "garbage collector is paused while an episode runs (the harness keeps every "
+                 "cycle's details, and its passes over them would land in timed cycles); objects "
+                 f"in reference cycles found after the episodes: {garbage}.")
     return "\n".join(lines)
