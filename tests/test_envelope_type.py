@@ -118,6 +118,21 @@ def test_bounds_at_matches_a_plain_python_reference(rows, positions):
     np.testing.assert_array_equal(np.vstack([lower, upper]), got[:2])
 
 
+@pytest.mark.parametrize("row", [0, 1, 2, 3])
+def test_a_segment_between_opposite_infinities_takes_minus_infinity(row):
+    """Inside it the interpolation has no value (NaN); the rule says -inf, on the knots their own."""
+    knots = [0.0, 10.0, 20.0, 30.0]
+    columns = [[0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0], [0.0] * 4, [5.0] * 4]
+    columns[row] = [-np.inf, np.inf, 1.0, -np.inf]
+    env = Envelope(knots, *columns)
+    probe = [-1.0, 0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, np.nan]
+    expected = [-np.inf, -np.inf, -np.inf, np.inf, np.inf, 1.0, -np.inf, -np.inf, np.nan]
+    np.testing.assert_array_equal(env.bounds_at(probe)[row], expected)
+    assert [float(env.bounds_at(x)[row, 0]) for x in probe[:-1]] == expected[:-1]
+    if row < 2:
+        np.testing.assert_array_equal(env.lateral_at(probe)[row], expected)
+
+
 @pytest.mark.parametrize("env", [
     Envelope.unbounded(0.0, 10.0),
     _env([0.0, 10.0], [-1.0, 0.0], [1.0, 3.0]),
