@@ -279,9 +279,11 @@ class Envelope:
         # Six numbers are checked as floats; anything wrong goes through the full check, which
         # says what (generators build two or three of these every cycle).
         start, end = float(data[0, 0]), float(data[0, 1])
+        bounds = data[1:, 0].tolist()
         if (math.isfinite(start) and math.isfinite(end) and start < end
-                and not any(math.isnan(value) for value in data[1:, 0].tolist())):
-            envelope = cls._from_checked(data, source, frozenset())
+                and not any(math.isnan(value) for value in bounds)):
+            envelope = cls._from_checked(data, source, frozenset(),
+                                         all(math.isfinite(value) for value in bounds))
             # Its bounds are one column by construction: the aggregator asks for it every cycle.
             envelope.__dict__["_constant_column"] = envelope._data[1:, :1]
             return envelope

@@ -322,13 +322,20 @@ class Planner:
             return reference
         previous = self.controller.previous_plan
         if previous is not None and previous.states.shape[0] == n + 1:
-            s_pred = np.concatenate([previous.states[1:, 0], [previous.states[-1, 0]]])
-            s_pred = np.maximum(s_pred, frenet_state[0])
+            s_pred = np.empty(n + 1)
+            s_pred[:-1] = previous.states[1:, 0]
+            s_pred[-1] = s_pred[-2]
+            np.maximum(s_pred, frenet_state[0], out=s_pred)
         else:
             s_pred = frenet_state[0] + max(frenet_state[3], 1.0) * mpc.dt_s * np.arange(n + 1)
         lo, hi = envelope.lateral_at(s_pred)
-        active = np.isfinite(lo) & np.isfinite(hi)
-        return np.where(active, 0.5 * (np.where(active, lo, 0.0) + np.where(active, hi, 0.0)), reference)
+        # The centre where both sides are bounded, the preferred offset elsewhere (ufuncs with
+        # where=, so that no infinity enters the sum).
+        active = np.isfinite(lo)
+        active &= np.isfinite(hi)
+        np.add(lo, hi, out=reference, where=active)
+        np.multiply(reference, 0.5, out=reference, where=active)
+        return reference
 
     def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[Any] = ()) -> PlannerResult:
         """One planning cycle from a Cartesian ego state (x, y, heading, speed, steer).
