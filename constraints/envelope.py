@@ -195,11 +195,13 @@ class Envelope:
         knot's value on the knot, and when the slope from one end gives NaN it interpolates from
         the other end, and from equal infinite ends it keeps their value), which is the rule of
         :meth:`bounds_at`; only a segment between ``-inf`` and ``+inf`` gives NaN, set to
-        ``-inf`` afterwards. ``tests/test_envelope_type.py`` checks this against a plain-Python
-        reference with infinities of both signs. Measured on a learned envelope (51 knots, ten
-        infinite), the corridor at 51 positions: 11 us, against 50 us for one search over the
-        knots' indices followed by the rule for infinities in NumPy (about twenty array calls).
-        A scalar position takes the same path, so that both give the same bits.
+        ``-inf`` afterwards. NumPy's own tests hold its interpolation to both (the cases with
+        one infinite end, and NaN between opposite ones), and ``tests/test_envelope_type.py``
+        checks the look-up against a plain-Python reference with infinities of both signs.
+        Measured on a learned envelope (51 knots, ten infinite), the corridor at 51 positions:
+        11 us, against 50 us for one search over the knots' indices followed by the rule for
+        infinities in NumPy (about twenty array calls). A scalar position takes the same path,
+        so that both give the same bits.
         """
         knots = self._data[0]
         s = np.asarray(s_m, dtype=float).reshape(-1)
