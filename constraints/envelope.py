@@ -127,6 +127,11 @@ class Envelope:
         """Number of knots."""
         return int(self.s_m.size)
 
+    @property
+    def finite(self) -> bool:
+        """True when no bound is infinite anywhere (known since the envelope was built)."""
+        return self._finite
+
     def crossed(self) -> np.ndarray:
         """Boolean mask of knots where a lower bound exceeds its upper bound."""
         return (self.lateral_lower_m > self.lateral_upper_m) | (

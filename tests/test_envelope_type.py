@@ -31,6 +31,17 @@ def test_infinite_bounds_stay_infinite():
     assert np.isneginf(lo[1:4]).all()
 
 
+@pytest.mark.parametrize("row", range(4))
+@pytest.mark.parametrize("bound", [np.inf, -np.inf])
+def test_finite_says_whether_any_bound_is_infinite(row, bound):
+    rows = np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.0], [5.0, 5.0]])
+    assert Envelope([0.0, 1.0], *rows).finite
+    rows[row, 1] = bound
+    env = Envelope([0.0, 1.0], *rows)
+    assert not env.finite
+    assert not env.intersect(env).finite
+
+
 @given(st.lists(st.floats(-5, 5), min_size=2, max_size=8), st.lists(st.floats(-5, 5), min_size=2,
                                                                      max_size=8))
 def test_intersection_is_pointwise_max_min(a, b):

@@ -11,9 +11,10 @@ own data, they cost about as much as the rest of the controller outside the solv
 :class:`~planner.mpc.qp.MpcQp` compiles and calls, writing straight into the assembly's input.
 
 The function has a fixed size: envelopes of up to :data:`CORRIDOR_KNOTS` knots, the knots
-past the last one set to ``+inf`` (their values are never read: the last segment then has zero
-slope, so the bounds hold past the last knot as an envelope holds them, and no stretch
-contains an infinite knot). Larger envelopes take the NumPy look-up.
+past the last one set to ``+inf`` (the last segment then has zero slope, so the bounds hold
+past the last knot as an envelope holds them, and no stretch contains an infinite knot; the
+value after the last knot is read only to be multiplied by 0, so it must be finite). Larger
+envelopes take the NumPy look-up.
 
 * The bounds at a stretch's two ends are interpolated on the segment :func:`casadi.low` finds,
   with the envelope's rule for infinite bounds (a position strictly inside a segment with an
@@ -21,6 +22,10 @@ contains an infinite knot). Larger envelopes take the NumPy look-up.
 * The extreme over the knots strictly inside a stretch comes from a sparse table (the extreme
   over ``2**l`` consecutive knots from every knot, for every ``l``): two overlapping look-ups
   per stretch, whatever the number of knots in it.
+* A second build leaves the rule for infinities out, for envelopes without an infinite bound
+  (``finite=True``). Every aggregate the study's closed loops hand the MPC is finite (the lane
+  and the speed limit bound it), and the rule is most of the function's arithmetic: each
+  ``if_else`` is two masked terms, their sum and a negation, over the whole horizon.
 """
 
 from __future__ import annotations
@@ -41,8 +46,11 @@ _LEVELS = CORRIDOR_KNOTS.bit_length() - 1  # 2**7 = 128 knots
 _LOWER_ROWS = (0, 2)  # lateral lower, speed lower (the rest are upper bounds)
 
 
-def _bounds_at(knots: ca.MX, values: ca.MX, at: ca.MX) -> list[ca.MX]:
-    """The four bounds at positions ``at``; ``values`` holds the rows one after the other."""
+def _bounds_at(knots: ca.MX, values: ca.MX, at: ca.MX, finite: bool) -> list[ca.MX]:
+    """The four bounds at positions ``at``; ``values`` holds the rows one after the other.
+
+    ``finite`` leaves out the rule for infinite bounds (no value of the envelope is infinite).
+    """
     k = CORRIDOR_KNOTS
     j = ca.low(knots, at)  # the segment: last knot at or before, within [0, K - 2]
     s0, s1 = knots[j], knots[j + 1]
@@ -50,40 +58,46 @@ def _bounds_at(knots: ca.MX, values: ca.MX, at: ca.MX) -> list[ca.MX]:
     out = []
     for row in range(4):
         v0, v1 = values[row * k + j], values[row * k + j + 1]
+        if finite:
+            out.append(v0 + t * (v1 - v0))
+            continue
         negative = ca.logic_or(ca.logic_and(v0 == -ca.inf, t < 1.0), ca.logic_and(v1 == -ca.inf, t > 0.0))
         positive = ca.logic_or(ca.logic_and(v0 == ca.inf, t < 1.0), ca.logic_and(v1 == ca.inf, t > 0.0))
-        finite = ca.logic_and(ca.fabs(v0) < ca.inf, ca.fabs(v1) < ca.inf)
+        both_finite = ca.logic_and(ca.fabs(v0) < ca.inf, ca.fabs(v1) < ca.inf)
         # Selected, never multiplied by a mask: a branch that is not taken must not leak inf * 0.
-        inner = ca.if_else(finite, v0 + t * (v1 - v0), ca.if_else(t <= 0.0, v0, v1))
+        inner = ca.if_else(both_finite, v0 + t * (v1 - v0), ca.if_else(t <= 0.0, v0, v1))
         out.append(ca.if_else(negative, -ca.inf, ca.if_else(positive, ca.inf, inner)))
     return out
 
 
-def _sparse_table(values: ca.MX) -> ca.MX:
-    """Level after level, the extreme of ``2**level`` consecutive knots from every knot."""
-    k = CORRIDOR_KNOTS
-    levels = [values]
+def _sparse_table(values: ca.MX) -> tuple[ca.MX, list[int]]:
+    """Level after level, the largest of ``2**level`` consecutive entries from every entry.
+
+    ``values`` holds the four rows one after the other, the upper bounds negated, so that one
+    maximum serves all rows and each level is one operation over all of them. Level ``l``
+    drops the last ``2**l - 1`` entries of the one before; an entry whose block runs past its
+    row's end mixes in the next row, and the look-up never reads it (its blocks end at a knot
+    of the stretch). Returns the levels one after the other and where each starts.
+    """
+    table, starts, at = [values], [0], 0
     for level in range(1, _LEVELS):
-        previous, step = levels[-1], 2 ** (level - 1)
-        rows = []
-        for row in range(4):
-            part = previous[row * k:(row + 1) * k]
-            ahead = ca.vertcat(part[step:], ca.repmat(part[k - 1], step, 1))
-            rows.append(ca.fmax(part, ahead) if row in _LOWER_ROWS else ca.fmin(part, ahead))
-        levels.append(ca.vertcat(*rows))
-    return ca.vertcat(*levels)
+        previous, step = table[-1], 2 ** (level - 1)
+        at += previous.numel()
+        starts.append(at)
+        table.append(ca.fmax(previous[:-step], previous[step:]))
+    return ca.vertcat(*table), starts
 
 
 def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float,
-                      max_speed_mps: float) -> ca.Function:
+                      max_speed_mps: float, finite: bool = False) -> ca.Function:
     """The look-up for horizon ``n`` as a CasADi function (see the module docstring).
 
     Input, one vector: the positions ``s`` of knots 1..N (n), the envelope's knots padded to
     :data:`CORRIDOR_KNOTS` with ``+inf``, its four bound rows (one after the other, each
-    :data:`CORRIDOR_KNOTS` long, anything past the last knot), the
-    lateral reference wanted at knots 1..N (n), 1 to take the corridor's centre where it is
-    bounded instead, and the speed wanted. Output, one vector: lateral lower, upper, speed lower,
-    upper, lateral and speed reference at knots 1..N (6n).
+    :data:`CORRIDOR_KNOTS` long, anything past the last knot; finite values with ``finite``),
+    the lateral reference wanted at knots 1..N (n), 1 to take the corridor's centre where it is
+    bounded instead, and the speed wanted. Output, one vector: lateral lower, upper, speed
+    lower, upper, lateral and speed reference at knots 1..N (6n).
 
     Parameters
     ----------
@@ -95,6 +109,8 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
         Half the body width [m] (the lateral reference keeps the body inside).
     max_speed_mps
         Speed limit of the vehicle [m/s].
+    finite
+        Build for envelopes without infinite bounds: the rule for infinities is left out.
     """
     k = CORRIDOR_KNOTS
     packed = ca.MX.sym("corridor_in", n + k + 4 * k + n + 2)
@@ -103,7 +119,8 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
     wanted = packed[n + 5 * k:2 * n + 5 * k]
     use_centre, speed_wanted = packed[2 * n + 5 * k], packed[2 * n + 5 * k + 1]
     start, end = s - rear_m, s + front_m
-    at_start, at_end = _bounds_at(knots, values, start), _bounds_at(knots, values, end)
+    at_start = _bounds_at(knots, values, start, finite)
+    at_end = _bounds_at(knots, values, end, finite)
     # Knots strictly inside (start, end): indices first..last.
     j_start = ca.low(knots, start)
     first = j_start + ca.if_else(knots[j_start] <= start, 1.0, 0.0)
@@ -117,29 +134,34 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
     # Two look-ups of 2**level knots, from first and ending at last, cover first..last.
     from_first = ca.fmin(ca.fmax(first, 0.0), k - 1.0)
     to_last = ca.fmin(ca.fmax(last - 2.0 ** level + 1.0, 0.0), k - 1.0)
-    table = _sparse_table(values)
+    signed = ca.vertcat(values[:k], -values[k:2 * k], values[2 * k:3 * k], -values[3 * k:])
+    table, starts = _sparse_table(signed)
+    base = ca.MX(ca.DM(starts))[level]
     bounds = []
     for row in range(4):
-        base = level * (4 * k) + row * k
+        at = base + row * k
+        inside = ca.if_else(count >= 1.0, ca.fmax(table[at + from_first], table[at + to_last]),
+                            -ca.inf)
         if row in _LOWER_ROWS:
-            inside = ca.if_else(count >= 1.0, ca.fmax(table[base + from_first], table[base + to_last]),
-                                -ca.inf)
             bounds.append(ca.fmax(ca.fmax(at_start[row], at_end[row]), inside))
         else:
-            inside = ca.if_else(count >= 1.0, ca.fmin(table[base + from_first], table[base + to_last]),
-                                ca.inf)
-            bounds.append(ca.fmin(ca.fmin(at_start[row], at_end[row]), inside))
+            bounds.append(ca.fmin(ca.fmin(at_start[row], at_end[row]), -inside))
     lo, hi, vlo, vhi = bounds
     vlo = ca.fmin(vlo, vhi)  # corridor_over_body's rule for a speed band crossed over the body
     # The lateral reference (MpcQp.lateral_reference): the wanted one, or the centre where the
     # corridor is bounded; clipped into the room the half width leaves, that room's centre
     # where there is none.
-    bounded = ca.logic_and(ca.fabs(lo) < ca.inf, ca.fabs(hi) < ca.inf)
-    reference = ca.if_else(ca.logic_and(use_centre > 0.5, bounded), 0.5 * (lo + hi), wanted)
     low, high = lo + half_width_m, hi - half_width_m
-    room_bounded = ca.logic_and(ca.fabs(low) < ca.inf, ca.fabs(high) < ca.inf)
-    lateral_ref = ca.if_else(low <= high, ca.fmin(ca.fmax(reference, low), high),
-                             ca.if_else(room_bounded, 0.5 * (low + high), reference))
+    if finite:
+        reference = ca.if_else(use_centre > 0.5, 0.5 * (lo + hi), wanted)
+        lateral_ref = ca.if_else(low <= high, ca.fmin(ca.fmax(reference, low), high),
+                                 0.5 * (low + high))
+    else:
+        bounded = ca.logic_and(ca.fabs(lo) < ca.inf, ca.fabs(hi) < ca.inf)
+        reference = ca.if_else(ca.logic_and(use_centre > 0.5, bounded), 0.5 * (lo + hi), wanted)
+        room_bounded = ca.logic_and(ca.fabs(low) < ca.inf, ca.fabs(high) < ca.inf)
+        lateral_ref = ca.if_else(low <= high, ca.fmin(ca.fmax(reference, low), high),
+                                 ca.if_else(room_bounded, 0.5 * (low + high), reference))
     speed_ref = ca.fmin(ca.fmax(ca.fmin(ca.fmax(speed_wanted, vlo), vhi), 0.0), max_speed_mps)
     return ca.Function(f"mpc_corridor_{n}", [packed],
                        [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref)])

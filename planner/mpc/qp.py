@@ -290,14 +290,17 @@ def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -
     return function
 
 
-def _scatter(template: np.ndarray, positions: np.ndarray, values: ca.MX) -> ca.MX:
-    """``template`` with ``values`` written at ``positions`` (a constant sparse scatter)."""
-    base = np.array(template, float)
-    base[positions] = 0.0
-    count = int(positions.size)
-    scatter = ca.DM(ca.Sparsity.triplet(base.size, count, [int(i) for i in positions],
-                                        list(range(count))), 1.0)
-    return ca.DM(base) + ca.mtimes(scatter, values)
+def _scatter(template: np.ndarray, parts: list[tuple[np.ndarray, ca.MX]]) -> ca.MX:
+    """``template`` with each part's values written at its positions.
+
+    Assignments into the template's copy, which CasADi's code does in place. The template
+    plus a constant 0/1 scatter matrix times the values, as before, also copied the matrix into
+    the work vector on every call: 32 against 43 us an assembly, warm (N = 50, compiled).
+    """
+    out = ca.MX(ca.DM(np.array(template, float)))
+    for positions, values in parts:
+        out[[int(i) for i in positions]] = values
+    return out
 
 
 class MpcQp:
@@ -357,18 +360,23 @@ class MpcQp:
         at = NX * (n + 1) + NU * n + n + NX
         self._references = self._a_in[at:at + 6 * n]
         self._corridor_call: Any = None
+        self._corridor_finite_call: Any = None
         if settings.jit:
-            function = self._build_corridor()
             k = CORRIDOR_KNOTS
-            self._k_in = np.zeros(function.size1_in(0))
-            self._k_buffer, self._corridor_call = function.buffer()
-            self._k_buffer.set_arg(0, memoryview(self._k_in))  # type: ignore[call-arg, arg-type]
-            self._k_buffer.set_res(0, memoryview(self._references))  # type: ignore[call-arg, arg-type]
+            general, finite = self._build_corridor(finite=False), self._build_corridor(finite=True)
+            self._k_in = np.zeros(general.size1_in(0))
+            self._k_buffers = [function.buffer() for function in (general, finite)]
+            for buffer, _ in self._k_buffers:
+                buffer.set_arg(0, memoryview(self._k_in))  # type: ignore[call-arg, arg-type]
+                buffer.set_res(0, memoryview(self._references))  # type: ignore[call-arg, arg-type]
+            self._corridor_call, self._corridor_finite_call = (call for _, call in self._k_buffers)
             self._k_s, self._k_knots = self._k_in[:n], self._k_in[n:n + k]
             self._k_values = self._k_in[n + k:n + 5 * k].reshape(4, k)
             self._k_wanted = self._k_in[n + 5 * k:2 * n + 5 * k]
-            # Knots past the envelope's last are +inf (see corridor_function): written once, and
-            # again only where a longer envelope of an earlier cycle left real ones.
+            # Knots past the envelope's last are +inf and their values 0 (see corridor_function;
+            # the look-up for finite envelopes reads the value after the last knot, times 0):
+            # written once, and again only where a longer envelope of an earlier cycle left real
+            # ones.
             self._k_knots[:] = np.inf
             self._k_count = 0
 
@@ -460,6 +468,13 @@ class MpcQp:
         the curvature per step, the measured state, the corridor (lateral lower, upper, speed
         lower, upper at knots 1..N), the lateral and speed references at knots 1..N, the
         previous input and the terminal weight (column-major).
+
+        Its cost is mostly memory traffic: every intermediate vector of the CasADi graph is a
+        slot of the work vector, which OSQP's solve has pushed out of the caches by the next
+        cycle. Writing in place (:func:`_scatter`), a step kernel that gives A.data's values as
+        they are stored, and the unfit test on the written values only took the work vector
+        from 26,000 to 8,400 doubles, and a call from about 40 to 27 us warm and from 60-70 to
+        45 us with the caches cold (N = 50, compiled, alternating runs).
         """
         key = (self.params, self.settings)
         if key in _ASSEMBLY_CACHE:
@@ -470,14 +485,19 @@ class MpcQp:
         parts = ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(sizes)]).astype(int)))
         x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = parts
         X = ca.reshape(x_flat, NX, n + 1)
-        A, B, affine = _affine_step(self.model, st.dt_s).map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
-                                                                ca.reshape(kappa, 1, n))
-        a_vec, b_vec = ca.vec(A), ca.vec(B)
+        # The step kernel gives the structural non-zeros of -A_k and -B_k in the pattern's
+        # order, so the mapped kernel's columns are already the values of A.data's dynamics
+        # entries, knot after knot: no gather and no negation over the horizon afterwards.
         ai, aj = np.nonzero(self._a_mask)
         bi, bj = np.nonzero(self._b_mask)
-        steps = np.arange(n)[:, None]
-        index_a = ((NX * steps + aj[None, :]) * NX + ai[None, :]).ravel()
-        index_b = ((NU * steps + bj[None, :]) * NX + bi[None, :]).ravel()
+        xs, us, ks = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("kappa")
+        a_step, b_step, c_step = _affine_step(self.model, st.dt_s)(xs, us, ks)
+        entries = ca.Function("mpc_step_entries", [xs, us, ks], [
+            -ca.vertcat(*[a_step[i, j] for i, j in zip(ai.tolist(), aj.tolist(), strict=True)]),
+            -ca.vertcat(*[b_step[i, j] for i, j in zip(bi.tolist(), bj.tolist(), strict=True)]),
+            c_step])
+        a_entries, b_entries, affine = entries.map(n)(X[:, :n], ca.reshape(u_flat, NU, n),
+                                                      ca.reshape(kappa, 1, n))
         psi = X[int(_PSI), 1:].T
         lon = (p.body_front_m, -p.rear_overhang_m, p.body_front_m, -p.rear_overhang_m)
         side = (-p.half_width_m, -p.half_width_m, p.half_width_m, p.half_width_m)
@@ -486,20 +506,20 @@ class MpcQp:
         offset = [lon[c] * sin + side[c] * cos - slope[c] * psi for c in range(_FP_ROWS)]
         # (knot, corner) in knot-major order, as the pattern's rows
         slope_vec = ca.vec(ca.horzcat(*slope).T)
-        a_data = _scatter(self.A.data,
-                          np.concatenate([self._pos_dyn_A, self._pos_dyn_B, self._pos_fp_psi]),
-                          ca.vertcat(-a_vec[index_a.tolist()], -b_vec[index_b.tolist()], slope_vec))
+        a_values = [(self._pos_dyn_A, ca.vec(a_entries)), (self._pos_dyn_B, ca.vec(b_entries)),
+                    (self._pos_fp_psi, slope_vec)]
+        a_data = _scatter(self.A.data, a_values)
         knots = np.arange(n)
         fp = lay.row_fp + _FP_ROWS * knots
         init = ca.vertcat(0.0, state[1:])
-        low_rows = np.concatenate([np.arange(NX), lay.row_dyn + np.arange(NX * n), fp, fp + 1,
-                                   lay.row_speed + 2 * knots])
-        low_values = ca.vertcat(init, ca.vec(affine), lo - offset[0], lo - offset[1], vlo)
-        up_rows = np.concatenate([np.arange(NX), lay.row_dyn + np.arange(NX * n), fp + 2, fp + 3,
-                                  lay.row_speed + 2 * knots + 1])
-        up_values = ca.vertcat(init, ca.vec(affine), hi - offset[2], hi - offset[3], vhi)
-        lower = _scatter(self.l, low_rows, low_values)
-        upper = _scatter(self.u, up_rows, up_values)
+        equality = (np.concatenate([np.arange(NX), lay.row_dyn + np.arange(NX * n)]),
+                    ca.vertcat(init, ca.vec(affine)))
+        low_values = [equality, (fp, lo - offset[0]), (fp + 1, lo - offset[1]),
+                      (lay.row_speed + 2 * knots, vlo)]
+        up_values = [equality, (fp + 2, hi - offset[2]), (fp + 3, hi - offset[3]),
+                     (lay.row_speed + 2 * knots + 1, vhi)]
+        lower = _scatter(self.l, low_values)
+        upper = _scatter(self.u, up_values)
         template_q = self.q.copy()
         template_q[:lay.el0] = 0.0
         inner = np.arange(1, n)
@@ -513,15 +533,18 @@ class MpcQp:
             -2.0 * st.weight_speed * v_ref[:n - 1],
             -2.0 * ca.mtimes(ca.reshape(terminal, NX - 1, NX - 1), terminal_ref),
             -2.0 * ca.DM([st.weight_accel_change, st.weight_steer_rate_change]) * u_prev)
-        q = _scatter(template_q, q_rows, q_values)
-        # 1 when the QP is unfit for a solver (QpData.is_finite's test, here on the values just
-        # written: no measurable cost, 19.9 against 20.2 us a call warm, where the same
-        # reductions in NumPy afterwards took 6 us warm and 11 us in the closed loop). NaN
-        # comes in through the curvature or a state the model cannot handle (1 - kappa d = 0).
-        # ``|v| <= inf`` is false exactly for NaN (CasADi folds ``v == v`` to true).
-        nan_bounds = ca.sum1(ca.if_else(ca.fabs(ca.vertcat(lower, upper)) <= ca.inf, 0.0, 1.0))
-        unfit = ca.logic_or(ca.logic_not(ca.fabs(ca.sum1(a_data) + ca.sum1(q)) < ca.inf),
-                            nan_bounds > 0.0)
+        q = _scatter(template_q, [(q_rows, q_values)])
+        # 1 when the QP is unfit for a solver: QpData.is_finite's test, on the values this
+        # function writes (the templates' are finite, and their bounds' infinities are meant).
+        # NaN comes in through the curvature or a state the model cannot handle
+        # (1 - kappa d = 0). A 1-norm is finite exactly when every entry is, and
+        # ``|v| <= inf`` is false exactly for NaN (CasADi folds ``v == v`` to true); norms and
+        # a minimum are single operations, where sums are products with a constant row of ones
+        # that the code copies in on every call.
+        written = [values for _, values in a_values] + [q_values]
+        not_nan = [ca.mmin(ca.fabs(values) <= ca.inf) for _, values in low_values + up_values[1:]]
+        unfit = ca.logic_or(ca.logic_not(sum(ca.norm_1(values) for values in written) < ca.inf),
+                            ca.logic_not(ca.mmin(ca.vertcat(*not_nan)) > 0.0))
         function = _compiled(f"mpc_assembly_{n}", [w],
                              [ca.densify(a_data), ca.densify(lower), ca.densify(upper), ca.densify(q),
                               unfit], st.jit)
@@ -582,15 +605,15 @@ class MpcQp:
         _CONSISTENCY_CACHE[key] = function
         return function
 
-    def _build_corridor(self) -> ca.Function:
+    def _build_corridor(self, finite: bool) -> ca.Function:
         """The compiled :func:`planner.mpc.corridor.corridor_function` of this vehicle and horizon."""
         p = self.params
-        key = (self.N, p.rear_overhang_m, p.body_front_m, p.half_width_m, p.max_speed_mps)
+        key = (self.N, p.rear_overhang_m, p.body_front_m, p.half_width_m, p.max_speed_mps, finite)
         if key not in _CORRIDOR_CACHE:
             function = corridor_function(*key)
             packed = ca.MX.sym("corridor_in", function.size1_in(0))
-            _CORRIDOR_CACHE[key] = _compiled(f"mpc_corridor_{self.N}", [packed],
-                                             function.call([packed]), jit=True)
+            name = f"mpc_corridor_{'finite_' if finite else ''}{self.N}"
+            _CORRIDOR_CACHE[key] = _compiled(name, [packed], function.call([packed]), jit=True)
         return _CORRIDOR_CACHE[key]
 
     def _compiled_references(self, envelope: Envelope, s_m: np.ndarray,
@@ -619,6 +642,7 @@ class MpcQp:
         self._k_knots[:count] = knots
         if count < self._k_count:
             self._k_knots[count:self._k_count] = np.inf
+            self._k_values[:, count:self._k_count] = 0.0
         self._k_count = count
         self._k_values[:, :count] = values
         self._k_s[:] = s_m
@@ -634,7 +658,10 @@ class MpcQp:
                                                     (self.N + 1,))[1:]
             self._k_in[-2] = 0.0
         self._k_in[-1] = speed_ref_mps
-        self._corridor_call()
+        # The look-up without the rule for infinities for a finite envelope (every aggregate of
+        # the study's closed loops): measured on its own, about 25 against 35-45 us a call warm
+        # and 40 against 70 us with the caches cold.
+        (self._corridor_finite_call if envelope.finite else self._corridor_call)()
         return True
 
     def references(self, envelope: Envelope, s_m: np.ndarray, lateral_ref_m: float | np.ndarray | None,

@@ -206,22 +206,27 @@ def _reference_qp(rule: str) -> MpcQp:
 
 
 @st.composite
-def long_envelopes(draw: st.DrawFn) -> Envelope:
+def long_envelopes(draw: st.DrawFn, infinities: bool = True) -> Envelope:
     count = draw(st.integers(1, 140))
     s = np.cumsum(draw(st.lists(st.floats(0.05, 6.0), min_size=count, max_size=count)))
-    bound = st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf]))
+    bound = (st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf])) if infinities
+             else st.floats(-5, 5))
     return Envelope(s, *(np.array(draw(st.lists(bound, min_size=count, max_size=count)))
                          for _ in range(4)))
 
 
 @settings(max_examples=80, deadline=None)
-@given(envelope=long_envelopes(), positions=st.lists(st.floats(-10.0, 400.0), min_size=12, max_size=12),
+@given(envelope=st.one_of(long_envelopes(), long_envelopes(infinities=False)),
+       positions=st.lists(st.floats(-10.0, 400.0), min_size=12, max_size=12),
        rule=st.sampled_from(["centre", "offset"]),
        wanted=st.one_of(st.none(), st.floats(-3.0, 3.0),
                         st.lists(st.floats(-3.0, 3.0), min_size=13, max_size=13)),
        speed=st.floats(0.0, 40.0))
 def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule, wanted, speed) -> None:
-    """The compiled look-up gives NumPy's corridor and references, or declines (over its size)."""
+    """The compiled look-up gives NumPy's corridor and references, or declines (over its size).
+
+    Half the envelopes are finite, which takes the look-up without the rule for infinities.
+    """
     qp = _reference_qp(rule)
     s = np.array(positions)
     lateral = None if wanted is None else np.asarray(wanted, float)
@@ -233,6 +238,24 @@ def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule,
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
     np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
     np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=0, atol=1e-9)
+
+
+def test_a_finite_envelope_after_a_longer_one_with_infinities_reads_no_stale_infinity() -> None:
+    """The finite look-up past the last knot reads the next slot's value (times 0): the slots an
+    earlier, longer envelope filled with infinities must not turn that into NaN."""
+    qp = _reference_qp("centre")
+    s_long = np.arange(60) * 1.5
+    unbounded = np.full(60, np.inf)
+    longer = Envelope(s_long, -unbounded, unbounded, np.zeros(60), unbounded)
+    positions = np.linspace(5.0, 40.0, 12)
+    assert qp._compiled_references(longer, positions, None, 10.0)
+    short = Envelope(np.array([0.0, 4.0, 8.0]), np.array([-1.0, -1.2, -0.8]), np.array([1.5, 1.4, 1.6]),
+                     np.zeros(3), np.full(3, 12.0))
+    assert short.finite
+    assert qp._compiled_references(short, positions, None, 10.0)  # most positions past s = 8 m
+    got = qp._references.reshape(6, 12)
+    assert np.isfinite(got).all()
+    np.testing.assert_allclose(got, qp.references(short, positions, None, 10.0), rtol=0, atol=1e-9)
 
 
 def test_a_window_over_the_compiled_size_takes_the_numpy_look_up() -> None:
