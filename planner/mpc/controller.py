@@ -252,8 +252,7 @@ class MpcController:
             if z_warm is not None and isinstance(self._backend, OsqpPiqpBackend):
                 limit = (st.direct_handover_speed_after_handover_mps
                          if self._backend.after_handover else st.direct_handover_speed_mps)
-                at_once = self.qp.speed_rows_violation(
-                    x_lin[1:-1, _V], self.layout.speed_slack(z_warm)[:-1]) > limit
+                at_once = self.qp.speed_rows_violation(z_warm) > limit
             solution = self._solve_checked(self._backend, qp, z_warm, y_warm, at_once)
             if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None

@@ -359,3 +359,38 @@ def test_the_builders_finite_flag_matches_an_element_wise_check(jit: bool, case:
         again = builder.update(state, x_lin, np.zeros((n, 2)), curvature, lane, 3.0, None,
                                np.zeros(2))
         assert again.P_changed and again.finite and _numpy_is_finite(again)
+
+
+@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "interpreted"])
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), band=st.tuples(st.floats(0.0, 12.0), st.floats(0.0, 12.0)))
+def test_speed_rows_violation_is_the_speed_rows_measure_at_knots_1_to_n_minus_1(jit, seed, band) -> None:
+    """The compiled measure equals ``max(v - e - upper, lower - v - e)`` over knots 1..N-1 in NumPy,
+    with the band the last update wrote, whatever happens at knot N."""
+    qp = _speed_check_qp(jit)
+    n, lay = qp.N, qp.layout
+    rng = np.random.default_rng(seed)
+    x = np.zeros((n + 1, 5))
+    x[:, 3] = rng.uniform(0.0, 15.0, n + 1)
+    x[:, 0] = np.cumsum(x[:, 3]) * 0.1
+    low, high = min(band), max(band)
+    envelope = Envelope([0.0, 40.0, 400.0], [-2.0, -1.0, -2.0], [2.0, 2.0, 2.0],
+                        [low, 0.5 * low, low], [high, high + 1.0, high])
+    qp.update(x[0], x, np.zeros((n, 2)), 0.0, envelope, 10.0, None, np.zeros(2))
+    z = rng.normal(0.0, 3.0, lay.n_variables)
+    z[lay.ev0 + n - 1] = rng.choice([-1e6, 1e6])  # knot N's slack: never read
+    speeds, slack = lay.states(z)[1:-1, 3], lay.speed_slack(z)[:-1]
+    vlo, vhi = qp.corridor[2][:-1], qp.corridor[3][:-1]
+    expected = max(float((speeds - slack - vhi).max()), float((vlo - speeds - slack).max()))
+    assert qp.speed_rows_violation(z) == pytest.approx(expected, abs=1e-12, rel=0.0)
+    with pytest.raises(InvalidInputError, match="z must have shape"):
+        qp.speed_rows_violation(z[:-1])
+
+
+_SPEED_CHECK_QPS: dict[bool, MpcQp] = {}
+
+
+def _speed_check_qp(jit: bool) -> MpcQp:
+    if jit not in _SPEED_CHECK_QPS:
+        _SPEED_CHECK_QPS[jit] = MpcQp(PARAMS, MpcSettings(horizon_steps=8, jit=jit))
+    return _SPEED_CHECK_QPS[jit]
