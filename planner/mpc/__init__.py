@@ -17,7 +17,7 @@ from planner.mpc.backends import (
     register_backend,
 )
 from planner.mpc.controller import MpcController, checked_envelope, coasting_function, limited_rollout
-from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
+from planner.mpc.corridor import CORRIDOR_KNOTS, STRETCH_KNOTS, corridor_function
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
 from planner.mpc.qp import MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
@@ -26,6 +26,7 @@ from planner.mpc.settings import LateralReference, MpcSettings
 __all__ = [
     "BACKENDS",
     "CORRIDOR_KNOTS",
+    "STRETCH_KNOTS",
     "BodyDimensions",
     "CasadiOsqpBackend",
     "LateralReference",

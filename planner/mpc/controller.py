@@ -37,7 +37,7 @@ _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ER
 # plan came from a state that was wrong (a glitch, a reset of the localisation) or the car did
 # something else; the next cycle then starts cold from the measured state at once, instead of
 # failing for a horizon's worth of cycles around a trajectory that no longer exists.
-_TRUST_RADIUS = np.array([10.0, 1.0, 0.35, 3.0, 0.15])
+_TRUST_RADIUS = (10.0, 1.0, 0.35, 3.0, 0.15)
 
 
 def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarray, dt_s: float,
@@ -383,7 +383,9 @@ class MpcController:
         plan = self._plan
         if plan is None or plan.fallback:
             return False
-        return bool((np.abs(plan.states[1] - state) <= _TRUST_RADIUS).all())
+        # Five floats: 3 against 6 us in NumPy. NaN is never within the radius, as in NumPy.
+        return all(abs(predicted - measured) <= radius for predicted, measured, radius
+                   in zip(plan.states[1].tolist(), state.tolist(), _TRUST_RADIUS, strict=True))
 
     def _linearization_point(self, state: np.ndarray, curvature: Curvature, trusted: bool
                              ) -> tuple[np.ndarray, np.ndarray]:

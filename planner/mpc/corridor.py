@@ -20,8 +20,10 @@ envelopes take the NumPy look-up.
   with the envelope's rule for infinite bounds (a position strictly inside a segment with an
   infinite knot, or on that knot, takes that infinity, ``-inf`` first).
 * The extreme over the knots strictly inside a stretch comes from a sparse table (the extreme
-  over ``2**l`` consecutive knots from every knot, for every ``l``): two overlapping look-ups
-  per stretch, whatever the number of knots in it.
+  over ``2**l`` consecutive knots from every knot, for ``2**l`` up to half
+  :data:`STRETCH_KNOTS`): two overlapping look-ups per stretch, whatever the number of knots
+  in it up to :data:`STRETCH_KNOTS`. A second output says when a stretch holds more; the
+  caller then takes the NumPy look-up.
 * A second build leaves the rule for infinities out, for envelopes without an infinite bound
   (``finite=True``). Every aggregate the study's closed loops hand the MPC is finite (the lane
   and the speed limit bound it), and the rule is most of the function's arithmetic: each
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["CORRIDOR_KNOTS", "corridor_function"]
+__all__ = ["CORRIDOR_KNOTS", "STRETCH_KNOTS", "corridor_function"]
 
 CORRIDOR_KNOTS = 128
 """Most envelope knots the function takes, or of the window of them the body's stretches reach.
@@ -42,7 +44,15 @@ envelope (0.5 m apart, about 130 knots over the horizon) whole, but its larger t
 call 7 us slower in the closed loop (46 against 39 us), and the benchmark's cycle, run beside
 IPOPT and do-mpc, gained nothing from it.
 """
-_LEVELS = CORRIDOR_KNOTS.bit_length() - 1  # 2**7 = 128 knots
+STRETCH_KNOTS = 16
+"""Most knots strictly inside one body stretch that the function takes (a power of two).
+
+The body covers 4.7 m of road; the study's aggregates have at most 9 knots in it, the solver
+benchmark's envelope (0.5 m apart) 10. A table for every stretch up to 128 knots had seven
+levels instead of four, and the call took about 7 us more in the learned policy's closed loop
+(median 42 against 35 us).
+"""
+_LEVELS = STRETCH_KNOTS.bit_length() - 1  # table levels 0..3: blocks of 1 to 8 knots
 _LOWER_ROWS = (0, 2)  # lateral lower, speed lower (the rest are upper bounds)
 
 
@@ -96,8 +106,9 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
     :data:`CORRIDOR_KNOTS` with ``+inf``, its four bound rows (one after the other, each
     :data:`CORRIDOR_KNOTS` long, anything past the last knot; finite values with ``finite``),
     the lateral reference wanted at knots 1..N (n), 1 to take the corridor's centre where it is
-    bounded instead, and the speed wanted. Output, one vector: lateral lower, upper, speed
-    lower, upper, lateral and speed reference at knots 1..N (6n).
+    bounded instead, and the speed wanted. Outputs: lateral lower, upper, speed lower, upper,
+    lateral and speed reference at knots 1..N, one vector (6n); and 1 when some stretch holds
+    more than :data:`STRETCH_KNOTS` knots (the first output is then not the corridor), else 0.
 
     Parameters
     ----------
@@ -163,5 +174,6 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
         lateral_ref = ca.if_else(low <= high, ca.fmin(ca.fmax(reference, low), high),
                                  ca.if_else(room_bounded, 0.5 * (low + high), reference))
     speed_ref = ca.fmin(ca.fmax(ca.fmin(ca.fmax(speed_wanted, vlo), vhi), 0.0), max_speed_mps)
+    dense = ca.mmax(count) > STRETCH_KNOTS
     return ca.Function(f"mpc_corridor_{n}", [packed],
-                       [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref)])
+                       [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref), dense])

@@ -371,9 +371,11 @@ class MpcQp:
             general, finite = self._build_corridor(finite=False), self._build_corridor(finite=True)
             self._k_in = np.zeros(general.size1_in(0))
             self._k_buffers = [function.buffer() for function in (general, finite)]
+            self._k_dense = np.zeros(1)
             for buffer, _ in self._k_buffers:
                 buffer.set_arg(0, memoryview(self._k_in))  # type: ignore[call-arg, arg-type]
                 buffer.set_res(0, memoryview(self._references))  # type: ignore[call-arg, arg-type]
+                buffer.set_res(1, memoryview(self._k_dense))  # type: ignore[call-arg, arg-type]
             self._corridor_call, self._corridor_finite_call = (call for _, call in self._k_buffers)
             self._k_s, self._k_knots = self._k_in[:n], self._k_in[n:n + k]
             self._k_values = self._k_in[n + k:n + 5 * k].reshape(4, k)
@@ -639,12 +641,16 @@ class MpcQp:
 
     def _compiled_references(self, envelope: Envelope, s_m: np.ndarray,
                              lateral_ref_m: float | np.ndarray | None, speed_ref_mps: float) -> bool:
-        """Corridor and references by the compiled look-up; False (nothing written) when it can't.
+        """Corridor and references by the compiled look-up; False when it can't.
 
-        A longer envelope than :data:`CORRIDOR_KNOTS` is handed over as the window of its knots
-        that the body's stretches reach (from the last knot at or before the first stretch's
-        start to the first at or after the last one's end), which gives the same bounds: every
-        stretch end lies on the same segment, and the same knots lie inside every stretch.
+        It can't for a stretch of the body with more than
+        :data:`~planner.mpc.corridor.STRETCH_KNOTS` knots inside (then the references hold
+        nothing of use), nor for a window of more than :data:`CORRIDOR_KNOTS` knots (then
+        nothing is written). A longer envelope than :data:`CORRIDOR_KNOTS` is handed over as
+        the window of its knots that the body's stretches reach (from the last knot at or
+        before the first stretch's start to the first at or after the last one's end), which
+        gives the same bounds: every stretch end lies on the same segment, and the same knots
+        lie inside every stretch.
         """
         if self._corridor_call is None:
             return False
@@ -683,7 +689,7 @@ class MpcQp:
         # the study's closed loops): measured on its own, about 25 against 35-45 us a call warm
         # and 40 against 70 us with the caches cold.
         (self._corridor_finite_call if envelope.finite else self._corridor_call)()
-        return True
+        return not self._k_dense[0]  # a stretch with more than STRETCH_KNOTS knots: NumPy's look-up
 
     def references(self, envelope: Envelope, s_m: np.ndarray, lateral_ref_m: float | np.ndarray | None,
                    speed_ref_mps: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from common import InvalidInputError
 from constraints import Envelope
-from planner.mpc import CORRIDOR_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
+from planner.mpc import CORRIDOR_KNOTS, STRETCH_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
 from planner.mpc.qp import QpData, _affine_step, bounds_at
 from vehicle import VehicleParams
 
@@ -231,9 +231,13 @@ def test_compiled_corridor_and_references_equal_numpy(envelope, positions, rule,
     s = np.array(positions)
     lateral = None if wanted is None else np.asarray(wanted, float)
     expected = qp.references(envelope, s, lateral, speed)
+    knots = envelope.s_m[None, :]
+    inside = ((knots > s[:, None] - PARAMS.rear_overhang_m)
+              & (knots < s[:, None] + PARAMS.body_front_m)).sum(axis=1).max()
     if not qp._compiled_references(envelope, s, lateral, speed):
-        assert envelope.n_knots > CORRIDOR_KNOTS
+        assert envelope.n_knots > CORRIDOR_KNOTS or inside > STRETCH_KNOTS
         return
+    assert inside <= STRETCH_KNOTS
     got = qp._references.reshape(6, 12)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
     np.testing.assert_array_equal(got[~np.isfinite(got)], expected[~np.isfinite(expected)])
@@ -258,15 +262,36 @@ def test_a_finite_envelope_after_a_longer_one_with_infinities_reads_no_stale_inf
     np.testing.assert_allclose(got, qp.references(short, positions, None, 10.0), rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("infinite", [False, True], ids=["finite", "with-infinities"])
+def test_a_stretch_with_more_knots_than_the_table_takes_the_numpy_look_up(infinite: bool) -> None:
+    """Knots 0.25 m apart put 18 inside the body's 4.7 m: declined, and the QP gets NumPy's values."""
+    qp = _reference_qp("centre")
+    s_knots = np.arange(100) * 0.25
+    lower = -1.0 - 0.1 * np.sin(s_knots)
+    upper = np.where(np.arange(100) == 60, np.inf, lower + 3.0) if infinite else lower + 3.0
+    envelope = Envelope(s_knots, lower, upper, np.zeros_like(s_knots), np.full_like(s_knots, 9.0))
+    assert envelope.finite is not infinite
+    sparse = Envelope(s_knots[::4], lower[::4], upper[::4], np.zeros(25), np.full(25, 9.0))
+    positions = np.linspace(3.0, 14.0, 12)
+    assert qp._compiled_references(sparse, positions, None, 10.0)  # 4-5 knots a stretch
+    assert not qp._compiled_references(envelope, positions, None, 10.0)
+    state = np.array([3.0 - 1.0, 0.0, 0.0, 10.0, 0.0])
+    x_lin = np.tile(state, (13, 1))
+    x_lin[1:, 0] = positions
+    qp.update(state, x_lin, np.zeros((12, 2)), 0.0, envelope, 10.0, None, np.zeros(2))
+    np.testing.assert_array_equal(qp._references.reshape(6, 12),
+                                  qp.references(envelope, positions, None, 10.0))
+
+
 def test_a_window_over_the_compiled_size_takes_the_numpy_look_up() -> None:
     """Stretches reaching more knots than the compiled function holds: declined, NumPy's values."""
     qp = _reference_qp("centre")
-    s_knots = np.arange(CORRIDOR_KNOTS + 40) * 0.25
+    s_knots = np.arange(CORRIDOR_KNOTS + 40) * 0.5
     lower = -1.0 - 0.1 * np.sin(s_knots)
     envelope = Envelope(s_knots, lower, lower + 3.0, np.zeros_like(s_knots), np.full_like(s_knots, 9.0))
     reach = np.linspace(2.0, s_knots[-1] - 2.0, 12)  # from the first knots to the last
     assert not qp._compiled_references(envelope, reach, None, 10.0)
-    near = np.linspace(2.0, 8.0, 12)  # the same envelope, a window of some 40 knots
+    near = np.linspace(2.0, 8.0, 12)  # the same envelope, a window of some 25 knots
     assert qp._compiled_references(envelope, near, None, 10.0)
     np.testing.assert_allclose(qp._references.reshape(6, 12), qp.references(envelope, near, None, 10.0),
                                rtol=0, atol=1e-9)
