@@ -36,13 +36,15 @@ import casadi as ca
 
 __all__ = ["CORRIDOR_KNOTS", "STRETCH_KNOTS", "corridor_function"]
 
-CORRIDOR_KNOTS = 128
+CORRIDOR_KNOTS = 160
 """Most envelope knots the function takes, or of the window of them the body's stretches reach.
 
-The learned policy's aggregate has 51-70 knots. 256 would take the solver benchmark's
-envelope (0.5 m apart, about 130 knots over the horizon) whole, but its larger table made the
-call 7 us slower in the closed loop (46 against 39 us), and the benchmark's cycle, run beside
-IPOPT and do-mpc, gained nothing from it.
+The learned policy's aggregates have 51-66 knots; the solver benchmark's envelope (0.5 m
+apart) puts 129 within the horizon's reach at 12 m/s, one more than the 128 this used to be,
+so two cycles in three there took the NumPy look-up (166 us); with 160 the QP update of its
+`osqp-piqp` cycle takes 136 against 274 us (median, timers around the call). The table's
+depth is set by :data:`STRETCH_KNOTS`, so the call's cost grows only linearly with this
+number; in the learned policy's closed loop it took 30-34 us, as at 128 within the noise.
 """
 STRETCH_KNOTS = 16
 """Most knots strictly inside one body stretch that the function takes (a power of two).
