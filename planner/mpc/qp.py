@@ -728,11 +728,15 @@ class MpcQp:
         z
             A decision vector of this layout, shape (n_variables,).
         """
+        return self._evaluated(z, self._check_speed, self._v_out)
+
+    def _evaluated(self, z: np.ndarray, call: Callable[[], object], out: np.ndarray) -> float:
+        """Copy ``z`` into the checks' input, run the compiled ``call``, and return its result."""
         if np.shape(z) != self._c_z.shape:
             raise InvalidInputError(f"z must have shape {self._c_z.shape}, got {np.shape(z)}")
         self._c_z[:] = z
-        self._check_speed()
-        return float(self._v_out[0])
+        call()
+        return float(out[0])
 
     @property
     def lateral_ref(self) -> np.ndarray:
@@ -905,11 +909,7 @@ class MpcQp:
         z
             A decision vector of this layout, shape (n_variables,).
         """
-        if np.shape(z) != self._c_z.shape:
-            raise InvalidInputError(f"z must have shape {self._c_z.shape}, got {np.shape(z)}")
-        self._c_z[:] = z
-        self._check()
-        return float(self._c_gap[0])
+        return self._evaluated(z, self._check, self._c_gap)
 
     def lateral_reference(self, lo: np.ndarray, hi: np.ndarray,
                           lateral_ref_m: float | np.ndarray | None) -> np.ndarray:
