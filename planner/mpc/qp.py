@@ -54,6 +54,7 @@ _FP_ROWS = 4  # body corners: front-right, rear-right, front-left, rear-left
 _ASSEMBLY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _CONSISTENCY_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _CORRIDOR_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+_SPEED_CHECK_CACHE: dict[tuple[Any, ...], ca.Function] = {}
 _TERMINAL_TABLES: dict[tuple[float, ...], dict[tuple[float, float], np.ndarray]] = {}
 
 
@@ -614,8 +615,8 @@ class MpcQp:
 
     def _build_speed_check(self) -> ca.Function:
         """CasADi function ``(l, u, z) -> violation`` (see :meth:`speed_rows_violation`)."""
-        key = (self.params, self.settings, "speed")
-        if key not in _CONSISTENCY_CACHE:
+        key = (self.params, self.settings)
+        if key not in _SPEED_CHECK_CACHE:
             lay, n = self.layout, self.N
             lower, upper = ca.MX.sym("l", lay.n_constraints), ca.MX.sym("u", lay.n_constraints)
             z = ca.MX.sym("z", lay.n_variables)
@@ -624,9 +625,9 @@ class MpcQp:
             rows = lay.row_speed + 2 * np.arange(n - 1)
             violation = ca.fmax(ca.mmax(speeds - slack - upper[(rows + 1).tolist()]),
                                 ca.mmax(lower[rows.tolist()] - speeds - slack))
-            _CONSISTENCY_CACHE[key] = _compiled(f"mpc_speed_check_{n}", [lower, upper, z],
+            _SPEED_CHECK_CACHE[key] = _compiled(f"mpc_speed_check_{n}", [lower, upper, z],
                                                 [violation], self.settings.jit)
-        return _CONSISTENCY_CACHE[key]
+        return _SPEED_CHECK_CACHE[key]
 
     def _build_corridor(self, finite: bool) -> ca.Function:
         """The compiled :func:`planner.mpc.corridor.corridor_function` of this vehicle and horizon."""
