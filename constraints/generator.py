@@ -49,6 +49,7 @@ narrower than the car somewhere is flagged :attr:`EnvelopeFlag.NARROWER_THAN_CAR
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -63,6 +64,7 @@ from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import hand_over
+from scenarios.objects import Hazard
 
 __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice", "body_reach_m",
            "relevant_hazards"]
@@ -261,8 +263,10 @@ class _HazardPlan:
     """The model of each relevant hazard, ordered along the road."""
     flags: frozenset[str]
     """Out-of-distribution and overlap flags."""
-    active: Callable[[np.ndarray], np.ndarray]
-    """Road positions the hazards restrict (D_thresh point to the last key-frame)."""
+    start_m: float
+    """First road position the hazards restrict (the first one's D_thresh point) [m]."""
+    end_m: float
+    """Last road position they restrict (the last one's last key-frame) [m]."""
     profile: _Profile
     """Mean path, its spread, mean speed and its spread at road positions."""
     speeds: _SpeedProfile
@@ -313,6 +317,8 @@ class EnvelopeGenerator:
         self._road_types = np.array([m.road_type for m in models.models])
         self._unit_grid = np.linspace(0.0, 1.0, s.grid_points)
         self._plans: dict[tuple[Any, ...], _HazardPlan] = {}
+        self._last_plan: tuple[GeneratorSettings, ScenarioModelSet, str, float,
+                               tuple[HazardLike, ...], _HazardPlan] | None = None
 
     # Model selection -----------------------------------------------------------------------
     def choose_model(self, hazard: HazardLike, road_type: str,
@@ -335,9 +341,21 @@ class EnvelopeGenerator:
         """Envelope knots over the distance horizon from ``ego_s_m`` [m].
 
         The horizon is ``max(speed * horizon_s, min_horizon_m)`` unless ``horizon_m`` is given.
+
+        Raises
+        ------
+        InvalidInputError
+            The knots would not be distinct floats (a horizon of micrometres a million metres
+            down the road).
         """
         if horizon_m is None:
             horizon_m = max(ego_speed_mps * self.settings.horizon_s, self.settings.min_horizon_m)
+        # Rounding moves each knot by at most half an ulp of the largest position, and each step
+        # of the unit grid by less than one more: four ulps of spacing keep the knots strictly
+        # increasing (checked here once, so the per-cycle envelope needs no scan of its knots).
+        if horizon_m <= 4.0 * (self._unit_grid.size - 1) * math.ulp(abs(ego_s_m) + horizon_m):
+            raise InvalidInputError(f"a distance horizon of {horizon_m!r} m gives no distinct knots "
+                                    f"at s = {ego_s_m!r} m; use a longer horizon")
         return ego_s_m + horizon_m * self._unit_grid
 
     def generate(
@@ -391,46 +409,59 @@ class EnvelopeGenerator:
         if horizon_m is not None:
             require_range("horizon_m", horizon_m, 0.0, 1e4, unit="m")
         s = self.grid(s0, v0, horizon_m)
-        flags: set[str] = set()
-        st = self.settings
         plan = self._plan(hazards, road_type, lane_width)
+        # Rows: knots, lateral lower, lateral upper, speed lower, speed upper. Unbounded outside
+        # the stretch the hazards restrict; inside it only that slice of knots is worked on
+        # (NumPy calls on the per-cycle path cost several us each, whatever their size).
+        data = np.empty((5, s.size))
+        data[0] = s
+        data[1:] = _UNBOUNDED
         if plan is None:
-            bounds = np.repeat(_UNBOUNDED, s.size, axis=1)
+            return Envelope._from_checked(data, "learned", frozenset(), finite=False)
+        # Positions are found in a list of the knots (np.searchsorted on a Python number costs
+        # about 5 us a call, bisect under 1).
+        knots = s.tolist()
+        first, stop = bisect.bisect_left(knots, plan.start_m), bisect.bisect_right(knots, plan.end_m)
+        if first >= stop:
+            return Envelope._from_checked(data, "learned", plan.flags, finite=False)
+        flags = plan.flags
+        st = self.settings
+        k, half = st.k_sigma, plan.half_width_m
+        inside = s[first:stop]
+        bounds = data[1:, first:stop]
+        if st.body_corridor:
+            v_mu, v_sd = plan.speeds(inside)
+            bounds[0], bounds[1] = self._body_corridor(s, plan, first, stop)
+            right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
+                                       st.rear_overhang_m, half)
+            ego_lo, ego_hi = d0 - right, d0 + left
         else:
-            flags |= plan.flags
-            k, half = st.k_sigma, plan.half_width_m
-            active = plan.active(s)
-            # Rows: lateral lower, lateral upper, speed lower, speed upper, worked on together.
-            bounds = np.empty((4, s.size))
-            if st.body_corridor:
-                v_mu, v_sd = plan.speeds(s)
-                bounds[0], bounds[1] = self._body_corridor(s, plan)
-                right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
-                                           st.rear_overhang_m, half)
-                ego_lo, ego_hi = d0 - right, d0 + left
-            else:
-                d_mu, d_sd, v_mu, v_sd = plan.profile(s)
-                bounds[0], bounds[1] = d_mu - k * d_sd - half, d_mu + k * d_sd + half
-                ego_lo, ego_hi = d0 - half, d0 + half
-            bounds[2] = np.maximum(v_mu - k * v_sd, 0.0)
-            bounds[3] = np.maximum(v_mu + k * v_sd, 0.0)
-            bounds = np.where(active, bounds, _UNBOUNDED)
-            blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
-            # np.minimum(np.maximum(...)) is np.clip without its Python-level dispatch (several
-            # us a call, on the per-cycle path).
-            weight = (np.minimum(np.maximum(1.0 - (s - s0) / blend, 0.0), 1.0) if blend > 0
-                      else np.zeros(s.size))
-            # Near the ego each bound widens to admit the ego as it is: lower bounds move down
-            # to it, upper bounds up (the sign of each row).
+            d_mu, d_sd, v_mu, v_sd = plan.profile(inside)
+            bounds[0], bounds[1] = d_mu - k * d_sd - half, d_mu + k * d_sd + half
+            ego_lo, ego_hi = d0 - half, d0 + half
+        np.maximum(v_mu - k * v_sd, 0.0, out=bounds[2])
+        np.maximum(v_mu + k * v_sd, 0.0, out=bounds[3])
+        blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
+        # Near the ego each bound widens to admit the ego as it is: lower bounds move down to
+        # it, upper bounds up (the sign of each row), with a weight that falls from 1 at the ego
+        # to 0 at ``blend`` ahead. Only the knots before that point are touched (a margin of a
+        # part in 1e9 keeps every knot whose weight is not exactly 0).
+        near = (bisect.bisect_right(knots, s0 + blend * (1.0 + 1e-9), first, stop) - first
+                if blend > 0 else 0)
+        if near:
+            # np.minimum(np.maximum(...)) is np.clip without its Python-level dispatch.
+            weight = np.minimum(np.maximum(1.0 - (inside[:near] - s0) / blend, 0.0), 1.0)
             ego = np.array([[ego_lo], [ego_hi], [v0], [v0]])
-            bounds += (_WIDEN_SIGN * weight) * np.maximum(_WIDEN_SIGN * (ego - bounds), 0.0)
-            bounds[:2] = np.where(active, np.minimum(np.maximum(bounds[:2], right_edge), left_edge),
-                                  _UNBOUNDED[:2])
-            # 1 um: a corridor exactly as wide as the car is not narrower than it.
-            if (active & (bounds[1] - bounds[0] < 2.0 * half - 1e-6)).any():
-                flags.add(EnvelopeFlag.NARROWER_THAN_CAR)
-        # Built every cycle: the knots are a grid from checked numbers, so not infinite.
-        return Envelope._from_rows(s, bounds, "learned", frozenset(flags))
+            widened = bounds[:, :near]
+            widened += (_WIDEN_SIGN * weight) * np.maximum(_WIDEN_SIGN * (ego - widened), 0.0)
+        lateral = bounds[:2]
+        np.minimum(np.maximum(lateral, right_edge, out=lateral), left_edge, out=lateral)
+        # 1 um: a corridor exactly as wide as the car is not narrower than it.
+        if (bounds[1] - bounds[0] < 2.0 * half - 1e-6).any():
+            flags = flags | {EnvelopeFlag.NARROWER_THAN_CAR}
+        # Checked by construction: the knots are a grid of checked numbers (strictly increasing,
+        # see grid()), and every bound is a model value, a checked ego value or a road edge.
+        return Envelope._from_checked(data, "learned", flags, finite=first == 0 and stop == s.size)
 
     def _plan(self, hazards: Sequence[HazardLike], road_type: str, lane_width_m: float
               ) -> _HazardPlan | None:
@@ -441,9 +472,18 @@ class EnvelopeGenerator:
         parked hazards and never changes a result.
         """
         st = self.settings
+        # The last call's answer when nothing it read has changed (every cycle while parked
+        # hazards stay in view). Only for hazards that compare by value (scenarios.Hazard is
+        # frozen): another object may equal itself after its attributes changed.
+        last = self._last_plan
+        if (last is not None and last[0] is st and last[1] is self.models and last[2] == road_type
+                and last[3] == lane_width_m and last[4] == hazards
+                and all(type(h) is Hazard for h in hazards)):
+            return last[5]
         ordered = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m),
                          key=lambda h: h.s_m)
         if not ordered:
+            self._last_plan = None
             return None
         # The settings and models are part of the key too: a generator given new ones (the
         # attributes are public) must not serve plans made with the old.
@@ -456,6 +496,7 @@ class EnvelopeGenerator:
             if len(self._plans) >= _PLAN_CACHE_SIZE:
                 del self._plans[next(iter(self._plans))]  # the oldest
             self._plans[key] = plan
+        self._last_plan = (st, self.models, road_type, lane_width_m, tuple(hazards), plan)
         return plan
 
     def _build_plan(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float
@@ -467,9 +508,9 @@ class EnvelopeGenerator:
             flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
         speeds: _SpeedProfile
         if len(ordered) == 1:
-            active, profile, speeds, (start, end) = self._single(ordered[0], choices[0])
+            profile, speeds, (start, end) = self._single(ordered[0], choices[0])
         else:
-            active, profile, (start, end), overlapped = self._combined(ordered, choices)
+            profile, (start, end), overlapped = self._combined(ordered, choices)
             if overlapped:
                 flags.add(EnvelopeFlag.OVERLAP_LIMIT)
             whole = profile
@@ -490,48 +531,57 @@ class EnvelopeGenerator:
             raw_lo = d_mu - st.k_sigma * d_sd - right
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
-        return _HazardPlan(choices, frozenset(flags), active, profile, speeds, half, path, lower,
-                           upper)
+        return _HazardPlan(choices, frozenset(flags), float(start), float(end), profile, speeds, half,
+                           path, lower, upper)
 
-    def _body_corridor(self, s: np.ndarray, plan: _HazardPlan) -> tuple[np.ndarray, np.ndarray]:
-        """Lateral bounds at the knots ``s`` for the body of a car following the mean path.
+    def _body_corridor(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral bounds at the knots ``s[first:stop]`` for the body of a car following the mean path.
 
         The mean path and its spread are sampled every ``path_step_m`` (once per hazard
         configuration, :class:`_HazardPlan`); at each sample the body's reach at the path's
         slope gives the reference-point bound plus the reach. A knot takes the extreme over
         every reference position whose body covers any point of the two segments next to it,
-        ``[s_{i-1} - l_f, s_{i+1} + l_r]``: the envelope is linear between knots, so both ends
-        of a segment then bound everything the segment must admit.
+        ``[s_{i-1} - l_f, s_{i+1} + l_r]`` (the knot itself at either end of ``s``): the envelope
+        is linear between knots, so both ends of a segment then bound everything the segment
+        must admit.
         """
         st = self.settings
         path, lower, upper = plan.path_s_m, plan.reach_lower_m, plan.reach_upper_m
         if path is None or lower is None or upper is None:
             raise InvalidInputError("this plan was built without the body corridor")
-        before = np.concatenate([s[:1], s[:-1]]) - st.body_front_m
-        after = np.concatenate([s[1:], s[-1:]]) + st.rear_overhang_m
+        count = stop - first
+        before, after = np.empty(count), np.empty(count)
+        if first:
+            before[:] = s[first - 1:stop - 1]
+        else:
+            before[0], before[1:] = s[0], s[:stop - 1]
+        if stop < s.size:
+            after[:] = s[first + 1:stop + 1]
+        else:
+            after[-1], after[:-1] = s[-1], s[first + 1:]
+        before -= st.body_front_m
+        after += st.rear_overhang_m
         # Samples bracketing each window; reduceat over (first, last) pairs takes the extreme of
         # raw[first:last] at the even results (the repeated last sample keeps last == len valid).
         # Windows past either end of the samples take the end sample, which holds there.
-        first = np.searchsorted(path, before, side="right") - 1
-        np.minimum(np.maximum(first, 0, out=first), path.size - 1, out=first)
-        last = np.searchsorted(path, after, side="left") + 1
-        np.minimum(np.maximum(last, 1, out=last), path.size, out=last)
-        pairs = np.empty(2 * s.size, dtype=np.intp)
-        pairs[0::2], pairs[1::2] = first, last
+        pairs = np.empty(2 * count, dtype=np.intp)
+        low, high = pairs[0::2], pairs[1::2]
+        low[:] = np.searchsorted(path, before, side="right")
+        low -= 1
+        np.minimum(np.maximum(low, 0, out=low), path.size - 1, out=low)
+        high[:] = np.searchsorted(path, after, side="left")
+        high += 1
+        np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
     @staticmethod
     def _single(hazard: HazardLike, choice: ModelChoice
-                ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, _SpeedProfile,
-                           tuple[float, float]]:
-        """Where one hazard restricts the road, its profile and speed half there, its ends [m]."""
+                ) -> tuple[_Profile, _SpeedProfile, tuple[float, float]]:
+        """One hazard's profile and its speed half, and the ends of the stretch it restricts [m]."""
         model = choice.model
         low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
         centre = float(hazard.s_m)
-
-        def active(x: np.ndarray) -> np.ndarray:
-            y = x - centre
-            return (y >= low) & (y <= high)
 
         def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             # Held at the active stretch's ends: a car whose body reaches into the stretch from
@@ -542,10 +592,10 @@ class EnvelopeGenerator:
         def speeds(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             return model.evaluate_speed(np.minimum(np.maximum(x - centre, low), high))
 
-        return active, profile, speeds, (centre + low, centre + high)
+        return profile, speeds, (centre + low, centre + high)
 
     def _combined(self, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
-                  ) -> tuple[Callable[[np.ndarray], np.ndarray], _Profile, tuple[float, float], bool]:
+                  ) -> tuple[_Profile, tuple[float, float], bool]:
         """Join the hazards' behaviours at the hand-over points (own model curves, PCHIP bridges)."""
         first, last = choices[0].model, choices[-1].model
         start = hazards[0].s_m - first.d_thresh_m
@@ -583,9 +633,6 @@ class EnvelopeGenerator:
         table = np.vstack(values)
         distinct = np.concatenate([[True], np.diff(knot_s) > 1e-6])
         knot_s, table = knot_s[distinct], table[distinct]
-        def active(x: np.ndarray) -> np.ndarray:
-            return (x >= start) & (x <= end)
-
         low = max(float(knot_s[0]), start) if knot_s.size else start
         high = min(float(knot_s[-1]), end) if knot_s.size else end
         bridge: Callable[[np.ndarray], np.ndarray]
@@ -613,4 +660,4 @@ class EnvelopeGenerator:
                         hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd])
             return out[:, 0], np.maximum(out[:, 1], 0.0), out[:, 2], np.maximum(out[:, 3], 0.0)
 
-        return active, profile, (float(start), float(end)), overlapped
+        return profile, (float(start), float(end)), overlapped

@@ -8,7 +8,13 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from common import InvalidInputError
-from constraints import EnvelopeFlag, EnvelopeGenerator, GeneratorSettings, envelope_in_ego_frame
+from constraints import (
+    EnvelopeFlag,
+    EnvelopeGenerator,
+    GeneratorSettings,
+    body_reach_m,
+    envelope_in_ego_frame,
+)
 from scenarios import Hazard
 
 RIGHT_EDGE, LEFT_EDGE = -1.75, 5.25
@@ -177,7 +183,7 @@ def test_joined_spline_passes_through_each_hazards_keyframes_on_its_side_of_the_
     before = first_keys[first_keys < handed.s_m]
     after = second_keys[second_keys >= handed.s_m]
     s = np.concatenate([before, after])
-    _, profile, _, _ = generator._combined(hazards, choices)
+    profile, _, _ = generator._combined(hazards, choices)
     d_mu, _, v_mu, _ = profile(s)
     expected_d = (
         np.concatenate(
@@ -371,10 +377,86 @@ def test_kept_hazard_plans_never_change_an_envelope(trained, hazards, moved, ego
     kept = EnvelopeGenerator(trained)
     shifted = [Hazard(s_m=h.s_m + moved, d_m=h.d_m, length_m=h.length_m, width_m=h.width_m,
                       side=h.side) for h in hazards]
-    for scene in (hazards, shifted, hazards):
+    # Tuples as a planner's context hands them (the generator then answers a repeated scene
+    # from its last plan), lists as other callers may.
+    for scene in (tuple(hazards), tuple(shifted), hazards, tuple(hazards)):
         for s, d, heading, speed in ego:
             _same_envelope(kept.generate(s, d, heading, speed, scene, "uni"),
                            EnvelopeGenerator(trained).generate(s, d, heading, speed, scene, "uni"))
+
+
+class _MovableHazard:
+    """A hazard-like object whose position its owner changes in place."""
+
+    def __init__(self, s_m: float) -> None:
+        self.s_m, self.d_m, self.length_m, self.width_m, self.side = s_m, -2.55, 5.2, 2.0, "right"
+
+
+def test_a_hazard_object_changed_in_place_gets_a_new_plan(trained):
+    kept = EnvelopeGenerator(trained)
+    hazard = _MovableHazard(60.0)
+    scene = (hazard,)
+    first = kept.generate(20.0, 0.0, 0.0, 10.0, scene, "uni")
+    hazard.s_m = 64.0
+    moved = kept.generate(20.0, 0.0, 0.0, 10.0, scene, "uni")
+    _same_envelope(moved, EnvelopeGenerator(trained).generate(20.0, 0.0, 0.0, 10.0, scene, "uni"))
+    assert not np.array_equal(first.lateral_lower_m, moved.lateral_lower_m)
+
+
+def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
+    """The learned envelope worked out knot by knot over the whole grid, with plain masks."""
+    st_ = generator.settings
+    s = generator.grid(s0, v0)
+    rows = np.array([np.full(s.size, -np.inf), np.full(s.size, np.inf), np.zeros(s.size),
+                     np.full(s.size, np.inf)])
+    plan = generator._plan(hazards, road_type, st_.lane_width_m)
+    if plan is None:
+        return s, rows
+    active = (s >= plan.start_m) & (s <= plan.end_m)
+    path, lower, upper = plan.path_s_m, plan.reach_lower_m[:-1], plan.reach_upper_m[:-1]
+    lateral = np.empty((2, s.size))
+    for i in range(s.size):
+        before = s[max(i - 1, 0)] - st_.body_front_m
+        after = s[min(i + 1, s.size - 1)] + st_.rear_overhang_m
+        # The last sample at or before the window, the first at or after it, and all between.
+        left, right = np.flatnonzero(path <= before), np.flatnonzero(path >= after)
+        j0 = left[-1] if left.size else 0
+        j1 = right[0] if right.size else path.size - 1
+        lateral[:, i] = lower[j0:j1 + 1].min(), upper[j0:j1 + 1].max()
+    v_mu, v_sd = plan.speeds(s)
+    full = np.vstack([lateral, np.maximum(v_mu - st_.k_sigma * v_sd, 0.0),
+                      np.maximum(v_mu + st_.k_sigma * v_sd, 0.0)])
+    rows = np.where(active, full, rows)
+    right_reach, left_reach = body_reach_m(float(np.tan(heading)), st_.body_front_m,
+                                           st_.rear_overhang_m, plan.half_width_m)
+    ego = np.array([[d0 - right_reach], [d0 + left_reach], [v0], [v0]])
+    sign = np.array([[-1.0], [1.0], [-1.0], [1.0]])
+    blend = max(v0 * st_.start_blend_time_s, st_.min_start_blend_m)
+    weight = np.clip(1.0 - (s - s0) / blend, 0.0, 1.0)
+    rows = rows + (sign * weight) * np.maximum(sign * (ego - rows), 0.0)
+    rows[:2] = np.where(active, np.clip(rows[:2], RIGHT_EDGE, LEFT_EDGE), rows[:2])
+    return s, rows
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hazards=st.lists(hazard_strategy, min_size=0, max_size=3),
+       ego=st.tuples(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-0.4, 0.4),
+                     st.floats(0.0, 15.0)),
+       road_type=st.sampled_from(["uni", "bi"]))
+@example(hazards=[Hazard(s_m=60.0, d_m=-2.55)], ego=(40.0, 0.2, 0.1, 10.0), road_type="uni")
+def test_the_envelope_is_the_knot_by_knot_reference(trained, hazards, ego, road_type):
+    """Only the restricted knots are worked on; every knot comes out as the plain rule gives it."""
+    generator = EnvelopeGenerator(trained)
+    envelope = generator.generate(*ego, hazards, road_type)
+    s, rows = _reference_envelope(generator, *ego, hazards, road_type)
+    np.testing.assert_array_equal(envelope.s_m, s)
+    np.testing.assert_array_equal(envelope.stacked_bounds, rows)
+    assert envelope.finite == bool(np.isfinite(rows).all())
+
+
+def test_a_horizon_too_short_for_distinct_knots_is_rejected(trained):
+    with pytest.raises(InvalidInputError, match="no distinct knots at s = 1000000000000.0 m"):
+        EnvelopeGenerator(trained).generate(1e12, 0.0, 0.0, 5.0, [], "uni", horizon_m=1e-6)
 
 
 def test_kept_hazard_plans_are_bounded(trained):
