@@ -23,6 +23,7 @@ aggregator.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -94,12 +95,22 @@ class ConstraintContext:
     """Free slot for generators registered by users (perception outputs and the like)."""
 
     def __post_init__(self) -> None:
-        require_finite("ego_s_m", self.ego_s_m)
-        require_finite("ego_d_m", self.ego_d_m)
-        require_finite("ego_heading_rad", self.ego_heading_rad)
-        require_range("ego_speed_mps", self.ego_speed_mps, 0.0, 100.0, low_inclusive=True, unit="m/s")
-        require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
-        require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
+        # One expression for the usual case (a planner builds a context every cycle); anything
+        # it does not pass goes through the checks that say what is wrong.
+        try:
+            plain = (math.isfinite(self.ego_s_m) and math.isfinite(self.ego_d_m)
+                     and math.isfinite(self.ego_heading_rad) and 0.0 <= self.ego_speed_mps <= 100.0
+                     and 0.0 < self.horizon_s <= 60.0 and 0.0 < self.min_horizon_m <= 1e3)
+        except TypeError:
+            plain = False
+        if not plain:
+            require_finite("ego_s_m", self.ego_s_m)
+            require_finite("ego_d_m", self.ego_d_m)
+            require_finite("ego_heading_rad", self.ego_heading_rad)
+            require_range("ego_speed_mps", self.ego_speed_mps, 0.0, 100.0, low_inclusive=True,
+                          unit="m/s")
+            require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
+            require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         if not isinstance(self.layout, RoadLayout):
             raise InvalidInputError("layout must be a RoadLayout (use RoadLayout.from_road(road))")
         object.__setattr__(self, "hazards", tuple(self.hazards))
@@ -299,9 +310,12 @@ class ConstraintAggregator:
         bounds = [_on_grid(e, grid) for e in envelopes]
         # Checked already: the grid is an envelope's knots or their sorted union inside the
         # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
-        result = Envelope._from_checked(_intersection(bounds, grid), "+".join(names) or "unbounded",
-                                        flags)
-        if result.is_valid():
+        data = _intersection(bounds, grid)
+        # Valid when no lower bound (rows 1 and 3) exceeds its upper one (rows 2 and 4): one
+        # comparison for both, which is what is_valid() would work out again.
+        valid = not (data[1::2] > data[2::2]).any()
+        result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags, valid=valid)
+        if valid:
             return result
         if not (result.lateral_lower_m > result.lateral_upper_m).any():
             # Only the speed band crossed (an emergency stop's braking band under a speed

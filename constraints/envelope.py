@@ -281,19 +281,31 @@ class Envelope:
                  speed_lower_mps: float = 0.0, speed_upper_mps: float = np.inf,
                  source: str = "constant") -> Envelope:
         """The same bounds everywhere between two positions (two knots)."""
-        data = np.array([[s_start_m, s_end_m], [lateral_lower_m] * 2, [lateral_upper_m] * 2,
-                         [speed_lower_mps] * 2, [speed_upper_mps] * 2], dtype=float)
         # Six numbers are checked as floats; anything wrong goes through the full check, which
         # says what (generators build two or three of these every cycle).
-        start, end = float(data[0, 0]), float(data[0, 1])
-        bounds = data[1:, 0].tolist()
+        bounds: tuple[float, ...]
+        try:
+            start, end = float(s_start_m), float(s_end_m)
+            bounds = (float(lateral_lower_m), float(lateral_upper_m), float(speed_lower_mps),
+                      float(speed_upper_mps))
+        except (TypeError, ValueError):
+            start = end = math.nan
+            bounds = ()
         if (math.isfinite(start) and math.isfinite(end) and start < end
                 and not any(math.isnan(value) for value in bounds)):
+            data = np.empty((5, 2))
+            column = data[:, 0]
+            column[0] = start
+            column[1:] = bounds
+            data[:, 1] = column
+            data[0, 1] = end
             envelope = cls._from_checked(data, source, frozenset(),
                                          all(math.isfinite(value) for value in bounds))
             # Its bounds are one column by construction: the aggregator asks for it every cycle.
-            envelope.__dict__["_constant_column"] = envelope._data[1:, :1]
+            envelope.__dict__["_constant_column"] = data[1:, :1]
             return envelope
+        data = np.array([[s_start_m, s_end_m], [lateral_lower_m] * 2, [lateral_upper_m] * 2,
+                         [speed_lower_mps] * 2, [speed_upper_mps] * 2], dtype=float)
         return cls(data[0], data[1], data[2], data[3], data[4], source=source)
 
     @classmethod

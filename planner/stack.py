@@ -40,7 +40,7 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
-from planner.mpc import MpcController, MpcSettings, Plan
+from planner.mpc import MAX_SPEED_REFERENCE_MPS, MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
@@ -93,6 +93,10 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
                 raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
                                         f"got {value!r}")
     return tuple(perceived_objects)
+
+_OBSERVED_HAZARDS_KEPT = 64
+"""Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
+beyond this, and when the road changes)."""
 
 LANE_CENTRE = "lane-centre"
 """``PlannerSettings.reference_generator`` value that tracks the lane centre whatever the generators."""
@@ -262,6 +266,9 @@ class Planner:
         """Switch to another road (the next route segment) and forget the previous plan."""
         self.road = road
         self.layout = RoadLayout.from_road(road)
+        # The hazards perception reported, as the stack's type (frozen, so one object serves every
+        # cycle a parked hazard stays in view; the generators' own caches then match it at once).
+        self._observed: dict[tuple[float, float, float, float, str], Hazard] = {}
         self._path = road.reference_path
         # A straight road hands the controller a number: no curvature look-up per knot and cycle.
         self._curvature: float | Callable[[np.ndarray], np.ndarray] = (
@@ -292,8 +299,17 @@ class Planner:
             if obj.kind == "hazard":
                 # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
                 # (scenarios.ObservedObject.side), the sign of d otherwise.
-                hazards.append(Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m, obj.width_m,
-                                               getattr(obj, "side", "")))
+                side = getattr(obj, "side", "")
+                key = (float(obj.s_m), float(obj.d_m), float(obj.length_m), float(obj.width_m),
+                       side if isinstance(side, str) else repr(side))
+                hazard = self._observed.get(key)
+                if hazard is None:
+                    # Built from the side as given: Hazard.observed says what is wrong with it.
+                    hazard = Hazard.observed(self.road, *key[:4], side)
+                    if len(self._observed) >= _OBSERVED_HAZARDS_KEPT:
+                        self._observed.clear()
+                    self._observed[key] = hazard
+                hazards.append(hazard)
             elif obj.kind == "pedestrian":
                 pedestrians.append(obj)
             elif obj.kind == "oncoming":
@@ -328,11 +344,16 @@ class Planner:
             np.maximum(s_pred, frenet_state[0], out=s_pred)
         else:
             s_pred = frenet_state[0] + max(frenet_state[3], 1.0) * mpc.dt_s * np.arange(n + 1)
-        lo, hi = envelope.lateral_at(s_pred)
-        # The centre where both sides are bounded, the preferred offset elsewhere (ufuncs with
-        # where=, so that no infinity enters the sum).
-        active = np.isfinite(lo)
-        active &= np.isfinite(hi)
+        # The centre where both sides are bounded, the preferred offset elsewhere. np.interp on
+        # the corridor's rows is Envelope.lateral_at without its rule for -inf/+inf segments,
+        # which only decides which non-finite value such a position gets: it is not bounded on
+        # both sides either way. The width is finite exactly where both sides are (upper minus
+        # lower takes no infinity of the same sign), and the ufuncs' where= keeps infinities
+        # out of the sum.
+        knots = envelope.s_m
+        lo = np.interp(s_pred, knots, envelope.lateral_lower_m)
+        hi = np.interp(s_pred, knots, envelope.lateral_upper_m)
+        active = np.isfinite(hi - lo)
         np.add(lo, hi, out=reference, where=active)
         np.multiply(reference, 0.5, out=reference, where=active)
         return reference
@@ -359,8 +380,15 @@ class Planner:
         t2 = time.perf_counter()
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
                      else self.layout.speed_limit_mps)
-        plan = self.controller.solve(frenet, aggregate, self._curvature, speed_ref_mps=float(speed_ref),
-                                     lateral_ref_m=lateral_ref)
+        speed_ref = float(speed_ref)
+        if 0.0 <= speed_ref <= MAX_SPEED_REFERENCE_MPS:
+            # Everything else the controller would check is the planner's own making: a finite
+            # road-frame state, the aggregate (valid), the curvature and a finite reference.
+            plan = self.controller._solve_prepared(frenet, aggregate, self._curvature, speed_ref,
+                                                   lateral_ref)
+        else:  # the controller's check says what is wrong with it
+            plan = self.controller.solve(frenet, aggregate, self._curvature, speed_ref_mps=speed_ref,
+                                         lateral_ref_m=lateral_ref)
         t3 = time.perf_counter()
         return PlannerResult(plan=plan, envelopes=envelopes, aggregate=aggregate, context=context,
                              frenet_state=frenet, lateral_reference_m=lateral_ref,

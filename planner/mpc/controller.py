@@ -25,12 +25,16 @@ from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, Input, KinematicBicycle, VehicleParams
 
-__all__ = ["MpcController", "checked_envelope", "coasting_function", "limited_rollout"]
+__all__ = ["MAX_SPEED_REFERENCE_MPS", "MpcController", "checked_envelope", "coasting_function",
+           "limited_rollout"]
 
 Curvature = float | Callable[[np.ndarray], np.ndarray]
 
 _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
                             FrenetState.SPEED, FrenetState.STEER)
+
+MAX_SPEED_REFERENCE_MPS = 150.0
+"""Highest speed reference :meth:`MpcController.solve` accepts [m/s]."""
 
 # How far the measured state may be from the previous plan's prediction for that plan to be a
 # trusted linearisation point and warm start (s, d, heading error, speed, steer). Beyond it the
@@ -205,7 +209,7 @@ class MpcController:
         """
         start = time.perf_counter()
         state = require_finite_array("state", state, (NX,)).astype(float, copy=True)
-        speed_ref_mps = require_range("speed_ref_mps", speed_ref_mps, 0.0, 150.0,
+        speed_ref_mps = require_range("speed_ref_mps", speed_ref_mps, 0.0, MAX_SPEED_REFERENCE_MPS,
                                       low_inclusive=True, unit="m/s")
         if lateral_ref_m is not None:
             lateral_ref_m = require_finite_array("lateral_ref_m", lateral_ref_m)
@@ -216,7 +220,22 @@ class MpcController:
                 )
         if not callable(curvature):
             curvature = float(curvature)
-        envelope = checked_envelope(envelope)
+        return self._solve_prepared(state, checked_envelope(envelope), curvature, speed_ref_mps,
+                                    lateral_ref_m, start)
+
+    def _solve_prepared(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
+                        speed_ref_mps: float, lateral_ref_m: np.ndarray | None,
+                        start: float | None = None) -> Plan:
+        """:meth:`solve` for arguments that already are what its checks make of them.
+
+        ``state`` a finite float array (5,) (read, never written), ``envelope`` valid,
+        ``curvature`` a float or a callable, ``speed_ref_mps`` in [0,
+        :data:`MAX_SPEED_REFERENCE_MPS`], ``lateral_ref_m`` None or a finite float array
+        (N+1,). :class:`planner.Planner` builds them so every cycle and calls this directly
+        (the checks cost about 10 us a cycle).
+        """
+        if start is None:
+            start = time.perf_counter()
         trusted = self._trusted(state)
         if not trusted and self._plan is not None:
             # A cold start needs a clean solver too: OSQP keeps its last iterate and adapted
@@ -288,11 +307,9 @@ class MpcController:
         np.maximum(self.layout.speed_slack(z), 0.0, out=speed_slack[1:])
         for array in (x_lin, u_lin, slack, speed_slack):
             array.setflags(write=False)  # the plan's own from here: it keeps them, uncopied
-        plan = Plan(states=x_lin, inputs=u_lin, envelope=envelope, slack=slack,
-                    speed_slack=speed_slack, status=solution.status, iterations=iterations,
-                    solve_time_s=solve_time, total_time_s=time.perf_counter() - start,
-                    backend=self._backend_name, fallback=False, detail=solution.detail,
-                    update_time_s=update_time)
+        plan = Plan._of_own_arrays(x_lin, u_lin, envelope, slack, speed_slack, solution.status,
+                                   iterations, solve_time, time.perf_counter() - start,
+                                   self._backend_name, False, solution.detail, update_time)
         self._plan, self._dual, self._fallback_age = plan, solution.y, 0
         return plan
 

@@ -106,6 +106,26 @@ class Plan:
                 value.setflags(write=False)
                 object.__setattr__(self, name, value)
 
+    @classmethod
+    def _of_own_arrays(cls, states: np.ndarray, inputs: np.ndarray, envelope: Envelope,
+                       slack: np.ndarray, speed_slack: np.ndarray, status: SolverStatus,
+                       iterations: int, solve_time_s: float, total_time_s: float, backend: str,
+                       fallback: bool, detail: str, update_time_s: float) -> Plan:
+        """A plan of arrays that are already what ``__post_init__`` makes of them.
+
+        For the controller's per-cycle path: float arrays that own their memory and are
+        read-only, and a :class:`SolverStatus`. The fields go straight into the instance dict,
+        which is what the frozen dataclass's ``__init__`` does one call per field.
+        """
+        plan = object.__new__(cls)
+        plan.__dict__.update(
+            states=states, inputs=inputs, envelope=envelope, slack=slack, speed_slack=speed_slack,
+            status=status if type(status) is SolverStatus else SolverStatus(status),
+            iterations=iterations, solve_time_s=solve_time_s,
+            total_time_s=total_time_s, backend=backend, fallback=fallback, detail=detail,
+            update_time_s=update_time_s)
+        return plan
+
     @property
     def first_input(self) -> np.ndarray:
         """The input to apply now, shape (2,)."""
