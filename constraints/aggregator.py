@@ -32,6 +32,7 @@ import numpy as np
 
 from common import InvalidInputError
 from common.validation import require_finite, require_range
+from constraints._arrays import sorted_unique
 from constraints.envelope import Envelope, EnvelopeFlag
 from scenarios import LaneGeometry
 
@@ -158,14 +159,15 @@ def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelop
             # per-cycle path whenever a learned swerve meets a road edge).
             lo = np.where(crossed & inside, np.minimum(np.maximum(lo, hard_lo), hard_hi), lo)
             hi = np.where(crossed & inside, np.minimum(np.maximum(hi, hard_lo), hard_hi), hi)
-    # Else the corridor is kept as it is (np.vstack copies it): an emergency stop whose braking
-    # band falls below a speed floor crosses only the speed band, every cycle of the stop.
-    vlo = vlo.copy()
-    vlo[slow] = vhi[slow]
+    # Else the corridor is kept as it is (copied into the new array): an emergency stop whose
+    # braking band falls below a speed floor crosses only the speed band, every cycle of the stop.
+    data = np.empty((5, lo.size))
+    data[0], data[1], data[2], data[3], data[4] = envelope.s_m, lo, hi, vlo, vhi
+    data[3][slow] = vhi[slow]
     # Checked already: the knots are the envelope's, the bounds its own or clipped into the
     # hard envelope's, neither of which holds NaN; and no longer crossed (the swapped pairs are
     # ordered, and clipping both ends into one interval keeps them so).
-    return Envelope._from_checked(np.vstack([envelope.s_m, lo, hi, vlo, vhi]), envelope.source,
+    return Envelope._from_checked(data, envelope.source,
                                   envelope.flags | {EnvelopeFlag.REPAIRED}, valid=True)
 
 
@@ -187,7 +189,7 @@ def _grid(start_m: float, end_m: float, knots: list[np.ndarray]) -> np.ndarray:
     else:
         if spanning is not None:
             return spanning
-    union = np.unique(np.concatenate([[start_m, end_m], *knots]))
+    union = sorted_unique(np.concatenate([[start_m, end_m], *knots]))
     return union[(union >= start_m) & (union <= end_m)]
 
 
@@ -232,9 +234,13 @@ def _intersection(bounds: list[np.ndarray], grid: np.ndarray) -> np.ndarray:
         np.maximum(arrays[0][0::2], column[0::2], out=out[0::2])
         np.minimum(arrays[0][1::2], column[1::2], out=out[1::2])
     else:
-        stack = np.stack(arrays)
-        np.maximum(stack[:, 0::2].max(axis=0), column[0::2], out=out[0::2])
-        np.minimum(stack[:, 1::2].min(axis=0), column[1::2], out=out[1::2])
+        # Pairwise extremes into the output (np.stack and a reduction over it give the same
+        # numbers, at the cost of a Python-level stack and a copy).
+        np.maximum(arrays[0][0::2], column[0::2], out=out[0::2])
+        np.minimum(arrays[0][1::2], column[1::2], out=out[1::2])
+        for b in arrays[1:]:
+            np.maximum(out[0::2], b[0::2], out=out[0::2])
+            np.minimum(out[1::2], b[1::2], out=out[1::2])
     np.maximum(out[2], 0.0, out=out[2])
     return data
 

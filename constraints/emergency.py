@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from common.validation import require_range
+from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
@@ -200,7 +201,7 @@ class EmergencyGenerator:
 
         n = max(2, int(np.ceil((s_end_m - ego_s_m) / st.knot_spacing_m)) + 1)
         s_end = max(s_end_m, ego_s_m + 1e-3)
-        s = np.linspace(ego_s_m, s_end, n)
+        s = even_knots(ego_s_m, s_end, n)
         # Knots at every stop line and conflict-zone edge, so interpolation keeps them exact.
         extra = []
         for p in threats:
@@ -209,22 +210,23 @@ class EmergencyGenerator:
             extra += [stop_line(p) - self.body_front_m, zone_start - 1e-3, zone_start, zone_end,
                       zone_end + 1e-3]
         extra_arr = np.asarray(extra)
-        s = np.union1d(s, extra_arr[(extra_arr > ego_s_m) & (extra_arr < s_end)])
+        s = sorted_unique(np.concatenate([s, extra_arr[(extra_arr > ego_s_m) & (extra_arr < s_end)]]))
         n = s.size
         front = s + self.body_front_m
-        # Never faster than now towards a visible pedestrian.
-        speed_hi = np.full(n, speed)
-        lower = np.full(n, -np.inf)
-        upper = np.full(n, np.inf)
+        # Rows: lateral lower, lateral upper, speed lower, speed upper (never faster than now
+        # towards a visible pedestrian), narrowed in place below.
+        bounds = np.empty((4, n))
+        bounds[0], bounds[1], bounds[2], bounds[3] = -np.inf, np.inf, 0.0, speed
+        lower, upper, speed_hi = bounds[0], bounds[1], bounds[3]
         half = 0.5 * self.width_m
         for p in threats:
             stop_profile = np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop_line(p) - front, 0.0))
             if self.stop_possible(speed, p.s_m - p.radius_m - front_now):
                 # Brake in a straight line. Without a lateral bound the low level could "slow
                 # down" along s by turning away (s advances at v cos(psi)).
-                speed_hi = np.minimum(speed_hi, stop_profile)
-                lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
-                upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
+                np.minimum(speed_hi, stop_profile, out=speed_hi)
+                np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m, out=lower)
+                np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m, out=upper)
                 continue
             # Swerve: the strip the pedestrian can cover until the ego has passed it.
             t_pass = (p.s_m + p.radius_m + self.rear_overhang_m - ego_s_m) / max(speed, 0.5)
@@ -261,14 +263,14 @@ class EmergencyGenerator:
                 if shift[side] > reach_m:
                     continue  # the car cannot get there in time
                 if side == "left" and room_left >= self.width_m:
-                    lower = np.where(zone, np.maximum(lower, strip_hi), lower)
+                    np.maximum(lower, strip_hi, out=lower, where=zone)
                     break
                 if side == "right" and room_right >= self.width_m:
-                    upper = np.where(zone, np.minimum(upper, strip_lo), upper)
+                    np.minimum(upper, strip_lo, out=upper, where=zone)
                     break
             else:  # no stop and no feasible swerve: brake hardest in a straight line
-                speed_hi = np.minimum(speed_hi, stop_profile)
-                lower = np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m)
-                upper = np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m)
+                np.minimum(speed_hi, stop_profile, out=speed_hi)
+                np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m, out=lower)
+                np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m, out=upper)
         # The knots lie inside the horizon (a NaN one fails both comparisons above).
-        return Envelope._from_rows(s, np.vstack([lower, upper, np.zeros(n), speed_hi]), self.name)
+        return Envelope._from_rows(s, bounds, self.name)

@@ -24,11 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.validation import require_range
+from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 
 __all__ = ["StaticObstacleGenerator", "StaticObstacleSettings"]
+
+_UNRESTRICTED = np.array([[np.inf], [0.0], [np.inf]])
+"""Lateral upper, speed lower and speed upper bound where no obstacle restricts."""
 
 
 @dataclass(frozen=True)
@@ -120,11 +124,12 @@ class StaticObstacleGenerator:
             z0, z1 = min(z[0] for z, _ in group), max(z[1] for z, _ in group)
             knots += [z0 - 1e-3, z0, z1, z1 + 1e-3, z0 - st.longitudinal_margin_m]
         # One sort of the clipped knots and an even spread over the horizon (np.clip's and
-        # np.union1d's numbers, in plain floats and one np.unique).
+        # np.union1d's numbers, in plain floats and one sort).
         clipped = [min(max(knot, context.ego_s_m), s_end) for knot in knots]
-        s = np.unique(np.concatenate([clipped, np.linspace(context.ego_s_m, s_end, 12)]))
-        lower, upper = np.full(s.size, -np.inf), np.full(s.size, np.inf)
-        speed_hi = np.full(s.size, np.inf)
+        s = sorted_unique(np.concatenate([clipped, even_knots(context.ego_s_m, s_end, 12)]))
+        bounds = np.empty((4, s.size))
+        bounds[0], bounds[1:] = -np.inf, _UNRESTRICTED
+        lower, upper, speed_hi = bounds[0], bounds[1], bounds[3]
         for group in groups:
             z0, z1 = min(z[0] for z, _ in group), max(z[1] for z, _ in group)
             gaps = self._gaps(right + st.road_margin_m, left - st.road_margin_m, [d for _, d in group])
@@ -132,14 +137,15 @@ class StaticObstacleGenerator:
             inside = (s >= z0) & (s <= z1)
             if wide and ego_front < z1:
                 lo, hi = min(wide, key=lambda g: abs(0.5 * (g[0] + g[1])))
-                lower = np.where(inside, np.maximum(lower, lo), lower)
-                upper = np.where(inside, np.minimum(upper, hi), upper)
+                np.maximum(lower, lo, out=lower, where=inside)
+                np.minimum(upper, hi, out=upper, where=inside)
             elif not wide:
                 stop = z0 - st.longitudinal_margin_m
-                speed_hi = np.minimum(speed_hi, np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0)))
+                np.minimum(speed_hi, np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0)),
+                           out=speed_hi)
         # The knots are clipped into the horizon, so not infinite (a NaN from a broken
         # perception estimate gets the envelope's own message).
-        return Envelope._from_rows(s, np.vstack([lower, upper, np.zeros(s.size), speed_hi]), self.name)
+        return Envelope._from_rows(s, bounds, self.name)
 
     @staticmethod
     def _gaps(lo: float, hi: float, blocked: list[tuple[float, float]]) -> list[tuple[float, float]]:

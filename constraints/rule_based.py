@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.validation import require_range
+from constraints._arrays import even_knots, sorted_unique
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 
@@ -139,11 +140,11 @@ class OcclusionSpeedLimitGenerator:
         st = self.settings
         n = max(2, int(np.ceil((s_end_m - s_start_m) / st.knot_spacing_m)) + 1)
         s_end = max(s_end_m, s_start_m + 1e-3)
-        s = np.linspace(s_start_m, s_end, n)
+        s = even_knots(s_start_m, s_end, n)
         # Knots on both sides of each release point, so interpolation never lifts the limit early.
         release = np.array([h[1] + st.emergence_margin_m - self.body_front_m for h in hazards])
         extra = np.concatenate([release - 1e-3, release])
-        s = np.union1d(s, extra[(extra > s_start_m) & (extra < s_end)])
+        s = sorted_unique(np.concatenate([s, extra[(extra > s_start_m) & (extra < s_end)]]))
         n = s.size
         limit = np.full(n, np.inf)
         front = s + self.body_front_m

@@ -455,7 +455,7 @@ def test_the_envelope_is_the_knot_by_knot_reference(trained, hazards, ego, road_
 
 
 def test_a_horizon_too_short_for_distinct_knots_is_rejected(trained):
-    with pytest.raises(InvalidInputError, match="no distinct knots at s = 1000000000000.0 m"):
+    with pytest.raises(InvalidInputError, match=r"no distinct knots at s = 1000000000000\.0 m"):
         EnvelopeGenerator(trained).generate(1e12, 0.0, 0.0, 5.0, [], "uni", horizon_m=1e-6)
 
 
