@@ -34,12 +34,14 @@ ego never accelerates towards it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from common import InvalidInputError
 from common.validation import require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
@@ -186,6 +188,9 @@ class EmergencyGenerator:
         so do ``oncoming`` cars (with ``s_m``, ``d_m``, ``vs_mps``, ``length_m``, ``width_m``) that
         reach the zone before the ego has passed it.
         """
+        if not (math.isfinite(ego_s_m) and math.isfinite(s_end_m)):
+            raise InvalidInputError(f"ego_s_m and s_end_m must be finite, got {ego_s_m!r} and "
+                                    f"{s_end_m!r}")
         threats = self.threats(ego_s_m, pedestrians, road_right_m, road_left_m)
         if not threats:
             return None
@@ -272,5 +277,6 @@ class EmergencyGenerator:
                 np.minimum(speed_hi, stop_profile, out=speed_hi)
                 np.maximum(lower, ego_d_m - half - st.straight_braking_margin_m, out=lower)
                 np.minimum(upper, ego_d_m + half + st.straight_braking_margin_m, out=upper)
-        # The knots lie inside the horizon (a NaN one fails both comparisons above).
-        return Envelope._from_rows(s, bounds, self.name)
+        # The knots lie inside the finite horizon (a NaN one fails both comparisons above),
+        # sorted once each: only the bounds need the scan for NaN.
+        return Envelope._from_rows(s, bounds, self.name, knots_checked=True)

@@ -265,16 +265,25 @@ class Envelope:
 
     @classmethod
     def _from_rows(cls, s_m: np.ndarray, bounds: np.ndarray, source: str,
-                   flags: frozenset[str] = frozenset()) -> Envelope:
+                   flags: frozenset[str] = frozenset(), knots_checked: bool = False) -> Envelope:
         """An envelope of knots ``s_m`` (K,) and ``bounds`` (4, K) that a generator computed.
 
         For the per-cycle path: the caller guarantees float arrays of these shapes; this makes
         the constructor's own checks (:meth:`_check`, with its messages) on the one array,
-        without the dataclass machinery around them.
+        without the dataclass machinery around them. ``knots_checked`` says that the caller
+        knows its knots to be finite and strictly increasing (sorted, each once, out of finite
+        numbers): then only the bounds are scanned for NaN.
         """
         data = np.empty((5, s_m.size))
         data[0], data[1:] = s_m, bounds
-        return cls._from_checked(data, source, flags, cls._check(data))
+        if not knots_checked:
+            return cls._from_checked(data, source, flags, cls._check(data))
+        if s_m.size == 0:
+            raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
+        finite = bool(np.isfinite(bounds).all())
+        if not finite and np.isnan(bounds).any():
+            cls._raise_for_nan(data)
+        return cls._from_checked(data, source, flags, finite)
 
     @classmethod
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,

@@ -19,6 +19,7 @@ the body is in untouched, as the study's near hazards do, bounds nothing the bod
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,9 +144,10 @@ class StaticObstacleGenerator:
                 stop = z0 - st.longitudinal_margin_m
                 np.minimum(speed_hi, np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0)),
                            out=speed_hi)
-        # The knots are clipped into the horizon, so not infinite (a NaN from a broken
-        # perception estimate gets the envelope's own message).
-        return Envelope._from_rows(s, bounds, self.name)
+        # The knots are clipped into the horizon, so not infinite, and sorted once each; a NaN
+        # from a broken perception estimate gets the envelope's own message.
+        return Envelope._from_rows(s, bounds, self.name,
+                                   knots_checked=not math.isnan(sum(clipped)))
 
     @staticmethod
     def _gaps(lo: float, hi: float, blocked: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -99,3 +99,14 @@ def test_settings_are_validated():
         EmergencySettings(latency_s=-0.1)
     with pytest.raises(InvalidInputError, match="swerve_lateral_accel_mps2"):
         EmergencySettings(swerve_lateral_accel_mps2=0.0)
+
+
+@pytest.mark.parametrize(("ego_s", "pedestrian", "message"), [
+    (0.0, PedestrianObservation(s_m=20.0, d_m=-1.0, vd_mps=1.4, radius_m=float("nan")),
+     "speed_upper_mps contains NaN at knots"),
+    (float("nan"), PedestrianObservation(s_m=20.0, d_m=-1.0, vd_mps=1.4), "must be finite, got nan"),
+])
+def test_a_nan_reaches_a_message_that_names_it(ego_s, pedestrian, message):
+    """Garbage from a direct caller is named, never passed on in an envelope."""
+    with pytest.raises(InvalidInputError, match=message):
+        _generator().envelope(ego_s, 0.0, 8.0, 40.0, [pedestrian], -1.75, 5.25)
