@@ -620,6 +620,8 @@ class PiqpBackend(QpBackend):
         st = self._solver.settings
         st.verbose = False
         st.max_iter = min(settings.max_iter, 500)
+        st.eps_abs = st.eps_duality_gap_abs = settings.piqp_eps_abs
+        st.eps_rel = st.eps_duality_gap_rel = settings.piqp_eps_rel
         st.compute_timings = True
         # The equilibration from the set-up is kept on updates: the QPs share their sparsity and
         # scales (the controller sets up on a nominal one). Measured on the learned closed loop

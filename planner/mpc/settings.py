@@ -170,6 +170,10 @@ class MpcSettings:
     """Let OSQP adapt rho (each change refactorises the KKT matrix)."""
     osqp_check_dualgap: bool = True
     """Let OSQP 1.x also require a small duality gap before it stops."""
+    piqp_eps_abs: float = 1e-8
+    """PIQP's absolute tolerance, on its residuals and on the duality gap (PIQP's default)."""
+    piqp_eps_rel: float = 1e-9
+    """PIQP's relative tolerance, on its residuals and on the duality gap (PIQP's default)."""
     jit: bool = True
     """Compile the fused linearisation function to C (needs a C compiler; falls back to the
     CasADi virtual machine if compiling fails)."""
@@ -239,6 +243,8 @@ class MpcSettings:
         if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
             raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
         require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)
+        require_range("piqp_eps_abs", self.piqp_eps_abs, 0.0, 1.0)
+        require_range("piqp_eps_rel", self.piqp_eps_rel, 0.0, 1.0, low_inclusive=True)
         for name in ("osqp_adaptive_rho", "osqp_check_dualgap", "polishing", "warm_start",
                      "terminal_lqr", "use_emergency_braking", "jit"):
             if not isinstance(getattr(self, name), bool):

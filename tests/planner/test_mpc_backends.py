@@ -15,6 +15,7 @@ from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 PARAMS = VehicleParams()
 N = 25
+NX_STATES = 5 * (N + 1)  # the state block of a decision vector
 
 
 @pytest.fixture(scope="module")
@@ -147,3 +148,29 @@ def test_piqp_takes_the_tightest_of_several_bound_rows_on_a_variable(manoeuvre_q
     assert solution.status == "solved" and solution.x is not None
     assert abs(solution.x[column]) == pytest.approx(tight, abs=1e-6)
     np.testing.assert_allclose(solution.x, exact.x, atol=1e-5)
+
+
+@require_extra("piqp", "clarabel")
+@pytest.mark.parametrize(("eps_abs", "eps_rel", "within_m"), [(1e-8, 1e-9, 1e-5), (1e-6, 1e-7, 1e-3)])
+def test_piqp_stops_at_the_tolerances_it_is_given(manoeuvre_qp: QpData, eps_abs: float,
+                                                  eps_rel: float, within_m: float) -> None:
+    """The tolerances reach PIQP's residual and duality-gap tests; the looser ones the planner
+    uses take fewer iterations and stay within a millimetre of an exact solve."""
+    settings = MpcSettings(horizon_steps=N, backend="piqp", piqp_eps_abs=eps_abs, piqp_eps_rel=eps_rel)
+    backend = make_backend("piqp", settings, manoeuvre_qp)
+    chosen = backend._solver.settings
+    assert (chosen.eps_abs, chosen.eps_duality_gap_abs) == (eps_abs, eps_abs)
+    assert (chosen.eps_rel, chosen.eps_duality_gap_rel) == (eps_rel, eps_rel)
+    solution = backend.solve(manoeuvre_qp)
+    exact = exact_qp_solution(manoeuvre_qp, "clarabel")
+    assert solution.status == "solved" and solution.x is not None
+    np.testing.assert_allclose(solution.x[:NX_STATES], exact.x[:NX_STATES], atol=within_m)
+    tight = make_backend("piqp", MpcSettings(horizon_steps=N, backend="piqp"), manoeuvre_qp)
+    assert solution.iterations <= tight.solve(manoeuvre_qp).iterations
+
+
+@pytest.mark.parametrize(("field", "value"), [("piqp_eps_abs", 0.0), ("piqp_eps_abs", 2.0),
+                                              ("piqp_eps_rel", -1e-9), ("piqp_eps_rel", float("nan"))])
+def test_piqp_tolerances_are_checked(field: str, value: float) -> None:
+    with pytest.raises(InvalidInputError, match=field):
+        MpcSettings(**{field: value})

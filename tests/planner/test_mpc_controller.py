@@ -624,7 +624,10 @@ def _cold_plan(x0: np.ndarray, envelope: Envelope, tolerance_m: float) -> tuple[
 
 
 @pytest.mark.parametrize(("x0", "hazard", "rounds"), [
-    (np.array([0.0, 0.0, 0.0, 10.0, 0.0]), False, 1),  # cruising in the lane: one solve
+    # Cruising in the lane: the first solve from the coasting rollout ends at OSQP's first
+    # termination check within tolerance (every 7 iterations, 5.4 cm from the rollout), the
+    # second moves the plan by 3.4 cm, under the tolerance: two solves.
+    (np.array([0.0, 0.0, 0.0, 10.0, 0.0]), False, 2),
     (np.array([0.0, 0.6, 0.2, 10.0, 0.0]), False, 3),  # heading for the edge: every round
     (np.array([0.0, 0.0, 0.0, 10.0, 0.0]), True, 3),  # a hazard ahead to slow down for
 ])
