@@ -40,7 +40,7 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
-from planner.mpc import MAX_SPEED_REFERENCE_MPS, MpcController, MpcSettings, Plan
+from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
@@ -391,12 +391,14 @@ class Planner:
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
                      else self.layout.speed_limit_mps)
         speed_ref = float(speed_ref)
-        if 0.0 <= speed_ref <= MAX_SPEED_REFERENCE_MPS:
-            # Everything else the controller would check is the planner's own making: a finite
-            # road-frame state, the aggregate (valid), the curvature and a finite reference.
+        if math.isfinite(sum(frenet.tolist())):
+            # What the controller would check is the planner's own making: the road-frame state
+            # (finite, just checked), the aggregate (valid), the curvature, a finite lateral
+            # reference and a speed reference within [0, 70] m/s (the road's limit or the
+            # settings', both checked when they were made).
             plan = self.controller._solve_prepared(frenet, aggregate, self._curvature, speed_ref,
                                                    lateral_ref)
-        else:  # the controller's check says what is wrong with it
+        else:  # the controller's checks say what is wrong
             plan = self.controller.solve(frenet, aggregate, self._curvature, speed_ref_mps=speed_ref,
                                          lateral_ref_m=lateral_ref)
         t3 = time.perf_counter()

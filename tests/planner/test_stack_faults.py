@@ -47,6 +47,15 @@ def test_well_formed_objects_still_plan(planner):
     assert not result.degraded and result.failed_generators == {}
 
 
+def test_a_road_frame_state_that_is_not_finite_gets_the_controllers_message(monkeypatch):
+    """The planner hands the controller its own values unchecked only when they are finite."""
+    planner = Planner(SPEC.road, default_generators(VehicleParams(), "lane-keeping"))
+    # A NaN steering angle: the only part of the state the generators' context does not read.
+    monkeypatch.setattr(planner, "to_frenet", lambda state: np.array([20.0, 0.0, 0.0, 10.0, np.nan]))
+    with pytest.raises(InvalidInputError, match="state must be finite"):
+        planner.plan(EGO, [])
+
+
 class Flaky:
     """Wraps a generator and raises on every ``every``-th call."""
 
