@@ -316,12 +316,9 @@ class ConstraintAggregator:
         bounds = [_on_grid(e, grid) for e in envelopes]
         # Checked already: the grid is an envelope's knots or their sorted union inside the
         # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
-        data = _intersection(bounds, grid)
-        # Valid when no lower bound (rows 1 and 3) exceeds its upper one (rows 2 and 4): one
-        # comparison for both, which is what is_valid() would work out again.
-        valid = not (data[1::2] > data[2::2]).any()
-        result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags, valid=valid)
-        if valid:
+        result = Envelope._from_checked(_intersection(bounds, grid), "+".join(names) or "unbounded",
+                                        flags)
+        if result.is_valid():
             return result
         if not (result.lateral_lower_m > result.lateral_upper_m).any():
             # Only the speed band crossed (an emergency stop's braking band under a speed

@@ -34,15 +34,13 @@ ego never accelerates towards it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_range
+from common.validation import require_finite, require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
@@ -188,9 +186,8 @@ class EmergencyGenerator:
         so do ``oncoming`` cars (with ``s_m``, ``d_m``, ``vs_mps``, ``length_m``, ``width_m``) that
         reach the zone before the ego has passed it.
         """
-        if not (math.isfinite(ego_s_m) and math.isfinite(s_end_m)):
-            raise InvalidInputError(f"ego_s_m and s_end_m must be finite, got {ego_s_m!r} and "
-                                    f"{s_end_m!r}")
+        require_finite("ego_s_m", ego_s_m)
+        require_finite("s_end_m", s_end_m)
         threats = self.threats(ego_s_m, pedestrians, road_right_m, road_left_m)
         if not threats:
             return None

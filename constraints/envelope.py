@@ -76,19 +76,24 @@ class Envelope:
         object.__setattr__(self, "flags", frozenset(self.flags))
 
     @classmethod
-    def _check(cls, data: np.ndarray) -> bool:
+    def _check(cls, data: np.ndarray, knots_checked: bool = False) -> bool:
         """Check a (5, K) float array of the fields; True when no value in it is infinite.
 
         Raises :class:`InvalidInputError` for no knots, a NaN, or knots that are not finite and
         strictly increasing. One scan answers the usual case (an aggregate is finite
         everywhere); only an array with infinities needs the NaN scan and the knots' own check.
+        ``knots_checked`` says that the caller knows its knots to be finite and strictly
+        increasing: then only the bounds are scanned.
         """
         if data.shape[1] == 0:
             raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
         s = data[0]
-        finite = bool(np.isfinite(data).all())
-        if not finite and np.isnan(data).any():
+        scanned = data[1:] if knots_checked else data
+        finite = bool(np.isfinite(scanned).all())
+        if not finite and np.isnan(scanned).any():
             cls._raise_for_nan(data)
+        if knots_checked:
+            return finite
         if (not finite and not np.isfinite(s).all()) or (s[1:] <= s[:-1]).any():
             raise InvalidInputError("s_m must be finite and strictly increasing")
         return finite
@@ -146,7 +151,10 @@ class Envelope:
         """
         valid = self.__dict__.get("_valid")
         if valid is None:
-            valid = self.__dict__["_valid"] = not bool(self.crossed().any())
+            # crossed()'s rule in one comparison: the lower bounds (rows 1 and 3 of the data)
+            # against the upper ones (rows 2 and 4).
+            data = self._data
+            valid = self.__dict__["_valid"] = not bool((data[1::2] > data[2::2]).any())
         return valid
 
     @property
@@ -276,14 +284,7 @@ class Envelope:
         """
         data = np.empty((5, s_m.size))
         data[0], data[1:] = s_m, bounds
-        if not knots_checked:
-            return cls._from_checked(data, source, flags, cls._check(data))
-        if s_m.size == 0:
-            raise InvalidInputError("an envelope needs at least one knot (s_m is empty)")
-        finite = bool(np.isfinite(bounds).all())
-        if not finite and np.isnan(bounds).any():
-            cls._raise_for_nan(data)
-        return cls._from_checked(data, source, flags, finite)
+        return cls._from_checked(data, source, flags, cls._check(data, knots_checked))
 
     @classmethod
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,

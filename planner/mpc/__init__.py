@@ -16,13 +16,7 @@ from planner.mpc.backends import (
     make_backend,
     register_backend,
 )
-from planner.mpc.controller import (
-    MAX_SPEED_REFERENCE_MPS,
-    MpcController,
-    checked_envelope,
-    coasting_function,
-    limited_rollout,
-)
+from planner.mpc.controller import MpcController, checked_envelope, coasting_function, limited_rollout
 from planner.mpc.corridor import CORRIDOR_KNOTS, STRETCH_KNOTS, corridor_function
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
@@ -32,7 +26,6 @@ from planner.mpc.settings import LateralReference, MpcSettings
 __all__ = [
     "BACKENDS",
     "CORRIDOR_KNOTS",
-    "MAX_SPEED_REFERENCE_MPS",
     "STRETCH_KNOTS",
     "BodyDimensions",
     "CasadiOsqpBackend",

@@ -25,16 +25,14 @@ from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, Input, KinematicBicycle, VehicleParams
 
-__all__ = ["MAX_SPEED_REFERENCE_MPS", "MpcController", "checked_envelope", "coasting_function",
-           "limited_rollout"]
+__all__ = ["MpcController", "checked_envelope", "coasting_function", "limited_rollout"]
 
 Curvature = float | Callable[[np.ndarray], np.ndarray]
 
 _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
                             FrenetState.SPEED, FrenetState.STEER)
 
-MAX_SPEED_REFERENCE_MPS = 150.0
-"""Highest speed reference :meth:`MpcController.solve` accepts [m/s]."""
+_MAX_SPEED_REFERENCE_MPS = 150.0  # the highest speed reference solve() accepts [m/s]
 
 # How far the measured state may be from the previous plan's prediction for that plan to be a
 # trusted linearisation point and warm start (s, d, heading error, speed, steer). Beyond it the
@@ -209,7 +207,7 @@ class MpcController:
         """
         start = time.perf_counter()
         state = require_finite_array("state", state, (NX,)).astype(float, copy=True)
-        speed_ref_mps = require_range("speed_ref_mps", speed_ref_mps, 0.0, MAX_SPEED_REFERENCE_MPS,
+        speed_ref_mps = require_range("speed_ref_mps", speed_ref_mps, 0.0, _MAX_SPEED_REFERENCE_MPS,
                                       low_inclusive=True, unit="m/s")
         if lateral_ref_m is not None:
             lateral_ref_m = require_finite_array("lateral_ref_m", lateral_ref_m)
@@ -229,10 +227,9 @@ class MpcController:
         """:meth:`solve` for arguments that already are what its checks make of them.
 
         ``state`` a finite float array (5,) (read, never written), ``envelope`` valid,
-        ``curvature`` a float or a callable, ``speed_ref_mps`` in [0,
-        :data:`MAX_SPEED_REFERENCE_MPS`], ``lateral_ref_m`` None or a finite float array
-        (N+1,). :class:`planner.Planner` builds them so every cycle and calls this directly
-        (the checks cost about 10 us a cycle).
+        ``curvature`` a float or a callable, ``speed_ref_mps`` in [0, 150] m/s,
+        ``lateral_ref_m`` None or a finite float array (N+1,). :class:`planner.Planner` builds
+        them so every cycle and calls this directly (the checks cost about 10 us a cycle).
         """
         if start is None:
             start = time.perf_counter()

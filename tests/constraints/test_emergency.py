@@ -104,7 +104,8 @@ def test_settings_are_validated():
 @pytest.mark.parametrize(("ego_s", "pedestrian", "message"), [
     (0.0, PedestrianObservation(s_m=20.0, d_m=-1.0, vd_mps=1.4, radius_m=float("nan")),
      "speed_upper_mps contains NaN at knots"),
-    (float("nan"), PedestrianObservation(s_m=20.0, d_m=-1.0, vd_mps=1.4), "must be finite, got nan"),
+    (float("nan"), PedestrianObservation(s_m=20.0, d_m=-1.0, vd_mps=1.4),
+     "ego_s_m must be a finite number, got nan"),
 ])
 def test_a_nan_reaches_a_message_that_names_it(ego_s, pedestrian, message):
     """Garbage from a direct caller is named, never passed on in an envelope."""
