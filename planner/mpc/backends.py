@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from common import InvalidInputError, Registry, SolverError
 from planner.mpc.plan import SolverStatus
-from planner.mpc.qp import QpData
+from planner.mpc.qp import QpData, QpLayout
 from planner.mpc.settings import MpcSettings
 
 __all__ = [
@@ -192,6 +192,21 @@ def _osqp_options(settings: MpcSettings) -> dict[str, Any]:
     return options
 
 
+def _corner_row_weights(settings: MpcSettings, qp: QpData) -> np.ndarray | None:
+    """Weights of ``qp``'s rows for OSQP, or None for the QP as it is.
+
+    ``settings.osqp_corner_row_weight`` on the body-corner rows, 1 elsewhere; None when that
+    weight is 1 or ``qp`` is not the MPC's QP of ``settings.horizon_steps``.
+    """
+    weight = settings.osqp_corner_row_weight
+    layout = QpLayout(settings.horizon_steps)
+    if weight == 1.0 or qp.A.shape != (layout.n_constraints, layout.n_variables):
+        return None
+    weights = np.ones(layout.n_constraints)
+    weights[layout.row_fp:layout.row_speed] = weight
+    return weights
+
+
 @register_backend("osqp")
 class OsqpBackend(QpBackend):
     """osqp-python with a persistent workspace."""
@@ -202,8 +217,17 @@ class OsqpBackend(QpBackend):
         super().__init__(settings, qp, option)
         self._solver = osqp.OSQP()
         options = {**_osqp_options(settings), "warm_starting": settings.warm_start}
+        # OSQP gets the rows weighted (MpcSettings.osqp_corner_row_weight): per row and per
+        # entry of A, and a buffer for the weighted entries.
+        rows = _corner_row_weights(settings, qp)
+        self._weights = None if rows is None else (rows, rows[qp.A.indices], np.empty(qp.A.nnz))
+        a_matrix, lower, upper = qp.A, qp.lower, qp.upper
+        if self._weights is not None:
+            a_matrix = sp.csc_matrix((qp.A.data * self._weights[1], qp.A.indices, qp.A.indptr),
+                                     shape=qp.A.shape)
+            lower, upper = lower * rows, upper * rows
         try:
-            self._solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **options)
+            self._solver.setup(qp.P, qp.q, a_matrix, lower, upper, **options)
         except (ValueError, osqp.OSQPException) as error:
             raise SolverError(f"OSQP setup failed: {error!r}") from error
         # The workspace holds this QP: its first solve needs no update.
@@ -245,17 +269,23 @@ class OsqpBackend(QpBackend):
     def _update(self, qp: QpData) -> None:
         new_p = qp.P_changed or self._missed_p
         self._missed_p = False
+        a_data, lower, upper = qp.A.data, qp.lower, qp.upper
+        if self._weights is not None:
+            rows, entries, buffer = self._weights
+            a_data = np.multiply(a_data, entries, out=buffer)
+            lower = np.multiply(lower, rows, out=self._lower)
+            upper = np.multiply(upper, rows, out=self._upper)
         if self._ext is None:
             if new_p:
-                self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Px=qp.P.data, Ax=qp.A.data)
+                self._solver.update(q=qp.q, l=lower, u=upper, Px=qp.P.data, Ax=a_data)
             else:
-                self._solver.update(q=qp.q, l=qp.lower, u=qp.upper, Ax=qp.A.data)
+                self._solver.update(q=qp.q, l=lower, u=upper, Ax=a_data)
             return
-        np.maximum(qp.lower, -self._infinity, out=self._lower)
-        np.minimum(qp.upper, self._infinity, out=self._upper)
+        np.maximum(lower, -self._infinity, out=self._lower)
+        np.minimum(upper, self._infinity, out=self._upper)
         self._ext.update_data_vec(q=qp.q, l=self._lower, u=self._upper)
         self._ext.update_data_mat(P_x=qp.P.data if new_p else None, P_i=None,
-                                  A_x=qp.A.data, A_i=None)
+                                  A_x=a_data, A_i=None)
 
     def _run(self) -> tuple[int, int, int, float, np.ndarray, np.ndarray]:
         """Solve once: (status, polish status, iterations, solve + polish time [s], x, y)."""
@@ -271,6 +301,8 @@ class OsqpBackend(QpBackend):
             elapsed = time.perf_counter() - start
             info, solution = self._ext.info, self._ext.solution
             x, y = solution.x, solution.y
+        if self._weights is not None:
+            y = y * self._weights[0]  # the multipliers of the QP's own (unweighted) rows
         return int(info.status_val), int(info.status_polish), int(info.iter), elapsed, x, y
 
     def set_max_iter(self, max_iter: int) -> None:
@@ -302,7 +334,7 @@ class OsqpBackend(QpBackend):
         else:
             self._update(qp)
         if self.settings.warm_start and x0 is not None and y0 is not None:
-            self._solver.warm_start(x=x0, y=y0)
+            self._solver.warm_start(x=x0, y=y0 if self._weights is None else y0 / self._weights[0])
         update_time = time.perf_counter() - start
         status, polish, iterations, solve_time, x, y = self._run()
         if self.settings.polishing and status == 1 and polish != 1:

@@ -170,6 +170,14 @@ class MpcSettings:
     """Let OSQP adapt rho (each change refactorises the KKT matrix)."""
     osqp_check_dualgap: bool = True
     """Let OSQP 1.x also require a small duality gap before it stops."""
+    osqp_corner_row_weight: float = 1.0
+    """``osqp`` and ``osqp-piqp`` only: OSQP is given the body-corner rows multiplied by this
+    (their bounds too, and their multipliers divided by it), so that its stopping test holds
+    them this many times tighter; 1 gives OSQP the QP as it is. OSQP tests the rows' residual
+    against ``eps_abs`` plus ``eps_rel`` times the largest row value, which is the speed (about
+    11 m/s): about 1.2 cm in metres, where :attr:`consistency_tolerance_m` asks 3 mm of the
+    corners. Its equilibration (:attr:`osqp_scaling`) undoes most of the weight inside the
+    iterations, so it is mostly where OSQP stops that changes."""
     piqp_eps_abs: float = 1e-8
     """PIQP's absolute tolerance, on its residuals and on the duality gap (PIQP's default)."""
     piqp_eps_rel: float = 1e-9
@@ -243,6 +251,7 @@ class MpcSettings:
         if not isinstance(self.osqp_scaling, int) or not 0 <= self.osqp_scaling <= 100:
             raise InvalidInputError(f"osqp_scaling must be an integer in [0, 100], got {self.osqp_scaling!r}")
         require_range("osqp_rho", self.osqp_rho, 0.0, 1e6)
+        require_range("osqp_corner_row_weight", self.osqp_corner_row_weight, 0.0, 1e3)
         require_range("piqp_eps_abs", self.piqp_eps_abs, 0.0, 1.0)
         require_range("piqp_eps_rel", self.piqp_eps_rel, 0.0, 1.0, low_inclusive=True)
         for name in ("osqp_adaptive_rho", "osqp_check_dualgap", "polishing", "warm_start",

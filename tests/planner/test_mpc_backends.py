@@ -174,3 +174,9 @@ def test_piqp_stops_at_the_tolerances_it_is_given(manoeuvre_qp: QpData, eps_abs:
 def test_piqp_tolerances_are_checked(field: str, value: float) -> None:
     with pytest.raises(InvalidInputError, match=field):
         MpcSettings(**{field: value})
+
+
+@pytest.mark.parametrize("weight", [0.0, -1.0, float("nan"), 1e4])
+def test_osqp_corner_row_weight_is_checked(weight: float) -> None:
+    with pytest.raises(InvalidInputError, match="osqp_corner_row_weight"):
+        MpcSettings(osqp_corner_row_weight=weight)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.solver_timing import read_qp_set, write_qp_set
+from benchmarks.solver_timing import CapturedQp, read_qp_set, write_qp_set
 from planner import PlannerSettings
 from planner.mpc import QpLayout, exact_qp_solution, make_backend
 
@@ -156,3 +156,49 @@ def test_osqp_after_a_direct_hand_over_takes_the_hessian_it_did_not_see() -> Non
     exact = exact_qp_solution(after, "clarabel")
     assert got.status.usable and got.x is not None and exact.x is not None
     assert _lateral_distance(got.x, exact.x) < 0.005
+
+
+def _corner_miss_and_bound(item: CapturedQp, weight: float) -> tuple[float, float]:
+    """OSQP alone on a hard QP: how far its solution misses a corner row [m], and the most its
+    stopping test allows there with the corner rows weighted by ``weight`` [m]."""
+    settings = replace(SETTINGS, backend="osqp", max_iter=10_000, osqp_corner_row_weight=weight)
+    qp = item.qp
+    solution = make_backend("osqp", settings, qp).solve(qp, item.warm_x, item.warm_y)
+    assert solution.status == "solved" and solution.x is not None
+    rows = qp.A @ solution.x
+    miss = np.maximum(qp.lower - rows, 0.0) + np.maximum(rows - qp.upper, 0.0)
+    weights = np.ones(rows.size)
+    weights[LAYOUT.row_fp:LAYOUT.row_speed] = weight
+    # OSQP stops when ||A x - z|| <= eps_abs + eps_rel max(||A x||, ||z||) on the rows it is given
+    given = np.abs(weights * np.clip(rows, qp.lower, qp.upper)).max()
+    test = SETTINGS.eps_abs + SETTINGS.eps_rel * max(np.abs(weights * rows).max(), given)
+    return float(miss[LAYOUT.row_fp:LAYOUT.row_speed].max()), test / weight
+
+
+@pytest.mark.parametrize("weight", [2.0, 4.0])
+def test_weighted_corner_rows_make_osqp_stop_closer_to_them(weight: float) -> None:
+    """OSQP's stopping test holds the corner rows ``weight`` times tighter, on every hard QP;
+    unweighted, it stops on some with a corner missed by more than that."""
+    for item in HARD:
+        miss, bound = _corner_miss_and_bound(item, weight)
+        assert miss <= bound
+    unweighted = [_corner_miss_and_bound(item, 1.0)[0] for item in HARD]
+    assert max(unweighted) > max(_corner_miss_and_bound(item, weight)[1] for item in HARD)
+
+
+@pytest.mark.parametrize("weight", [1.0, 4.0])
+def test_osqp_corner_row_weight_keeps_the_solution_and_its_multipliers(weight: float) -> None:
+    """OSQP is given the corner rows weighted; its caller gets the QP's own solution and
+    multipliers (PIQP's as the reference, on a QP with active corner rows)."""
+    item = HARD[0]
+    reference = make_backend("piqp", replace(SETTINGS, backend="piqp", piqp_eps_abs=1e-8,
+                                             piqp_eps_rel=1e-9), item.qp).solve(item.qp)
+    assert reference.x is not None and reference.y is not None
+    # active corner rows (the L1 slack weight is 100): a missing conversion would show
+    assert np.abs(reference.y[LAYOUT.row_fp:LAYOUT.row_speed]).max() > 50.0
+    tight = replace(SETTINGS, backend="osqp", eps_abs=1e-9, eps_rel=1e-9, polishing=True,
+                    max_iter=100_000, osqp_corner_row_weight=weight)
+    solution = make_backend("osqp", tight, item.qp).solve(item.qp)
+    assert solution.status == "solved" and solution.x is not None and solution.y is not None
+    np.testing.assert_allclose(solution.x, reference.x, atol=1e-6)
+    np.testing.assert_allclose(solution.y, reference.y, atol=1e-3)
