@@ -230,9 +230,6 @@ def _intersection(bounds: list[np.ndarray], grid: np.ndarray) -> np.ndarray:
     column = np.array([[lower[0]], [upper[0]], [lower[1]], [upper[1]]])
     if not arrays:
         out[:] = column
-    elif len(arrays) == 1:
-        np.maximum(arrays[0][0::2], column[0::2], out=out[0::2])
-        np.minimum(arrays[0][1::2], column[1::2], out=out[1::2])
     else:
         # Pairwise extremes into the output (np.stack and a reduction over it give the same
         # numbers, at the cost of a Python-level stack and a copy).

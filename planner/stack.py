@@ -119,9 +119,9 @@ class PlannerSettings:
 
     Three solver settings were chosen on the learned closed loop (8 study scenarios x 3 seeds,
     variants interleaved episode by episode). OSQP checks for termination every 7 iterations
-    (warm-started QPs mostly converge within 7 to 14; checks
-    every 4, 5, 6, 7, 8, 10 and 12 gave cycle medians of 1.15, 1.12, 1.16, 1.10, 1.11, 1.18 and
-    1.22 ms in one run, solver medians 0.62, 0.59, 0.62, 0.56, 0.58, 0.64 and 0.69 ms), and PIQP
+    (warm-started QPs mostly converge within 7 to 14; checks every 4, 5, 6, 7, 8, 10 and 12 gave
+    cycle medians of 1.15, 1.12, 1.16, 1.10, 1.11, 1.18 and 1.22 ms in one run, solver medians
+    0.62, 0.59, 0.62, 0.56, 0.58, 0.64 and 0.69 ms), and PIQP
     stops at 1e-6 / 1e-7 instead of its 1e-8 / 1e-9 (on the 178 QPs it was handed: 12 instead of
     14 iterations, 1.59 against 1.72 ms, plans within 0.09 cm of the tighter ones); both held on
     seeds 3-5. OSQP is given the body-corner rows weighted by 2
