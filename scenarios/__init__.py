@@ -44,6 +44,7 @@ from scenarios.population import (
 )
 from scenarios.report import plot_profiles, write_report
 from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
+from scenarios.road_users import ROAD_USER_KINDS, Mobility, RoadUserKind, RoadUserKindInfo, road_user_kind
 from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
 from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import (
@@ -70,6 +71,7 @@ __all__ = [
     "JITTER_RANGES",
     "OOTD_FAMILIES",
     "PEDESTRIAN_TRIGGERS",
+    "ROAD_USER_KINDS",
     "SIMULATED_NOTE",
     "STUDY_SCENARIO_NAMES",
     "SUB_LANE_WIDTH_M",
@@ -80,6 +82,7 @@ __all__ = [
     "GroupResult",
     "Hazard",
     "LaneGeometry",
+    "Mobility",
     "NetworkHazard",
     "ObservedObject",
     "OncomingVehicle",
@@ -91,6 +94,8 @@ __all__ = [
     "ReferencePath",
     "Road",
     "RoadNetwork",
+    "RoadUserKind",
+    "RoadUserKindInfo",
     "RosTopics",
     "RouteSegment",
     "Run",
@@ -129,6 +134,7 @@ __all__ = [
     "read_document",
     "register_family",
     "resolve_scenario",
+    "road_user_kind",
     "run_from_record",
     "run_study",
     "save_scenario",
