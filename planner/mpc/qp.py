@@ -27,20 +27,18 @@ buffer, so no NumPy <-> CasADi conversion happens per cycle.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
-import control
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 
 from common import InvalidInputError
 from constraints import Envelope
+from planner.compiled_cache import compiled_function, default_cache
 from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
 from planner.mpc.settings import MpcSettings
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
@@ -246,17 +244,6 @@ def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front
             upper[1].reshape(shape))
 
 
-def _jit_directory() -> str:
-    """Where CasADi's shell compiler writes its generated C and shared objects.
-
-    It otherwise writes into the current working directory. CasADi removes the files when the
-    function is destroyed; names carry a random suffix, so processes can share the directory.
-    """
-    path = os.path.join(tempfile.gettempdir(), "preempt-jit")
-    os.makedirs(path, exist_ok=True)
-    return path
-
-
 def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
     """One step ``(x, u, kappa) -> (A, B, c)`` of the linearised model, in SX."""
     lin = model.linearization_function(dt_s)
@@ -266,29 +253,14 @@ def _affine_step(model: KinematicBicycle, dt_s: float) -> ca.Function:
                        [ca.densify(a_step), ca.densify(b_step), x_next - a_step @ xs - b_step @ us])
 
 
-# Compiled for the machine it runs on (the code is generated and compiled at run time): -O3
-# with the host's instruction set took the assembly from 19.5 to 16.6 us against -O2 (N = 50).
-# A compiler that rejects -march=native gets the portable flags.
-_JIT_FLAGS = (["-O3", "-march=native"], ["-O2"])
-
-
 def _compiled(name: str, inputs: list[ca.MX], outputs: list[ca.MX], jit: bool) -> ca.Function:
-    """A CasADi function, compiled to C when ``jit`` (interpreted if compiling fails)."""
+    """A CasADi function, compiled to C when ``jit`` (interpreted without a working compiler).
+
+    The compiled code comes from the per-machine cache (:mod:`planner.compiled_cache`), so
+    only the first process on a machine pays for the compiler.
+    """
     function = ca.Function(name, inputs, outputs)
-    if not jit:
-        return function
-    errors = []
-    for flags in _JIT_FLAGS:
-        try:
-            return ca.Function(f"{name}_jit", inputs, outputs, {
-                "jit": True, "compiler": "shell", "jit_name": name,
-                "jit_options": {"flags": flags, "verbose": False, "directory": _jit_directory()}})
-        except RuntimeError as error:
-            errors.append(str(error))
-    # Without a working C compiler the interpreted function is kept (slower, same result).
-    warnings.warn(f"C compilation of {name} failed ({errors[-1]}); using the interpreted CasADi "
-                  "function", RuntimeWarning, stacklevel=3)
-    return function
+    return compiled_function(function) if jit else function
 
 
 def _scatter(template: np.ndarray, parts: list[tuple[np.ndarray, ca.MX]]) -> ca.MX:
@@ -761,15 +733,18 @@ class MpcQp:
 
         LAPACK wakes its worker threads, which spin for a while afterwards and slow the
         following cycles down on a busy machine; doing it here keeps that out of the loop. The
-        table is shared by all controllers of the same vehicle, step and weights.
+        table is shared by all controllers of the same vehicle, step and weights, and kept in
+        the per-machine cache (:meth:`planner.compiled_cache.CompiledCache.array`): solving
+        it took 0.9-2 s of every process's first controller.
         """
         table_key = self._terminal_table_key()
         if table_key not in _TERMINAL_TABLES:
-            table: dict[tuple[float, float], np.ndarray] = {}
-            for speed in np.arange(1.0, self.params.max_speed_mps + 0.5, 0.5):
-                key = self._terminal_cache_key(float(speed), 0.0)
-                table[key] = self._solve_terminal_weight(key)
-            _TERMINAL_TABLES[table_key] = table
+            keys = [self._terminal_cache_key(float(speed), 0.0)
+                    for speed in np.arange(1.0, self.params.max_speed_mps + 0.5, 0.5)]
+            weights = default_cache().array(
+                "mpc_terminal_weights", {"table": table_key, "params": repr(self.params), "keys": keys},
+                lambda: np.stack([self._solve_terminal_weight(key) for key in keys]))
+            _TERMINAL_TABLES[table_key] = dict(zip(keys, weights, strict=True))
         self._terminal_cache = _TERMINAL_TABLES[table_key]
 
     def _solve_terminal_weight(self, key: tuple[float, float]) -> np.ndarray:
@@ -782,16 +757,19 @@ class MpcQp:
         q = np.diag([max(st.weight_lateral, 1e-6), max(st.weight_heading, 1e-6),
                      max(st.weight_speed, 1e-6), max(st.weight_steer, 1e-6)])
         r = np.diag([max(st.weight_accel, 1e-6), max(st.weight_steer_rate, 1e-6)])
-        _, weight, _ = control.dlqr(a[1:, 1:], b[1:, :], q, r)
-        return 0.5 * (np.asarray(weight) + np.asarray(weight).T)
+        # The discrete LQR's cost-to-go, as python-control's dlqr computes it without Slycot
+        # (the zero cross-weight passed explicitly, as dlqr does); calling SciPy directly
+        # saves importing python-control (and matplotlib with it) at start-up.
+        weight = scipy.linalg.solve_discrete_are(a[1:, 1:], b[1:, :], q, r, s=np.zeros((NX - 1, NU)))
+        return 0.5 * (weight + weight.T)
 
     def terminal_weight(self, speed_mps: float, curvature: float) -> np.ndarray:
         """Discrete-LQR cost-to-go of the (d, psi, v, steer) dynamics at a speed, shape (4, 4).
 
-        Computed with ``control.dlqr`` for the model linearised at that speed (rounded to
-        0.5 m/s) and curvature (rounded to 5e-3 1/m), straight with zero steering. The along-road
-        position is left out: nothing depends on it and it is not penalised, so it would make
-        the Riccati equation ill-posed.
+        The discrete algebraic Riccati equation's solution for the model linearised at that
+        speed (rounded to 0.5 m/s) and curvature (rounded to 5e-3 1/m), straight with zero
+        steering. The along-road position is left out: nothing depends on it and it is not
+        penalised, so it would make the Riccati equation ill-posed.
         """
         return self._cached_terminal_weight(self._terminal_cache_key(speed_mps, curvature))
 

@@ -82,6 +82,24 @@ def test_terminal_weight_solves_the_riccati_equation() -> None:
     np.testing.assert_allclose(weight, expected, rtol=1e-6, atol=1e-8)
 
 
+@pytest.mark.parametrize("key", [(1.0, 0.0), (10.0, 0.0), (22.5, 0.0), (8.0, 0.01)])
+def test_terminal_weight_is_python_controls_dlqr_bit_for_bit(key: tuple[float, float]) -> None:
+    """SciPy is called as python-control's ``dlqr`` calls it: the same cost-to-go, to the bit.
+
+    Covers the table read from the per-machine cache (speeds on a straight road) and a
+    weight solved on request (on a curve).
+    """
+    control = pytest.importorskip("control")
+    st_ = MpcSettings(horizon_steps=5, jit=False)
+    qp = MpcQp(PARAMS, st_)
+    _, a, b = (np.asarray(m) for m in qp.model.linearization_function(st_.dt_s)(
+        np.array([0.0, 0.0, 0.0, key[0], 0.0]), np.zeros(2), key[1]))
+    q = np.diag([st_.weight_lateral, st_.weight_heading, st_.weight_speed, st_.weight_steer])
+    r = np.diag([st_.weight_accel, st_.weight_steer_rate])
+    _, weight, _ = control.dlqr(a[1:, 1:], b[1:, :], q, r)
+    np.testing.assert_array_equal(qp.terminal_weight(*key), 0.5 * (weight + weight.T))
+
+
 def test_layout_shift_moves_every_block_by_one_knot() -> None:
     layout = QpLayout(4)
     z = np.arange(layout.n_variables, dtype=float)
@@ -177,23 +195,6 @@ def test_compiled_assembly_matches_a_numpy_reference() -> None:
     np.testing.assert_allclose(data.q[lay.u0:lay.u0 + 2], -2 * w_change * previous)
     np.testing.assert_allclose(data.q[lay.el0:], cfg.weight_slack_l1)
     np.testing.assert_allclose(data.lower[:5], np.r_[0.0, state[1:]])
-
-
-def test_compilation_falls_back_to_portable_flags_then_to_the_interpreter(monkeypatch) -> None:
-    import casadi as ca
-
-    import planner.mpc.qp as qp_module
-
-    x = ca.MX.sym("x", 2)
-    bad = ["-flag-no-compiler-knows"]
-    monkeypatch.setattr(qp_module, "_JIT_FLAGS", (bad, ["-O1"]))
-    portable = qp_module._compiled("fallback_check", [x], [2.0 * x], jit=True)
-    assert portable.name() == "fallback_check_jit"
-    np.testing.assert_allclose(np.asarray(portable([1.0, 2.0])).ravel(), [2.0, 4.0])
-    monkeypatch.setattr(qp_module, "_JIT_FLAGS", (bad,))
-    with pytest.warns(RuntimeWarning, match="C compilation of fallback_check failed"):
-        interpreted = qp_module._compiled("fallback_check", [x], [2.0 * x], jit=True)
-    assert interpreted.name() == "fallback_check"
 
 
 _REFERENCE_QPS: dict[str, MpcQp] = {}
