@@ -56,6 +56,12 @@ def _run(args: argparse.Namespace) -> int:
         return f"({steps[step]:.0f} s)"
 
     with output_lock(out):
+        # Compiled once here, so the benchmark's workers load the MPC's code from the cache
+        # instead of each compiling it (and the first demo of a machine leaves it filled).
+        from cli.cache import build_default_functions
+
+        console.say(f"      compiled MPC code ready in {build_default_functions():.1f} s (kept in the "
+                    "per-machine cache: `preempt cache info`)")
         console.say(f"[1/4] simulated study: {args.drivers} drivers x 8 scenarios (simulated drivers "
                     "calibrated to the paper's Table 1, not recorded people)")
         t = time.perf_counter()
