@@ -322,3 +322,47 @@ def test_stored_arrays_are_returned_bit_for_bit_and_a_torn_file_is_recomputed(tm
     cache.array("probe", {"a": 2}, compute)  # another key, another file
     assert len(calls) == 3 and len(list((tmp_path / "arrays-v1").iterdir())) == 2
     assert list((tmp_path / "tmp").iterdir()) == []
+
+
+@needs_compiler
+def test_the_interpreted_path_plans_what_the_compiled_one_does(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Forced to the interpreted functions (no compiler), the MPC's functions and a closed loop agree.
+
+    The compiled side comes from the user's cache (built once per machine).
+    """
+    import planner.mpc.qp as qp_module
+    from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
+    from planner import MpcController, MpcSettings
+    from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+    params, settings = VehicleParams(), MpcSettings(horizon_steps=15)
+
+    def build() -> MpcController:
+        for cache in ("_ASSEMBLY_CACHE", "_CONSISTENCY_CACHE", "_CORRIDOR_CACHE", "_SPEED_CHECK_CACHE"):
+            monkeypatch.setattr(qp_module, cache, {})  # no function built before is reused
+        return MpcController(params, settings)
+
+    compiled = build()
+    monkeypatch.setenv(cc.COMPILER_ENV, "none")
+    monkeypatch.setattr(cc, "_WARNED", False)
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        interpreted = build()
+    assert compiled.qp._assembly.class_name() == "External"
+    assert interpreted.qp._assembly.class_name() != "External"
+    rng = np.random.default_rng(5)
+    for name in ("_assembly", "_consistency"):
+        left, right = getattr(compiled.qp, name), getattr(interpreted.qp, name)
+        inputs = [rng.normal(size=left.size1_in(i)) for i in range(left.n_in())]
+        for a, b in zip(left(*inputs) if left.n_out() > 1 else [left(*inputs)],
+                        right(*inputs) if right.n_out() > 1 else [right(*inputs)], strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-12)
+    envelope = hazard_envelope()
+    plants = [Plant(KinematicBicycle(params), np.array([0.0, 0.2, 0.0, 11.0, 0.0]), PlantSettings(dt_s=0.1))
+              for _ in range(2)]
+    for _ in range(15):
+        plans = [mpc.solve(plant.state.copy(), envelope, benchmark_curvature, 12.0)
+                 for mpc, plant in zip((compiled, interpreted), plants, strict=True)]
+        np.testing.assert_allclose(plans[0].states, plans[1].states, rtol=1e-7, atol=1e-7)
+        np.testing.assert_allclose(plans[0].inputs, plans[1].inputs, rtol=1e-7, atol=1e-7)
+        for plan, plant in zip(plans, plants, strict=True):
+            plant.step(plan.first_input)
