@@ -1,20 +1,10 @@
 """Scenario tier: roads, hazards, pedestrians, traffic, visibility, simulated drivers, the study."""
 
-from scenarios.analysis import (
-    AnalysisSettings,
-    GroupResult,
-    StudyAnalysis,
-    TestResult,
-    analyze_demonstrations,
-    bin_run,
-    estimate_onset_distance_m,
-    max_curvature_point_m,
-    paper_table1,
-)
+import importlib
+from typing import TYPE_CHECKING
+
 from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
 from scenarios.documents import read_document
-from scenarios.driver import DriverParams, SimulatedDriver
-from scenarios.episode import EpisodeRecord, drive_episode
 from scenarios.families import (
     FAMILIES,
     JITTER_RANGES,
@@ -35,16 +25,7 @@ from scenarios.objects import (
     Pedestrian,
     hazard_lateral_offset_m,
 )
-from scenarios.population import (
-    ParameterDistribution,
-    PopulationConfig,
-    default_population_config,
-    draw_population,
-    load_population_config,
-)
-from scenarios.report import plot_profiles, write_report
 from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
-from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
 from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import (
     STUDY_SCENARIO_NAMES,
@@ -54,15 +35,84 @@ from scenarios.spec import (
     scenario_from_dict,
     study_scenario,
 )
-from scenarios.study import (
-    SIMULATED_NOTE,
-    StudyProtocol,
-    StudyResult,
-    run_from_record,
-    run_study,
-    simulate_runs,
-)
 from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
+
+# The study and its analysis (simulated drivers, population, study runner, SciPy's statistics,
+# the report, ROS bag import) load on first use: planning needs none of them, and they were
+# most of the cost of `import planner`. Name -> module, imported on first use.
+_LAZY = {
+    "AnalysisSettings": "analysis",
+    "DriverParams": "driver",
+    "EpisodeRecord": "episode",
+    "GroupResult": "analysis",
+    "ParameterDistribution": "population",
+    "PopulationConfig": "population",
+    "RosTopics": "rosbag_import",
+    "SIMULATED_NOTE": "study",
+    "SimulatedDriver": "driver",
+    "StudyAnalysis": "analysis",
+    "StudyProtocol": "study",
+    "StudyResult": "study",
+    "TestResult": "analysis",
+    "analyze_demonstrations": "analysis",
+    "bin_run": "analysis",
+    "default_population_config": "population",
+    "draw_population": "population",
+    "drive_episode": "episode",
+    "estimate_onset_distance_m": "analysis",
+    "import_rosbag": "rosbag_import",
+    "import_rosbag_index": "rosbag_import",
+    "load_population_config": "population",
+    "max_curvature_point_m": "analysis",
+    "paper_table1": "analysis",
+    "plot_profiles": "report",
+    "run_from_record": "study",
+    "run_study": "study",
+    "simulate_runs": "study",
+    "write_report": "report",
+}
+
+if TYPE_CHECKING:
+    from scenarios.analysis import (
+        AnalysisSettings,
+        GroupResult,
+        StudyAnalysis,
+        TestResult,
+        analyze_demonstrations,
+        bin_run,
+        estimate_onset_distance_m,
+        max_curvature_point_m,
+        paper_table1,
+    )
+    from scenarios.driver import DriverParams, SimulatedDriver
+    from scenarios.episode import EpisodeRecord, drive_episode
+    from scenarios.population import (
+        ParameterDistribution,
+        PopulationConfig,
+        default_population_config,
+        draw_population,
+        load_population_config,
+    )
+    from scenarios.report import plot_profiles, write_report
+    from scenarios.rosbag_import import RosTopics, import_rosbag, import_rosbag_index
+    from scenarios.study import (
+        SIMULATED_NOTE,
+        StudyProtocol,
+        StudyResult,
+        run_from_record,
+        run_study,
+        simulate_runs,
+    )
+
+
+def __getattr__(name: str) -> object:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'scenarios' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"scenarios.{module}"), name)
+    globals()[name] = value  # looked up once
+    return value
+
 
 __all__ = [
     "FAMILIES",
