@@ -82,6 +82,12 @@ from benchmarks.solver_timing import (
     write_solver_timing_csv,
     write_solver_timing_plot,
 )
+from benchmarks.startup_timing import (
+    StartupRow,
+    StartupTiming,
+    format_startup_timing,
+    time_startup,
+)
 from benchmarks.study_timing import (
     StudyTiming,
     format_study_timing,
@@ -128,6 +134,8 @@ __all__ = [
     "PolicySummary",
     "RecordFpsTiming",
     "SolverTimingRow",
+    "StartupRow",
+    "StartupTiming",
     "StudyTiming",
     "SweepSummary",
     "VehicleTiming",
@@ -141,6 +149,7 @@ __all__ = [
     "format_evaluation",
     "format_record_fps",
     "format_solver_timing",
+    "format_startup_timing",
     "format_study_timing",
     "format_summary_table",
     "format_vehicle_timing",
@@ -161,6 +170,7 @@ __all__ = [
     "time_envelope_pipeline",
     "time_planner_cycles",
     "time_record_fps",
+    "time_startup",
     "time_study",
     "time_variant",
     "time_variants",

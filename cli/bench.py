@@ -18,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         bench_envelope,
         bench_record,
         bench_solver,
+        bench_startup,
         bench_study,
     )
 
@@ -29,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
-                   bench_record):
+                   bench_record, bench_startup):
         module.register(targets)
 
 
