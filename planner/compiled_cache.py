@@ -18,7 +18,8 @@ the cache's own ``tmp/`` (the generated C, the compiler's temporaries and the sh
 then renames the finished folder into place; the loser of the race loads the winner's entry.
 Nothing goes into the system temp folder, the private folder is removed in ``finally``, and the
 folders of builders that died (``kill -9``: the pid is gone, or the folder is older than
-:attr:`CacheSettings.stale_after_s`) are removed by the next process that uses the cache. The
+:attr:`CacheSettings.stale_after_s`) are removed by the next process that uses the cache, as
+are the old files earlier versions left in the system temp folder's ``preempt-jit/``. The
 cache keeps under :attr:`CacheSettings.max_bytes`, evicting the least recently used entries.
 
 The folder is ``platformdirs.user_cache_dir("preemptive-planner")/compiled``
@@ -473,6 +474,25 @@ class CompiledCache:
         if not self._cleaned:
             self._cleaned = True
             self._clean_stale_builds()
+            self._clean_legacy_folder()
+
+    def _clean_legacy_folder(self) -> None:
+        """Empty the system temp folder's ``preempt-jit/`` that earlier versions filled.
+
+        They compiled there in every process and never removed the files. Only files older
+        than :attr:`CacheSettings.stale_after_s` go (a process of an earlier version may still
+        be compiling there; one that loaded a shared object keeps its mapping).
+        """
+        legacy = Path(tempfile.gettempdir()) / "preempt-jit"
+        if not legacy.is_dir():
+            return
+        now = time.time()
+        with contextlib.suppress(OSError):
+            for child in legacy.iterdir():
+                with contextlib.suppress(OSError):
+                    if now - child.stat().st_mtime > self.settings.stale_after_s:
+                        child.unlink()
+            legacy.rmdir()  # only when it is empty
 
     def _clean_stale_builds(self) -> None:
         """Remove build folders of dead builders, or older than :attr:`CacheSettings.stale_after_s`."""

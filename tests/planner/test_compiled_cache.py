@@ -366,3 +366,21 @@ def test_the_interpreted_path_plans_what_the_compiled_one_does(monkeypatch: pyte
         np.testing.assert_allclose(plans[0].inputs, plans[1].inputs, rtol=1e-7, atol=1e-7)
         for plan, plant in zip(plans, plants, strict=True):
             plant.step(plan.first_input)
+
+
+def test_the_files_earlier_versions_left_in_the_temp_folder_are_removed_when_old(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    system_tmp = tmp_path / "system-tmp"
+    legacy = system_tmp / "preempt-jit"
+    legacy.mkdir(parents=True)
+    old, recent = legacy / "mpc_assembly_50_abc.so", legacy / "mpc_assembly_50_def.c"
+    for path in (old, recent):
+        path.write_text("x")
+    a_day_ago = time.time() - 86400
+    os.utime(old, (a_day_ago, a_day_ago))
+    monkeypatch.setattr(cc.tempfile, "tempdir", str(system_tmp))
+    CompiledCache(CacheSettings(directory=tmp_path / "cache"))._prepare()
+    assert sorted(p.name for p in legacy.iterdir()) == [recent.name]
+    os.utime(recent, (a_day_ago, a_day_ago))
+    CompiledCache(CacheSettings(directory=tmp_path / "cache"))._prepare()
+    assert not legacy.exists()
