@@ -9,7 +9,8 @@ measured), so nothing of this process's imports or compiled functions counts:
   (the same folder, filled by the cold run), and that process's first planning cycle;
 * a whole ``preempt drive --scenario van-near-uni --no-plots`` (warm cache), wall clock.
 
-With ``baseline`` (a checkout of older code) each figure is measured for it too, side by side.
+With ``baseline`` (a checkout of older code) each figure is measured for it too, side by side
+and interleaved (this code, then the baseline, figure by figure).
 Code without the cache compiles in every process, so its cold and warm figures are the same
 thing measured twice. All subprocesses get a private ``TMPDIR`` and cache folder inside one
 temporary folder that is removed at the end, so older code's compiler output is removed too.
@@ -111,26 +112,42 @@ def _run(code: Sequence[str], root: Path, env: dict[str, str], timeout_s: float)
     return wall, done.stdout
 
 
-def _measure(root: Path, scratch: Path, repeats: int, timeout_s: float) -> dict[str, float]:
-    """Every figure for the code at ``root``: medians over ``repeats`` fresh processes."""
-    samples: dict[str, list[float]] = {}
+def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
+             timeout_s: float) -> dict[str, dict[str, float]]:
+    """Every figure for each code folder of ``roots``: medians over ``repeats`` fresh processes.
+
+    The codes take turns figure by figure (interleaved), so a change in the machine's load
+    during the run falls on both alike.
+    """
+    samples: dict[str, dict[str, list[float]]] = {label: {} for label in roots}
+
+    def add(label: str, figure: str, seconds: float) -> None:
+        samples[label].setdefault(figure, []).append(seconds)
+
     for repeat in range(repeats):
-        tmp = scratch / f"tmp-{repeat}"
-        cache = scratch / f"cache-{repeat}"
-        tmp.mkdir()
-        env = {"TMPDIR": str(tmp), "PREEMPT_CACHE_DIR": str(cache), "MPLBACKEND": "Agg"}
+        envs = {}
+        for label in roots:
+            tmp = scratch / label / f"tmp-{repeat}"
+            tmp.mkdir(parents=True)
+            envs[label] = {"TMPDIR": str(tmp), "PREEMPT_CACHE_DIR": str(scratch / label / f"cache-{repeat}"),
+                           "MPLBACKEND": "Agg"}
         for package in PACKAGES:
-            _, out = _run(["-c", _IMPORT.format(package=package)], root, env, timeout_s)
-            samples.setdefault(f"import {package}", []).append(float(out))
+            for label, root in roots.items():
+                _, out = _run(["-c", _IMPORT.format(package=package)], root, envs[label], timeout_s)
+                add(label, f"import {package}", float(out))
         for state in ("cold", "warm"):  # the cold run fills the cache the warm one reads
-            _, out = _run(["-c", _FIRST_PLAN.format(scenario=SCENARIO)], root, env, timeout_s)
-            figures = json.loads(out)
-            samples.setdefault(f"first Planner(...), {state} cache", []).append(figures["planner_s"])
-            samples.setdefault(f"first cycle, {state} cache", []).append(figures["first_cycle_s"])
-        wall, _ = _run(["-m", "cli", "drive", "--scenario", SCENARIO, "--no-plots", "--quiet", "--out",
-                        str(tmp / "drive")], root, env, timeout_s)
-        samples.setdefault(f"preempt drive --scenario {SCENARIO} --no-plots, warm cache", []).append(wall)
-    return {name: statistics.median(values) for name, values in samples.items()}
+            for label, root in roots.items():
+                _, out = _run(["-c", _FIRST_PLAN.format(scenario=SCENARIO)], root, envs[label], timeout_s)
+                figures = json.loads(out)
+                add(label, f"first Planner(...), {state} cache", figures["planner_s"])
+                add(label, f"first cycle, {state} cache", figures["first_cycle_s"])
+        for label, root in roots.items():
+            drive = ["-m", "cli", "drive", "--scenario", SCENARIO, "--no-plots", "--quiet", "--out",
+                     str(Path(envs[label]["TMPDIR"]) / "drive")]
+            wall, _ = _run(drive, root, envs[label], timeout_s)
+            add(label, f"preempt drive --scenario {SCENARIO} --no-plots, warm cache", wall)
+    return {label: {name: statistics.median(values) for name, values in figures.items()}
+            for label, figures in samples.items()}
 
 
 def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
@@ -161,13 +178,9 @@ def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
         if not (base / "planner" / "__init__.py").is_file():
             raise InvalidInputError(f"baseline {baseline} must be a source folder holding the planner "
                                     "package (a checkout of the project)")
+    roots = {"current": current} if base is None else {"current": current, "baseline": base}
     with tempfile.TemporaryDirectory(prefix="preempt-bench-startup-") as scratch:
-        measured = {}
-        for label, root in (("current", current), ("baseline", base)):
-            if root is not None:
-                folder = Path(scratch) / label
-                folder.mkdir()
-                measured[label] = _measure(root, folder, repeats, timeout_s)
+        measured = _measure(roots, Path(scratch), repeats, timeout_s)
     rows = tuple(StartupRow(name, value, measured["baseline"].get(name) if "baseline" in measured else None)
                  for name, value in measured["current"].items())
     return StartupTiming(rows, repeats, str(current), None if base is None else str(base))
