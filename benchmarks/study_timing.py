@@ -7,11 +7,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from scenarios.analysis import analyze_demonstrations
-from scenarios.demonstrations import load_demonstrations
-from scenarios.report import write_report
-from scenarios.study import SIMULATED_NOTE, run_study
-
 __all__ = ["StudyTiming", "format_study_timing", "time_study"]
 
 
@@ -40,6 +35,13 @@ class StudyTiming:
 
 def time_study(n_drivers: int = 24, seed: int = 0, plots: bool = True) -> StudyTiming:
     """Run ``preempt study`` + ``preempt analyze`` in a temporary directory and time each stage."""
+    # Imported here: loading the study and SciPy's statistics costs every `import benchmarks`
+    # (and every `preempt drive`) seconds otherwise.
+    from scenarios.analysis import analyze_demonstrations
+    from scenarios.demonstrations import load_demonstrations
+    from scenarios.report import write_report
+    from scenarios.study import SIMULATED_NOTE, run_study
+
     with tempfile.TemporaryDirectory(prefix="study-timing-") as tmp:
         root = Path(tmp)
         t0 = time.perf_counter()
