@@ -529,18 +529,25 @@ def default_cache() -> CompiledCache:
 def compiled_function(function: ca.Function) -> ca.Function:
     """``function`` compiled through :func:`default_cache`, or itself when that is not possible.
 
-    Without a compiler (or when compiling fails) the interpreted function is returned, with one
-    warning per process that names the reason and how to install a compiler.
+    Without a compiler, when compiling fails or when the cache folder cannot be written, the
+    interpreted function is returned, with one warning per process that names the reason and
+    what to do.
     """
     global _WARNED
     cache = default_cache()
-    compiled = cache.function(function)
+    unwritable = None
+    try:
+        compiled = cache.function(function)
+    except OutputError as error:  # a read-only home folder must not stop the planner
+        compiled, unwritable = None, error
     if compiled is not None:
         return compiled
     if not _WARNED:
         _WARNED = True
         found = find_compiler()
-        if found is None:
+        if unwritable is not None:
+            reason = f"{unwritable} (set {CACHE_DIR_ENV} to a writable folder)"
+        elif found is None:
             reason = "no C compiler found"
         else:
             last = cache.last_error.splitlines()[-1] if cache.last_error else "no message"

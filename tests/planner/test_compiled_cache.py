@@ -384,3 +384,14 @@ def test_the_files_earlier_versions_left_in_the_temp_folder_are_removed_when_old
     os.utime(recent, (a_day_ago, a_day_ago))
     CompiledCache(CacheSettings(directory=tmp_path / "cache"))._prepare()
     assert not legacy.exists()
+
+
+@needs_compiler
+def test_an_unwritable_cache_folder_warns_once_and_keeps_the_interpreted_function(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("not a folder")
+    monkeypatch.setenv(cc.CACHE_DIR_ENV, str(tmp_path / "file" / "cache"))
+    monkeypatch.setattr(cc, "_WARNED", False)
+    function = _probe()
+    with pytest.warns(RuntimeWarning, match=r"cannot write the compiled-code cache .*PREEMPT_CACHE_DIR"):
+        assert compiled_function(function) is function
