@@ -15,6 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from cli import (
         bench_closed_loop,
         bench_commonroad,
+        bench_concurrency,
         bench_envelope,
         bench_record,
         bench_solver,
@@ -29,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
-                   bench_record):
+                   bench_record, bench_concurrency):
         module.register(targets)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -179,6 +180,9 @@ class PlannerResult:
     failed_generators: dict[str, str] = field(default_factory=dict)
     """Generators that raised this cycle (name -> error): their envelopes were dropped and the
     rest of the stack planned without them."""
+    cycle: int = 0
+    """Number of this cycle among the planner's cycles since it was built (0, 1, ...): the order
+    in which cycles called from several threads ran (see :class:`Planner`)."""
 
     @property
     def degraded(self) -> bool:
@@ -247,11 +251,29 @@ class Planner:
         Horizons, references and the MPC settings.
     controller
         An existing :class:`MpcController` to reuse (its compiled QP is kept); built if None.
+
+    Notes
+    -----
+    **Threads.** One planner may be called from several threads (a ROS 2 multi-threaded
+    executor does this): :meth:`plan`, :meth:`reset` and :meth:`set_road` hold the planner's
+    lock, so cycles run one after the other, each exactly as it would from one thread in the
+    same order (:attr:`PlannerResult.cycle` numbers them). A second caller waits for the cycle
+    under way instead of failing: measured with ``preempt bench concurrency``, the uncontended
+    lock costs well under a microsecond a cycle (see the embedding guide). Several
+    planners in several threads run in parallel: each has its own controller, solver workspace
+    and caches (the compiled CasADi functions they share are only read). Sharing one
+    :class:`MpcController` between planners is safe too (it has its own lock) but serialises
+    them, and their plans then depend on each other's warm starts.
     """
 
     def __init__(self, road: Road, generators: Sequence[ConstraintGenerator],
                  params: VehicleParams | None = None, settings: PlannerSettings | None = None,
                  controller: MpcController | None = None) -> None:
+        # Held by every call that reads or changes the per-cycle state (the controller's warm
+        # start, the hazard cache, the road): OSQP's workspace is not reentrant, and two
+        # cycles interleaved corrupt its memory or silently mix their problems' data.
+        self._lock = threading.Lock()
+        self._cycle = 0
         self.params = params if params is not None else VehicleParams()
         self.settings = settings if settings is not None else PlannerSettings()
         self.controller = controller if controller is not None else MpcController(self.params,
@@ -259,7 +281,7 @@ class Planner:
         self._recorders = [_Recorder(g) for g in generators]
         self.aggregator = ConstraintAggregator(self._recorders)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
-        self.set_road(road)
+        self._set_road(road)
 
     def _choose_reference(self, requested: str | None) -> str | None:
         names = [r.name for r in self._recorders]
@@ -280,6 +302,10 @@ class Planner:
 
     def set_road(self, road: Road) -> None:
         """Switch to another road (the next route segment) and forget the previous plan."""
+        with self._lock:
+            self._set_road(road)
+
+    def _set_road(self, road: Road) -> None:
         self.road = road
         self.layout = RoadLayout.from_road(road)
         # The hazards perception reported, as the stack's type (frozen, so one object serves every
@@ -293,7 +319,8 @@ class Planner:
 
     def reset(self) -> None:
         """Forget the previous plan (new episode on the same road)."""
-        self.controller.reset()
+        with self._lock:
+            self.controller.reset()
 
     def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
         """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state."""
@@ -383,8 +410,17 @@ class Planner:
             Rear-axle state in the world frame, shape (5,).
         perceived_objects
             What perception reports now (only visible objects: the planner never peeks).
+
+        Safe to call from several threads: cycles run one at a time (see :class:`Planner`).
         """
+        with self._lock:
+            return self._plan_cycle(ego_state, perceived_objects)
+
+    def _plan_cycle(self, ego_state: np.ndarray, perceived_objects: Sequence[Any]) -> PlannerResult:
+        """:meth:`plan` without the lock (the caller holds it)."""
         t0 = time.perf_counter()
+        cycle = self._cycle
+        self._cycle += 1
         ego_state = require_finite_array("ego_state", ego_state, (5,))
         frenet = self.to_frenet(ego_state)
         context = self.context(frenet, perceived_objects)
@@ -411,4 +447,4 @@ class Planner:
         return PlannerResult(plan=plan, envelopes=envelopes, aggregate=aggregate, context=context,
                              frenet_state=frenet, lateral_reference_m=lateral_ref,
                              timings_s={"perception": t1 - t0, "generators": t2 - t1, "mpc": t3 - t2,
-                                        "total": t3 - t0}, failed_generators=failed)
+                                        "total": t3 - t0}, failed_generators=failed, cycle=cycle)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable
 
@@ -109,6 +110,14 @@ class MpcController:
     settings
         Horizon, weights and backend; defaults to :class:`MpcSettings` ().
 
+    Notes
+    -----
+    **Threads.** :meth:`solve` and :meth:`reset` hold the controller's lock: one controller
+    called from several threads solves one QP at a time (OSQP's workspace is not reentrant;
+    unguarded, two threads corrupt its memory or mix their QPs' data), each solve exactly as
+    from one thread in the same order. Separate controllers in separate threads run in
+    parallel, each with its own QP data and solver workspace.
+
     Examples
     --------
     >>> import numpy as np
@@ -123,6 +132,7 @@ class MpcController:
 
     def __init__(self, params: VehicleParams | None = None, settings: MpcSettings | None = None
                  ) -> None:
+        self._lock = threading.Lock()  # see Notes: the warm start and workspace are per call
         self.params = params if params is not None else VehicleParams()
         self.settings = settings if settings is not None else MpcSettings()
         self.qp = MpcQp(self.params, self.settings)
@@ -147,6 +157,10 @@ class MpcController:
         sparsity, so that the first cycle of an episode only updates the values like any other;
         if it fails, the first solve sets the solver up instead.
         """
+        with self._lock:
+            self._reset()
+
+    def _reset(self) -> None:
         self._plan: Plan | None = None
         self._dual: np.ndarray | None = None
         self._fallback_age = 0
@@ -233,6 +247,12 @@ class MpcController:
         """
         if start is None:
             start = time.perf_counter()
+        with self._lock:
+            return self._solve_locked(state, envelope, curvature, speed_ref_mps, lateral_ref_m, start)
+
+    def _solve_locked(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
+                      speed_ref_mps: float, lateral_ref_m: np.ndarray | None, start: float) -> Plan:
+        """:meth:`_solve_prepared` under the controller's lock."""
         trusted = self._trusted(state)
         if not trusted and self._plan is not None:
             # A cold start needs a clean solver too: OSQP keeps its last iterate and adapted
