@@ -10,8 +10,17 @@ from common.errors import InvalidInputError
 
 
 def require_finite(name: str, value: float) -> float:
-    """Return ``value`` as float if finite, else raise naming ``name``."""
-    value = float(value)
+    """Return ``value`` as float if it is a finite number, else raise naming ``name``.
+
+    A string is not a number here even when it reads as one (``"0.5"`` in a file is a typing
+    mistake to report, not to guess at).
+    """
+    if isinstance(value, str | bytes):
+        raise InvalidInputError(f"{name} must be a number, got the string {value!r}")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a number, got {type(value).__name__} {value!r}") from None
     if not math.isfinite(value):
         raise InvalidInputError(f"{name} must be a finite number, got {value!r}")
     return value

@@ -52,6 +52,7 @@ import shapely
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_save
+from common.file_limits import check_xml, read_limited_bytes
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road
 from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
@@ -118,6 +119,10 @@ def read_commonroad_file(path: str | os.PathLike) -> tuple[Scenario, PlanningPro
     path = Path(path)
     if not path.is_file():
         raise ScenarioFileError(f"{path}: no such CommonRoad file")
+    # The limits of every scenario format, checked on the raw bytes before commonroad-io builds
+    # objects from them (a 200 MB comment or a million points otherwise takes it minutes).
+    check_xml(read_limited_bytes(path, "CommonRoad file", ScenarioFileError), path, "CommonRoad file",
+              ScenarioFileError)
     try:
         with _quiet():
             return CommonRoadFileReader(str(path)).open()

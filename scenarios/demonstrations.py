@@ -81,6 +81,7 @@ import numpy as np
 
 from common import InvalidInputError, ModelFileError
 from common.atomic import atomic_directory, output_error, output_lock, recover_directory
+from common.file_limits import check_row_count, read_limited_bytes
 from scenarios.documents import read_document
 from scenarios.objects import Closeness, Hazard, Side
 from scenarios.spec import STUDY_SCENARIO_NAMES
@@ -401,10 +402,8 @@ def _read_checked(directory: Path, name: str, manifest: dict) -> list[list[str]]
     entry = manifest.get("files", {}).get(name)
     if not isinstance(entry, dict) or "sha256" not in entry or "rows" not in entry:
         raise ModelFileError(f"{directory / 'manifest.json'}: files.{name} must give sha256 and rows")
-    try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise ModelFileError(f"{path}: cannot read: {error.strerror or error}") from None
+    data = read_limited_bytes(path, "dataset table", ModelFileError)
+    check_row_count(data, path, "dataset table", ModelFileError)
     if hashlib.sha256(data).hexdigest() != entry["sha256"]:
         raise ModelFileError(f"{path}: checksum does not match the manifest (file truncated or modified)")
     try:

@@ -1,11 +1,14 @@
 """Reading the project's TOML and JSON files with errors that name the file.
 
-Scenario files, population configs, bag indexes, dataset manifests, model files and road
-networks are all read the same way; this is the one place that does it.
+Scenario files, population configs, bag indexes, dataset manifests, model files, calibration
+files and road networks are all read the same way; this is the one place that does it, on the
+limits of :mod:`common.file_limits` (size before reading; depth, value count, string and
+integer sizes of what was parsed).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tomllib
@@ -13,34 +16,25 @@ from pathlib import Path
 from typing import Any
 
 from common import PlannerError, ScenarioFileError
+from common.file_limits import (
+    FILE_LIMITS,
+    FileLimits,
+    check_document,
+    json_integer,
+    limit_error,
+    long_integer_in_text,
+    read_limited_bytes,
+)
 
-__all__ = ["MAX_DEPTH", "MAX_DOCUMENT_BYTES", "read_document"]
-
-_PARSERS = {"toml": tomllib.loads, "json": json.loads}
-
-MAX_DOCUMENT_BYTES = 32 * 1024 * 1024
-"""Largest file :func:`read_document` parses (the project's own files are kilobytes; a dataset
-manifest with many scenarios stays well below a megabyte)."""
-MAX_DEPTH = 64
-"""Deepest nesting of tables/arrays accepted (the project's files nest at most 5 deep; a
-100 000-deep JSON file otherwise ends in a RecursionError)."""
+__all__ = ["read_document"]
 
 
-def _depth_exceeds(document: Any, limit: int) -> bool:
-    """Whether tables/arrays nest deeper than ``limit`` (iterative: no recursion to overflow)."""
-    stack = [(document, 1)]
-    while stack:
-        value, depth = stack.pop()
-        if isinstance(value, dict):
-            children: list[Any] = list(value.values())
-        elif isinstance(value, list):
-            children = value
-        else:
-            continue
-        if depth > limit:
-            return True
-        stack.extend((child, depth + 1) for child in children if isinstance(child, dict | list))
-    return False
+def _parse(fmt: str, text: str, limits: FileLimits) -> Any:
+    if fmt == "json":
+        # Long integers become markers (check_document names their field) instead of the
+        # ValueError Python's conversion limit raises mid-parse, which names nothing.
+        return json.loads(text, parse_int=functools.partial(json_integer, limits=limits))
+    return tomllib.loads(text)
 
 
 def read_document(
@@ -48,7 +42,7 @@ def read_document(
     what: str,
     error: type[PlannerError] = ScenarioFileError,
     fmt: str | None = None,
-    max_bytes: int = MAX_DOCUMENT_BYTES,
+    limits: FileLimits = FILE_LIMITS,
 ) -> Any:
     """The parsed contents of a TOML or JSON file.
 
@@ -62,34 +56,35 @@ def read_document(
         The project error to raise (:class:`ScenarioFileError` by default).
     fmt
         ``"toml"`` or ``"json"``; taken from the file's suffix when None.
-    max_bytes
-        Largest file accepted.
+    limits
+        The size and shape limits (:data:`common.file_limits.FILE_LIMITS` by default).
 
     Raises
     ------
     error
-        When the format is not TOML or JSON, the file cannot be read, is larger than
-        ``max_bytes``, nests deeper than :data:`MAX_DEPTH`, or does not parse; the message
-        names the file.
+        When the format is not TOML or JSON, the file cannot be read, exceeds a limit, or does
+        not parse; the message names the file (and, for a value too large, the field).
     """
     path = Path(path)
     fmt = fmt if fmt is not None else path.suffix.lower().lstrip(".")
-    if fmt not in _PARSERS:
+    if fmt not in ("toml", "json"):
         raise error(f"{path}: a {what} must end in .toml or .json, got {path.suffix!r}")
-    try:
-        with path.open("rb") as handle:
-            raw = handle.read(max_bytes + 1)
-    except OSError as failure:
-        raise error(f"{path}: cannot read {what}: {failure.strerror or failure}") from None
-    if len(raw) > max_bytes:
-        raise error(f"{path}: a {what} may be at most {max_bytes} bytes; this one is larger")
+    raw = read_limited_bytes(path, what, error, limits)
     try:
         # Decoding belongs to parsing: a truncated or binary file is "not valid", not unreadable.
-        document = _PARSERS[fmt](raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        document = _parse(fmt, text, limits)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as failure:
         raise error(f"{path}: not valid {fmt.upper()}: {failure}") from None
     except RecursionError:
-        raise error(f"{path}: a {what} may nest tables/arrays at most {MAX_DEPTH} deep") from None
-    if _depth_exceeds(document, MAX_DEPTH):
-        raise error(f"{path}: a {what} may nest tables/arrays at most {MAX_DEPTH} deep")
+        raise limit_error(error, path, what, f"more than {limits.max_depth}", limits.max_depth,
+                          "levels of nesting") from None
+    except ValueError as failure:  # tomllib's integer conversion: more than 4300 digits
+        found = long_integer_in_text(text, limits)
+        if found is None:
+            raise error(f"{path}: not valid {fmt.upper()}: {failure}") from None
+        line, key, digits = found
+        raise limit_error(error, path, f"field {key!r} (line {line})", digits,
+                          limits.max_integer_digits, "digits") from None
+    check_document(document, path, what, error, limits)
     return document

@@ -13,6 +13,7 @@ from typing import Any
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_write_text
+from common.file_limits import FILE_LIMITS
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -252,8 +253,6 @@ def study_scenario(name: str, emergence_probability: float = 0.3) -> ScenarioSpe
 # Reading ----------------------------------------------------------------------------------
 MAX_PATH_SEGMENTS = 10_000
 """Most reference-path segments a scenario file may hold (a million took minutes to load)."""
-MAX_OBJECTS = 1_000
-"""Most hazards, pedestrians or oncoming vehicles a scenario file may hold (each)."""
 
 
 class _Reader:
@@ -364,7 +363,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
         )
 
     def build_list(key: str, make: Callable[[dict, str], Any]) -> tuple:
-        items = r.limited_list(data, key, "", MAX_OBJECTS)
+        # The one road-user limit of every scenario format (CommonRoad's obstacles too).
+        items = r.limited_list(data, key, "", FILE_LIMITS.max_objects)
         out = []
         for i, item in enumerate(items):
             where = f"{key}[{i}]"

@@ -21,12 +21,13 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_write_text
+from common.file_limits import check_row_count, read_limited_bytes
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -458,13 +459,31 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
             f"{path}: unsupported calibration format_version {version!r}; this build reads "
             f"{CALIBRATION_FORMAT_VERSION}"
         )
+
+    def part(key: str, kind: type[AxisCalibration] | type[PedalCalibration], default: dict) -> Any:
+        table = data.get(key, default)
+        if not isinstance(table, dict):
+            raise ScenarioFileError(f"{path}: field {key!r}: must be a table, got "
+                                    f"{type(table).__name__} {table!r}")
+        try:
+            return kind(**table)
+        except (InvalidInputError, TypeError) as error:
+            # The value checks name the key inside the table (e.g. "centre must be a number").
+            raise ScenarioFileError(f"{path}: field {key!r}: {error}") from None
+
+    steering = part("steering", AxisCalibration, {})
+    throttle, brake = part("throttle", PedalCalibration, {"axis": 2}), part("brake", PedalCalibration,
+                                                                            {"axis": 3})
+    wheel_range = data.get("wheel_range_deg", 900.0)
+    if isinstance(wheel_range, int) and not isinstance(wheel_range, bool):
+        wheel_range = float(wheel_range)  # as the field's type; anything else Calibration refuses
     try:
         return Calibration(
             kind=data.get("kind", "wheel"),
-            steering=AxisCalibration(**data.get("steering", {})),
-            throttle=PedalCalibration(**data.get("throttle", {"axis": 2})),
-            brake=PedalCalibration(**data.get("brake", {"axis": 3})),
-            wheel_range_deg=float(data.get("wheel_range_deg", 900.0)),
+            steering=steering,
+            throttle=throttle,
+            brake=brake,
+            wheel_range_deg=wheel_range,
             device=str(data.get("device", "")),
         )
     except (InvalidInputError, TypeError) as error:
@@ -628,12 +647,14 @@ class ScriptedSource(InputSource):
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
+        raw = read_limited_bytes(self.path, "command file", ScenarioFileError)
+        check_row_count(raw, self.path, "command file", ScenarioFileError)
         try:
-            text = self.path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
+            text = raw.decode("utf-8")
+            lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+            rows = list(csv.reader(lines))
+        except (UnicodeDecodeError, csv.Error) as error:
             raise ScenarioFileError(f"{self.path}: cannot read command file: {error}") from None
-        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        rows = list(csv.reader(lines))
         expected = ["t_s", "steer", "throttle", "brake"]
         if not rows or [c.strip() for c in rows[0]] != expected:
             raise ScenarioFileError(f"{self.path}: the header must be {','.join(expected)}")
