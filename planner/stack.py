@@ -45,8 +45,8 @@ from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
-__all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerSettings",
-           "validate_objects"]
+__all__ = ["EGO_RANGES", "LANE_CENTRE", "OBJECT_FIELDS", "OBJECT_RANGES", "STEER_MARGIN_RAD", "Planner",
+           "PlannerResult", "PlannerSettings", "check_object_ranges", "validate_objects"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -93,7 +93,66 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
             if not math.isfinite(float(value)):
                 raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
                                         f"got {value!r}")
+        check_object_ranges(index, kind, obj)
     return tuple(perceived_objects)
+
+
+OBJECT_RANGES: dict[str, tuple[float, float, str]] = {
+    "s_m": (-1e6, 1e6, "m"),
+    "d_m": (-1e3, 1e3, "m"),
+    "length_m": (0.0, 30.0, "m"),
+    "width_m": (0.0, 10.0, "m"),
+    "radius_m": (0.0, 2.0, "m"),
+    "vs_mps": (-70.0, 70.0, "m/s"),
+    "vd_mps": (-10.0, 10.0, "m/s"),
+}
+"""Range of each numeric attribute of a perceived object, whatever its kind: (low, high, unit),
+closed at both ends except that a size (length, width, radius) must be positive. Positions are
+in the road frame (``s`` along the reference path, ``d`` left of it); sizes are those a
+scenario file accepts (a hazard up to 30 x 10 m, a pedestrian's radius up to 2 m); speeds are
+along (``vs``) and across (``vd``) the road."""
+
+_SIZES = frozenset({"length_m", "width_m", "radius_m"})
+
+
+def check_object_ranges(index: int, kind: str, obj: object) -> None:
+    """Check the attributes of :data:`OBJECT_RANGES` that a perceived object has.
+
+    By attribute, not by kind: every kind's positions, sizes and speeds share one range.
+
+    Raises
+    ------
+    InvalidInputError
+        An attribute outside its range; the message names the object, the attribute, the value
+        and the range.
+    """
+    for name, (low, high, unit) in OBJECT_RANGES.items():
+        value = getattr(obj, name, None)
+        if value is None or isinstance(value, bool) or not isinstance(value, int | float | np.number):
+            continue  # absent, or not a number: validate_objects says so for the fields it needs
+        value = float(value)
+        if not (low < value if name in _SIZES else low <= value) or not value <= high:
+            opening = "(" if name in _SIZES else "["
+            raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must lie in "
+                                    f"{opening}{low:g}, {high:g}] {unit}, got {value:g} {unit}")
+
+
+EGO_RANGES: dict[str, tuple[float, float, str]] = {
+    "x": (-1e7, 1e7, "m"),
+    "y": (-1e7, 1e7, "m"),
+    "heading": (-1e3, 1e3, "rad"),
+    "speed": (-0.5, 70.0, "m/s"),
+}
+"""Range of each entry of the Cartesian ego state (x, y, heading, speed), closed at both
+ends; the steering angle's range is the vehicle's own, see :meth:`Planner.plan`. Positions
+are world coordinates of the rear axle (10 000 km either way, as a CommonRoad file's); the
+heading need not be wrapped (it is, here), 1000 rad is about 160 turns; the planner drives
+forwards only: a reverse speed is refused, and the 0.5 m/s below zero it accepts is a
+standstill's sensor noise (planned as the speed it is)."""
+
+STEER_MARGIN_RAD = 0.05
+"""How far past the vehicle's steering limit a measured steering angle is still accepted [rad]
+(sensor noise; the plant never steers past the limit)."""
 
 _OBSERVED_HAZARDS_KEPT = 64
 """Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
@@ -401,15 +460,36 @@ class Planner:
         np.multiply(reference, 0.5, out=reference, where=active)
         return reference
 
+    def _check_ego_ranges(self, ego_state: np.ndarray) -> None:
+        """Refuse an ego state outside :data:`EGO_RANGES` or the steering limit (with the range)."""
+        values = ego_state.tolist()
+        for value, (name, (low, high, unit)) in zip(values, EGO_RANGES.items(), strict=False):
+            if not low <= value <= high:
+                raise InvalidInputError(f"ego_state {name} must lie in [{low:g}, {high:g}] {unit}, "
+                                        f"got {value:g} {unit}")
+        limit = self.params.max_steer_rad + STEER_MARGIN_RAD
+        if not -limit <= values[4] <= limit:
+            raise InvalidInputError(f"ego_state steer must lie in [{-limit:g}, {limit:g}] rad (the vehicle's "
+                                    f"steering limit + {STEER_MARGIN_RAD:g}), got {values[4]:g} rad")
+
     def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[Any] = ()) -> PlannerResult:
         """One planning cycle from a Cartesian ego state (x, y, heading, speed, steer).
 
         Parameters
         ----------
         ego_state
-            Rear-axle state in the world frame, shape (5,).
+            Rear-axle state in the world frame, shape (5,): x [m], y [m], heading [rad], speed
+            [m/s], steering angle [rad], each within :data:`EGO_RANGES` (the steering angle
+            within the vehicle's limit + :data:`STEER_MARGIN_RAD`).
         perceived_objects
-            What perception reports now (only visible objects: the planner never peeks).
+            What perception reports now (only visible objects: the planner never peeks); each
+            attribute within :data:`OBJECT_RANGES`.
+
+        Raises
+        ------
+        InvalidInputError
+            An entry of the state or an object's attribute that is not a finite number in its
+            range; the message names it and gives the range.
 
         Safe to call from several threads: cycles run one at a time (see :class:`Planner`).
         """
@@ -422,6 +502,7 @@ class Planner:
         cycle = self._cycle
         self._cycle += 1
         ego_state = require_finite_array("ego_state", ego_state, (5,))
+        self._check_ego_ranges(ego_state)
         frenet = self.to_frenet(ego_state)
         context = self.context(frenet, perceived_objects)
         t1 = time.perf_counter()

@@ -7,11 +7,14 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.policies import PlannerPolicy
 from common import InvalidInputError
 from planner import Planner, default_generators
+from planner.stack import OBJECT_RANGES, check_object_ranges
 from scenarios import ObservedObject, study_scenario
 from vehicle import VehicleParams
 
@@ -90,3 +93,64 @@ def test_closed_loop_with_a_generator_raising_every_tenth_cycle(caplog):
     # The rest of the stack kept planning: every cycle has a plan and the car reached its goal.
     assert log.outcome == "goal" and log.collision is None
     assert sum(r.fallback for r in results) <= len(degraded)
+
+
+# State ranges at the boundary (issue 33) ------------------------------------------------------
+MAX_STEER = VehicleParams().max_steer_rad + 0.05
+
+
+@pytest.mark.parametrize(("index", "value", "match"), [
+    (3, -20.0, r"ego_state speed must lie in \[-0\.5, 70\] m/s, got -20 m/s"),
+    (3, 80.0, r"ego_state speed must lie in \[-0\.5, 70\] m/s, got 80 m/s"),
+    (4, 10.0, rf"ego_state steer must lie in \[{-MAX_STEER:g}, {MAX_STEER:g}\] rad .*got 10 rad"),
+    (4, -MAX_STEER - 1e-3, r"ego_state steer must lie in"),
+    (0, 2e7, r"ego_state x must lie in \[-1e\+07, 1e\+07\] m, got 2e\+07 m"),
+    (1, -2e7, r"ego_state y must lie in \[-1e\+07, 1e\+07\] m"),
+    (2, 1e4, r"ego_state heading must lie in \[-1000, 1000\] rad, got 10000 rad"),
+])
+def test_ego_state_outside_its_range_is_refused_with_the_range(planner, index, value, match):
+    state = EGO.copy()
+    state[index] = value
+    with pytest.raises(InvalidInputError, match=match):
+        planner.plan(state, [])
+
+
+def test_ego_state_at_the_ends_of_its_ranges_is_accepted(planner):
+    for state in ([20.0, 0.0, 0.0, -0.5, MAX_STEER - 1e-9], [20.0, 0.0, 7.0, 0.0, -MAX_STEER + 1e-9]):
+        planner.reset()
+        assert planner.plan(np.array(state), []).plan.states.shape[1] == 5
+
+
+@pytest.mark.parametrize(("obj", "match"), [
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=1e12, width_m=2.0),
+     r"perceived_objects\[0\] \(hazard\): length_m must lie in \(0, 30\] m, got 1e\+12 m"),
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=5.0, width_m=0.0),
+     r"\(hazard\): width_m must lie in \(0, 10\] m, got 0 m"),
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-1e4, length_m=5.0, width_m=2.0),
+     r"\(hazard\): d_m must lie in \[-1000, 1000\] m"),
+    (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=100.0, radius_m=0.3),
+     r"\(pedestrian\): vd_mps must lie in \[-10, 10\] m/s, got 100 m/s"),
+    (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=1.0, radius_m=5.0),
+     r"\(pedestrian\): radius_m must lie in \(0, 2\] m"),
+    (SimpleNamespace(kind="oncoming", s_m=2e6, d_m=1.75, vs_mps=-9.0, length_m=4.7, width_m=1.9),
+     r"\(oncoming\): s_m must lie in \[-1e\+06, 1e\+06\] m"),
+    (SimpleNamespace(kind="oncoming", s_m=90.0, d_m=1.75, vs_mps=-100.0, length_m=4.7, width_m=1.9),
+     r"\(oncoming\): vs_mps must lie in \[-70, 70\] m/s"),
+])
+def test_perceived_object_outside_its_range_is_refused(planner, obj, match):
+    with pytest.raises(InvalidInputError, match=match):
+        planner.plan(EGO, [obj])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(sorted(OBJECT_RANGES)), st.floats(-2e6, 2e6, allow_nan=False))
+def test_object_range_check_accepts_exactly_its_interval(name, value):
+    low, high, _unit = OBJECT_RANGES[name]
+    positive = name in ("length_m", "width_m", "radius_m")
+    inside = (low < value if positive else low <= value) and value <= high  # the documented interval
+    obj = SimpleNamespace(**{name: value})
+    if inside:
+        check_object_ranges(0, "any", obj)
+    else:
+        with pytest.raises(InvalidInputError, match=rf"{name} must lie in"):
+            check_object_ranges(0, "any", obj)
