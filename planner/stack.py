@@ -41,7 +41,7 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
-from planner.mpc import MpcController, MpcSettings, Plan
+from planner.mpc import MpcController, MpcSettings, Plan, SolverStatus
 from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
@@ -154,6 +154,9 @@ STEER_MARGIN_RAD = 0.05
 """How far past the vehicle's steering limit a measured steering angle is still accepted [rad]
 (sensor noise; the plant never steers past the limit)."""
 
+_STOPPED = frozenset({SolverStatus.OFF_ROAD, SolverStatus.OFF_CORRIDOR})
+"""Statuses of the plans that brake instead of solving (see :attr:`PlannerResult.degraded`)."""
+
 _OBSERVED_HAZARDS_KEPT = 64
 """Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
 beyond this, and when the road changes)."""
@@ -207,12 +210,20 @@ class PlannerSettings:
     the generators as ``context.hazards`` (the paper's hazards next to the driving lane); all
     perceived hazards are in ``context.extras["all_hazards"]`` [m]."""
 
+    max_off_road_m: float = 5.0
+    """Farthest the ego's rear axle may be outside its road's frame -- beyond the road's edges
+    laterally, before the reference path's start or past its end -- for a plan [m]. Beyond it
+    (a localisation jump, the wrong road handed to :meth:`Planner.set_road`) the planner solves
+    nothing: the plan brakes with the steering held, its status is ``off-road`` with the
+    distance in its ``detail``, and the result is :attr:`PlannerResult.degraded`."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.mpc, MpcSettings):
             raise InvalidInputError(f"mpc must be MpcSettings, got {type(self.mpc).__name__}")
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
         require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
+        require_range("max_off_road_m", self.max_off_road_m, 0.0, 1e3, unit="m")
         if self.speed_reference_mps is not None:
             require_range("speed_reference_mps", self.speed_reference_mps, 0.0, 70.0, low_inclusive=True,
                           unit="m/s")
@@ -245,8 +256,12 @@ class PlannerResult:
 
     @property
     def degraded(self) -> bool:
-        """True when a generator failed this cycle (see :attr:`failed_generators`)."""
-        return bool(self.failed_generators)
+        """True when a generator failed, or the ego was off its road or corridor.
+
+        See :attr:`failed_generators`; off the road or corridor, the status is ``off-road`` or
+        ``off-corridor`` and the plan brakes.
+        """
+        return bool(self.failed_generators) or self.plan.status in _STOPPED
 
     @property
     def first_input(self) -> np.ndarray:
@@ -460,6 +475,12 @@ class Planner:
         np.multiply(reference, 0.5, out=reference, where=active)
         return reference
 
+    def _outside_road_m(self, frenet_state: np.ndarray) -> float:
+        """How far a road-frame state lies outside the road: past its edges, start or end [m]."""
+        s, d = float(frenet_state[0]), float(frenet_state[1])
+        return max(-s, s - self._path.length_m, self.road.right_edge_d_m - d, d - self.road.left_edge_d_m,
+                   0.0)
+
     def _check_ego_ranges(self, ego_state: np.ndarray) -> None:
         """Refuse an ego state outside :data:`EGO_RANGES` or the steering limit (with the range)."""
         values = ego_state.tolist()
@@ -514,7 +535,13 @@ class Planner:
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
                      else self.layout.speed_limit_mps)
         speed_ref = float(speed_ref)
-        if math.isfinite(sum(frenet.tolist())):
+        off_road = self._outside_road_m(frenet)
+        if off_road > self.settings.max_off_road_m:
+            plan = self.controller.stop(frenet, aggregate, self._curvature, SolverStatus.OFF_ROAD,
+                                        f"{off_road:.3g} m outside the road's frame (limit "
+                                        f"{self.settings.max_off_road_m:g} m)")
+            _LOG.warning("ego %.3g m outside the road's frame: braking, steering held", off_road)
+        elif math.isfinite(sum(frenet.tolist())):
             # What the controller would check is the planner's own making: the road-frame state
             # (finite, just checked), the aggregate (valid), the curvature, a finite lateral
             # reference and a speed reference within [0, 70] m/s (the road's limit or the

@@ -253,6 +253,11 @@ class MpcController:
     def _solve_locked(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
                       speed_ref_mps: float, lateral_ref_m: np.ndarray | None, start: float) -> Plan:
         """:meth:`_solve_prepared` under the controller's lock."""
+        outside = self._outside_corridor_m(state, envelope)
+        if outside > self.settings.max_off_corridor_m:
+            return self._stop(state, envelope, curvature, SolverStatus.OFF_CORRIDOR,
+                              f"{outside:.3g} m outside the corridor (limit "
+                              f"{self.settings.max_off_corridor_m:g} m)", start)
         trusted = self._trusted(state)
         if not trusted and self._plan is not None:
             # A cold start needs a clean solver too: OSQP keeps its last iterate and adapted
@@ -329,6 +334,39 @@ class MpcController:
                                    self._backend_name, False, solution.detail, update_time)
         self._plan, self._dual, self._fallback_age = plan, solution.y, 0
         return plan
+
+    def stop(self, state: np.ndarray, envelope: Envelope, curvature: Curvature, status: SolverStatus,
+             detail: str) -> Plan:
+        """A plan that brakes to standstill with the steering held, solving nothing.
+
+        For a state no plan should be made from (:attr:`SolverStatus.OFF_CORRIDOR`,
+        :attr:`SolverStatus.OFF_ROAD`): full comfortable braking and a zero steering rate (the
+        one command that is safe without knowing where the road is). The plan is a fallback,
+        so the next solve starts cold from the state it is given.
+        """
+        with self._lock:
+            return self._stop(np.asarray(state, float), envelope, curvature, status, detail,
+                              time.perf_counter())
+
+    def _stop(self, state: np.ndarray, envelope: Envelope, curvature: Curvature, status: SolverStatus,
+              detail: str, start: float) -> Plan:
+        inputs = self.braking_inputs(state)
+        inputs[:, 1] = 0.0
+        states = limited_rollout(self.qp.model, state, inputs, self.settings.dt_s, curvature)
+        lateral, speed = envelope_violation(states, envelope, self.params)
+        plan = Plan(states=states, inputs=inputs, envelope=envelope, slack=lateral, speed_slack=speed,
+                    status=status, iterations=0, solve_time_s=0.0,
+                    total_time_s=time.perf_counter() - start, backend=self._backend_name, fallback=True,
+                    detail=detail, update_time_s=0.0)
+        self._plan, self._dual, self._fallback_age = plan, None, 0
+        return plan
+
+    @staticmethod
+    def _outside_corridor_m(state: np.ndarray, envelope: Envelope) -> float:
+        """How far the rear axle lies outside the corridor's lateral bounds at its position [m]."""
+        lower, upper, _, _ = envelope.at(float(state[_S]))
+        d = float(state[_D])
+        return max(float(lower[0]) - d, d - float(upper[0]), 0.0)
 
     # Helpers -------------------------------------------------------------------------------
     @staticmethod

@@ -48,6 +48,14 @@ class SolverStatus(StrEnum):
     handle); it was not handed to the solver."""
     SOLVER_ERROR = "solver-error"
     """The solver raised an exception (its type is in the result's ``detail``)."""
+    OFF_CORRIDOR = "off-corridor"
+    """The state was further outside its corridor than ``MpcSettings.max_off_corridor_m``: no QP
+    was solved (a plan from there is no plan); the car brakes with the steering held (the
+    distance is in the plan's ``detail``)."""
+    OFF_ROAD = "off-road"
+    """The ego was further outside its road's frame than ``PlannerSettings.max_off_road_m``
+    (set by :class:`planner.Planner`): no QP was solved; the car brakes with the steering held
+    (the distance is in the plan's ``detail``)."""
 
     @property
     def usable(self) -> bool:

@@ -127,6 +127,13 @@ class MpcSettings:
     put a body corner further than this outside its row (beyond the slack) goes to PIQP [m].
     ADMM meets each dynamics row only to its tolerance, and the residuals compound along the
     horizon; 3 mm leaves room for the linearisation error within the 1 cm promise."""
+    max_off_corridor_m: float = 5.0
+    """Farthest the rear axle may be outside the corridor at its own position (beyond the
+    lateral bounds there) for :meth:`MpcController.solve` to plan [m]. Beyond it the state is
+    not one the QP's linearisation speaks for (100 m outside, OSQP reported "solved" with full
+    throttle): the plan brakes with the steering held and says ``off-corridor``. 5 m is more
+    than a lane and a half: a swerve or an emergency corridor never asks for that much in one
+    cycle."""
     consistency_refine_iterations: int = 25
     """``osqp-piqp`` only: before such a QP goes to PIQP, OSQP continues from where it stopped at
     10x tighter tolerances for at most this many iterations, and the solution is kept if it
@@ -228,6 +235,7 @@ class MpcSettings:
         require_range("eps_abs", self.eps_abs, 0.0, 1.0)
         require_range("eps_rel", self.eps_rel, 0.0, 1.0, low_inclusive=True)
         require_range("consistency_tolerance_m", self.consistency_tolerance_m, 0.0, 1.0, unit="m")
+        require_range("max_off_corridor_m", self.max_off_corridor_m, 0.0, 1e3, unit="m")
         if (not isinstance(self.consistency_refine_iterations, int)
                 or not 0 <= self.consistency_refine_iterations <= 10_000):
             raise InvalidInputError("consistency_refine_iterations must be an integer in [0, 10000], "

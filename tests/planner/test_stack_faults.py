@@ -154,3 +154,55 @@ def test_object_range_check_accepts_exactly_its_interval(name, value):
     else:
         with pytest.raises(InvalidInputError, match=rf"{name} must lie in"):
             check_object_ranges(0, "any", obj)
+
+
+# Off the road's frame or the corridor: brake with the steering held, and say why (issue 34, row 9)
+@pytest.mark.parametrize(("x", "y"), [(20.0, 1000.0), (20.0, 1e7), (20.0, -60.0), (1e6, 0.0), (-100.0, 0.0)])
+def test_an_ego_off_the_road_brakes_and_says_why(planner, caplog, x, y):
+    shapely = pytest.importorskip("shapely")
+    road = SPEC.road
+    assert road.reference_path.is_straight and road.reference_path.heading(0.0) == 0.0
+    planner.reset()
+    with caplog.at_level(logging.WARNING, logger="planner.stack"):
+        result = planner.plan(np.array([x, y, 0.0, 10.0, 0.0]), [])
+    # Independent reference: the distance from the point to the road's rectangle (the straight
+    # path runs along +x from the origin; one coordinate at a time is outside here).
+    area = shapely.box(0.0, road.right_edge_d_m, road.reference_path.length_m, road.left_edge_d_m)
+    distance = area.distance(shapely.Point(x, y))
+    assert result.status == "off-road" and result.degraded and result.fallback
+    assert result.plan.detail == f"{distance:.3g} m outside the road's frame (limit 5 m)"
+    assert np.all(result.plan.inputs[:, 1] == 0.0)  # steering held
+    assert result.first_input[0] == -VehicleParams().max_decel_mps2  # braking at once
+    assert np.all(np.diff(result.plan.states[:, 3]) <= 0.0) and result.plan.states[-1, 3] == 0.0
+    assert any("outside the road's frame" in m for m in caplog.messages)
+
+
+def test_back_on_the_road_the_planner_plans_again(planner):
+    planner.reset()
+    assert planner.plan(np.array([20.0, 1000.0, 0.0, 10.0, 0.0]), []).status == "off-road"
+    result = planner.plan(EGO, [])
+    assert result.status == "solved" and not result.degraded
+
+
+def test_within_the_stated_distances_the_planner_still_plans(planner):
+    planner.reset()
+    result = planner.plan(np.array([20.0, SPEC.road.right_edge_d_m - 1.0, 0.0, 5.0, 0.0]), [])
+    lower = result.aggregate.at(20.0)[0][0]
+    assert 0.0 < lower - result.frenet_state[1] < 5.0  # off the road and the corridor, not far
+    assert result.status in ("solved", "solved-inaccurate") and not result.degraded
+
+
+@pytest.mark.parametrize(("d", "stopped"), [(100.0, True), (-5.2 - 1.75, True), (1.75 + 4.9, False)])
+def test_the_mpc_does_not_plan_from_far_outside_its_corridor(d, stopped):
+    from constraints import Envelope
+    from planner import MpcController, MpcSettings
+
+    mpc = MpcController(VehicleParams(), MpcSettings(horizon_steps=20, jit=False))
+    lane = Envelope.constant(-100.0, 1000.0, -1.75, 1.75, 0.0, 20.0)
+    plan = mpc.solve(np.array([0.0, d, 0.0, 10.0, 0.0]), lane, 0.0, speed_ref_mps=10.0)
+    if stopped:
+        assert plan.status == "off-corridor" and plan.fallback
+        assert plan.detail == f"{abs(d) - 1.75:.3g} m outside the corridor (limit 5 m)"
+        assert np.all(plan.inputs[:, 1] == 0.0) and plan.first_input[0] < 0.0
+    else:
+        assert plan.status != "off-corridor"
