@@ -18,6 +18,7 @@ policy's own generator), so an episode is reproducible bit for bit.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections import deque
@@ -28,10 +29,13 @@ import numpy as np
 import shapely
 
 from benchmarks.episode_log import OBJECT_COLUMNS, EpisodeLog
+from benchmarks.metrics import cycle_overruns
 from common import InvalidInputError
 from common.validation import require_range
 from scenarios import ScenarioSpec, World, ego_footprint
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = ["ClosedLoopSettings", "Policy", "PolicyStep", "run_episode"]
 
@@ -226,6 +230,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         state = plant.step(np.asarray(result.command, dtype=float))
         inputs.append(plant.last_applied.copy())
 
+    _warn_overruns(np.asarray(cycles, float), st.dt_s, spec.name, getattr(policy, "name", "policy"))
     return EpisodeLog(
         scenario=spec.name, policy=getattr(policy, "name", type(policy).__name__), seed=int(seed),
         times_s=np.asarray(times), ego_states=np.asarray(states), ego_frenet=np.asarray(frenet),
@@ -240,6 +245,19 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         min_pedestrian_distance_m=min_ped_dist, min_ttc_s=min_ttc,
         extra={"steps": details} if st.keep_details else {},
     )
+
+
+def _warn_overruns(cycles_s: np.ndarray, period_s: float, scenario: str, policy: str) -> None:
+    """One warning for an episode whose planner overran the control period.
+
+    On a car the previous command would have been applied meanwhile; the count is in the
+    metrics' ``cycle_overruns``.
+    """
+    overruns = cycle_overruns(cycles_s, period_s)
+    if overruns:
+        _LOG.warning("%s / %s: %d of %d planner cycles overran the %.0f ms control period (longest "
+                     "%.1f ms)", scenario, policy, overruns, int(np.isfinite(cycles_s).sum()),
+                     period_s * 1e3, float(np.nanmax(cycles_s)) * 1e3)
 
 
 def _outline(geometry: shapely.Geometry) -> str:

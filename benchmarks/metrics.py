@@ -22,6 +22,7 @@ from planner.mpc import body_lateral_extent
 __all__ = [
     "CYCLE_HISTOGRAM_EDGES_MS",
     "PolicySummary",
+    "cycle_overruns",
     "cycle_time_histogram",
     "episode_metrics",
     "format_summary_table",
@@ -109,7 +110,9 @@ def episode_metrics(log: Any) -> dict[str, Any]:
     centre), ``travel_time_s`` (to the goal; NaN if not reached), ``peak_decel_mps2``,
     ``peak_jerk_mps3``, ``rms_jerk_mps3``, ``peak_lateral_accel_mps2``,
     ``max_envelope_violation_m`` (body outside the aggregated lateral envelope),
-    ``max_speed_violation_mps``, ``cycle_time_*`` and ``cycle_time_histogram``.
+    ``max_speed_violation_mps``, ``cycle_time_*``, ``cycle_time_histogram`` and
+    ``cycle_overruns`` (planner cycles that took longer than the control period, the logged
+    samples' spacing: on a car, the command would have come late).
     """
     t = log.times_s
     speed = log.ego_states[:, 3]
@@ -158,7 +161,14 @@ def episode_metrics(log: Any) -> dict[str, Any]:
         "cycle_time_p99_ms": float(np.percentile(cycle, 99) * 1e3) if cycle.size else float("nan"),
         "cycle_time_max_ms": float(np.max(cycle) * 1e3) if cycle.size else float("nan"),
         "cycle_time_histogram": cycle_time_histogram(cycle),
+        "cycle_overruns": cycle_overruns(log.cycle_times_s, dt),
     }
+
+
+def cycle_overruns(cycle_times_s: np.ndarray, period_s: float) -> int:
+    """How many planner cycles took longer than the control period (NaN entries: no planner)."""
+    cycle = np.asarray(cycle_times_s, dtype=float)
+    return int(np.count_nonzero(cycle[np.isfinite(cycle)] > period_s))
 
 
 @dataclass
@@ -181,6 +191,8 @@ class PolicySummary:
     """Collisions with oncoming traffic."""
     timeouts: int = 0
     """Episodes that neither reached the goal nor collided."""
+    cycle_overruns: int = 0
+    """Planner cycles, over every episode, that took longer than the control period."""
     _sums: dict[str, list[float]] = field(default_factory=dict, repr=False)
     _histogram: dict[str, int] = field(default_factory=dict, repr=False)
 
@@ -198,6 +210,7 @@ class PolicySummary:
         self.boundary_collisions += collision == "road_boundary"
         self.oncoming_collisions += collision == "oncoming"
         self.timeouts += record.get("outcome") == "timeout"
+        self.cycle_overruns += int(record.get("cycle_overruns") or 0)
         for name in self._MEANS:
             value = record.get(name)
             if value is not None and np.isfinite(value):

@@ -154,3 +154,43 @@ def test_perception_latency_delays_the_reaction_by_whole_steps(lane_keeping):
     assert not np.array_equal(prompt.applied_inputs[first_seen:n], late.applied_inputs[first_seen:n])
     with pytest.raises(InvalidInputError, match="perception_latency_s must lie in"):
         ClosedLoopSettings(perception_latency_s=-0.1)
+
+
+# Overrunning cycles are counted and reported (issue 34, row 7) ------------------------------
+@pytest.mark.parametrize(("times", "period", "count"), [
+    ([0.05, 0.1, 0.1001, float("nan"), 0.3], 0.1, 2), ([], 0.1, 0), ([float("nan")] * 3, 0.1, 0),
+    ([0.02] * 5, 0.01, 5),
+])
+def test_cycle_overruns_counts_cycles_longer_than_the_period(times, period, count):
+    from benchmarks.metrics import cycle_overruns
+
+    assert cycle_overruns(np.array(times), period) == count
+
+
+def test_an_overrunning_planner_is_counted_in_the_metrics_and_warned_about(monkeypatch, caplog,
+                                                                           lane_keeping):
+    import logging
+    from types import SimpleNamespace
+
+    import benchmarks.closed_loop as closed_loop
+
+    clock = iter(np.arange(0.0, 1e4, 0.15))  # each reading 150 ms after the last: every cycle overruns
+    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    with caplog.at_level(logging.WARNING, logger="benchmarks.closed_loop"):
+        log = run_episode(_near_spec(), lane_keeping, 0, replace(SHORT, max_duration_s=2.0))
+    metrics = episode_metrics(log)
+    planned = int(np.isfinite(log.cycle_times_s).sum())
+    assert planned > 0 and metrics["cycle_overruns"] == planned
+    assert any(f"{planned} of {planned} planner cycles overran the 100 ms control period" in m
+               for m in caplog.messages)
+
+
+def test_a_timely_planner_has_no_overruns(monkeypatch, lane_keeping):
+    from types import SimpleNamespace
+
+    import benchmarks.closed_loop as closed_loop
+
+    clock = iter(np.arange(0.0, 1e4, 0.001))
+    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    log = run_episode(_near_spec(), lane_keeping, 0, replace(SHORT, max_duration_s=2.0))
+    assert episode_metrics(log)["cycle_overruns"] == 0
