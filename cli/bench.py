@@ -17,6 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         bench_commonroad,
         bench_concurrency,
         bench_envelope,
+        bench_fuzz,
         bench_record,
         bench_solver,
         bench_study,
@@ -30,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
-                   bench_record, bench_concurrency):
+                   bench_record, bench_concurrency, bench_fuzz):
         module.register(targets)
 
 

@@ -383,11 +383,15 @@ def network_from_dict(data: Mapping[str, Any], path: Path) -> RoadNetwork:
             raise ScenarioFileError(f"{path}: {where} must be a table/object")
         start, end = _require(raw, "from", where, path), _require(raw, "to", where, path)
         for field_name, node in (("from", start), ("to", end)):
-            if node not in nodes:
+            if not isinstance(node, str) or node not in nodes:
                 raise ScenarioFileError(f"{path}: field '{where}.{field_name}' names unknown node "
                                         f"{node!r}; nodes are {sorted(nodes)}")
         hazards = []
-        for j, h in enumerate(raw.get("hazards", [])):
+        raw_hazards = raw.get("hazards", [])
+        if not isinstance(raw_hazards, list):
+            raise ScenarioFileError(f"{path}: field '{where}.hazards' must be a list, got "
+                                    f"{type(raw_hazards).__name__} {raw_hazards!r}")
+        for j, h in enumerate(raw_hazards):
             hwhere = f"{where}.hazards[{j}]"
             if not isinstance(h, Mapping):
                 raise ScenarioFileError(f"{path}: {hwhere} must be a table/object")
