@@ -76,3 +76,18 @@ def test_network_crashes_found_by_fuzzing(seeds, tmp_path, edit, match):
     path.write_text(json.dumps(data))
     with pytest.raises(ScenarioFileError, match=match):
         load_network(path)
+
+
+def test_bench_fuzz_command_reports_and_keeps_the_cli_convention(tmp_path, capsys):
+    from cli import main
+
+    out = tmp_path / "fuzz"
+    argv = ["bench", "fuzz", "--examples", "5", "--readers", "command-script,calibration", "--out", str(out),
+            "--no-progress", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["readers"] == ["command-script", "calibration"] and summary["crashes"] == 0
+    assert summary["files_tried"] == {"command-script": 5, "calibration": 5}
+    assert json.loads((out / "report.json").read_text())["files_tried"] == summary["files_tried"]
+    assert main(argv) == 2  # the report exists: refused without --overwrite
+    assert "pass --overwrite" in capsys.readouterr().err
