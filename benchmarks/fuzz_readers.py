@@ -271,7 +271,7 @@ def _structure(r: random.Random, data: bytes, fmt: str) -> bytes:
     """Replace one value deep inside a parsed JSON/TOML document, and write it back."""
     try:
         document = json.loads(data) if fmt == "json" else tomllib.loads(data.decode("utf-8"))
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):  # an earlier mutation nested it deep
         return data
     places = list(_leaves(document))
     if not places:

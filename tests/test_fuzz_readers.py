@@ -91,3 +91,10 @@ def test_bench_fuzz_command_reports_and_keeps_the_cli_convention(tmp_path, capsy
     assert json.loads((out / "report.json").read_text())["files_tried"] == summary["files_tried"]
     assert main(argv) == 2  # the report exists: refused without --overwrite
     assert "pass --overwrite" in capsys.readouterr().err
+
+
+def test_the_structure_mutation_survives_a_file_an_earlier_mutation_nested_deep():
+    """bench fuzz --seed 7 stopped here: the mutator's own json.loads ran out of recursion."""
+    r = random.Random(0)
+    deep = b"[" * 100_000 + b"]" * 100_000
+    assert all(mutate(r, deep, "json") is not None for _ in range(30))
