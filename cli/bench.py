@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from cli import (
         bench_closed_loop,
         bench_commonroad,
+        bench_concurrency,
         bench_envelope,
+        bench_fuzz,
         bench_record,
         bench_solver,
         bench_startup,
@@ -30,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
-                   bench_record, bench_startup):
+                   bench_record, bench_startup, bench_concurrency, bench_fuzz):
         module.register(targets)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -40,12 +41,12 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
-from planner.mpc import MpcController, MpcSettings, Plan
+from planner.mpc import MpcController, MpcSettings, Plan, SolverStatus
 from scenarios import Hazard, Road
 from vehicle import VehicleParams
 
-__all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerSettings",
-           "validate_objects"]
+__all__ = ["EGO_RANGES", "LANE_CENTRE", "OBJECT_FIELDS", "OBJECT_RANGES", "STEER_MARGIN_RAD", "Planner",
+           "PlannerResult", "PlannerSettings", "check_object_ranges", "validate_objects"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -92,7 +93,69 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
             if not math.isfinite(float(value)):
                 raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
                                         f"got {value!r}")
+        check_object_ranges(index, kind, obj)
     return tuple(perceived_objects)
+
+
+OBJECT_RANGES: dict[str, tuple[float, float, str]] = {
+    "s_m": (-1e6, 1e6, "m"),
+    "d_m": (-1e3, 1e3, "m"),
+    "length_m": (0.0, 30.0, "m"),
+    "width_m": (0.0, 10.0, "m"),
+    "radius_m": (0.0, 2.0, "m"),
+    "vs_mps": (-70.0, 70.0, "m/s"),
+    "vd_mps": (-10.0, 10.0, "m/s"),
+}
+"""Range of each numeric attribute of a perceived object, whatever its kind: (low, high, unit),
+closed at both ends except that a size (length, width, radius) must be positive. Positions are
+in the road frame (``s`` along the reference path, ``d`` left of it); sizes are those a
+scenario file accepts (a hazard up to 30 x 10 m, a pedestrian's radius up to 2 m); speeds are
+along (``vs``) and across (``vd``) the road."""
+
+_SIZES = frozenset({"length_m", "width_m", "radius_m"})
+
+
+def check_object_ranges(index: int, kind: str, obj: object) -> None:
+    """Check the attributes of :data:`OBJECT_RANGES` that a perceived object has.
+
+    By attribute, not by kind: every kind's positions, sizes and speeds share one range.
+
+    Raises
+    ------
+    InvalidInputError
+        An attribute outside its range; the message names the object, the attribute, the value
+        and the range.
+    """
+    for name, (low, high, unit) in OBJECT_RANGES.items():
+        value = getattr(obj, name, None)
+        if value is None or isinstance(value, bool) or not isinstance(value, int | float | np.number):
+            continue  # absent, or not a number: validate_objects says so for the fields it needs
+        value = float(value)
+        if not (low < value if name in _SIZES else low <= value) or not value <= high:
+            opening = "(" if name in _SIZES else "["
+            raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must lie in "
+                                    f"{opening}{low:g}, {high:g}] {unit}, got {value:g} {unit}")
+
+
+EGO_RANGES: dict[str, tuple[float, float, str]] = {
+    "x": (-1e7, 1e7, "m"),
+    "y": (-1e7, 1e7, "m"),
+    "heading": (-1e3, 1e3, "rad"),
+    "speed": (-0.5, 70.0, "m/s"),
+}
+"""Range of each entry of the Cartesian ego state (x, y, heading, speed), closed at both
+ends; the steering angle's range is the vehicle's own, see :meth:`Planner.plan`. Positions
+are world coordinates of the rear axle (10 000 km either way, as a CommonRoad file's); the
+heading need not be wrapped (it is, here), 1000 rad is about 160 turns; the planner drives
+forwards only: a reverse speed is refused, and the 0.5 m/s below zero it accepts is a
+standstill's sensor noise (planned as the speed it is)."""
+
+STEER_MARGIN_RAD = 0.05
+"""How far past the vehicle's steering limit a measured steering angle is still accepted [rad]
+(sensor noise; the plant never steers past the limit)."""
+
+_STOPPED = frozenset({SolverStatus.OFF_ROAD, SolverStatus.OFF_CORRIDOR})
+"""Statuses of the plans that brake instead of solving (see :attr:`PlannerResult.degraded`)."""
 
 _OBSERVED_HAZARDS_KEPT = 64
 """Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
@@ -147,12 +210,20 @@ class PlannerSettings:
     the generators as ``context.hazards`` (the paper's hazards next to the driving lane); all
     perceived hazards are in ``context.extras["all_hazards"]`` [m]."""
 
+    max_off_road_m: float = 5.0
+    """Farthest the ego's rear axle may be outside its road's frame -- beyond the road's edges
+    laterally, before the reference path's start or past its end -- for a plan [m]. Beyond it
+    (a localisation jump, the wrong road handed to :meth:`Planner.set_road`) the planner solves
+    nothing: the plan brakes with the steering held, its status is ``off-road`` with the
+    distance in its ``detail``, and the result is :attr:`PlannerResult.degraded`."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.mpc, MpcSettings):
             raise InvalidInputError(f"mpc must be MpcSettings, got {type(self.mpc).__name__}")
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
         require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
+        require_range("max_off_road_m", self.max_off_road_m, 0.0, 1e3, unit="m")
         if self.speed_reference_mps is not None:
             require_range("speed_reference_mps", self.speed_reference_mps, 0.0, 70.0, low_inclusive=True,
                           unit="m/s")
@@ -179,11 +250,18 @@ class PlannerResult:
     failed_generators: dict[str, str] = field(default_factory=dict)
     """Generators that raised this cycle (name -> error): their envelopes were dropped and the
     rest of the stack planned without them."""
+    cycle: int = 0
+    """Number of this cycle among the planner's cycles since it was built (0, 1, ...): the order
+    in which cycles called from several threads ran (see :class:`Planner`)."""
 
     @property
     def degraded(self) -> bool:
-        """True when a generator failed this cycle (see :attr:`failed_generators`)."""
-        return bool(self.failed_generators)
+        """True when a generator failed, or the ego was off its road or corridor.
+
+        See :attr:`failed_generators`; off the road or corridor, the status is ``off-road`` or
+        ``off-corridor`` and the plan brakes.
+        """
+        return bool(self.failed_generators) or self.plan.status in _STOPPED
 
     @property
     def first_input(self) -> np.ndarray:
@@ -247,11 +325,29 @@ class Planner:
         Horizons, references and the MPC settings.
     controller
         An existing :class:`MpcController` to reuse (its compiled QP is kept); built if None.
+
+    Notes
+    -----
+    **Threads.** One planner may be called from several threads (a ROS 2 multi-threaded
+    executor does this): :meth:`plan`, :meth:`reset` and :meth:`set_road` hold the planner's
+    lock, so cycles run one after the other, each exactly as it would from one thread in the
+    same order (:attr:`PlannerResult.cycle` numbers them). A second caller waits for the cycle
+    under way instead of failing: measured with ``preempt bench concurrency``, the uncontended
+    lock costs well under a microsecond a cycle (see the embedding guide). Several
+    planners in several threads run in parallel: each has its own controller, solver workspace
+    and caches (the compiled CasADi functions they share are only read). Sharing one
+    :class:`MpcController` between planners is safe too (it has its own lock) but serialises
+    them, and their plans then depend on each other's warm starts.
     """
 
     def __init__(self, road: Road, generators: Sequence[ConstraintGenerator],
                  params: VehicleParams | None = None, settings: PlannerSettings | None = None,
                  controller: MpcController | None = None) -> None:
+        # Held by every call that reads or changes the per-cycle state (the controller's warm
+        # start, the hazard cache, the road): OSQP's workspace is not reentrant, and two
+        # cycles interleaved corrupt its memory or silently mix their problems' data.
+        self._lock = threading.Lock()
+        self._cycle = 0
         self.params = params if params is not None else VehicleParams()
         self.settings = settings if settings is not None else PlannerSettings()
         self.controller = controller if controller is not None else MpcController(self.params,
@@ -259,7 +355,7 @@ class Planner:
         self._recorders = [_Recorder(g) for g in generators]
         self.aggregator = ConstraintAggregator(self._recorders)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
-        self.set_road(road)
+        self._set_road(road)
 
     def _choose_reference(self, requested: str | None) -> str | None:
         names = [r.name for r in self._recorders]
@@ -280,6 +376,10 @@ class Planner:
 
     def set_road(self, road: Road) -> None:
         """Switch to another road (the next route segment) and forget the previous plan."""
+        with self._lock:
+            self._set_road(road)
+
+    def _set_road(self, road: Road) -> None:
         self.road = road
         self.layout = RoadLayout.from_road(road)
         # The hazards perception reported, as the stack's type (frozen, so one object serves every
@@ -293,7 +393,8 @@ class Planner:
 
     def reset(self) -> None:
         """Forget the previous plan (new episode on the same road)."""
-        self.controller.reset()
+        with self._lock:
+            self.controller.reset()
 
     def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
         """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state."""
@@ -374,18 +475,55 @@ class Planner:
         np.multiply(reference, 0.5, out=reference, where=active)
         return reference
 
+    def _outside_road_m(self, frenet_state: np.ndarray) -> float:
+        """How far a road-frame state lies outside the road: past its edges, start or end [m]."""
+        s, d = float(frenet_state[0]), float(frenet_state[1])
+        return max(-s, s - self._path.length_m, self.road.right_edge_d_m - d, d - self.road.left_edge_d_m,
+                   0.0)
+
+    def _check_ego_ranges(self, ego_state: np.ndarray) -> None:
+        """Refuse an ego state outside :data:`EGO_RANGES` or the steering limit (with the range)."""
+        values = ego_state.tolist()
+        for value, (name, (low, high, unit)) in zip(values, EGO_RANGES.items(), strict=False):
+            if not low <= value <= high:
+                raise InvalidInputError(f"ego_state {name} must lie in [{low:g}, {high:g}] {unit}, "
+                                        f"got {value:g} {unit}")
+        limit = self.params.max_steer_rad + STEER_MARGIN_RAD
+        if not -limit <= values[4] <= limit:
+            raise InvalidInputError(f"ego_state steer must lie in [{-limit:g}, {limit:g}] rad (the vehicle's "
+                                    f"steering limit + {STEER_MARGIN_RAD:g}), got {values[4]:g} rad")
+
     def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[Any] = ()) -> PlannerResult:
         """One planning cycle from a Cartesian ego state (x, y, heading, speed, steer).
 
         Parameters
         ----------
         ego_state
-            Rear-axle state in the world frame, shape (5,).
+            Rear-axle state in the world frame, shape (5,): x [m], y [m], heading [rad], speed
+            [m/s], steering angle [rad], each within :data:`EGO_RANGES` (the steering angle
+            within the vehicle's limit + :data:`STEER_MARGIN_RAD`).
         perceived_objects
-            What perception reports now (only visible objects: the planner never peeks).
+            What perception reports now (only visible objects: the planner never peeks); each
+            attribute within :data:`OBJECT_RANGES`.
+
+        Raises
+        ------
+        InvalidInputError
+            An entry of the state or an object's attribute that is not a finite number in its
+            range; the message names it and gives the range.
+
+        Safe to call from several threads: cycles run one at a time (see :class:`Planner`).
         """
+        with self._lock:
+            return self._plan_cycle(ego_state, perceived_objects)
+
+    def _plan_cycle(self, ego_state: np.ndarray, perceived_objects: Sequence[Any]) -> PlannerResult:
+        """:meth:`plan` without the lock (the caller holds it)."""
         t0 = time.perf_counter()
+        cycle = self._cycle
+        self._cycle += 1
         ego_state = require_finite_array("ego_state", ego_state, (5,))
+        self._check_ego_ranges(ego_state)
         frenet = self.to_frenet(ego_state)
         context = self.context(frenet, perceived_objects)
         t1 = time.perf_counter()
@@ -397,7 +535,13 @@ class Planner:
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None
                      else self.layout.speed_limit_mps)
         speed_ref = float(speed_ref)
-        if math.isfinite(sum(frenet.tolist())):
+        off_road = self._outside_road_m(frenet)
+        if off_road > self.settings.max_off_road_m:
+            plan = self.controller.stop(frenet, aggregate, self._curvature, SolverStatus.OFF_ROAD,
+                                        f"{off_road:.3g} m outside the road's frame (limit "
+                                        f"{self.settings.max_off_road_m:g} m)")
+            _LOG.warning("ego %.3g m outside the road's frame: braking, steering held", off_road)
+        elif math.isfinite(sum(frenet.tolist())):
             # What the controller would check is the planner's own making: the road-frame state
             # (finite, just checked), the aggregate (valid), the curvature, a finite lateral
             # reference and a speed reference within [0, 70] m/s (the road's limit or the
@@ -411,4 +555,4 @@ class Planner:
         return PlannerResult(plan=plan, envelopes=envelopes, aggregate=aggregate, context=context,
                              frenet_state=frenet, lateral_reference_m=lateral_ref,
                              timings_s={"perception": t1 - t0, "generators": t2 - t1, "mpc": t3 - t2,
-                                        "total": t3 - t0}, failed_generators=failed)
+                                        "total": t3 - t0}, failed_generators=failed, cycle=cycle)

@@ -7,11 +7,14 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.policies import PlannerPolicy
 from common import InvalidInputError
 from planner import Planner, default_generators
+from planner.stack import OBJECT_RANGES, check_object_ranges
 from scenarios import ObservedObject, study_scenario
 from vehicle import VehicleParams
 
@@ -90,3 +93,116 @@ def test_closed_loop_with_a_generator_raising_every_tenth_cycle(caplog):
     # The rest of the stack kept planning: every cycle has a plan and the car reached its goal.
     assert log.outcome == "goal" and log.collision is None
     assert sum(r.fallback for r in results) <= len(degraded)
+
+
+# State ranges at the boundary (issue 33) ------------------------------------------------------
+MAX_STEER = VehicleParams().max_steer_rad + 0.05
+
+
+@pytest.mark.parametrize(("index", "value", "match"), [
+    (3, -20.0, r"ego_state speed must lie in \[-0\.5, 70\] m/s, got -20 m/s"),
+    (3, 80.0, r"ego_state speed must lie in \[-0\.5, 70\] m/s, got 80 m/s"),
+    (4, 10.0, rf"ego_state steer must lie in \[{-MAX_STEER:g}, {MAX_STEER:g}\] rad .*got 10 rad"),
+    (4, -MAX_STEER - 1e-3, r"ego_state steer must lie in"),
+    (0, 2e7, r"ego_state x must lie in \[-1e\+07, 1e\+07\] m, got 2e\+07 m"),
+    (1, -2e7, r"ego_state y must lie in \[-1e\+07, 1e\+07\] m"),
+    (2, 1e4, r"ego_state heading must lie in \[-1000, 1000\] rad, got 10000 rad"),
+])
+def test_ego_state_outside_its_range_is_refused_with_the_range(planner, index, value, match):
+    state = EGO.copy()
+    state[index] = value
+    with pytest.raises(InvalidInputError, match=match):
+        planner.plan(state, [])
+
+
+def test_ego_state_at_the_ends_of_its_ranges_is_accepted(planner):
+    for state in ([20.0, 0.0, 0.0, -0.5, MAX_STEER - 1e-9], [20.0, 0.0, 7.0, 0.0, -MAX_STEER + 1e-9]):
+        planner.reset()
+        assert planner.plan(np.array(state), []).plan.states.shape[1] == 5
+
+
+@pytest.mark.parametrize(("obj", "match"), [
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=1e12, width_m=2.0),
+     r"perceived_objects\[0\] \(hazard\): length_m must lie in \(0, 30\] m, got 1e\+12 m"),
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=5.0, width_m=0.0),
+     r"\(hazard\): width_m must lie in \(0, 10\] m, got 0 m"),
+    (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-1e4, length_m=5.0, width_m=2.0),
+     r"\(hazard\): d_m must lie in \[-1000, 1000\] m"),
+    (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=100.0, radius_m=0.3),
+     r"\(pedestrian\): vd_mps must lie in \[-10, 10\] m/s, got 100 m/s"),
+    (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=1.0, radius_m=5.0),
+     r"\(pedestrian\): radius_m must lie in \(0, 2\] m"),
+    (SimpleNamespace(kind="oncoming", s_m=2e6, d_m=1.75, vs_mps=-9.0, length_m=4.7, width_m=1.9),
+     r"\(oncoming\): s_m must lie in \[-1e\+06, 1e\+06\] m"),
+    (SimpleNamespace(kind="oncoming", s_m=90.0, d_m=1.75, vs_mps=-100.0, length_m=4.7, width_m=1.9),
+     r"\(oncoming\): vs_mps must lie in \[-70, 70\] m/s"),
+])
+def test_perceived_object_outside_its_range_is_refused(planner, obj, match):
+    with pytest.raises(InvalidInputError, match=match):
+        planner.plan(EGO, [obj])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(sorted(OBJECT_RANGES)), st.floats(-2e6, 2e6, allow_nan=False))
+def test_object_range_check_accepts_exactly_its_interval(name, value):
+    low, high, _unit = OBJECT_RANGES[name]
+    positive = name in ("length_m", "width_m", "radius_m")
+    inside = (low < value if positive else low <= value) and value <= high  # the documented interval
+    obj = SimpleNamespace(**{name: value})
+    if inside:
+        check_object_ranges(0, "any", obj)
+    else:
+        with pytest.raises(InvalidInputError, match=rf"{name} must lie in"):
+            check_object_ranges(0, "any", obj)
+
+
+# Off the road's frame or the corridor: brake with the steering held, and say why (issue 34, row 9)
+@pytest.mark.parametrize(("x", "y"), [(20.0, 1000.0), (20.0, 1e7), (20.0, -60.0), (1e6, 0.0), (-100.0, 0.0)])
+def test_an_ego_off_the_road_brakes_and_says_why(planner, caplog, x, y):
+    shapely = pytest.importorskip("shapely")
+    road = SPEC.road
+    assert road.reference_path.is_straight and road.reference_path.heading(0.0) == 0.0
+    planner.reset()
+    with caplog.at_level(logging.WARNING, logger="planner.stack"):
+        result = planner.plan(np.array([x, y, 0.0, 10.0, 0.0]), [])
+    # Independent reference: the distance from the point to the road's rectangle (the straight
+    # path runs along +x from the origin; one coordinate at a time is outside here).
+    area = shapely.box(0.0, road.right_edge_d_m, road.reference_path.length_m, road.left_edge_d_m)
+    distance = area.distance(shapely.Point(x, y))
+    assert result.status == "off-road" and result.degraded and result.fallback
+    assert result.plan.detail == f"{distance:.3g} m outside the road's frame (limit 5 m)"
+    assert np.all(result.plan.inputs[:, 1] == 0.0)  # steering held
+    assert result.first_input[0] == -VehicleParams().max_decel_mps2  # braking at once
+    assert np.all(np.diff(result.plan.states[:, 3]) <= 0.0) and result.plan.states[-1, 3] == 0.0
+    assert any("outside the road's frame" in m for m in caplog.messages)
+
+
+def test_back_on_the_road_the_planner_plans_again(planner):
+    planner.reset()
+    assert planner.plan(np.array([20.0, 1000.0, 0.0, 10.0, 0.0]), []).status == "off-road"
+    result = planner.plan(EGO, [])
+    assert result.status == "solved" and not result.degraded
+
+
+def test_within_the_stated_distances_the_planner_still_plans(planner):
+    planner.reset()
+    result = planner.plan(np.array([20.0, SPEC.road.right_edge_d_m - 1.0, 0.0, 5.0, 0.0]), [])
+    lower = result.aggregate.at(20.0)[0][0]
+    assert 0.0 < lower - result.frenet_state[1] < 5.0  # off the road and the corridor, not far
+    assert result.status in ("solved", "solved-inaccurate") and not result.degraded
+
+
+@pytest.mark.parametrize(("d", "stopped"), [(100.0, True), (-5.2 - 1.75, True), (1.75 + 4.9, False)])
+def test_the_mpc_does_not_plan_from_far_outside_its_corridor(d, stopped):
+    from constraints import Envelope
+    from planner import MpcController, MpcSettings
+
+    mpc = MpcController(VehicleParams(), MpcSettings(horizon_steps=20, jit=False))
+    lane = Envelope.constant(-100.0, 1000.0, -1.75, 1.75, 0.0, 20.0)
+    plan = mpc.solve(np.array([0.0, d, 0.0, 10.0, 0.0]), lane, 0.0, speed_ref_mps=10.0)
+    if stopped:
+        assert plan.status == "off-corridor" and plan.fallback
+        assert plan.detail == f"{abs(d) - 1.75:.3g} m outside the corridor (limit 5 m)"
+        assert np.all(plan.inputs[:, 1] == 0.0) and plan.first_input[0] < 0.0
+    else:
+        assert plan.status != "off-corridor"
