@@ -13,7 +13,9 @@ writes a temporary sibling folder and renames it into place; so the folder alway
 runs completed so far and nothing of an aborted run. The participant's form (driving
 experience), run order, seeds and progress live in the manifest's ``population.drivers``
 table; ``resume=True`` continues an interrupted session from there. A folder holds any number
-of participants, one session each.
+of participants, one session each, and one session at a time: a session holds the folder's
+:func:`~common.atomic.output_lock` from start to end, so a second one into the same folder is
+refused at once instead of writing its runs over the first one's.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError
+from common.atomic import output_lock
 from common.validation import require_range
 from scenarios.demonstrations import Run, load_demonstrations, write_demonstrations
 from scenarios.episode import EpisodeRecord
@@ -310,12 +313,35 @@ def run_session(
         Continue the participant's interrupted session.
     log
         Receives one line per event (run recorded, aborted); ``None`` for silence.
+
+    Raises
+    ------
+    OutputError
+        Another process records into (or otherwise writes) ``out_dir``: one session per
+        folder at a time, so no session's runs are written over by another's.
     """
     settings = settings if settings is not None else SessionSettings()
     name = participant if participant is not None else (form.participant if form is not None else None)
     if name is None:
         raise InvalidInputError("run_session needs the participant's form or id")
     out = Path(out_dir)
+    # The whole session holds the folder's lock, not only each rewrite: a second session
+    # loading the folder between two of our rewrites would write its runs over ours.
+    with output_lock(out):
+        return _record(window, source, out, form, settings, name, resume, log)
+
+
+def _record(
+    window: SimulatorWindow,
+    source: InputSource,
+    out: Path,
+    form: ParticipantForm | None,
+    settings: SessionSettings,
+    name: str,
+    resume: bool,
+    log: Callable[[str], None] | None,
+) -> SessionResult:
+    """The body of :func:`run_session`, run while holding the folder's lock."""
     store = _Store(out, settings, form, name, resume, source)
     say = log if log is not None else (lambda _line: None)
     protocol = settings.protocol
