@@ -23,7 +23,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import IO
 
@@ -37,9 +37,11 @@ __all__ = [
     "atomic_write_text",
     "check_output",
     "describe_os_error",
+    "foreign_entries",
     "output_error",
     "output_lock",
     "recover_directory",
+    "refuse_foreign_entries",
     "replace_directory",
 ]
 
@@ -197,16 +199,59 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", *, encoding: str | Non
         os.fsync(handle.fileno())
 
 
+def foreign_entries(path: str | os.PathLike, owned: Collection[str]) -> list[str]:
+    """The names in the folder ``path`` that are not in ``owned``, sorted.
+
+    ``owned`` lists the names a writer puts in its output folder; anything else was put there
+    by someone else. Empty when ``path`` is not a folder.
+    """
+    path = Path(path)
+    try:
+        return sorted(entry.name for entry in path.iterdir() if entry.name not in owned)
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    except OSError as error:
+        raise output_error(path, error, "read") from None
+
+
+def refuse_foreign_entries(path: str | os.PathLike, owned: Collection[str], what: str) -> None:
+    """Refuse to replace the folder ``path`` when it holds entries ``what`` did not write.
+
+    Replacing a folder deletes the old one whole; a file or folder a person (or another
+    command) put inside it would go with it. So a folder is replaced only while it holds
+    nothing but ``owned`` names.
+
+    Raises
+    ------
+    InvalidInputError
+        ``path`` holds other entries (the message lists up to ten of them).
+    """
+    foreign = foreign_entries(path, owned)
+    if foreign:
+        shown = ", ".join(foreign[:10]) + (f" and {len(foreign) - 10} more" if len(foreign) > 10 else "")
+        raise InvalidInputError(
+            f"{path} holds {shown}, which {what} did not write; it replaces only a folder of its "
+            "own outputs, so nothing was changed: move them out or choose another folder"
+        )
+
+
 @contextlib.contextmanager
-def atomic_directory(path: str | os.PathLike, *, replace: bool = False) -> Iterator[Path]:
+def atomic_directory(path: str | os.PathLike, *, replace: bool = False,
+                     owned: Collection[str] | None = None, what: str = "this command") -> Iterator[Path]:
     """A temporary folder whose contents become ``path`` when the ``with`` block succeeds.
 
     When ``path`` does not exist (or is an empty folder), the whole folder appears at once.
     When it exists, ``replace=True`` swaps the whole folder; ``replace=False`` moves each new
     file over the old one (every file is replaced atomically; files the block did not write are
     kept). On an exception nothing of the new folder remains.
+
+    ``owned`` (with ``replace=True``) names every entry the writer may put in ``path``: an
+    existing folder holding anything else is not replaced (:func:`refuse_foreign_entries`,
+    checked again just before the swap, with ``what`` naming the writer in the message).
     """
     path = Path(path)
+    if replace and owned is not None:
+        refuse_foreign_entries(path, owned, what)
     _ensure_parent(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"cannot write {path}: the path is a file, not a folder")
@@ -222,6 +267,8 @@ def atomic_directory(path: str | os.PathLike, *, replace: bool = False) -> Itera
         _fsync_dir(tmp)
         if path.is_dir() and any(path.iterdir()):
             if replace:
+                if owned is not None:
+                    refuse_foreign_entries(path, owned, what)
                 replace_directory(tmp, path)
             else:
                 for item in sorted(tmp.iterdir()):

@@ -61,7 +61,9 @@ Writing is atomic and exclusive: the files are written to a temporary sibling di
 flushed to disk, and the directory is renamed into place (:func:`common.atomic.atomic_directory`)
 while holding a lock on the target (:func:`common.atomic.output_lock`), so of two writers of one
 directory only one succeeds; the manifest's checksums make a truncated or edited
-file fail to load.
+file fail to load. Replacing a dataset (``overwrite=True``) swaps the whole folder, so it is
+refused while the folder holds anything besides :data:`DATASET_FILES` (a merged dataset or a
+screenshot put inside it would be deleted with the old version).
 """
 
 from __future__ import annotations
@@ -86,6 +88,7 @@ from scenarios.objects import Closeness, Hazard, Side
 from scenarios.spec import STUDY_SCENARIO_NAMES
 
 __all__ = [
+    "DATASET_FILES",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "RUN_COLUMNS",
@@ -97,6 +100,8 @@ __all__ = [
     "write_demonstrations",
 ]
 
+DATASET_FILES = ("manifest.json", "runs.csv", "samples.csv")
+"""Every entry of a dataset folder: the writer replaces only a folder holding nothing else."""
 FORMAT_NAME = "preemptive-planner-demonstrations"
 FORMAT_VERSION = 1
 RUN_COLUMNS: tuple[str, ...] = (
@@ -346,7 +351,9 @@ def write_demonstrations(
     runs
         The runs; run ids must be unique.
     out_dir
-        Target directory. It must not exist unless ``overwrite`` (then it is replaced whole).
+        Target directory. It must not exist unless ``overwrite`` (then it is replaced whole,
+        and only when it holds nothing but a dataset's own files: another dataset or a file
+        someone put inside is never deleted with it).
     scenarios
         Scenario name -> description dict, stored in the manifest (needed for names outside the
         study's 8).
@@ -368,7 +375,7 @@ def write_demonstrations(
         if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
             raise InvalidInputError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
         samples_text, n_samples = _samples_csv(runs)
-        with atomic_directory(out, replace=True) as tmp:
+        with atomic_directory(out, replace=True, owned=DATASET_FILES, what="the dataset writer") as tmp:
             try:
                 files = {
                     "runs.csv": {"sha256": _write_synced(tmp / "runs.csv", _runs_csv(runs)),

@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from common import InvalidInputError
-from scenarios.demonstrations import Run, load_demonstrations, write_demonstrations
+from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
 
 __all__ = ["merge_demonstrations"]
 
@@ -24,6 +24,63 @@ __all__ = ["merge_demonstrations"]
 def _comparable(protocol: dict) -> dict:
     """The parts of a protocol that must agree for runs to be comparable."""
     return {k: protocol.get(k) for k in ("emergence_probability", "sample_rate_hz", "vehicle")}
+
+
+def _check_places(sources: Sequence[str | os.PathLike], out: Path) -> None:
+    """The merged folder is none of its sources, and no source lies inside another.
+
+    An output inside a source would be deleted with it when the source is next rewritten (a
+    new recording session replaces its folder whole); a source inside the output would be
+    deleted when the output is replaced.
+    """
+    target = out.resolve()
+    for source in sources:
+        place = Path(source).resolve()
+        if place == target:
+            raise InvalidInputError(f"the merged dataset {out} must not be one of its sources")
+        if target.is_relative_to(place):
+            raise InvalidInputError(
+                f"the merged dataset {out} must not lie inside its source {source}; "
+                "choose a folder outside it"
+            )
+        if place.is_relative_to(target):
+            raise InvalidInputError(
+                f"the source {source} lies inside the merged dataset {out}; choose a folder outside it"
+            )
+
+
+def _check_distinct(sources: Sequence[str | os.PathLike], sets: Sequence[DemonstrationSet]) -> None:
+    """No dataset given twice (by path or as a byte-identical copy), no participant in two.
+
+    Either would count the same people twice: their runs would enter the analysis and the
+    training as if from more drivers than drove.
+    """
+    seen: dict[object, str | os.PathLike] = {}
+    for source, data in zip(sources, sets, strict=True):
+        files = data.manifest.get("files") or {}
+        content = tuple(str((files.get(name) or {}).get("sha256")) for name in ("runs.csv", "samples.csv"))
+        for key in (Path(source).resolve(), content):
+            if key in seen:
+                raise InvalidInputError(
+                    f"{source} is the same dataset as {seen[key]} (same folder or identical runs); "
+                    "give each dataset once"
+                )
+            seen[key] = source
+    owners: dict[str, str | os.PathLike] = {}
+    twice: list[str] = []
+    for source, data in zip(sources, sets, strict=True):
+        for entry in (data.manifest.get("population") or {}).get("drivers", []):
+            name = entry.get("participant") if isinstance(entry, dict) else None
+            if not isinstance(name, str):
+                continue  # a simulated driver: ids, not people, and renumbered on merging
+            if name in owners and owners[name] != source:
+                twice.append(f"{name!r} ({owners[name]} and {source})")
+            owners.setdefault(name, source)
+    if twice:
+        raise InvalidInputError(
+            "participant ids appear in more than one dataset: " + ", ".join(twice)
+            + "; one person's session belongs in one dataset"
+        )
 
 
 def merge_demonstrations(
@@ -41,17 +98,19 @@ def merge_demonstrations(
     Raises
     ------
     InvalidInputError
-        Fewer than two sources, the output is one of them, the same scenario name is described
-        differently, or the datasets used different cars, sample rates or emergence probabilities.
+        Fewer than two sources; the output is one of them, lies inside one or holds one; a
+        dataset is given twice (the same folder or identical runs); a participant id appears
+        in two datasets; the same scenario name is described differently; or the datasets
+        used different cars, sample rates or emergence probabilities.
     ModelFileError
         A source does not load (see :func:`load_demonstrations`).
     """
     if len(sources) < 2:
         raise InvalidInputError(f"merging needs at least two datasets, got {len(sources)}")
     out = Path(out_dir)
-    if any(Path(s).resolve() == out.resolve() for s in sources):
-        raise InvalidInputError(f"the merged dataset {out} must not be one of its sources")
+    _check_places(sources, out)
     sets = [load_demonstrations(s) for s in sources]
+    _check_distinct(sources, sets)
     first_protocol = _comparable(sets[0].manifest.get("protocol", {}))
     runs: list[Run] = []
     drivers: list[dict] = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -168,3 +169,26 @@ def test_replacing_a_folder_is_one_exchange_or_recoverable(tmp_path, monkeypatch
     atomic.recover_directory(target)
     assert (target / "f").read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "new"]
+
+
+@pytest.mark.parametrize("foreign", [[], ["notes.txt"], ["inside", "notes.txt"]])
+def test_a_folder_is_replaced_only_while_it_holds_nothing_foreign(tmp_path, foreign):
+    from common.atomic import foreign_entries
+
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "own.txt").write_text("old")
+    for name in foreign:
+        (target / name).write_text("theirs")
+    assert foreign_entries(target, {"own.txt"}) == sorted(foreign)
+    if not foreign:
+        with atomic_directory(target, replace=True, owned={"own.txt"}) as tmp:
+            (tmp / "own.txt").write_text("new")
+        assert (target / "own.txt").read_text() == "new"
+        return
+    message = re.escape(f"holds {', '.join(sorted(foreign))}, which the writer did not")
+    with (pytest.raises(InvalidInputError, match=message),
+          atomic_directory(target, replace=True, owned={"own.txt"}, what="the writer") as tmp):
+        (tmp / "own.txt").write_text("new")
+    assert sorted(p.name for p in target.iterdir()) == sorted(["own.txt", *foreign])
+    assert (target / "own.txt").read_text() == "old"

@@ -9,6 +9,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 import tests.scenarios.recorder.conftest  # noqa: F401  (headless SDL; skips without pygame)
 from scenarios import load_demonstrations
 
@@ -84,3 +86,82 @@ def test_a_second_session_into_a_folder_being_recorded_is_refused_and_no_run_is_
     runs_of = {name: sorted(r.scenario for r in data.runs if r.driver_id == d["driver_id"])
                for name, d in drivers.items()}
     assert runs_of == {"P10": ["van-near-uni"], "P11": ["van-near-uni"]}
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory) -> dict[str, Path]:
+    """Three recorded folders: r1 (P01, P02), r2 (P02 again) and r3 (P03), one run each."""
+    from scenarios import StudyProtocol
+    from scenarios.recorder import (
+        ParticipantForm,
+        SessionSettings,
+        SimulatedDriverSource,
+        SimulatorWindow,
+        ViewSettings,
+        WindowSettings,
+        run_session,
+    )
+
+    root = tmp_path_factory.mktemp("sessions")
+    settings = SessionSettings(StudyProtocol(scenario_names=("van-near-uni",)), seed=0, pilot=False)
+    window = SimulatorWindow(WindowSettings(ViewSettings(160, 90), realtime=False, interactive=False))
+    try:
+        for k, (folder, name) in enumerate((("r1", "P01"), ("r1", "P02"), ("r2", "P02"), ("r3", "P03"))):
+            run_session(window, SimulatedDriverSource(seed=k), root / folder, ParticipantForm(name, 3, 4),
+                        settings)
+    finally:
+        window.close()
+    return {name: root / name for name in ("r1", "r2", "r3")}
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("sources", "message"),
+    [
+        (["r1", "r1"], "r1 is the same dataset as .*r1"),
+        (["r1", "copy"], "copy is the same dataset as .*r1 .*identical runs"),
+        (["r3", "r1", "r2"], r"participant ids appear in more than one dataset: 'P02' \(.*r1 and .*r2\)"),
+    ],
+)
+def test_merging_the_same_people_twice_is_refused_naming_them(tmp_path, sessions, sources, message):
+    import re
+    import shutil
+
+    shutil.copytree(sessions["r1"], tmp_path / "copy")
+    folders = {**sessions, "copy": tmp_path / "copy"}
+    merged = tmp_path / "m"
+    done = run_cli(["record", "--merge", *(str(folders[s]) for s in sources), "--out", str(merged)])
+    assert done.returncode == 2, done
+    assert re.search(message, done.stderr), done.stderr
+    assert not merged.exists()
+
+
+def test_no_output_inside_a_source_and_no_dataset_deleted_by_a_later_session(tmp_path, sessions):
+    import shutil
+
+    r1, r3 = tmp_path / "r1", tmp_path / "r3"
+    shutil.copytree(sessions["r1"], r1)
+    shutil.copytree(sessions["r3"], r3)
+    before = snapshot(r1)
+    for out, message in ((r1 / "inside", "must not lie inside its source"),
+                         (tmp_path, "lies inside the merged dataset")):
+        done = run_cli(["record", "--merge", str(r1), str(r3), "--out", str(out), "--overwrite"])
+        assert done.returncode == 2 and message in done.stderr, done
+    assert snapshot(r1) == before and not (r1 / "inside").exists()
+
+    # A dataset someone put inside r1 anyway (as the merge used to): a new session into r1 is
+    # refused before it drives, and neither r1 nor the dataset inside it loses anything.
+    shutil.copytree(r3, r1 / "inside")
+    before = snapshot(r1)
+    done = run_cli(record_args(r1, "P04"))
+    assert done.returncode == 2, done
+    assert "holds inside, which the dataset writer did not write" in done.stderr
+    assert snapshot(r1) == before
+    assert len(load_demonstrations(r1 / "inside").runs) == 1
+
+    # The same for a picture of the view asked inside the folder the session rewrites.
+    done = run_cli([*record_args(r3, "P04"), "--screenshot", str(r3 / "view.png")])
+    assert done.returncode == 2 and "lies inside --out" in done.stderr, done

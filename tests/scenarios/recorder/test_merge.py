@@ -72,8 +72,15 @@ def test_merge_errors(tmp_path, recorded, small_study):
         merge_demonstrations([recorded], tmp_path / "m")
     with pytest.raises(InvalidInputError, match="must not be one of its sources"):
         merge_demonstrations([recorded, small_study.path], recorded)
-    with pytest.raises(InvalidInputError, match="exists"):
+    with pytest.raises(InvalidInputError, match="lies inside the merged dataset"):
         merge_demonstrations([recorded, small_study.path], small_study.path.parent)
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "notes.txt").write_text("mine")
+    with pytest.raises(InvalidInputError, match="exists"):
+        merge_demonstrations([recorded, small_study.path], tmp_path / "taken")
+    with pytest.raises(InvalidInputError, match=r"holds notes\.txt, which the dataset writer did not write"):
+        merge_demonstrations([recorded, small_study.path], tmp_path / "taken", overwrite=True)
+    assert (tmp_path / "taken" / "notes.txt").read_text() == "mine"
     other = run_study(
         tmp_path / "other-car",
         n_drivers=1,

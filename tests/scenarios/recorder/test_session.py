@@ -367,7 +367,8 @@ def test_the_record_command(tmp_path, commands):
     )
     assert replayed.exists()
     merged = tmp_path / "merged"
-    assert cli.main(["record", "--merge", str(out), str(out), "--out", str(merged)]) == 0
+    assert cli.main(["record", "--merge", str(out), str(out), "--out", str(merged)]) == 2  # once each
+    assert not merged.exists()
 
 
 @pytest.mark.parametrize(
