@@ -235,8 +235,8 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.out is None or args.participant is None:
         raise InvalidInputError("recording needs --out DIR and --participant ID")
-    shot = None if args.screenshot is None else Path(args.screenshot).resolve()
-    if shot is not None and shot.is_relative_to(Path(args.out).resolve()):
+    picture = None if args.screenshot is None else Path(args.screenshot).resolve()
+    if picture is not None and picture.is_relative_to(Path(args.out).resolve()):
         # The session replaces its folder whole after every run; a picture inside would go with it.
         raise InvalidInputError(f"--screenshot {args.screenshot} lies inside --out {args.out}; "
                                 "save the view outside the dataset folder")
