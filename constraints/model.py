@@ -262,7 +262,8 @@ class ScenarioModelSet:
     models: tuple[ScenarioModel, ...]
     """One model per scenario, names unique."""
     metadata: Mapping[str, Any] = field(default_factory=dict)
-    """Free-form provenance (training settings, data directory, creation time)."""
+    """Free-form provenance (training settings, the dataset's name and checksums); no time or
+    machine path, so that the file is reproducible."""
 
     def __post_init__(self) -> None:
         models = tuple(self.models)
@@ -311,7 +312,11 @@ class ScenarioModelSet:
         OutputError
             The file cannot be written (the message names the path and why).
         """
-        return atomic_write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+        # Sorted keys and Python's shortest round-trip float text: the same set is the same
+        # file, byte for byte, whatever order its metadata was built in.
+        return atomic_write_text(
+            path, json.dumps(self.to_dict(), indent=1, allow_nan=False, sort_keys=True) + "\n"
+        )
 
     @classmethod
     def from_dict(cls, document: Any, origin: str = "<memory>") -> ScenarioModelSet:

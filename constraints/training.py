@@ -26,7 +26,6 @@ from its final value by more than those thresholds (not before the hazard's fron
 
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
@@ -301,10 +300,9 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
     Returns
     -------
     ScenarioModelSet
-        The models, with the training settings and timing in ``metadata``.
+        The models, with the training settings and the number of runs in ``metadata``.
     """
     settings = settings or TrainingSettings()
-    started = time.perf_counter()
     runs = list(dataset.good_runs()) if hasattr(dataset, "good_runs") else [
         run for run in dataset if getattr(run, "good", True)]
     width = _demo_vehicle_width_m(dataset)
@@ -323,8 +321,9 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
     if not models:
         raise InvalidInputError(
             f"no scenario has {settings.min_demonstrations} good demonstrations; skipped {skipped}")
-    metadata = {"settings": _settings_dict(settings), "skipped_scenarios": skipped,
-                "n_runs": len(runs), "training_time_s": time.perf_counter() - started}
+    # No time, date or machine in the payload: the same data and settings give the same file,
+    # byte for byte (`preempt train` reports the time on the terminal instead).
+    metadata = {"settings": _settings_dict(settings), "skipped_scenarios": skipped, "n_runs": len(runs)}
     return ScenarioModelSet(tuple(models), metadata)
 
 
