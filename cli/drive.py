@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from cli._common import (
     Console,
@@ -60,15 +61,26 @@ class _Ticking:
         return self._policy.act(ego_state, visible_objects, t_s)  # type: ignore[attr-defined]
 
 
-def _run(args: argparse.Namespace) -> int:
-    import json
+OUTPUTS = frozenset({"metrics.json", "ego.csv", "objects.csv", "ego.parquet", "objects.parquet",
+                     "episode.json", "episode.png", "episode.gif", "solution.xml"})
+"""Every name `preempt drive` writes into its --out folder. --overwrite replaces the folder whole
+(an earlier run's figures do not stay beside a new run without them), so a folder holding any
+other name is refused instead: its files are not the command's to delete."""
 
-    from common.atomic import atomic_write_text, check_output
+
+def _run(args: argparse.Namespace) -> int:
+
+    from common.atomic import (
+        atomic_directory,
+        check_output,
+        output_lock,
+        refuse_foreign_entries,
+    )
 
     console = Console(args)
     out = check_output(args.out, overwrite=args.overwrite, kind="dir")
+    refuse_foreign_entries(out, OUTPUTS, "preempt drive")
     from benchmarks.closed_loop import ClosedLoopSettings, run_episode
-    from benchmarks.episode_log import write_episode_log
     from benchmarks.metrics import episode_metrics
     from benchmarks.policies import make_policy
     from scenarios import resolve_scenario
@@ -86,28 +98,11 @@ def _run(args: argparse.Namespace) -> int:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)
     metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
-    solution = None
-    if getattr(spec, "source_path", "").lower().endswith(".xml"):
-        from benchmarks.commonroad_check import check_episode
-
-        solution = out / "solution.xml"  # written and checked by check_episode
-        verdict = check_episode(log, spec, vehicle, solution_path=solution)  # type: ignore[arg-type]
-        metrics.update(verdict.as_metrics())
-        console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
-                    f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}, "
-                    f"solution valid {verdict.solution.valid}")
-    files = [atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
-    files += write_episode_log(log, out, args.format)
-    if solution is not None:
-        files.append(solution)
-    if not args.no_plots:
-        from benchmarks.plots import animate_episode, plot_episode
-
-        with console.bar(2, "figures") as bar:
-            files.append(plot_episode(log, spec, out / "episode.png"))
-            bar.update(1)
-            files.append(animate_episode(log, spec, out / "episode.gif"))
-            bar.update(1)
+    # The run is written into a new folder that replaces --out whole when complete: an
+    # overwritten folder holds only this run, and an interrupted one the previous run.
+    with output_lock(out), atomic_directory(out, replace=True, owned=OUTPUTS, what="preempt drive") as tmp:
+        written = _write_outputs(args, console, log, spec, vehicle, metrics, tmp)
+    files = [out / path.name for path in written]
     console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                 + (f" ({log.collision})" if log.collision else "")
                 + f" after {log.times_s[-1]:.1f} s; pedestrian "
@@ -121,3 +116,36 @@ def _run(args: argparse.Namespace) -> int:
                      "outcome": log.outcome, "collision": log.collision,
                      "files": [str(f) for f in files]})
     return 0
+
+
+def _write_outputs(args: argparse.Namespace, console: Console, log: object, spec: object, vehicle: object,
+                   metrics: dict, folder: Path) -> list[Path]:
+    """Write the episode's files into ``folder``; returns them (the CommonRoad verdict joins the metrics)."""
+    import json
+
+    from benchmarks.episode_log import write_episode_log
+    from common.atomic import atomic_write_text
+
+    solution = None
+    if getattr(spec, "source_path", "").lower().endswith(".xml"):
+        from benchmarks.commonroad_check import check_episode
+
+        solution = folder / "solution.xml"  # written and checked by check_episode
+        verdict = check_episode(log, spec, vehicle, solution_path=solution)  # type: ignore[arg-type]
+        metrics.update(verdict.as_metrics())
+        console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
+                    f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}, "
+                    f"solution valid {verdict.solution.valid}")
+    files = [atomic_write_text(folder / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
+    files += write_episode_log(log, folder, args.format)  # type: ignore[arg-type]
+    if solution is not None:
+        files.append(solution)
+    if not args.no_plots:
+        from benchmarks.plots import animate_episode, plot_episode
+
+        with console.bar(2, "figures") as bar:
+            files.append(plot_episode(log, spec, folder / "episode.png"))  # type: ignore[arg-type]
+            bar.update(1)
+            files.append(animate_episode(log, spec, folder / "episode.gif"))  # type: ignore[arg-type]
+            bar.update(1)
+    return files
