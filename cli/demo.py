@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("demo", help="run the whole pipeline on the embedded defaults",
                             description="Simulated study -> analysis -> training -> reduced closed-loop "
                                         "benchmark, with the defaults shipped in the package.")
-    parser.add_argument("--out", default="preempt_demo", help="output directory")
+    parser.add_argument("--out", default="preempt_demo",
+                        help="output directory (relative to the current folder)")
     parser.add_argument("--episodes", type=positive_int, default=40,
                         help="closed-loop episodes per policy (the full benchmark uses 500)")
     parser.add_argument("--drivers", type=positive_int, default=24, help="simulated drivers in the study")
