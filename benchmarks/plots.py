@@ -47,6 +47,28 @@ def _save(fig: Any, path: str | Path) -> Path:
         _pyplot().close(fig)
 
 
+SPEED_PANEL_MIN_SPAN_MPS = 2.0
+"""The smallest speed range a speed panel shows [m/s]: a speed held within noise (1e-7 m/s on
+a CommonRoad replay) is drawn as the flat line it is, not blown up to the panel's height."""
+
+
+def _min_span(ax: Any, span: float, floor: float | None = None) -> None:
+    """Widen the y limits of ``ax`` to at least ``span`` around their middle.
+
+    matplotlib's autoscaling fits the data however little they vary, so below ``span`` a flat
+    line would fill the panel as a zigzag. With ``floor`` (0 for speeds) the widened range
+    starts no lower than it when the data's middle lies above it.
+    """
+    lo, hi = ax.get_ylim()
+    if hi - lo >= span:
+        return
+    middle = 0.5 * (lo + hi)
+    lo, hi = middle - 0.5 * span, middle + 0.5 * span
+    if floor is not None and lo < floor <= middle:
+        lo, hi = floor, floor + span
+    ax.set_ylim(lo, hi)
+
+
 def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
     """Road edges, lane line, hazards and the pedestrians' start points on a map axis.
 
@@ -130,6 +152,7 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
         ax_speed.axvline(hs, color="0.6", lw=0.8, label="hazard centre" if index == 0 else None)
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
+    _min_span(ax_speed, SPEED_PANEL_MIN_SPAN_MPS, floor=0.0)
     ax_speed.legend(fontsize=8)
     return _save(fig, path)
 
@@ -220,6 +243,7 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
     ax_map.set_xlabel("x [m]")
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
+    _min_span(ax_speed, SPEED_PANEL_MIN_SPAN_MPS, floor=0.0)
     ax_speed.legend(fontsize=8)
     return _save(fig, path)
 

@@ -106,3 +106,45 @@ def test_benchmark_metrics_title(tmp_path, saved):
     (tmp_path / "r.jsonl").write_text(json.dumps(record) + "\n")
     benchmark_plots(tmp_path / "r.jsonl", None, tmp_path, title="1 episodes per policy, latency 0.3 s")
     assert saved[-1].get_suptitle() == "1 episodes per policy, latency 0.3 s"
+
+
+def with_speed(log, speed_mps: np.ndarray):
+    from dataclasses import replace
+
+    states, bounds = log.ego_states.copy(), log.envelope_bounds.copy()
+    states[:, 3] = speed_mps
+    bounds[:, 2] = np.nan  # no speed bound drawn: the panel holds only the speed itself
+    return replace(log, ego_states=states, envelope_bounds=bounds)
+
+
+@pytest.mark.parametrize("plot", ["episode", "comparison"])
+@pytest.mark.parametrize(("base_mps", "noise_mps"), [(9.5, 1e-7), (9.5, 1e-3), (0.0, 1e-7)])
+def test_a_speed_held_within_noise_is_drawn_flat(log, tmp_path, saved, plot, base_mps, noise_mps):
+    from benchmarks.plots import SPEED_PANEL_MIN_SPAN_MPS, plot_policy_comparison
+
+    rng = np.random.default_rng(7)
+    speed = base_mps + noise_mps * np.abs(rng.standard_normal(log.n_steps))
+    noisy = with_speed(log, speed)
+    if plot == "episode":
+        plot_episode(noisy, SPEC, tmp_path / "episode.png")
+    else:
+        plot_policy_comparison([noisy], SPEC, tmp_path / "compare.png")
+    lo, hi = saved[0].axes[1].get_ylim()
+    assert hi - lo == pytest.approx(SPEED_PANEL_MIN_SPAN_MPS)
+    assert lo <= speed.min() and speed.max() <= hi
+    assert lo >= 0.0  # a speed panel of a car that never reversed does not go below 0
+    # The noise takes a sliver of the panel's height, not all of it.
+    assert (speed.max() - speed.min()) / (hi - lo) < 0.01
+
+
+def test_a_varying_speed_keeps_matplotlibs_limits(log, tmp_path, saved):
+    import matplotlib.pyplot as plt
+
+    plot_episode(log, SPEC, tmp_path / "episode.png")
+    lo, hi = saved[0].axes[1].get_ylim()
+    reference = plt.figure().add_subplot()
+    reference.plot(log.ego_s_m, log.ego_states[:, 3])
+    vmax = log.envelope_bounds[:, 2]
+    reference.plot(log.ego_s_m[np.isfinite(vmax)], vmax[np.isfinite(vmax)])
+    assert (lo, hi) == pytest.approx(reference.get_ylim())
+    plt.close(reference.figure)
