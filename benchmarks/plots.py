@@ -6,14 +6,14 @@ a missing one raises a :class:`PlannerError` naming the extra to install.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
-from common import PlannerError
+from common import InvalidInputError, PlannerError
 from common.atomic import atomic_save
 
 __all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_min_distance",
@@ -157,12 +157,38 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10) -> Path:
-    """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow]."""
+GIF_MAX_FRAMES = 300
+"""Frames of an episode's GIF at most: a longer episode is subsampled (and plays faster), so a
+600 s scenario renders as quickly, and in as little memory, as a 60 s one."""
+
+
+def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10,
+                    max_frames: int = GIF_MAX_FRAMES,
+                    progress: Callable[[int, int], None] | None = None) -> Path:
+    """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow].
+
+    Parameters
+    ----------
+    every
+        Control steps per frame at least (2: every 0.2 s of the episode).
+    fps
+        Frames per second of playback.
+    max_frames
+        Frames at most; a longer episode takes every ``ceil(n_steps / max_frames)``-th step.
+    progress
+        Called as ``progress(frame_index, n_frames)`` after each frame is written.
+
+    The frames are streamed to the file as they are drawn (:class:`benchmarks.gif.StreamingGifWriter`),
+    so memory holds one frame, not the whole animation.
+    """
+    if not isinstance(max_frames, int) or max_frames < 1:
+        raise InvalidInputError(f"max_frames must be a positive integer, got {max_frames!r}")
     plt = _pyplot()
     try:
-        from matplotlib.animation import FuncAnimation, PillowWriter
+        from matplotlib.animation import FuncAnimation
         from matplotlib.patches import Polygon
+
+        from benchmarks.gif import StreamingGifWriter
     except ImportError as error:  # pragma: no cover
         raise PlannerError('the GIF needs matplotlib and pillow: pip install "preemptive-planner[plot]"'
                            ) from error
@@ -189,7 +215,8 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
     (car_dots,) = ax.plot([], [], "s", color="0.2", ms=6, zorder=5, label="oncoming car")
     ax.legend(loc="upper right", fontsize=6, ncols=3)
     title = ax.set_title("", fontsize=9)
-    frames = list(range(0, log.n_steps, max(1, every)))
+    stride = max(1, every, -(-log.n_steps // max_frames))
+    frames = list(range(0, log.n_steps, stride))
     step_col = log.objects["step"]
 
     def draw(k: int) -> tuple[Any, ...]:
@@ -210,9 +237,11 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
 
     draw(frames[0])
     fig.tight_layout()
-    animation = FuncAnimation(fig, draw, frames=frames, blit=False)
+    # cache_frame_data=False: FuncAnimation would otherwise keep every frame's index and artists.
+    animation = FuncAnimation(fig, draw, frames=frames, blit=False, cache_frame_data=False)
     try:
-        return atomic_save(path, lambda tmp: animation.save(tmp, writer=PillowWriter(fps=fps), dpi=72))
+        return atomic_save(path, lambda tmp: animation.save(
+            tmp, writer=StreamingGifWriter(fps=fps), dpi=72, progress_callback=progress))
     finally:
         plt.close(fig)
 

@@ -143,9 +143,12 @@ def _write_outputs(args: argparse.Namespace, console: Console, log: object, spec
     if not args.no_plots:
         from benchmarks.plots import animate_episode, plot_episode
 
-        with console.bar(2, "figures") as bar:
-            files.append(plot_episode(log, spec, folder / "episode.png"))  # type: ignore[arg-type]
-            bar.update(1)
-            files.append(animate_episode(log, spec, folder / "episode.gif"))  # type: ignore[arg-type]
-            bar.update(1)
+        files.append(plot_episode(log, spec, folder / "episode.png"))  # type: ignore[arg-type]
+        with console.bar(None, "GIF", unit="frame") as bar:
+
+            def tick(_frame: int, n_frames: int) -> None:
+                bar.total = n_frames
+                bar.update(1)
+
+            files.append(animate_episode(log, spec, folder / "episode.gif", progress=tick))  # type: ignore[arg-type]
     return files

@@ -23,11 +23,11 @@ def log():
 
 
 def test_a_gif_writer_that_dies_leaves_no_gif(log, tmp_path, monkeypatch):
-    from matplotlib.animation import PillowWriter
+    from benchmarks.gif import StreamingGifWriter
 
     def die(self):
         raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(PillowWriter, "finish", die)
+    monkeypatch.setattr(StreamingGifWriter, "finish", die)
     with pytest.raises(OutputError, match=r"episode\.gif: no space left on the device"):
         animate_episode(log, SPEC, tmp_path / "episode.gif")
     assert list(tmp_path.iterdir()) == []
@@ -45,11 +45,11 @@ def test_a_png_on_a_full_disk(log, tmp_path, monkeypatch):
 
 
 def test_drive_on_a_full_disk_is_exit_1_with_the_path(tmp_path, monkeypatch, capsys):
-    from matplotlib.animation import PillowWriter
+    from benchmarks.gif import StreamingGifWriter
 
     def die(self):
         raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(PillowWriter, "finish", die)
+    monkeypatch.setattr(StreamingGifWriter, "finish", die)
     out = tmp_path / "d"
     assert main(["drive", "--scenario", "van-near-uni", "--policy", "lane-keeping", "--out", str(out),
                  "--no-progress"]) == EXIT_FAILURE
