@@ -161,6 +161,72 @@ class Hud:
 _Candidate = tuple[str, int, float, np.ndarray, Color]
 
 
+class _Prism:
+    """A vertical prism over a convex footprint, its faces built once.
+
+    What a frame needs is then only which faces turn to the eye and how far the prism is: the
+    houses and parked hazards never move, so :class:`FirstPersonView` builds theirs once (the
+    faces, shades and detail quads were rebuilt for every house in every frame: most of the
+    draw list's time). ``details`` are ``(from, to, z_low, z_high, colour)`` quads painted on
+    every visible face (fractions along the face's edge, heights in metres).
+    """
+
+    def __init__(
+        self,
+        kind: str,
+        index: int,
+        footprint: np.ndarray,
+        z0: float,
+        z1: float,
+        color: Color,
+        details: Sequence[tuple[float, float, float, float, Color]] = (),
+    ) -> None:
+        pts = np.asarray(footprint, dtype=float)
+        x, y = pts[:, 0], pts[:, 1]
+        if float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) < 0.0:
+            pts = pts[::-1]
+        self.kind, self.index, self.z1 = kind, index, z1
+        self.points = pts
+        self.centre = pts.mean(axis=0)
+        edges = np.roll(pts, -1, axis=0) - pts
+        self.normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+        norms = np.hypot(self.normals[:, 0], self.normals[:, 1])
+        self.solid = norms > 1e-9
+        self.faces: list[list[tuple[np.ndarray, Color]]] = []
+        for i in range(len(pts)):
+            a, edge = pts[i], edges[i]
+            b = a + edge
+            light = 0.82 + 0.18 * float(np.dot(self.normals[i] / norms[i], _LIGHT)) if self.solid[i] else 1.0
+            face = [(np.array([[a[0], a[1], z0], [b[0], b[1], z0], [b[0], b[1], z1], [a[0], a[1], z1]]),
+                     _shade(color, light))]
+            for lo, hi, z_lo, z_hi, shade_color in details:
+                p0, p1 = a + lo * edge, a + hi * edge
+                quad = np.array(
+                    [[p0[0], p0[1], z_lo], [p1[0], p1[1], z_lo], [p1[0], p1[1], z_hi], [p0[0], p0[1], z_hi]]
+                )
+                face.append((quad, shade_color))
+            self.faces.append(face)
+        self.top = (np.column_stack([pts, np.full(len(pts), z1)]), _shade(color, 1.05))
+
+    def seen_from(self, eye: tuple[float, float], eye_height_m: float) -> tuple[float, list[_Candidate]]:
+        """The prism's distance from ``eye`` and the polygons it shows there.
+
+        The faces turned towards the eye and its top when the eye is above it.
+        """
+        depth = float(math.hypot(self.centre[0] - eye[0], self.centre[1] - eye[1]))
+        # Back-face culling: of a convex prism only faces turned to the eye show, and they
+        # do not overlap each other, so their order within the prism does not matter.
+        facing = (np.einsum("ij,ij->i", np.asarray(eye) - self.points, self.normals) > 0.0) & self.solid
+        out: list[_Candidate] = [
+            (self.kind, self.index, depth, polygon, color)
+            for i in np.flatnonzero(facing)
+            for polygon, color in self.faces[i]
+        ]
+        if eye_height_m > self.z1:
+            out.append((self.kind, self.index, depth, *self.top))
+        return depth, out
+
+
 class _Camera:
     def __init__(self, settings: ViewSettings, eye_xy: tuple[float, float], heading: float) -> None:
         self.ex, self.ey = eye_xy
@@ -311,7 +377,24 @@ class FirstPersonView:
                 for s0 in np.arange(-40.0, path.length_m + 80.0, _DASH_M + _GAP_M):
                     poly = self._strip(s0, s0 + _DASH_M, d, d + _LINE_WIDTH_M)
                     self._dashes.append((s0, s0 + _DASH_M, poly, _WHITE))
+        self._band_d = np.array([d for _kind, d0, d1, _color in self._bands for d in (d0, d1)])
+        self._band_edges = [
+            tuple(path.to_cartesian(self._knots, np.full(self._knots.shape, d)) for d in (d0, d1))
+            for _kind, d0, d1, _color in self._bands
+        ]
         self._buildings = self._houses(np.random.default_rng(scenery_seed), r_low, l_high)
+        # Houses and parked hazards do not move: their faces are built here, once.
+        self._house_prisms = [_Prism("building", -1, poly, 0.0, height, color)
+                              for poly, height, color in self._buildings]
+        self._hazard_prisms = []
+        for i, (hazard, footprint) in enumerate(zip(world.spec.hazards, world.hazard_polygons, strict=True)):
+            height = HAZARD_HEIGHTS_M.get(hazard.kind, 2.4)
+            details = [(0.0, 1.0, 0.0, 0.35, _TYRES)]
+            if hazard.kind != "truck":
+                details.append((0.12, 0.88, 0.58 * height, 0.85 * height, _GLASS))
+            color = _HAZARD_COLORS.get(hazard.kind, (200, 200, 200))
+            outline = np.asarray(footprint.exterior.coords)[:-1]
+            self._hazard_prisms.append(_Prism("hazard", i, outline, 0.0, height, color, details))
         self._font_cache: dict[int, object] = {}
 
     # Static geometry ------------------------------------------------------------------------
@@ -375,31 +458,30 @@ class FirstPersonView:
         path = world.road.reference_path
         s_eye = float(path.to_frenet(eye[0], eye[1])[0])
         s_lo, s_hi = s_eye - 5.0, s_eye + st.draw_distance_m
-        inner = self._knots[(self._knots > s_lo) & (self._knots < s_hi)]
-        s = np.concatenate([[s_lo], inner, [s_hi]])
         ground: list[_Candidate] = []
-        for kind, d0, d1, color in self._bands:
-            xr, yr = path.to_cartesian(s, np.full(s.shape, d0))
-            xl, yl = path.to_cartesian(s[::-1], np.full(s.shape, d1))
-            x, y = np.concatenate([xr, xl]), np.concatenate([yr, yl])
+        # The band edges at the knots are built once; a frame adds only where the drawn
+        # stretch begins and ends, for every edge in one call.
+        inside = (self._knots > s_lo) & (self._knots < s_hi)
+        ends_s = np.tile([s_lo, s_hi], len(self._band_d))
+        ends_x, ends_y = path.to_cartesian(ends_s, np.repeat(self._band_d, 2))
+        for k, (kind, _d0, _d1, color) in enumerate(self._bands):
+            (rx, ry), (lx, ly) = self._band_edges[k]
+            r, left = 4 * k, 4 * k + 2  # (start, end) of the right edge, then of the left edge
+            x = np.concatenate([[ends_x[r]], rx[inside], [ends_x[r + 1]],
+                                [ends_x[left + 1]], lx[inside][::-1], [ends_x[left]]])
+            y = np.concatenate([[ends_y[r]], ry[inside], [ends_y[r + 1]],
+                                [ends_y[left + 1]], ly[inside][::-1], [ends_y[left]]])
             ground.append((kind, -1, math.inf, np.column_stack([x, y, np.zeros_like(x)]), color))
         for s0, s1, poly, color in self._dashes:
             if s1 >= s_lo and s0 <= s_hi:
                 ground.append(("marking", -1, math.inf, poly, color))
 
         objects: list[tuple[float, list[_Candidate]]] = []
-        for poly, height, color in self._buildings:
-            centre = poly.mean(axis=0)
-            if -30.0 < cam.forward(centre[0], centre[1]) < st.draw_distance_m:
-                objects.append(self._prism("building", -1, poly, 0.0, height, color, eye, cam.h))
-        for i, (hazard, footprint) in enumerate(zip(world.spec.hazards, world.hazard_polygons, strict=True)):
-            poly = np.asarray(footprint.exterior.coords)[:-1]
-            height = HAZARD_HEIGHTS_M.get(hazard.kind, 2.4)
-            color = _HAZARD_COLORS.get(hazard.kind, (200, 200, 200))
-            details = [(0.0, 1.0, 0.0, 0.35, _TYRES)]
-            if hazard.kind != "truck":
-                details.append((0.12, 0.88, 0.58 * height, 0.85 * height, _GLASS))
-            objects.append(self._prism("hazard", i, poly, 0.0, height, color, eye, cam.h, details))
+        for house in self._house_prisms:
+            if -30.0 < cam.forward(house.centre[0], house.centre[1]) < st.draw_distance_m:
+                objects.append(house.seen_from(eye, cam.h))
+        for hazard in self._hazard_prisms:
+            objects.append(hazard.seen_from(eye, cam.h))
         for obj in world.visible_objects(ego_pose):
             if obj.kind == "pedestrian":
                 objects.append(
@@ -440,42 +522,8 @@ class FirstPersonView:
         eye_height_m: float,
         details: Sequence[tuple[float, float, float, float, Color]] = (),
     ) -> tuple[float, list[_Candidate]]:
-        """A vertical prism over a footprint.
-
-        Its faces turned towards the eye (and its top when the eye is above it). ``details`` are ``(from,
-        to, z_low, z_high, colour)`` quads
-        painted on every visible face (fractions along the face's edge, heights in metres).
-        """
-        pts = np.asarray(footprint, dtype=float)
-        x, y = pts[:, 0], pts[:, 1]
-        if float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) < 0.0:
-            pts = pts[::-1]
-        centre = pts.mean(axis=0)
-        depth = float(math.hypot(centre[0] - eye[0], centre[1] - eye[1]))
-        edges = np.roll(pts, -1, axis=0) - pts
-        normals = np.column_stack([edges[:, 1], -edges[:, 0]])
-        norms = np.hypot(normals[:, 0], normals[:, 1])
-        # Back-face culling: of a convex prism only faces turned to the eye show, and they
-        # do not overlap each other, so their order within the prism does not matter.
-        facing = (np.einsum("ij,ij->i", np.asarray(eye) - pts, normals) > 0.0) & (norms > 1e-9)
-        out: list[_Candidate] = []
-        for i in np.flatnonzero(facing):
-            a, edge = pts[i], edges[i]
-            b = a + edge
-            light = 0.82 + 0.18 * float(np.dot(normals[i] / norms[i], _LIGHT))
-            face = np.array([[a[0], a[1], z0], [b[0], b[1], z0], [b[0], b[1], z1], [a[0], a[1], z1]])
-            out.append((kind, index, depth, face, _shade(color, light)))
-            for lo, hi, z_lo, z_hi, shade_color in details:
-                p0, p1 = a + lo * edge, a + hi * edge
-                quad = np.array(
-                    [[p0[0], p0[1], z_lo], [p1[0], p1[1], z_lo], [p1[0], p1[1], z_hi], [p0[0], p0[1], z_hi]]
-                )
-                out.append((kind, index, depth, quad, shade_color))
-        if eye_height_m > z1:
-            out.append(
-                (kind, index, depth, np.column_stack([pts, np.full(len(pts), z1)]), _shade(color, 1.05))
-            )
-        return depth, out
+        """A vertical prism over a footprint, seen from ``eye`` (see :class:`_Prism`)."""
+        return _Prism(kind, index, footprint, z0, z1, color, details).seen_from(eye, eye_height_m)
 
     @staticmethod
     def _person(

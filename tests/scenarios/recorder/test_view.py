@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scenarios import World, study_scenario
@@ -168,3 +168,39 @@ def test_polygons_reaching_behind_the_eye_are_clipped_at_the_near_plane():
     )
     behind = ground - np.array([60.0, 0.0, 0.0])
     assert cam.project_all([("road", -1, math.inf, behind, (1, 2, 3))]) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    length=st.floats(0.5, 12.0),
+    width=st.floats(0.5, 4.0),
+    angle=st.floats(-math.pi, math.pi),
+    eye_angle=st.floats(-math.pi, math.pi),
+    eye_distance=st.floats(1.0, 80.0),
+)
+def test_a_prism_built_once_shows_the_faces_a_line_of_sight_reaches(length, width, angle, eye_angle,
+                                                                     eye_distance):
+    """The faces a prism shows from an eye, against shapely: a face shows exactly when the sight
+    line from the eye to its middle does not pass through the footprint first."""
+    from shapely.geometry import LineString, Polygon
+
+    from scenarios.recorder.view import _Prism
+
+    c, s = math.cos(angle), math.sin(angle)
+    box = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]) * [length, width]
+    corners = box @ np.array([[c, s], [-s, c]])
+    footprint = Polygon(corners)
+    reach = 0.5 * math.hypot(length, width) + eye_distance
+    eye = (reach * math.cos(eye_angle), reach * math.sin(eye_angle))
+    prism = _Prism("building", -1, corners, 0.0, 3.0, (100, 100, 100))
+    depth, parts = prism.seen_from(eye, 1.2)
+    assert depth == pytest.approx(math.hypot(*eye))
+    shown = {tuple(np.round(part[3][:2, :2].mean(axis=0), 6)) for part in parts}
+    for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+        middle = 0.5 * (a + b)
+        sight = LineString([eye, middle + 1e-6 * (np.asarray(eye) - middle)])
+        edge, to_eye = b - a, np.asarray(eye) - a
+        grazing = abs(edge[0] * to_eye[1] - edge[1] * to_eye[0]) < 1e-6 * np.linalg.norm(edge) * reach
+        if not grazing:
+            assert (tuple(np.round(middle, 6)) in shown) == (not sight.intersects(footprint))
+    assert len(parts) in (1, 2)  # a rectangle shows one or two faces to an eye at its height
