@@ -262,27 +262,34 @@ class _Camera:
             return []
         sizes = np.fromiter((len(c[3]) for c in candidates), dtype=int, count=len(candidates))
         ends = np.cumsum(sizes)
+        starts = ends - sizes
         cam = self.to_camera(np.concatenate([c[3] for c in candidates]))
         ahead = cam[:, 0] >= self.near
         with np.errstate(divide="ignore", invalid="ignore"):
             screen = self._screen(cam)
+        # Per polygon at once (reduceat): wholly ahead of the near plane, partly, and its screen
+        # bounds; the per-polygon NumPy calls they replace cost more than the projection.
+        whole = np.logical_and.reduceat(ahead, starts)
+        partly = np.logical_or.reduceat(ahead, starts)
+        u, v = screen[:, 0], screen[:, 1]
+        with np.errstate(invalid="ignore"):
+            off = ((np.maximum.reduceat(u, starts) < 0.0) | (np.minimum.reduceat(u, starts) > self.w)
+                   | (np.maximum.reduceat(v, starts) < 0.0) | (np.minimum.reduceat(v, starts) > self.hpx))
         out: list[DrawItem] = []
-        start = 0
-        for (kind, index, depth, _poly, color), end in zip(candidates, ends, strict=True):
-            inside = ahead[start:end]
-            pts: np.ndarray | None
-            if inside.all():
-                pts = screen[start:end]
-            elif inside.any():
-                clipped = _clip_near(cam[start:end], self.near)
-                pts = self._screen(clipped) if len(clipped) >= 3 else None
+        for k, (kind, index, depth, _poly, color) in enumerate(candidates):
+            if whole[k]:
+                if off[k]:
+                    continue
+                pts = screen[starts[k]:ends[k]]
+            elif partly[k]:
+                clipped = _clip_near(cam[starts[k]:ends[k]], self.near)
+                if len(clipped) < 3:
+                    continue
+                pts = self._screen(clipped)
+                pu, pv = pts[:, 0], pts[:, 1]
+                if pu.max() < 0.0 or pu.min() > self.w or pv.max() < 0.0 or pv.min() > self.hpx:
+                    continue
             else:
-                pts = None
-            start = end
-            if pts is None:
-                continue
-            u, v = pts[:, 0], pts[:, 1]
-            if u.max() < 0.0 or u.min() > self.w or v.max() < 0.0 or v.min() > self.hpx:
                 continue
             out.append(DrawItem(kind, index, depth, pts, color))
         return out
