@@ -6,14 +6,14 @@ a missing one raises a :class:`PlannerError` naming the extra to install.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
-from common import PlannerError
+from common import InvalidInputError, PlannerError
 from common.atomic import atomic_save
 
 __all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_min_distance",
@@ -45,6 +45,28 @@ def _save(fig: Any, path: str | Path) -> Path:
         return atomic_save(path, lambda tmp: fig.savefig(tmp, dpi=110))
     finally:
         _pyplot().close(fig)
+
+
+SPEED_PANEL_MIN_SPAN_MPS = 2.0
+"""The smallest speed range a speed panel shows [m/s]: a speed held within noise (1e-7 m/s on
+a CommonRoad replay) is drawn as the flat line it is, not blown up to the panel's height."""
+
+
+def _min_span(ax: Any, span: float, floor: float | None = None) -> None:
+    """Widen the y limits of ``ax`` to at least ``span`` around their middle.
+
+    matplotlib's autoscaling fits the data however little they vary, so below ``span`` a flat
+    line would fill the panel as a zigzag. With ``floor`` (0 for speeds) the widened range
+    starts no lower than it when the data's middle lies above it.
+    """
+    lo, hi = ax.get_ylim()
+    if hi - lo >= span:
+        return
+    middle = 0.5 * (lo + hi)
+    lo, hi = middle - 0.5 * span, middle + 0.5 * span
+    if floor is not None and lo < floor <= middle:
+        lo, hi = floor, floor + span
+    ax.set_ylim(lo, hi)
 
 
 def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
@@ -130,16 +152,43 @@ def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
         ax_speed.axvline(hs, color="0.6", lw=0.8, label="hazard centre" if index == 0 else None)
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
+    _min_span(ax_speed, SPEED_PANEL_MIN_SPAN_MPS, floor=0.0)
     ax_speed.legend(fontsize=8)
     return _save(fig, path)
 
 
-def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10) -> Path:
-    """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow]."""
+GIF_MAX_FRAMES = 300
+"""Frames of an episode's GIF at most: a longer episode is subsampled (and plays faster), so a
+600 s scenario renders as quickly, and in as little memory, as a 60 s one."""
+
+
+def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10,
+                    max_frames: int = GIF_MAX_FRAMES,
+                    progress: Callable[[int, int], None] | None = None) -> Path:
+    """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow].
+
+    Parameters
+    ----------
+    every
+        Control steps per frame at least (2: every 0.2 s of the episode).
+    fps
+        Frames per second of playback.
+    max_frames
+        Frames at most; a longer episode takes every ``ceil(n_steps / max_frames)``-th step.
+    progress
+        Called as ``progress(frame_index, n_frames)`` after each frame is written.
+
+    The frames are streamed to the file as they are drawn (:class:`benchmarks.gif.StreamingGifWriter`),
+    so memory holds one frame, not the whole animation.
+    """
+    if not isinstance(max_frames, int) or max_frames < 1:
+        raise InvalidInputError(f"max_frames must be a positive integer, got {max_frames!r}")
     plt = _pyplot()
     try:
-        from matplotlib.animation import FuncAnimation, PillowWriter
+        from matplotlib.animation import FuncAnimation
         from matplotlib.patches import Polygon
+
+        from benchmarks.gif import StreamingGifWriter
     except ImportError as error:  # pragma: no cover
         raise PlannerError('the GIF needs matplotlib and pillow: pip install "preemptive-planner[plot]"'
                            ) from error
@@ -166,7 +215,8 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
     (car_dots,) = ax.plot([], [], "s", color="0.2", ms=6, zorder=5, label="oncoming car")
     ax.legend(loc="upper right", fontsize=6, ncols=3)
     title = ax.set_title("", fontsize=9)
-    frames = list(range(0, log.n_steps, max(1, every)))
+    stride = max(1, every, -(-log.n_steps // max_frames))
+    frames = list(range(0, log.n_steps, stride))
     step_col = log.objects["step"]
 
     def draw(k: int) -> tuple[Any, ...]:
@@ -187,9 +237,11 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
 
     draw(frames[0])
     fig.tight_layout()
-    animation = FuncAnimation(fig, draw, frames=frames, blit=False)
+    # cache_frame_data=False: FuncAnimation would otherwise keep every frame's index and artists.
+    animation = FuncAnimation(fig, draw, frames=frames, blit=False, cache_frame_data=False)
     try:
-        return atomic_save(path, lambda tmp: animation.save(tmp, writer=PillowWriter(fps=fps), dpi=72))
+        return atomic_save(path, lambda tmp: animation.save(
+            tmp, writer=StreamingGifWriter(fps=fps), dpi=72, progress_callback=progress))
     finally:
         plt.close(fig)
 
@@ -220,6 +272,7 @@ def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Pa
     ax_map.set_xlabel("x [m]")
     ax_speed.set_xlabel("s [m]")
     ax_speed.set_ylabel("speed [m/s]")
+    _min_span(ax_speed, SPEED_PANEL_MIN_SPAN_MPS, floor=0.0)
     ax_speed.legend(fontsize=8)
     return _save(fig, path)
 
