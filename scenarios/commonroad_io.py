@@ -52,8 +52,10 @@ import shapely
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_save
+from scenarios.centre_line import centre_line_path
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road
+from scenarios.road_users import RoadUserKind, road_user_kind
 from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
@@ -73,6 +75,9 @@ _EGO_MATCH_RAD = 0.05
 _ROUTE_MAX_M = 2000.0
 _RELEVANT_D_M = 25.0
 _DEFAULT_LIMIT_MPS = 13.9
+_PARKED_MOVE_M = 0.5
+_MAX_DEVIATION_M = 0.25
+_MAX_TIME_STEP_S = 1.0
 
 
 def _require_commonroad() -> None:
@@ -171,14 +176,36 @@ def _goal_shapes(planning_problem: Any) -> list[shapely.Geometry]:
     return out
 
 
-def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[shapely.Geometry]) -> list[int]:
-    """Lanelet ids from ``start_id`` forward along successors (see the module docstring)."""
+def _same_direction_neighbours(network: Any, lid: int) -> list[int]:
+    """``lid`` and every lanelet beside it driving the same way (left and right)."""
+    out, queue = [lid], [lid]
+    while queue:
+        ll = network.find_lanelet_by_id(queue.pop())
+        for nxt, same in ((ll.adj_left, ll.adj_left_same_direction),
+                          (ll.adj_right, ll.adj_right_same_direction)):
+            if nxt is not None and same and nxt not in out and network.find_lanelet_by_id(nxt) is not None:
+                out.append(nxt)
+                queue.append(nxt)
+    return out
+
+
+def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[shapely.Geometry]
+           ) -> list[int] | None:
+    """Lanelet ids from ``start_id`` forward along successors (see the module docstring).
+
+    None when the planning problem has a goal position or goal lanelets that no chain of
+    successors reaches (nor a lanelet beside one, in the same direction: the goal may lie in
+    another lane of the route's road).
+    """
 
     def reaches_goal(lid: int) -> bool:
-        if lid in goal_ids:
-            return True
-        poly = network.find_lanelet_by_id(lid).polygon.shapely_object
-        return any(poly.intersects(g) for g in goal_shapes)
+        for near in _same_direction_neighbours(network, lid):
+            if near in goal_ids:
+                return True
+            poly = network.find_lanelet_by_id(near).polygon.shapely_object
+            if any(poly.intersects(g) for g in goal_shapes):
+                return True
+        return False
 
     # Breadth-first search for the fewest lanelets to the goal.
     parent: dict[int, int | None] = {start_id: None}
@@ -189,7 +216,7 @@ def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[sh
             found = lid
             break
         for nxt in network.find_lanelet_by_id(lid).successor or []:
-            if nxt not in parent:
+            if nxt not in parent and network.find_lanelet_by_id(nxt) is not None:
                 parent[nxt] = lid
                 queue.append(nxt)
     route: list[int] = []
@@ -199,13 +226,16 @@ def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[sh
             route.append(node)
             node = parent[node]
         route.reverse()
+    elif goal_ids or goal_shapes:
+        return None
     else:
-        route = [start_id]
+        route = [start_id]  # a goal in time only: the straightest way on
     # Continue past the goal (the run may last longer) along the straightest successors.
     length = sum(float(network.find_lanelet_by_id(lid).distance[-1]) for lid in route)
     while length < _ROUTE_MAX_M:
         last = network.find_lanelet_by_id(route[-1])
-        options = [s for s in (last.successor or []) if s not in route]
+        options = [s for s in (last.successor or []) if s not in route
+                   and network.find_lanelet_by_id(s) is not None]
         if not options:
             break
         end_h = _heading_at(last.center_vertices, last.center_vertices[-1])
@@ -222,8 +252,9 @@ def _route(network: Any, start_id: int, goal_ids: set[int], goal_shapes: list[sh
 
 
 def _is_vehicle(obstacle_type: Any) -> bool:
-    return obstacle_type.value in ("car", "truck", "bus", "motorcycle", "priorityVehicle", "taxi", "train",
-                                   "parkedVehicle", "bicycle")
+    """A vehicle (or a cyclist): what a recorded ego trajectory may be stored as."""
+    info = road_user_kind(obstacle_type.value)
+    return info.is_vehicle or info.name == RoadUserKind.BICYCLE
 
 
 def _speed_limit(network: Any, route: list[int], fallback: float) -> float:
@@ -285,16 +316,30 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
 
     start_id = min(candidates, key=misalignment)
     goal_ids = {lid for ids in (pp.goal.lanelets_of_goal_position or {}).values() for lid in ids}
-    route = _route(network, start_id, goal_ids, _goal_shapes(pp))
+    if not (math.isfinite(dt) and 0.0 < dt <= _MAX_TIME_STEP_S):
+        raise _fail(path, "<commonRoad timeStepSize>",
+                    f"time-step size {dt!r} s cannot be resampled onto the control grid; it must lie in "
+                    f"(0, {_MAX_TIME_STEP_S:g}] s")
+    goal_shapes = _goal_shapes(pp)
+    route = _route(network, start_id, goal_ids, goal_shapes)
+    if route is None:
+        target = (f"goal lanelets {sorted(goal_ids)}" if goal_ids else "the goal position")
+        raise _fail(path, f"{where_pp} <goalState>",
+                    f"no route to the goal: no chain of lanelet successors from lanelet {start_id} reaches "
+                    f"{target}")
     lanelets = [network.find_lanelet_by_id(lid) for lid in route]
     centre = np.concatenate([ll.center_vertices for ll in lanelets])
+    params = VehicleParams.preset(vehicle_preset)
+    turning_radius = params.wheelbase_m / math.tan(params.max_steer_rad)
     try:
-        ref = ReferencePath.from_polyline(centre)
+        ref = centre_line_path(centre, _MAX_DEVIATION_M, max(turning_radius, 1.0)).path
     except InvalidInputError as error:
         ids = ", ".join(str(lid) for lid in route)
         raise _fail(path, f"<lanelet> route {ids}", f"the ego cannot follow it: {error}") from None
-    widths = np.concatenate([np.hypot(*(ll.left_vertices - ll.right_vertices).T) for ll in lanelets])
-    lane_width = float(np.median(widths))
+    # The road has one lane width: the narrowest lanelet of the route (each lanelet's median
+    # width, so that a lanelet's tapered end does not narrow the whole road).
+    lane_width = min(float(np.median(np.hypot(*(ll.left_vertices - ll.right_vertices).T)))
+                     for ll in lanelets)
     # Lanes to the left of the ego: an opposite-direction lanelet's own right is the ego's left.
     n_lanes, traffic, ll, same = 1, "uni", lanelets[0], True
     seen = {ll.lanelet_id}
@@ -326,7 +371,6 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     except InvalidInputError as error:
         raise _fail(path, "<lanelet>", str(error)) from None
 
-    params = VehicleParams.preset(vehicle_preset)
     rear = pos - params.lr_m * np.array([math.cos(theta), math.sin(theta)])
     s0, d0 = ref.to_frenet(float(rear[0]), float(rear[1]))
 
@@ -335,13 +379,12 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
         if obstacle.obstacle_type.value == "roadBoundary":
             continue
         element = f"<staticObstacle id={obstacle.obstacle_id}>"
-        _check_shape(obstacle.obstacle_shape, path, element)
+        _shape_size(obstacle.obstacle_shape, path, element)
         geometry = _polygon_of(obstacle.occupancy_at_time(int(obstacle.initial_state.time_step)), path,
                                element)
         hazard = _hazard_from(road, geometry, obstacle.obstacle_type.value)
         if hazard is not None:
             hazards.append(hazard)
-    hazards.sort(key=lambda h: h.s_m)
 
     ignored, users = [], []
     for obstacle in scenario.dynamic_obstacles:
@@ -353,7 +396,16 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
                 and float(np.hypot(*(p0 - pos))) <= _EGO_MATCH_M and h_err <= _EGO_MATCH_RAD):
             ignored.append(int(obstacle.obstacle_id))
             continue
-        users.append(_scripted_user(obstacle, t0_step, dt, path, element))
+        user = _scripted_user(obstacle, t0_step, dt, path, element)
+        if user.kind == RoadUserKind.PARKED_VEHICLE:
+            # A recorded vehicle that never moves is parked: beside the route, a hazard.
+            body = user.body(float(user.xy_m[0, 0]), float(user.xy_m[0, 1]), float(user.heading_rad[0]))
+            hazard = _hazard_from(road, body, RoadUserKind.PARKED_VEHICLE.value)
+            if hazard is not None:
+                hazards.append(hazard)
+                continue
+        users.append(user)
+    hazards.sort(key=lambda h: h.s_m)
 
     goal_steps = [s.time_step for s in pp.goal.state_list if getattr(s, "time_step", None) is not None]
     last_step = max((int(getattr(ts, "end", ts)) for ts in goal_steps), default=t0_step + round(20.0 / dt))
@@ -397,27 +449,47 @@ def _step_of(time_step: Any) -> int:
     return int(getattr(time_step, "start", time_step) or 0)
 
 
-def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: str) -> ScriptedUser:
-    shape = obstacle.obstacle_shape
-    name = type(shape).__name__
+def _shape_size(shape: Any, path: Path, element: str) -> tuple[float, float, str]:
+    """``(length, width, "circle" or "rectangle")`` of an obstacle's shape [m], both positive."""
     _check_shape(shape, path, element)
+    name = type(shape).__name__
     if hasattr(shape, "radius"):
         length = width = 2.0 * float(shape.radius)
-        kind_shape = "circle"
+        outline = "circle"
     elif hasattr(shape, "length") and hasattr(shape, "width"):
-        length, width, kind_shape = float(shape.length), float(shape.width), "rectangle"
+        length, width, outline = float(shape.length), float(shape.width), "rectangle"
     elif hasattr(shape, "vertices"):
         v = np.asarray(shape.vertices, dtype=float)
-        length, width, kind_shape = float(np.ptp(v[:, 0])), float(np.ptp(v[:, 1])), "rectangle"
+        length, width, outline = float(np.ptp(v[:, 0])), float(np.ptp(v[:, 1])), "rectangle"
     else:
         raise _fail(path, element, f"unsupported shape {name} (use a rectangle, circle or polygon)")
+    if not (math.isfinite(length) and math.isfinite(width) and length > 0.0 and width > 0.0):
+        raise _fail(path, f"{element} <shape>", f"a road user needs a positive size; its {name} is "
+                                                f"{length:g} m x {width:g} m")
+    return length, width, outline
+
+
+def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: str) -> ScriptedUser:
+    """A dynamic obstacle as a :class:`ScriptedUser` of its table kind.
+
+    A vehicle whose recorded positions all stay within ``_PARKED_MOVE_M`` of its first one is
+    given the kind ``"parkedVehicle"``.
+    """
+    length, width, outline = _shape_size(obstacle.obstacle_shape, path, element)
     states = [obstacle.initial_state]
     occ_t: list[float] = []
     occ_xy: list[np.ndarray] = []
     prediction = obstacle.prediction
     if prediction is not None and hasattr(prediction, "trajectory"):
-        first = obstacle.initial_state.time_step
-        states += [s for s in prediction.trajectory.state_list if s.time_step > first]
+        first = _step_of(obstacle.initial_state.time_step)
+        states += [s for s in prediction.trajectory.state_list if _step_of(s.time_step) > first]
+        steps = np.array([_step_of(s.time_step) for s in states])
+        gaps = np.flatnonzero(np.diff(steps) != 1)
+        if gaps.size:
+            i = int(gaps[0])
+            raise _fail(path, f"{element} <trajectory>",
+                        f"the trajectory jumps from time step {steps[i]} to {steps[i + 1]}; a recorded road "
+                        f"user needs a state at every time step (missing or repeated steps)")
     elif prediction is not None and hasattr(prediction, "occupancy_set"):
         for occupancy in sorted(prediction.occupancy_set, key=lambda o: _step_of(o.time_step)):
             step = _step_of(occupancy.time_step)
@@ -426,14 +498,17 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
                 geometry = geometry.convex_hull
             occ_t.append((step - t0_step) * dt)
             occ_xy.append(np.asarray(geometry.exterior.coords)[:-1])
-    times = np.array([(int(s.time_step) - t0_step) * dt for s in states])
+    times = np.array([(_step_of(s.time_step) - t0_step) * dt for s in states])
     xy = np.array([np.asarray(s.position, dtype=float).reshape(2) for s in states])
     heading = np.array([float(getattr(s, "orientation", 0.0) or 0.0) for s in states])
     speed = np.array([float(getattr(s, "velocity", 0.0) or 0.0) for s in states])
-    kind = "pedestrian" if obstacle.obstacle_type.value == "pedestrian" else "car"
+    info = road_user_kind(obstacle.obstacle_type.value)
+    kind = info.name
+    if info.is_vehicle and not occ_t and float(np.hypot(*(xy - xy[0]).T).max()) < _PARKED_MOVE_M:
+        kind = RoadUserKind.PARKED_VEHICLE.value
     try:
-        return ScriptedUser(kind, int(obstacle.obstacle_id), times, xy, heading, speed, max(length, 1e-3),
-                            max(width, 1e-3), kind_shape, np.array(occ_t), tuple(occ_xy))
+        return ScriptedUser(kind, int(obstacle.obstacle_id), times, xy, heading, speed, length, width,
+                            outline, np.array(occ_t), tuple(occ_xy))
     except InvalidInputError as error:
         raise _fail(path, element, str(error)) from None
 

@@ -1,4 +1,4 @@
-"""Scripted road users: pedestrians and cars replayed from a file.
+"""Scripted road users: pedestrians, cyclists and vehicles replayed from a file.
 
 They follow a recorded trajectory or a set-based prediction, on the time grid of the file they
 came from.
@@ -23,11 +23,11 @@ import shapely
 
 from common import InvalidInputError
 from common.validation import require_range
+from scenarios.road_users import ROAD_USER_KINDS, RoadUserKindInfo, road_user_kind
 from scenarios.spec import ScenarioSpec
 
 __all__ = ["ScriptedScenarioSpec", "ScriptedUser"]
 
-_KINDS = ("pedestrian", "car")
 _SHAPES = ("circle", "rectangle")
 
 
@@ -36,7 +36,8 @@ class ScriptedUser:
     """One road user replayed from a file (world frame, times relative to the ego's start)."""
 
     kind: str
-    """``"pedestrian"`` or ``"car"``."""
+    """Its kind, a name of :data:`scenarios.ROAD_USER_KINDS` (CommonRoad's obstacle type as it
+    stands; ``"parkedVehicle"`` for a recorded vehicle that never moves)."""
     object_id: int
     """Its id in the source file."""
     times_s: np.ndarray
@@ -59,8 +60,9 @@ class ScriptedUser:
     """Vertices of the occupancy set at each of ``occupancy_times_s`` [m], each shape (n, 2)."""
 
     def __post_init__(self) -> None:
-        if self.kind not in _KINDS:
-            raise InvalidInputError(f"kind must be one of {list(_KINDS)}, got {self.kind!r}")
+        if self.kind not in ROAD_USER_KINDS:
+            raise InvalidInputError(f"kind must be a name of ROAD_USER_KINDS ({', '.join(ROAD_USER_KINDS)}), "
+                                    f"got {self.kind!r}")
         if self.shape not in _SHAPES:
             raise InvalidInputError(f"shape must be one of {list(_SHAPES)}, got {self.shape!r}")
         times = np.asarray(self.times_s, dtype=float).reshape(-1)
@@ -76,7 +78,7 @@ class ScriptedUser:
         for name, arr in (("times_s", times), ("xy_m", xy), ("heading_rad", heading), ("speed_mps", speed)):
             if not np.all(np.isfinite(arr)):
                 raise InvalidInputError(f"{name} of scripted user {self.object_id} must be finite")
-        require_range("length_m", self.length_m, 0.0, 30.0, unit="m")
+        require_range("length_m", self.length_m, 0.0, 60.0, unit="m")
         require_range("width_m", self.width_m, 0.0, 10.0, unit="m")
         occ_t = np.asarray(self.occupancy_times_s, dtype=float).reshape(-1)
         if occ_t.size != len(self.occupancy_xy_m):
@@ -92,6 +94,16 @@ class ScriptedUser:
         object.__setattr__(self, "speed_mps", speed)
         object.__setattr__(self, "occupancy_times_s", occ_t)
         object.__setattr__(self, "_occupancy", polygons)
+
+    @property
+    def info(self) -> RoadUserKindInfo:
+        """Its row of :data:`scenarios.ROAD_USER_KINDS`."""
+        return road_user_kind(self.kind)
+
+    @property
+    def parked(self) -> bool:
+        """True when it never moves (a parked vehicle)."""
+        return self.kind == "parkedVehicle"
 
     @property
     def set_based(self) -> bool:

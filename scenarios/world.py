@@ -5,13 +5,21 @@ reference point, see :mod:`vehicle.bicycle`). Whether a pedestrian walks out in 
 decided once per :meth:`World.reset` from the world's seed, so a seed fixes a run.
 
 Visibility is line of sight from the driver's eye to sample points of an object, blocked by the
-footprints of the parked hazards (polygon occlusion with shapely).
+footprint of every vehicle in the scene, parked or moving: the hazards, the oncoming cars and
+every scripted road user whose kind :attr:`~scenarios.RoadUserKindInfo.blocks_sight` (polygon
+occlusion with shapely, the occluders of the moment in an STRtree). An object never hides itself.
+
+Scripted road users are reported with their kind of :data:`scenarios.ROAD_USER_KINDS`, their
+velocity in the road frame and their heading relative to the road's tangent. Their future path
+from the file (``predicted``) is handed on only when the world is built with
+``file_predictions=True``: by default a planner sees what is there now, not what the file says
+will happen.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -19,6 +27,7 @@ import shapely
 from common import InvalidInputError
 from common.validation import require_finite_array, require_range
 from scenarios.objects import Pedestrian, rectangle_footprint
+from scenarios.road_users import RoadUserKind
 from scenarios.scripted import ScriptedUser
 from scenarios.spec import ScenarioSpec
 from vehicle import VehicleParams
@@ -27,6 +36,7 @@ __all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
 
 _PEDESTRIAN_SAMPLES = 8
 _CLEAR_BEYOND_ROAD_M = 1.5
+_PREDICTION_HORIZON_S = 8.0
 
 
 @dataclass(frozen=True)
@@ -34,9 +44,12 @@ class ObservedObject:
     """An object as the ego perceives it (only objects in line of sight are reported)."""
 
     kind: str
-    """``"hazard"``, ``"pedestrian"`` or ``"oncoming"``."""
+    """A name of :data:`scenarios.ROAD_USER_KINDS`: the study's roles ``"hazard"``,
+    ``"pedestrian"`` and ``"oncoming"`` for the spec's own objects, a scripted user's own kind
+    (``"car"``, ``"bicycle"``, ``"parkedVehicle"``, ...) for the others."""
     index: int
-    """Index of the object within its kind in the scenario spec."""
+    """Index of the object within its kind in the scenario spec (scripted users continue after
+    the spec's pedestrians, or after its oncoming cars for the other kinds)."""
     x_m: float
     """World x of its centre [m]."""
     y_m: float
@@ -57,6 +70,13 @@ class ObservedObject:
     """Extent across the road [m] (diameter for a pedestrian)."""
     side: str = ""
     """For a hazard, the road edge it is parked at (``Hazard.side``); "" for other objects."""
+    heading_rad: float = 0.0
+    """Heading relative to the road's tangent at ``s_m`` [rad], in (-pi, pi]."""
+    parked: bool = False
+    """True when the source says it never moves (a hazard, a parked vehicle)."""
+    predicted: np.ndarray | None = field(default=None, compare=False)
+    """Its future path from the file, shape (K, 3), columns (time from now [s], s [m], d [m]);
+    None unless the world hands on file predictions (``World(..., file_predictions=True)``)."""
 
 
 @dataclass
@@ -75,6 +95,11 @@ class PedestrianState:
     """World time at which it started walking [s]."""
     direction: float = 1.0
     """+1 walks towards +d (from a right-side hazard), -1 towards -d."""
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` in (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 def ego_footprint(state: np.ndarray, params: VehicleParams) -> shapely.Polygon:
@@ -103,6 +128,10 @@ class World:
         The ego's geometry, used for its front bumper in the pedestrian trigger.
     eye_offset_m
         Distance of the driver's eye ahead of the rear axle [m].
+    file_predictions
+        Report each scripted road user's future path from the file as
+        :attr:`ObservedObject.predicted` (off by default: the planner predicts from what it
+        perceives now).
     """
 
     def __init__(
@@ -111,6 +140,7 @@ class World:
         seed: int | None = 0,
         vehicle_params: VehicleParams | None = None,
         eye_offset_m: float = 1.3,
+        file_predictions: bool = False,
     ) -> None:
         if not isinstance(spec, ScenarioSpec):
             raise InvalidInputError(f"spec must be a ScenarioSpec, got {type(spec).__name__}")
@@ -121,14 +151,16 @@ class World:
         self.eye_offset_m = require_range(
             "eye_offset_m", eye_offset_m, -5.0, 10.0, low_inclusive=True, unit="m"
         )
+        if not isinstance(file_predictions, bool):
+            raise InvalidInputError(f"file_predictions must be True or False, got {file_predictions!r}")
+        self.file_predictions = file_predictions
+        """Whether scripted users are reported with their future path from the file."""
         self.hazard_polygons = tuple(h.footprint(self.road) for h in spec.hazards)
         for poly in self.hazard_polygons:
             shapely.prepare(poly)
-        self._occluders = shapely.union_all(self.hazard_polygons) if self.hazard_polygons else None
-        if self._occluders is not None:
-            shapely.prepare(self._occluders)
         self.scripted_users: tuple[ScriptedUser, ...] = tuple(getattr(spec, "scripted_users", ()))
         """Road users replayed from a file (:class:`scenarios.ScriptedScenarioSpec`)."""
+        self._sight_blockers = tuple(j for j, u in enumerate(self.scripted_users) if u.info.blocks_sight)
         self.reset()
 
     # Evolution ------------------------------------------------------------------------------
@@ -140,6 +172,7 @@ class World:
         self.time_s = 0.0
         self._footprint_cache: dict[int, shapely.Polygon] = {}
         self._footprint_time_s = 0.0
+        self._occluder_cache: tuple[float, shapely.STRtree | None, np.ndarray] | None = None
         self.pedestrians: list[PedestrianState] = []
         for ped in self.spec.pedestrians:
             hazard = self.spec.hazards[ped.hazard_index]
@@ -247,16 +280,56 @@ class World:
         x, y, h = float(ego_pose[0]), float(ego_pose[1]), float(ego_pose[2])
         return x + self.eye_offset_m * math.cos(h), y + self.eye_offset_m * math.sin(h)
 
-    def line_of_sight(self, eye_xy: tuple[float, float], points_xy: np.ndarray) -> np.ndarray:
-        """For each point (shape (n, 2)), whether the segment from the eye misses every hazard."""
+    def _occluders(self) -> tuple[shapely.STRtree | None, np.ndarray]:
+        """The footprints that block sight now, in an STRtree, and who each one is.
+
+        Owners: ``-1 - i`` for hazard ``i`` (never a target), ``i`` for oncoming car ``i`` and
+        ``len(spec.oncoming) + j`` for scripted user ``j``; an object's own footprint does not
+        hide it (see :meth:`_seen`).
+        """
+        cached = self._occluder_cache
+        if cached is not None and cached[0] == self.time_s:
+            return cached[1], cached[2]
+        geoms: list[shapely.Geometry] = list(self.hazard_polygons)
+        owners = [-1 - i for i in range(len(geoms))]
+        for i in range(len(self.spec.oncoming)):
+            geoms.append(self.oncoming_footprint(i))
+            owners.append(i)
+        n_oncoming = len(self.spec.oncoming)
+        for j in self._sight_blockers:
+            shape = self.scripted_users[j].footprint(self.time_s)
+            if shape is not None:
+                geoms.append(shape)
+                owners.append(n_oncoming + j)
+        tree = shapely.STRtree(geoms) if geoms else None
+        owner_arr = np.array(owners, dtype=int)
+        self._occluder_cache = (self.time_s, tree, owner_arr)
+        return tree, owner_arr
+
+    def _seen(self, eye_xy: tuple[float, float], points_xy: np.ndarray,
+              owner: int | None = None) -> np.ndarray:
+        """For each point, whether the segment from the eye misses every occluder but ``owner``."""
         points_xy = np.atleast_2d(np.asarray(points_xy, dtype=float))
-        if self._occluders is None:
+        tree, owners = self._occluders()
+        if tree is None:
             return np.ones(len(points_xy), dtype=bool)
         coords = np.empty((len(points_xy), 2, 2))
         coords[:, 0, :] = eye_xy
         coords[:, 1, :] = points_xy
-        lines = shapely.linestrings(coords)
-        return ~shapely.intersects(self._occluders, lines)
+        line_idx, geom_idx = tree.query(shapely.linestrings(coords), predicate="intersects")
+        if owner is not None:
+            line_idx = line_idx[owners[geom_idx] != owner]
+        seen = np.ones(len(points_xy), dtype=bool)
+        seen[line_idx] = False
+        return seen
+
+    def line_of_sight(self, eye_xy: tuple[float, float], points_xy: np.ndarray) -> np.ndarray:
+        """For each point (shape (n, 2)), whether the segment from the eye misses every vehicle.
+
+        Every vehicle now: the hazards, the oncoming cars and the scripted road users whose kind
+        blocks sight.
+        """
+        return self._seen(eye_xy, points_xy)
 
     def pedestrian_visible(self, index: int, ego_pose: np.ndarray) -> bool:
         """Whether any part of pedestrian ``index`` is in line of sight of the driver."""
@@ -264,7 +337,7 @@ class World:
         r = self.spec.pedestrians[index].radius_m
         angles = np.linspace(0.0, 2 * math.pi, _PEDESTRIAN_SAMPLES, endpoint=False)
         pts = np.column_stack([x + 0.95 * r * np.cos(angles), y + 0.95 * r * np.sin(angles)])
-        return bool(np.any(self.line_of_sight(self.eye_xy(ego_pose), pts)))
+        return bool(np.any(self._seen(self.eye_xy(ego_pose), pts)))
 
     def visible_objects(self, ego_pose: np.ndarray) -> list[ObservedObject]:
         """Objects the ego can see from ``ego_pose`` (Cartesian; x, y, heading used).
@@ -279,7 +352,7 @@ class World:
             out.append(
                 ObservedObject(
                     "hazard", i, float(x), float(y), h.s_m, h.d_m, 0.0, 0.0, 0.0, h.length_m, h.width_m,
-                    h.side,
+                    h.side, parked=True,
                 )
             )
         for i, (spec, state) in enumerate(zip(self.spec.pedestrians, self.pedestrians, strict=True)):
@@ -299,6 +372,7 @@ class World:
                         vd,
                         2 * spec.radius_m,
                         2 * spec.radius_m,
+                        heading_rad=math.copysign(0.5 * math.pi, vd) if vd else 0.0,
                     )
                 )
         if self.spec.oncoming:
@@ -306,7 +380,7 @@ class World:
             for i, car in enumerate(self.spec.oncoming):
                 s, d = self.oncoming_sd(i)
                 corners = np.array(self.oncoming_footprint(i).exterior.coords)[:-1]
-                if np.any(self.line_of_sight(eye, corners)):
+                if np.any(self._seen(eye, corners, owner=i)):
                     x, y = path.to_cartesian(s, d)
                     out.append(
                         ObservedObject(
@@ -321,6 +395,7 @@ class World:
                             0.0,
                             car.length_m,
                             car.width_m,
+                            heading_rad=math.pi,
                         )
                     )
         out.extend(self._scripted_observations(ego_pose))
@@ -331,60 +406,74 @@ class World:
         return self.scripted_users[index].footprint(self.time_s)
 
     def _scripted_observations(self, ego_pose: np.ndarray, horizon_s: float = 5.0) -> list[ObservedObject]:
-        """Scripted users in line of sight.
+        """Scripted users in line of sight, each with its own kind.
 
         A pedestrian with occupancy sets is reported once per set of the next ``horizon_s`` (and its
-        footprint now) as a standing pedestrian whose
-        road-frame square covers that set, so the emergency constraints keep clear of every set.
-        Cars driving against the road are ``"oncoming"``, others ``"car"``; indices continue
-        after the spec's pedestrians/oncoming cars.
+        footprint now) as a standing pedestrian whose road-frame square covers that set, so the
+        emergency constraints keep clear of every set. Indices continue after the spec's
+        pedestrians (for pedestrians) or its oncoming cars (for every other kind).
         """
         out: list[ObservedObject] = []
         path = self.road.reference_path
         eye = None
+        n_oncoming = len(self.spec.oncoming)
         for j, user in enumerate(self.scripted_users):
             now = user.footprint(self.time_s)
             if now is None:
                 continue
             eye = self.eye_xy(ego_pose) if eye is None else eye
-            if not np.any(self.line_of_sight(eye, shapely.get_coordinates(now))):
+            if not np.any(self._seen(eye, shapely.get_coordinates(now), owner=n_oncoming + j)):
                 continue
-            if user.kind == "pedestrian":
-                index = len(self.spec.pedestrians) + j
-                if user.set_based:
-                    for poly in user.predicted_footprints(self.time_s, horizon_s):
-                        xy = shapely.get_coordinates(poly)
-                        s, d = path.to_frenet(xy[:, 0], xy[:, 1])
-                        # Only the part on or next to the road matters; a set reaching far across
-                        # the curb must not move its square's centre off the road.
-                        d_lo = max(float(d.min()), self.road.right_edge_d_m - _CLEAR_BEYOND_ROAD_M)
-                        d_hi = min(float(d.max()), self.road.left_edge_d_m + _CLEAR_BEYOND_ROAD_M)
-                        if d_lo > d_hi:
-                            continue
-                        size = max(float(np.ptp(s)), d_hi - d_lo)
-                        sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * (d_lo + d_hi)
-                        x, y = path.to_cartesian(sc, dc)
-                        out.append(ObservedObject("pedestrian", index, float(x), float(y), sc, dc, 0.0, 0.0,
-                                                  0.0, size, size))
-                    continue
-                kind = "pedestrian"
-            else:
-                index = len(self.spec.oncoming) + j
-                kind = ""
+            pedestrian = user.kind == RoadUserKind.PEDESTRIAN
+            index = len(self.spec.pedestrians) + j if pedestrian else n_oncoming + j
+            if pedestrian and user.set_based:
+                out.extend(self._occupancy_squares(user, index, horizon_s))
+                continue
             ux, uy, uh, uv = user.pose(self.time_s)
             us, ud = path.to_frenet(ux, uy)
-            rel = uh - float(path.heading(float(us)))
+            rel = _wrap(uh - float(path.heading(float(us))))
             vs, vd = uv * math.cos(rel), uv * math.sin(rel)
-            if not kind:
-                kind = "oncoming" if vs < 0.0 else "car"
-            out.append(ObservedObject(kind, index, ux, uy, float(us), float(ud), uv, vs, vd, user.length_m,
-                                      user.width_m))
+            predicted = self._file_prediction(user) if self.file_predictions else None
+            out.append(ObservedObject(user.kind, index, ux, uy, float(us), float(ud), uv, vs, vd,
+                                      user.length_m, user.width_m, heading_rad=rel, parked=user.parked,
+                                      predicted=predicted))
         return out
+
+    def _occupancy_squares(self, user: ScriptedUser, index: int, horizon_s: float) -> list[ObservedObject]:
+        """A set-based pedestrian as standing pedestrians covering its footprint and each set ahead."""
+        path = self.road.reference_path
+        out = []
+        for poly in user.predicted_footprints(self.time_s, horizon_s):
+            xy = shapely.get_coordinates(poly)
+            s, d = path.to_frenet(xy[:, 0], xy[:, 1])
+            # Only the part on or next to the road matters; a set reaching far across the curb
+            # must not move its square's centre off the road.
+            d_lo = max(float(d.min()), self.road.right_edge_d_m - _CLEAR_BEYOND_ROAD_M)
+            d_hi = min(float(d.max()), self.road.left_edge_d_m + _CLEAR_BEYOND_ROAD_M)
+            if d_lo > d_hi:
+                continue
+            size = max(float(np.ptp(s)), d_hi - d_lo)
+            sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * (d_lo + d_hi)
+            x, y = path.to_cartesian(sc, dc)
+            out.append(ObservedObject("pedestrian", index, float(x), float(y), sc, dc, 0.0, 0.0, 0.0, size,
+                                      size))
+        return out
+
+    def _file_prediction(self, user: ScriptedUser) -> np.ndarray:
+        """Its recorded path over the next ``_PREDICTION_HORIZON_S``: rows (t from now, s, d)."""
+        later = (user.times_s > self.time_s + 1e-9) & (user.times_s <= self.time_s + _PREDICTION_HORIZON_S)
+        t = np.concatenate([[self.time_s], user.times_s[later]])
+        x = np.interp(t, user.times_s, user.xy_m[:, 0])
+        y = np.interp(t, user.times_s, user.xy_m[:, 1])
+        s, d = self.road.reference_path.to_frenet(x, y)
+        return np.column_stack([t - self.time_s, s, d])
 
     def collision(self, ego_state: np.ndarray, vehicle_params: VehicleParams | None = None) -> str | None:
         """What the ego body touches.
 
-        ``"pedestrian"``, ``"hazard"``, ``"oncoming"``, ``"road_boundary"``, or ``None``.
+        ``"pedestrian"``, ``"hazard"``, ``"oncoming"`` (the spec's own objects), a scripted road
+        user's kind (``"car"``, ``"bicycle"``, ``"parkedVehicle"``, ...), ``"road_boundary"``, or
+        ``None``.
         """
         params = vehicle_params if vehicle_params is not None else self.vehicle_params
         body = ego_footprint(ego_state, params)
@@ -401,7 +490,7 @@ class World:
         for user in self.scripted_users:
             shape = user.footprint(self.time_s)
             if shape is not None and shapely.intersects(shape, body):
-                return "pedestrian" if user.kind == "pedestrian" else "vehicle"
+                return user.kind
         corners = np.array(body.exterior.coords)[:-1]
         _s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
         if np.any(d < self.road.right_edge_d_m) or np.any(d > self.road.left_edge_d_m):

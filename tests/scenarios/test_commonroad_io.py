@@ -75,9 +75,11 @@ def test_two_way_road_with_an_oncoming_car_on_a_025_s_grid(tmp_path):
     assert user.pose(0.1)[0] == pytest.approx(149.0)
     world = World(spec, vehicle_params=VehicleParams.bmw_320i())
     ego = np.array([20.0 - LR, 0.0, 0.0, 10.0, 0.0])
-    (seen,) = [o for o in world.visible_objects(ego) if o.kind == "oncoming"]
+    # Reported with its own kind; driving against the road is in its road-frame velocity.
+    (seen,) = [o for o in world.visible_objects(ego) if o.kind == "car"]
     assert seen.s_m == pytest.approx(150.0, abs=0.01) and seen.vs_mps == pytest.approx(-10.0)
-    assert seen.d_m == pytest.approx(3.5, abs=0.01)
+    assert seen.d_m == pytest.approx(3.5, abs=0.01) and abs(seen.heading_rad) == pytest.approx(math.pi, abs=1e-3)
+    assert not seen.parked and seen.predicted is None
 
 
 def test_occluded_pedestrian_is_hidden_then_seen(tmp_path):
