@@ -78,6 +78,10 @@ _DEFAULT_LIMIT_MPS = 13.9
 _PARKED_MOVE_M = 0.5
 _MAX_DEVIATION_M = 0.25
 _MAX_TIME_STEP_S = 1.0
+_HAZARD_MAX_LENGTH_M = 30.0  # Hazard's own limits
+_HAZARD_MAX_WIDTH_M = 10.0
+_STATIC_FOREVER_S = 1e6
+_TOO_BIG = object()
 
 
 def _require_commonroad() -> None:
@@ -375,18 +379,29 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     s0, d0 = ref.to_frenet(float(rear[0]), float(rear[1]))
 
     hazards: list[Hazard] = []
+    static_users: list[ScriptedUser] = []
     for obstacle in scenario.static_obstacles:
         if obstacle.obstacle_type.value == "roadBoundary":
             continue
         element = f"<staticObstacle id={obstacle.obstacle_id}>"
-        _shape_size(obstacle.obstacle_shape, path, element)
+        length, width, outline = _shape_size(obstacle.obstacle_shape, path, element)
         geometry = _polygon_of(obstacle.occupancy_at_time(int(obstacle.initial_state.time_step)), path,
                                element)
         hazard = _hazard_from(road, geometry, obstacle.obstacle_type.value)
-        if hazard is not None:
+        if hazard is _TOO_BIG:
+            # Standing across the road, or larger than a parked vehicle: an obstacle with its
+            # footprint for the whole run, of its own kind.
+            st = obstacle.initial_state
+            xy = np.asarray(st.position, dtype=float).reshape(2)
+            static_users.append(ScriptedUser(
+                road_user_kind(obstacle.obstacle_type.value).name, int(obstacle.obstacle_id),
+                np.array([0.0, _STATIC_FOREVER_S]), np.array([xy, xy]),
+                np.full(2, float(getattr(st, "orientation", 0.0) or 0.0)), np.zeros(2), length, width,
+                outline))
+        elif isinstance(hazard, Hazard):
             hazards.append(hazard)
 
-    ignored, users = [], []
+    ignored, users = [], static_users
     for obstacle in scenario.dynamic_obstacles:
         element = f"<dynamicObstacle id={obstacle.obstacle_id}>"
         st0 = obstacle.initial_state
@@ -401,7 +416,7 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
             # A recorded vehicle that never moves is parked: beside the route, a hazard.
             body = user.body(float(user.xy_m[0, 0]), float(user.xy_m[0, 1]), float(user.heading_rad[0]))
             hazard = _hazard_from(road, body, RoadUserKind.PARKED_VEHICLE.value)
-            if hazard is not None:
+            if isinstance(hazard, Hazard):
                 hazards.append(hazard)
                 continue
         users.append(user)
@@ -425,8 +440,12 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
         raise _fail(path, where_pp, str(error)) from None
 
 
-def _hazard_from(road: Road, geometry: shapely.Geometry, obstacle_type: str) -> Hazard | None:
-    """The road-frame box around an obstacle's outline, or None when it is far from the route."""
+def _hazard_from(road: Road, geometry: shapely.Geometry, obstacle_type: str) -> Hazard | object | None:
+    """The road-frame box around an obstacle's outline as a hazard.
+
+    None when it is far from the route; ``_TOO_BIG`` when the box is larger than a hazard may be
+    (a vehicle standing across the road, a building).
+    """
     path = road.reference_path
     outline = shapely.segmentize(geometry.exterior if hasattr(geometry, "exterior") else geometry, 0.25)
     xy = shapely.get_coordinates(outline)
@@ -434,6 +453,8 @@ def _hazard_from(road: Road, geometry: shapely.Geometry, obstacle_type: str) -> 
     if s.max() < -50.0 or s.min() > path.length_m + 50.0 or np.abs(d).min() > _RELEVANT_D_M:
         return None
     length, width = float(np.ptp(s)), float(np.ptp(d))
+    if length > _HAZARD_MAX_LENGTH_M or width > _HAZARD_MAX_WIDTH_M:
+        return _TOO_BIG
     sc, dc = 0.5 * float(s.min() + s.max()), 0.5 * float(d.min() + d.max())
     side = "right" if dc - road.right_edge_d_m <= road.left_edge_d_m - dc else "left"
     kind = obstacle_type

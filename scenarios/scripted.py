@@ -23,7 +23,7 @@ import shapely
 
 from common import InvalidInputError
 from common.validation import require_range
-from scenarios.road_users import ROAD_USER_KINDS, RoadUserKindInfo, road_user_kind
+from scenarios.road_users import ROAD_USER_KINDS, Mobility, RoadUserKindInfo, road_user_kind
 from scenarios.spec import ScenarioSpec
 
 __all__ = ["ScriptedScenarioSpec", "ScriptedUser"]
@@ -102,8 +102,8 @@ class ScriptedUser:
 
     @property
     def parked(self) -> bool:
-        """True when it never moves (a parked vehicle)."""
-        return self.kind == "parkedVehicle"
+        """True when it never moves (a parked vehicle, a static obstacle)."""
+        return self.info.mobility is Mobility.STATIC
 
     @property
     def set_based(self) -> bool:
