@@ -21,11 +21,12 @@ arc's biarcs by less than 0.001 1/m). So a file written from a project scenario 
 exactly, and only jagged centre lines are smoothed.
 
 The spline becomes a :class:`~scenarios.ReferencePath` (pieces of constant curvature, so the
-closed-form projection of :meth:`ReferencePath.to_frenet` stays) by cutting it into pieces of at
-most ``step_m`` whose heading change equals the spline's over the same stretch: the path's heading
-equals the spline's at every cut, and its curvature is the spline's mean curvature over each piece,
-so the jump between two neighbouring pieces is bounded by the spline's curvature rate times the
-piece length. Pieces of nearly equal curvature are merged (a straight stays one piece).
+closed-form projection of :meth:`ReferencePath.to_frenet` stays) by cutting it into pieces whose
+heading change equals the spline's over the same stretch: the path's heading equals the spline's
+at every cut, and its curvature is the spline's mean curvature over each piece. A piece is at most
+``step_m`` long and shorter where the curvature changes fast, so that neighbouring pieces differ
+by about ``MAX_CURVATURE_STEP_1PM`` at most: continuous curvature up to that step. Pieces of nearly
+equal curvature are merged (a straight stays one piece).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ MAX_CURVATURE_STEP_1PM = 0.01
 _MERGE_CURVATURE_1PM = 1e-4
 _ZERO_CURVATURE_1PM = 1e-9
 _MIN_POINTS = 8
+_FINE_M = 0.02
 _BISECTION_STEPS = 14
 _SPLINE_SHARE = 0.8
 _GAUSS_U, _GAUSS_W = np.polynomial.legendre.leggauss(5)
@@ -191,9 +193,17 @@ def _tightest_xy(spline: BSpline, u: np.ndarray) -> str:
 
 
 def _pieces(spline: BSpline, u_end: float, step_m: float) -> ReferencePath:
-    """The spline as pieces of constant curvature matching its heading at every cut."""
-    n = max(math.ceil(u_end / step_m), 1)
-    cuts = np.linspace(0.0, u_end, n + 1)
+    """The spline as pieces of constant curvature matching its heading at every cut.
+
+    A cut every ``step_m``, and more often where the curvature changes fast: wherever it has
+    varied by half of ``MAX_CURVATURE_STEP_1PM`` since the last cut, so that two neighbouring
+    pieces' mean curvatures differ by about that step at most.
+    """
+    u_f = np.linspace(0.0, u_end, max(math.ceil(u_end / _FINE_M), 2) + 1)
+    variation = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(_curvature(spline, u_f))))])
+    key = np.floor(u_f / step_m) * 1e9 + np.floor(variation / (0.5 * MAX_CURVATURE_STEP_1PM))
+    new = np.flatnonzero(np.diff(key) != 0) + 1
+    cuts = np.unique(np.concatenate([[0.0], u_f[new], [u_end]]))
     tangent = spline(cuts, 1)
     heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
     # Arc length of each piece: 5-point Gauss-Legendre quadrature of the spline's speed.

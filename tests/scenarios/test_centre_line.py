@@ -15,10 +15,11 @@ from scenarios.centre_line import MAX_CURVATURE_STEP_1PM, centre_line_path, smoo
 
 
 def _hausdorff(path, polyline: np.ndarray) -> float:
-    """Independent measure: shapely's Hausdorff distance between the path's samples and the polyline."""
+    """Independent measure: shapely's Hausdorff distance between the path and the polyline."""
     s = np.linspace(0.0, path.length_m, 800)
     xy = np.column_stack(path.point(s))
-    return float(shapely.hausdorff_distance(shapely.LineString(xy), shapely.LineString(polyline), densify=0.01))
+    line = shapely.LineString(polyline)
+    return float(shapely.hausdorff_distance(shapely.LineString(xy), line, densify=0.01))
 
 
 def _polyline(curved: bool, radius: float, angle: float, n: int) -> np.ndarray:
@@ -55,19 +56,23 @@ def test_a_clean_arc_keeps_the_exact_path_through_its_vertices(radius, angle):
     np.testing.assert_allclose(result.path._k, 1.0 / radius, rtol=1e-3)
 
 
-def test_a_kink_tighter_than_a_metre_is_smoothed_into_a_drivable_path():
-    # Two straights meeting at a right angle with a vertex 0.3 m off the corner: the exact path
-    # through every vertex turns tighter than the car can (like lanelets joined in a real town).
-    corner = np.array([[0.0, 0.0], [10.0, 0.0], [19.7, 0.0], [20.0, 0.3], [20.0, 10.0], [20.0, 20.0]])
+def test_a_kinked_corner_is_smoothed_instead_of_followed_through_every_vertex():
+    # Two straights meeting at 30 degrees with a vertex 0.15 m off the corner (like lanelets
+    # joined in a real town): the biarcs through every vertex swerve out and back.
+    c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    corner = np.array([[0.0, 0.0], [10.0, 0.0], [19.5, 0.0], [20.2, -0.15], [20 + 5 * c, 5 * s],
+                       [20 + 10 * c, 10 * s], [20 + 20 * c, 20 * s]])
     from scenarios import ReferencePath
 
-    assert np.abs(ReferencePath.from_polyline(corner)._k).max() > 1.0 / 2.0
+    exact = ReferencePath.from_polyline(corner)._k
+    assert exact.min() < 0.0 < exact.max() and np.abs(np.diff(exact)).max() > MAX_CURVATURE_STEP_1PM
     result = centre_line_path(corner, max_deviation_m=0.25, min_radius_m=2.0)
     assert _hausdorff(result.path, corner) <= 0.25 + 1e-6
-    assert result.min_radius_m >= 2.0
-    # Closed form: the path turns by the corner's 90 degrees.
+    assert result.min_radius_m >= 2.0 and result.max_deviation_m > 0.0  # smoothed, not exact
+    assert np.abs(np.diff(result.path._k)).max() <= MAX_CURVATURE_STEP_1PM
+    # Closed form: the path turns by the corner's 30 degrees.
     end = float(result.path.heading(result.path.length_m))
-    assert end - result.path.start_heading_rad == pytest.approx(0.5 * math.pi, abs=0.02)
+    assert end - result.path.start_heading_rad == pytest.approx(math.pi / 6, abs=1e-3)
 
 
 def test_a_hairpin_no_path_within_the_bound_can_drive_is_refused():
