@@ -51,6 +51,7 @@ _MERGE_CURVATURE_1PM = 1e-4
 _ZERO_CURVATURE_1PM = 1e-9
 _MIN_POINTS = 8
 _FINE_M = 0.02
+_END_EXTENSION_M = 10.0
 _BISECTION_STEPS = 14
 _SPLINE_SHARE = 0.8
 _GAUSS_U, _GAUSS_W = np.polynomial.legendre.leggauss(5)
@@ -127,9 +128,13 @@ def smooth_reference_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25
     spacing = min(step_m, line.length / _MIN_POINTS)
     dense = shapely.get_coordinates(shapely.segmentize(line, spacing))
     u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
+    # The smoothing spline is natural (no curvature at its ends), which would bend the path's
+    # last metres straight: it is fitted to the polyline extended along its end chords, and
+    # only the polyline's own stretch is kept.
+    ext_u, ext_xy = _extended(u, dense, min(_END_EXTENSION_M, u[-1]), spacing)
 
     def fit(lam: float) -> BSpline:
-        return make_smoothing_spline(u, dense, lam=lam)  # both coordinates, one weight
+        return make_smoothing_spline(ext_u, ext_xy, lam=lam)  # both coordinates, one weight
 
     u_fine = np.linspace(0.0, u[-1], max(math.ceil(u[-1] / 0.25), 2) + 1)
     on_line = np.column_stack([np.interp(u_fine, u, dense[:, 0]), np.interp(u_fine, u, dense[:, 1])])
@@ -190,6 +195,18 @@ def _min_radius(spline: BSpline, u: np.ndarray) -> float:
 def _tightest_xy(spline: BSpline, u: np.ndarray) -> str:
     x, y = spline(u[int(np.argmax(np.abs(_curvature(spline, u))))])
     return f"{float(x):.1f}, {float(y):.1f}"
+
+
+def _extended(u: np.ndarray, xy: np.ndarray, length: float, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters and points of the polyline with ``length`` more along each end chord."""
+    n = max(math.ceil(length / spacing), 1)
+    steps = np.arange(1, n + 1) * (length / n)
+    t0 = (xy[1] - xy[0]) / (u[1] - u[0])
+    t1 = (xy[-1] - xy[-2]) / (u[-1] - u[-2])
+    before = xy[0] - steps[::-1, None] * t0
+    after = xy[-1] + steps[:, None] * t1
+    ext_u = np.concatenate([-steps[::-1], u, u[-1] + steps])
+    return ext_u, np.vstack([before, xy, after])
 
 
 def _pieces(spline: BSpline, u_end: float, step_m: float) -> ReferencePath:
