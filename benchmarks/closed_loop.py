@@ -86,8 +86,13 @@ class ClosedLoopSettings:
     """Time-out [s]; None uses the scenario's ``max_duration_s``."""
     keep_details: bool = False
     """Keep every policy result (plans, envelopes) in ``EpisodeLog.extra["steps"]`` (memory!)."""
+    file_predictions: bool = False
+    """Hand the policy each scripted road user's future path from the file
+    (:attr:`scenarios.ObservedObject.predicted`); off, it predicts from what it sees now."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.file_predictions, bool):
+            raise InvalidInputError(f"file_predictions must be True or False, got {self.file_predictions!r}")
         if not isinstance(self.vehicle, VehicleParams):
             raise InvalidInputError(f"vehicle must be VehicleParams, got {type(self.vehicle).__name__}")
         require_range("dt_s", self.dt_s, 0.0, 1.0, unit="s")
@@ -131,7 +136,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     """
     st = settings if settings is not None else ClosedLoopSettings()
     params = st.vehicle
-    world = World(spec, seed=seed, vehicle_params=params)
+    world = World(spec, seed=seed, vehicle_params=params, file_predictions=st.file_predictions)
     plant = Plant(KinematicBicycle(params, "cartesian"), _start_state(spec),
                   PlantSettings(st.dt_s, st.substeps, st.steering_lag_s, st.input_delay_s))
     policy.reset(spec, seed)
@@ -185,7 +190,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
                 continue
             centre = shape.centroid
             # The world reports scripted users after the spec's own (see World.visible_objects).
-            kinds = ("pedestrian",) if user.kind == "pedestrian" else ("oncoming", "car")
+            kinds = ("pedestrian",) if user.kind == "pedestrian" else (user.kind,)
             index = len(spec.pedestrians if user.kind == "pedestrian" else spec.oncoming) + j
             _append_object(obj_cols, step, f"{user.kind}-{user.object_id}", user.kind, centre.x, centre.y,
                            user.pose(t_s)[2], user.length_m, user.width_m,

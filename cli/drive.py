@@ -35,6 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--input-delay", type=non_negative_float, default=0.0, help="actuator dead time [s]")
     parser.add_argument("--perception-latency", type=non_negative_float, default=0.0,
                         help="age of what the policy sees [s] (the benchmark uses 0.3)")
+    parser.add_argument("--prediction", default="constant-velocity", choices=["constant-velocity", "file"],
+                        help="what the policy is told of other road users' future: nothing beyond what it "
+                             "sees now (it predicts constant velocity), or a CommonRoad file's own future "
+                             "trajectories")
     add_no_plots(parser, "the PNG plot and the animated GIF")
     add_overwrite(parser)
     add_progress(parser)
@@ -81,11 +85,13 @@ def _run(args: argparse.Namespace) -> int:
     policy = make_policy(args.policy, vehicle)
     with as_flag("--input-delay / --perception-latency"):
         settings = ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
-                                      perception_latency_s=args.perception_latency)
+                                      perception_latency_s=args.perception_latency,
+                                      file_predictions=args.prediction == "file")
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)
-    metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed})
+    metrics.update({"scenario": log.scenario, "policy": log.policy, "seed": log.seed,
+                    "prediction": args.prediction})
     solution = None
     if getattr(spec, "source_path", "").lower().endswith(".xml"):
         from benchmarks.commonroad_check import check_episode

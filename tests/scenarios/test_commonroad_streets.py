@@ -249,3 +249,4 @@ def test_a_time_step_the_loader_cannot_resample_is_refused(tmp_path, dt):
     with pytest.raises(ScenarioFileError,
                        match=r"coarse\.xml.*timeStepSize.*cannot be resampled.*\(0, 1\] s"):
         load_scenario(path)
+
