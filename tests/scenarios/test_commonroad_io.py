@@ -78,7 +78,8 @@ def test_two_way_road_with_an_oncoming_car_on_a_025_s_grid(tmp_path):
     # Reported with its own kind; driving against the road is in its road-frame velocity.
     (seen,) = [o for o in world.visible_objects(ego) if o.kind == "car"]
     assert seen.s_m == pytest.approx(150.0, abs=0.01) and seen.vs_mps == pytest.approx(-10.0)
-    assert seen.d_m == pytest.approx(3.5, abs=0.01) and abs(seen.heading_rad) == pytest.approx(math.pi, abs=1e-3)
+    assert seen.d_m == pytest.approx(3.5, abs=0.01)
+    assert abs(seen.heading_rad) == pytest.approx(math.pi, abs=1e-3)
     assert not seen.parked and seen.predicted is None
 
 
