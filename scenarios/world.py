@@ -37,6 +37,7 @@ __all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
 _PEDESTRIAN_SAMPLES = 8
 _CLEAR_BEYOND_ROAD_M = 1.5
 _PREDICTION_HORIZON_S = 8.0
+_FEW_OCCLUDERS = 8
 
 
 @dataclass(frozen=True)
@@ -172,7 +173,8 @@ class World:
         self.time_s = 0.0
         self._footprint_cache: dict[int, shapely.Polygon] = {}
         self._footprint_time_s = 0.0
-        self._occluder_cache: tuple[float, shapely.STRtree | None, np.ndarray] | None = None
+        self._occluder_cache: tuple[float, shapely.STRtree | np.ndarray | None, np.ndarray] | None = None
+        self._scripted_cache: tuple[float, list[shapely.Geometry | None]] | None = None
         self.pedestrians: list[PedestrianState] = []
         for ped in self.spec.pedestrians:
             hazard = self.spec.hazards[ped.hazard_index]
@@ -280,8 +282,8 @@ class World:
         x, y, h = float(ego_pose[0]), float(ego_pose[1]), float(ego_pose[2])
         return x + self.eye_offset_m * math.cos(h), y + self.eye_offset_m * math.sin(h)
 
-    def _occluders(self) -> tuple[shapely.STRtree | None, np.ndarray]:
-        """The footprints that block sight now, in an STRtree, and who each one is.
+    def _occluders(self) -> tuple[shapely.STRtree | np.ndarray | None, np.ndarray]:
+        """The footprints that block sight now (an STRtree when many, else an array), and whose.
 
         Owners: ``-1 - i`` for hazard ``i`` (never a target), ``i`` for oncoming car ``i`` and
         ``len(spec.oncoming) + j`` for scripted user ``j``; an object's own footprint does not
@@ -296,19 +298,30 @@ class World:
             geoms.append(self.oncoming_footprint(i))
             owners.append(i)
         n_oncoming = len(self.spec.oncoming)
+        shapes = self._scripted_footprints()
         for j in self._sight_blockers:
-            shape = self.scripted_users[j].footprint(self.time_s)
+            shape = shapes[j]
             if shape is not None:
                 geoms.append(shape)
                 owners.append(n_oncoming + j)
-        tree = shapely.STRtree(geoms) if geoms else None
+        # An STRtree pays off for many footprints (recorded traffic); a few (the study's street)
+        # are tested against every sight line directly.
+        tree: shapely.STRtree | np.ndarray | None = None
+        if len(geoms) > _FEW_OCCLUDERS:
+            tree = shapely.STRtree(geoms)
+        elif geoms:
+            tree = np.array(geoms, dtype=object)
         owner_arr = np.array(owners, dtype=int)
         self._occluder_cache = (self.time_s, tree, owner_arr)
         return tree, owner_arr
 
     def _seen(self, eye_xy: tuple[float, float], points_xy: np.ndarray,
-              owner: int | None = None) -> np.ndarray:
-        """For each point, whether the segment from the eye misses every occluder but ``owner``."""
+              owner: int | np.ndarray | None = None) -> np.ndarray:
+        """For each point, whether the segment from the eye misses every occluder but its owner's.
+
+        ``owner`` is one owner for all points or one per point (see :meth:`_occluders`); None
+        lets every occluder block.
+        """
         points_xy = np.atleast_2d(np.asarray(points_xy, dtype=float))
         tree, owners = self._occluders()
         if tree is None:
@@ -316,9 +329,14 @@ class World:
         coords = np.empty((len(points_xy), 2, 2))
         coords[:, 0, :] = eye_xy
         coords[:, 1, :] = points_xy
-        line_idx, geom_idx = tree.query(shapely.linestrings(coords), predicate="intersects")
+        lines = shapely.linestrings(coords)
+        if isinstance(tree, np.ndarray):
+            line_idx, geom_idx = np.nonzero(shapely.intersects(lines[:, None], tree[None, :]))
+        else:
+            line_idx, geom_idx = tree.query(lines, predicate="intersects")
         if owner is not None:
-            line_idx = line_idx[owners[geom_idx] != owner]
+            own = owner if np.isscalar(owner) else np.asarray(owner)[line_idx]
+            line_idx = line_idx[owners[geom_idx] != own]
         seen = np.ones(len(points_xy), dtype=bool)
         seen[line_idx] = False
         return seen
@@ -403,7 +421,15 @@ class World:
 
     def scripted_footprint(self, index: int) -> shapely.Geometry | None:
         """What scripted user ``index`` occupies now (None once it has left the scenario)."""
-        return self.scripted_users[index].footprint(self.time_s)
+        return self._scripted_footprints()[index]
+
+    def _scripted_footprints(self) -> list[shapely.Geometry | None]:
+        """Every scripted user's footprint now, computed once per time (sight, observation, collision)."""
+        cached = self._scripted_cache
+        if cached is None or cached[0] != self.time_s:
+            cached = (self.time_s, [user.footprint(self.time_s) for user in self.scripted_users])
+            self._scripted_cache = cached
+        return cached[1]
 
     def _scripted_observations(self, ego_pose: np.ndarray, horizon_s: float = 5.0) -> list[ObservedObject]:
         """Scripted users in line of sight, each with its own kind.
@@ -415,15 +441,20 @@ class World:
         """
         out: list[ObservedObject] = []
         path = self.road.reference_path
-        eye = None
         n_oncoming = len(self.spec.oncoming)
-        for j, user in enumerate(self.scripted_users):
-            now = user.footprint(self.time_s)
-            if now is None:
+        active = [(j, now) for j, now in enumerate(self._scripted_footprints()) if now is not None]
+        if not active:
+            return out
+        # Every active user's outline against the occluders in one query.
+        points, point_user = shapely.get_coordinates([now for _j, now in active], return_index=True)
+        owners = np.array([n_oncoming + j for j, _now in active])[point_user]
+        seen = self._seen(self.eye_xy(ego_pose), points, owner=owners)
+        visible = np.zeros(len(active), dtype=bool)
+        visible[point_user[seen]] = True
+        for (j, _now), in_sight in zip(active, visible, strict=True):
+            if not in_sight:
                 continue
-            eye = self.eye_xy(ego_pose) if eye is None else eye
-            if not np.any(self._seen(eye, shapely.get_coordinates(now), owner=n_oncoming + j)):
-                continue
+            user = self.scripted_users[j]
             pedestrian = user.kind == RoadUserKind.PEDESTRIAN
             index = len(self.spec.pedestrians) + j if pedestrian else n_oncoming + j
             if pedestrian and user.set_based:
@@ -487,8 +518,7 @@ class World:
         for i in range(len(self.spec.oncoming)):
             if shapely.intersects(self.oncoming_footprint(i), body):
                 return "oncoming"
-        for user in self.scripted_users:
-            shape = user.footprint(self.time_s)
+        for user, shape in zip(self.scripted_users, self._scripted_footprints(), strict=True):
             if shape is not None and shapely.intersects(shape, body):
                 return user.kind
         corners = np.array(body.exterior.coords)[:-1]
