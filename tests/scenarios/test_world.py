@@ -125,7 +125,20 @@ def test_oncoming_car_moves_against_the_road_and_is_seen():
     kinds = [o.kind for o in world.visible_objects(_pose(20.0))]
     assert kinds.count("hazard") == 1 and "oncoming" in kinds
     car = next(o for o in world.visible_objects(_pose(20.0)) if o.kind == "oncoming")
-    assert car.vs_mps == -9.0
+    assert car.vs_mps == -9.0 and car.heading_rad == pytest.approx(math.pi)
+
+
+@pytest.mark.parametrize(("lateral", "hidden"), [(0.0, True), (1.0, True), (2.0, False), (6.0, False)])
+def test_the_oncoming_car_blocks_the_line_of_sight_like_every_vehicle(lateral, hidden):
+    # The eye 30 m behind the car on its lane's centre line, a point 10 m beyond it moved left by
+    # `lateral`: on the straight road the sight line passes the car's centre at lateral * 30 / 40,
+    # so (closed form) it meets the 1.85 m wide car iff that is within its half width.
+    world = World(study_scenario("van-near-bi"), seed=0)
+    s, d = world.oncoming_sd(0)
+    half = 0.5 * world.spec.oncoming[0].width_m
+    assert (abs(lateral) * 30.0 / 40.0 <= half) == hidden
+    seen = world.line_of_sight((s - 30.0, d), np.array([[s + 10.0, d + lateral]]))
+    assert bool(seen[0]) == (not hidden)
 
 
 @pytest.mark.parametrize(
