@@ -42,6 +42,7 @@ from scenarios.population import (
     draw_population,
     load_population_config,
 )
+from scenarios.centre_line import SmoothedPath, centre_line_path, smooth_reference_path
 from scenarios.report import plot_profiles, write_report
 from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
 from scenarios.road_users import ROAD_USER_KINDS, Mobility, RoadUserKind, RoadUserKindInfo, road_user_kind
@@ -102,6 +103,7 @@ __all__ = [
     "ScenarioSpec",
     "ScriptedScenarioSpec",
     "ScriptedUser",
+    "SmoothedPath",
     "SimulatedDriver",
     "Street",
     "StudyAnalysis",
@@ -111,6 +113,7 @@ __all__ = [
     "World",
     "analyze_demonstrations",
     "bin_run",
+    "centre_line_path",
     "default_network",
     "default_population_config",
     "draw_population",
@@ -140,6 +143,7 @@ __all__ = [
     "save_scenario",
     "scenario_from_dict",
     "simulate_runs",
+    "smooth_reference_path",
     "study_scenario",
     "to_hazard_frame",
     "write_demonstrations",
