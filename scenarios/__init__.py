@@ -11,6 +11,7 @@ from scenarios.analysis import (
     max_curvature_point_m,
     paper_table1,
 )
+from scenarios.centre_line import SmoothedPath, centre_line_path, smooth_reference_path
 from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
 from scenarios.documents import read_document
 from scenarios.driver import DriverParams, SimulatedDriver
@@ -42,7 +43,6 @@ from scenarios.population import (
     draw_population,
     load_population_config,
 )
-from scenarios.centre_line import SmoothedPath, centre_line_path, smooth_reference_path
 from scenarios.report import plot_profiles, write_report
 from scenarios.road import SUB_LANE_WIDTH_M, LaneGeometry, PathSegment, ReferencePath, Road
 from scenarios.road_users import ROAD_USER_KINDS, Mobility, RoadUserKind, RoadUserKindInfo, road_user_kind
@@ -103,8 +103,8 @@ __all__ = [
     "ScenarioSpec",
     "ScriptedScenarioSpec",
     "ScriptedUser",
-    "SmoothedPath",
     "SimulatedDriver",
+    "SmoothedPath",
     "Street",
     "StudyAnalysis",
     "StudyProtocol",
