@@ -250,3 +250,21 @@ def test_a_time_step_the_loader_cannot_resample_is_refused(tmp_path, dt):
                        match=r"coarse\.xml.*timeStepSize.*cannot be resampled.*\(0, 1\] s"):
         load_scenario(path)
 
+
+
+@pytest.mark.parametrize("kind", ["car", "bicycle", "parkedVehicle", "unknown", "priorityVehicle"])
+def test_a_scripted_user_takes_every_kind_of_the_table(kind):
+    from scenarios import ROAD_USER_KINDS, ScriptedUser
+
+    user = ScriptedUser(kind, 1, np.array([0.0, 1.0]), np.zeros((2, 2)), np.zeros(2), np.zeros(2), 4.5, 1.8)
+    assert user.info is ROAD_USER_KINDS[kind]
+    assert user.parked == (ROAD_USER_KINDS[kind].mobility == "static")
+
+
+def test_a_scripted_user_of_a_name_outside_the_table_is_refused_with_the_names():
+    from common import InvalidInputError
+    from scenarios import ScriptedUser
+
+    with pytest.raises(InvalidInputError,
+                       match=r"kind must be a name of ROAD_USER_KINDS \(car, truck.*got 'lorry'"):
+        ScriptedUser("lorry", 1, np.array([0.0]), np.zeros((1, 2)), np.zeros(1), np.zeros(1), 4.5, 1.8)
