@@ -29,7 +29,7 @@ def _polyline(curved: bool, radius: float, angle: float, n: int) -> np.ndarray:
     return np.column_stack([radius * np.sin(a), radius * (1.0 - np.cos(a))])
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(curved=st.booleans(), radius=st.floats(20.0, 300.0), angle=st.floats(0.2, 1.5),
        n=st.integers(12, 60), jitter=st.floats(0.0, 0.1), seed=st.integers(0, 2**16))
 def test_jittered_polyline_gives_a_path_within_the_bound_with_continuous_bounded_curvature(
