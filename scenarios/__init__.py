@@ -11,6 +11,7 @@ from scenarios.analysis import (
     max_curvature_point_m,
     paper_table1,
 )
+from scenarios.centre_line import SmoothedPath, centre_line_path, smooth_reference_path
 from scenarios.demonstrations import DemonstrationSet, Run, load_demonstrations, write_demonstrations
 from scenarios.documents import read_document
 from scenarios.driver import DriverParams, SimulatedDriver
@@ -103,6 +104,7 @@ __all__ = [
     "ScriptedScenarioSpec",
     "ScriptedUser",
     "SimulatedDriver",
+    "SmoothedPath",
     "Street",
     "StudyAnalysis",
     "StudyProtocol",
@@ -111,6 +113,7 @@ __all__ = [
     "World",
     "analyze_demonstrations",
     "bin_run",
+    "centre_line_path",
     "default_network",
     "default_population_config",
     "draw_population",
@@ -140,6 +143,7 @@ __all__ = [
     "save_scenario",
     "scenario_from_dict",
     "simulate_runs",
+    "smooth_reference_path",
     "study_scenario",
     "to_hazard_frame",
     "write_demonstrations",
