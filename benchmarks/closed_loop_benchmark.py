@@ -20,8 +20,6 @@ import csv
 import dataclasses
 import gc
 import hashlib
-import json
-import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -51,6 +49,7 @@ from benchmarks.statistics import (
 from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep, settings_path
 from common import InvalidInputError
 from common.atomic import atomic_open, atomic_write_text
+from common.json_output import to_json
 from common.validation import require_range
 from constraints import LEARNED_HAZARDS
 from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
@@ -532,20 +531,11 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         files.setdefault(key.split("/", 1)[1], value)
     text = "\n".join(sections)
     files["summary"] = atomic_write_text(out / "summary.md", text)
-    files["summary_json"] = atomic_write_text(out / "summary.json", json.dumps(
-        summary_json, indent=2, allow_nan=True, default=_json_default))
+    files["summary_json"] = atomic_write_text(out / "summary.json", to_json(summary_json, indent=2))
     if sweep is None:  # unreachable: triggers is non-empty
         raise InvalidInputError("no trigger was run")
     return BenchmarkReport(out_dir=out, table_markdown=text, files=files, sweep=sweep,
                            comparisons=comparisons)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
 def _choose_gif_episode(records_path: Path, wanted: set[str]) -> EpisodeSpec | None:

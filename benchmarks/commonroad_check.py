@@ -39,12 +39,14 @@ import importlib
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from benchmarks.collision_attribution import ContactAttribution, attribute_contact
 from benchmarks.episode_log import EpisodeLog
 from common import InvalidInputError, PlannerError
 from common.atomic import atomic_save
@@ -63,61 +65,71 @@ COMMONROAD_VEHICLE_TYPES = {"ford-escort": 1, "bmw-320i": 2, "vw-vanagon": 3}
 """CommonRoad vehicle type id of each matching :class:`vehicle.VehicleParams` preset (the
 presets are commonroad-vehicle-models' ``parameters_vehicle1/2/3``)."""
 
+T = TypeVar("T")
+
 _INSTALL_HINT = 'CommonRoad checks need the "commonroad" extra: pip install "preemptive-planner[commonroad]"'
 
 
 @dataclass(frozen=True)
 class SolutionCheck:
-    """The drivability checker's solution checker on a solution file read back by commonroad-io."""
+    """The drivability checker's solution checker on a solution file read back by commonroad-io.
+
+    A check whose checker raised is None (not judged); its reason is in :attr:`errors`.
+    """
 
     path: str
     """The solution file checked."""
-    starts_at_initial_state: bool
+    starts_at_initial_state: bool | None
     """``solution_checker.starts_at_correct_state``: the first state is the planning problem's."""
-    ks_feasible: bool
+    ks_feasible: bool | None
     """``feasibility_checker.trajectory_feasibility`` for the KS model of the file's vehicle type."""
     ks_infeasible_step: int
-    """Time step of the first state the KS model cannot reach (-1: feasible)."""
-    obstacle_collision: bool
+    """Time step of the first state the KS model cannot reach (-1: feasible or not judged)."""
+    obstacle_collision: bool | None
     """``solution_checker.obstacle_collision``: CommonRoad's vehicle shape at the KS states
     (centred at the centre of gravity) touches an obstacle."""
-    goal_reached: bool
+    goal_reached: bool | None
     """``solution_checker.goal_reached``."""
     messages: tuple[str, ...] = ()
     """What the checker said about each failed check."""
+    errors: tuple[str, ...] = ()
+    """``checker error: <check>: <reason>`` for each check whose checker raised."""
 
     @property
     def valid(self) -> bool:
-        """Every check passed."""
-        return self.starts_at_initial_state and self.ks_feasible and not self.obstacle_collision \
-            and self.goal_reached
+        """Every check was judged and passed."""
+        return self.starts_at_initial_state is True and self.ks_feasible is True \
+            and self.obstacle_collision is False and self.goal_reached is True
 
     @property
     def failures(self) -> tuple[str, ...]:
-        """Names of the failed checks."""
+        """Names of the failed checks (``name?`` for a check the checker could not judge)."""
         names = []
-        if not self.starts_at_initial_state:
-            names.append("start")
-        if not self.ks_feasible:
-            names.append("ks")
-        if self.obstacle_collision:
-            names.append("collision")
-        if not self.goal_reached:
-            names.append("goal")
+        clear = None if self.obstacle_collision is None else not self.obstacle_collision
+        for name, passed in (("start", self.starts_at_initial_state), ("ks", self.ks_feasible),
+                             ("collision", clear), ("goal", self.goal_reached)):
+            if passed is None:
+                names.append(f"{name}?")
+            elif not passed:
+                names.append(name)
         return tuple(names)
 
 
 @dataclass(frozen=True)
 class CommonRoadVerdict:
-    """CommonRoad's verdict on one episode next to the project's own."""
+    """CommonRoad's verdict on one episode next to the project's own.
 
-    collision: bool
+    A verdict whose checker raised is None (not judged) and the reason is in
+    :attr:`checker_errors`: the checker's own failure is a verdict, not a crash of the run.
+    """
+
+    collision: bool | None
     """``create_collision_checker(scenario)`` says the body touches an obstacle on the file's grid."""
     collided_obstacle_ids: tuple[int, ...]
     """Ids of the obstacles touched (each tested on its own)."""
     first_collision_time_s: float
     """Time of the first touch [s] (NaN: none)."""
-    road_compliant: bool
+    road_compliant: bool | None
     """True when the body never touches ``create_road_boundary_obstacle``'s boundary."""
     first_off_road_time_s: float
     """Time of the first touch of the road boundary [s] (NaN: none)."""
@@ -130,16 +142,38 @@ class CommonRoadVerdict:
     """What the project's world reported (``EpisodeLog.collision``)."""
     n_steps: int = 0
     """Steps of the file's grid checked."""
+    contacts: tuple[ContactAttribution, ...] = ()
+    """Each obstacle touched, with who drove into whom (:mod:`benchmarks.collision_attribution`)."""
+    checker_errors: tuple[str, ...] = ()
+    """``checker error: <check>: <reason>`` for each check whose checker raised (solution
+    checks included)."""
 
     @property
-    def kinematically_feasible(self) -> bool:
+    def kinematically_feasible(self) -> bool | None:
         """The checker's KS feasibility of the written trajectory."""
         return self.solution.ks_feasible
 
     @property
-    def goal_reached(self) -> bool:
+    def goal_reached(self) -> bool | None:
         """The checker's goal check of the written trajectory."""
         return self.solution.goal_reached
+
+    @property
+    def checker_error(self) -> str:
+        """Every checker error, ``; ``-separated ("" when the checker judged everything)."""
+        return "; ".join(self.checker_errors)
+
+    @property
+    def collision_caused_by_ego(self) -> bool | None:
+        """A contact that is not a replayed road user driving into the ego from behind."""
+        if self.collision is None:
+            return None
+        return self.collision and (not self.contacts or any(c.caused_by_ego for c in self.contacts))
+
+    @property
+    def attributions(self) -> tuple[str, ...]:
+        """``hit from behind by <kind> <id>`` or ``ego hit <kind> <id>`` per obstacle touched."""
+        return tuple(c.verdict for c in self.contacts)
 
     @property
     def project_collided(self) -> bool:
@@ -152,19 +186,21 @@ class CommonRoadVerdict:
         return self.project_collision != "road_boundary"
 
     @property
-    def agree(self) -> bool:
+    def agree(self) -> bool | None:
         """Whether the project's and CommonRoad's obstacle-collision verdicts agree."""
-        return self.project_collided == self.collision
+        return None if self.collision is None else self.project_collided == self.collision
 
     @property
-    def road_agree(self) -> bool:
+    def road_agree(self) -> bool | None:
         """Whether the project's and CommonRoad's road verdicts agree."""
-        return self.project_road_compliant == self.road_compliant
+        return None if self.road_compliant is None else self.project_road_compliant == self.road_compliant
 
     def as_metrics(self) -> dict[str, Any]:
         """Flat metrics for tables and ``metrics.json``."""
         return {
             "commonroad_collision": self.collision,
+            "commonroad_collision_caused_by_ego": self.collision_caused_by_ego,
+            "commonroad_collision_attribution": list(self.attributions),
             "commonroad_collided_ids": list(self.collided_obstacle_ids),
             "commonroad_first_collision_s": self.first_collision_time_s,
             "commonroad_road_compliant": self.road_compliant,
@@ -177,6 +213,7 @@ class CommonRoadVerdict:
             "commonroad_solution_starts_at_initial_state": self.solution.starts_at_initial_state,
             "commonroad_solution_obstacle_collision": self.solution.obstacle_collision,
             "commonroad_min_distance_m": {str(k): v for k, v in self.min_distance_m.items()},
+            "commonroad_checker_error": self.checker_error or None,
             "project_collision": self.project_collision,
             "project_road_compliant": self.project_road_compliant,
             "verdicts_agree": self.agree,
@@ -252,9 +289,108 @@ def _without_recorded_ego(scenario: Scenario, spec: ScriptedScenarioSpec) -> Sce
     return scenario
 
 
+def _reason(error: BaseException) -> str:
+    """The first line of the checker's message, and of the error that caused it."""
+    def first_line(e: BaseException) -> str:
+        text = str(e).strip()
+        return f"{type(e).__name__}: {text.splitlines()[0]}" if text else type(e).__name__
+
+    cause = error.__cause__ or error.__context__
+    return first_line(error) + (f" (from {first_line(cause)})" if cause is not None else "")
+
+
+def _judged(check: str, errors: list[str], run: Callable[[], T]) -> T | None:
+    """``run()``, or None with ``checker error: <check>: <reason>`` in ``errors`` when it raises.
+
+    commonroad-drivability-checker raises bare ``Exception`` from inside its checks (e.g. its
+    feasibility checker on a trajectory of one state), so anything but the project's own errors
+    (a missing extra, a file that cannot be written) is caught here and becomes a verdict.
+    """
+    try:
+        return run()
+    except PlannerError:
+        raise
+    except Exception as error:
+        errors.append(f"checker error: {check}: {_reason(error)}")
+        return None
+
+
+@dataclass(frozen=True)
+class _ObstacleVerdicts:
+    collision: bool
+    first_s: float
+    collided: tuple[int, ...]
+    distances: dict[int, float]
+    contacts: tuple[ContactAttribution, ...]
+
+
+def _velocity_at(obstacle: Any, step: int) -> tuple[float, float] | None:
+    """The obstacle's velocity vector at ``step`` [m/s], None when the file gives none."""
+    state = obstacle.state_at_time(step) if hasattr(obstacle, "state_at_time") else None
+    speed = getattr(state, "velocity", None)
+    heading = getattr(state, "orientation", None)
+    if not isinstance(speed, int | float | np.floating) or not isinstance(heading, int | float | np.floating):
+        return None  # no state (a set-based prediction), or intervals instead of values
+    return float(speed) * math.cos(float(heading)), float(speed) * math.sin(float(heading))
+
+
+def _obstacle_verdicts(scenario: Scenario, ego: Any, log: EpisodeLog, t0: int, n: int,
+                       dt: float) -> _ObstacleVerdicts:
+    dispatch = _module("commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch")
+    pycrcc = _module("commonroad_dc.pycrcc")
+    ego_co = dispatch.create_collision_object(ego)
+    checker = dispatch.create_collision_checker(scenario)
+    collision = bool(checker.collide(ego_co))
+    first = _first_contact(checker, ego_co, t0, n, dt) if collision else math.nan
+    collided: list[int] = []
+    contacts: list[ContactAttribution] = []
+    distances: dict[int, float] = {}
+    bodies = [ego.occupancy_at_time(t0 + k).shape.shapely_object for k in range(n)]
+    for obstacle in scenario.obstacles:
+        if obstacle.obstacle_type.value == "roadBoundary":
+            continue
+        oid = int(obstacle.obstacle_id)
+        single = pycrcc.CollisionChecker()
+        single.add_collision_object(dispatch.create_collision_object(obstacle))
+        hit = bool(single.collide(ego_co))
+        if hit:
+            collided.append(oid)
+            touch_s = _first_contact(single, ego_co, t0, n, dt)
+            step = t0 + round(touch_s / dt)
+            occupancy = obstacle.occupancy_at_time(step)
+            if math.isfinite(touch_s) and occupancy is not None:
+                centre = occupancy.shape.shapely_object.centroid
+                contacts.append(attribute_contact(oid, obstacle.obstacle_type.value, touch_s, log.times_s,
+                                                  log.ego_states, (centre.x, centre.y),
+                                                  _velocity_at(obstacle, step)))
+        best = math.inf
+        for k, body in enumerate(bodies):
+            occupancy = obstacle.occupancy_at_time(t0 + k)
+            if occupancy is not None:
+                best = min(best, float(body.distance(occupancy.shape.shapely_object)))
+        distances[oid] = 0.0 if hit else best
+    return _ObstacleVerdicts(collision, first, tuple(collided), distances, tuple(contacts))
+
+
+def _road_verdict(scenario: Scenario, ego: Any, t0: int, n: int, dt: float) -> tuple[bool, float]:
+    """(off the road, time of the first touch of the road boundary [s] or NaN)."""
+    dispatch = _module("commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch")
+    boundary_module = _module("commonroad_dc.boundary.boundary")
+    pycrcc = _module("commonroad_dc.pycrcc")
+    ego_co = dispatch.create_collision_object(ego)
+    _boundary_obstacle, boundary = boundary_module.create_road_boundary_obstacle(scenario)
+    road = pycrcc.CollisionChecker()
+    road.add_collision_object(boundary)
+    off_road = bool(road.collide(ego_co))
+    return off_road, (_first_contact(road, ego_co, t0, n, dt) if off_road else math.nan)
+
+
 def check_episode(log: EpisodeLog, spec: ScriptedScenarioSpec, params: VehicleParams | None = None,
                   solution_path: str | os.PathLike | None = None) -> CommonRoadVerdict:
     """CommonRoad's verdict on an episode driven on a CommonRoad scenario (module docstring).
+
+    A check whose checker raises is not judged (None) and the reason is in
+    :attr:`CommonRoadVerdict.checker_errors`; the other checks still run.
 
     Parameters
     ----------
@@ -275,9 +411,7 @@ def check_episode(log: EpisodeLog, spec: ScriptedScenarioSpec, params: VehiclePa
         When the ``commonroad`` extra is missing.
     """
     _require_commonroad_spec(spec, "check_episode")
-    dispatch = _module("commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch")
-    boundary_module = _module("commonroad_dc.boundary.boundary")
-    pycrcc = _module("commonroad_dc.pycrcc")
+    _module("commonroad_dc.pycrcc")  # the extra's install hint before any work
     preset = spec.vehicle_preset or "bmw-320i"
     params = params if params is not None else VehicleParams.preset(preset)
     scenario, problems = read_commonroad_file(spec.source_path)
@@ -288,44 +422,23 @@ def check_episode(log: EpisodeLog, spec: ScriptedScenarioSpec, params: VehiclePa
     times, states = _resample(log, dt)
     n = len(times)
     ego = _ego_obstacle(states, t0, params, scenario.generate_object_id())
-    ego_co = dispatch.create_collision_object(ego)
-
-    checker = dispatch.create_collision_checker(scenario)
-    collision = bool(checker.collide(ego_co))
-    first = _first_contact(checker, ego_co, t0, n, dt) if collision else math.nan
-    collided: list[int] = []
-    distances: dict[int, float] = {}
-    bodies = [ego.occupancy_at_time(t0 + k).shape.shapely_object for k in range(n)]
-    for obstacle in scenario.obstacles:
-        if obstacle.obstacle_type.value == "roadBoundary":
-            continue
-        oid = int(obstacle.obstacle_id)
-        single = pycrcc.CollisionChecker()
-        single.add_collision_object(dispatch.create_collision_object(obstacle))
-        hit = bool(single.collide(ego_co))
-        if hit:
-            collided.append(oid)
-        best = math.inf
-        for k, body in enumerate(bodies):
-            occupancy = obstacle.occupancy_at_time(t0 + k)
-            if occupancy is not None:
-                best = min(best, float(body.distance(occupancy.shape.shapely_object)))
-        distances[oid] = 0.0 if hit else best
-
-    _boundary_obstacle, boundary = boundary_module.create_road_boundary_obstacle(scenario)
-    road = pycrcc.CollisionChecker()
-    road.add_collision_object(boundary)
-    off_road = bool(road.collide(ego_co))
-    first_off = _first_contact(road, ego_co, t0, n, dt) if off_road else math.nan
+    errors: list[str] = []
+    obstacles = _judged("collision", errors, lambda: _obstacle_verdicts(scenario, ego, log, t0, n, dt))
+    road = _judged("road boundary", errors, lambda: _road_verdict(scenario, ego, t0, n, dt))
 
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(solution_path) if solution_path is not None else Path(tmp) / "solution.xml"
         write_solution(log, spec, target, params)
         solution = _check_solution(target, scenario, problems)
-    return CommonRoadVerdict(collision=collision, collided_obstacle_ids=tuple(collided),
-                             first_collision_time_s=first, road_compliant=not off_road,
-                             first_off_road_time_s=first_off, solution=solution, min_distance_m=distances,
-                             project_collision=log.collision, n_steps=n)
+    return CommonRoadVerdict(
+        collision=None if obstacles is None else obstacles.collision,
+        collided_obstacle_ids=() if obstacles is None else obstacles.collided,
+        first_collision_time_s=math.nan if obstacles is None else obstacles.first_s,
+        road_compliant=None if road is None else not road[0],
+        first_off_road_time_s=math.nan if road is None else road[1], solution=solution,
+        min_distance_m={} if obstacles is None else obstacles.distances, project_collision=log.collision,
+        n_steps=n, contacts=() if obstacles is None else obstacles.contacts,
+        checker_errors=tuple(errors) + solution.errors)
 
 
 def check_solution(solution_path: str | os.PathLike, spec: ScriptedScenarioSpec) -> SolutionCheck:
@@ -347,34 +460,49 @@ def _check_solution(path: Path, scenario: Scenario, problems: PlanningProblemSet
     dynamics = _module("commonroad_dc.feasibility.vehicle_dynamics")
     solution = CommonRoadSolutionReader.open(str(path))
     messages: list[str] = []
+    errors: list[str] = []
 
-    def raises(check: Any, *args: Any) -> bool:
-        # The solution checker raises on a failed check (and returns True or False otherwise).
-        try:
-            check(*args)
-        except checker.SolutionCheckerException as error:
-            messages.append(f"{check.__name__}: {error}")
-            return True
-        return False
+    def fails(name: str, check: Any, *args: Any) -> bool | None:
+        # The solution checker raises its own exception on a failed check; anything else it
+        # raises is the checker's failure (None: not judged).
+        def run() -> bool:
+            try:
+                check(*args)
+            except checker.SolutionCheckerException as error:
+                messages.append(f"{check.__name__}: {error}")
+                return True
+            return False
 
-    starts = not raises(checker.starts_at_correct_state, solution, problems)
-    collision = raises(checker.obstacle_collision, scenario, problems, solution)
-    goal = not raises(checker.goal_reached, scenario, problems, solution)
-    feasible, infeasible_step = True, -1
+        return _judged(name, errors, run)
+
+    started = fails("start", checker.starts_at_correct_state, solution, problems)
+    collision = fails("solution collision", checker.obstacle_collision, scenario, problems, solution)
+    missed = fails("goal", checker.goal_reached, scenario, problems, solution)
+    feasible: bool | None = True
+    infeasible_step = -1
     for pps in solution.planning_problem_solutions:
         vehicle = dynamics.VehicleDynamics.KS(pps.vehicle_type)
-        try:
-            ok, inputs = feasibility.trajectory_feasibility(pps.trajectory, vehicle, float(scenario.dt))
-        except feasibility.FeasibilityException as error:
-            ok, inputs = False, None
-            messages.append(f"trajectory_feasibility: {error}")
+
+        def ks(trajectory: Any = pps.trajectory, vehicle: Any = vehicle) -> tuple[bool, Any]:
+            try:
+                return feasibility.trajectory_feasibility(trajectory, vehicle, float(scenario.dt))
+            except feasibility.FeasibilityException as error:  # the checker's own "infeasible"
+                messages.append(f"trajectory_feasibility: {error}")
+                return False, None
+
+        result = _judged("ks feasibility", errors, ks)
+        if result is None:
+            feasible = None
+            continue
+        ok, inputs = result
         if not ok:
-            feasible = False
+            feasible = False if feasible is not None else None
             done = len(inputs.state_list) if inputs is not None else 0
             infeasible_step = int(pps.trajectory.initial_time_step) + done
-    return SolutionCheck(path=str(path), starts_at_initial_state=starts, ks_feasible=feasible,
-                         ks_infeasible_step=infeasible_step, obstacle_collision=collision, goal_reached=goal,
-                         messages=tuple(messages))
+    return SolutionCheck(path=str(path), starts_at_initial_state=None if started is None else not started,
+                         ks_feasible=feasible, ks_infeasible_step=infeasible_step,
+                         obstacle_collision=collision, goal_reached=None if missed is None else not missed,
+                         messages=tuple(messages), errors=tuple(errors))
 
 
 def _require_commonroad_spec(spec: ScriptedScenarioSpec, what: str) -> None:

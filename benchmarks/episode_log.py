@@ -51,7 +51,6 @@ column             unit   meaning
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,6 +59,7 @@ import numpy as np
 
 from common import InvalidInputError, PlannerError
 from common.atomic import atomic_open, atomic_save, atomic_write_text
+from common.json_output import to_json
 
 __all__ = ["EGO_COLUMNS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
 
@@ -240,6 +240,6 @@ def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") ->
         atomic_save(out / "objects.parquet", lambda tmp: pq.write_table(
             pa.table({k: np.asarray(log.objects[k]) for k in OBJECT_COLUMNS}), tmp))
         files += [out / "ego.parquet", out / "objects.parquet"]
-    atomic_write_text(out / "episode.json", json.dumps(log.header(), indent=2))
+    atomic_write_text(out / "episode.json", to_json(log.header(), indent=2))
     files.append(out / "episode.json")
     return files

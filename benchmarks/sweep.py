@@ -43,6 +43,7 @@ from typing import Any, Literal
 
 from common import InvalidInputError, PlannerError
 from common.atomic import atomic_open, atomic_write_text, output_error
+from common.json_output import to_json
 
 _LOG = logging.getLogger(__name__)
 
@@ -220,7 +221,7 @@ def _scan_existing(path: Path) -> tuple[set[str], int, int]:
 def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool) -> None:
     """Refuse to resume a sweep whose recorded settings differ; record them for a new one."""
     stored_path = settings_path(records)
-    wanted = json.loads(json.dumps(dict(settings), sort_keys=True, allow_nan=True))
+    wanted = json.loads(to_json(dict(settings), sort_keys=True))
     has_records = records.exists() and records.stat().st_size > 0
     if overwrite:
         for stale in (records, quarantine_path(records)):
@@ -247,7 +248,7 @@ def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool)
             raise SettingsMismatchError(records.parent, diff)
         if stored_path.exists():
             return
-    atomic_write_text(stored_path, json.dumps(wanted, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(stored_path, to_json(wanted, indent=2, sort_keys=True) + "\n")
 
 
 def read_records(path: str | Path) -> Iterator[dict[str, Any]]:
@@ -438,7 +439,7 @@ def run_sweep(
         ) as bar:
             for record in stream:
                 # One write per record: a crash leaves at most a torn last line, never a mix.
-                handle.write((json.dumps(record, allow_nan=True, sort_keys=True) + "\n").encode("utf-8"))
+                handle.write((to_json(record, sort_keys=True) + "\n").encode("utf-8"))
                 handle.flush()
                 os.fsync(handle.fileno())
                 n_run += 1

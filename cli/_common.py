@@ -16,7 +16,6 @@ This module only imports the standard library, so ``preempt --help`` stays fast.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import sys
@@ -140,8 +139,9 @@ class Console:
     def summary(self, data: dict[str, Any]) -> None:
         """The machine-readable summary on stdout (only with ``--json``)."""
         if self.json:
-            # Strict JSON has no NaN/inf: an undefined figure is null.
-            print(json.dumps(_finite_or_null(data), indent=2, default=str, allow_nan=False))
+            from common.json_output import to_json  # strict JSON: an undefined figure is null
+
+            print(to_json(data, indent=2, default=str))
 
     @contextmanager
     def bar(self, total: int | None, desc: str, unit: str = "step") -> Iterator[Any]:
@@ -150,22 +150,6 @@ class Console:
 
         with tqdm(total=total, desc=desc, unit=unit, disable=not self.progress, leave=False) as bar:
             yield bar
-
-
-def _finite_or_null(data: object) -> object:
-    if isinstance(data, float):
-        return data if math.isfinite(data) else None
-    if isinstance(data, dict):
-        return {str(k): _finite_or_null(v) for k, v in data.items()}
-    if isinstance(data, (list, tuple)):
-        return [_finite_or_null(v) for v in data]
-    if hasattr(data, "tolist") and callable(data.tolist):  # numpy arrays and scalars
-        return _finite_or_null(data.tolist())
-    if hasattr(data, "__dataclass_fields__"):
-        import dataclasses
-
-        return _finite_or_null(dataclasses.asdict(data))  # type: ignore[call-overload]
-    return data
 
 
 def configure_logging(args: argparse.Namespace) -> None:

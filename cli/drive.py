@@ -61,9 +61,8 @@ class _Ticking:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
-
     from common.atomic import atomic_write_text, check_output
+    from common.json_output import to_json
 
     console = Console(args)
     out = check_output(args.out, overwrite=args.overwrite, kind="dir")
@@ -95,8 +94,10 @@ def _run(args: argparse.Namespace) -> int:
         metrics.update(verdict.as_metrics())
         console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
                     f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}, "
-                    f"solution valid {verdict.solution.valid}")
-    files = [atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
+                    f"solution valid {verdict.solution.valid}"
+                    + "".join(f"; {a}" for a in verdict.attributions)
+                    + "".join(f"; {e}" for e in verdict.checker_errors))
+    files = [atomic_write_text(out / "metrics.json", to_json(metrics, indent=2))]
     files += write_episode_log(log, out, args.format)
     if solution is not None:
         files.append(solution)
@@ -110,8 +111,10 @@ def _run(args: argparse.Namespace) -> int:
             bar.update(1)
     console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                 + (f" ({log.collision})" if log.collision else "")
-                + f" after {log.times_s[-1]:.1f} s; pedestrian "
-                + ("walked out" if log.pedestrian_emerged else "stayed"))
+                + f" after {log.times_s[-1]:.1f} s"
+                # Only the study's hidden pedestrians walk out on a trigger; replayed ones just walk.
+                + (f"; pedestrian {'walked out' if log.pedestrian_emerged else 'stayed'}"
+                   if spec.pedestrians else ""))
     cycle = metrics["cycle_time_median_ms"]
     if cycle == cycle:  # not NaN: a planner policy
         console.say(f"planner cycle time median {cycle:.2f} ms, p99 {metrics['cycle_time_p99_ms']:.2f} ms")

@@ -69,7 +69,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import json
 import math
 import os
 from collections.abc import Iterable, Sequence
@@ -81,6 +80,7 @@ import numpy as np
 
 from common import InvalidInputError, ModelFileError
 from common.atomic import atomic_directory, output_error, output_lock, recover_directory
+from common.json_output import to_json
 from scenarios.documents import read_document
 from scenarios.objects import Closeness, Hazard, Side
 from scenarios.spec import STUDY_SCENARIO_NAMES
@@ -389,7 +389,7 @@ def write_demonstrations(
                     "protocol": protocol or {},
                     "population": population or {},
                 }
-                _write_synced(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+                _write_synced(tmp / "manifest.json", to_json(manifest, indent=2) + "\n")
             except OSError as error:
                 raise output_error(out, error) from None
     return out

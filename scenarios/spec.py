@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -13,6 +12,7 @@ from typing import Any
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_write_text
+from common.json_output import to_json
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -465,7 +465,7 @@ def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
     if suffix == ".toml":
         text = _toml.dumps(data)
     elif suffix == ".json":
-        text = json.dumps(data, indent=2) + "\n"
+        text = to_json(data, indent=2) + "\n"
     else:
         raise InvalidInputError(f"scenario files must end in .toml, .json or .xml, got {path.name!r}")
     return atomic_write_text(path, text)

@@ -27,6 +27,7 @@ import numpy as np
 
 from common import InvalidInputError, ScenarioFileError
 from common.atomic import atomic_write_text
+from common.json_output import to_json
 from common.validation import require_range
 from scenarios import _toml
 from scenarios.documents import read_document
@@ -427,14 +428,12 @@ def default_calibration(kind: str = "wheel") -> Calibration:
 
 def save_calibration(calibration: Calibration, path: str | os.PathLike) -> Path:
     """Write a calibration as TOML (or JSON by suffix), atomically; returns the path."""
-    import json
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".toml":
         text = _toml.dumps(calibration.to_dict())
     elif suffix == ".json":
-        text = json.dumps(calibration.to_dict(), indent=2) + "\n"
+        text = to_json(calibration.to_dict(), indent=2) + "\n"
     else:
         raise InvalidInputError(f"calibration files must end in .toml or .json, got {path.name!r}")
     return atomic_write_text(path, text)
