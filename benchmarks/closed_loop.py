@@ -6,7 +6,11 @@ Each control period:
    reported, so no policy can react to them); with ``perception_latency_s`` the policy gets
    the report of that many seconds ago;
 2. the episode ends on a collision (pedestrian, hazard, oncoming car, road boundary), when the
-   rear axle passes the scenario's ``end_s_m`` (the goal), or at the time-out;
+   rear axle passes the scenario's ``end_s_m`` (the goal), or at the time-out. On a CommonRoad
+   scenario the goal is the planning problem's, tested on the file's grid as CommonRoad's
+   solution checker tests it (:mod:`benchmarks.commonroad_goal`); the run goes on to the
+   time-out or the end of the route's path (``end_s_m``), and its outcome is ``goal`` when the
+   goal was reached at some grid time without a collision;
 3. the policy turns the ego state and the visible objects into a command, timed as the
    planner's cycle time;
 4. the world advances (pedestrians walk out when their trigger fires), then the plant applies
@@ -27,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 import shapely
 
+from benchmarks.commonroad_goal import goal_monitor
 from benchmarks.episode_log import OBJECT_COLUMNS, EpisodeLog
 from common import InvalidInputError
 from common.validation import require_range
@@ -153,6 +158,8 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     # The outlines the world checks (bent along the road on a curve), not the boxes.
     hazard_outlines = [_outline(poly) for poly in world.hazard_polygons]
     outcome, collision = "timeout", None
+    goal = goal_monitor(spec, params)
+    goal_time = math.nan
     min_ped_dist, min_ttc = math.inf, math.inf
     state = plant.state.copy()
     latency_steps = round(st.perception_latency_s / st.dt_s)
@@ -202,11 +209,22 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         states.append(state.copy())
         frenet.append(fr)
         hit = world.collision(state, params)
+        at_path_end = fr[0] >= spec.end_s_m
+        if goal is None:
+            reached = at_path_end
+            goal_time = t_s if reached else goal_time
+        else:
+            # A CommonRoad planning problem's goal (time window, position, lanelets), tested as
+            # CommonRoad's solution checker tests it. It does not end the run: a time window
+            # often opens at the first step, and what follows is judged by CommonRoad as well.
+            goal.update(t_s, state)
+            goal_time = goal.reached_time_s
+            reached = goal.reached and (at_path_end or step == max_steps)
         if hit is not None:
             outcome, collision = "collision", hit
-        elif fr[0] >= spec.end_s_m:
+        elif reached:
             outcome = "goal"
-        if hit is not None or fr[0] >= spec.end_s_m or step == max_steps:
+        if hit is not None or at_path_end or step == max_steps:
             inputs.append(np.zeros(2))
             bounds.append((math.nan, math.nan, math.nan))
             cycles.append(math.nan)
@@ -238,6 +256,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         hazard_s_m=np.array([h.s_m for h in spec.hazards]),
         hazard_d_m=np.array([h.d_m for h in spec.hazards]),
         min_pedestrian_distance_m=min_ped_dist, min_ttc_s=min_ttc,
+        goal_time_s=goal_time if outcome == "goal" else math.nan,
         extra={"steps": details} if st.keep_details else {},
     )
 

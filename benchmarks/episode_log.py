@@ -120,6 +120,9 @@ class EpisodeLog:
     """Smallest distance between the ego body and a pedestrian's disc [m] (inf: none)."""
     min_ttc_s: float = float("inf")
     """Smallest time to collision with a visible pedestrian in the ego's path [s] (inf: none)."""
+    goal_time_s: float = float("nan")
+    """Time at which the goal was first reached [s] (NaN: not reached); on a CommonRoad
+    scenario a time of the file's grid, and the run may go on after it."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form details (e.g. which generator envelopes were active)."""
 
@@ -187,7 +190,7 @@ class EpisodeLog:
         """The JSON header (``episode.json``)."""
         return {
             "scenario": self.scenario, "policy": self.policy, "seed": self.seed,
-            "outcome": self.outcome, "collision": self.collision,
+            "outcome": self.outcome, "collision": self.collision, "goal_time_s": self.goal_time_s,
             "pedestrian_emerged": bool(self.pedestrian_emerged),
             "ego_length_m": self.ego_length_m, "ego_width_m": self.ego_width_m,
             "ego_rear_overhang_m": self.ego_rear_overhang_m, "wheelbase_m": self.wheelbase_m,

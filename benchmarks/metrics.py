@@ -106,8 +106,8 @@ def episode_metrics(log: Any) -> dict[str, Any]:
     ``min_pedestrian_distance_m`` (body to pedestrian, NaN without a pedestrian),
     ``min_ttc_s`` (time to collision with a visible pedestrian in the ego's path),
     ``hazard_passing_speed_mps`` (ego speed when its reference point passes the first hazard's
-    centre), ``travel_time_s`` (to the goal; NaN if not reached), ``peak_decel_mps2``,
-    ``peak_jerk_mps3``, ``rms_jerk_mps3``, ``peak_lateral_accel_mps2``,
+    centre), ``travel_time_s`` (to the goal, ``EpisodeLog.goal_time_s``; NaN if not reached),
+    ``peak_decel_mps2``, ``peak_jerk_mps3``, ``rms_jerk_mps3``, ``peak_lateral_accel_mps2``,
     ``max_envelope_violation_m`` (body outside the aggregated lateral envelope),
     ``max_speed_violation_mps``, ``cycle_time_*`` and ``cycle_time_histogram``.
     """
@@ -145,7 +145,7 @@ def episode_metrics(log: Any) -> dict[str, Any]:
         "min_pedestrian_distance_m": _finite_or_nan(log.min_pedestrian_distance_m),
         "min_ttc_s": _finite_or_nan(log.min_ttc_s),
         "hazard_passing_speed_mps": hazard_speed,
-        "travel_time_s": float(t[-1]) if log.outcome == "goal" else float("nan"),
+        "travel_time_s": float(log.goal_time_s) if log.outcome == "goal" else float("nan"),
         "distance_m": float(s[-1] - s[0]) if s.size else 0.0,
         "peak_decel_mps2": float(max(0.0, -np.min(accel))) if accel.size else 0.0,
         "peak_jerk_mps3": float(np.max(np.abs(jerk))),

@@ -68,8 +68,11 @@ def occupancy_pedestrian(obstacle_id: int, x: float, y0: float, steps: int, rise
 
 
 def write(path: Path, lanelets: list[Lanelet], obstacles: list[object], start: InitialState | None,
-          dt: float = 0.1, goal_steps: tuple[int, int] = (0, 40)) -> Path:
-    """Write a scenario (and a planning problem from ``start``, unless None) with commonroad-io."""
+          dt: float = 0.1, goal_steps: tuple[int, int] = (0, 40), goal_shape: object | None = None) -> Path:
+    """Write a scenario (and a planning problem from ``start``, unless None) with commonroad-io.
+
+    The goal is the time window ``goal_steps``, and the shape ``goal_shape`` when given.
+    """
     scenario = Scenario(dt, ScenarioID(country_id="ZAM", map_name="Test", map_id=1))
     network = LaneletNetwork()
     for ll in lanelets:
@@ -79,7 +82,8 @@ def write(path: Path, lanelets: list[Lanelet], obstacles: list[object], start: I
         scenario.add_objects(obstacle)
     problems = PlanningProblemSet()
     if start is not None:
-        goal = GoalRegion([CustomState(time_step=Interval(*goal_steps))])
+        where = {} if goal_shape is None else {"position": goal_shape}
+        goal = GoalRegion([CustomState(time_step=Interval(*goal_steps), **where)])
         problems = PlanningProblemSet([PlanningProblem(900, start, goal)])
     CommonRoadFileWriter(scenario, problems, author="tests", affiliation="", source="tests", tags=set(),
                          file_format=FileFormat.XML).write_to_file(str(path), OverwriteExistingFile.ALWAYS)
