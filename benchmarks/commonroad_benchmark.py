@@ -1,11 +1,17 @@
 """Drive every CommonRoad XML of a folder with each policy and tabulate CommonRoad's verdicts.
 
 One episode per (file, policy), seed 0, the ego the loader names (CommonRoad's BMW 320i), no
-perception latency. Each row holds CommonRoad's collision verdict and road compliance, KS
-feasibility, whether the goal was reached, the drivability checker's solution checks on the
-written solution file, the project's own collision verdict, the minimum distance to each
-obstacle, the travel time and the planner's cycle time. A file or policy that fails is reported
-in its row (``error``), not raised.
+perception latency. Each row holds CommonRoad's collision verdict (raw, and whether the ego
+caused it: :mod:`benchmarks.collision_attribution`) and road compliance, KS feasibility, whether
+the goal was reached, the drivability checker's solution checks on the written solution file,
+the project's own outcome and collision verdict, the minimum distance to each obstacle, when
+the goal was reached, the episode's duration and the planner's cycle time. A check the checker
+could not judge says why (``checker_error``); a file or policy that fails is reported in its
+row (``error``), not raised, and the other files run.
+
+The output folder is built aside and put in place when the run is complete (no solution file
+of an earlier run beside the new ones); an existing, non-empty one is refused before any work
+unless ``overwrite``.
 """
 
 from __future__ import annotations
@@ -22,18 +28,22 @@ import numpy as np
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.commonroad_check import check_episode
-from benchmarks.policies import make_policy
-from common import InvalidInputError, PlannerError
-from common.atomic import atomic_write_text
+from benchmarks.policies import POLICIES, make_policy
+from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
+from common.atomic import atomic_directory, atomic_write_text, check_output, output_lock
 from scenarios import load_scenario
 from vehicle import VehicleParams
 
-__all__ = ["CommonRoadBenchmarkReport", "CommonRoadRow", "run_commonroad_benchmark"]
+__all__ = ["COLUMNS", "CommonRoadBenchmarkReport", "CommonRoadRow", "markdown_table",
+           "run_commonroad_benchmark"]
 
-COLUMNS = ("scenario", "policy", "cr_collision", "cr_collided_ids", "road_compliant", "ks_feasible",
-           "goal_reached", "solution_valid", "solution_failures", "project_collision", "verdicts_agree",
-           "min_distance_m", "travel_time_s", "cycle_median_ms", "cycle_p99_ms", "error")
+COLUMNS = ("scenario", "policy", "cr_collision", "cr_collision_by_ego", "attribution", "cr_collided_ids",
+           "road_compliant", "ks_feasible", "goal_reached", "solution_valid", "solution_failures", "outcome",
+           "project_collision", "verdicts_agree", "min_distance_m", "goal_time_s", "duration_s",
+           "cycle_median_ms", "cycle_p99_ms", "checker_error", "error", "error_kind")
 """Columns of the CSV, in order."""
+
+_BAD_INPUT = (ScenarioFileError, InvalidInputError, ModelFileError)
 
 
 @dataclass(frozen=True)
@@ -45,7 +55,12 @@ class CommonRoadRow:
     policy: str
     """Policy name."""
     cr_collision: bool | None = None
-    """CommonRoad's collision verdict (None: not run)."""
+    """CommonRoad's raw collision verdict (None: not run or not judged)."""
+    cr_collision_by_ego: bool | None = None
+    """A collision the ego caused: CommonRoad's collision, less a replayed road user driving into
+    the ego from behind (:mod:`benchmarks.collision_attribution`)."""
+    attribution: str = ""
+    """``hit from behind by <kind> <id>`` / ``ego hit <kind> <id>`` per obstacle touched, ``; ``-separated."""
     cr_collided_ids: str = ""
     """Obstacle ids touched, ``;``-separated."""
     road_compliant: bool | None = None
@@ -58,21 +73,29 @@ class CommonRoadRow:
     """The drivability checker's solution checks all pass (start, KS feasibility, obstacle
     collision of CommonRoad's vehicle box, goal)."""
     solution_failures: str = ""
-    """Names of the failed solution checks, ``;``-separated."""
+    """Names of the failed solution checks, ``;``-separated (``name?``: not judged)."""
+    outcome: str = ""
+    """The project's own outcome (``goal``: the planning problem's goal, as the checker tests it)."""
     project_collision: str = ""
     """The project's collision kind ("" for none)."""
     verdicts_agree: bool | None = None
     """Project and CommonRoad obstacle-collision verdicts agree."""
     min_distance_m: str = ""
     """``id: distance`` per obstacle [m], ``;``-separated."""
-    travel_time_s: float = math.nan
+    goal_time_s: float = math.nan
+    """When the goal was first reached [s] (NaN: not reached)."""
+    duration_s: float = math.nan
     """Duration of the episode [s]."""
     cycle_median_ms: float = math.nan
     """Median planner cycle [ms] (NaN for the human policy)."""
     cycle_p99_ms: float = math.nan
     """99th percentile planner cycle [ms]."""
+    checker_error: str = ""
+    """``checker error: <check>: <reason>`` for each check the checker could not judge."""
     error: str = ""
     """Why the row has no result ("" when it has one)."""
+    error_kind: str = ""
+    """``input`` (the file or an argument was refused), ``run`` (the episode failed) or ""."""
 
     def values(self) -> list[object]:
         """The row in :data:`COLUMNS` order."""
@@ -90,6 +113,11 @@ class CommonRoadBenchmarkReport:
     files: dict[str, Path] = field(default_factory=dict)
     """``csv``, ``markdown`` and the solutions folder."""
 
+    @property
+    def failed(self) -> tuple[CommonRoadRow, ...]:
+        """The rows without a result."""
+        return tuple(r for r in self.rows if r.error)
+
 
 def _fmt(value: object) -> str:
     if value is None:
@@ -103,30 +131,65 @@ def _fmt(value: object) -> str:
 
 def markdown_table(rows: Sequence[CommonRoadRow]) -> str:
     """The rows as a Markdown table."""
-    head = ["scenario", "policy", "CR collision", "road compliant", "KS feasible", "goal reached",
-            "CR solution check", "project collision", "agree", "min distance [m] (id: m)", "travel time [s]",
-            "cycle median [ms]", "cycle p99 [ms]", "error"]
-    keys = ["scenario", "policy", "cr_collision", "road_compliant", "ks_feasible", "goal_reached",
-            "solution_valid", "project_collision", "verdicts_agree", "min_distance_m", "travel_time_s",
-            "cycle_median_ms", "cycle_p99_ms", "error"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    columns = [("scenario", "scenario"), ("policy", "policy"), ("CR collision", "cr_collision"),
+               ("caused by ego", "cr_collision_by_ego"), ("attribution", "attribution"),
+               ("road compliant", "road_compliant"), ("KS feasible", "ks_feasible"),
+               ("goal reached", "goal_reached"), ("CR solution check", "solution_valid"),
+               ("outcome", "outcome"), ("project collision", "project_collision"),
+               ("agree", "verdicts_agree"),
+               ("min distance [m] (id: m)", "min_distance_m"), ("goal at [s]", "goal_time_s"),
+               ("duration [s]", "duration_s"), ("cycle median [ms]", "cycle_median_ms"),
+               ("cycle p99 [ms]", "cycle_p99_ms"), ("checker error", "checker_error"), ("error", "error")]
+    lines = ["| " + " | ".join(h for h, _ in columns) + " |", "|" + "---|" * len(columns)]
     for row in rows:
-        cells = [_fmt(getattr(row, k)) for k in keys]
+        cells = [_fmt(getattr(row, k)).replace("|", "/") for _, k in columns]
         if row.cr_collision and row.cr_collided_ids:
             cells[2] = f"yes ({row.cr_collided_ids})"
         if row.solution_valid is not None:
-            cells[6] = "valid" if row.solution_valid else f"fails: {row.solution_failures}"
+            cells[8] = "valid" if row.solution_valid else f"fails: {row.solution_failures}"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
+def _episode_row(path: Path, spec: object, policy: str, seed: int, solutions: Path) -> CommonRoadRow:
+    preset = getattr(spec, "vehicle_preset", None) or "bmw-320i"
+    vehicle = VehicleParams.preset(preset)
+    log = run_episode(spec, make_policy(policy, vehicle), seed,  # type: ignore[arg-type]
+                      ClosedLoopSettings(vehicle=vehicle))
+    verdict = check_episode(log, spec, vehicle,  # type: ignore[arg-type]
+                            solution_path=solutions / f"{path.stem}__{policy}.xml")
+    cycles = log.cycle_times_s[np.isfinite(log.cycle_times_s)] * 1e3
+    return CommonRoadRow(
+        scenario=path.stem, policy=policy, cr_collision=verdict.collision,
+        cr_collision_by_ego=verdict.collision_caused_by_ego, attribution="; ".join(verdict.attributions),
+        cr_collided_ids=";".join(str(i) for i in verdict.collided_obstacle_ids),
+        road_compliant=verdict.road_compliant, ks_feasible=verdict.kinematically_feasible,
+        goal_reached=verdict.goal_reached, solution_valid=verdict.solution.valid,
+        solution_failures=";".join(verdict.solution.failures), outcome=log.outcome,
+        project_collision=log.collision or "", verdicts_agree=verdict.agree,
+        min_distance_m="; ".join(f"{k}: {v:.2f}" for k, v in verdict.min_distance_m.items()),
+        goal_time_s=float(log.goal_time_s), duration_s=float(log.times_s[-1]),
+        cycle_median_ms=float(np.median(cycles)) if cycles.size else math.nan,
+        cycle_p99_ms=float(np.percentile(cycles, 99)) if cycles.size else math.nan,
+        checker_error=verdict.checker_error)
+
+
 def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.PathLike,
                              policies: Sequence[str] = ("lane-keeping", "rule", "learned", "human"),
-                             progress: bool = True, seed: int = 0) -> CommonRoadBenchmarkReport:
+                             progress: bool = True, seed: int = 0,
+                             overwrite: bool = False) -> CommonRoadBenchmarkReport:
     """Drive every ``*.xml`` in ``directory`` with each policy (see the module docstring).
 
     Writes ``commonroad.csv``, ``commonroad.md`` and one solution file per episode under
-    ``solutions/`` in ``out_dir``.
+    ``solutions/`` in ``out_dir``, all at once when the run is complete.
+
+    Raises
+    ------
+    InvalidInputError
+        ``directory`` holds no ``.xml`` file, a policy is not registered, or ``out_dir`` exists
+        (and is not empty) without ``overwrite``; checked before any episode runs.
+    OutputError
+        ``out_dir`` cannot be written, or another process is writing it.
     """
     folder = Path(directory)
     if not folder.is_dir():
@@ -134,57 +197,48 @@ def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.Pat
     files = sorted(folder.glob("*.xml"))
     if not files:
         raise InvalidInputError(f"{folder} holds no .xml files")
-    out = Path(out_dir)
-    solutions = out / "solutions"
-    solutions.mkdir(parents=True, exist_ok=True)
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or not policies:
+        raise InvalidInputError(f"policies: unknown {unknown}; registered: {', '.join(POLICIES)}")
+    out = check_output(out_dir, overwrite=overwrite, kind="dir")
     jobs = [(f, p) for f in files for p in policies]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), desc="commonroad", unit="episode")
     rows: list[CommonRoadRow] = []
-    specs: dict[Path, object] = {}
-    for path, policy in jobs:
-        try:
-            if path not in specs:
-                specs[path] = load_scenario(path)
-            spec = specs[path]
-            preset = getattr(spec, "vehicle_preset", None) or "bmw-320i"
-            vehicle = VehicleParams.preset(preset)
-            log = run_episode(spec, make_policy(policy, vehicle), seed,  # type: ignore[arg-type]
-                              ClosedLoopSettings(vehicle=vehicle))
-            verdict = check_episode(log, spec, vehicle,  # type: ignore[arg-type]
-                                    solution_path=solutions / f"{path.stem}__{policy}.xml")
-            cycles = log.cycle_times_s[np.isfinite(log.cycle_times_s)] * 1e3
-            rows.append(CommonRoadRow(
-                scenario=path.stem, policy=policy, cr_collision=verdict.collision,
-                cr_collided_ids=";".join(str(i) for i in verdict.collided_obstacle_ids),
-                road_compliant=verdict.road_compliant, ks_feasible=verdict.kinematically_feasible,
-                goal_reached=verdict.goal_reached, solution_valid=verdict.solution.valid,
-                solution_failures=";".join(verdict.solution.failures), project_collision=log.collision or "",
-                verdicts_agree=verdict.agree,
-                min_distance_m="; ".join(f"{k}: {v:.2f}" for k, v in verdict.min_distance_m.items()),
-                travel_time_s=float(log.times_s[-1]),
-                cycle_median_ms=float(np.median(cycles)) if cycles.size else math.nan,
-                cycle_p99_ms=float(np.percentile(cycles, 99)) if cycles.size else math.nan))
-        except (PlannerError, InvalidInputError, ValueError, KeyError, AttributeError, TypeError,
-                RuntimeError, IndexError) as error:
-            # One failing file or policy must not end the run; say what failed in its row.
-            message = f"{type(error).__name__}: {error}".replace("|", "/").replace("\n", " ")
-            rows.append(CommonRoadRow(scenario=path.stem, policy=policy, error=message[:200]))
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    table = markdown_table(rows)
-    buffer = io.StringIO()
-    writer = csv.writer(buffer)
-    writer.writerow(COLUMNS)
-    for row in rows:
-        writer.writerow(row.values())
-    atomic_write_text(out / "commonroad.csv", buffer.getvalue())
-    atomic_write_text(out / "commonroad.md", table)
+    with output_lock(out):
+        # Again under the lock: another run may have put its folder there since the first check.
+        check_output(out, overwrite=overwrite, kind="dir")
+        table = _run_into(out, jobs, seed, progress, rows)
     return CommonRoadBenchmarkReport(tuple(rows), table, {"csv": out / "commonroad.csv",
                                                           "markdown": out / "commonroad.md",
-                                                          "solutions": solutions})
+                                                          "solutions": out / "solutions"})
+
+
+def _run_into(out: Path, jobs: list[tuple[Path, str]], seed: int, progress: bool,
+              rows: list[CommonRoadRow]) -> str:
+    """Run ``jobs`` into a folder built aside and put in place of ``out``; returns the table."""
+    with atomic_directory(out, replace=True) as tmp:
+        solutions = tmp / "solutions"
+        solutions.mkdir()
+        from tqdm import tqdm
+
+        specs: dict[Path, object] = {}
+        for path, policy in tqdm(jobs, desc="commonroad", unit="episode", disable=not progress):
+            try:
+                if path not in specs:
+                    specs[path] = load_scenario(path)
+                rows.append(_episode_row(path, specs[path], policy, seed, solutions))
+            except (PlannerError, ValueError, KeyError, AttributeError, TypeError, RuntimeError, IndexError,
+                    ArithmeticError) as error:
+                # One failing file or policy must not end the run; say what failed in its row.
+                message = f"{type(error).__name__}: {error}".replace("|", "/").replace("\n", " ")
+                kind = "input" if isinstance(error, _BAD_INPUT) else "run"
+                rows.append(CommonRoadRow(scenario=path.stem, policy=policy, error=message[:300],
+                                          error_kind=kind))
+        table = markdown_table(rows)
+        buffer = io.StringIO()
+        writer = csv.writer(buffer)
+        writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow(row.values())
+        atomic_write_text(tmp / "commonroad.csv", buffer.getvalue())
+        atomic_write_text(tmp / "commonroad.md", table)
+    return table

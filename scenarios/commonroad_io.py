@@ -130,11 +130,31 @@ def _fail(path: Path, element: str, message: str) -> ScenarioFileError:
     return ScenarioFileError(f"{path}: element {element}: {message}")
 
 
+MAX_OBSTACLE_SIZE_M = 100.0
+"""Largest length, width, diameter or polygon extent of an obstacle's shape [m]: several times a
+road train or a long construction site; anything larger is a unit or typing error."""
+
+
 def _check_shape(shape: Any, path: Path, element: str) -> None:
-    """Only rectangles, circles and polygons are read (not shape groups or special shapes)."""
+    """Refuse what the loader does not read: shapes other than rectangles, circles and polygons.
+
+    And sizes that are not finite, not positive or larger than :data:`MAX_OBSTACLE_SIZE_M`.
+    """
     name = type(shape).__name__
     if "Group" in name or not any(k in name for k in ("Rect", "Circle", "Polygon")):
         raise _fail(path, element, f"unsupported shape {name} (use a rectangle, circle or polygon)")
+    if "Rect" in name:
+        sizes = {"length": float(shape.length), "width": float(shape.width)}
+    elif "Circle" in name:
+        sizes = {"diameter": 2.0 * float(shape.radius)}
+    else:
+        vertices = np.asarray(shape.vertices, dtype=float)
+        extent = np.ptp(vertices, axis=0) if np.isfinite(vertices).all() else np.array([math.nan])
+        sizes = {"extent": float(np.max(extent)), "smallest extent": float(np.min(extent))}
+    for what, size in sizes.items():
+        if not (math.isfinite(size) and 0.0 < size <= MAX_OBSTACLE_SIZE_M):
+            raise _fail(path, element, f"{name.lower()} {what} {size:g} m; an obstacle's size must be "
+                                       f"finite, > 0 and at most {MAX_OBSTACLE_SIZE_M:g} m")
 
 
 def _polygon_of(shape: Any, path: Path, element: str) -> shapely.Geometry:

@@ -193,11 +193,13 @@ def test_bench_commonroad_writes_its_table_and_reports_bad_files(tmp_path):
     report = run_commonroad_benchmark(folder, tmp_path / "out", ["lane-keeping"], progress=False)
     rows = {r.scenario: r for r in report.rows}
     assert "broken.xml" in rows["broken"].error and rows["broken"].cr_collision is None
+    assert rows["broken"].error_kind == "input"
     good = rows["van"]
     assert good.error == "" and good.cr_collision is False and good.road_compliant is True
-    assert good.min_distance_m.startswith("5: ") and good.travel_time_s == pytest.approx(2.0)
+    assert good.min_distance_m.startswith("5: ") and good.duration_s == pytest.approx(2.0)
+    assert good.outcome == "goal" and good.goal_time_s == 0.0  # the window opens at the first step
     header = (tmp_path / "out" / "commonroad.csv").read_text(encoding="utf-8").splitlines()[0]
     assert header.split(",") == list(COLUMNS)
     table = (tmp_path / "out" / "commonroad.md").read_text(encoding="utf-8")
-    assert "| van | lane-keeping | no | yes |" in table
+    assert "| van | lane-keeping | no | no | - | yes |" in table
     assert (tmp_path / "out" / "solutions" / "van__lane-keeping.xml").is_file()
