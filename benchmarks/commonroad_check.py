@@ -356,9 +356,9 @@ def _obstacle_verdicts(scenario: Scenario, ego: Any, log: EpisodeLog, t0: int, n
         if hit:
             collided.append(oid)
             touch_s = _first_contact(single, ego_co, t0, n, dt)
-            step = t0 + round(touch_s / dt)
-            occupancy = obstacle.occupancy_at_time(step)
-            if math.isfinite(touch_s) and occupancy is not None:
+            step = t0 + round(touch_s / dt) if math.isfinite(touch_s) else None
+            occupancy = obstacle.occupancy_at_time(step) if step is not None else None
+            if step is not None and occupancy is not None:
                 centre = occupancy.shape.shapely_object.centroid
                 contacts.append(attribute_contact(oid, obstacle.obstacle_type.value, touch_s, log.times_s,
                                                   log.ego_states, (centre.x, centre.y),

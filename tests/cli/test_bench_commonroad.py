@@ -62,6 +62,9 @@ def test_one_bad_file_gets_an_error_row_and_the_others_run(tmp_path, capsys):
     folder.mkdir()
     _van_file(folder / "good.xml")
     _van_file(folder / "huge.xml", length=1e9)
+    # A van over the ego's start: a one-state trajectory, on which the checker raises.
+    cr.write(folder / "start-in-van.xml", [cr.lane(cr.straight(), 1)], [cr.parked(5, 22.0, 0.0)],
+             cr.initial(20.0, 0.0), goal_steps=(0, 10))
     out = tmp_path / "out"
     code = main(["bench", "commonroad", str(folder), "--out", str(out), "--policies", "human",
                  "--no-progress", "--json"])
@@ -72,9 +75,15 @@ def test_one_bad_file_gets_an_error_row_and_the_others_run(tmp_path, capsys):
     assert rows["huge"]["error"].startswith("ScenarioFileError: ") and rows["huge"]["error_kind"] == "input"
     assert rows["good"]["error"] == "" and rows["good"]["cr_collision"] is False
     assert rows["good"]["goal_reached"] is True and rows["good"]["cycle_median_ms"] is None  # no planner
-    assert sorted(p.name for p in (out / "solutions").iterdir()) == ["good__human.xml"]
+    # The checker's own failure is a verdict in its row, not an error of the row.
+    inside = rows["start-in-van"]
+    assert inside["error"] == "" and inside["cr_collision"] is True and inside["ks_feasible"] is None
+    assert inside["checker_error"].startswith("checker error: ks feasibility: Exception: ")
+    assert sorted(p.name for p in (out / "solutions").iterdir()) == ["good__human.xml",
+                                                                      "start-in-van__human.xml"]
     table = (out / "commonroad.md").read_text(encoding="utf-8")
     assert "| huge | human |" in table and "ScenarioFileError" in table
+    assert "checker error: ks feasibility" in table
 
 
 def _bench(folder: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
