@@ -81,7 +81,7 @@ class CommonRoadRow:
     verdicts_agree: bool | None = None
     """Project and CommonRoad obstacle-collision verdicts agree."""
     min_distance_m: str = ""
-    """``id: distance`` per obstacle [m], ``;``-separated."""
+    """``id: distance`` per obstacle present during the episode [m], ``;``-separated."""
     goal_time_s: float = math.nan
     """When the goal was first reached [s] (NaN: not reached)."""
     duration_s: float = math.nan
@@ -95,7 +95,8 @@ class CommonRoadRow:
     error: str = ""
     """Why the row has no result ("" when it has one)."""
     error_kind: str = ""
-    """``input`` (the file or an argument was refused), ``run`` (the episode failed) or ""."""
+    """``input`` (the file was refused as it was read), ``run`` (the episode or its check
+    failed) or ""."""
 
     def values(self) -> list[object]:
         """The row in :data:`COLUMNS` order."""
@@ -167,7 +168,9 @@ def _episode_row(path: Path, spec: object, policy: str, seed: int, solutions: Pa
         goal_reached=verdict.goal_reached, solution_valid=verdict.solution.valid,
         solution_failures=";".join(verdict.solution.failures), outcome=log.outcome,
         project_collision=log.collision or "", verdicts_agree=verdict.agree,
-        min_distance_m="; ".join(f"{k}: {v:.2f}" for k, v in verdict.min_distance_m.items()),
+        # Obstacles that exist at some step of the episode (a recorded one may appear later).
+        min_distance_m="; ".join(f"{k}: {v:.2f}" for k, v in verdict.min_distance_m.items()
+                                 if math.isfinite(v)),
         goal_time_s=float(log.goal_time_s), duration_s=float(log.times_s[-1]),
         cycle_median_ms=float(np.median(cycles)) if cycles.size else math.nan,
         cycle_p99_ms=float(np.percentile(cycles, 99)) if cycles.size else math.nan,
@@ -222,15 +225,18 @@ def _run_into(out: Path, jobs: list[tuple[Path, str]], seed: int, progress: bool
 
         specs: dict[Path, object] = {}
         for path, policy in tqdm(jobs, desc="commonroad", unit="episode", disable=not progress):
+            # "input": the file was refused as it was read; "run": the episode or its check failed.
+            stage = "input"
             try:
                 if path not in specs:
                     specs[path] = load_scenario(path)
+                stage = "run"
                 rows.append(_episode_row(path, specs[path], policy, seed, solutions))
             except (PlannerError, ValueError, KeyError, AttributeError, TypeError, RuntimeError, IndexError,
                     ArithmeticError) as error:
                 # One failing file or policy must not end the run; say what failed in its row.
                 message = f"{type(error).__name__}: {error}".replace("|", "/").replace("\n", " ")
-                kind = "input" if isinstance(error, _BAD_INPUT) else "run"
+                kind = "input" if stage == "input" and isinstance(error, _BAD_INPUT) else "run"
                 rows.append(CommonRoadRow(scenario=path.stem, policy=policy, error=message[:300],
                                           error_kind=kind))
         table = markdown_table(rows)

@@ -133,3 +133,24 @@ def test_two_runs_into_one_out_never_mix_or_silently_replace(tmp_path):
     summary = _strict(stdout)
     assert summary["command"] == "bench commonroad" and summary["failed"] == 0
     assert [r["scenario"] for r in summary["rows"]] == ["b"]
+
+
+def test_an_episode_that_fails_at_run_time_is_exit_1(tmp_path, monkeypatch, capsys):
+    import benchmarks.commonroad_benchmark as bench
+    from common import InvalidInputError
+
+    folder = tmp_path / "files"
+    folder.mkdir()
+    _van_file(folder / "good.xml")
+
+    def refused_by_the_planner(*args, **kwargs):
+        # What the planner boundary raises today for a road user it has no rule for.
+        raise InvalidInputError("perceived_objects[0]: kind 'car'")
+
+    monkeypatch.setattr(bench, "run_episode", refused_by_the_planner)
+    out = tmp_path / "out"
+    assert main(["bench", "commonroad", str(folder), "--out", str(out), "--policies", "human",
+                 "--no-progress", "--json"]) == 1
+    (row,) = _strict(capsys.readouterr().out)["rows"]
+    assert row["error_kind"] == "run"
+    assert row["error"] == "InvalidInputError: perceived_objects[0]: kind 'car'"
