@@ -109,8 +109,11 @@ def _run(args: argparse.Namespace) -> int:
             bar.update(1)
             files.append(animate_episode(log, spec, out / "episode.gif"))
             bar.update(1)
+    # A CommonRoad goal is reached at a grid time, and the run goes on after it.
+    early_goal = log.outcome == "goal" and log.goal_time_s < log.times_s[-1]
     console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                 + (f" ({log.collision})" if log.collision else "")
+                + (f" at {log.goal_time_s:.1f} s" if early_goal else "")
                 + f" after {log.times_s[-1]:.1f} s"
                 # Only the study's hidden pedestrians walk out on a trigger; replayed ones just walk.
                 + (f"; pedestrian {'walked out' if log.pedestrian_emerged else 'stayed'}"

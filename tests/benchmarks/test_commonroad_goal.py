@@ -99,3 +99,16 @@ def test_the_monitor_needs_increasing_times_and_a_positive_step(tmp_path):
     assert monitor.update(0.0, state) and monitor.reached_time_s == 0.0  # window (0, 40): at once
     with pytest.raises(InvalidInputError, match=r"update times must increase, got 0\.0 after 0\.0"):
         monitor.update(0.0, state)
+
+
+def test_the_drive_summary_line_says_the_goal_commonroad_says(tmp_path, capsys):
+    from cli import main
+
+    path = cr.write(tmp_path / "window.xml", [cr.lane(cr.straight(), 1)], [], cr.initial(START_X, 0.0),
+                    goal_steps=(13, 20))
+    assert main(["drive", "--scenario", str(path), "--policy", "human", "--out", str(tmp_path / "run"),
+                 "--no-plots", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "goal reached True" in text  # CommonRoad's line
+    # The project's line: the same goal, and no word of a hidden pedestrian the file does not have.
+    assert "window / human / seed 0: goal at 1.3 s after 2.0 s\n" in text
