@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 from cli import main
@@ -69,4 +68,5 @@ def test_bench_closed_loop_streams_and_resumes(tmp_path, capsys):
     assert len(rows) == 3 and "pedestrian_collision" in rows[0]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["tta"]["policies"]["human"]["episodes"] == 2
-    assert np.isnan(summary["tta"]["details"]["human"]["cycle_time_median_ms"])  # the human has no planner
+    # The human has no planner: an undefined figure, null in strict JSON.
+    assert summary["tta"]["details"]["human"]["cycle_time_median_ms"] is None
