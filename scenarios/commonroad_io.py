@@ -151,6 +151,9 @@ def _check_shape(shape: Any, path: Path, element: str) -> None:
         vertices = np.asarray(shape.vertices, dtype=float)
         extent = np.ptp(vertices, axis=0) if np.isfinite(vertices).all() else np.array([math.nan])
         sizes = {"extent": float(np.max(extent)), "smallest extent": float(np.min(extent))}
+        if all(math.isfinite(v) and v > 0.0 for v in sizes.values()):
+            # Vertices on one slanted line span both axes but enclose nothing.
+            sizes["area root"] = math.sqrt(max(float(shapely.Polygon(vertices).area), 0.0))
     for what, size in sizes.items():
         if not (math.isfinite(size) and 0.0 < size <= MAX_OBSTACLE_SIZE_M):
             raise _fail(path, element, f"{name.lower()} {what} {size:g} m; an obstacle's size must be "

@@ -154,3 +154,16 @@ def test_an_episode_that_fails_at_run_time_is_exit_1(tmp_path, monkeypatch, caps
     (row,) = _strict(capsys.readouterr().out)["rows"]
     assert row["error_kind"] == "run"
     assert row["error"] == "InvalidInputError: perceived_objects[0]: kind 'car'"
+
+
+@pytest.mark.parametrize("vertices,shown", [
+    ([[0.0, 0.0], [2.0, 2.0], [4.0, 4.0]], "area root 0 m"),  # on one slanted line
+    ([[0.0, 0.0], [300.0, 0.0], [300.0, 2.0]], "extent 300 m"),
+])
+def test_a_polygon_obstacle_of_bad_size_is_refused(tmp_path, vertices, shown):
+    import numpy as np
+
+    path = cr.write(tmp_path / "poly.xml", [cr.lane(cr.straight(), 1)],
+                    [cr.polygon_obstacle(5, np.array(vertices))], cr.initial(20.0, 0.0), goal_steps=(0, 10))
+    with pytest.raises(ScenarioFileError, match=rf"<staticObstacle id=5>: polygon {re.escape(shown)}; "):
+        load_scenario(path)
