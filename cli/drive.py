@@ -109,10 +109,15 @@ def _run(args: argparse.Namespace) -> int:
     with output_lock(out), atomic_directory(out, replace=True, owned=OUTPUTS, what="preempt drive") as tmp:
         written = _write_outputs(args, console, log, spec, vehicle, metrics, tmp)
     files = [out / path.name for path in written]
+    # A CommonRoad goal is reached at a grid time, and the run goes on after it.
+    early_goal = log.outcome == "goal" and log.goal_time_s < log.times_s[-1]
     console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                 + (f" ({log.collision})" if log.collision else "")
-                + f" after {log.times_s[-1]:.1f} s; pedestrian "
-                + ("walked out" if log.pedestrian_emerged else "stayed"))
+                + (f" at {log.goal_time_s:.1f} s" if early_goal else "")
+                + f" after {log.times_s[-1]:.1f} s"
+                # Only the study's hidden pedestrians walk out on a trigger; replayed ones just walk.
+                + (f"; pedestrian {'walked out' if log.pedestrian_emerged else 'stayed'}"
+                   if spec.pedestrians else ""))
     cycle = metrics["cycle_time_median_ms"]
     if cycle == cycle:  # not NaN: a planner policy
         console.say(f"planner cycle time median {cycle:.2f} ms, p99 {metrics['cycle_time_p99_ms']:.2f} ms")
@@ -127,10 +132,9 @@ def _run(args: argparse.Namespace) -> int:
 def _write_outputs(args: argparse.Namespace, console: Console, log: object, spec: object, vehicle: object,
                    metrics: dict, folder: Path) -> list[Path]:
     """Write the episode's files into ``folder``; returns them (the CommonRoad verdict joins the metrics)."""
-    import json
-
     from benchmarks.episode_log import write_episode_log
     from common.atomic import atomic_write_text
+    from common.json_output import to_json
 
     solution = None
     if getattr(spec, "source_path", "").lower().endswith(".xml"):
@@ -141,8 +145,10 @@ def _write_outputs(args: argparse.Namespace, console: Console, log: object, spec
         metrics.update(verdict.as_metrics())
         console.say(f"CommonRoad: collision {verdict.collision}, road compliant {verdict.road_compliant}, "
                     f"KS feasible {verdict.kinematically_feasible}, goal reached {verdict.goal_reached}, "
-                    f"solution valid {verdict.solution.valid}")
-    files = [atomic_write_text(folder / "metrics.json", json.dumps(metrics, indent=2, allow_nan=True))]
+                    f"solution valid {verdict.solution.valid}"
+                    + "".join(f"; {a}" for a in verdict.attributions)
+                    + "".join(f"; {e}" for e in verdict.checker_errors))
+    files = [atomic_write_text(folder / "metrics.json", to_json(metrics, indent=2))]
     files += write_episode_log(log, folder, args.format)  # type: ignore[arg-type]
     if solution is not None:
         files.append(solution)
