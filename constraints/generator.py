@@ -282,6 +282,30 @@ class _HazardPlan:
     one repeated, for the window reduction) [m]."""
     reach_upper_m: np.ndarray | None
     """Upper bound plus the reach to the left, as :attr:`reach_lower_m` [m]."""
+    guards: tuple[_Guard, ...] = ()
+    """One per hazard, ordered along the road: what the corridor must keep beside and between
+    them (:meth:`EnvelopeGenerator._guard`)."""
+
+
+@dataclass(frozen=True)
+class _Guard:
+    """What the corridor must keep beside one hazard and across the gap to the next."""
+
+    rear_m: float
+    """Rear end of the hazard's box along the road [m]."""
+    front_m: float
+    """Front end of the box [m]."""
+    sign: float
+    """+1 for a hazard on the right (its flank bounds the corridor from below), -1 on the left."""
+    flank_m: float
+    """Lateral offset of the box's lane-side flank [m]."""
+    zone_lo_m: float
+    """Where this hazard's own envelope starts to matter: the previous hazard's front, or this
+    one's rear [m]."""
+    zone_hi_m: float
+    """Where it stops to matter: the next hazard's rear, or this one's front [m]."""
+    own: _HazardPlan | None
+    """The hazard's envelope alone (None when it is the plan's only hazard)."""
 
 
 _UNBOUNDED = np.array([[-np.inf], [np.inf], [0.0], [np.inf]])
@@ -335,6 +359,21 @@ class EnvelopeGenerator:
         model = self.models.models[best]
         ood = (not same.any()) or bool((np.abs(self._features[best] - feature) > self._tolerances).any())
         return ModelChoice(model, ood, sign, 0.5 * (hazard.width_m - model.hazard_width_m))
+
+    def mean_profile(self, s_m: np.ndarray, hazards: Sequence[HazardLike], road_type: str = "uni",
+                     lane_width_m: float | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The joined behaviour at road positions ``s_m``, before spread, body and ego are applied.
+
+        Mean lateral offset [m], its std [m], mean speed [m/s] and its std [m/s], held constant
+        outside the stretch the hazards restrict; None when no hazard is relevant. What the
+        hand-over rule (:mod:`constraints.multi_hazard`) decides is visible here: each hazard's
+        own model curve on its side of the hand-overs.
+        """
+        plan = self._plan(hazards, road_type, lane_width_m or self.settings.lane_width_m)
+        if plan is None:
+            return None
+        return plan.profile(np.asarray(s_m, float))
 
     # Generation ----------------------------------------------------------------------------
     def grid(self, ego_s_m: float, ego_speed_mps: float, horizon_m: float | None = None) -> np.ndarray:
@@ -441,6 +480,9 @@ class EnvelopeGenerator:
             ego_lo, ego_hi = d0 - half, d0 + half
         np.maximum(v_mu - k * v_sd, 0.0, out=bounds[2])
         np.maximum(v_mu + k * v_sd, 0.0, out=bounds[3])
+        crossed = self._guard(s, plan, first, stop, bounds)
+        if crossed is not None:
+            flags = flags | {EnvelopeFlag.NARROWER_THAN_CAR}
         blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
         # Near the ego each bound widens to admit the ego as it is: lower bounds move down to
         # it, upper bounds up (the sign of each row), with a weight that falls from 1 at the ego
@@ -532,7 +574,23 @@ class EnvelopeGenerator:
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
         return _HazardPlan(choices, frozenset(flags), float(start), float(end), profile, speeds, half,
-                           path, lower, upper)
+                           path, lower, upper, self._guards(ordered, road_type, lane_width_m))
+
+    def _guards(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float
+                ) -> tuple[_Guard, ...]:
+        """The guard of each hazard (ordered along the road), with its own envelope when there are several."""
+        guards = []
+        for index, hazard in enumerate(ordered):
+            sign = hazard_side_sign(hazard)
+            rear, front = hazard.s_m - 0.5 * hazard.length_m, hazard.s_m + 0.5 * hazard.length_m
+            before = ordered[index - 1].s_m + 0.5 * ordered[index - 1].length_m if index else rear
+            after = (ordered[index + 1].s_m - 0.5 * ordered[index + 1].length_m
+                     if index + 1 < len(ordered) else front)
+            own = self._build_plan([hazard], road_type, lane_width_m) if len(ordered) > 1 else None
+            guards.append(_Guard(float(rear), float(front), sign,
+                                 float(hazard.d_m + sign * 0.5 * hazard.width_m),
+                                 float(min(before, rear)), float(max(after, front)), own))
+        return tuple(guards)
 
     def _body_corridor(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
                        ) -> tuple[np.ndarray, np.ndarray]:
@@ -575,6 +633,100 @@ class EnvelopeGenerator:
         np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
+    def _lateral(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral bounds of ``plan`` alone at the knots ``s[first:stop]``.
+
+        Unbounded where the plan restricts nothing.
+        """
+        lower, upper = np.full(stop - first, -np.inf), np.full(stop - first, np.inf)
+        knots = s.tolist()
+        a = max(bisect.bisect_left(knots, plan.start_m), first)
+        b = min(bisect.bisect_right(knots, plan.end_m), stop)
+        if a < b:
+            if self.settings.body_corridor:
+                lower[a - first:b - first], upper[a - first:b - first] = self._body_corridor(s, plan, a, b)
+            else:
+                d_mu, d_sd, _, _ = plan.profile(s[a:b])
+                spread = self.settings.k_sigma * d_sd + plan.half_width_m
+                lower[a - first:b - first], upper[a - first:b - first] = d_mu - spread, d_mu + spread
+        return lower, upper
+
+    def _guard(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int, bounds: np.ndarray
+               ) -> np.ndarray | None:
+        """Hold the lateral bounds ``bounds[:2]`` to the hazards' own envelopes and out of their boxes.
+
+        A knot is *beside* a hazard when a segment next to it overlaps the hazard's box along
+        the road, and on the *bridge* from one hazard to the next when such a segment overlaps
+        the gap between their boxes. The envelope is linear between knots, so what holds at
+        both ends of a segment holds along it. Beside a hazard on the right the lower bound is
+        at least the hazard's own envelope's and its flank (mirrored on the left); on a bridge
+        each bound is no looser than the looser of the two hazards' own. The joined behaviour
+        alone gives neither: the paper's rule hands over at the end of the first box, and the
+        cubic bridge from the first hazard's last key-frame to the next one's first may be a
+        steep swerve back towards the hazards (a near truck 9 m long at 100 m and a near van at
+        120 m, one-way: 1 m in 3.3 m), whose swept body took the lower bound 2 m below both
+        hazards' own and 4 cm into the truck's box.
+
+        Where what is held on the two sides crosses (hazards facing each other with less room
+        than their own envelopes ask), no lateral position is admissible: both bounds meet at
+        the middle (kept out of the boxes) and the speed bounds are zero there, so the car stops
+        before it. Returns the
+        mask of those knots, or None when there are none.
+        """
+        guards = plan.guards
+        if not guards:
+            return None
+        count = stop - first
+        inside = s[first:stop]
+        # The two segments next to each knot (the knot itself at either end of the grid).
+        seg_lo = np.concatenate([s[max(first - 1, 0):first], inside[:-1]]) if first else np.concatenate(
+            [inside[:1], inside[:-1]])
+        seg_hi = (np.concatenate([inside[1:], s[stop:stop + 1]]) if stop < s.size
+                  else np.concatenate([inside[1:], inside[-1:]]))
+        floor, ceiling = np.full(count, -np.inf), np.full(count, np.inf)
+        box_floor, box_ceiling = floor.copy(), ceiling.copy()
+        own: list[tuple[np.ndarray, np.ndarray]] = []
+        for guard in guards:
+            if guard.own is None:
+                own.append((bounds[0].copy(), bounds[1].copy()))
+            else:
+                # Only the knots from the previous hazard's front to the next one's rear read it.
+                zone = (seg_hi >= guard.zone_lo_m) & (seg_lo <= guard.zone_hi_m)
+                lower, upper = np.full(count, -np.inf), np.full(count, np.inf)
+                if zone.any():
+                    a, b = int(np.argmax(zone)), count - int(np.argmax(zone[::-1]))
+                    lower[a:b], upper[a:b] = self._lateral(s, guard.own, first + a, first + b)
+                own.append((lower, upper))
+            beside = (seg_lo <= guard.front_m) & (seg_hi >= guard.rear_m)
+            lower, upper = own[-1]
+            if guard.sign > 0:
+                box_floor[beside] = np.maximum(box_floor[beside], guard.flank_m)
+                floor[beside] = np.maximum(floor[beside], np.maximum(lower[beside], guard.flank_m))
+            else:
+                box_ceiling[beside] = np.minimum(box_ceiling[beside], guard.flank_m)
+                ceiling[beside] = np.minimum(ceiling[beside], np.minimum(upper[beside], guard.flank_m))
+        for index in range(len(guards) - 1):
+            ahead, behind = guards[index], guards[index + 1]
+            if ahead.front_m >= behind.rear_m:
+                continue  # boxes overlapping along the road: no gap, both are beside
+            bridge = (seg_lo <= behind.rear_m) & (seg_hi >= ahead.front_m)
+            (a_lo, a_hi), (b_lo, b_hi) = own[index], own[index + 1]
+            floor[bridge] = np.maximum(floor[bridge], np.minimum(a_lo[bridge], b_lo[bridge]))
+            ceiling[bridge] = np.minimum(ceiling[bridge], np.maximum(a_hi[bridge], b_hi[bridge]))
+        np.maximum(bounds[0], floor, out=bounds[0])
+        np.minimum(bounds[1], ceiling, out=bounds[1])
+        crossed = bounds[0] > bounds[1]
+        if not crossed.any():
+            return None
+        # The middle, kept out of the boxes (relevant hazards leave the lane's centre line free,
+        # so between the boxes there is always a line).
+        middle = np.minimum(np.maximum(0.5 * (bounds[0, crossed] + bounds[1, crossed]),
+                                       box_floor[crossed]), box_ceiling[crossed])
+        bounds[0, crossed] = bounds[1, crossed] = middle
+        bounds[2:, crossed] = 0.0
+        return crossed
+
     @staticmethod
     def _single(hazard: HazardLike, choice: ModelChoice
                 ) -> tuple[_Profile, _SpeedProfile, tuple[float, float]]:
@@ -597,9 +749,11 @@ class EnvelopeGenerator:
     def _combined(self, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
                   ) -> tuple[_Profile, tuple[float, float], bool]:
         """Join the hazards' behaviours at the hand-over points (own model curves, PCHIP bridges)."""
-        first, last = choices[0].model, choices[-1].model
-        start = hazards[0].s_m - first.d_thresh_m
-        end = hazards[-1].s_m + last.keyframe_y_m[-1]
+        # From the earliest D_thresh point to the latest last key-frame: a long hazard's
+        # behaviour may start before a shorter one's that stands ahead of it, or end after the
+        # next one's.
+        start = min(h.s_m - c.model.d_thresh_m for h, c in zip(hazards, choices, strict=True))
+        end = max(h.s_m + float(c.model.keyframe_y_m[-1]) for h, c in zip(hazards, choices, strict=True))
         bounds = [start]
         overlapped = False
         for a, b, ca, cb in zip(hazards[:-1], hazards[1:], choices[:-1], choices[1:], strict=True):

@@ -14,6 +14,7 @@ from constraints import (
     GeneratorSettings,
     body_reach_m,
     envelope_in_ego_frame,
+    relevant_hazards,
 )
 from scenarios import Hazard
 
@@ -312,6 +313,42 @@ def test_joined_behaviour_does_not_overshoot_towards_the_hazards():
     assert (joined.at(bridge)[0] >= floor - 0.02).all()
 
 
+@pytest.mark.parametrize("ego_s", [70.0, 90.0, 98.0])
+def test_the_truck_and_van_corridor_holds_beside_the_truck_and_across_the_bridge(ego_s):
+    """Issue 30: a near truck (9 m) at 100 m and a near van at 120 m on a one-way street.
+
+    The joined behaviour hands over at the truck's front (104.5 m); its bridge to the van's
+    first key-frame swerves back 1 m in 3.3 m, and the body swept along it took the lower bound
+    from the truck's own +0.6 m to -1.54 m between 101 and 108 m, 4 cm into the truck's box
+    (flank at -1.5 m). Beside the truck the corridor is now the truck's own; on the bridge it
+    is never looser than the looser of the two hazards' own envelopes.
+    """
+    from constraints import default_models
+    from scenarios import ReferencePath, Road
+
+    road = Road(ReferencePath.straight(400.0), n_lanes=2, traffic="uni")
+    truck, van = Hazard.parked(road, 100.0, "truck", "near"), Hazard.parked(road, 120.0, "van", "near")
+    generator = EnvelopeGenerator(default_models())
+    kwargs = {"road": road, "horizon_m": 80.0}
+    joined = generator.generate(ego_s, 0.0, 0.0, 10.0, [truck, van], "uni", **kwargs)
+    alone_truck = generator.generate(ego_s, 0.0, 0.0, 10.0, [truck], "uni", **kwargs)
+    alone_van = generator.generate(ego_s, 0.0, 0.0, 10.0, [van], "uni", **kwargs)
+    s = joined.s_m
+    before, after = np.r_[s[0], s[:-1]], np.r_[s[1:], s[-1]]
+    beside_truck = (before <= truck.front_s_m) & (after >= truck.rear_s_m)
+    bridge = (before <= van.rear_s_m) & (after >= truck.front_s_m)
+    lower = joined.lateral_lower_m
+    assert beside_truck.any() and bridge.any()
+    assert (lower[beside_truck] >= alone_truck.lateral_lower_m[beside_truck]).all()
+    assert (lower[beside_truck] >= truck.d_m + 0.5 * truck.width_m).all()
+    floor = np.minimum(alone_truck.lateral_lower_m, alone_van.lateral_lower_m)
+    assert (lower[bridge] >= floor[bridge]).all()
+    # The figures of the issue: from 101 to 108 m the lower bound stays above -1 m (the van's
+    # own envelope there is -0.97 to -0.70 m).
+    stretch = np.arange(max(101.0, ego_s + 5.0), 108.0, 0.25)
+    assert (joined.at(stretch)[0] > -1.0).all()
+
+
 def test_corridor_narrower_than_the_car_is_flagged():
     from constraints import default_models
     from scenarios import ReferencePath, Road
@@ -403,6 +440,54 @@ def test_a_hazard_object_changed_in_place_gets_a_new_plan(trained):
     assert not np.array_equal(first.lateral_lower_m, moved.lateral_lower_m)
 
 
+def _reference_lateral(generator, s, plan):
+    """A plan's body corridor at the knots ``s``, knot by knot (unbounded outside its stretch)."""
+    st_ = generator.settings
+    path, lower, upper = plan.path_s_m, plan.reach_lower_m[:-1], plan.reach_upper_m[:-1]
+    lateral = np.array([np.full(s.size, -np.inf), np.full(s.size, np.inf)])
+    for i in range(s.size):
+        if not plan.start_m <= s[i] <= plan.end_m:
+            continue
+        before = s[max(i - 1, 0)] - st_.body_front_m
+        after = s[min(i + 1, s.size - 1)] + st_.rear_overhang_m
+        # The last sample at or before the window, the first at or after it, and all between.
+        left, right = np.flatnonzero(path <= before), np.flatnonzero(path >= after)
+        j0 = left[-1] if left.size else 0
+        j1 = right[0] if right.size else path.size - 1
+        lateral[:, i] = lower[j0:j1 + 1].min(), upper[j0:j1 + 1].max()
+    return lateral
+
+
+def _reference_guard(generator, s, lateral, hazards, road_type):
+    """The hazards' own envelopes and boxes held knot by knot; the knots left with no room."""
+    relevant = sorted(relevant_hazards(hazards, generator.settings.lane_width_m), key=lambda h: h.s_m)
+    own = [lateral if len(relevant) == 1 else
+           _reference_lateral(generator, s, generator._plan([h], road_type, generator.settings.lane_width_m))
+           for h in relevant]
+    out = lateral.copy()
+    for i in range(s.size):
+        lo, hi = s[max(i - 1, 0)], s[min(i + 1, s.size - 1)]
+        for h, (own_lo, own_hi) in zip(relevant, own, strict=True):
+            if lo <= h.front_s_m and hi >= h.rear_s_m:
+                if h.side == "right":
+                    out[0, i] = max(out[0, i], own_lo[i], h.d_m + 0.5 * h.width_m)
+                else:
+                    out[1, i] = min(out[1, i], own_hi[i], h.d_m - 0.5 * h.width_m)
+        for k in range(len(relevant) - 1):
+            a, b = relevant[k], relevant[k + 1]
+            if a.front_s_m < b.rear_s_m and lo <= b.rear_s_m and hi >= a.front_s_m:
+                out[0, i] = max(out[0, i], min(own[k][0][i], own[k + 1][0][i]))
+                out[1, i] = min(out[1, i], max(own[k][1][i], own[k + 1][1][i]))
+    crossed = out[0] > out[1]
+    for i in np.flatnonzero(crossed):
+        lo, hi = s[max(i - 1, 0)], s[min(i + 1, s.size - 1)]
+        beside = [h for h in relevant if lo <= h.front_s_m and hi >= h.rear_s_m]
+        low = max((h.d_m + 0.5 * h.width_m for h in beside if h.side == "right"), default=-np.inf)
+        high = min((h.d_m - 0.5 * h.width_m for h in beside if h.side == "left"), default=np.inf)
+        out[:, i] = min(max(0.5 * (out[0, i] + out[1, i]), low), high)
+    return out, crossed
+
+
 def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
     """The learned envelope worked out knot by knot over the whole grid, with plain masks."""
     st_ = generator.settings
@@ -413,19 +498,12 @@ def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
     if plan is None:
         return s, rows
     active = (s >= plan.start_m) & (s <= plan.end_m)
-    path, lower, upper = plan.path_s_m, plan.reach_lower_m[:-1], plan.reach_upper_m[:-1]
-    lateral = np.empty((2, s.size))
-    for i in range(s.size):
-        before = s[max(i - 1, 0)] - st_.body_front_m
-        after = s[min(i + 1, s.size - 1)] + st_.rear_overhang_m
-        # The last sample at or before the window, the first at or after it, and all between.
-        left, right = np.flatnonzero(path <= before), np.flatnonzero(path >= after)
-        j0 = left[-1] if left.size else 0
-        j1 = right[0] if right.size else path.size - 1
-        lateral[:, i] = lower[j0:j1 + 1].min(), upper[j0:j1 + 1].max()
+    lateral, crossed = _reference_guard(generator, s, _reference_lateral(generator, s, plan), hazards,
+                                        road_type)
     v_mu, v_sd = plan.speeds(s)
     full = np.vstack([lateral, np.maximum(v_mu - st_.k_sigma * v_sd, 0.0),
                       np.maximum(v_mu + st_.k_sigma * v_sd, 0.0)])
+    full[2:, crossed] = 0.0
     rows = np.where(active, full, rows)
     right_reach, left_reach = body_reach_m(float(np.tan(heading)), st_.body_front_m,
                                            st_.rear_overhang_m, plan.half_width_m)
