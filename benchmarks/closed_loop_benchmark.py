@@ -54,6 +54,7 @@ from common.atomic import atomic_open, atomic_write_text
 from common.validation import require_range
 from constraints import LEARNED_HAZARDS
 from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
+from scenarios.families import FAMILIES
 
 __all__ = [
     "EPISODE_RECORDS",
@@ -86,11 +87,13 @@ TUNING_SEED_OFFSET = 1_000_000
 
 
 def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = None,
-                       base_seed: int = 0) -> list[EpisodeSpec]:
+                       base_seed: int = 0, families: Sequence[str] | None = None) -> list[EpisodeSpec]:
     """The benchmark sweep: ``n_scenarios`` episodes, each run by every policy.
 
     40 % are study scenarios (cycled, a new seed each), 20 % out-of-training, 10 % network
-    streets and 30 % random variations; the seed of episode ``i`` is ``base_seed + i``.
+    streets and 30 % random variations; the seed of episode ``i`` is ``base_seed + i``. Given
+    ``families``, episode ``i`` is variation ``i // len(families)`` of family
+    ``families[i % len(families)]`` instead (e.g. ``["parked-row"]``).
     """
     if not isinstance(n_scenarios, int) or n_scenarios < 1:
         raise InvalidInputError(f"n_scenarios must be a positive integer, got {n_scenarios!r}")
@@ -101,6 +104,15 @@ def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = 
         if policy not in POLICIES:
             raise InvalidInputError(f"unknown policy {policy!r}; choose from {list(POLICIES)}")
     items: list[tuple[str, int, int]] = []
+    if families is not None:
+        families = list(families)
+        if not families:
+            raise InvalidInputError("families must name at least one scenario family")
+        for family in families:
+            FAMILIES.lookup(family)  # an unknown name is reported with the known ones
+        items = [(families[i % len(families)], i // len(families), base_seed + i) for i in range(n_scenarios)]
+        return [EpisodeSpec(family, variation, policy, seed) for family, variation, seed in items
+                for policy in policies]
     for i in range(n_scenarios):
         seed = base_seed + i
         bucket = i % 10
@@ -355,7 +367,8 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                               perception_latency_s: float = PERCEPTION_LATENCY_S,
                               triggers: Sequence[str] = ("tta",), emergence: float | None = None,
                               ablations: bool = False, tune_rule: int = 0, base_seed: int = 0,
-                              n_boot: int = 4000, overwrite: bool = False) -> BenchmarkReport:
+                              n_boot: int = 4000, overwrite: bool = False,
+                              families: Sequence[str] | None = None) -> BenchmarkReport:
     """Run (or resume) the benchmark and write its report, CSV, plots and GIF.
 
     Parameters
@@ -396,8 +409,10 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         Bootstrap resamples of the ratio intervals.
     overwrite
         Discard the records of an earlier run in ``out_dir`` and start again. Without it, a run
-        whose recorded settings (perception latency, emergence, model file contents, seed)
-        differ is refused.
+        whose recorded settings (perception latency, emergence, model file contents, seed,
+        families) differ is refused.
+    families
+        Scenario families of the episodes (see :func:`benchmark_episodes`); None: the standard mix.
     """
     triggers = tuple(dict.fromkeys(triggers))
     if not triggers or any(t not in PEDESTRIAN_TRIGGERS for t in triggers):
@@ -412,6 +427,8 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
     settings = {"perception_latency_s": float(perception_latency_s), "base_seed": int(base_seed),
                 "emergence": None if emergence is None else float(emergence),
                 "models_sha256": _file_sha256(models_path) if models_path is not None else "shipped"}
+    if families is not None:
+        settings["families"] = ",".join(families)
     main = list(policies) if policies is not None else ["lane-keeping", "rule", "learned", "human"]
     policy_models: dict[str, str] = {}
     if ablations:
@@ -463,7 +480,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                     points, best, sub / "rule_pareto.png")
             run_policies = [best if p == "rule" else p for p in run_policies]
             labels[best] = f"rule (tuned {best}: {_rule_label(int(best[-2:]))})"
-        episodes = benchmark_episodes(n_scenarios, run_policies, base_seed)
+        episodes = benchmark_episodes(n_scenarios, run_policies, base_seed, families)
         records_path = sub / EPISODE_RECORDS
         sweep = run_sweep(episodes, records_path, runner, executor=executor,  # type: ignore[arg-type]
                           address=address, workers=workers, progress=progress,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -13,12 +13,15 @@ from constraints.model import ScenarioModelSet
 from constraints.training import TrainingSettings, train_models
 from scenarios import Hazard
 
-__all__ = ["EnvelopeTiming", "benchmark_hazards", "format_envelope_timing", "time_envelope_pipeline"]
+__all__ = ["EnvelopeTiming", "benchmark_hazards", "benchmark_row", "format_envelope_timing",
+           "time_envelope_pipeline"]
 
 TRAINING_TARGET_S = 5.0
 """Training on the default study should take less than this [s]."""
 GENERATE_TARGETS_MS = {1: 0.5, 3: 1.5}
 """Median `generate` time targets by number of hazards [ms]."""
+ROW_TARGETS_MS = {12: 1.0}
+"""Median `generate` time targets for a row of parked cars, by number of cars [ms]."""
 
 
 def benchmark_hazards(count: int) -> list[Hazard]:
@@ -29,6 +32,21 @@ def benchmark_hazards(count: int) -> list[Hazard]:
         kind, length, width, d = kinds[index % 2]
         hazards.append(Hazard(s_m=100.0 + 25.0 * index, d_m=d, length_m=length, width_m=width, kind=kind,
                               closeness="near" if index % 2 == 0 else "far"))
+    return hazards
+
+
+def benchmark_row(count: int) -> list[Hazard]:
+    """A row of ``count`` parked cars at the right kerb from s = 100 m (the ``parked-row`` family's).
+
+    Sizes cycle through 3.8, 4.5 and 5.2 m long (1.7-2.0 m wide), 1.5 m apart, near the lane.
+    """
+    sizes = [(3.8, 1.7), (4.5, 1.8), (5.2, 2.0)]
+    hazards, rear = [], 100.0
+    for index in range(count):
+        length, width = sizes[index % 3]
+        hazards.append(Hazard(s_m=rear + 0.5 * length, d_m=-1.75 - 0.4 * width, length_m=length,
+                              width_m=width, kind="car", closeness="near"))
+        rear += length + 1.5
     return hazards
 
 
@@ -46,11 +64,16 @@ class EnvelopeTiming:
     """95th percentile of the same [ms]."""
     calls: int
     """Calls timed per hazard count."""
+    row_median_ms: dict[int, float] = field(default_factory=dict)
+    """Median time of one `generate` call for a row of parked cars, by number of cars [ms]."""
+    row_p95_ms: dict[int, float] = field(default_factory=dict)
+    """95th percentile of the same [ms]."""
 
 
 def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None = None,
                            hazard_counts: tuple[int, ...] = (1, 2, 3, 5), calls: int = 2000,
-                           settings: TrainingSettings | None = None) -> EnvelopeTiming:
+                           settings: TrainingSettings | None = None,
+                           row_counts: tuple[int, ...] = (12,)) -> EnvelopeTiming:
     """Time training on ``dataset`` (if given) and `generate` for several hazard counts.
 
     Parameters
@@ -63,6 +86,8 @@ def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None 
         Numbers of hazards to time `generate` for.
     calls
         Timed calls per hazard count (after 50 warm-up calls).
+    row_counts
+        Numbers of cars of the rows (:func:`benchmark_row`) to time `generate` for, side by side.
     """
     training_s, n_runs = None, 0
     if dataset is not None:
@@ -77,9 +102,13 @@ def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None 
 
         models = default_models()
     generator = EnvelopeGenerator(models)
-    medians, p95 = {}, {}
-    for count in hazard_counts:
-        hazards = benchmark_hazards(count)
+    medians: dict[int, float] = {}
+    p95: dict[int, float] = {}
+    row_medians: dict[int, float] = {}
+    row_p95: dict[int, float] = {}
+    cases = [(medians, p95, count, benchmark_hazards(count)) for count in hazard_counts]
+    cases += [(row_medians, row_p95, count, benchmark_row(count)) for count in row_counts]
+    for median_out, p95_out, count, hazards in cases:
         ego_s = hazards[0].s_m - 40.0
         for _ in range(50):
             generator.generate(ego_s, 0.0, 0.0, 10.0, hazards, "uni")
@@ -88,9 +117,9 @@ def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None 
             started = time.perf_counter()
             generator.generate(ego_s + (index % 20), 0.0, 0.0, 10.0, hazards, "uni")
             samples[index] = time.perf_counter() - started
-        medians[count] = float(np.median(samples) * 1e3)
-        p95[count] = float(np.percentile(samples, 95) * 1e3)
-    return EnvelopeTiming(training_s, n_runs, medians, p95, calls)
+        median_out[count] = float(np.median(samples) * 1e3)
+        p95_out[count] = float(np.percentile(samples, 95) * 1e3)
+    return EnvelopeTiming(training_s, n_runs, medians, p95, calls, row_medians, row_p95)
 
 
 def format_envelope_timing(timing: EnvelopeTiming) -> str:
@@ -106,4 +135,9 @@ def format_envelope_timing(timing: EnvelopeTiming) -> str:
         target = GENERATE_TARGETS_MS.get(count)
         mark = "" if target is None else f"{target:10.2f} {'ok' if median < target else 'MISSED'}"
         lines.append(f"{count:8d} {median:10.3f} {timing.generate_p95_ms[count]:8.3f} {mark}")
+    for count, median in timing.row_median_ms.items():
+        target = ROW_TARGETS_MS.get(count)
+        mark = "" if target is None else f"{target:10.2f} {'ok' if median < target else 'MISSED'}"
+        label = f"row {count}"
+        lines.append(f"{label:>8} {median:10.3f} {timing.row_p95_ms[count]:8.3f} {mark}")
     return "\n".join(lines)

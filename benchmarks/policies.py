@@ -236,9 +236,23 @@ class _PartOfLearned:
         return replace(envelope, lateral_lower_m=-inf, lateral_upper_m=inf)
 
 
-def _learned_generator(models: ScenarioModelSet | None, k_sigma: float = 1.0) -> LearnedHazardGenerator:
+def _learned_generator(models: ScenarioModelSet | None, k_sigma: float = 1.0,
+                       row_merge_gap_m: float | None = None) -> LearnedHazardGenerator:
     return LearnedHazardGenerator(EnvelopeGenerator(models if models is not None else default_models(),
-                                                    GeneratorSettings(k_sigma=k_sigma)))
+                                                    GeneratorSettings(k_sigma=k_sigma,
+                                                                      row_merge_gap_m=row_merge_gap_m)))
+
+
+ROW_OCCLUDER_GAP_M = 4.0
+"""Largest gap of a row the ``learned-row-occluder`` policy merges: the ``parked-row`` family's
+3 m and the jitter's 2 x 0.5 m [m]."""
+
+
+def _row_occluder(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+                  ) -> ConstraintGenerator | None:
+    """The learned envelope with every row of parked cars taken as one long occluder."""
+    return _learned_generator(models, row_merge_gap_m=ROW_OCCLUDER_GAP_M) if isinstance(
+        g, LearnedHazardGenerator) else g
 
 
 GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
@@ -298,6 +312,7 @@ def _rule_point(settings: OcclusionSpeedLimitSettings) -> Swap:
     return swap
 
 
+_register_planner("learned-row-occluder", "tab:brown", _swapping("learned", _row_occluder), True)
 _register_planner("learned-lateral-only", "tab:cyan", _swapping("learned", _only_part("lateral")), True)
 _register_planner("learned-speed-only", "tab:purple", _swapping("learned", _only_part("speed")), True)
 for _base in ("lane-keeping", "rule", "learned"):

@@ -32,6 +32,9 @@ def register(targets: argparse._SubParsersAction) -> None:
                     "front), the CSV of every episode, PNG plots and a GIF.")
     parser.add_argument("--out", default="closed_loop_benchmark", help="output directory")
     parser.add_argument("--episodes", type=positive_int, default=500, help="episodes per policy")
+    parser.add_argument("--families", type=comma_list(), default=None, metavar="F1,F2",
+                        help="only these scenario families, cycled (e.g. parked-row; default: the "
+                             "standard mix of study, out-of-training, network and random scenes)")
     parser.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned,human",
                         help="comma-separated policies")
     parser.add_argument("--executor", default="local", choices=["local", "dask"],
@@ -130,9 +133,16 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
     _check_policies(args.policies)
+    if args.families is not None:
+        from scenarios.families import FAMILIES
+
+        unknown = [f for f in args.families if f not in FAMILIES]
+        if unknown:
+            raise InvalidInputError(f"--families: unknown {unknown}; registered: {','.join(FAMILIES)}")
     triggers = ("tta", "aimed") if args.trigger == "both" else (args.trigger,)
     names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
-             "emergence": "--emergence", "models_sha256": "the model file (--models)"}
+             "emergence": "--emergence", "models_sha256": "the model file (--models)",
+             "families": "--families"}
     try:
         with output_lock(args.out):
             report = run_closed_loop_benchmark(
@@ -141,7 +151,7 @@ def _run(args: argparse.Namespace) -> int:
                 plots=not args.no_plots, perception_latency_s=args.perception_latency,
                 triggers=triggers, emergence=args.emergence, ablations=args.ablations,
                 tune_rule=args.tune_rule, base_seed=args.seed, models_path=args.models,
-                n_boot=args.bootstrap, overwrite=args.overwrite)
+                n_boot=args.bootstrap, overwrite=args.overwrite, families=args.families)
     except SettingsMismatchError as error:
         differences = []
         for text in error.differences:

@@ -1,4 +1,4 @@
-"""`preempt bench envelope-eval` and `preempt bench envelope-timing`: the learned-envelope benchmarks."""
+"""`preempt bench envelope-eval`, `envelope-timing`, `envelope-invariants`: learned-envelope benchmarks."""
 
 from __future__ import annotations
 
@@ -28,6 +28,19 @@ def register(targets: argparse._SubParsersAction) -> None:
     add_seed(timing, "the simulated study (without --data)")
     add_json(timing)
     timing.set_defaults(handler=_run_timing)
+    invariants = targets.add_parser(
+        "envelope-invariants",
+        help="check the combined envelope's invariants on random kerb layouts (exit 1 if any fails)",
+        description="Draw N random layouts (1-8 parked vehicles at either kerb, one- and two-way "
+                    "streets, the ego before, beside or between them) and check the learned "
+                    "envelope: it never admits a box, beside each hazard it is at least as offset "
+                    "as that hazard's own envelope, no bridge is looser than both neighbours, the "
+                    "hand-overs are the paper's and the bounds are finite where a hazard is active.")
+    invariants.add_argument("--examples", type=positive_int, default=20000, metavar="N",
+                            help="layouts to check")
+    add_seed(invariants, "the layouts")
+    add_json(invariants)
+    invariants.set_defaults(handler=_run_invariants)
 
 
 def _dataset(data_dir: str | None, seed: int):  # type: ignore[no-untyped-def]
@@ -57,3 +70,12 @@ def _run_timing(args: argparse.Namespace) -> int:
     result = time_envelope_pipeline(_dataset(args.data, args.seed), calls=args.calls)
     Console(args).table(format_envelope_timing(result), "bench envelope-timing", result)
     return 0
+
+
+def _run_invariants(args: argparse.Namespace) -> int:
+    from benchmarks.envelope_invariants import check_random_layouts, format_invariant_report
+
+    console = Console(args)
+    result = check_random_layouts(args.examples, args.seed)
+    console.table(format_invariant_report(result), "bench envelope-invariants", result)
+    return 1 if result.failing else 0

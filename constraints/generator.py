@@ -52,7 +52,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar, overload
 
 import numpy as np
@@ -63,7 +63,7 @@ from common.validation import require_finite, require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
-from constraints.multi_hazard import hand_over
+from constraints.multi_hazard import RowOccluder, hand_over, merge_rows
 from scenarios.objects import Hazard
 
 __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice", "body_reach_m",
@@ -155,6 +155,11 @@ class GeneratorSettings:
     hazard_relevance_m: float = 1.0
     """Hazards whose lane-side flank lies further than this from the ego lane are ignored [m]
     (see :func:`relevant_hazards`)."""
+    row_merge_gap_m: float | None = None
+    """Take runs of hazards at one kerb at most this far apart as one long occluder
+    (:func:`constraints.multi_hazard.merge_rows`), whose nearest model's behaviour is drawn out
+    along the row [m]; None chains them hazard by hazard (the paper's rule; chosen by
+    measurement, see ``docs/tiers/constraints.md``)."""
 
     def __post_init__(self) -> None:
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
@@ -177,6 +182,8 @@ class GeneratorSettings:
         require_range("path_step_m", self.path_step_m, 0.01, 5.0, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True,
                       unit="m")
+        if self.row_merge_gap_m is not None:
+            require_range("row_merge_gap_m", self.row_merge_gap_m, 0.0, 50.0, low_inclusive=True, unit="m")
 
 
 def relevant_hazards(hazards: Sequence[_H], lane_width_m: float, relevance_m: float = 1.0
@@ -249,6 +256,27 @@ class ModelChoice:
     """+1 for a hazard on the right, -1 on the left (lateral mirroring)."""
     lateral_shift_m: float
     """Extra room given on the hazard's lane side for a wider hazard [m]."""
+    stretch_m: float = 0.0
+    """How far each half of the model's behaviour beside the hazard is drawn out for a row
+    taken as one long occluder (:attr:`GeneratorSettings.row_merge_gap_m`) [m]: key-frames
+    beyond the model's box move out by it, those beside it are spread evenly along the row."""
+
+    def road_offset_m(self, y_m: np.ndarray | float) -> np.ndarray:
+        """Road offset from the hazard's centre of model-relative distances ``y_m`` [m]."""
+        y = np.asarray(y_m, float)
+        if self.stretch_m == 0.0:
+            return y
+        half = 0.5 * self.model.hazard_length_m
+        return y + self.stretch_m * np.clip(y / half, -1.0, 1.0)
+
+    def model_y_m(self, offset_m: np.ndarray) -> np.ndarray:
+        """Model-relative distances of road offsets from the hazard's centre (the inverse) [m]."""
+        if self.stretch_m == 0.0:
+            return offset_m
+        half = 0.5 * self.model.hazard_length_m
+        beyond = np.abs(offset_m) >= half + self.stretch_m
+        return np.where(beyond, offset_m - np.sign(offset_m) * self.stretch_m,
+                        offset_m * (half / (half + self.stretch_m)))
 
 
 @dataclass(frozen=True)
@@ -282,30 +310,49 @@ class _HazardPlan:
     one repeated, for the window reduction) [m]."""
     reach_upper_m: np.ndarray | None
     """Upper bound plus the reach to the left, as :attr:`reach_lower_m` [m]."""
-    guards: tuple[_Guard, ...] = ()
-    """One per hazard, ordered along the road: what the corridor must keep beside and between
-    them (:meth:`EnvelopeGenerator._guard`)."""
+    guards: _Guards | None = None
+    """What the corridor must keep beside and between the hazards
+    (:meth:`EnvelopeGenerator._guard`); None for the plan of a hazard inside another plan."""
 
 
 @dataclass(frozen=True)
-class _Guard:
-    """What the corridor must keep beside one hazard and across the gap to the next."""
+class _Guards:
+    """What the corridor must keep beside and between the hazards of a plan, one row per hazard.
 
-    rear_m: float
-    """Rear end of the hazard's box along the road [m]."""
-    front_m: float
-    """Front end of the box [m]."""
-    sign: float
-    """+1 for a hazard on the right (its flank bounds the corridor from below), -1 on the left."""
-    flank_m: float
-    """Lateral offset of the box's lane-side flank [m]."""
-    zone_lo_m: float
-    """Where this hazard's own envelope starts to matter: the previous hazard's front, or this
-    one's rear [m]."""
-    zone_hi_m: float
-    """Where it stops to matter: the next hazard's rear, or this one's front [m]."""
-    own: _HazardPlan | None
-    """The hazard's envelope alone (None when it is the plan's only hazard)."""
+    The hazards are ordered along the road; arrays of one number per hazard have shape (G, 1).
+    """
+
+    rear_m: np.ndarray
+    """Rear ends of the boxes along the road [m]."""
+    front_m: np.ndarray
+    """Front ends of the boxes [m]."""
+    right: np.ndarray
+    """True for a hazard on the right (its flank bounds the corridor from below)."""
+    flank_m: np.ndarray
+    """Lateral offsets of the boxes' lane-side flanks [m]."""
+    apart: np.ndarray
+    """(G - 1, 1): True where a box ends before the next one begins (a bridge between them)."""
+    own: tuple[_HazardPlan, ...]
+    """Each hazard's envelope alone; empty when the plan has one hazard (it is its own)."""
+    start_m: np.ndarray
+    """First road position each hazard alone restricts [m]."""
+    end_m: np.ndarray
+    """Last road position each restricts [m]."""
+    offset: np.ndarray
+    """Where each own plan's samples start in :attr:`lower_m` and :attr:`upper_m`."""
+    lower_m: np.ndarray | None
+    """Every own plan's ``reach_lower_m``, one after the other (None without the body corridor)."""
+    upper_m: np.ndarray | None
+    """Every own plan's ``reach_upper_m``, as :attr:`lower_m`."""
+    paths: tuple[np.ndarray, ...] = ()
+    """Every own plan's ``path_s_m`` (empty without the body corridor)."""
+    sizes: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), np.intp))
+    """Number of samples of each path."""
+
+    @property
+    def paths_count(self) -> int:
+        """Number of own plans with samples."""
+        return len(self.paths)
 
 
 _UNBOUNDED = np.array([[-np.inf], [np.inf], [0.0], [np.inf]])
@@ -374,6 +421,15 @@ class EnvelopeGenerator:
         if plan is None:
             return None
         return plan.profile(np.asarray(s_m, float))
+
+    def _choose(self, hazard: HazardLike, road_type: str, lane_width_m: float) -> ModelChoice:
+        """:meth:`choose_model`, with a row's behaviour drawn out along it."""
+        choice = self.choose_model(hazard, road_type, lane_width_m)
+        if isinstance(hazard, RowOccluder):
+            stretch = max(0.5 * (hazard.length_m - choice.model.hazard_length_m), 0.0)
+            choice = ModelChoice(choice.model, choice.out_of_distribution, choice.sign,
+                                 choice.lateral_shift_m, stretch)
+        return choice
 
     # Generation ----------------------------------------------------------------------------
     def grid(self, ego_s_m: float, ego_speed_mps: float, horizon_m: float | None = None) -> np.ndarray:
@@ -522,8 +578,10 @@ class EnvelopeGenerator:
                 and last[3] == lane_width_m and last[4] == hazards
                 and all(type(h) is Hazard for h in hazards)):
             return last[5]
-        ordered = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m),
-                         key=lambda h: h.s_m)
+        ordered: Sequence[HazardLike] = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m),
+                                               key=lambda h: h.s_m)
+        if st.row_merge_gap_m is not None:
+            ordered = merge_rows(ordered, st.row_merge_gap_m)
         if not ordered:
             self._last_plan = None
             return None
@@ -541,10 +599,10 @@ class EnvelopeGenerator:
         self._last_plan = (st, self.models, road_type, lane_width_m, tuple(hazards), plan)
         return plan
 
-    def _build_plan(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float
-                    ) -> _HazardPlan:
+    def _build_plan(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float,
+                    guarded: bool = True) -> _HazardPlan:
         st = self.settings
-        choices = tuple(self.choose_model(h, road_type, lane_width_m) for h in ordered)
+        choices = tuple(self._choose(h, road_type, lane_width_m) for h in ordered)
         flags: set[str] = set()
         if any(c.out_of_distribution for c in choices):
             flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
@@ -574,23 +632,29 @@ class EnvelopeGenerator:
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
         return _HazardPlan(choices, frozenset(flags), float(start), float(end), profile, speeds, half,
-                           path, lower, upper, self._guards(ordered, road_type, lane_width_m))
+                           path, lower, upper,
+                           self._guards(ordered, road_type, lane_width_m) if guarded else None)
 
-    def _guards(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float
-                ) -> tuple[_Guard, ...]:
-        """The guard of each hazard (ordered along the road), with its own envelope when there are several."""
-        guards = []
-        for index, hazard in enumerate(ordered):
-            sign = hazard_side_sign(hazard)
-            rear, front = hazard.s_m - 0.5 * hazard.length_m, hazard.s_m + 0.5 * hazard.length_m
-            before = ordered[index - 1].s_m + 0.5 * ordered[index - 1].length_m if index else rear
-            after = (ordered[index + 1].s_m - 0.5 * ordered[index + 1].length_m
-                     if index + 1 < len(ordered) else front)
-            own = self._build_plan([hazard], road_type, lane_width_m) if len(ordered) > 1 else None
-            guards.append(_Guard(float(rear), float(front), sign,
-                                 float(hazard.d_m + sign * 0.5 * hazard.width_m),
-                                 float(min(before, rear)), float(max(after, front)), own))
-        return tuple(guards)
+    def _guards(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float) -> _Guards:
+        """The guards of the hazards ``ordered`` along the road, with their own plans when several."""
+        signs = np.array([[hazard_side_sign(h)] for h in ordered])
+        centre = np.array([[float(h.s_m)] for h in ordered])
+        half = 0.5 * np.array([[float(h.length_m)] for h in ordered])
+        flank = np.array([[float(h.d_m)] for h in ordered]) + signs * 0.5 * np.array(
+            [[float(h.width_m)] for h in ordered])
+        rear, front = centre - half, centre + half
+        own = tuple(self._build_plan([h], road_type, lane_width_m, guarded=False)
+                    for h in ordered) if len(ordered) > 1 else ()
+        sizes = [0] + [p.reach_lower_m.size for p in own if p.reach_lower_m is not None]
+        lower = upper = None
+        if own and self.settings.body_corridor:
+            lower = np.concatenate([p.reach_lower_m for p in own if p.reach_lower_m is not None])
+            upper = np.concatenate([p.reach_upper_m for p in own if p.reach_upper_m is not None])
+        paths = tuple(p.path_s_m for p in own if p.path_s_m is not None) if lower is not None else ()
+        return _Guards(rear, front, signs > 0, flank, front[:-1] < rear[1:], own,
+                       np.array([[p.start_m] for p in own]), np.array([[p.end_m] for p in own]),
+                       np.cumsum(sizes)[:-1, None] if own else np.zeros((0, 1), np.intp), lower, upper,
+                       paths, np.array([[p.size] for p in paths], np.intp).reshape(-1, 1))
 
     def _body_corridor(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
                        ) -> tuple[np.ndarray, np.ndarray]:
@@ -633,23 +697,44 @@ class EnvelopeGenerator:
         np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
-    def _lateral(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        """Lateral bounds of ``plan`` alone at the knots ``s[first:stop]``.
+    def _own_bounds(self, s: np.ndarray, guards: _Guards, first: int, stop: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each hazard's own lateral bounds at the knots ``s[first:stop]``, shape (G, K).
 
-        Unbounded where the plan restricts nothing.
+        :meth:`_body_corridor` for every own plan at once (one reduction over all their
+        samples); unbounded where a hazard alone restricts nothing.
         """
-        lower, upper = np.full(stop - first, -np.inf), np.full(stop - first, np.inf)
-        knots = s.tolist()
-        a = max(bisect.bisect_left(knots, plan.start_m), first)
-        b = min(bisect.bisect_right(knots, plan.end_m), stop)
-        if a < b:
-            if self.settings.body_corridor:
-                lower[a - first:b - first], upper[a - first:b - first] = self._body_corridor(s, plan, a, b)
-            else:
-                d_mu, d_sd, _, _ = plan.profile(s[a:b])
-                spread = self.settings.k_sigma * d_sd + plan.half_width_m
-                lower[a - first:b - first], upper[a - first:b - first] = d_mu - spread, d_mu + spread
+        inside = s[first:stop]
+        st = self.settings
+        if guards.lower_m is None or guards.upper_m is None:
+            rows = []
+            for plan in guards.own:
+                d_mu, d_sd, _, _ = plan.profile(inside)
+                spread = st.k_sigma * d_sd + plan.half_width_m
+                rows.append((d_mu - spread, d_mu + spread))
+            lower, upper = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        else:
+            before = np.concatenate([s[first - 1:first] if first else inside[:1], inside[:-1]])
+            before -= st.body_front_m
+            after = np.concatenate([inside[1:], s[stop:stop + 1] if stop < s.size else inside[-1:]])
+            after += st.rear_overhang_m
+            count = inside.size
+            shape = (guards.paths_count, count)
+            low, high = np.empty(shape, np.intp), np.empty(shape, np.intp)
+            # As _body_corridor: the last sample at or before each window, the first at or
+            # after it, within the plan's samples (the array method: no Python-level wrapper).
+            for index, path in enumerate(guards.paths):
+                low[index] = path.searchsorted(before, side="right")
+                high[index] = path.searchsorted(after, side="left")
+            pairs = np.empty((guards.paths_count, 2 * count), dtype=np.intp)
+            pairs[:, 0::2] = np.minimum(np.maximum(low - 1, 0), guards.sizes - 1)
+            pairs[:, 1::2] = np.minimum(np.maximum(high + 1, 1), guards.sizes)
+            pairs += guards.offset
+            flat = pairs.ravel()
+            lower = np.minimum.reduceat(guards.lower_m, flat)[0::2].reshape(-1, count)
+            upper = np.maximum.reduceat(guards.upper_m, flat)[0::2].reshape(-1, count)
+        outside = (inside < guards.start_m) | (inside > guards.end_m)
+        lower[outside], upper[outside] = -np.inf, np.inf
         return lower, upper
 
     def _guard(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int, bounds: np.ndarray
@@ -671,49 +756,33 @@ class EnvelopeGenerator:
         Where what is held on the two sides crosses (hazards facing each other with less room
         than their own envelopes ask), no lateral position is admissible: both bounds meet at
         the middle (kept out of the boxes) and the speed bounds are zero there, so the car stops
-        before it. Returns the
-        mask of those knots, or None when there are none.
+        before it. Returns the mask of those knots, or None when there are none.
         """
         guards = plan.guards
-        if not guards:
+        if guards is None:
             return None
-        count = stop - first
         inside = s[first:stop]
         # The two segments next to each knot (the knot itself at either end of the grid).
-        seg_lo = np.concatenate([s[max(first - 1, 0):first], inside[:-1]]) if first else np.concatenate(
-            [inside[:1], inside[:-1]])
-        seg_hi = (np.concatenate([inside[1:], s[stop:stop + 1]]) if stop < s.size
-                  else np.concatenate([inside[1:], inside[-1:]]))
-        floor, ceiling = np.full(count, -np.inf), np.full(count, np.inf)
-        box_floor, box_ceiling = floor.copy(), ceiling.copy()
-        own: list[tuple[np.ndarray, np.ndarray]] = []
-        for guard in guards:
-            if guard.own is None:
-                own.append((bounds[0].copy(), bounds[1].copy()))
-            else:
-                # Only the knots from the previous hazard's front to the next one's rear read it.
-                zone = (seg_hi >= guard.zone_lo_m) & (seg_lo <= guard.zone_hi_m)
-                lower, upper = np.full(count, -np.inf), np.full(count, np.inf)
-                if zone.any():
-                    a, b = int(np.argmax(zone)), count - int(np.argmax(zone[::-1]))
-                    lower[a:b], upper[a:b] = self._lateral(s, guard.own, first + a, first + b)
-                own.append((lower, upper))
-            beside = (seg_lo <= guard.front_m) & (seg_hi >= guard.rear_m)
-            lower, upper = own[-1]
-            if guard.sign > 0:
-                box_floor[beside] = np.maximum(box_floor[beside], guard.flank_m)
-                floor[beside] = np.maximum(floor[beside], np.maximum(lower[beside], guard.flank_m))
-            else:
-                box_ceiling[beside] = np.minimum(box_ceiling[beside], guard.flank_m)
-                ceiling[beside] = np.minimum(ceiling[beside], np.minimum(upper[beside], guard.flank_m))
-        for index in range(len(guards) - 1):
-            ahead, behind = guards[index], guards[index + 1]
-            if ahead.front_m >= behind.rear_m:
-                continue  # boxes overlapping along the road: no gap, both are beside
-            bridge = (seg_lo <= behind.rear_m) & (seg_hi >= ahead.front_m)
-            (a_lo, a_hi), (b_lo, b_hi) = own[index], own[index + 1]
-            floor[bridge] = np.maximum(floor[bridge], np.minimum(a_lo[bridge], b_lo[bridge]))
-            ceiling[bridge] = np.minimum(ceiling[bridge], np.maximum(a_hi[bridge], b_hi[bridge]))
+        seg_lo = np.concatenate([s[first - 1:first] if first else inside[:1], inside[:-1]])
+        seg_hi = np.concatenate([inside[1:], s[stop:stop + 1] if stop < s.size else inside[-1:]])
+        beside = (seg_lo <= guards.front_m) & (seg_hi >= guards.rear_m)
+        if not beside.any():
+            return None
+        right, left = beside & guards.right, beside & ~guards.right
+        box_floor = np.where(right, guards.flank_m, -np.inf).max(axis=0)
+        box_ceiling = np.where(left, guards.flank_m, np.inf).min(axis=0)
+        if guards.own:
+            own_lo, own_hi = self._own_bounds(s, guards, first, stop)
+            floor = np.maximum(np.where(right, own_lo, -np.inf).max(axis=0), box_floor)
+            ceiling = np.minimum(np.where(left, own_hi, np.inf).min(axis=0), box_ceiling)
+            bridge = (seg_lo <= guards.rear_m[1:]) & (seg_hi >= guards.front_m[:-1]) & guards.apart
+            if bridge.any():
+                floor = np.maximum(floor, np.where(bridge, np.minimum(own_lo[:-1], own_lo[1:]),
+                                                   -np.inf).max(axis=0))
+                ceiling = np.minimum(ceiling, np.where(bridge, np.maximum(own_hi[:-1], own_hi[1:]),
+                                                       np.inf).min(axis=0))
+        else:
+            floor, ceiling = box_floor, box_ceiling
         np.maximum(bounds[0], floor, out=bounds[0])
         np.minimum(bounds[1], ceiling, out=bounds[1])
         crossed = bounds[0] > bounds[1]
@@ -734,17 +803,19 @@ class EnvelopeGenerator:
         model = choice.model
         low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
         centre = float(hazard.s_m)
+        to_model = choice.model_y_m
 
         def profile(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             # Held at the active stretch's ends: a car whose body reaches into the stretch from
             # outside is taken to drive there as at the stretch's end.
-            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.minimum(np.maximum(x - centre, low), high))
+            x_mu, x_sd, v_mu, v_sd = model.evaluate(np.minimum(np.maximum(to_model(x - centre), low), high))
             return hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd
 
         def speeds(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return model.evaluate_speed(np.minimum(np.maximum(x - centre, low), high))
+            return model.evaluate_speed(np.minimum(np.maximum(to_model(x - centre), low), high))
 
-        return profile, speeds, (centre + low, centre + high)
+        return profile, speeds, (centre + float(choice.road_offset_m(low)),
+                                 centre + float(choice.road_offset_m(high)))
 
     def _combined(self, hazards: Sequence[HazardLike], choices: Sequence[ModelChoice]
                   ) -> tuple[_Profile, tuple[float, float], bool]:
@@ -752,13 +823,15 @@ class EnvelopeGenerator:
         # From the earliest D_thresh point to the latest last key-frame: a long hazard's
         # behaviour may start before a shorter one's that stands ahead of it, or end after the
         # next one's.
-        start = min(h.s_m - c.model.d_thresh_m for h, c in zip(hazards, choices, strict=True))
-        end = max(h.s_m + float(c.model.keyframe_y_m[-1]) for h, c in zip(hazards, choices, strict=True))
+        start = min(h.s_m + float(c.road_offset_m(-c.model.d_thresh_m))
+                    for h, c in zip(hazards, choices, strict=True))
+        end = max(h.s_m + float(c.road_offset_m(c.model.keyframe_y_m[-1]))
+                  for h, c in zip(hazards, choices, strict=True))
         bounds = [start]
         overlapped = False
         for a, b, ca, cb in zip(hazards[:-1], hazards[1:], choices[:-1], choices[1:], strict=True):
-            handed = hand_over(a.s_m, a.length_m, ca.model.active_end_m, b.s_m, b.length_m,
-                               cb.model.d_thresh_m)
+            handed = hand_over(a.s_m, a.length_m, float(ca.road_offset_m(ca.model.active_end_m)), b.s_m,
+                               b.length_m, -float(cb.road_offset_m(-cb.model.d_thresh_m)))
             overlapped |= handed.box_overlap_fraction > self.settings.overlap_limit
             bounds.append(max(handed.s_m, bounds[-1]))
         bounds.append(max(end, bounds[-1]))
@@ -766,7 +839,7 @@ class EnvelopeGenerator:
         segments: list[tuple[float, float, HazardLike, ModelChoice]] = []
         for index, (hazard, choice) in enumerate(zip(hazards, choices, strict=True)):
             model = choice.model
-            key_s = hazard.s_m + model.keyframe_y_m
+            key_s = hazard.s_m + choice.road_offset_m(model.keyframe_y_m)
             is_last = index == len(hazards) - 1
             keep = (key_s >= bounds[index]) & ((key_s <= bounds[index + 1]) if is_last
                                                else (key_s < bounds[index + 1]))
@@ -809,7 +882,7 @@ class EnvelopeGenerator:
             for seg_lo, seg_hi, hazard, choice in segments:
                 mine = (x >= seg_lo) & (x <= seg_hi)
                 if mine.any():
-                    x_mu, x_sd, v_mu, v_sd = choice.model.evaluate(x[mine] - hazard.s_m)
+                    x_mu, x_sd, v_mu, v_sd = choice.model.evaluate(choice.model_y_m(x[mine] - hazard.s_m))
                     out[mine] = np.column_stack([
                         hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m), x_sd, v_mu, v_sd])
             return out[:, 0], np.maximum(out[:, 1], 0.0), out[:, 2], np.maximum(out[:, 3], 0.0)

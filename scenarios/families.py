@@ -11,7 +11,9 @@ An episode of the closed-loop benchmark is ``(family, variation, policy, seed)``
   kinds, closeness, side, count and gaps, the speed limit and start speed, and the
   pedestrian's trigger time and walking speed;
 * ``network``: variation ``i`` drives street ``i mod n`` of the default road network
-  (:func:`scenarios.default_network`) with a pedestrian behind one of its hazards.
+  (:func:`scenarios.default_network`) with a pedestrian behind one of its hazards;
+* ``parked-row``: variation ``i`` draws a row of 4-12 parked cars of mixed sizes at the right
+  kerb with gaps of 0.5-3 m, and a pedestrian who may step out of any gap (:func:`parked_row`).
 
 The pedestrian walks out with probability 0.3, as in the study (``emergence`` changes it; 1.0
 gives efficient paired runs); the episode's seed decides. The study scenarios keep the study's
@@ -45,8 +47,9 @@ from scenarios.objects import Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road, Traffic
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
 
-__all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "family_names", "family_scenario",
-           "jitter_scenario", "register_family", "resolve_scenario"]
+__all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "PARKED_ROW_CARS", "PARKED_ROW_GAPS_M",
+           "family_names", "family_scenario", "jitter_scenario", "parked_row", "register_family",
+           "resolve_scenario"]
 
 FamilyFunction = Callable[[int], ScenarioSpec]
 """Builds the scenario of one variation."""
@@ -142,6 +145,44 @@ def _random(variation: int) -> ScenarioSpec:
                      start_speed_mps=float(min(limit, rng.uniform(7.0, 12.0))), oncoming=oncoming)
 
 
+PARKED_ROW_CARS = (4, 12)
+"""Fewest and most cars of a ``parked-row`` variation."""
+PARKED_ROW_GAPS_M = (0.5, 3.0)
+"""Range of the gaps between consecutive cars of a row [m]."""
+_ROW_SIZES_M = ((3.6, 1.65), (4.3, 1.8), (4.7, 1.85), (5.0, 1.95), (5.2, 2.0), (6.0, 2.1))
+"""(length, width) of the kinds of a row [m]: small, compact and mid-size cars, an estate or
+SUV, a van and a long van; drawn with equal probability, then each within +/-0.2 m."""
+
+
+def parked_row(variation: int) -> ScenarioSpec:
+    """A row of 4-12 parked cars of mixed sizes at the right kerb, gaps of 0.5-3 m between them.
+
+    Variation ``i`` draws, from its own seed, the road type, the number of cars, each one's
+    size and the gap before it, the row's closeness to the lane, the speed limit and start
+    speed, and the gap the pedestrian steps out of (after any car of the row, the last one
+    included) with its trigger time and walking speed.
+    """
+    rng = np.random.default_rng([variation, 4321])
+    traffic: Traffic = "bi" if rng.random() < 0.5 else "uni"
+    limit = float(rng.uniform(8.5, 13.9))
+    road = _straight_road(traffic, 320.0, limit)
+    road = dataclasses.replace(road, name=f"parked-row-{variation}")
+    closeness = "near" if rng.random() < 0.5 else "far"
+    hazards, rear = [], float(rng.uniform(100.0, 120.0))
+    for _ in range(int(rng.integers(PARKED_ROW_CARS[0], PARKED_ROW_CARS[1] + 1))):
+        length, width = _ROW_SIZES_M[int(rng.integers(len(_ROW_SIZES_M)))]
+        length, width = length + float(rng.uniform(-0.2, 0.2)), width + float(rng.uniform(-0.1, 0.1))
+        hazards.append(Hazard.parked(road, rear + 0.5 * length, "car", closeness, "right", length, width))
+        rear += length + float(rng.uniform(*PARKED_ROW_GAPS_M))
+    oncoming: tuple[OncomingVehicle, ...] = ()
+    if traffic == "bi":
+        oncoming = (OncomingVehicle(s_start_m=hazards[0].s_m + float(rng.uniform(60.0, 160.0)), lane=1,
+                                    speed_mps=float(rng.uniform(7.0, 11.0))),)
+    return _scenario(f"parked-row-{variation}", road, hazards, int(rng.integers(len(hazards))),
+                     tta_s=float(rng.uniform(0.6, 2.0)), walking_mps=float(rng.uniform(1.0, 1.8)),
+                     start_speed_mps=float(min(limit, rng.uniform(7.0, 12.0))), oncoming=oncoming)
+
+
 def _network(variation: int) -> ScenarioSpec:
     network = default_network()
     segments = [network.segment(i, forward) for i, street in enumerate(network.streets)
@@ -182,6 +223,7 @@ for _name in OOTD_FAMILIES:
     register_family(_name)(_ootd_family(_name))
 register_family("random")(_random)
 register_family("network")(_network)
+register_family("parked-row")(parked_row)
 
 
 JITTER_RANGES: dict[str, tuple[float, float]] = {

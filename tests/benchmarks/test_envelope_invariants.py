@@ -80,7 +80,7 @@ def test_the_checks_find_the_old_defect():
     layout = _truck_and_van(70.0)
     generator = EnvelopeGenerator(default_models())
     plan = generator._plan(layout.hazards, "uni", 3.5)
-    generator._plans = {key: dataclasses.replace(p, guards=()) for key, p in generator._plans.items()}
+    generator._plans = {key: dataclasses.replace(p, guards=None) for key, p in generator._plans.items()}
     generator._last_plan = None
     assert plan is not None
     problems = layout_violations(generator, layout)

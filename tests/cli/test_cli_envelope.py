@@ -65,3 +65,15 @@ def test_bench_targets_run_on_a_data_directory(small_study, capsys):
     assert "per-bin baseline" in capsys.readouterr().out
     assert main(["bench", "envelope-timing", "--data", str(small_study), "--calls", "20"]) == 0
     assert "median ms" in capsys.readouterr().out
+
+
+def test_envelope_invariants_command_checks_random_layouts(capsys):
+    assert main(["bench", "envelope-invariants", "--examples", "12", "--seed", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)["result"]
+    assert result["layouts"] == 12 and result["failing"] == []
+
+
+def test_closed_loop_refuses_an_unknown_family(tmp_path, capsys):
+    assert main(["bench", "closed-loop", "--families", "parked-row,nope", "--out", str(tmp_path / "b"),
+                 "--episodes", "1"]) == 2
+    assert "--families: unknown ['nope']" in capsys.readouterr().err
