@@ -70,6 +70,7 @@ other name is refused instead: its files are not the command's to delete."""
 
 def _run(args: argparse.Namespace) -> int:
 
+    from common import OutputError
     from common.atomic import (
         atomic_directory,
         check_output,
@@ -101,7 +102,11 @@ def _run(args: argparse.Namespace) -> int:
     # The run is written into a new folder that replaces --out whole when complete: an
     # overwritten folder holds only this run, and an interrupted one the previous run.
     with output_lock(out), atomic_directory(out, replace=True, owned=OUTPUTS, what="preempt drive") as tmp:
-        written = _write_outputs(args, console, log, spec, vehicle, metrics, tmp)
+        try:
+            written = _write_outputs(args, console, log, spec, vehicle, metrics, tmp)
+        except OutputError as error:
+            # The writers saw the temporary folder; the user asked for --out.
+            raise OutputError(str(error).replace(str(tmp), str(out))) from None
     files = [out / path.name for path in written]
     console.say(f"{log.scenario} / {log.policy} / seed {log.seed}: {log.outcome}"
                 + (f" ({log.collision})" if log.collision else "")

@@ -54,5 +54,6 @@ def test_drive_on_a_full_disk_is_exit_1_with_the_path(tmp_path, monkeypatch, cap
     assert main(["drive", "--scenario", "van-near-uni", "--policy", "lane-keeping", "--out", str(out),
                  "--no-progress"]) == EXIT_FAILURE
     assert f"cannot write {out / 'episode.gif'}: no space left on the device" in capsys.readouterr().err
-    assert not (out / "episode.gif").exists()
-    assert not [p for p in out.iterdir() if ".partial" in p.name]
+    # The run is built in a temporary folder: a failure leaves no --out and no temporary beside it.
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if ".partial" in p.name]
