@@ -52,6 +52,8 @@ def preempt_commands(path: Path) -> list[str]:
         for line in block.replace("\\\n", " ").splitlines():
             for part in line.split("&&"):
                 words = shlex.split(part.replace("[", " ").replace("]", " "), comments=True)
+                while words and "=" in words[0] and not words[0].startswith("-"):
+                    words = words[1:]  # an environment assignment before the command (SDL_VIDEODRIVER=dummy)
                 if words and words[0] == "preempt":
                     commands.append(shlex.join(words[1:]))
     return commands
