@@ -48,11 +48,13 @@ MAX_CURVATURE_STEP_1PM = 0.01
 """Largest curvature step between neighbouring pieces of a path kept through every vertex [1/m]."""
 
 _MERGE_CURVATURE_1PM = 1e-4
+_MERGE_OFFSET_M = 1e-3
 _ZERO_CURVATURE_1PM = 1e-9
 _MIN_POINTS = 8
 _FINE_M = 0.02
 _END_EXTENSION_M = 10.0
-_BISECTION_STEPS = 14
+_BISECTION_STEPS = 10
+_CHORD_POINTS_M = 2.0
 _SPLINE_SHARE = 0.8
 _GAUSS_U, _GAUSS_W = np.polynomial.legendre.leggauss(5)
 
@@ -105,7 +107,7 @@ def smooth_reference_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25
         Smallest turning radius the path may have [m], at least 1 m (e.g. the ego's turning
         circle).
     step_m
-        Longest piece of constant curvature, and the spacing of points added on long chords [m].
+        Longest piece of constant curvature [m] (points are added every 2 m on longer chords).
 
     Raises
     ------
@@ -125,7 +127,7 @@ def smooth_reference_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25
         raise InvalidInputError("a polyline needs at least two vertices 0.01 m apart")
     line = shapely.LineString(pts)
     # Long chords are straight by the mapper's word: points on them keep the spline on them.
-    spacing = min(step_m, line.length / _MIN_POINTS)
+    spacing = min(_CHORD_POINTS_M, line.length / _MIN_POINTS)
     dense = shapely.get_coordinates(shapely.segmentize(line, spacing))
     u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
     # The smoothing spline is natural (no curvature at its ends), which would bend the path's
@@ -146,7 +148,7 @@ def smooth_reference_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25
         return gap, _min_radius(spline, u_fine)
 
     # The smoothest spline within the bound, less a margin for cutting it into pieces; lam is in
-    # units of m^3 (u in metres), and 14 halvings of 14 decades place it within 0.1 % of the bound.
+    # units of m^3 (u in metres), and 10 halvings of 14 decades place it within 3 % of the largest.
     target = _SPLINE_SHARE * max_deviation_m
     lo, hi = -6.0, 8.0
     if measure(fit(10.0 ** lo))[0] > target:
@@ -168,7 +170,7 @@ def smooth_reference_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25
     path = _pieces(spline, u[-1], step_m)
     xy = np.column_stack(path.point(np.linspace(0.0, path.length_m, u_fine.size)))
     deviation = _hausdorff(xy, line)
-    if deviation > max_deviation_m:  # pragma: no cover - the pieces follow the spline to millimetres
+    if deviation > max_deviation_m:  # the pieces follow the spline to about a millimetre
         raise InvalidInputError(f"the smoothed path strays {deviation:.3f} m from the polyline, more "
                                 f"than {max_deviation_m:g} m")
     tightest = float(np.abs(path._k).max())  # the path's own piece curvatures
@@ -195,6 +197,29 @@ def _min_radius(spline: BSpline, u: np.ndarray) -> float:
 def _tightest_xy(spline: BSpline, u: np.ndarray) -> str:
     x, y = spline(u[int(np.argmax(np.abs(_curvature(spline, u))))])
     return f"{float(x):.1f}, {float(y):.1f}"
+
+
+def _merge(lengths: np.ndarray, turns: np.ndarray) -> list[tuple[float, float]]:
+    """``(length, turn)`` of runs of pieces joined into one of their mean curvature.
+
+    A run grows while its curvatures stay within ``_MERGE_CURVATURE_1PM`` of its mean and the
+    single piece would stray at most ``_MERGE_OFFSET_M`` sideways from the run (the integral of
+    the heading difference), so merging moves the path by no more than that.
+    """
+    out: list[tuple[float, float]] = []
+    start = 0
+    for end in range(1, len(lengths) + 1):
+        if end < len(lengths):
+            run_len, run_turn = lengths[start:end + 1], turns[start:end + 1]
+            mean = float(run_turn.sum() / run_len.sum())
+            if np.abs(run_turn / run_len - mean).max() < _MERGE_CURVATURE_1PM:
+                s_cut = np.cumsum(run_len)
+                heading_gap = np.cumsum(run_turn) - mean * s_cut
+                if float(np.abs(np.cumsum(heading_gap * run_len)).max()) <= _MERGE_OFFSET_M:
+                    continue
+        out.append((float(lengths[start:end].sum()), float(turns[start:end].sum())))
+        start = end
+    return out
 
 
 def _extended(u: np.ndarray, xy: np.ndarray, length: float, spacing: float) -> tuple[np.ndarray, np.ndarray]:
@@ -229,14 +254,7 @@ def _pieces(spline: BSpline, u_end: float, step_m: float) -> ReferencePath:
     speed = np.linalg.norm(spline(nodes, 1), axis=-1)
     lengths = half * (speed @ _GAUSS_W)
     turns = np.diff(heading)
-    merged: list[list[float]] = []  # [length, turn] per piece
-    for length, turn in zip(lengths, turns, strict=True):
-        if merged:
-            prev_len, prev_turn = merged[-1]
-            if abs(turn / length - prev_turn / prev_len) < _MERGE_CURVATURE_1PM:
-                merged[-1] = [prev_len + length, prev_turn + turn]
-                continue
-        merged.append([float(length), float(turn)])
+    merged = _merge(lengths, turns)
     segments = []
     for length, turn in merged:
         k = turn / length

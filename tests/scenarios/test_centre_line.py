@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from common import InvalidInputError
@@ -15,11 +15,13 @@ from scenarios.centre_line import MAX_CURVATURE_STEP_1PM, centre_line_path, smoo
 
 
 def _hausdorff(path, polyline: np.ndarray) -> float:
-    """Independent measure: shapely's Hausdorff distance between the path and the polyline."""
-    s = np.linspace(0.0, path.length_m, 800)
-    xy = np.column_stack(path.point(s))
-    line = shapely.LineString(polyline)
-    return float(shapely.hausdorff_distance(shapely.LineString(xy), line, densify=0.01))
+    """Independent measure: the largest shapely distance from the path's points to the polyline
+    and from the polyline's points (every 0.1 m) to the path."""
+    xy = np.column_stack(path.point(np.linspace(0.0, path.length_m, 2000)))
+    line, on_path = shapely.LineString(polyline), shapely.LineString(xy)
+    dense = shapely.get_coordinates(shapely.segmentize(line, 0.1))
+    return float(max(shapely.distance(shapely.points(xy), line).max(),
+                     shapely.distance(shapely.points(dense), on_path).max()))
 
 
 def _polyline(curved: bool, radius: float, angle: float, n: int) -> np.ndarray:
@@ -32,6 +34,8 @@ def _polyline(curved: bool, radius: float, angle: float, n: int) -> np.ndarray:
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(curved=st.booleans(), radius=st.floats(20.0, 300.0), angle=st.floats(0.2, 1.5),
        n=st.integers(12, 60), jitter=st.floats(0.0, 0.1), seed=st.integers(0, 2**16))
+# A long clean arc: pieces merged by curvature alone once drifted 0.13 m off the spline.
+@example(curved=True, radius=216.0, angle=1.0, n=33, jitter=0.0, seed=0)
 def test_jittered_polyline_gives_a_path_within_the_bound_with_continuous_bounded_curvature(
         curved, radius, angle, n, jitter, seed):
     true = _polyline(curved, radius, angle, n)
