@@ -37,6 +37,21 @@ def test_drive_reads_a_scenario_file(tmp_path):
     assert (out / "ego.parquet").exists() and not (out / "episode.gif").exists()
 
 
+@pytest.mark.parametrize("prediction", ["constant-velocity", "file"])
+def test_drive_names_the_prediction_it_gave_the_policy(tmp_path, prediction):
+    out = tmp_path / "run"
+    assert main(["drive", "--scenario", "van-near-uni", "--policy", "human", "--out", str(out), "--no-plots",
+                 "--prediction", prediction]) == 0
+    assert json.loads((out / "metrics.json").read_text())["prediction"] == prediction
+
+
+def test_drive_refuses_an_unknown_prediction(tmp_path, capsys):
+    code = main(["drive", "--scenario", "van-near-uni", "--out", str(tmp_path / "run"),
+                 "--prediction", "oracle"])
+    assert code == 2 and "invalid choice: 'oracle'" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize(("content", "field"), [
     ('format_version = 1\nname = "x"\n[road]\nlane_width_m = 3.5\n', "road.reference_path"),
     ('format_version = 7\nname = "x"\n', "format_version"),
