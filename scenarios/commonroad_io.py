@@ -7,18 +7,26 @@ import happens on the first call. Written for commonroad-io 2024.x, the range th
 Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xml``):
 
 * **road**: the lanelet the planning problem's initial position lies on (the one heading most
-  like the initial orientation), then forward along successors; at a fork the successor from
-  which the goal can be reached (its lanelets or its position), else the straightest. The
-  reference path is :meth:`ReferencePath.from_polyline` through the joined centre lines; the
-  lane width is the median lanelet width along the route; each lanelet to the left adds a lane,
-  and an adjacent left lanelet running the other way makes the road two-way.
+  like the initial orientation), then forward along successors across junctions: the fewest
+  lanelets to the goal (a goal lanelet or position on a route lanelet or one beside it in the
+  same direction; a goal no route reaches is refused), then on along the straightest successor;
+  a goal in time only takes the straightest way. The reference path is
+  :func:`scenarios.centre_line.centre_line_path` of the joined centre lines (exact through the
+  vertices when that is already smooth, else a smoothing spline within 0.25 m that the ego's
+  turning circle can drive); the lane width is the narrowest lanelet of the route (each
+  lanelet's median width: the project's road has one width); each lanelet to the left adds a
+  lane, and an adjacent left lanelet running the other way makes the road two-way.
 * **static obstacles** (parked vehicles and any other static obstacle near the route) become
   hazards: the road-frame box around the obstacle's outline (so a tilted car keeps every
   corner inside its hazard), the side of the road edge it is nearer to, and closeness *near*
   when its road-side flank is on the road, *far* on the curb. The learned generator still flags
-  a hazard that fits no trained model as out of distribution.
-* **dynamic obstacles** become :class:`~scenarios.ScriptedUser`: pedestrians and vehicles
-  replayed on the file's own time grid, set-based predictions as occupancy sets.
+  a hazard that fits no trained model as out of distribution. One whose box is larger than a
+  hazard may be (standing across the road, a building) stays an obstacle of its own kind.
+* **dynamic obstacles** become :class:`~scenarios.ScriptedUser` of their kind of
+  :data:`scenarios.ROAD_USER_KINDS` (the obstacle type as it stands), replayed on the file's own
+  time grid, set-based predictions as occupancy sets. A vehicle that moves less than 0.5 m over
+  the whole file is a parked vehicle (``"parkedVehicle"``): beside the route a hazard like a
+  static one.
 * **the recorded ego**: a vehicle obstacle whose initial state equals the planning problem's
   initial state (within 0.1 m, 0.05 rad, the same time step) is a recorded or candidate ego
   trajectory kept for criticality studies, not another road user. It is left out of the world
