@@ -41,8 +41,8 @@ import numpy as np
 from common import InvalidInputError
 from constraints import EnvelopeGenerator, relevant_hazards
 from constraints.envelope import Envelope
-from constraints.generator import ModelChoice
-from constraints.multi_hazard import hand_over
+from constraints.generator import HazardLike
+from constraints.multi_hazard import hand_over, merge_rows
 from scenarios import Hazard, ReferencePath, Road
 
 __all__ = ["EGO_PLACES", "InvariantReport", "Layout", "check_random_layouts", "draw_layout", "ego_position_m",
@@ -205,34 +205,40 @@ def layout_violations(generator: EnvelopeGenerator, layout: Layout) -> list[str]
         active |= (s >= hazard.s_m - model.d_thresh_m) & (s <= hazard.s_m + model.keyframe_y_m[-1])
     report("bound not finite where a hazard is active",
            active & ~(np.isfinite(lower) & np.isfinite(upper) & np.isfinite(speed_upper)))
-    if len(relevant) > 1:
-        problems.extend(_hand_over_violations(generator, relevant, choices, layout.traffic,
-                                              road.lane_width_m))
+    occluders: Sequence[HazardLike] = relevant
+    if st.row_merge_gap_m is not None:
+        occluders = merge_rows(relevant, st.row_merge_gap_m, st.row_min_vehicles)
+    if len(occluders) > 1:
+        problems.extend(_hand_over_violations(generator, occluders, layout.traffic, road.lane_width_m))
     return problems
 
 
-def _hand_over_violations(generator: EnvelopeGenerator, relevant: Sequence[Hazard],
-                          choices: Sequence[ModelChoice],
+def _hand_over_violations(generator: EnvelopeGenerator, occluders: Sequence[HazardLike],
                           road_type: str, lane_width_m: float) -> list[str]:
-    """Key-frames that the joined mean path does not follow on their hazard's side of the hand-overs."""
+    """Key-frames that the joined mean path does not follow on their occluder's side of the hand-overs.
+
+    Occluders are the relevant hazards, with rows merged as the generator's settings say.
+    """
+    choices = [generator.choose_model(h, road_type, lane_width_m) for h in occluders]
     points = [-np.inf]
-    for a, b, ca, cb in zip(relevant[:-1], relevant[1:], choices[:-1], choices[1:], strict=True):
-        handed = hand_over(a.s_m, a.length_m, ca.model.active_end_m,
-                           b.s_m, b.length_m, cb.model.d_thresh_m)
+    for a, b, ca, cb in zip(occluders[:-1], occluders[1:], choices[:-1], choices[1:], strict=True):
+        handed = hand_over(a.s_m, a.length_m, float(ca.road_offset_m(ca.model.active_end_m)),
+                           b.s_m, b.length_m, -float(cb.road_offset_m(-cb.model.d_thresh_m)))
         points.append(max(handed.s_m, points[-1]))
     points.append(np.inf)
     problems = []
-    for index, (hazard, choice) in enumerate(zip(relevant, choices, strict=True)):
+    for index, (hazard, choice) in enumerate(zip(occluders, choices, strict=True)):
         model = choice.model
-        key_s = hazard.s_m + model.keyframe_y_m
+        key_s = hazard.s_m + choice.road_offset_m(model.keyframe_y_m)
+        start = hazard.s_m + float(choice.road_offset_m(-model.d_thresh_m))
         # Its key-frames from its D_thresh point on (before it, the hazard alone restricts
         # nothing: its own curve is held there) on its side of the hand-overs; a key-frame
         # within 1 mm of a hand-over may be the neighbour's.
-        mine = (key_s >= max(points[index], hazard.s_m - model.d_thresh_m)) & (key_s < points[index + 1])
+        mine = (key_s >= max(points[index], start)) & (key_s < points[index + 1])
         mine &= (np.abs(key_s - points[index]) > 1e-3) & (np.abs(key_s - points[index + 1]) > 1e-3)
         if not mine.any():
             continue
-        joined = generator.mean_profile(key_s[mine], relevant, road_type, lane_width_m)
+        joined = generator.mean_profile(key_s[mine], occluders, road_type, lane_width_m)
         alone = generator.mean_profile(key_s[mine], [hazard], road_type, lane_width_m)
         if joined is None or alone is None:
             return ["no joined behaviour for relevant hazards"]

@@ -13,8 +13,10 @@
 
 Ablations and the rule's tuning grid are policies too (registered here at import, so worker
 processes know them): ``learned-lateral-only`` / ``learned-speed-only`` (only that part of the
-learned envelope), ``<policy>-no-emergency`` for every planner policy, ``learned-ksigma-K`` for
-K in :data:`KSIGMA_ABLATION`, ``learned-clearance-C`` for C in :data:`CLEARANCE_ABLATION_M`
+learned envelope), ``learned-chained`` (every car of a row on its own, the paper's rule, where
+``learned`` takes a row as one occluder), ``<policy>-no-emergency`` for every planner policy,
+``learned-ksigma-K`` for K in :data:`KSIGMA_ABLATION`, ``learned-clearance-C`` for C in
+:data:`CLEARANCE_ABLATION_M`
 (their models come from a study re-run with that clearance, see
 :func:`benchmarks.closed_loop_benchmark.clearance_models`) and ``rule-gNN`` for the points of
 :data:`RULE_GRID`.
@@ -237,22 +239,17 @@ class _PartOfLearned:
 
 
 def _learned_generator(models: ScenarioModelSet | None, k_sigma: float = 1.0,
-                       row_merge_gap_m: float | None = None) -> LearnedHazardGenerator:
+                       chained: bool = False) -> LearnedHazardGenerator:
+    settings = GeneratorSettings(k_sigma=k_sigma, row_merge_gap_m=None) if chained else GeneratorSettings(
+        k_sigma=k_sigma)
     return LearnedHazardGenerator(EnvelopeGenerator(models if models is not None else default_models(),
-                                                    GeneratorSettings(k_sigma=k_sigma,
-                                                                      row_merge_gap_m=row_merge_gap_m)))
+                                                    settings))
 
 
-ROW_OCCLUDER_GAP_M = 4.0
-"""Largest gap of a row the ``learned-row-occluder`` policy merges: the ``parked-row`` family's
-3 m and the jitter's 2 x 0.5 m [m]."""
-
-
-def _row_occluder(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
-                  ) -> ConstraintGenerator | None:
-    """The learned envelope with every row of parked cars taken as one long occluder."""
-    return _learned_generator(models, row_merge_gap_m=ROW_OCCLUDER_GAP_M) if isinstance(
-        g, LearnedHazardGenerator) else g
+def _chained(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+             ) -> ConstraintGenerator | None:
+    """The learned envelope with every hazard of a row on its own (the paper's rule)."""
+    return _learned_generator(models, chained=True) if isinstance(g, LearnedHazardGenerator) else g
 
 
 GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
@@ -312,7 +309,7 @@ def _rule_point(settings: OcclusionSpeedLimitSettings) -> Swap:
     return swap
 
 
-_register_planner("learned-row-occluder", "tab:brown", _swapping("learned", _row_occluder), True)
+_register_planner("learned-chained", "tab:brown", _swapping("learned", _chained), True)
 _register_planner("learned-lateral-only", "tab:cyan", _swapping("learned", _only_part("lateral")), True)
 _register_planner("learned-speed-only", "tab:purple", _swapping("learned", _only_part("speed")), True)
 for _base in ("lane-keeping", "rule", "learned"):

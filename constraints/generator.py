@@ -155,11 +155,20 @@ class GeneratorSettings:
     hazard_relevance_m: float = 1.0
     """Hazards whose lane-side flank lies further than this from the ego lane are ignored [m]
     (see :func:`relevant_hazards`)."""
-    row_merge_gap_m: float | None = None
-    """Take runs of hazards at one kerb at most this far apart as one long occluder
-    (:func:`constraints.multi_hazard.merge_rows`), whose nearest model's behaviour is drawn out
-    along the row [m]; None chains them hazard by hazard (the paper's rule; chosen by
-    measurement, see ``docs/tiers/constraints.md``)."""
+    # Chosen by measurement on 60 paired parked-row episodes (pedestrian always walking out,
+    # time-to-arrival trigger): chained hazard by hazard, the learned policy hit the pedestrian
+    # 12 times and came within 0.5 m 20 times; with the row as one occluder 7 and 13, every
+    # discordant pair in its favour (McNemar p = 0.062 and 0.016), at 0.20 s (1.0 %) more
+    # travel time. Chained, each car of a row gets the van's behaviour and its hand-over at the
+    # car's front, so the corridor swings back towards the kerb at every gap a pedestrian can
+    # step out of. Under the aimed trigger neither collided (30 pairs, +/-0.3 % time).
+    row_merge_gap_m: float | None = 4.0
+    """Take runs of at least :attr:`row_min_vehicles` hazards at one kerb at most this far
+    apart as one long occluder (:func:`constraints.multi_hazard.merge_rows`), whose nearest
+    model's behaviour is drawn out along the row [m]; None chains every hazard on its own (the
+    paper's rule). Each vehicle's own envelope and box still hold beside it."""
+    row_min_vehicles: int = 3
+    """Fewest vehicles of a row taken as one occluder: two hazards keep the paper's rule."""
 
     def __post_init__(self) -> None:
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
@@ -183,7 +192,11 @@ class GeneratorSettings:
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True,
                       unit="m")
         if self.row_merge_gap_m is not None:
-            require_range("row_merge_gap_m", self.row_merge_gap_m, 0.0, 50.0, low_inclusive=True, unit="m")
+            require_range("row_merge_gap_m", self.row_merge_gap_m, 0.0, 50.0, low_inclusive=True,
+                          unit="m")
+        if not isinstance(self.row_min_vehicles, int) or self.row_min_vehicles < 2:
+            raise InvalidInputError(f"row_min_vehicles must be an integer >= 2, "
+                                    f"got {self.row_min_vehicles!r}")
 
 
 def relevant_hazards(hazards: Sequence[_H], lane_width_m: float, relevance_m: float = 1.0
@@ -394,7 +407,11 @@ class EnvelopeGenerator:
     # Model selection -----------------------------------------------------------------------
     def choose_model(self, hazard: HazardLike, road_type: str,
                      lane_width_m: float | None = None) -> ModelChoice:
-        """The model used for ``hazard`` on a road of ``road_type`` (nearest rule)."""
+        """The model used for ``hazard`` on a road of ``road_type`` (nearest rule).
+
+        A :class:`~constraints.multi_hazard.RowOccluder` longer than its model gets the model's
+        behaviour drawn out along it (:attr:`ModelChoice.stretch_m`).
+        """
         half_lane = 0.5 * (lane_width_m or self.settings.lane_width_m)
         sign = hazard_side_sign(hazard)
         intrusion = hazard_intrusion_m(hazard, -half_lane, half_lane)
@@ -405,7 +422,10 @@ class EnvelopeGenerator:
         best = int(candidates[np.argmin((scaled**2).sum(axis=1))])
         model = self.models.models[best]
         ood = (not same.any()) or bool((np.abs(self._features[best] - feature) > self._tolerances).any())
-        return ModelChoice(model, ood, sign, 0.5 * (hazard.width_m - model.hazard_width_m))
+        # A row taken as one occluder draws the model's behaviour out along its length.
+        stretch = (max(0.5 * (hazard.length_m - model.hazard_length_m), 0.0)
+                   if isinstance(hazard, RowOccluder) else 0.0)
+        return ModelChoice(model, ood, sign, 0.5 * (hazard.width_m - model.hazard_width_m), stretch)
 
     def mean_profile(self, s_m: np.ndarray, hazards: Sequence[HazardLike], road_type: str = "uni",
                      lane_width_m: float | None = None
@@ -421,15 +441,6 @@ class EnvelopeGenerator:
         if plan is None:
             return None
         return plan.profile(np.asarray(s_m, float))
-
-    def _choose(self, hazard: HazardLike, road_type: str, lane_width_m: float) -> ModelChoice:
-        """:meth:`choose_model`, with a row's behaviour drawn out along it."""
-        choice = self.choose_model(hazard, road_type, lane_width_m)
-        if isinstance(hazard, RowOccluder):
-            stretch = max(0.5 * (hazard.length_m - choice.model.hazard_length_m), 0.0)
-            choice = ModelChoice(choice.model, choice.out_of_distribution, choice.sign,
-                                 choice.lateral_shift_m, stretch)
-        return choice
 
     # Generation ----------------------------------------------------------------------------
     def grid(self, ego_s_m: float, ego_speed_mps: float, horizon_m: float | None = None) -> np.ndarray:
@@ -578,10 +589,7 @@ class EnvelopeGenerator:
                 and last[3] == lane_width_m and last[4] == hazards
                 and all(type(h) is Hazard for h in hazards)):
             return last[5]
-        ordered: Sequence[HazardLike] = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m),
-                                               key=lambda h: h.s_m)
-        if st.row_merge_gap_m is not None:
-            ordered = merge_rows(ordered, st.row_merge_gap_m)
+        ordered = sorted(relevant_hazards(hazards, lane_width_m, st.hazard_relevance_m), key=lambda h: h.s_m)
         if not ordered:
             self._last_plan = None
             return None
@@ -592,7 +600,10 @@ class EnvelopeGenerator:
                  for h in ordered))
         plan = self._plans.get(key)
         if plan is None:
-            plan = self._build_plan(ordered, road_type, lane_width_m)
+            occluders: Sequence[HazardLike] = ordered
+            if st.row_merge_gap_m is not None:
+                occluders = merge_rows(ordered, st.row_merge_gap_m, st.row_min_vehicles)
+            plan = self._build_plan(occluders, road_type, lane_width_m, guarded=ordered)
             if len(self._plans) >= _PLAN_CACHE_SIZE:
                 del self._plans[next(iter(self._plans))]  # the oldest
             self._plans[key] = plan
@@ -600,9 +611,14 @@ class EnvelopeGenerator:
         return plan
 
     def _build_plan(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float,
-                    guarded: bool = True) -> _HazardPlan:
+                    guarded: Sequence[HazardLike] | None = None) -> _HazardPlan:
+        """The plan of the occluders ``ordered`` along the road, guarding the vehicles ``guarded``.
+
+        ``guarded`` are the relevant vehicles themselves (the occluders unless rows were merged);
+        None builds a plan without guards (a vehicle's own envelope inside another plan).
+        """
         st = self.settings
-        choices = tuple(self._choose(h, road_type, lane_width_m) for h in ordered)
+        choices = tuple(self.choose_model(h, road_type, lane_width_m) for h in ordered)
         flags: set[str] = set()
         if any(c.out_of_distribution for c in choices):
             flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
@@ -619,6 +635,12 @@ class EnvelopeGenerator:
                 _, _, v_mu, v_sd = whole(x)
                 return v_mu, v_sd
         half = float(max(c.model.demo_half_width_m for c in choices))
+        guards = None if guarded is None else self._guards(guarded, road_type, lane_width_m)
+        if guards is not None and guards.own:
+            # A row taken as one occluder restricts the road wherever one of its vehicles would
+            # alone (the profile is held beyond its own stretch).
+            start = min(float(start), float(guards.start_m.min()))
+            end = max(float(end), float(guards.end_m.max()))
         path = lower = upper = None
         if st.body_corridor:
             # The profile is held constant outside [start, end], so two samples beyond either
@@ -632,8 +654,7 @@ class EnvelopeGenerator:
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
         return _HazardPlan(choices, frozenset(flags), float(start), float(end), profile, speeds, half,
-                           path, lower, upper,
-                           self._guards(ordered, road_type, lane_width_m) if guarded else None)
+                           path, lower, upper, guards)
 
     def _guards(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float) -> _Guards:
         """The guards of the hazards ``ordered`` along the road, with their own plans when several."""
@@ -643,8 +664,8 @@ class EnvelopeGenerator:
         flank = np.array([[float(h.d_m)] for h in ordered]) + signs * 0.5 * np.array(
             [[float(h.width_m)] for h in ordered])
         rear, front = centre - half, centre + half
-        own = tuple(self._build_plan([h], road_type, lane_width_m, guarded=False)
-                    for h in ordered) if len(ordered) > 1 else ()
+        own = (tuple(self._build_plan([h], road_type, lane_width_m) for h in ordered) if len(ordered) > 1
+               else ())
         sizes = [0] + [p.reach_lower_m.size for p in own if p.reach_lower_m is not None]
         lower = upper = None
         if own and self.settings.body_corridor:

@@ -109,12 +109,13 @@ class RowOccluder:
     """Vehicles in the row."""
 
 
-def merge_rows(hazards: Sequence[_Box], max_gap_m: float) -> tuple[_Box | RowOccluder, ...]:
+def merge_rows(hazards: Sequence[_Box], max_gap_m: float, min_count: int = 2
+               ) -> tuple[_Box | RowOccluder, ...]:
     """Hazards ordered along the road, with runs at one kerb at most ``max_gap_m`` apart merged.
 
-    A run of consecutive hazards (in the order given, which must be along the road) on the
-    same side whose boxes are at most ``max_gap_m`` apart becomes one :class:`RowOccluder`;
-    a hazard alone stays as it is.
+    A run of at least ``min_count`` consecutive hazards (in the order given, which must be
+    along the road) on the same side whose boxes are at most ``max_gap_m`` apart becomes one
+    :class:`RowOccluder`; the hazards of shorter runs stay as they are.
     """
     runs: list[list[_Box]] = []
     for hazard in hazards:
@@ -127,8 +128,8 @@ def merge_rows(hazards: Sequence[_Box], max_gap_m: float) -> tuple[_Box | RowOcc
             runs.append([hazard])
     out: list[_Box | RowOccluder] = []
     for run in runs:
-        if len(run) == 1:
-            out.append(run[0])
+        if len(run) < max(min_count, 2):
+            out.extend(run)
             continue
         sign = -1.0 if run[0].side == "left" else 1.0
         rear = min(h.s_m - 0.5 * h.length_m for h in run)

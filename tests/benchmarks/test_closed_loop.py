@@ -154,3 +154,23 @@ def test_perception_latency_delays_the_reaction_by_whole_steps(lane_keeping):
     assert not np.array_equal(prompt.applied_inputs[first_seen:n], late.applied_inputs[first_seen:n])
     with pytest.raises(InvalidInputError, match="perception_latency_s must lie in"):
         ClosedLoopSettings(perception_latency_s=-0.1)
+
+
+def test_benchmark_episodes_of_chosen_families_cycle_through_them():
+    from benchmarks.closed_loop_benchmark import benchmark_episodes
+
+    episodes = benchmark_episodes(6, ["learned", "learned-chained"], base_seed=10,
+                                  families=["parked-row", "van-near-uni"])
+    assert [(e.family, e.variation, e.seed) for e in episodes[::2]] == [
+        ("parked-row", 0, 10), ("van-near-uni", 0, 11), ("parked-row", 1, 12),
+        ("van-near-uni", 1, 13), ("parked-row", 2, 14), ("van-near-uni", 2, 15)]
+    assert {e.policy for e in episodes} == {"learned", "learned-chained"}
+
+
+@pytest.mark.parametrize(("families", "message"), [([], "at least one"), (["nope"], "nope")])
+def test_benchmark_episodes_refuse_bad_families(families, message):
+    from benchmarks.closed_loop_benchmark import benchmark_episodes
+    from common import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=message):
+        benchmark_episodes(2, ["learned"], families=families)
