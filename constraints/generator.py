@@ -157,8 +157,8 @@ class GeneratorSettings:
     (see :func:`relevant_hazards`)."""
     # Chosen by measurement on 60 paired parked-row episodes (pedestrian always walking out,
     # time-to-arrival trigger): chained hazard by hazard, the learned policy hit the pedestrian
-    # 12 times and came within 0.5 m 20 times; with the row as one occluder 7 and 13, every
-    # discordant pair in its favour (McNemar p = 0.062 and 0.016), at 0.20 s (1.0 %) more
+    # 12 times and came within 0.5 m 20 times; with the row as one occluder 8 and 14, every
+    # discordant pair in its favour (McNemar p = 0.125 and 0.031), at 0.21 s (1.1 %) more
     # travel time. Chained, each car of a row gets the van's behaviour and its hand-over at the
     # car's front, so the corridor swings back towards the kerb at every gap a pedestrian can
     # step out of. Under the aimed trigger neither collided (30 pairs, +/-0.3 % time).
