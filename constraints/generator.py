@@ -41,9 +41,13 @@ Several hazards follow :mod:`constraints.multi_hazard`; their key-frame sets are
 shape-preserving piecewise cubic (Fritsch-Carlson, SciPy's PCHIP) per quantity: a natural cubic
 spline through the joined key-frames overshoots between two hazards (a truck at 100 m and a van
 at 120 m: -0.30 m at 111 m where the van alone gives -0.02 m), PCHIP stays within the
-neighbouring key-frames. Lateral bounds are clipped to the road's edges, and near the ego (over
-``start_blend_time_s`` of travel) they are relaxed so the car's current pose (position and
-heading) and speed are admissible, fading linearly back to the learned bounds. A corridor left
+neighbouring key-frames. Beside each vehicle the corridor is then held at least as offset as
+that vehicle's own envelope and out of its box, and across the gap between two no looser than
+the looser of their own (:meth:`EnvelopeGenerator._guard`); a row of parked cars is one long
+occluder (:attr:`GeneratorSettings.row_merge_gap_m`). Lateral bounds are clipped to the road's
+edges, and near the ego (over ``start_blend_time_s`` of travel) they are relaxed so the car's
+current pose (position and heading) and speed are admissible, fading linearly back to the
+learned bounds. A corridor left
 narrower than the car somewhere is flagged :attr:`EnvelopeFlag.NARROWER_THAN_CAR`.
 """
 
