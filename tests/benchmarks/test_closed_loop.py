@@ -194,3 +194,21 @@ def test_a_timely_planner_has_no_overruns(monkeypatch, lane_keeping):
     monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
     log = run_episode(_near_spec(), lane_keeping, 0, replace(SHORT, max_duration_s=2.0))
     assert episode_metrics(log)["cycle_overruns"] == 0
+def test_benchmark_episodes_of_chosen_families_cycle_through_them():
+    from benchmarks.closed_loop_benchmark import benchmark_episodes
+
+    episodes = benchmark_episodes(6, ["learned", "learned-chained"], base_seed=10,
+                                  families=["parked-row", "van-near-uni"])
+    assert [(e.family, e.variation, e.seed) for e in episodes[::2]] == [
+        ("parked-row", 0, 10), ("van-near-uni", 0, 11), ("parked-row", 1, 12),
+        ("van-near-uni", 1, 13), ("parked-row", 2, 14), ("van-near-uni", 2, 15)]
+    assert {e.policy for e in episodes} == {"learned", "learned-chained"}
+
+
+@pytest.mark.parametrize(("families", "message"), [([], "at least one"), (["nope"], "nope")])
+def test_benchmark_episodes_refuse_bad_families(families, message):
+    from benchmarks.closed_loop_benchmark import benchmark_episodes
+    from common import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=message):
+        benchmark_episodes(2, ["learned"], families=families)
