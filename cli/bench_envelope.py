@@ -1,4 +1,4 @@
-"""`preempt bench envelope-eval` and `preempt bench envelope-timing`: the learned-envelope benchmarks."""
+"""`preempt bench envelope-eval`, `envelope-loso` and `envelope-timing`: the learned-envelope benchmarks."""
 
 from __future__ import annotations
 
@@ -20,6 +20,13 @@ def register(targets: argparse._SubParsersAction) -> None:
     add_seed(evaluation, "the simulated study (without --data)")
     add_json(evaluation)
     evaluation.set_defaults(handler=_run_eval)
+    loso = targets.add_parser(
+        "envelope-loso",
+        help="leave one scene out: nearest vs conditioned model against the scene's own model")
+    loso.add_argument("--models", default=None, metavar="FILE",
+                      help="model file of the study scenes (default: the shipped models)")
+    add_json(loso)
+    loso.set_defaults(handler=_run_loso)
     timing = targets.add_parser("envelope-timing", help="training time and per-call `generate` time")
     timing.add_argument("--data", default=None, metavar="DIR",
                         help="demonstration directory (default: simulate the default study in memory)")
@@ -56,4 +63,14 @@ def _run_timing(args: argparse.Namespace) -> int:
 
     result = time_envelope_pipeline(_dataset(args.data, args.seed), calls=args.calls)
     Console(args).table(format_envelope_timing(result), "bench envelope-timing", result)
+    return 0
+
+
+def _run_loso(args: argparse.Namespace) -> int:
+    from benchmarks.envelope_loso import format_loso, leave_one_scene_out
+    from constraints import ScenarioModelSet, default_models
+
+    models = ScenarioModelSet.load(args.models) if args.models else default_models()
+    rows = leave_one_scene_out(models)
+    Console(args).table(format_loso(rows), "bench envelope-loso", rows)
     return 0

@@ -8,6 +8,7 @@ from constraints.aggregator import (
     repair_envelope,
 )
 from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
+from constraints.conditioning import ConditionedModel, condition_model, model_weights
 from constraints.ego_frame import (
     EgoFrameEnvelope,
     envelope_in_ego_frame,
@@ -55,6 +56,7 @@ __all__ = [
     "MODEL_FILE_FORMAT",
     "MODEL_FILE_VERSION",
     "ClusteredKeyframes",
+    "ConditionedModel",
     "ConstraintAggregator",
     "ConstraintContext",
     "ConstraintGenerator",
@@ -85,11 +87,13 @@ __all__ = [
     "TrainingSettings",
     "body_reach_m",
     "cluster_keyframes",
+    "condition_model",
     "default_models",
     "dtw_path",
     "envelope_in_ego_frame",
     "extract_keyframes",
     "hand_over",
+    "model_weights",
     "plot_envelope_figure",
     "relevant_hazards",
     "repair_envelope",

@@ -7,13 +7,15 @@ over the distance horizon ``max(speed * horizon_s, min_horizon_m)``.
 
 Per hazard:
 
-* **Model selection** (nearest rule): among the models of the same road type, the one closest
-  in (length, width, intrusion onto the lane), each difference divided by its tolerance
-  (``ood_length_tolerance_m`` ...). When the nearest model differs by more than a tolerance in
-  any of them, or no model of that road type exists (then the nearest of any type is used),
-  the envelope carries :attr:`EnvelopeFlag.OUT_OF_DISTRIBUTION`. No interpolation between
-  models is done: mixing the means of two different behaviours (say, staying in lane and
-  swerving out) gives a behaviour nobody demonstrated.
+* **Model selection**: by default (``model_selection="conditioned"``) the models of the hazard's
+  road type conditioned on its length and intrusion onto the lane (:mod:`constraints.conditioning`:
+  a model's own scene gets that model, anything between the scenes a regression of their
+  curves); ``"nearest"`` keeps the former rule, the model closest in (length, width, intrusion),
+  each difference divided by its tolerance (``ood_length_tolerance_m`` ...). A feature outside
+  the trained range by more than its tolerance (or no model of that road type, when models of
+  any type are used) flags the envelope :attr:`EnvelopeFlag.OUT_OF_DISTRIBUTION`, plus
+  ``"out-of-distribution:<feature>"`` naming the feature (``length``, ``width``, ``intrusion``,
+  ``road-type``).
 * **Placement**: the model's key-frames are placed at ``s = s_hazard + y``; the lateral offset is
   ``d = d_hazard + x``, mirrored (``d = d_hazard - x``) for a hazard on the left. A hazard
   wider than the model's is given ``(width - model width) / 2`` more room on its lane side, so
@@ -61,10 +63,14 @@ from scipy.interpolate import PchipInterpolator
 from common import InvalidInputError
 from common.validation import require_finite, require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
+from constraints.conditioning import FEATURES, ConditionedModel, condition_model
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import hand_over
 from scenarios.objects import Hazard
+
+MODEL_SELECTIONS = ("conditioned", "nearest")
+"""Values of :attr:`GeneratorSettings.model_selection`."""
 
 __all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice", "body_reach_m",
            "relevant_hazards"]
@@ -132,6 +138,9 @@ class GeneratorSettings:
     """Width difference beyond which a hazard is out of distribution [m]."""
     ood_intrusion_tolerance_m: float = 0.3
     """Difference in intrusion onto the lane beyond which a hazard is out of distribution [m]."""
+    model_selection: str = "conditioned"
+    """``"conditioned"`` (the models conditioned on the hazard's features) or ``"nearest"`` (the
+    closest trained model), see the module docstring."""
     overlap_limit: float = 0.5
     """Box overlap (fraction of the shorter box) beyond which OVERLAP_LIMIT is flagged."""
     # Chosen by measurement over constraining the reference point to the learned centre corridor
@@ -170,6 +179,9 @@ class GeneratorSettings:
         for name in ("ood_length_tolerance_m", "ood_width_tolerance_m", "ood_intrusion_tolerance_m"):
             require_range(name, getattr(self, name), 0.0, 100.0, unit="m")
         require_range("overlap_limit", self.overlap_limit, 0.0, 1.0, low_inclusive=True)
+        if self.model_selection not in MODEL_SELECTIONS:
+            raise InvalidInputError(f"model_selection must be one of {MODEL_SELECTIONS}, "
+                                    f"got {self.model_selection!r}")
         if not isinstance(self.body_corridor, bool):
             raise InvalidInputError(f"body_corridor must be True or False, got {self.body_corridor!r}")
         require_range("body_front_m", self.body_front_m, 0.0, 30.0, low_inclusive=True, unit="m")
@@ -249,6 +261,8 @@ class ModelChoice:
     """+1 for a hazard on the right, -1 on the left (lateral mirroring)."""
     lateral_shift_m: float
     """Extra room given on the hazard's lane side for a wider hazard [m]."""
+    outside: tuple[str, ...] = ()
+    """The features outside the trained range (see :class:`constraints.ConditionedModel`)."""
 
 
 @dataclass(frozen=True)
@@ -317,24 +331,41 @@ class EnvelopeGenerator:
         self._road_types = np.array([m.road_type for m in models.models])
         self._unit_grid = np.linspace(0.0, 1.0, s.grid_points)
         self._plans: dict[tuple[Any, ...], _HazardPlan] = {}
+        self._conditioned: dict[tuple[Any, ...], ConditionedModel] = {}
         self._last_plan: tuple[GeneratorSettings, ScenarioModelSet, str, float,
                                tuple[HazardLike, ...], _HazardPlan] | None = None
 
     # Model selection -----------------------------------------------------------------------
     def choose_model(self, hazard: HazardLike, road_type: str,
                      lane_width_m: float | None = None) -> ModelChoice:
-        """The model used for ``hazard`` on a road of ``road_type`` (nearest rule)."""
+        """The model used for ``hazard`` on a road of ``road_type`` (``settings.model_selection``)."""
         half_lane = 0.5 * (lane_width_m or self.settings.lane_width_m)
         sign = hazard_side_sign(hazard)
         intrusion = hazard_intrusion_m(hazard, -half_lane, half_lane)
         feature = np.array([hazard.length_m, hazard.width_m, intrusion])
         same = self._road_types == road_type
         candidates = np.flatnonzero(same) if same.any() else np.arange(len(self.models))
-        scaled = (self._features[candidates] - feature) / self._tolerances
-        best = int(candidates[np.argmin((scaled**2).sum(axis=1))])
-        model = self.models.models[best]
-        ood = (not same.any()) or bool((np.abs(self._features[best] - feature) > self._tolerances).any())
-        return ModelChoice(model, ood, sign, 0.5 * (hazard.width_m - model.hazard_width_m))
+        if self.settings.model_selection == "conditioned":
+            key = (road_type, *feature.tolist())
+            conditioned = self._conditioned.get(key)
+            if conditioned is None:
+                length, width, lane_intrusion = feature.tolist()
+                conditioned = condition_model([self.models.models[i] for i in candidates], length,
+                                              width, lane_intrusion, self._tolerances.tolist())
+                if len(self._conditioned) >= _PLAN_CACHE_SIZE:
+                    del self._conditioned[next(iter(self._conditioned))]  # the oldest
+                self._conditioned[key] = conditioned
+            model = conditioned.model
+            outside = (*(() if same.any() else ("road-type",)), *conditioned.outside)
+        else:
+            scaled = (self._features[candidates] - feature) / self._tolerances
+            best = int(candidates[np.argmin((scaled**2).sum(axis=1))])
+            model = self.models.models[best]
+            far = np.abs(self._features[best] - feature) > self._tolerances
+            outside = (*(() if same.any() else ("road-type",)),
+                       *(name for name, out in zip(FEATURES, far, strict=True) if out))
+        return ModelChoice(model, bool(outside), sign, 0.5 * (hazard.width_m - model.hazard_width_m),
+                           tuple(outside))
 
     # Generation ----------------------------------------------------------------------------
     def grid(self, ego_s_m: float, ego_speed_mps: float, horizon_m: float | None = None) -> np.ndarray:
@@ -506,6 +537,7 @@ class EnvelopeGenerator:
         flags: set[str] = set()
         if any(c.out_of_distribution for c in choices):
             flags.add(EnvelopeFlag.OUT_OF_DISTRIBUTION)
+            flags.update(f"{EnvelopeFlag.OUT_OF_DISTRIBUTION}:{name}" for c in choices for name in c.outside)
         speeds: _SpeedProfile
         if len(ordered) == 1:
             profile, speeds, (start, end) = self._single(ordered[0], choices[0])
