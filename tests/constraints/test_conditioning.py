@@ -155,3 +155,20 @@ def test_leave_one_scene_out_on_a_design_linear_in_the_features():
         assert conditioned.lateral_rms_m < 0.01 < nearest.lateral_rms_m
         assert conditioned.corridor_iou > nearest.corridor_iou
     assert "conditioned" in format_loso(rows)
+
+
+@pytest.mark.parametrize("name", ["van-near-uni", "truck-far-uni", "van-far-bi", "truck-near-bi"])
+def test_a_study_scene_gets_the_same_envelope_either_way(name):
+    # Reference: the nearest-model rule, which picks the scene's own model for a study hazard.
+    from constraints import default_models
+    from scenarios import study_scenario
+
+    spec = study_scenario(name, emergence_probability=0.0)
+    hazard = spec.hazards[0]
+    args = (hazard.s_m - 45.0, 0.0, 0.0, 10.0, [hazard], spec.traffic, spec.road, 90.0)
+    models = default_models()
+    conditioned = EnvelopeGenerator(models).generate(*args)
+    nearest = EnvelopeGenerator(models, GeneratorSettings(model_selection="nearest")).generate(*args)
+    for field in ("lateral_lower_m", "lateral_upper_m", "speed_lower_mps", "speed_upper_mps"):
+        np.testing.assert_array_equal(getattr(conditioned, field), getattr(nearest, field))
+    assert conditioned.flags == nearest.flags
