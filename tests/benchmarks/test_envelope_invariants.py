@@ -22,7 +22,7 @@ from benchmarks.envelope_invariants import (
     place_vehicles,
 )
 from common import InvalidInputError
-from constraints import EnvelopeFlag, EnvelopeGenerator, default_models
+from constraints import EnvelopeFlag, EnvelopeGenerator, GeneratorSettings, default_models
 from scenarios import Hazard
 
 GENERATOR = EnvelopeGenerator(default_models())
@@ -88,9 +88,13 @@ def test_the_checks_find_the_old_defect():
 
 
 def test_hazards_leaving_no_room_stop_the_car():
+    # The stop's geometry against the two boxes, with each hazard's nearest study model: a model
+    # conditioned on the 13 m car (beyond the trained lengths) asks for its offset earlier, so
+    # the stop starts before the boxes; the random layouts above check that case's invariants.
     layout = _facing_cars()
     road = layout_road("uni", 1)
-    envelope = GENERATOR.generate(layout.ego_s_m, 0.0, 0.0, 8.0, layout.hazards, "uni", road=road)
+    nearest = EnvelopeGenerator(default_models(), GeneratorSettings(model_selection="nearest"))
+    envelope = nearest.generate(layout.ego_s_m, 0.0, 0.0, 8.0, layout.hazards, "uni", road=road)
     stop = envelope.speed_upper_mps == 0.0
     assert stop.any()
     # Beside the facing cars (a knot whose segment reaches them), on a line out of both boxes.
