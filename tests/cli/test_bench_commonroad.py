@@ -39,15 +39,16 @@ def _strict(text: str) -> object:
 
 
 @pytest.mark.parametrize("case,length,width,shown", [
-    ("nan", float("nan"), 2.0, "length nan m"),
-    ("zero", 5.2, 0.0, "width 0 m"),
-    ("negative", -4.0, 2.0, "length -4 m"),
-    ("huge", 1e9, 2.0, "length 1e+09 m"),
+    ("nan", float("nan"), 2.0, "'shape/rectangle/length': nan m"),
+    ("zero", 5.2, 0.0, "'shape/rectangle/width': 0 m"),
+    ("negative", -4.0, 2.0, "'shape/rectangle/length': -4 m"),
+    ("huge", 1e9, 2.0, "'shape/rectangle/length': 1e+09 m"),
 ])
 def test_an_obstacle_of_bad_size_is_a_scenario_file_error_naming_file_and_element(tmp_path, case, length,
                                                                                   width, shown):
     path = _van_file(tmp_path / f"{case}.xml", length, width)
-    expected = rf"{case}\.xml: element <staticObstacle id=5>: rectangle {re.escape(shown)}; an obstacle"
+    # The file guard's wording, the same for every file the project reads (common.file_limits).
+    expected = rf"{case}\.xml: element staticObstacle id=5: field {re.escape(shown)}; allowed \(0, 100\] m"
     with pytest.raises(ScenarioFileError, match=expected):
         load_scenario(path)
     # `drive` on it: exit 2, nothing written.

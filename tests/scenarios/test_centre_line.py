@@ -36,6 +36,8 @@ def _polyline(curved: bool, radius: float, angle: float, n: int) -> np.ndarray:
        n=st.integers(12, 60), jitter=st.floats(0.0, 0.1), seed=st.integers(0, 2**16))
 # A long clean arc: pieces merged by curvature alone once drifted 0.13 m off the spline.
 @example(curved=True, radius=216.0, angle=1.0, n=33, jitter=0.0, seed=0)
+# Chords 15.7 m long on a 235 m arc: an earlier cut of the pieces strayed 0.32 m from them.
+@example(curved=True, radius=235.0, angle=1.0, n=16, jitter=0.0, seed=0)
 def test_jittered_polyline_gives_a_path_within_the_bound_with_continuous_bounded_curvature(
         curved, radius, angle, n, jitter, seed):
     true = _polyline(curved, radius, angle, n)

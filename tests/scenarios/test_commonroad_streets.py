@@ -225,7 +225,8 @@ def test_a_road_user_of_no_positive_size_is_refused(tmp_path, size):
     lead, *_ = _braking_lead(obstacle_id=7)
     path = cr.write(tmp_path / "size.xml", [cr.lane(cr.straight(), 1)], [lead], cr.initial(20.0, 0.0))
     _edit(path, "<length>4.5</length>", f"<length>{size}</length>")
-    with pytest.raises(ScenarioFileError, match=r"size\.xml.*dynamicObstacle id=7.*shape.*positive size"):
+    expected = r"size\.xml.*dynamicObstacle id=7.*shape/rectangle/length.*allowed \(0, 100\] m"
+    with pytest.raises(ScenarioFileError, match=expected):
         load_scenario(path)
 
 
