@@ -65,6 +65,7 @@ __all__ = [
     "ParetoPoint",
     "benchmark_episodes",
     "clearance_models",
+    "episode_figures",
     "episode_latency_s",
     "episode_scenario",
     "format_cycle_timing",
@@ -541,7 +542,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                       f"perception latency {perception_latency_s:g} s").items()})
             chosen = gif_episode or _choose_gif_episode(records_path, wanted)
             if chosen is not None:
-                files.update({f"{trigger}/{k}": v for k, v in plotting.episode_figures(
+                files.update({f"{trigger}/{k}": v for k, v in episode_figures(
                     chosen, sub, policies=[p for p in order], perception_latency_s=perception_latency_s,
                     runner=runner).items()})
     for key, value in list(files.items()):  # the first trigger's files also without the prefix
@@ -628,7 +629,36 @@ class CycleTiming:
     pause hid no work of the planner's)."""
 
 
-def _episode_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
+def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,
+                    perception_latency_s: float = 0.0, runner: Any = None) -> dict[str, Path]:
+    """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``.
+
+    Here, beside the episodes it re-runs, so that the plot module only draws. ``runner`` (a
+    :class:`BenchmarkEpisodeRunner`) gives the
+    episode's jittered scene, trigger and emergence; without it the unjittered family scene is
+    used. The simulated human gets no perception latency (its reaction time covers it).
+    """
+    from benchmarks.plots import animate_episode, plot_policy_comparison
+
+    if runner is not None:
+        spec = episode_scenario(episode, runner)
+    else:
+        spec = family_scenario(episode.family, episode.variation)
+    out = Path(out_dir)
+    logs = {}
+    for name in policies or tuple(POLICIES):
+        policy = make_policy(name)
+        latency = episode_latency_s(policy, perception_latency_s)
+        logs[name] = run_episode(spec, policy, episode.seed, ClosedLoopSettings(perception_latency_s=latency))
+    files = {"trajectories_plot": plot_policy_comparison(
+        list(logs.values()), spec, out / "trajectories_and_speeds.png",
+        note=f"perception latency {perception_latency_s:g} s")}
+    chosen = logs.get(episode.policy) or next(iter(logs.values()))
+    files["gif"] = animate_episode(chosen, spec, out / f"episode_{chosen.policy}.gif")
+    return files
+
+
+def _cycle_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
     """Per-episode figures of a planner episode run with ``keep_details``."""
     import shapely
 
@@ -697,7 +727,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
             for label, policy in runners:
                 log, garbage = _run_collector_paused(spec, policy, seed)
                 steps = log.extra["steps"]
-                record = _episode_figures(spec, log, policy.params)
+                record = _cycle_figures(spec, log, policy.params)
                 stages = ("perception", "generators", "mpc", "total")
                 record["times"] = np.array([[r.timings_s[k] for k in stages]
                                             + [r.plan.solve_time_s + r.plan.update_time_s]

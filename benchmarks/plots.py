@@ -16,7 +16,7 @@ from benchmarks.episode_log import EpisodeLog
 from common import InvalidInputError, PlannerError
 from common.atomic import atomic_save
 
-__all__ = ["animate_episode", "benchmark_plots", "episode_figures", "plot_episode", "plot_min_distance",
+__all__ = ["animate_episode", "benchmark_plots", "plot_episode", "plot_min_distance",
            "plot_policy_comparison", "plot_rule_pareto"]
 
 
@@ -317,36 +317,6 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
     if title:
         fig.suptitle(title, fontsize=10)
     return {"metrics_plot": _save(fig, Path(out_dir) / "metrics_per_policy.png")}
-
-
-def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,
-                    perception_latency_s: float = 0.0, runner: Any = None) -> dict[str, Path]:
-    """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``.
-
-    ``runner`` (a :class:`benchmarks.closed_loop_benchmark.BenchmarkEpisodeRunner`) gives the
-    episode's jittered scene, trigger and emergence; without it the unjittered family scene is
-    used. The simulated human gets no perception latency (its reaction time covers it).
-    """
-    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
-    from benchmarks.closed_loop_benchmark import episode_latency_s, episode_scenario, family_scenario
-    from benchmarks.policies import POLICIES, make_policy
-
-    if runner is not None:
-        spec = episode_scenario(episode, runner)
-    else:
-        spec = family_scenario(episode.family, episode.variation)
-    out = Path(out_dir)
-    logs = {}
-    for name in policies or tuple(POLICIES):
-        policy = make_policy(name)
-        latency = episode_latency_s(policy, perception_latency_s)
-        logs[name] = run_episode(spec, policy, episode.seed, ClosedLoopSettings(perception_latency_s=latency))
-    files = {"trajectories_plot": plot_policy_comparison(
-        list(logs.values()), spec, out / "trajectories_and_speeds.png",
-        note=f"perception latency {perception_latency_s:g} s")}
-    chosen = logs.get(episode.policy) or next(iter(logs.values()))
-    files["gif"] = animate_episode(chosen, spec, out / f"episode_{chosen.policy}.gif")
-    return files
 
 
 def plot_min_distance(records: Sequence[dict[str, Any]], policies: Sequence[str], path: str | Path,

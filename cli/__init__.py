@@ -15,17 +15,9 @@ import argparse
 import sys
 from collections.abc import Iterator, Sequence
 
+from cli.exit_codes import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+
 __all__ = ["EXIT_FAILURE", "EXIT_OK", "EXIT_USAGE", "build_parser", "main", "version"]
-
-EXIT_OK = 0
-"""The command did what it was asked."""
-EXIT_FAILURE = 1
-"""A run-time failure: a solver, the file system (disk full, read-only), an unexpected error."""
-EXIT_USAGE = 2
-"""Usage or bad input: arguments, an existing output without ``--overwrite``, a bad input file."""
-EXIT_INTERRUPTED = 130
-"""Interrupted by Ctrl-C (128 + SIGINT, the shell convention)."""
-
 
 
 def version() -> str:

@@ -30,7 +30,7 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cli import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
+    from cli.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
     from common.atomic import check_output
 
     console = Console(args)

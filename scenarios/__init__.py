@@ -27,6 +27,7 @@ from scenarios.families import (
     resolve_scenario,
 )
 from scenarios.frames import from_hazard_frame, to_hazard_frame
+from scenarios.io import FORMATS, ScenarioFormat, load_road, load_scenario, register_format, save_scenario
 from scenarios.network import NetworkHazard, RoadNetwork, RouteSegment, Street, default_network, load_network
 from scenarios.objects import (
     HAZARD_SIZES_M,
@@ -51,8 +52,6 @@ from scenarios.scripted import ScriptedScenarioSpec, ScriptedUser
 from scenarios.spec import (
     STUDY_SCENARIO_NAMES,
     ScenarioSpec,
-    load_scenario,
-    save_scenario,
     scenario_from_dict,
     study_scenario,
 )
@@ -68,6 +67,7 @@ from scenarios.world import ObservedObject, PedestrianState, World, ego_footprin
 
 __all__ = [
     "FAMILIES",
+    "FORMATS",
     "HAZARD_SIZES_M",
     "JITTER_RANGES",
     "OOTD_FAMILIES",
@@ -100,6 +100,7 @@ __all__ = [
     "RosTopics",
     "RouteSegment",
     "Run",
+    "ScenarioFormat",
     "ScenarioSpec",
     "ScriptedScenarioSpec",
     "ScriptedUser",
@@ -130,12 +131,14 @@ __all__ = [
     "load_demonstrations",
     "load_network",
     "load_population_config",
+    "load_road",
     "load_scenario",
     "max_curvature_point_m",
     "paper_table1",
     "plot_profiles",
     "read_document",
     "register_family",
+    "register_format",
     "resolve_scenario",
     "road_user_kind",
     "run_from_record",

@@ -42,10 +42,11 @@ from pathlib import Path
 import numpy as np
 
 from common import InvalidInputError, Registry
+from scenarios.io import load_scenario, scenario_suffixes
 from scenarios.network import default_network
 from scenarios.objects import Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road, Traffic
-from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, study_scenario
+from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
 
 __all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "PARKED_ROW_CARS", "PARKED_ROW_GAPS_M",
            "family_names", "family_scenario", "jitter_scenario", "parked_row", "register_family",
@@ -331,7 +332,7 @@ def resolve_scenario(text: str | Path) -> ScenarioSpec:
     """
     value = str(text)
     path = Path(value)
-    if path.suffix.lower() in (".toml", ".json", ".xml") or path.exists():
+    if path.suffix.lower() in scenario_suffixes() or path.exists():
         return load_scenario(path)
     family, _, variation = value.partition(":")
     if family not in FAMILIES:

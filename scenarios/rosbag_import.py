@@ -200,7 +200,8 @@ def import_rosbag_index(
     """
     from common import ScenarioFileError
     from scenarios.demonstrations import write_demonstrations
-    from scenarios.spec import STUDY_SCENARIO_NAMES, load_scenario, study_scenario
+    from scenarios.io import load_scenario
+    from scenarios.spec import STUDY_SCENARIO_NAMES, study_scenario
 
     index = Path(index_path)
     data = read_document(index, "bag index", fmt="toml")

@@ -1,4 +1,7 @@
-"""Scenario descriptions: the eight study scenarios, and reading/writing them as TOML or JSON."""
+"""Scenario descriptions: the eight study scenarios and the TOML/JSON layout of a scenario.
+
+Files are read and written through the format registry, :mod:`scenarios.io`.
+"""
 
 from __future__ import annotations
 
@@ -11,21 +14,15 @@ from pathlib import Path
 from typing import Any
 
 from common import InvalidInputError, ScenarioFileError
-from common.atomic import atomic_write_text
 from common.file_limits import FILE_LIMITS
-from common.json_output import to_json
 from common.validation import require_range
-from scenarios import _toml
-from scenarios.documents import read_document
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
 
 __all__ = [
     "STUDY_SCENARIO_NAMES",
     "ScenarioSpec",
-    "load_scenario",
     "parse_study_name",
-    "save_scenario",
     "scenario_from_dict",
     "study_scenario",
 ]
@@ -143,7 +140,7 @@ class ScenarioSpec:
         )
 
     def to_dict(self) -> dict:
-        """A JSON/TOML-friendly description (the format :func:`load_scenario` reads)."""
+        """A JSON/TOML-friendly description (the layout :mod:`scenarios.io.document` reads and writes)."""
 
         def ped(p: Pedestrian) -> dict:
             out: dict[str, float | str | None] = {
@@ -426,46 +423,3 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
         )
     r.check_unknown()
     return spec
-
-
-def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
-    """Read a scenario from a ``.toml`` or ``.json`` file, or a CommonRoad ``.xml``.
-
-    (:func:`scenarios.commonroad_io.load_commonroad`, needs the ``commonroad`` extra).
-
-    Raises
-    ------
-    ScenarioFileError
-        If the file is missing, not valid TOML/JSON, or a field is missing or out of range
-        (the message names the file and the field).
-    """
-    path = Path(path)
-    if path.suffix.lower() == ".xml":
-        from scenarios.commonroad_io import load_commonroad
-
-        return load_commonroad(path)
-    data = read_document(path, "scenario file")
-    if not isinstance(data, dict):
-        raise ScenarioFileError(f"{path}: top level must be a table/object, got {type(data).__name__}")
-    return scenario_from_dict(data, path)
-
-
-def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
-    """Write a scenario as ``.toml``, ``.json`` or CommonRoad ``.xml`` (chosen by the suffix).
-
-    Returns the path.
-    """
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix == ".xml":
-        from scenarios.commonroad_io import save_commonroad
-
-        return save_commonroad(spec, path)
-    data = spec.to_dict()
-    if suffix == ".toml":
-        text = _toml.dumps(data)
-    elif suffix == ".json":
-        text = to_json(data, indent=2) + "\n"
-    else:
-        raise InvalidInputError(f"scenario files must end in .toml, .json or .xml, got {path.name!r}")
-    return atomic_write_text(path, text)

@@ -106,14 +106,16 @@ def test_unparsable_and_missing_files_raise(tmp_path):
         load_scenario(bad)
     with pytest.raises(ScenarioFileError, match="cannot read"):
         load_scenario(tmp_path / "missing.json")
-    with pytest.raises(ScenarioFileError, match=r"\.toml or \.json"):
+    formats = r"toml \(\.toml\), json \(\.json\), commonroad \(\.xml\)"
+    expected = rf"scenario\.yaml.*no scenario format reads \.yaml; the formats are {formats}"
+    with pytest.raises(ScenarioFileError, match=expected):
         load_scenario(tmp_path / "scenario.yaml")
 
 
 def test_unknown_study_name_and_bad_save_suffix_raise(tmp_path):
     with pytest.raises(InvalidInputError, match="unknown study scenario"):
         study_scenario("van-close-uni")
-    with pytest.raises(InvalidInputError, match=r"\.toml, \.json or \.xml"):
+    with pytest.raises(InvalidInputError, match=r"no scenario format reads \.txt"):
         save_scenario(study_scenario("van-near-uni"), tmp_path / "x.txt")
 
 
