@@ -35,6 +35,8 @@ from benchmarks.policies import (
     CLEARANCE_ABLATION_M,
     POLICIES,
     RULE_GRID,
+    default_benchmark_policies,
+    headline_pairs,
     make_policy,
     rule_grid_policy,
 )
@@ -354,8 +356,6 @@ def _format_pareto(points: Sequence[ParetoPoint], best: str) -> str:
     return "\n".join(lines)
 
 
-HEADLINE_PAIRS = (("lane-keeping", "learned"), ("rule", "learned"), ("human", "learned"))
-"""(baseline, candidate) pairs of the headline comparisons; ``rule`` is the tuned point."""
 
 
 def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
@@ -429,7 +429,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                 "models_sha256": _file_sha256(models_path) if models_path is not None else "shipped"}
     if families is not None:
         settings["families"] = ",".join(families)
-    main = list(policies) if policies is not None else ["lane-keeping", "rule", "learned", "human"]
+    main = list(policies) if policies is not None else list(default_benchmark_policies())
     policy_models: dict[str, str] = {}
     if ablations:
         main += [p for p in ABLATION_POLICIES if p not in main]
@@ -495,7 +495,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         order = [p for p in run_policies if p not in ABLATION_POLICIES]
         rates = policy_rates(records(), order=run_policies)
         all_records = list(records())
-        pairs = [(rule_name if b == "rule" else b, c) for b, c in HEADLINE_PAIRS]
+        pairs = [(rule_name if b == "rule" else b, c) for b, c in headline_pairs()]
         pairs = [(b, c) for b, c in pairs if b in rates and c in rates]
         headline = [compare_policies(all_records, b, c, event, n_boot) for b, c in pairs for event in EVENTS]
         ablation_rows = [p for p in run_policies if p in ABLATION_POLICIES]

@@ -28,7 +28,7 @@ import numpy as np
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.commonroad_check import check_episode
-from benchmarks.policies import POLICIES, make_policy
+from benchmarks.policies import POLICIES, default_benchmark_policies, make_policy
 from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
 from common.atomic import atomic_directory, atomic_write_text, check_output, output_lock
 from scenarios import load_scenario
@@ -178,7 +178,7 @@ def _episode_row(path: Path, spec: object, policy: str, seed: int, solutions: Pa
 
 
 def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.PathLike,
-                             policies: Sequence[str] = ("lane-keeping", "rule", "learned", "human"),
+                             policies: Sequence[str] | None = None,
                              progress: bool = True, seed: int = 0,
                              overwrite: bool = False) -> CommonRoadBenchmarkReport:
     """Drive every ``*.xml`` in ``directory`` with each policy (see the module docstring).
@@ -200,6 +200,7 @@ def run_commonroad_benchmark(directory: str | os.PathLike, out_dir: str | os.Pat
     files = sorted(folder.glob("*.xml"))
     if not files:
         raise InvalidInputError(f"{folder} holds no .xml files")
+    policies = list(policies) if policies is not None else list(default_benchmark_policies())
     unknown = [p for p in policies if p not in POLICIES]
     if unknown or not policies:
         raise InvalidInputError(f"policies: unknown {unknown}; registered: {', '.join(POLICIES)}")

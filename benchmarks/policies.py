@@ -51,16 +51,18 @@ from constraints import (
     ScenarioModelSet,
     default_models,
 )
-from planner import Planner, PlannerSettings, default_generators, register_generator_set
+from planner import Planner, PlannerSettings, default_generators
 from scenarios import ScenarioSpec, SimulatedDriver, default_population_config, draw_population
 from vehicle import VehicleParams
 
 __all__ = ["ABLATION_POLICIES", "CLEARANCE_ABLATION_M", "KSIGMA_ABLATION", "POLICIES", "RULE_GRID",
-           "HumanPolicy", "PlannerPolicy", "PolicyEntry", "make_policy", "policy_names", "register_policy",
-           "rule_grid_policy"]
+           "HumanPolicy", "PlannerPolicy", "PolicyEntry", "default_benchmark_policies", "headline_pairs",
+           "make_policy", "policy_names", "register_policy", "rule_grid_policy"]
 
 PolicyFactory = Callable[[VehicleParams | None, ScenarioModelSet | None], Policy]
 """Builds one policy for a vehicle (and, where it uses them, scenario models)."""
+GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
+"""Builds a planner policy's generators for a vehicle (and scenario models)."""
 
 
 @dataclass(frozen=True)
@@ -75,18 +77,46 @@ class PolicyEntry:
     """Matplotlib colour of the policy in every plot."""
     uses_learned_models: bool = False
     """True when the policy reads scenario models (a benchmark passes its model file only then)."""
+    in_default_benchmark: bool = False
+    """True when ``preempt bench closed-loop`` and ``bench commonroad`` run it without
+    ``--policies`` (:func:`default_benchmark_policies`)."""
+    compared_with: tuple[str, ...] = ()
+    """Baselines it is compared with in the benchmark's headline table, each a registered policy
+    (:func:`headline_pairs`; ``"rule"`` stands for the rule's tuned point)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.compared_with, tuple) or not all(
+                isinstance(b, str) and b and b != self.name for b in self.compared_with):
+            raise InvalidInputError(f"policy {self.name!r}: compared_with must be a tuple of other "
+                                    f"policies' names, got {self.compared_with!r}")
 
 
 POLICIES: Registry[PolicyEntry] = Registry("policy")
 """Policies by name, in the order of registration (the benchmark's table order)."""
 
 
-def register_policy(name: str, colour: str, *, uses_learned_models: bool = False
+def register_policy(name: str, colour: str, *, uses_learned_models: bool = False,
+                    in_default_benchmark: bool = False, compared_with: tuple[str, ...] = ()
                     ) -> Callable[[PolicyFactory], PolicyFactory]:
-    """Register a policy factory under ``name`` (a decorator)."""
+    """Register a policy factory under ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name
+        Name on the command line, in episode keys and in tables.
+    colour
+        Matplotlib colour of the policy in every plot.
+    uses_learned_models
+        Whether the policy reads scenario models.
+    in_default_benchmark
+        Whether the benchmarks run it when no ``--policies`` are given.
+    compared_with
+        Baselines of its headline comparisons (see :attr:`PolicyEntry.compared_with`).
+    """
 
     def decorate(factory: PolicyFactory) -> PolicyFactory:
-        POLICIES.add(name, PolicyEntry(name, factory, colour, uses_learned_models))
+        POLICIES.add(name, PolicyEntry(name, factory, colour, uses_learned_models, in_default_benchmark,
+                                       tuple(compared_with)))
         return factory
 
     return decorate
@@ -95,6 +125,16 @@ def register_policy(name: str, colour: str, *, uses_learned_models: bool = False
 def policy_names() -> tuple[str, ...]:
     """The registered policy names, in the benchmark's order."""
     return POLICIES.names()
+
+
+def default_benchmark_policies() -> tuple[str, ...]:
+    """The policies a benchmark runs when none are named, in registration order."""
+    return tuple(name for name, entry in POLICIES.items() if entry.in_default_benchmark)
+
+
+def headline_pairs() -> tuple[tuple[str, str], ...]:
+    """The (baseline, candidate) pairs of the headline comparisons, from the registry entries."""
+    return tuple((baseline, name) for name, entry in POLICIES.items() for baseline in entry.compared_with)
 
 
 class PlannerPolicy:
@@ -110,13 +150,18 @@ class PlannerPolicy:
         Planner settings; the lateral reference follows the learned corridor for ``learned``.
     models
         Scenario models for ``learned``.
+    generator_set
+        Builds the generators (``(params, models) -> generators``); None takes the planner's
+        registered set named ``name`` (:func:`planner.default_generators`).
     """
 
     def __init__(self, name: str, params: VehicleParams | None = None,
-                 settings: PlannerSettings | None = None, models: ScenarioModelSet | None = None) -> None:
+                 settings: PlannerSettings | None = None, models: ScenarioModelSet | None = None,
+                 generator_set: GeneratorSetFactory | None = None) -> None:
         self.name = name
         self.params = params if params is not None else VehicleParams()
-        self.generators = default_generators(self.params, name, models)
+        self.generators = (generator_set(self.params, models) if generator_set is not None
+                           else default_generators(self.params, name, models))
         self.settings = settings if settings is not None else PlannerSettings()
         self.planner: Planner | None = None
 
@@ -170,22 +215,23 @@ class HumanPolicy:
         return PolicyStep(command=np.asarray(command, float), uses_planner=False)
 
 
-@register_policy("lane-keeping", "tab:red")
+@register_policy("lane-keeping", "tab:red", in_default_benchmark=True)
 def _lane_keeping(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
     return PlannerPolicy("lane-keeping", params)
 
 
-@register_policy("rule", "tab:orange")
+@register_policy("rule", "tab:orange", in_default_benchmark=True)
 def _rule(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
     return PlannerPolicy("rule", params)
 
 
-@register_policy("learned", "tab:blue", uses_learned_models=True)
+@register_policy("learned", "tab:blue", uses_learned_models=True, in_default_benchmark=True,
+                 compared_with=("lane-keeping", "rule", "human"))
 def _learned(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
     return PlannerPolicy("learned", params, models=models)
 
 
-@register_policy("human", "tab:green")
+@register_policy("human", "tab:green", in_default_benchmark=True)
 def _human(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
     return HumanPolicy(params)
 
@@ -252,16 +298,15 @@ def _chained(g: ConstraintGenerator, params: VehicleParams, models: ScenarioMode
     return _learned_generator(models, chained=True) if isinstance(g, LearnedHazardGenerator) else g
 
 
-GeneratorSetFactory = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
 Swap = Callable[[ConstraintGenerator, VehicleParams, ScenarioModelSet | None], ConstraintGenerator | None]
 
 
 def _register_planner(name: str, colour: str, factory: GeneratorSetFactory,
                       uses_models: bool = False) -> None:
-    register_generator_set(name)(factory)
-
+    # The policy builds its own generators: the planner's registry of standard sets is not
+    # filled from here.
     def policy(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
-        return PlannerPolicy(name, params, models=models)
+        return PlannerPolicy(name, params, models=models, generator_set=factory)
 
     register_policy(name, colour, uses_learned_models=uses_models)(policy)
 

@@ -35,8 +35,9 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser.add_argument("--families", type=comma_list(), default=None, metavar="F1,F2",
                         help="only these scenario families, cycled (e.g. parked-row; default: the "
                              "standard mix of study, out-of-training, network and random scenes)")
-    parser.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned,human",
-                        help="comma-separated policies")
+    parser.add_argument("--policies", type=comma_list(), default=None,
+                        help="comma-separated policies (default: those registered for the default "
+                             "benchmark, benchmarks.policies.default_benchmark_policies())")
     parser.add_argument("--executor", default="local", choices=["local", "dask"],
                         help="local process pool or a Dask cluster")
     parser.add_argument("--address", default=None, help="HOST:PORT of the Dask scheduler")
@@ -93,13 +94,17 @@ def check_sweep_folder(out: str, overwrite: bool) -> None:
     check_output(out, overwrite=overwrite or holds_benchmark_records(out), kind="dir")
 
 
-def _check_policies(names: list[str]) -> None:
-    from benchmarks.policies import POLICIES
+def _check_policies(names: list[str] | None) -> list[str]:
+    """The named policies, checked; without ``--policies``, the registry's default benchmark set."""
+    from benchmarks.policies import POLICIES, default_benchmark_policies
     from common import InvalidInputError
 
+    if names is None:
+        return list(default_benchmark_policies())
     unknown = [n for n in names if n not in POLICIES]
     if unknown:
         raise InvalidInputError(f"--policies: unknown {unknown}; registered: {','.join(POLICIES)}")
+    return names
 
 
 def _parse_variant(text: str) -> tuple[str, dict[str, object]]:
@@ -132,7 +137,7 @@ def _run(args: argparse.Namespace) -> int:
     check_sweep_folder(args.out, args.overwrite)
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
-    _check_policies(args.policies)
+    args.policies = _check_policies(args.policies)
     if args.families is not None:
         from scenarios.families import FAMILIES
 

@@ -21,8 +21,9 @@ def register(targets: argparse._SubParsersAction) -> None:
                     "input) or 1 (an episode failed). Needs the 'commonroad' extra (commonroad-io 2024.x).")
     parser.add_argument("directory", metavar="DIR", help="folder of CommonRoad .xml files")
     parser.add_argument("--out", default="commonroad_benchmark", help="output directory")
-    parser.add_argument("--policies", type=comma_list(), default=["lane-keeping", "rule", "learned", "human"],
-                        help="comma-separated policies")
+    parser.add_argument("--policies", type=comma_list(), default=None,
+                        help="comma-separated policies (default: those registered for the default "
+                             "benchmark, benchmarks.policies.default_benchmark_policies())")
     add_overwrite(parser)
     add_progress(parser)
     add_json(parser)
