@@ -43,6 +43,7 @@ from constraints.model import (
 from constraints.multi_hazard import HandOver, HandOverRule, hand_over
 from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
 from constraints.plotting import plot_envelope_figure
+from constraints.road_users import RoadUserTrack, road_user_from_object
 from constraints.rule_based import (
     OcclusionSpeedLimitGenerator,
     OcclusionSpeedLimitSettings,
@@ -77,6 +78,7 @@ __all__ = [
     "PedestrianObservation",
     "RoadLayout",
     "RoadLimitsGenerator",
+    "RoadUserTrack",
     "ScenarioModel",
     "ScenarioModelSet",
     "SpeedLimitGenerator",
@@ -93,6 +95,7 @@ __all__ = [
     "plot_envelope_figure",
     "relevant_hazards",
     "repair_envelope",
+    "road_user_from_object",
     "standard_aggregator",
     "stopping_speed_limit_mps",
     "sub_lane_index",

@@ -26,6 +26,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -40,8 +41,10 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
+from constraints.road_users import RoadUserTrack, road_user_from_object
 from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
+from scenarios.road_users import Mobility, road_user_kind
 from vehicle import VehicleParams
 
 __all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerSettings",
@@ -50,21 +53,25 @@ __all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerS
 _LOG = logging.getLogger(__name__)
 
 OBJECT_FIELDS: dict[str, tuple[str, ...]] = {
-    "hazard": ("s_m", "d_m", "length_m", "width_m"),
-    "pedestrian": ("s_m", "d_m", "vd_mps"),
-    "oncoming": ("s_m", "d_m", "vs_mps", "length_m", "width_m"),
+    "pedestrian": ("s_m", "d_m", "vs_mps", "vd_mps"),
+    "default": ("s_m", "d_m", "length_m", "width_m"),
 }
-"""The numeric attributes a perceived object of each ``kind`` must have (finite numbers); a
-pedestrian also needs ``width_m`` or ``radius_m``."""
+"""The numeric attributes a perceived object must have (finite numbers): a pedestrian its position,
+its velocity and ``width_m`` or ``radius_m``; every other kind (``"default"``) its position and
+footprint. ``vs_mps``, ``vd_mps`` and ``heading_rad`` are optional elsewhere (0 when absent), and
+must then be finite numbers too."""
+
+_OPTIONAL_FIELDS = ("vs_mps", "vd_mps", "heading_rad")
 
 
 def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
     """The perceived objects, checked at the planner's boundary.
 
-    Every object needs a ``kind`` of :data:`OBJECT_FIELDS` and that kind's attributes as finite
-    numbers. Garbage (``None``, a number, a dict, a pedestrian without its speed) raises the
-    project's error here, naming the object's index and what is missing, instead of an
-    ``AttributeError`` deep inside a generator.
+    Every object needs a ``kind`` (any name: one that ``scenarios.ROAD_USER_KINDS`` does not list
+    is an ``"unknown"`` obstacle with its footprint) and the attributes of :data:`OBJECT_FIELDS`
+    as finite numbers. Garbage (``None``, a number, a dict, a pedestrian without its speed)
+    raises the project's error here, naming the object's index and what is missing, instead of
+    an ``AttributeError`` deep inside a generator.
 
     Raises
     ------
@@ -75,24 +82,111 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
         raise InvalidInputError(f"perceived_objects must be a sequence of objects, got "
                                 f"{type(perceived_objects).__name__}")
     for index, obj in enumerate(perceived_objects):
-        kind = getattr(obj, "kind", None)
-        if not isinstance(kind, str) or kind not in OBJECT_FIELDS:
-            what = f"kind {kind!r}" if hasattr(obj, "kind") else f"a {type(obj).__name__} without 'kind'"
-            raise InvalidInputError(f"perceived_objects[{index}]: {what}; each object needs kind "
-                                    f"{' / '.join(OBJECT_FIELDS)} and its fields "
-                                    "(e.g. scenarios.ObservedObject)")
-        needed = OBJECT_FIELDS[kind]
+        if not hasattr(obj, "kind") or isinstance(obj, str | bytes | dict):
+            raise InvalidInputError(f"perceived_objects[{index}]: a {type(obj).__name__} without 'kind'; "
+                                    "each object needs a kind (a name of scenarios.ROAD_USER_KINDS), "
+                                    "s_m, d_m and its footprint (e.g. scenarios.ObservedObject)")
+        kind = road_user_kind(obj.kind).name
+        label = obj.kind if isinstance(obj.kind, str) else repr(obj.kind)
+        needed = OBJECT_FIELDS.get(kind, OBJECT_FIELDS["default"])
         if kind == "pedestrian":
             needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
-        for name in needed:
+        optional = tuple(name for name in _OPTIONAL_FIELDS
+                         if name not in needed and getattr(obj, name, None) is not None)
+        for name in (*needed, *optional):
             value = getattr(obj, name, None)
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be a number, "
+                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
                                         f"got {'nothing' if value is None else repr(value)}")
             if not math.isfinite(float(value)):
-                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
+                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be finite, "
                                         f"got {value!r}")
+        parked = getattr(obj, "parked", None)
+        if parked is not None and not isinstance(parked, bool | np.bool_):
+            raise InvalidInputError(f"perceived_objects[{index}] ({label}): parked must be True or False "
+                                    f"when given, got {parked!r}")
     return tuple(perceived_objects)
+
+
+class _Bucket(Enum):
+    """Where a perceived object goes in the generators' context."""
+
+    HAZARD = "hazard"
+    """A standing vehicle that may hide someone: a ``scenarios.Hazard`` (``all_hazards``, and
+    ``hazards`` when beside the ego lane)."""
+    OBSTACLE = "obstacle"
+    """Another standing obstacle: a ``scenarios.Hazard`` in ``all_hazards`` only (its footprint)."""
+    PEDESTRIAN = "pedestrian"
+    """``pedestrians`` and ``road_users``."""
+    ONCOMING = "oncoming"
+    """``oncoming`` and ``road_users``."""
+    ROAD_USER = "road-user"
+    """``road_users``."""
+
+
+class _Motion(Enum):
+    """What a perceived object is doing, as far as the context's buckets care."""
+
+    PARKED = "parked"
+    """The source says it never moves."""
+    STILL = "still"
+    """Standing now (slower than ``_STILL_MPS``)."""
+    ALONG = "along"
+    """Moving, not against the road's direction."""
+    AGAINST = "against"
+    """Moving against the road's direction (faster than ``_STILL_MPS`` towards the ego)."""
+
+
+_STILL_MPS = 0.2
+"""Speed under which a perceived object counts as standing [m/s] (estimation noise of a parked car)."""
+
+_BUCKETS: dict[tuple[Mobility, _Motion], _Bucket | None] = {
+    # None: a standing obstacle, a hazard when its kind may hide a pedestrian.
+    (Mobility.STATIC, _Motion.PARKED): None,
+    (Mobility.STATIC, _Motion.STILL): None,
+    (Mobility.STATIC, _Motion.ALONG): _Bucket.ROAD_USER,  # an "unknown" that moves
+    (Mobility.STATIC, _Motion.AGAINST): _Bucket.ROAD_USER,
+    (Mobility.VEHICLE, _Motion.PARKED): None,
+    (Mobility.VEHICLE, _Motion.STILL): _Bucket.ROAD_USER,  # stopped in traffic: followed or passed
+    (Mobility.VEHICLE, _Motion.ALONG): _Bucket.ROAD_USER,
+    (Mobility.VEHICLE, _Motion.AGAINST): _Bucket.ONCOMING,
+    (Mobility.VULNERABLE, _Motion.PARKED): None,
+    (Mobility.VULNERABLE, _Motion.STILL): _Bucket.ROAD_USER,
+    (Mobility.VULNERABLE, _Motion.ALONG): _Bucket.ROAD_USER,
+    (Mobility.VULNERABLE, _Motion.AGAINST): _Bucket.ROAD_USER,
+}
+"""Context bucket by mobility and motion, for kinds without a study role."""
+
+_ROLE_BUCKETS = {"hazard": _Bucket.HAZARD, "pedestrian": _Bucket.PEDESTRIAN, "oncoming": _Bucket.ONCOMING}
+"""The study's roles and the pedestrian go where they always went, whatever they do."""
+
+
+def _bucket(obj: Any) -> _Bucket:
+    """The context bucket of one validated perceived object (see :data:`_BUCKETS`)."""
+    info = road_user_kind(obj.kind)
+    role = _ROLE_BUCKETS.get(info.name)
+    if role is not None:
+        return role
+    vs = float(getattr(obj, "vs_mps", 0.0) or 0.0)
+    vd = float(getattr(obj, "vd_mps", 0.0) or 0.0)
+    if bool(getattr(obj, "parked", False)) or info.name == "parkedVehicle":
+        motion = _Motion.PARKED
+    elif math.hypot(vs, vd) < _STILL_MPS:
+        motion = _Motion.STILL
+    else:
+        motion = _Motion.AGAINST if vs < -_STILL_MPS else _Motion.ALONG
+    bucket = _BUCKETS[(info.mobility, motion)]
+    if bucket is None:
+        return _Bucket.HAZARD if info.may_hide_pedestrian else _Bucket.OBSTACLE
+    return bucket
+
+
+_OBSTACLE_PIECE_M = 30.0
+"""Longest piece a standing obstacle is cut into along the road (``scenarios.Hazard``'s limit) [m]."""
+_OBSTACLE_REACH_M = 5.0
+"""How far beyond the road's edges a standing obstacle is kept laterally (nothing the body does
+reaches further; ``scenarios.Hazard`` takes offsets up to 50 m and widths up to 10 m) [m]."""
+
 
 _OBSERVED_HAZARDS_KEPT = 64
 """Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
@@ -305,31 +399,32 @@ class Planner:
     def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[Any]) -> ConstraintContext:
         """The generators' input for a road-frame state and the perceived objects.
 
-        Objects need ``kind`` (``"hazard"``, ``"pedestrian"``, ``"oncoming"``), ``s_m``, ``d_m``,
-        ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``);
-        see :func:`validate_objects`.
+        Objects need a ``kind`` (a name of ``scenarios.ROAD_USER_KINDS``; any other name is an
+        ``"unknown"`` obstacle), ``s_m``, ``d_m``, ``length_m``, ``width_m`` and, for pedestrians,
+        ``vs_mps`` and ``vd_mps`` (e.g. ``scenarios.ObservedObject``); see :func:`validate_objects`.
+        Standing vehicles that may hide someone (the study's ``"hazard"``, a ``parked`` vehicle)
+        become ``scenarios.Hazard`` objects in ``extras["all_hazards"]`` and, beside the ego
+        lane, ``hazards``; other standing obstacles only ``extras["all_hazards"]``; pedestrians
+        ``extras["pedestrians"]``, ``"oncoming"`` cars and vehicles driving against the road
+        ``extras["oncoming"]``; and every road user that is not a standing obstacle also
+        ``extras["road_users"]`` as a :class:`constraints.RoadUserTrack`.
         """
         perceived_objects = validate_objects(perceived_objects)
-        hazards, pedestrians, oncoming = [], [], []
+        hazards: list[Hazard] = []
+        obstacles: list[Hazard] = []
+        pedestrians, oncoming, road_users = [], [], []
         for obj in perceived_objects:
-            if obj.kind == "hazard":
-                # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
-                # (scenarios.ObservedObject.side), the sign of d otherwise.
-                side = getattr(obj, "side", "")
-                key = (float(obj.s_m), float(obj.d_m), float(obj.length_m), float(obj.width_m),
-                       side if isinstance(side, str) else repr(side))
-                hazard = self._observed.get(key)
-                if hazard is None:
-                    # Built from the side as given: Hazard.observed says what is wrong with it.
-                    hazard = Hazard.observed(self.road, *key[:4], side)
-                    if len(self._observed) >= _OBSERVED_HAZARDS_KEPT:
-                        self._observed.clear()
-                    self._observed[key] = hazard
-                hazards.append(hazard)
-            elif obj.kind == "pedestrian":
-                pedestrians.append(obj)
-            elif obj.kind == "oncoming":
-                oncoming.append(obj)
+            bucket = _bucket(obj)
+            if bucket is _Bucket.HAZARD:
+                hazards.append(self._hazard(obj))
+            elif bucket is _Bucket.OBSTACLE:
+                obstacles.extend(self._obstacle_pieces(obj))
+            else:
+                if bucket is _Bucket.PEDESTRIAN:
+                    pedestrians.append(obj)
+                elif bucket is _Bucket.ONCOMING:
+                    oncoming.append(obj)
+                road_users.append(road_user_from_object(obj))
         # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
         relevant = relevant_hazards(hazards, self.layout.lane_width_m,
                                     self.settings.hazard_relevance_m)
@@ -340,8 +435,44 @@ class Planner:
             hazards=tuple(relevant), horizon_s=self.settings.horizon_s,
             min_horizon_m=self.settings.min_horizon_m, road=self.road,
             extras={"pedestrians": tuple(pedestrians), "oncoming": tuple(oncoming),
-                    "all_hazards": tuple(hazards)},
+                    "all_hazards": (*hazards, *obstacles),
+                    "road_users": tuple[RoadUserTrack, ...](road_users)},
         )
+
+    def _hazard(self, obj: Any) -> Hazard:
+        """The stack's hazard for a perceived one, the same object while it stays in view."""
+        # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
+        # (scenarios.ObservedObject.side), the sign of d otherwise.
+        side = getattr(obj, "side", "")
+        key = (float(obj.s_m), float(obj.d_m), float(obj.length_m), float(obj.width_m),
+               side if isinstance(side, str) else repr(side))
+        hazard = self._observed.get(key)
+        if hazard is None:
+            # Built from the side as given: Hazard.observed says what is wrong with it.
+            hazard = Hazard.observed(self.road, *key[:4], side)
+            if len(self._observed) >= _OBSERVED_HAZARDS_KEPT:
+                self._observed.clear()
+            self._observed[key] = hazard
+        return hazard
+
+    def _obstacle_pieces(self, obj: Any) -> list[Hazard]:
+        """A standing obstacle's footprint as hazards ``scenarios.Hazard`` can hold.
+
+        The part of its lateral span within :data:`_OBSTACLE_REACH_M` of the road (none when it
+        stands further off), cut into pieces of at most :data:`_OBSTACLE_PIECE_M` along the road:
+        a building beside the road or a long barrier keeps the body clear of all of it.
+        """
+        road = self.road
+        d_lo = max(float(obj.d_m) - 0.5 * float(obj.width_m), road.right_edge_d_m - _OBSTACLE_REACH_M)
+        d_hi = min(float(obj.d_m) + 0.5 * float(obj.width_m), road.left_edge_d_m + _OBSTACLE_REACH_M)
+        if d_hi <= d_lo:
+            return []
+        s_lo = float(obj.s_m) - 0.5 * float(obj.length_m)
+        n = max(1, math.ceil(float(obj.length_m) / _OBSTACLE_PIECE_M))
+        piece = float(obj.length_m) / n
+        kind = road_user_kind(obj.kind).name
+        return [Hazard(s_lo + (i + 0.5) * piece, 0.5 * (d_lo + d_hi), piece, d_hi - d_lo, kind,
+                       "near", "right" if d_lo + d_hi < 0 else "left") for i in range(n)]
 
     def _lateral_reference(self, frenet_state: np.ndarray, envelopes: dict[str, Envelope | None]
                            ) -> np.ndarray:

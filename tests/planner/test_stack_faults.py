@@ -30,11 +30,18 @@ def planner():
     ([{"kind": "hazard", "s_m": 1.0}], r"perceived_objects\[0\]: a dict without 'kind'"),
     (SimpleNamespace(kind="hazard"), "must be a sequence"),
     ({"kind": "hazard"}, "must be a sequence"),
-    ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, width_m=0.6)],
+    ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vs_mps=0.0, width_m=0.6)],
      r"perceived_objects\[0\] \(pedestrian\): vd_mps must be a number, got nothing"),
+    ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=1.0, width_m=0.6)],
+     r"perceived_objects\[0\] \(pedestrian\): vs_mps must be a number, got nothing"),
+    ([SimpleNamespace(kind="car", s_m=60.0, d_m=0.0, length_m=4.5, width_m=1.8, vs_mps="fast")],
+     r"perceived_objects\[0\] \(car\): vs_mps must be a number, got 'fast'"),
+    ([SimpleNamespace(kind="car", s_m=60.0, d_m=0.0, length_m=4.5, width_m=1.8, parked="yes")],
+     r"perceived_objects\[0\] \(car\): parked must be True or False"),
     ([SimpleNamespace(kind="hazard", s_m=60.0, d_m=float("nan"), length_m=5.0, width_m=2.0)],
      r"perceived_objects\[0\] \(hazard\): d_m must be finite"),
-    ([SimpleNamespace(kind="cyclist", s_m=1.0)], r"kind 'cyclist'"),
+    # An unlisted kind is an unknown obstacle: it needs its position and footprint like any other.
+    ([SimpleNamespace(kind="cyclist", s_m=1.0)], r"perceived_objects\[0\] \(cyclist\): d_m must be"),
 ])
 def test_garbage_objects_raise_the_projects_error(planner, objects, match):
     with pytest.raises(InvalidInputError, match=match):
