@@ -8,6 +8,7 @@ from constraints.aggregator import (
     repair_envelope,
 )
 from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
+from constraints.curvature import LateralAccelerationGenerator, LateralAccelerationSettings
 from constraints.ego_frame import (
     EgoFrameEnvelope,
     envelope_in_ego_frame,
@@ -16,6 +17,12 @@ from constraints.ego_frame import (
 )
 from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
+from constraints.following import (
+    FollowingGenerator,
+    FollowingSettings,
+    idm_equilibrium_gap_m,
+    idm_equilibrium_speed_mps,
+)
 from constraints.generator import (
     EnvelopeGenerator,
     GeneratorSettings,
@@ -42,6 +49,7 @@ from constraints.model import (
 )
 from constraints.multi_hazard import HandOver, HandOverRule, hand_over
 from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
+from constraints.passing import PassingGenerator, PassingSettings, pass_gap
 from constraints.plotting import plot_envelope_figure
 from constraints.road_users import RoadUserTrack, road_user_from_object
 from constraints.rule_based import (
@@ -50,6 +58,7 @@ from constraints.rule_based import (
     stopping_speed_limit_mps,
 )
 from constraints.training import TrainingSettings, train_models, train_scenario_model
+from constraints.yielding import YieldingGenerator, YieldingSettings
 
 __all__ = [
     "LEARNED_HAZARDS",
@@ -65,16 +74,22 @@ __all__ = [
     "Envelope",
     "EnvelopeFlag",
     "EnvelopeGenerator",
+    "FollowingGenerator",
+    "FollowingSettings",
     "GeneratorSettings",
     "HandOver",
     "HandOverRule",
     "HazardLike",
     "KeyframeSettings",
+    "LateralAccelerationGenerator",
+    "LateralAccelerationSettings",
     "LearnedHazardGenerator",
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",
     "OcclusionSpeedLimitSettings",
     "OwnLaneAllowanceGenerator",
+    "PassingGenerator",
+    "PassingSettings",
     "PedestrianObservation",
     "RoadLayout",
     "RoadLimitsGenerator",
@@ -85,6 +100,8 @@ __all__ = [
     "StaticObstacleGenerator",
     "StaticObstacleSettings",
     "TrainingSettings",
+    "YieldingGenerator",
+    "YieldingSettings",
     "body_reach_m",
     "cluster_keyframes",
     "default_models",
@@ -92,6 +109,9 @@ __all__ = [
     "envelope_in_ego_frame",
     "extract_keyframes",
     "hand_over",
+    "idm_equilibrium_gap_m",
+    "idm_equilibrium_speed_mps",
+    "pass_gap",
     "plot_envelope_figure",
     "relevant_hazards",
     "repair_envelope",

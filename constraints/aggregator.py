@@ -17,6 +17,14 @@ the union of their knots (restricted to the context's horizon), and repairs cros
 * speed: where ``lower > upper`` the lower bound drops to the upper one (slower is the safe
   side).
 
+Given ``min_corridor_m`` (a :class:`planner.Planner` gives the body's width and a margin), a
+knot whose corridor the soft generators narrowed below it (or crossed) while the hard
+generators' corridor there is at least that wide gets the ``min_corridor_m`` window inside the
+hard corridor nearest the soft corridor's centre. So a soft preference (a learned swerve, the
+own-lane allowance) never squeezes the body onto an obstacle that a hard generator (road edges,
+static obstacles, a pass) keeps it clear of: the free gap wins, and the soft generators only
+choose where in it the body goes.
+
 Repaired envelopes carry :attr:`EnvelopeFlag.REPAIRED`; crossed bounds never leave the
 aggregator.
 """
@@ -249,9 +257,14 @@ class ConstraintAggregator:
     ----------
     generators
         Initial generators, asked in order.
+    min_corridor_m
+        Narrowest corridor the soft generators may leave where the hard ones leave more (the
+        module docstring) [m]; 0 keeps every corridor as the intersection and repair make it.
     """
 
-    def __init__(self, generators: Sequence[ConstraintGenerator] = ()) -> None:
+    def __init__(self, generators: Sequence[ConstraintGenerator] = (), min_corridor_m: float = 0.0) -> None:
+        self.min_corridor_m = require_range("min_corridor_m", min_corridor_m, 0.0, 10.0, low_inclusive=True,
+                                            unit="m")
         self._generators: list[ConstraintGenerator] = []
         for generator in generators:
             self.register(generator)
@@ -313,13 +326,32 @@ class ConstraintAggregator:
         bounds = [_on_grid(e, grid) for e in envelopes]
         # Checked already: the grid is an envelope's knots or their sorted union inside the
         # horizon, and the bounds are extremes of envelopes' bounds, which hold no NaN.
-        result = Envelope._from_checked(_intersection(bounds, grid), "+".join(names) or "unbounded",
-                                        flags)
+        data = _intersection(bounds, grid)
+        hard_bounds = [b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard]
+        width = self.min_corridor_m
+        hard: np.ndarray | None = None
+        if width > 0.0:
+            narrow = ~(data[2] - data[1] >= width)
+            if narrow.any():
+                hard = _intersection(hard_bounds, grid)
+                fits = narrow & (hard[2] - hard[1] >= width)
+                if fits.any():
+                    # The window nearest the soft corridor's centre (the midpoint of crossed
+                    # bounds, the finite side of a half-open corridor) inside the hard corridor.
+                    lo, hi = data[1][fits], data[2][fits]
+                    centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                                      np.where(np.isfinite(lo), lo, hi))
+                    centre = np.minimum(np.maximum(centre, hard[1][fits] + 0.5 * width),
+                                        hard[2][fits] - 0.5 * width)
+                    data[1][fits], data[2][fits] = centre - 0.5 * width, centre + 0.5 * width
+                    flags = flags | {EnvelopeFlag.REPAIRED}
+        result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags)
         if result.is_valid():
             return result
         if not (result.lateral_lower_m > result.lateral_upper_m).any():
             # Only the speed band crossed (an emergency stop's braking band under a speed
             # floor, every cycle of the stop): the repair needs no hard corridor.
             return repair_envelope(result)
-        hard = _intersection([b for b, is_hard in zip(bounds, hard_mask, strict=True) if is_hard], grid)
+        if hard is None:
+            hard = _intersection(hard_bounds, grid)
         return repair_envelope(result, Envelope._from_checked(hard, "hard", frozenset()))

@@ -3,7 +3,9 @@
 * :class:`LearnedHazardGenerator` — the learned hazard envelopes (:class:`EnvelopeGenerator`);
 * :class:`RoadLimitsGenerator` — the road's edges (hard);
 * :class:`OwnLaneAllowanceGenerator` — on a two-way road, the body may reach at most
-  ``allowance_m`` past the left edge of its own lane into the opposing lane;
+  ``allowance_m`` past the left edge of its own lane into the opposing lane, except around a
+  standing obstacle that leaves too little of the lane free (the static-obstacle generator
+  then passes it through the opposing lane when oncoming traffic allows);
 * :class:`SpeedLimitGenerator` — the legal speed limit (hard).
 
 :func:`standard_aggregator` registers all four.
@@ -16,10 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.validation import require_range
+from constraints._arrays import sorted_unique
 from constraints.aggregator import ConstraintAggregator, ConstraintContext
 from constraints.envelope import Envelope
 from constraints.generator import EnvelopeGenerator
 from constraints.model import ScenarioModelSet, default_models
+from constraints.obstacles import lane_free_width_m
 
 __all__ = ["LEARNED_HAZARDS", "LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
            "SpeedLimitGenerator", "standard_aggregator"]
@@ -93,16 +97,53 @@ class OwnLaneAllowanceGenerator:
     """Label in the aggregate's source."""
     hard: bool = False
     """Not hard: a learned swerve may need more room, and the repair then keeps the learned side."""
+    clear_width_m: float = 2.3
+    """Narrowest free part of the own lane the body needs; where a standing obstacle
+    (``context.extras["all_hazards"]``, its flank widened by ``obstacle_margin_m``) leaves less,
+    the allowance is lifted, so the body can pass it through the opposing lane [m]."""
+    obstacle_margin_m: float = 0.3
+    """Clearance added to an obstacle's flank when judging the free part of the lane [m]."""
+    release_m: float = 20.0
+    """How far before and after such an obstacle the allowance stays lifted [m] (the body swings
+    out before it and back after it)."""
 
     def __post_init__(self) -> None:
         require_range("allowance_m", self.allowance_m, 0.0, 10.0, low_inclusive=True, unit="m")
+        require_range("clear_width_m", self.clear_width_m, 0.0, 10.0, low_inclusive=True, unit="m")
+        require_range("obstacle_margin_m", self.obstacle_margin_m, 0.0, 5.0, low_inclusive=True, unit="m")
+        require_range("release_m", self.release_m, 0.0, 200.0, low_inclusive=True, unit="m")
+
+    def _lifted(self, context: ConstraintContext) -> list[tuple[float, float]]:
+        """Stretches where an obstacle leaves less than ``clear_width_m`` of the own lane free."""
+        layout = context.layout
+        lane_lo, lane_hi = layout.right_edge_d_m, layout.own_lane_left_d_m
+        out = []
+        for h in context.extras.get("all_hazards", ()):
+            if lane_free_width_m(h, lane_lo, lane_hi, self.obstacle_margin_m) >= self.clear_width_m:
+                continue
+            out.append((h.s_m - 0.5 * h.length_m - self.release_m, h.s_m + 0.5 * h.length_m + self.release_m))
+        return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """Upper lateral bound on two-way roads; None on one-way roads."""
         layout = context.layout
         if layout.road_type != "bi":
             return None
-        return _constant(context, -np.inf, layout.own_lane_left_d_m + self.allowance_m, np.inf, self.name)
+        upper = layout.own_lane_left_d_m + self.allowance_m
+        lifted = [(a, b) for a, b in self._lifted(context) if b > context.ego_s_m and a < context.s_end_m]
+        if not lifted:
+            return _constant(context, -np.inf, upper, np.inf, self.name)
+        s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
+        edges = [context.ego_s_m, s_end]
+        for a, b in lifted:
+            edges += [a - 1e-3, a, b, b + 1e-3]
+        s = sorted_unique(np.array([min(max(e, context.ego_s_m), s_end) for e in edges]))
+        bound = np.full(s.size, upper)
+        for a, b in lifted:
+            bound[(s >= a) & (s <= b)] = np.inf
+        bounds = np.empty((4, s.size))
+        bounds[0], bounds[1], bounds[2], bounds[3] = -np.inf, bound, 0.0, np.inf
+        return Envelope._from_rows(s, bounds, self.name, knots_checked=True)
 
 
 class SpeedLimitGenerator:

@@ -10,8 +10,19 @@ every perceived hazard (``context.extras["all_hazards"]``) that reaches onto the
 * in the zone, the free lateral gaps are the road (``road_margin_m`` inside its edges) minus
   each hazard's lateral span widened by ``lateral_margin_m``; the body corridor becomes the
   gap nearest the ego's lane centre that is wide enough for the body;
-* when no gap is wide enough, the speed bound falls to zero at a stop line
-  ``longitudinal_margin_m`` before the zone, along ``v = sqrt(2 a (s_stop - s))``.
+* a gap the body cannot use without reaching into the opposing lane of a two-way road is
+  not used while an oncoming car (``context.extras["oncoming"]``) would be in the zone before
+  the ego has passed it plus ``oncoming_margin_s`` (:func:`constraints.passing.oncoming_in_zone`,
+  the ego timed at its speed, at least ``pass_speed_mps``);
+* the corridor narrows to the gap linearly over a run-up of ``run_up_m_per_m`` metres per
+  metre the body's place in the gap lies off the lane centre, so the body is in the gap,
+  straight, when it reaches the zone;
+* when no gap is free, the speed bound falls to zero at a stop line ``longitudinal_margin_m``
+  before that run-up, along ``v = sqrt(2 a (s_stop - s))``.
+
+The corridor is hard: no soft generator (the learned envelopes, the own-lane allowance) may
+narrow it below the body's width, let alone move it onto the obstacle (see
+:class:`constraints.ConstraintAggregator`'s ``min_corridor_m``).
 
 A hazard clear of the road (on the curb) or whose margin-widened span leaves the lane corridor
 the body is in untouched, as the study's near hazards do, bounds nothing the body reaches.
@@ -21,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -29,11 +41,28 @@ from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
+from constraints.passing import free_gaps, oncoming_in_zone
 
-__all__ = ["StaticObstacleGenerator", "StaticObstacleSettings"]
+__all__ = ["StaticObstacleGenerator", "StaticObstacleSettings", "lane_free_width_m"]
 
 _UNRESTRICTED = np.array([[np.inf], [0.0], [np.inf]])
 """Lateral upper, speed lower and speed upper bound where no obstacle restricts."""
+
+
+def lane_free_width_m(hazard: Any, lane_right_d_m: float, lane_left_d_m: float, margin_m: float) -> float:
+    """The widest part of the lane ``[lane_right_d_m, lane_left_d_m]`` left free by a hazard [m].
+
+    The hazard's span is widened by ``margin_m`` on both sides.
+
+    The whole lane when the hazard does not reach into it. A hazard that leaves less than a body
+    (and its margins) free stands *in* the lane: the learned envelopes, which describe passing a
+    hazard beside the lane, do not apply to it, and the own-lane allowance is lifted around it.
+    """
+    d_lo = hazard.d_m - 0.5 * hazard.width_m - margin_m
+    d_hi = hazard.d_m + 0.5 * hazard.width_m + margin_m
+    if d_hi <= lane_right_d_m or d_lo >= lane_left_d_m:
+        return lane_left_d_m - lane_right_d_m
+    return max(d_lo - lane_right_d_m, lane_left_d_m - d_hi, 0.0)
 
 
 @dataclass(frozen=True)
@@ -48,11 +77,21 @@ class StaticObstacleSettings:
     """Clearance of the road edges in a gap [m]."""
     decel_mps2: float = 4.0
     """Deceleration of the stopping profile [m/s^2]."""
+    oncoming_margin_s: float = 2.0
+    """An oncoming car must stay out of a gap in its lane this long after the ego has passed [s]."""
+    pass_speed_mps: float = 3.0
+    """Speed the pass is timed at when the ego is slower [m/s]."""
+    run_up_m_per_m: float = 4.0
+    """While a gap waits for oncoming traffic, the stop line lies this much further back per
+    metre the gap's centre is off the lane centre, so the body can swing out in time [m/m]."""
 
     def __post_init__(self) -> None:
         for name in ("lateral_margin_m", "longitudinal_margin_m", "road_margin_m"):
             require_range(name, getattr(self, name), 0.0, 10.0, low_inclusive=True, unit="m")
         require_range("decel_mps2", self.decel_mps2, 0.0, 30.0, unit="m/s^2")
+        require_range("oncoming_margin_s", self.oncoming_margin_s, 0.0, 30.0, low_inclusive=True, unit="s")
+        require_range("pass_speed_mps", self.pass_speed_mps, 0.0, 30.0, unit="m/s")
+        require_range("run_up_m_per_m", self.run_up_m_per_m, 0.0, 50.0, low_inclusive=True, unit="m/m")
 
 
 class StaticObstacleGenerator:
@@ -71,7 +110,7 @@ class StaticObstacleGenerator:
     """
 
     name = "static-obstacles"
-    hard = False
+    hard = True
 
     def __init__(self, body_front_m: float, rear_overhang_m: float, width_m: float,
                  settings: StaticObstacleSettings | None = None) -> None:
@@ -121,9 +160,28 @@ class StaticObstacleGenerator:
                 groups.append([span])
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
         knots = [context.ego_s_m, s_end]
+        oncoming = context.extras.get("oncoming", ())
+        # Per group: its zone, and the gap the body passes through or the stop line before it.
+        plans: list[tuple[float, float, tuple[float, float] | None, float, float]] = []
         for group in groups:
             z0, z1 = min(z[0] for z, _ in group), max(z[1] for z, _ in group)
-            knots += [z0 - 1e-3, z0, z1, z1 + 1e-3, z0 - st.longitudinal_margin_m]
+            gaps = free_gaps(right + st.road_margin_m, left - st.road_margin_m, [d for _, d in group])
+            passed_s = (z1 - context.ego_s_m) / max(context.ego_speed_mps, st.pass_speed_mps)
+            until = passed_s + st.oncoming_margin_s
+            strips = [self._strip(g) for g in gaps if g[1] - g[0] >= self.width_m]
+            # The body keeps to the gap's side nearest the lane: that strip must be free of
+            # oncoming cars when it reaches into their lane.
+            free = [g for g in strips
+                    if not (layout.road_type == "bi" and g[1] > layout.own_lane_left_d_m
+                            and oncoming_in_zone(oncoming, (z0, z1), g, until))]
+            gap = min(free, key=lambda g: abs(0.5 * (g[0] + g[1]))) if free else None
+            # The body swings out into the gap over a run-up before the zone, and waits for
+            # oncoming traffic to clear a gap far enough back to swing out into it.
+            shift = min((abs(0.5 * (g[0] + g[1])) for g in strips), default=0.0)
+            run_up = z0 - st.run_up_m_per_m * shift
+            stop = run_up - st.longitudinal_margin_m
+            plans.append((z0, z1, gap, stop, run_up))
+            knots += [z0 - 1e-3, z0, z1, z1 + 1e-3, stop, run_up]
         # One sort of the clipped knots and an even spread over the horizon (np.clip's and
         # np.union1d's numbers, in plain floats and one sort).
         clipped = [min(max(knot, context.ego_s_m), s_end) for knot in knots]
@@ -131,17 +189,20 @@ class StaticObstacleGenerator:
         bounds = np.empty((4, s.size))
         bounds[0], bounds[1:] = -np.inf, _UNRESTRICTED
         lower, upper, speed_hi = bounds[0], bounds[1], bounds[3]
-        for group in groups:
-            z0, z1 = min(z[0] for z, _ in group), max(z[1] for z, _ in group)
-            gaps = self._gaps(right + st.road_margin_m, left - st.road_margin_m, [d for _, d in group])
-            wide = [g for g in gaps if g[1] - g[0] >= self.width_m]
+        road_lo, road_hi = right + st.road_margin_m, left - st.road_margin_m
+        for z0, z1, gap, stop, run_up in plans:
             inside = (s >= z0) & (s <= z1)
-            if wide and ego_front < z1:
-                lo, hi = min(wide, key=lambda g: abs(0.5 * (g[0] + g[1])))
-                np.maximum(lower, lo, out=lower, where=inside)
-                np.minimum(upper, hi, out=upper, where=inside)
-            elif not wide:
-                stop = z0 - st.longitudinal_margin_m
+            if gap is not None and ego_front < z1:
+                np.maximum(lower, gap[0], out=lower, where=inside)
+                np.minimum(upper, gap[1], out=upper, where=inside)
+                ramp = (s >= run_up) & (s < z0)
+                if ramp.any() and z0 > run_up:
+                    share = (s[ramp] - run_up) / (z0 - run_up)
+                    if gap[0] > road_lo:
+                        lower[ramp] = np.maximum(lower[ramp], road_lo + (gap[0] - road_lo) * share)
+                    if gap[1] < road_hi:
+                        upper[ramp] = np.minimum(upper[ramp], road_hi + (gap[1] - road_hi) * share)
+            elif gap is None:
                 np.minimum(speed_hi, np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0)),
                            out=speed_hi)
         # The knots are clipped into the horizon, so not infinite, and sorted once each; a NaN
@@ -149,16 +210,9 @@ class StaticObstacleGenerator:
         return Envelope._from_rows(s, bounds, self.name,
                                    knots_checked=not math.isnan(sum(clipped)))
 
-    @staticmethod
-    def _gaps(lo: float, hi: float, blocked: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """The free intervals of ``[lo, hi]`` outside every ``blocked`` interval."""
-        gaps, cursor = [], lo
-        for b_lo, b_hi in sorted(blocked):
-            if b_lo > cursor:
-                gaps.append((cursor, min(b_lo, hi)))
-            cursor = max(cursor, b_hi)
-            if cursor >= hi:
-                break
-        if cursor < hi:
-            gaps.append((cursor, hi))
-        return [g for g in gaps if g[1] > g[0]]
+    def _strip(self, gap: tuple[float, float]) -> tuple[float, float]:
+        """The part of a gap the body uses: its width from the gap's side nearest the lane centre."""
+        lo, hi = gap
+        if abs(lo) <= abs(hi):
+            return lo, min(lo + self.width_m + self.settings.lateral_margin_m, hi)
+        return max(hi - self.width_m - self.settings.lateral_margin_m, lo), hi

@@ -1,6 +1,9 @@
 """The planner's standard generator sets.
 
-Road limits, own lane, speed limit, emergency, plus one pre-emptive generator per set.
+Road limits, own lane, speed limit, static obstacles, the behaviours every policy has
+(following a road user ahead, yielding to one whose path crosses the ego's, passing a stopped
+or slow one, the lateral-acceleration limit on curves) and the emergency generator, plus one
+pre-emptive generator per set.
 
 =================  ==========================================================================
 ``lane-keeping``   road limits (0.15 m inside the edges, :class:`InsetRoadLimits`), own-lane
@@ -25,13 +28,17 @@ from constraints import (
     ConstraintGenerator,
     EmergencyGenerator,
     EnvelopeGenerator,
+    FollowingGenerator,
+    LateralAccelerationGenerator,
     LearnedHazardGenerator,
     OcclusionSpeedLimitGenerator,
     OwnLaneAllowanceGenerator,
+    PassingGenerator,
     RoadLimitsGenerator,
     ScenarioModelSet,
     SpeedLimitGenerator,
     StaticObstacleGenerator,
+    YieldingGenerator,
     default_models,
 )
 from vehicle import VehicleParams
@@ -62,8 +69,10 @@ class InsetRoadLimits(RoadLimitsGenerator):
 
 
 def _base(params: VehicleParams) -> list[ConstraintGenerator]:
+    body = (params.body_front_m, params.rear_overhang_m, params.width_m)
     return [InsetRoadLimits(), OwnLaneAllowanceGenerator(), SpeedLimitGenerator(),
-            StaticObstacleGenerator(params.body_front_m, params.rear_overhang_m, params.width_m)]
+            StaticObstacleGenerator(*body), PassingGenerator(*body), FollowingGenerator(*body),
+            YieldingGenerator(*body), LateralAccelerationGenerator()]
 
 
 def _emergency(params: VehicleParams) -> EmergencyGenerator:

@@ -41,6 +41,7 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
+from constraints.obstacles import lane_free_width_m
 from constraints.road_users import RoadUserTrack, road_user_from_object
 from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
@@ -181,6 +182,10 @@ def _bucket(obj: Any) -> _Bucket:
     return bucket
 
 
+_IN_LANE_MARGIN_M = 0.3
+"""Clearance from a hazard's flank when judging whether it leaves the body room in the lane [m]
+(``constraints.StaticObstacleSettings.lateral_margin_m``'s default)."""
+
 _OBSTACLE_PIECE_M = 30.0
 """Longest piece a standing obstacle is cut into along the road (``scenarios.Hazard``'s limit) [m]."""
 _OBSTACLE_REACH_M = 5.0
@@ -240,6 +245,10 @@ class PlannerSettings:
     """Hazards whose lane-side flank lies within this distance of the ego's lane are handed to
     the generators as ``context.hazards`` (the paper's hazards next to the driving lane); all
     perceived hazards are in ``context.extras["all_hazards"]`` [m]."""
+    body_corridor_margin_m: float = 0.2
+    """The aggregator's narrowest corridor is the body's width plus this [m] (room for a heading
+    error): soft generators never narrow a hard corridor below it
+    (:class:`constraints.ConstraintAggregator` ``min_corridor_m``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.mpc, MpcSettings):
@@ -247,6 +256,8 @@ class PlannerSettings:
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
         require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
+        require_range("body_corridor_margin_m", self.body_corridor_margin_m, 0.0, 2.0, low_inclusive=True,
+                      unit="m")
         if self.speed_reference_mps is not None:
             require_range("speed_reference_mps", self.speed_reference_mps, 0.0, 70.0, low_inclusive=True,
                           unit="m/s")
@@ -351,8 +362,10 @@ class Planner:
         self.controller = controller if controller is not None else MpcController(self.params,
                                                                                  self.settings.mpc)
         self._recorders = [_Recorder(g) for g in generators]
-        self.aggregator = ConstraintAggregator(self._recorders)
+        self.aggregator = ConstraintAggregator(
+            self._recorders, min_corridor_m=self.params.width_m + self.settings.body_corridor_margin_m)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
+        self._clear_width_m = self.params.width_m + self.settings.body_corridor_margin_m + _IN_LANE_MARGIN_M
         self.set_road(road)
 
     def _choose_reference(self, requested: str | None) -> str | None:
@@ -428,6 +441,12 @@ class Planner:
         # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
         relevant = relevant_hazards(hazards, self.layout.lane_width_m,
                                     self.settings.hazard_relevance_m)
+        # A hazard that leaves too little of the lane for the body stands in it, not beside it: the
+        # static-obstacle generator passes it through the free gap or stops, whatever a learned
+        # envelope for a hazard beside the lane would say.
+        half = 0.5 * self.layout.lane_width_m
+        relevant = tuple(h for h in relevant
+                         if lane_free_width_m(h, -half, half, _IN_LANE_MARGIN_M) >= self._clear_width_m)
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),

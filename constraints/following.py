@@ -1,0 +1,174 @@
+"""Following a road user ahead in the ego's corridor: a speed bound from the Intelligent Driver Model.
+
+The model is the Intelligent Driver Model (IDM) of Treiber, Hennecke and Helbing, "Congested
+traffic states in empirical observations and microscopic simulations", Physical Review E 62,
+1805 (2000). In equilibrium (no acceleration, the same speed as the lead) it keeps the gap
+
+    s*(v) = (s0 + v T) / sqrt(1 - (v / v0)^delta)
+
+(``s0`` the standstill gap, ``T`` the time gap, ``v0`` the desired speed, ``delta`` the
+acceleration exponent). The generator inverts it: at every position ``s`` ahead of the ego, the
+speed bound is the equilibrium speed ``v_eq(g)`` of the gap ``g`` that the ego's front bumper
+would leave there to the lead's rear as the lead stands now. At the ego's own position that is
+the speed at which the IDM would neither close nor open the gap; a lead driving at ``v_l``
+pulls the ego's gap to ``s*(v_l)``, and a lead that brakes to a standstill leaves the ego
+standing ``s0`` behind it. Ahead of the ego the bound falls to zero at ``s0`` before the lead's
+rear, so the plan over the horizon never relies on the lead moving on.
+
+The lead is every road user (``context.extras["road_users"]``) that is not driving against
+the ego, whose rear is ahead of the ego's front bumper and whose lateral span overlaps the strip
+the body sweeps between the lane centre and where it is now (widened by ``lateral_margin_m``),
+unless :func:`constraints.passing.pass_gap` finds room to pass it (:func:`constraints.passing.in_corridor`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import newton
+
+from common.validation import require_range
+from constraints._arrays import even_knots, sorted_unique
+from constraints._body import require_body_dimensions
+from constraints.aggregator import ConstraintContext
+from constraints.envelope import Envelope
+from constraints.passing import PassingSettings, in_corridor, pass_gap
+from constraints.road_users import RoadUserTrack
+
+__all__ = ["FollowingGenerator", "FollowingSettings", "idm_equilibrium_gap_m", "idm_equilibrium_speed_mps"]
+
+
+@dataclass(frozen=True)
+class FollowingSettings:
+    """Parameters of :class:`FollowingGenerator` (the IDM's, Treiber et al. 2000, for a city street)."""
+
+    time_gap_s: float = 1.5
+    """IDM time gap ``T`` [s]."""
+    min_gap_m: float = 2.0
+    """IDM standstill gap ``s0`` between the front bumper and the lead's rear [m]."""
+    exponent: float = 4.0
+    """IDM acceleration exponent ``delta``."""
+    desired_speed_mps: float = 30.0
+    """IDM desired speed ``v0`` on a road without a speed limit; the limit otherwise [m/s]."""
+    lateral_margin_m: float = 0.3
+    """How far beside the body's strip a road user's flank still counts as in the corridor [m]."""
+    knots: int = 16
+    """Knots of the bound between the ego and the lead's stop point."""
+
+    def __post_init__(self) -> None:
+        require_range("time_gap_s", self.time_gap_s, 0.0, 10.0, unit="s")
+        require_range("min_gap_m", self.min_gap_m, 0.0, 50.0, unit="m")
+        require_range("exponent", self.exponent, 1.0, 20.0, low_inclusive=True)
+        require_range("desired_speed_mps", self.desired_speed_mps, 0.0, 70.0, unit="m/s")
+        require_range("lateral_margin_m", self.lateral_margin_m, 0.0, 5.0, low_inclusive=True, unit="m")
+        require_range("knots", self.knots, 2, 200, low_inclusive=True)
+
+
+def idm_equilibrium_gap_m(speed_mps: float | np.ndarray, settings: FollowingSettings,
+                          desired_speed_mps: float) -> np.ndarray:
+    """The IDM's steady-state gap ``s*(v) = (s0 + v T) / sqrt(1 - (v/v0)^delta)`` [m] (inf at ``v0``)."""
+    v = np.asarray(speed_mps, dtype=float)
+    ratio = np.clip(v / desired_speed_mps, 0.0, 1.0) ** settings.exponent
+    with np.errstate(divide="ignore"):
+        return (settings.min_gap_m + v * settings.time_gap_s) / np.sqrt(1.0 - ratio)
+
+
+def idm_equilibrium_speed_mps(gap_m: np.ndarray, settings: FollowingSettings,
+                              desired_speed_mps: float) -> np.ndarray:
+    """The speed whose IDM steady-state gap is ``gap_m`` (0 at or below ``s0``) [m/s].
+
+    The root of ``f(v) = g^2 (1 - (v/v0)^delta) - (s0 + v T)^2`` on ``[0, v0)``: ``f`` falls and is
+    concave there, so Newton's method (SciPy's, vectorised over the gaps) started at ``v0``
+    approaches the root from above without overshooting it.
+    """
+    g = np.asarray(gap_m, dtype=float)
+    s0, t_gap, delta, v0 = settings.min_gap_m, settings.time_gap_s, settings.exponent, desired_speed_mps
+    out = np.zeros_like(g)
+    open_ = g > s0
+    if not open_.any():
+        return out
+    gg = g[open_] ** 2
+
+    def f(v: np.ndarray) -> np.ndarray:
+        return gg * (1.0 - (v / v0) ** delta) - (s0 + v * t_gap) ** 2
+
+    def df(v: np.ndarray) -> np.ndarray:
+        return -gg * delta * v ** (delta - 1.0) / v0 ** delta - 2.0 * t_gap * (s0 + v * t_gap)
+
+    root = newton(f, np.full(gg.shape, v0), fprime=df, tol=1e-9, maxiter=100)
+    out[open_] = np.clip(root, 0.0, v0)
+    return out
+
+
+_PASSING = PassingSettings()
+"""The default judgement of room to pass."""
+
+
+class FollowingGenerator:
+    """Speed bound behind a road user ahead in the ego's corridor (module docstring).
+
+    Parameters
+    ----------
+    body_front_m
+        Rear axle to front bumper [m].
+    rear_overhang_m
+        Rear axle to rear bumper [m].
+    width_m
+        Body width [m].
+    settings
+        The IDM's parameters.
+    passing
+        How :func:`constraints.passing.pass_gap` judges room to pass (a lead it can pass is not
+        followed); None follows every lead.
+    """
+
+    name = "following"
+    hard = False
+
+    def __init__(self, body_front_m: float, rear_overhang_m: float, width_m: float,
+                 settings: FollowingSettings | None = None,
+                 passing: PassingSettings | None = _PASSING) -> None:
+        self.body_front_m, self.rear_overhang_m, self.width_m = require_body_dimensions(
+            body_front_m, rear_overhang_m, width_m)
+        self.settings = settings if settings is not None else FollowingSettings()
+        self.passing = passing
+
+    def leads(self, context: ConstraintContext) -> list[RoadUserTrack]:
+        """The road users this generator follows in ``context``."""
+        front = context.ego_s_m + self.body_front_m
+        out = []
+        for track in context.extras.get("road_users", ()):
+            rear = track.s_m - 0.5 * track.length_m
+            if track.vs_mps < -0.2 or rear < front - 0.5 or rear > context.s_end_m + self.body_front_m:
+                continue
+            if not in_corridor(track, context, self.width_m, self.settings.lateral_margin_m):
+                continue
+            if self.passing is not None and pass_gap(context, track, self.body_front_m,
+                                                     self.rear_overhang_m, self.width_m,
+                                                     self.passing) is not None:
+                continue
+            out.append(track)
+        return out
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The speed bound behind the nearest lead, or None when there is none."""
+        leads = self.leads(context)
+        if not leads:
+            return None
+        st = self.settings
+        limit = context.layout.speed_limit_mps
+        v0 = float(limit) if math.isfinite(limit) else st.desired_speed_mps
+        rear = min(t.s_m - 0.5 * t.length_m for t in leads)
+        # Rear-axle position at which the front bumper stands s0 behind the lead's rear.
+        stop = rear - self.body_front_m - st.min_gap_m
+        s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
+        last = min(max(stop, context.ego_s_m), s_end)
+        s = even_knots(context.ego_s_m, last, st.knots) if last > context.ego_s_m else np.array([])
+        s = sorted_unique(np.concatenate([s, [context.ego_s_m, last, s_end]]))
+        gap = rear - (s + self.body_front_m)
+        speed = idm_equilibrium_speed_mps(gap, st, v0)
+        bounds = np.empty((4, s.size))
+        bounds[0], bounds[1], bounds[2], bounds[3] = -np.inf, np.inf, 0.0, speed
+        return Envelope._from_rows(s, bounds, self.name, knots_checked=True)

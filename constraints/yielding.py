@@ -1,0 +1,133 @@
+"""Yielding to road users whose predicted path crosses or enters the ego's path within the horizon.
+
+Each road user of ``context.extras["road_users"]`` is predicted over the horizon
+(:meth:`constraints.RoadUserTrack.positions`: the source's ``predicted`` path when it has one,
+else constant velocity from what is perceived now) at ``dt_s`` steps. The ego's path is the
+strip its body sweeps on the lane centre, widened by ``lateral_margin_m``. A road user is a
+*conflict* when its footprint enters that strip ahead of the ego's front bumper at some
+predicted time, and the ego, driving on at its speed (at least ``min_speed_mps``), would be in
+the stretch it occupies there within ``time_margin_s`` of it: a car crossing at a junction, a
+cyclist swerving into the lane, an oncoming car in the ego's lane. For each conflict the speed
+bound stops the body short of the nearest edge of that occupancy,
+
+    v <= sqrt(2 a (s_conflict - margin - s_front)),
+
+with ``a = decel_mps2``, and is zero from there on.
+
+A road user already in the strip and moving along it is the :class:`constraints.FollowingGenerator`'s;
+a pedestrian without a predicted path is the :class:`constraints.EmergencyGenerator`'s (it
+stops or swerves for every visible one), so only pedestrians with a trajectory are yielded to
+here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.validation import require_range
+from constraints._arrays import even_knots, sorted_unique
+from constraints._body import require_body_dimensions
+from constraints.aggregator import ConstraintContext
+from constraints.envelope import Envelope
+from constraints.road_users import RoadUserTrack
+
+__all__ = ["YieldingGenerator", "YieldingSettings"]
+
+
+@dataclass(frozen=True)
+class YieldingSettings:
+    """Parameters of :class:`YieldingGenerator`."""
+
+    decel_mps2: float = 4.0
+    """Deceleration of the stopping profile [m/s^2]."""
+    margin_m: float = 2.0
+    """Distance kept between the front bumper and the conflict [m]."""
+    lateral_margin_m: float = 0.5
+    """How far beside the body's strip a road user's flank already counts as in the ego's path [m]."""
+    time_margin_s: float = 1.5
+    """The ego yields when it would be in the conflict's stretch within this long of the road user [s]."""
+    min_speed_mps: float = 3.0
+    """Speed the ego's arrival is timed at when it is slower (waiting at a stop) [m/s]."""
+    dt_s: float = 0.25
+    """Step of the prediction [s]."""
+
+    def __post_init__(self) -> None:
+        require_range("decel_mps2", self.decel_mps2, 0.0, 30.0, unit="m/s^2")
+        for name in ("margin_m", "lateral_margin_m"):
+            require_range(name, getattr(self, name), 0.0, 20.0, low_inclusive=True, unit="m")
+        require_range("time_margin_s", self.time_margin_s, 0.0, 30.0, low_inclusive=True, unit="s")
+        require_range("min_speed_mps", self.min_speed_mps, 0.0, 30.0, unit="m/s")
+        require_range("dt_s", self.dt_s, 0.0, 5.0, unit="s")
+
+
+class YieldingGenerator:
+    """Speed bound that stops short of predicted conflicts (module docstring).
+
+    Parameters
+    ----------
+    body_front_m
+        Rear axle to front bumper [m].
+    rear_overhang_m
+        Rear axle to rear bumper [m].
+    width_m
+        Body width [m].
+    settings
+        Braking, margins and the prediction step.
+    """
+
+    name = "yielding"
+    hard = False
+
+    def __init__(self, body_front_m: float, rear_overhang_m: float, width_m: float,
+                 settings: YieldingSettings | None = None) -> None:
+        self.body_front_m, self.rear_overhang_m, self.width_m = require_body_dimensions(
+            body_front_m, rear_overhang_m, width_m)
+        self.settings = settings if settings is not None else YieldingSettings()
+
+    def conflict_m(self, context: ConstraintContext, track: RoadUserTrack) -> float | None:
+        """Where the road user's predicted occupancy of the ego's path begins (nearest edge) [m], or None."""
+        st = self.settings
+        if track.name == "pedestrian" and track.predicted is None:
+            return None
+        # The lane's own path (the body on the lane centre): an ego swinging out past a parked
+        # car meets oncoming traffic through the obstacle and passing generators instead.
+        lo = -0.5 * self.width_m - st.lateral_margin_m
+        hi = -lo
+        front = context.ego_s_m + self.body_front_m
+        t = np.arange(0.0, context.horizon_s + 0.5 * st.dt_s, st.dt_s)
+        s, d = track.positions(t)
+        inside = (d + 0.5 * track.width_m > lo) & (d - 0.5 * track.width_m < hi)
+        if inside[0] and track.vs_mps >= -0.2 and not (inside[1:] != inside[0]).any():
+            return None  # in the path and staying there, along it: a lead to follow
+        near, far = s - 0.5 * track.length_m, s + 0.5 * track.length_m
+        ahead = inside & (far > front)
+        if not ahead.any():
+            return None
+        c_lo, c_hi = float(near[ahead].min()), float(far[ahead].max())
+        t_in, t_out = float(t[ahead].min()), float(t[ahead].max())
+        speed = max(context.ego_speed_mps, st.min_speed_mps)
+        body = self.body_front_m + self.rear_overhang_m
+        ego_in = max(c_lo - front, 0.0) / speed
+        ego_out = (c_hi + body - front) / speed
+        if ego_out + st.time_margin_s < t_in or ego_in - st.time_margin_s > t_out:
+            return None  # the ego clears the stretch before it comes, or it is gone before the ego
+        return c_lo
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The stopping bound before the nearest conflict, or None without conflicts."""
+        conflicts = [c for c in (self.conflict_m(context, t) for t in context.extras.get("road_users", ()))
+                     if c is not None]
+        if not conflicts:
+            return None
+        st = self.settings
+        stop = min(conflicts) - st.margin_m - self.body_front_m  # rear-axle position
+        s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
+        last = min(max(stop, context.ego_s_m), s_end)
+        s = sorted_unique(np.concatenate([even_knots(context.ego_s_m, s_end, 16), [last]]))
+        bounds = np.empty((4, s.size))
+        bounds[0], bounds[1], bounds[2] = -np.inf, np.inf, 0.0
+        bounds[3] = np.sqrt(2.0 * st.decel_mps2 * np.maximum(stop - s, 0.0))
+        return Envelope._from_rows(s, bounds, self.name, knots_checked=not math.isnan(stop))
