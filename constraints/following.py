@@ -7,13 +7,18 @@ traffic states in empirical observations and microscopic simulations", Physical 
     s*(v) = (s0 + v T) / sqrt(1 - (v / v0)^delta)
 
 (``s0`` the standstill gap, ``T`` the time gap, ``v0`` the desired speed, ``delta`` the
-acceleration exponent). The generator inverts it: at every position ``s`` ahead of the ego, the
-speed bound is the equilibrium speed ``v_eq(g)`` of the gap ``g`` that the ego's front bumper
-would leave there to the lead's rear as the lead stands now. At the ego's own position that is
-the speed at which the IDM would neither close nor open the gap; a lead driving at ``v_l``
-pulls the ego's gap to ``s*(v_l)``, and a lead that brakes to a standstill leaves the ego
-standing ``s0`` behind it. Ahead of the ego the bound falls to zero at ``s0`` before the lead's
-rear, so the plan over the horizon never relies on the lead moving on.
+acceleration exponent).
+
+The generator inverts it: at every position ``s`` ahead of the ego, the speed bound is the
+equilibrium speed ``v_eq(g)`` of the gap ``g`` the ego's front bumper would leave there to the
+lead's rear, with the lead where it is predicted to be when the ego, at its present speed,
+arrives at ``s`` (:meth:`constraints.RoadUserTrack.positions`: constant velocity by default).
+Behind a lead at ``v_l`` the bound is then flat at ``v_eq`` of the present gap, and the ego's
+gap settles where ``v_eq(g) = v_l``: the IDM's ``s*(v_l)``. A second bound keeps the ego able
+to stop ``s0`` behind the lead should it brake now at ``brake_mps2`` (both brake at that rate,
+so ``v^2 <= v_l^2 + 2 b (g - s0)``, in the spirit of the RSS safe distance of Shalev-Shwartz,
+Shammah and Shashua, 2017, without a response time: the bound is re-planned every cycle). It
+never binds in steady following and stops the ego ``s0`` behind a lead that stops.
 
 The lead is every road user (``context.extras["road_users"]``) that is not driving against
 the ego, whose rear is ahead of the ego's front bumper and whose lateral span overlaps the strip
@@ -30,7 +35,7 @@ import numpy as np
 from scipy.optimize import newton
 
 from common.validation import require_range
-from constraints._arrays import even_knots, sorted_unique
+from constraints._arrays import even_knots
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
@@ -54,8 +59,10 @@ class FollowingSettings:
     """IDM desired speed ``v0`` on a road without a speed limit; the limit otherwise [m/s]."""
     lateral_margin_m: float = 0.3
     """How far beside the body's strip a road user's flank still counts as in the corridor [m]."""
+    brake_mps2: float = 3.0
+    """Braking the stopping bound assumes of the lead and of the ego [m/s^2]."""
     knots: int = 16
-    """Knots of the bound between the ego and the lead's stop point."""
+    """Knots of the bound over the horizon."""
 
     def __post_init__(self) -> None:
         require_range("time_gap_s", self.time_gap_s, 0.0, 10.0, unit="s")
@@ -63,6 +70,7 @@ class FollowingSettings:
         require_range("exponent", self.exponent, 1.0, 20.0, low_inclusive=True)
         require_range("desired_speed_mps", self.desired_speed_mps, 0.0, 70.0, unit="m/s")
         require_range("lateral_margin_m", self.lateral_margin_m, 0.0, 5.0, low_inclusive=True, unit="m")
+        require_range("brake_mps2", self.brake_mps2, 0.0, 20.0, unit="m/s^2")
         require_range("knots", self.knots, 2, 200, low_inclusive=True)
 
 
@@ -153,22 +161,28 @@ class FollowingGenerator:
         return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The speed bound behind the nearest lead, or None when there is none."""
+        """The speed bound behind the leads, or None when there is none."""
         leads = self.leads(context)
         if not leads:
             return None
         st = self.settings
         limit = context.layout.speed_limit_mps
         v0 = float(limit) if math.isfinite(limit) else st.desired_speed_mps
-        rear = min(t.s_m - 0.5 * t.length_m for t in leads)
-        # Rear-axle position at which the front bumper stands s0 behind the lead's rear.
-        stop = rear - self.body_front_m - st.min_gap_m
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
-        last = min(max(stop, context.ego_s_m), s_end)
-        s = even_knots(context.ego_s_m, last, st.knots) if last > context.ego_s_m else np.array([])
-        s = sorted_unique(np.concatenate([s, [context.ego_s_m, last, s_end]]))
-        gap = rear - (s + self.body_front_m)
-        speed = idm_equilibrium_speed_mps(gap, st, v0)
+        s = even_knots(context.ego_s_m, s_end, st.knots)
+        front = s + self.body_front_m
+        arrival = (s - context.ego_s_m) / max(context.ego_speed_mps, 0.5)
+        speed = np.full(s.size, np.inf)
+        for lead in leads:
+            rear_s, _d = lead.positions(arrival)
+            gap = rear_s - 0.5 * lead.length_m - front
+            v_lead = max(lead.vs_mps, 0.0)
+            # Where the ego stands s0 behind the lead should both brake at b from now.
+            stop_gap = (lead.s_m - 0.5 * lead.length_m + v_lead * v_lead / (2.0 * st.brake_mps2)
+                        - front - st.min_gap_m)
+            stopping = np.sqrt(2.0 * st.brake_mps2 * np.maximum(stop_gap, 0.0))
+            np.minimum(speed, idm_equilibrium_speed_mps(gap, st, v0), out=speed)
+            np.minimum(speed, stopping, out=speed)
         bounds = np.empty((4, s.size))
         bounds[0], bounds[1], bounds[2], bounds[3] = -np.inf, np.inf, 0.0, speed
         return Envelope._from_rows(s, bounds, self.name, knots_checked=True)
