@@ -149,6 +149,8 @@ class FollowingGenerator:
         out = []
         for track in context.extras.get("road_users", ()):
             rear = track.s_m - 0.5 * track.length_m
+            if track.name == "pedestrian":
+                continue  # the emergency generator's: it stops for every visible one in the path
             if track.vs_mps < -0.2 or rear < front - 0.5 or rear > context.s_end_m + self.body_front_m:
                 continue
             if not in_corridor(track, context, self.width_m, self.settings.lateral_margin_m):

@@ -121,6 +121,11 @@ def oncoming_in_zone(oncoming: Iterable[Any], zone: tuple[float, float], lateral
     return False
 
 
+_NOT_PASSED = frozenset({"pedestrian"})
+"""Kinds never passed: a person in the ego's path is the emergency generator's (stop, or swerve
+only when stopping is impossible)."""
+
+
 def _clearance(track: RoadUserTrack, settings: PassingSettings) -> float:
     return settings.vulnerable_clearance_m if track.kind.is_vulnerable else settings.clearance_m
 
@@ -132,6 +137,8 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
 
     None when the road user is not passed (see the module docstring).
     """
+    if track.name in _NOT_PASSED:
+        return None
     limit = context.layout.speed_limit_mps
     reference = float(limit) if math.isfinite(limit) else max(context.ego_speed_mps, 1.0)
     if track.vs_mps < -0.2 or track.vs_mps > settings.slow_fraction * reference:
