@@ -71,6 +71,10 @@ def register(targets: argparse._SubParsersAction) -> None:
     timing.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned",
                         help="comma-separated policies")
     timing.add_argument("--seeds", type=positive_int, default=3, help="seeds per study scenario")
+    timing.add_argument("--crowd", type=positive_int, default=None, metavar="N",
+                        help="instead, time POLICIES[0] on the study episodes side by side with the same "
+                             "episodes with N more road users in view (oncoming cars, cyclists, "
+                             "pedestrians, parked cars), interleaved episode by episode")
     timing.add_argument("--variant", action="append", default=[], metavar="LABEL:KEY=VALUE,...",
                         help="also run the policies with these MpcSettings overrides, interleaved "
                              "episode by episode (repeatable), e.g. 'osqp:backend=osqp,max_iter=4000'; "
@@ -172,6 +176,16 @@ def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
     _check_policies(args.policies)
+    if args.crowd is not None:
+        from dataclasses import asdict
+
+        from benchmarks.crowd_timing import format_crowd_timing, time_crowded_cycles
+
+        crowd = time_crowded_cycles(args.policies[0], args.crowd, seeds=range(args.seeds))
+        console.say(format_crowd_timing(crowd))
+        console.summary({"command": "bench closed-loop-timing", "crowd": asdict(crowd),
+                         "median_ratio": crowd.median_ratio})
+        return 0
     variants = None
     if args.variant:
         with as_flag("--variant"):
