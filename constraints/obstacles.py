@@ -168,16 +168,16 @@ class StaticObstacleGenerator:
             gaps = free_gaps(right + st.road_margin_m, left - st.road_margin_m, [d for _, d in group])
             passed_s = (z1 - context.ego_s_m) / max(context.ego_speed_mps, st.pass_speed_mps)
             until = passed_s + st.oncoming_margin_s
-            strips = [self._strip(g) for g in gaps if g[1] - g[0] >= self.width_m]
+            wide = [g for g in gaps if g[1] - g[0] >= self.width_m]
             # The body keeps to the gap's side nearest the lane: that strip must be free of
             # oncoming cars when it reaches into their lane.
-            free = [g for g in strips
-                    if not (layout.road_type == "bi" and g[1] > layout.own_lane_left_d_m
-                            and oncoming_in_zone(oncoming, (z0, z1), g, until))]
+            free = [g for g in wide
+                    if not (layout.road_type == "bi" and self._strip(g)[1] > layout.own_lane_left_d_m
+                            and oncoming_in_zone(oncoming, (z0, z1), self._strip(g), until))]
             gap = min(free, key=lambda g: abs(0.5 * (g[0] + g[1]))) if free else None
             # The body swings out into the gap over a run-up before the zone, and waits for
             # oncoming traffic to clear a gap far enough back to swing out into it.
-            shift = min((abs(0.5 * (g[0] + g[1])) for g in strips), default=0.0)
+            shift = min((abs(0.5 * sum(self._strip(g))) for g in wide), default=0.0)
             run_up = z0 - st.run_up_m_per_m * shift
             stop = run_up - st.longitudinal_margin_m
             plans.append((z0, z1, gap, stop, run_up))
