@@ -36,10 +36,8 @@ def _scenario(traffic, side, reach, speed):
     """The study street with a 4.5 x 1.8 m parked car whose inner flank reaches ``reach`` of the lane."""
     base = study_scenario(f"van-near-{traffic}")
     lane = base.road.lane_width_m
-    if side == "right":
-        d = -0.5 * lane + reach * lane - 0.9
-    else:
-        d = 0.5 * lane - reach * lane + 0.9
+    sign = -1.0 if side == "right" else 1.0  # the kerb it stands at
+    d = sign * (0.5 * lane - reach * lane + 0.9)
     car = Hazard(s_m=110.0, d_m=d, length_m=4.5, width_m=1.8, kind="car", closeness="near", side=side)
     return dataclasses.replace(base, hazards=(car,), pedestrians=(), ego_start_speed_mps=speed,
                                name=f"in-lane-{traffic}-{side}-{reach:.2f}")

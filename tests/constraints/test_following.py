@@ -59,20 +59,34 @@ def _car(s, d=0.0, vs=8.0):
     return RoadUserTrack(road_user_kind("car"), s, d, vs, 0.0, 4.5, 1.8)
 
 
-def test_the_bound_follows_the_gap_and_stops_s0_behind_the_lead():
-    lead = _car(90.0, vs=8.0)
-    env = FollowingGenerator(BODY_FRONT, REAR, WIDTH).generate(_context(lead))
-    rear = 90.0 - 2.25
-    stop = rear - BODY_FRONT - IDM.min_gap_m
-    s = env.s_m[env.s_m <= stop]  # at its knots, the bound is the equilibrium speed of the gap there
-    assert s.size >= 10
-    expected = idm_equilibrium_speed_mps(rear - (s + BODY_FRONT), IDM, 11.2)
-    assert np.allclose(env.at(s)[3], expected, atol=1e-9)
-    assert env.at(stop)[3][0] == pytest.approx(0.0, abs=1e-9)
-    assert env.at(stop + 5.0)[3][0] == 0.0
-    # The bound is concave in s, so between knots its linear interpolation stays under it.
-    fine = np.linspace(50.0, stop, 400)
-    assert np.all(env.at(fine)[3] <= idm_equilibrium_speed_mps(rear - (fine + BODY_FRONT), IDM, 11.2) + 1e-9)
+def _expected(lead, s, ego_s=50.0, speed=10.0):
+    """The bound's definition: IDM equilibrium speed of the predicted gap, and the stopping bound."""
+    rear_then = lead.s_m + lead.vs_mps * (s - ego_s) / speed - 0.5 * lead.length_m
+    gap = rear_then - (s + BODY_FRONT)
+    lead_stops_at = lead.s_m - 0.5 * lead.length_m + lead.vs_mps ** 2 / (2 * IDM.brake_mps2)
+    stop_gap = lead_stops_at - (s + BODY_FRONT) - 2.0
+    return np.minimum(idm_equilibrium_speed_mps(gap, IDM, 11.2),
+                      np.sqrt(2 * IDM.brake_mps2 * np.maximum(stop_gap, 0.0)))
+
+
+@pytest.mark.parametrize("vs", [0.0, 4.0, 8.0, 10.0])
+def test_the_bound_is_the_equilibrium_speed_of_the_predicted_gap(vs):
+    lead = _car(90.0, vs=vs)
+    env = FollowingGenerator(BODY_FRONT, REAR, WIDTH, passing=None).generate(_context(lead))
+    assert env.n_knots >= 10
+    assert np.allclose(env.speed_upper_mps, _expected(lead, env.s_m), atol=1e-9)
+    # At the ego, the speed at which the IDM keeps the present gap (a lead at the ego's speed).
+    if vs == 10.0:
+        assert env.at(50.0)[3][0] == pytest.approx(
+            idm_equilibrium_speed_mps(np.array([90.0 - 2.25 - 50.0 - BODY_FRONT]), IDM, 11.2)[0])
+
+
+def test_behind_a_standing_lead_the_bound_ends_at_zero_s0_behind_it():
+    lead = _car(80.0, vs=0.0)
+    env = FollowingGenerator(BODY_FRONT, REAR, WIDTH, passing=None).generate(_context(lead))
+    stop = 80.0 - 2.25 - BODY_FRONT - IDM.min_gap_m
+    assert np.all(env.speed_upper_mps[env.s_m >= stop] == 0.0)
+    assert np.all(env.speed_upper_mps[env.s_m < stop] > 0.0)
 
 
 @pytest.mark.parametrize("track", [
@@ -92,7 +106,7 @@ def test_a_stopped_car_with_room_to_pass_is_not_followed_but_one_without_is():
     context = _context(stopped, oncoming)
     context.extras["oncoming"] = (oncoming,)
     env = FollowingGenerator(BODY_FRONT, REAR, WIDTH).generate(context)
-    assert env is not None and env.at(80.0 - 2.25 - BODY_FRONT - 2.0)[3][0] == pytest.approx(0.0, abs=1e-9)
+    assert env is not None and env.at(80.0 - 2.25 - BODY_FRONT - 2.0)[3][0] < 1.0
 
 
 def test_settings_say_what_is_wrong():
