@@ -1,0 +1,117 @@
+"""Yielding, passing, the lateral-acceleration limit and the aggregator's body-wide corridor."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from constraints import (
+    ConstraintAggregator,
+    ConstraintContext,
+    Envelope,
+    LateralAccelerationGenerator,
+    PassingGenerator,
+    RoadLayout,
+    RoadUserTrack,
+    YieldingGenerator,
+    YieldingSettings,
+)
+from scenarios import PathSegment, ReferencePath, Road, road_user_kind
+
+BODY_FRONT, REAR, WIDTH = 3.7, 1.0, 1.8
+
+
+def _context(*tracks, speed=10.0, road=None, traffic="uni", oncoming=()):
+    return ConstraintContext(ego_s_m=50.0, ego_d_m=0.0, ego_heading_rad=0.0, ego_speed_mps=speed,
+                             layout=RoadLayout(lane_width_m=3.5, n_lanes=2, road_type=traffic,
+                                               speed_limit_mps=11.2), road=road,
+                             extras={"road_users": tuple(tracks), "oncoming": tuple(oncoming)})
+
+
+def _user(kind, s, d, vs=0.0, vd=0.0, size=(4.5, 1.8), predicted=None):
+    return RoadUserTrack(road_user_kind(kind), s, d, vs, vd, size[0], size[1], predicted=predicted)
+
+
+@settings(max_examples=40, deadline=None)
+@given(s_cross=st.floats(65.0, 95.0), d0=st.floats(-15.0, -5.0), vd=st.floats(2.0, 6.0))
+def test_yielding_stops_the_front_short_of_the_crossing(s_cross, d0, vd):
+    """The bound is sqrt(2 a (s_conflict - margin - s_front)), zero beyond (the profile's closed form)."""
+    car = _user("car", s_cross, d0, 0.0, vd, size=(1.8, 4.5))
+    st_ = YieldingSettings()
+    gen = YieldingGenerator(BODY_FRONT, REAR, WIDTH)
+    env = gen.generate(_context(car))
+    conflict = gen.conflict_m(_context(car), car)
+    if env is None:
+        # Only when the car reaches the lane after the ego has long cleared it, or never.
+        t_in = (d0 + 2.25 + 0.9 + st_.lateral_margin_m) / vd
+        assert conflict is None and (t_in > 5.0 or (s_cross + 0.9 + REAR - 50.0) / 10.0 + 1.5 < -d0 / vd)
+        return
+    assert conflict == pytest.approx(s_cross - 0.9)
+    stop = conflict - st_.margin_m - BODY_FRONT
+    s = env.s_m
+    assert np.allclose(env.speed_upper_mps, np.sqrt(2 * st_.decel_mps2 * np.maximum(stop - s, 0.0)))
+
+
+@pytest.mark.parametrize(("track", "applies"), [
+    (_user("car", 80.0, 0.0, vs=8.0), False),                    # a lead in the lane: followed
+    (_user("car", 80.0, 3.5, vs=8.0), False),                    # beside, staying there
+    (_user("bicycle", 80.0, -4.0, vd=1.5, size=(1.8, 0.6)), True),  # swerving into the lane
+    (_user("car", 80.0, 0.0, vs=-8.0), True),                    # oncoming in the ego's lane
+    (_user("pedestrian", 70.0, -4.0, vd=1.4, size=(0.6, 0.6)), False),  # the emergency generator's
+    (_user("pedestrian", 70.0, -4.0, size=(0.6, 0.6),
+           predicted=np.array([[0.0, 70.0, -4.0], [2.0, 70.0, -1.0], [4.0, 70.0, 2.0]])), True),
+])
+def test_what_is_yielded_to(track, applies):
+    env = YieldingGenerator(BODY_FRONT, REAR, WIDTH).generate(_context(track))
+    assert (env is not None) == applies
+
+
+def test_a_pass_keeps_its_clearance_and_none_against_oncoming_traffic():
+    bike = _user("bicycle", 70.0, -1.0, vs=3.0, size=(1.8, 0.6))
+    env = PassingGenerator(BODY_FRONT, REAR, WIDTH).generate(_context(bike))
+    lo = env.at(70.0)[0][0]
+    assert lo == pytest.approx(-1.0 + 0.3 + 1.5)  # the cyclist's flank plus 1.5 m
+    oncoming = _user("car", 100.0, 3.5, vs=-9.0)
+    assert PassingGenerator(BODY_FRONT, REAR, WIDTH).generate(
+        _context(bike, traffic="bi", oncoming=(oncoming,))) is None
+    fast = _user("car", 70.0, 0.0, vs=9.0)
+    assert PassingGenerator(BODY_FRONT, REAR, WIDTH).generate(_context(fast)) is None
+
+
+@pytest.mark.parametrize("kappa", [0.01, 0.05, 0.1])
+def test_the_curve_speed_is_the_lateral_acceleration_limit(kappa):
+    path = ReferencePath([PathSegment(60.0, 0.0), PathSegment(100.0, kappa)])
+    road = Road(path)
+    env = LateralAccelerationGenerator().generate(_context(road=road))
+    on_curve = env.s_m[env.s_m >= 61.0]
+    assert np.allclose(env.at(on_curve)[3], math.sqrt(3.0 / kappa))
+    # Already at the curve's start, between knots.
+    assert env.at(60.0)[3][0] == pytest.approx(math.sqrt(3.0 / kappa))
+    assert np.isinf(env.at(55.0)[3][0])
+    assert LateralAccelerationGenerator().generate(_context(road=Road(ReferencePath.straight(200.0)))) is None
+
+
+class _Fixed:
+    def __init__(self, name, envelope, hard):
+        self.name, self.envelope, self.hard = name, envelope, hard
+
+    def generate(self, context):
+        return self.envelope
+
+
+@pytest.mark.parametrize(("soft", "expected"), [
+    ((-1.5, 0.0), (2.2, 4.2)),   # a soft corridor away from the gap: the window nearest it
+    ((-1.0, 2.25), (2.2, 4.2)),  # narrowed to 0.05 m of the gap: widened to the body
+    ((2.5, 4.9), (2.5, 4.9)),    # wide enough inside the gap: kept
+])
+def test_soft_bounds_never_squeeze_the_body_out_of_a_hard_gap(soft, expected):
+    gap = Envelope.constant(50.0, 80.0, 2.2, 5.0, 0.0, np.inf, "gap")
+    preference = Envelope.constant(50.0, 80.0, *soft, 0.0, np.inf, "soft")
+    aggregator = ConstraintAggregator([_Fixed("gap", gap, True), _Fixed("soft", preference, False)],
+                                      min_corridor_m=2.0)
+    lo, hi, _vlo, _vhi = aggregator.aggregate(_context()).at(60.0)
+    assert (lo[0], hi[0]) == pytest.approx(expected)
