@@ -40,6 +40,7 @@ nav:
       - "The MPC low level": mpc-low-level.md
       - "The closed-loop benchmark": benchmark.md
       - "CommonRoad in and out": commonroad.md
+      - "Road users and the behaviours every policy has": behaviours.md
       - "Recording demonstrations": recorder.md
   - Tiers:
       - "Data flow": tiers/data-flow.md
