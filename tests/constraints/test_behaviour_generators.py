@@ -46,9 +46,18 @@ def test_yielding_stops_the_front_short_of_the_crossing(s_cross, d0, vd):
     env = gen.generate(_context(car))
     conflict = gen.conflict_m(_context(car), car)
     if env is None:
-        # Only when the car reaches the lane after the ego has long cleared it, or never.
-        t_in = (d0 + 2.25 + 0.9 + st_.lateral_margin_m) / vd
-        assert conflict is None and (t_in > 5.0 or (s_cross + 0.9 + REAR - 50.0) / 10.0 + 1.5 < -d0 / vd)
+        # Only when, in continuous time, the car enters the ego lane's strip after the ego has
+        # cleared its stretch, or leaves it before the ego arrives, by the time margin, or enters
+        # it beyond the 5 s horizon (to one prediction step, the generator's sampling).
+        half = 0.5 * WIDTH + st_.lateral_margin_m
+        t_in, t_out = (-half - 2.25 - d0) / vd, (half + 2.25 - d0) / vd
+        ego_in = (s_cross - 0.9 - (50.0 + BODY_FRONT)) / 10.0
+        ego_out = (s_cross + 0.9 + BODY_FRONT + REAR - (50.0 + BODY_FRONT)) / 10.0
+        assert conflict is None
+        clears_first = ego_out + st_.time_margin_s < t_in + st_.dt_s
+        gone_before = ego_in - st_.time_margin_s > t_out - st_.dt_s
+        beyond_horizon = t_in > 5.0 - st_.dt_s
+        assert clears_first or gone_before or beyond_horizon
         return
     assert conflict == pytest.approx(s_cross - 0.9)
     stop = conflict - st_.margin_m - BODY_FRONT
