@@ -6,8 +6,10 @@
    (:class:`scenarios.Road`),
 2. turns the perceived objects into a :class:`constraints.ConstraintContext`: the hazards
    next to the ego's lane as ``hazards`` (a van parked across the oncoming lane shapes no
-   pre-emptive behaviour), every hazard in ``extras["all_hazards"]``, visible pedestrians in
-   ``extras["pedestrians"]`` and oncoming cars in ``extras["oncoming"]``,
+   pre-emptive behaviour), every hazard and standing obstacle in ``extras["all_hazards"]``,
+   visible pedestrians in ``extras["pedestrians"]``, oncoming cars in ``extras["oncoming"]`` and
+   every road user that is not a standing obstacle in ``extras["road_users"]`` (one table,
+   :data:`_BUCKETS`, by the kind's mobility and what the object does),
 3. asks every generator for its envelope and lets the :class:`constraints.ConstraintAggregator`
    intersect and repair them,
 4. solves the MPC through the aggregated envelope, tracking the speed limit and, laterally,
@@ -425,7 +427,9 @@ class Planner:
         perceived_objects = validate_objects(perceived_objects)
         hazards: list[Hazard] = []
         obstacles: list[Hazard] = []
-        pedestrians, oncoming, road_users = [], [], []
+        pedestrians: list[Any] = []
+        oncoming: list[Any] = []
+        road_users: list[RoadUserTrack] = []
         for obj in perceived_objects:
             bucket = _bucket(obj)
             if bucket is _Bucket.HAZARD:
@@ -455,7 +459,7 @@ class Planner:
             min_horizon_m=self.settings.min_horizon_m, road=self.road,
             extras={"pedestrians": tuple(pedestrians), "oncoming": tuple(oncoming),
                     "all_hazards": (*hazards, *obstacles),
-                    "road_users": tuple[RoadUserTrack, ...](road_users)},
+                    "road_users": tuple(road_users)},
         )
 
     def _hazard(self, obj: Any) -> Hazard:
