@@ -2,9 +2,10 @@
 
 The same study episodes run twice per seed, interleaved episode by episode so that both see the
 same machine load: once as the study has them, once with ``n_users`` further road users added to
-what the planner perceives every cycle (a crowd that moves with the ego: oncoming cars, cyclists
-beside the kerb, pedestrians on the pavement, parked cars at the far kerb, all within 100 m and
-none in the ego's lane, so the episodes drive the same way and only the work per cycle grows).
+what the planner perceives every cycle (oncoming cars, cyclists beside the kerb, pedestrians
+on the pavement, parked cars at the far kerb, all within the 100 m around the ego and none in
+its lane, so the episodes drive the same way and only the work per cycle grows; see
+:func:`crowd_around`).
 :func:`time_crowded_cycles` reports the cycle-time median and 99th percentile of both and the
 ratio of the medians.
 """
@@ -49,14 +50,21 @@ class _Crowded:
     """Never moves."""
 
 
-def crowd_around(spec: ScenarioSpec, ego_s_m: float, n_users: int) -> list[_Crowded]:
-    """``n_users`` road users spread over 100 m around ``ego_s_m``, none in the ego's lane."""
+def crowd_around(spec: ScenarioSpec, ego_s_m: float, n_users: int, t_s: float = 0.0) -> list[_Crowded]:
+    """``n_users`` road users in the 100 m around ``ego_s_m`` at time ``t_s``, none in the ego's lane.
+
+    Each moves at its own velocity from an even spread at t = 0 (parked cars stand), and one that
+    leaves the 100 m window at one end comes back in at the other: a crowd of the same size
+    all the time, whose parked cars stand where they stood while in view.
+    """
     road = spec.road
     right, left = road.right_edge_d_m, road.left_edge_d_m
+    start = ego_s_m - 20.0
     rows = []
     for i in range(n_users):
-        s = ego_s_m - 20.0 + 100.0 * (i + 0.5) / n_users
         kind = i % 4
+        speed = (-9.0 if road.traffic == "bi" else 9.0, 4.0, 0.0, 0.0)[kind]
+        s = start + (100.0 * (i + 0.5) / n_users + speed * t_s - start) % 100.0
         if kind == 0:  # driving in the other lane, against the ego on a two-way street
             vs = -9.0 if road.traffic == "bi" else 9.0
             rows.append(_Crowded("car", s, road.lane_width_m, 4.5, 1.8, vs))
@@ -86,7 +94,7 @@ class _WithCrowd:
         if spec is None:  # pragma: no cover - run_episode resets first
             raise InvalidInputError("call reset(spec, seed) before act()")
         s, _d = spec.road.reference_path.to_frenet(ego_state[0], ego_state[1])
-        crowd = crowd_around(spec, float(s), self.n_users)
+        crowd = crowd_around(spec, float(s), self.n_users, t_s)
         step: PolicyStep = self.inner.act(ego_state, [*visible_objects, *crowd], t_s)
         return step
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -113,10 +114,18 @@ def road_user_from_object(obj: object) -> RoadUserTrack:
     if length is None:
         length = width if info.name == "pedestrian" else info.length_m
     predicted = getattr(obj, "predicted", None)
-    return RoadUserTrack(
-        kind=info, s_m=float(obj.s_m), d_m=float(obj.d_m),  # type: ignore[attr-defined]
-        vs_mps=_number(obj, "vs_mps", 0.0) or 0.0, vd_mps=_number(obj, "vd_mps", 0.0) or 0.0,
-        length_m=length, width_m=width, heading_rad=_number(obj, "heading_rad", 0.0) or 0.0,
-        predicted=None if predicted is None else np.asarray(predicted, dtype=float))
+    fields: dict[str, Any] = {"kind": info, "s_m": float(obj.s_m), "d_m": float(obj.d_m),  # type: ignore[attr-defined]
+              "vs_mps": _number(obj, "vs_mps", 0.0) or 0.0, "vd_mps": _number(obj, "vd_mps", 0.0) or 0.0,
+              "length_m": length, "width_m": width,
+              "heading_rad": _number(obj, "heading_rad", 0.0) or 0.0, "predicted": None}
+    if predicted is None and length > 0.0 and width > 0.0:
+        # The numbers were checked finite at the planner's boundary (planner.validate_objects)
+        # and the kind is the table's: the dataclass's checks would only repeat that, for every
+        # road user in view every cycle.
+        track = object.__new__(RoadUserTrack)
+        track.__dict__.update(fields)
+        return track
+    fields["predicted"] = None if predicted is None else np.asarray(predicted, dtype=float)
+    return RoadUserTrack(**fields)
 
 

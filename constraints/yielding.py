@@ -89,37 +89,61 @@ class YieldingGenerator:
 
     def conflict_m(self, context: ConstraintContext, track: RoadUserTrack) -> float | None:
         """Where the road user's predicted occupancy of the ego's path begins (nearest edge) [m], or None."""
+        found = self._conflicts(context, (track,))
+        return found[0] if found else None
+
+    def _conflicts(self, context: ConstraintContext, tracks: tuple[RoadUserTrack, ...]) -> list[float]:
+        """The conflicts' nearest edges [m] of the tracks that are conflicts (module docstring)."""
         st = self.settings
-        if track.name == "pedestrian" and track.predicted is None:
-            return None
         # The lane's own path (the body on the lane centre): an ego swinging out past a parked
         # car meets oncoming traffic through the obstacle and passing generators instead.
-        lo = -0.5 * self.width_m - st.lateral_margin_m
-        hi = -lo
+        hi = 0.5 * self.width_m + st.lateral_margin_m
+        lo = -hi
         front = context.ego_s_m + self.body_front_m
-        t = np.arange(0.0, context.horizon_s + 0.5 * st.dt_s, st.dt_s)
-        s, d = track.positions(t)
-        inside = (d + 0.5 * track.width_m > lo) & (d - 0.5 * track.width_m < hi)
-        if inside[0] and track.vs_mps >= -0.2 and not (inside[1:] != inside[0]).any():
-            return None  # in the path and staying there, along it: a lead to follow
-        near, far = s - 0.5 * track.length_m, s + 0.5 * track.length_m
-        ahead = inside & (far > front)
-        if not ahead.any():
-            return None
-        c_lo, c_hi = float(near[ahead].min()), float(far[ahead].max())
-        t_in, t_out = float(t[ahead].min()), float(t[ahead].max())
         speed = max(context.ego_speed_mps, st.min_speed_mps)
         body = self.body_front_m + self.rear_overhang_m
-        ego_in = max(c_lo - front, 0.0) / speed
-        ego_out = (c_hi + body - front) / speed
-        if ego_out + st.time_margin_s < t_in or ego_in - st.time_margin_s > t_out:
-            return None  # the ego clears the stretch before it comes, or it is gone before the ego
-        return c_lo
+        t = np.arange(0.0, context.horizon_s + 0.5 * st.dt_s, st.dt_s)
+        tracks = tuple(tr for tr in tracks if not (tr.name == "pedestrian" and tr.predicted is None))
+        if not tracks:
+            return []
+        # Every track at once on the prediction's time grid (rows: tracks).
+        constant = [tr for tr in tracks if tr.predicted is None]
+        rows = np.array([[tr.s_m, tr.d_m, tr.vs_mps, tr.vd_mps, tr.length_m, tr.width_m] for tr in constant])
+        s_parts, d_parts, size_parts = [], [], []
+        if constant:
+            s_parts.append(rows[:, :1] + rows[:, 2:3] * t)
+            d_parts.append(rows[:, 1:2] + rows[:, 3:4] * t)
+            size_parts.append(rows[:, 4:6])
+        for tr in tracks:
+            if tr.predicted is not None:
+                s_k, d_k = tr.positions(t)
+                s_parts.append(s_k[None, :])
+                d_parts.append(d_k[None, :])
+                size_parts.append(np.array([[tr.length_m, tr.width_m]]))
+        s, d, size = np.vstack(s_parts), np.vstack(d_parts), np.vstack(size_parts)
+        ordered = constant + [tr for tr in tracks if tr.predicted is not None]  # the rows' order
+        vs = np.array([tr.vs_mps for tr in ordered])
+        half_len, half_w = 0.5 * size[:, :1], 0.5 * size[:, 1:2]
+        inside = (d + half_w > lo) & (d - half_w < hi)
+        # In the path now and staying there, moving along it: a lead to follow.
+        lead = inside[:, 0] & (vs >= -0.2) & inside.all(axis=1)
+        near, far = s - half_len, s + half_len
+        ahead = inside & (far > front) & ~lead[:, None]
+        out = []
+        for i in np.flatnonzero(ahead.any(axis=1)):
+            mask = ahead[i]
+            c_lo, c_hi = float(near[i][mask].min()), float(far[i][mask].max())
+            t_in, t_out = float(t[mask].min()), float(t[mask].max())
+            ego_in = max(c_lo - front, 0.0) / speed
+            ego_out = (c_hi + body - front) / speed
+            # The ego clears the stretch before it comes, or it is gone before the ego.
+            if not (ego_out + st.time_margin_s < t_in or ego_in - st.time_margin_s > t_out):
+                out.append(c_lo)
+        return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """The stopping bound before the nearest conflict, or None without conflicts."""
-        conflicts = [c for c in (self.conflict_m(context, t) for t in context.extras.get("road_users", ()))
-                     if c is not None]
+        conflicts = self._conflicts(context, tuple(context.extras.get("road_users", ())))
         if not conflicts:
             return None
         st = self.settings

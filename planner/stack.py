@@ -98,6 +98,8 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
                          if name not in needed and getattr(obj, name, None) is not None)
         for name in (*needed, *optional):
             value = getattr(obj, name, None)
+            if type(value) is float and value - value == 0.0:
+                continue  # a finite float, the usual case (inf - inf and NaN - NaN are NaN)
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
                 raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
                                         f"got {'nothing' if value is None else repr(value)}")
