@@ -99,13 +99,15 @@ def _number(obj: object, name: str, default: float | None) -> float | None:
     return float(value)
 
 
-def road_user_from_object(obj: object) -> RoadUserTrack:
+def road_user_from_object(obj: object, info: RoadUserKindInfo | None = None) -> RoadUserTrack:
     """The track of one perceived object (checked by ``planner.validate_objects`` before).
 
     Velocities default to 0, the size to the kind's typical footprint; a pedestrian's size may be
-    given as ``radius_m`` instead of ``width_m``.
+    given as ``radius_m`` instead of ``width_m``. ``info`` is the object's kind when the caller
+    has looked it up already.
     """
-    info = road_user_kind(getattr(obj, "kind", None))
+    if info is None:
+        info = road_user_kind(getattr(obj, "kind", None))
     width = _number(obj, "width_m", None)
     if width is None:
         radius = _number(obj, "radius_m", None)

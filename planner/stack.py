@@ -47,7 +47,7 @@ from constraints.obstacles import lane_free_width_m
 from constraints.road_users import RoadUserTrack, road_user_from_object
 from planner.mpc import MpcController, MpcSettings, Plan
 from scenarios import Hazard, Road
-from scenarios.road_users import Mobility, road_user_kind
+from scenarios.road_users import Mobility, RoadUserKindInfo, road_user_kind
 from vehicle import VehicleParams
 
 __all__ = ["LANE_CENTRE", "OBJECT_FIELDS", "Planner", "PlannerResult", "PlannerSettings",
@@ -94,12 +94,12 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
         needed = OBJECT_FIELDS.get(kind, OBJECT_FIELDS["default"])
         if kind == "pedestrian":
             needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
-        optional = tuple(name for name in _OPTIONAL_FIELDS
-                         if name not in needed and getattr(obj, name, None) is not None)
-        for name in (*needed, *optional):
+        for name in (*needed, *_OPTIONAL_FIELDS):
             value = getattr(obj, name, None)
             if type(value) is float and value - value == 0.0:
                 continue  # a finite float, the usual case (inf - inf and NaN - NaN are NaN)
+            if value is None and name not in needed:
+                continue  # an optional field left out
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
                 raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
                                         f"got {'nothing' if value is None else repr(value)}")
@@ -166,9 +166,8 @@ _ROLE_BUCKETS = {"hazard": _Bucket.HAZARD, "pedestrian": _Bucket.PEDESTRIAN, "on
 """The study's roles and the pedestrian go where they always went, whatever they do."""
 
 
-def _bucket(obj: Any) -> _Bucket:
-    """The context bucket of one validated perceived object (see :data:`_BUCKETS`)."""
-    info = road_user_kind(obj.kind)
+def _bucket(obj: Any, info: RoadUserKindInfo) -> _Bucket:
+    """The context bucket of one validated perceived object of kind ``info`` (see :data:`_BUCKETS`)."""
     role = _ROLE_BUCKETS.get(info.name)
     if role is not None:
         return role
@@ -433,7 +432,8 @@ class Planner:
         oncoming: list[Any] = []
         road_users: list[RoadUserTrack] = []
         for obj in perceived_objects:
-            bucket = _bucket(obj)
+            info = road_user_kind(obj.kind)
+            bucket = _bucket(obj, info)
             if bucket is _Bucket.HAZARD:
                 hazards.append(self._hazard(obj))
             elif bucket is _Bucket.OBSTACLE:
@@ -443,7 +443,7 @@ class Planner:
                     pedestrians.append(obj)
                 elif bucket is _Bucket.ONCOMING:
                     oncoming.append(obj)
-                road_users.append(road_user_from_object(obj))
+                road_users.append(road_user_from_object(obj, info))
         # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
         relevant = relevant_hazards(hazards, self.layout.lane_width_m,
                                     self.settings.hazard_relevance_m)
