@@ -9,6 +9,7 @@ from constraints.aggregator import (
 )
 from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
 from constraints.conditioning import ConditionedModel, condition_model, model_weights
+from constraints.curvature import LateralAccelerationGenerator, LateralAccelerationSettings
 from constraints.ego_frame import (
     EgoFrameEnvelope,
     envelope_in_ego_frame,
@@ -17,6 +18,12 @@ from constraints.ego_frame import (
 )
 from constraints.emergency import EmergencyGenerator, EmergencySettings, PedestrianObservation
 from constraints.envelope import Envelope, EnvelopeFlag
+from constraints.following import (
+    FollowingGenerator,
+    FollowingSettings,
+    idm_equilibrium_gap_m,
+    idm_equilibrium_speed_mps,
+)
 from constraints.generator import (
     EnvelopeGenerator,
     GeneratorSettings,
@@ -43,13 +50,16 @@ from constraints.model import (
 )
 from constraints.multi_hazard import HandOver, HandOverRule, hand_over
 from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
+from constraints.passing import PassingGenerator, PassingSettings, pass_gap
 from constraints.plotting import plot_envelope_figure
+from constraints.road_users import RoadUserTrack, road_user_from_object
 from constraints.rule_based import (
     OcclusionSpeedLimitGenerator,
     OcclusionSpeedLimitSettings,
     stopping_speed_limit_mps,
 )
 from constraints.training import TrainingSettings, train_models, train_scenario_model
+from constraints.yielding import YieldingGenerator, YieldingSettings
 
 __all__ = [
     "LEARNED_HAZARDS",
@@ -66,25 +76,34 @@ __all__ = [
     "Envelope",
     "EnvelopeFlag",
     "EnvelopeGenerator",
+    "FollowingGenerator",
+    "FollowingSettings",
     "GeneratorSettings",
     "HandOver",
     "HandOverRule",
     "HazardLike",
     "KeyframeSettings",
+    "LateralAccelerationGenerator",
+    "LateralAccelerationSettings",
     "LearnedHazardGenerator",
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",
     "OcclusionSpeedLimitSettings",
     "OwnLaneAllowanceGenerator",
+    "PassingGenerator",
+    "PassingSettings",
     "PedestrianObservation",
     "RoadLayout",
     "RoadLimitsGenerator",
+    "RoadUserTrack",
     "ScenarioModel",
     "ScenarioModelSet",
     "SpeedLimitGenerator",
     "StaticObstacleGenerator",
     "StaticObstacleSettings",
     "TrainingSettings",
+    "YieldingGenerator",
+    "YieldingSettings",
     "body_reach_m",
     "cluster_keyframes",
     "condition_model",
@@ -93,10 +112,14 @@ __all__ = [
     "envelope_in_ego_frame",
     "extract_keyframes",
     "hand_over",
+    "idm_equilibrium_gap_m",
+    "idm_equilibrium_speed_mps",
     "model_weights",
+    "pass_gap",
     "plot_envelope_figure",
     "relevant_hazards",
     "repair_envelope",
+    "road_user_from_object",
     "standard_aggregator",
     "stopping_speed_limit_mps",
     "sub_lane_index",

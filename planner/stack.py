@@ -6,8 +6,10 @@
    (:class:`scenarios.Road`),
 2. turns the perceived objects into a :class:`constraints.ConstraintContext`: the hazards
    next to the ego's lane as ``hazards`` (a van parked across the oncoming lane shapes no
-   pre-emptive behaviour), every hazard in ``extras["all_hazards"]``, visible pedestrians in
-   ``extras["pedestrians"]`` and oncoming cars in ``extras["oncoming"]``,
+   pre-emptive behaviour), every hazard and standing obstacle in ``extras["all_hazards"]``,
+   visible pedestrians in ``extras["pedestrians"]``, oncoming cars in ``extras["oncoming"]`` and
+   every road user that is not a standing obstacle in ``extras["road_users"]`` (one table,
+   :data:`_BUCKETS`, by the kind's mobility and what the object does),
 3. asks every generator for its envelope and lets the :class:`constraints.ConstraintAggregator`
    intersect and repair them,
 4. solves the MPC through the aggregated envelope, tracking the speed limit and, laterally,
@@ -27,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -41,8 +44,11 @@ from constraints import (
     RoadLayout,
     relevant_hazards,
 )
+from constraints.obstacles import lane_free_width_m
+from constraints.road_users import RoadUserTrack, road_user_from_object
 from planner.mpc import MpcController, MpcSettings, Plan, SolverStatus
 from scenarios import Hazard, Road
+from scenarios.road_users import Mobility, RoadUserKindInfo, road_user_kind
 from vehicle import VehicleParams
 
 __all__ = ["EGO_RANGES", "LANE_CENTRE", "OBJECT_FIELDS", "OBJECT_RANGES", "STEER_MARGIN_RAD", "Planner",
@@ -51,21 +57,25 @@ __all__ = ["EGO_RANGES", "LANE_CENTRE", "OBJECT_FIELDS", "OBJECT_RANGES", "STEER
 _LOG = logging.getLogger(__name__)
 
 OBJECT_FIELDS: dict[str, tuple[str, ...]] = {
-    "hazard": ("s_m", "d_m", "length_m", "width_m"),
-    "pedestrian": ("s_m", "d_m", "vd_mps"),
-    "oncoming": ("s_m", "d_m", "vs_mps", "length_m", "width_m"),
+    "pedestrian": ("s_m", "d_m", "vs_mps", "vd_mps"),
+    "default": ("s_m", "d_m", "length_m", "width_m"),
 }
-"""The numeric attributes a perceived object of each ``kind`` must have (finite numbers); a
-pedestrian also needs ``width_m`` or ``radius_m``."""
+"""The numeric attributes a perceived object must have (finite numbers): a pedestrian its position,
+its velocity and ``width_m`` or ``radius_m``; every other kind (``"default"``) its position and
+footprint. ``vs_mps``, ``vd_mps`` and ``heading_rad`` are optional elsewhere (0 when absent), and
+must then be finite numbers too."""
+
+_OPTIONAL_FIELDS = ("vs_mps", "vd_mps", "heading_rad")
 
 
 def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
     """The perceived objects, checked at the planner's boundary.
 
-    Every object needs a ``kind`` of :data:`OBJECT_FIELDS` and that kind's attributes as finite
-    numbers. Garbage (``None``, a number, a dict, a pedestrian without its speed) raises the
-    project's error here, naming the object's index and what is missing, instead of an
-    ``AttributeError`` deep inside a generator.
+    Every object needs a ``kind`` (any name: one that ``scenarios.ROAD_USER_KINDS`` does not list
+    is an ``"unknown"`` obstacle with its footprint) and the attributes of :data:`OBJECT_FIELDS`
+    as finite numbers. Garbage (``None``, a number, a dict, a pedestrian without its speed)
+    raises the project's error here, naming the object's index and what is missing, instead of
+    an ``AttributeError`` deep inside a generator.
 
     Raises
     ------
@@ -76,23 +86,31 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
         raise InvalidInputError(f"perceived_objects must be a sequence of objects, got "
                                 f"{type(perceived_objects).__name__}")
     for index, obj in enumerate(perceived_objects):
-        kind = getattr(obj, "kind", None)
-        if not isinstance(kind, str) or kind not in OBJECT_FIELDS:
-            what = f"kind {kind!r}" if hasattr(obj, "kind") else f"a {type(obj).__name__} without 'kind'"
-            raise InvalidInputError(f"perceived_objects[{index}]: {what}; each object needs kind "
-                                    f"{' / '.join(OBJECT_FIELDS)} and its fields "
-                                    "(e.g. scenarios.ObservedObject)")
-        needed = OBJECT_FIELDS[kind]
+        if not hasattr(obj, "kind") or isinstance(obj, str | bytes | dict):
+            raise InvalidInputError(f"perceived_objects[{index}]: a {type(obj).__name__} without 'kind'; "
+                                    "each object needs a kind (a name of scenarios.ROAD_USER_KINDS), "
+                                    "s_m, d_m and its footprint (e.g. scenarios.ObservedObject)")
+        kind = road_user_kind(obj.kind).name
+        label = obj.kind if isinstance(obj.kind, str) else repr(obj.kind)
+        needed = OBJECT_FIELDS.get(kind, OBJECT_FIELDS["default"])
         if kind == "pedestrian":
             needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
-        for name in needed:
+        for name in (*needed, *_OPTIONAL_FIELDS):
             value = getattr(obj, name, None)
+            if type(value) is float and value - value == 0.0:
+                continue  # a finite float, the usual case (inf - inf and NaN - NaN are NaN)
+            if value is None and name not in needed:
+                continue  # an optional field left out
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be a number, "
+                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
                                         f"got {'nothing' if value is None else repr(value)}")
             if not math.isfinite(float(value)):
-                raise InvalidInputError(f"perceived_objects[{index}] ({kind}): {name} must be finite, "
+                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be finite, "
                                         f"got {value!r}")
+        parked = getattr(obj, "parked", None)
+        if parked is not None and not isinstance(parked, bool | np.bool_):
+            raise InvalidInputError(f"perceived_objects[{index}] ({label}): parked must be True or False "
+                                    f"when given, got {parked!r}")
         check_object_ranges(index, kind, obj)
     return tuple(perceived_objects)
 
@@ -157,6 +175,90 @@ STEER_MARGIN_RAD = 0.05
 _STOPPED = frozenset({SolverStatus.OFF_ROAD, SolverStatus.OFF_CORRIDOR})
 """Statuses of the plans that brake instead of solving (see :attr:`PlannerResult.degraded`)."""
 
+
+class _Bucket(Enum):
+    """Where a perceived object goes in the generators' context."""
+
+    HAZARD = "hazard"
+    """A standing vehicle that may hide someone: a ``scenarios.Hazard`` (``all_hazards``, and
+    ``hazards`` when beside the ego lane)."""
+    OBSTACLE = "obstacle"
+    """Another standing obstacle: a ``scenarios.Hazard`` in ``all_hazards`` only (its footprint)."""
+    PEDESTRIAN = "pedestrian"
+    """``pedestrians`` and ``road_users``."""
+    ONCOMING = "oncoming"
+    """``oncoming`` and ``road_users``."""
+    ROAD_USER = "road-user"
+    """``road_users``."""
+
+
+class _Motion(Enum):
+    """What a perceived object is doing, as far as the context's buckets care."""
+
+    PARKED = "parked"
+    """The source says it never moves."""
+    STILL = "still"
+    """Standing now (slower than ``_STILL_MPS``)."""
+    ALONG = "along"
+    """Moving, not against the road's direction."""
+    AGAINST = "against"
+    """Moving against the road's direction (faster than ``_STILL_MPS`` towards the ego)."""
+
+
+_STILL_MPS = 0.2
+"""Speed under which a perceived object counts as standing [m/s] (estimation noise of a parked car)."""
+
+_BUCKETS: dict[tuple[Mobility, _Motion], _Bucket | None] = {
+    # None: a standing obstacle, a hazard when its kind may hide a pedestrian.
+    (Mobility.STATIC, _Motion.PARKED): None,
+    (Mobility.STATIC, _Motion.STILL): None,
+    (Mobility.STATIC, _Motion.ALONG): _Bucket.ROAD_USER,  # an "unknown" that moves
+    (Mobility.STATIC, _Motion.AGAINST): _Bucket.ROAD_USER,
+    (Mobility.VEHICLE, _Motion.PARKED): None,
+    (Mobility.VEHICLE, _Motion.STILL): _Bucket.ROAD_USER,  # stopped in traffic: followed or passed
+    (Mobility.VEHICLE, _Motion.ALONG): _Bucket.ROAD_USER,
+    (Mobility.VEHICLE, _Motion.AGAINST): _Bucket.ONCOMING,
+    (Mobility.VULNERABLE, _Motion.PARKED): None,
+    (Mobility.VULNERABLE, _Motion.STILL): _Bucket.ROAD_USER,
+    (Mobility.VULNERABLE, _Motion.ALONG): _Bucket.ROAD_USER,
+    (Mobility.VULNERABLE, _Motion.AGAINST): _Bucket.ROAD_USER,
+}
+"""Context bucket by mobility and motion, for kinds without a study role."""
+
+_ROLE_BUCKETS = {"hazard": _Bucket.HAZARD, "pedestrian": _Bucket.PEDESTRIAN, "oncoming": _Bucket.ONCOMING}
+"""The study's roles and the pedestrian go where they always went, whatever they do."""
+
+
+def _bucket(obj: Any, info: RoadUserKindInfo) -> _Bucket:
+    """The context bucket of one validated perceived object of kind ``info`` (see :data:`_BUCKETS`)."""
+    role = _ROLE_BUCKETS.get(info.name)
+    if role is not None:
+        return role
+    vs = float(getattr(obj, "vs_mps", 0.0) or 0.0)
+    vd = float(getattr(obj, "vd_mps", 0.0) or 0.0)
+    if bool(getattr(obj, "parked", False)) or info.name == "parkedVehicle":
+        motion = _Motion.PARKED
+    elif math.hypot(vs, vd) < _STILL_MPS:
+        motion = _Motion.STILL
+    else:
+        motion = _Motion.AGAINST if vs < -_STILL_MPS else _Motion.ALONG
+    bucket = _BUCKETS[(info.mobility, motion)]
+    if bucket is None:
+        return _Bucket.HAZARD if info.may_hide_pedestrian else _Bucket.OBSTACLE
+    return bucket
+
+
+_IN_LANE_MARGIN_M = 0.3
+"""Clearance from a hazard's flank when judging whether it leaves the body room in the lane [m]
+(``constraints.StaticObstacleSettings.lateral_margin_m``'s default)."""
+
+_OBSTACLE_PIECE_M = 30.0
+"""Longest piece a standing obstacle is cut into along the road (``scenarios.Hazard``'s limit) [m]."""
+_OBSTACLE_REACH_M = 5.0
+"""How far beyond the road's edges a standing obstacle is kept laterally (nothing the body does
+reaches further; ``scenarios.Hazard`` takes offsets up to 50 m and widths up to 10 m) [m]."""
+
+
 _OBSERVED_HAZARDS_KEPT = 64
 """Perceived hazards a planner keeps as :class:`scenarios.Hazard` objects (forgotten all at once
 beyond this, and when the road changes)."""
@@ -209,6 +311,10 @@ class PlannerSettings:
     """Hazards whose lane-side flank lies within this distance of the ego's lane are handed to
     the generators as ``context.hazards`` (the paper's hazards next to the driving lane); all
     perceived hazards are in ``context.extras["all_hazards"]`` [m]."""
+    body_corridor_margin_m: float = 0.2
+    """The aggregator's narrowest corridor is the body's width plus this [m] (room for a heading
+    error): soft generators never narrow a hard corridor below it
+    (:class:`constraints.ConstraintAggregator` ``min_corridor_m``)."""
 
     max_off_road_m: float = 5.0
     """Farthest the ego's rear axle may be outside its road's frame -- beyond the road's edges
@@ -224,6 +330,8 @@ class PlannerSettings:
         require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
         require_range("max_off_road_m", self.max_off_road_m, 0.0, 1e3, unit="m")
+        require_range("body_corridor_margin_m", self.body_corridor_margin_m, 0.0, 2.0, low_inclusive=True,
+                      unit="m")
         if self.speed_reference_mps is not None:
             require_range("speed_reference_mps", self.speed_reference_mps, 0.0, 70.0, low_inclusive=True,
                           unit="m/s")
@@ -353,8 +461,10 @@ class Planner:
         self.controller = controller if controller is not None else MpcController(self.params,
                                                                                  self.settings.mpc)
         self._recorders = [_Recorder(g) for g in generators]
-        self.aggregator = ConstraintAggregator(self._recorders)
+        self.aggregator = ConstraintAggregator(
+            self._recorders, min_corridor_m=self.params.width_m + self.settings.body_corridor_margin_m)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
+        self._clear_width_m = self.params.width_m + self.settings.body_corridor_margin_m + _IN_LANE_MARGIN_M
         self._set_road(road)
 
     def _choose_reference(self, requested: str | None) -> str | None:
@@ -406,34 +516,44 @@ class Planner:
     def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[Any]) -> ConstraintContext:
         """The generators' input for a road-frame state and the perceived objects.
 
-        Objects need ``kind`` (``"hazard"``, ``"pedestrian"``, ``"oncoming"``), ``s_m``, ``d_m``,
-        ``length_m``, ``width_m`` and, for pedestrians, ``vd_mps`` (e.g. ``scenarios.ObservedObject``);
-        see :func:`validate_objects`.
+        Objects need a ``kind`` (a name of ``scenarios.ROAD_USER_KINDS``; any other name is an
+        ``"unknown"`` obstacle), ``s_m``, ``d_m``, ``length_m``, ``width_m`` and, for pedestrians,
+        ``vs_mps`` and ``vd_mps`` (e.g. ``scenarios.ObservedObject``); see :func:`validate_objects`.
+        Standing vehicles that may hide someone (the study's ``"hazard"``, a ``parked`` vehicle)
+        become ``scenarios.Hazard`` objects in ``extras["all_hazards"]`` and, beside the ego
+        lane, ``hazards``; other standing obstacles only ``extras["all_hazards"]``; pedestrians
+        ``extras["pedestrians"]``, ``"oncoming"`` cars and vehicles driving against the road
+        ``extras["oncoming"]``; and every road user that is not a standing obstacle also
+        ``extras["road_users"]`` as a :class:`constraints.RoadUserTrack`.
         """
         perceived_objects = validate_objects(perceived_objects)
-        hazards, pedestrians, oncoming = [], [], []
+        hazards: list[Hazard] = []
+        obstacles: list[Hazard] = []
+        pedestrians: list[Any] = []
+        oncoming: list[Any] = []
+        road_users: list[RoadUserTrack] = []
         for obj in perceived_objects:
-            if obj.kind == "hazard":
-                # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
-                # (scenarios.ObservedObject.side), the sign of d otherwise.
-                side = getattr(obj, "side", "")
-                key = (float(obj.s_m), float(obj.d_m), float(obj.length_m), float(obj.width_m),
-                       side if isinstance(side, str) else repr(side))
-                hazard = self._observed.get(key)
-                if hazard is None:
-                    # Built from the side as given: Hazard.observed says what is wrong with it.
-                    hazard = Hazard.observed(self.road, *key[:4], side)
-                    if len(self._observed) >= _OBSERVED_HAZARDS_KEPT:
-                        self._observed.clear()
-                    self._observed[key] = hazard
-                hazards.append(hazard)
-            elif obj.kind == "pedestrian":
-                pedestrians.append(obj)
-            elif obj.kind == "oncoming":
-                oncoming.append(obj)
+            info = road_user_kind(obj.kind)
+            bucket = _bucket(obj, info)
+            if bucket is _Bucket.HAZARD:
+                hazards.append(self._hazard(obj))
+            elif bucket is _Bucket.OBSTACLE:
+                obstacles.extend(self._obstacle_pieces(obj))
+            else:
+                if bucket is _Bucket.PEDESTRIAN:
+                    pedestrians.append(obj)
+                elif bucket is _Bucket.ONCOMING:
+                    oncoming.append(obj)
+                road_users.append(road_user_from_object(obj, info))
         # The same rule the learned generator applies to every caller (constraints.relevant_hazards).
         relevant = relevant_hazards(hazards, self.layout.lane_width_m,
                                     self.settings.hazard_relevance_m)
+        # A hazard that leaves too little of the lane for the body stands in it, not beside it: the
+        # static-obstacle generator passes it through the free gap or stops, whatever a learned
+        # envelope for a hazard beside the lane would say.
+        half = 0.5 * self.layout.lane_width_m
+        relevant = tuple(h for h in relevant
+                         if lane_free_width_m(h, -half, half, _IN_LANE_MARGIN_M) >= self._clear_width_m)
         speed = max(float(frenet_state[3]), 0.0)
         return ConstraintContext(
             ego_s_m=float(frenet_state[0]), ego_d_m=float(frenet_state[1]),
@@ -441,8 +561,44 @@ class Planner:
             hazards=tuple(relevant), horizon_s=self.settings.horizon_s,
             min_horizon_m=self.settings.min_horizon_m, road=self.road,
             extras={"pedestrians": tuple(pedestrians), "oncoming": tuple(oncoming),
-                    "all_hazards": tuple(hazards)},
+                    "all_hazards": (*hazards, *obstacles),
+                    "road_users": tuple(road_users)},
         )
+
+    def _hazard(self, obj: Any) -> Hazard:
+        """The stack's hazard for a perceived one, the same object while it stays in view."""
+        # One hazard type for the whole stack (scenarios.Hazard); the side the scene says
+        # (scenarios.ObservedObject.side), the sign of d otherwise.
+        side = getattr(obj, "side", "")
+        key = (float(obj.s_m), float(obj.d_m), float(obj.length_m), float(obj.width_m),
+               side if isinstance(side, str) else repr(side))
+        hazard = self._observed.get(key)
+        if hazard is None:
+            # Built from the side as given: Hazard.observed says what is wrong with it.
+            hazard = Hazard.observed(self.road, *key[:4], side)
+            if len(self._observed) >= _OBSERVED_HAZARDS_KEPT:
+                self._observed.clear()
+            self._observed[key] = hazard
+        return hazard
+
+    def _obstacle_pieces(self, obj: Any) -> list[Hazard]:
+        """A standing obstacle's footprint as hazards ``scenarios.Hazard`` can hold.
+
+        The part of its lateral span within :data:`_OBSTACLE_REACH_M` of the road (none when it
+        stands further off), cut into pieces of at most :data:`_OBSTACLE_PIECE_M` along the road:
+        a building beside the road or a long barrier keeps the body clear of all of it.
+        """
+        road = self.road
+        d_lo = max(float(obj.d_m) - 0.5 * float(obj.width_m), road.right_edge_d_m - _OBSTACLE_REACH_M)
+        d_hi = min(float(obj.d_m) + 0.5 * float(obj.width_m), road.left_edge_d_m + _OBSTACLE_REACH_M)
+        if d_hi <= d_lo:
+            return []
+        s_lo = float(obj.s_m) - 0.5 * float(obj.length_m)
+        n = max(1, math.ceil(float(obj.length_m) / _OBSTACLE_PIECE_M))
+        piece = float(obj.length_m) / n
+        kind = road_user_kind(obj.kind).name
+        return [Hazard(s_lo + (i + 0.5) * piece, 0.5 * (d_lo + d_hi), piece, d_hi - d_lo, kind,
+                       "near", "right" if d_lo + d_hi < 0 else "left") for i in range(n)]
 
     def _lateral_reference(self, frenet_state: np.ndarray, envelopes: dict[str, Envelope | None]
                            ) -> np.ndarray:
