@@ -57,13 +57,13 @@ __all__ = ["EGO_RANGES", "LANE_CENTRE", "OBJECT_FIELDS", "OBJECT_RANGES", "STEER
 _LOG = logging.getLogger(__name__)
 
 OBJECT_FIELDS: dict[str, tuple[str, ...]] = {
-    "pedestrian": ("s_m", "d_m", "vs_mps", "vd_mps"),
+    "pedestrian": ("s_m", "d_m", "vd_mps"),
     "default": ("s_m", "d_m", "length_m", "width_m"),
 }
 """The numeric attributes a perceived object must have (finite numbers): a pedestrian its position,
-its velocity and ``width_m`` or ``radius_m``; every other kind (``"default"``) its position and
-footprint. ``vs_mps``, ``vd_mps`` and ``heading_rad`` are optional elsewhere (0 when absent), and
-must then be finite numbers too."""
+its speed across the road and ``width_m`` or ``radius_m``; every other kind (``"default"``) its
+position and footprint. ``vs_mps``, ``vd_mps`` and ``heading_rad`` are optional otherwise (0 when
+absent), and must then be finite numbers too."""
 
 _OPTIONAL_FIELDS = ("vs_mps", "vd_mps", "heading_rad")
 
@@ -118,17 +118,18 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
 OBJECT_RANGES: dict[str, tuple[float, float, str]] = {
     "s_m": (-1e6, 1e6, "m"),
     "d_m": (-1e3, 1e3, "m"),
-    "length_m": (0.0, 30.0, "m"),
-    "width_m": (0.0, 10.0, "m"),
+    "length_m": (0.0, 1e3, "m"),
+    "width_m": (0.0, 100.0, "m"),
     "radius_m": (0.0, 2.0, "m"),
     "vs_mps": (-70.0, 70.0, "m/s"),
     "vd_mps": (-10.0, 10.0, "m/s"),
 }
 """Range of each numeric attribute of a perceived object, whatever its kind: (low, high, unit),
 closed at both ends except that a size (length, width, radius) must be positive. Positions are
-in the road frame (``s`` along the reference path, ``d`` left of it); sizes are those a
-scenario file accepts (a hazard up to 30 x 10 m, a pedestrian's radius up to 2 m); speeds are
-along (``vs``) and across (``vd``) the road."""
+in the road frame (``s`` along the reference path, ``d`` left of it); sizes reach from a
+pedestrian (radius up to 2 m) to a standing obstacle as perception may report it, a wall or a
+road boundary up to 1 km long (the planner keeps only its part near the road, in pieces of a
+hazard's size); speeds are along (``vs``) and across (``vd``) the road."""
 
 _SIZES = frozenset({"length_m", "width_m", "radius_m"})
 

@@ -35,8 +35,8 @@ def planner():
     ({"kind": "hazard"}, "must be a sequence"),
     ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vs_mps=0.0, width_m=0.6)],
      r"perceived_objects\[0\] \(pedestrian\): vd_mps must be a number, got nothing"),
-    ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=1.0, width_m=0.6)],
-     r"perceived_objects\[0\] \(pedestrian\): vs_mps must be a number, got nothing"),
+    ([SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vs_mps="fast", vd_mps=1.0, width_m=0.6)],
+     r"perceived_objects\[0\] \(pedestrian\): vs_mps must be a number, got 'fast'"),
     ([SimpleNamespace(kind="car", s_m=60.0, d_m=0.0, length_m=4.5, width_m=1.8, vs_mps="fast")],
      r"perceived_objects\[0\] \(car\): vs_mps must be a number, got 'fast'"),
     ([SimpleNamespace(kind="car", s_m=60.0, d_m=0.0, length_m=4.5, width_m=1.8, parked="yes")],
@@ -130,9 +130,9 @@ def test_ego_state_at_the_ends_of_its_ranges_is_accepted(planner):
 
 @pytest.mark.parametrize(("obj", "match"), [
     (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=1e12, width_m=2.0),
-     r"perceived_objects\[0\] \(hazard\): length_m must lie in \(0, 30\] m, got 1e\+12 m"),
+     r"perceived_objects\[0\] \(hazard\): length_m must lie in \(0, 1000\] m, got 1e\+12 m"),
     (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-2.5, length_m=5.0, width_m=0.0),
-     r"\(hazard\): width_m must lie in \(0, 10\] m, got 0 m"),
+     r"\(hazard\): width_m must lie in \(0, 100\] m, got 0 m"),
     (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-1e4, length_m=5.0, width_m=2.0),
      r"\(hazard\): d_m must lie in \[-1000, 1000\] m"),
     (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=100.0, radius_m=0.3),
