@@ -44,9 +44,10 @@ nav:
       - "Recording demonstrations": recorder.md
   - Tiers:
       - "Data flow": tiers/data-flow.md
-      - "common: errors and validation": tiers/common.md
+      - "preempt_base: errors and validation": tiers/preempt_base.md
       - "vehicle: the kinematic bicycle": tiers/vehicle.md
-      - "scenarios: roads, hazards, the study": tiers/scenarios.md
+      - "scenarios: roads, road users, the world": tiers/scenarios.md
+      - "study: drivers, demonstrations, analysis": tiers/study.md
       - "constraints: learned envelopes": tiers/constraints.md
       - "planner: route, stack, MPC": tiers/planner.md
       - "benchmarks: the experiment harness": tiers/benchmarks.md

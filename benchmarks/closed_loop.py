@@ -35,8 +35,8 @@ import shapely
 from benchmarks.commonroad_goal import goal_monitor
 from benchmarks.episode_log import OBJECT_COLUMNS, EpisodeLog
 from benchmarks.metrics import cycle_overruns
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios import ScenarioSpec, World, ego_footprint
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 

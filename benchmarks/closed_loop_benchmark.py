@@ -49,11 +49,11 @@ from benchmarks.statistics import (
     policy_rates,
 )
 from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep, settings_path
-from common import InvalidInputError
-from common.atomic import atomic_open, atomic_write_text
-from common.json_output import to_json
-from common.validation import require_range
 from constraints import LEARNED_HAZARDS
+from preempt_base import InvalidInputError
+from preempt_base.atomic import atomic_open, atomic_write_text
+from preempt_base.json_output import to_json
+from preempt_base.validation import require_range
 from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
 from scenarios.families import FAMILIES
 
@@ -276,7 +276,7 @@ def clearance_models(out_dir: str | Path, clearances: Sequence[float] = CLEARANC
     ``{"learned-clearance-C": model file}``; files already there are reused (resumable).
     """
     from constraints import TrainingSettings, train_models
-    from scenarios import default_population_config, load_demonstrations, run_study
+    from study import default_population_config, load_demonstrations, run_study
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

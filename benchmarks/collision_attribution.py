@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 __all__ = ["BRAKING_WINDOW_S", "MAX_DECELERATION_MPS2", "ContactAttribution", "attribute_contact"]
 

@@ -29,8 +29,8 @@ import numpy as np
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.commonroad_check import check_episode
 from benchmarks.policies import POLICIES, default_benchmark_policies, make_policy
-from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
-from common.atomic import atomic_directory, atomic_write_text, check_output, output_lock
+from preempt_base import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
+from preempt_base.atomic import atomic_directory, atomic_write_text, check_output, output_lock
 from scenarios import load_scenario
 from vehicle import VehicleParams
 

@@ -48,8 +48,8 @@ import numpy as np
 
 from benchmarks.collision_attribution import ContactAttribution, attribute_contact
 from benchmarks.episode_log import EpisodeLog
-from common import InvalidInputError, PlannerError
-from common.atomic import atomic_save
+from preempt_base import InvalidInputError, PlannerError
+from preempt_base.atomic import atomic_save
 from scenarios.commonroad_io import read_commonroad_file
 from scenarios.scripted import ScriptedScenarioSpec
 from vehicle import VehicleParams

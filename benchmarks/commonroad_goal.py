@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios.commonroad_io import read_commonroad_file
 from scenarios.scripted import ScriptedScenarioSpec
 from vehicle import VehicleParams

@@ -6,7 +6,7 @@ each before cycle k+1 of any), so the machine's load falls on all three alike:
 * ``lock`` -- the shipped contract: :meth:`planner.Planner.plan` holds the planner's and the
   controller's :class:`threading.Lock` (a second thread waits);
 * ``detect`` -- the alternative measured and not taken: a non-blocking acquire that raises
-  :class:`common.PlannerError` at a second concurrent entry;
+  :class:`preempt_base.PlannerError` at a second concurrent entry;
 * ``none`` -- no guard at all (unsafe from several threads; the baseline).
 
 The three run the same arithmetic on the same inputs, so their plans are identical and the
@@ -23,8 +23,8 @@ from types import TracebackType
 
 import numpy as np
 
-from common import PlannerError, require_range
 from planner import Planner, default_generators
+from preempt_base import PlannerError, require_range
 from scenarios import World, study_scenario
 from vehicle import KinematicBicycle, Plant, VehicleParams
 

@@ -21,8 +21,8 @@ import numpy as np
 
 from benchmarks.closed_loop import PolicyStep, run_episode
 from benchmarks.policies import make_policy
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
 
 __all__ = ["CrowdTiming", "crowd_around", "format_crowd_timing", "time_crowded_cycles"]

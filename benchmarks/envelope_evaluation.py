@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_range
 from constraints._hazard_geometry import hazard_side_sign
 from constraints.model import ScenarioModelSet
 from constraints.training import TrainingSettings, train_models
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
 
 __all__ = ["BinnedEnvelopeModel", "EnvelopeScore", "LeaveOneDriverOutResult", "format_evaluation",

@@ -38,11 +38,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common import InvalidInputError
 from constraints import EnvelopeGenerator, relevant_hazards
 from constraints.envelope import Envelope
 from constraints.generator import HazardLike
 from constraints.multi_hazard import hand_over, merge_rows
+from preempt_base import InvalidInputError
 from scenarios import Hazard, ReferencePath, Road
 
 __all__ = ["EGO_PLACES", "InvariantReport", "Layout", "check_random_layouts", "draw_layout", "ego_position_m",

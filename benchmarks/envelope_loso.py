@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from common import InvalidInputError
 from constraints import EnvelopeGenerator, GeneratorSettings, ScenarioModelSet
+from preempt_base import InvalidInputError
 from scenarios import study_scenario
 
 __all__ = ["LosoRow", "format_loso", "leave_one_scene_out"]

@@ -57,9 +57,9 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError, PlannerError
-from common.atomic import atomic_open, atomic_save, atomic_write_text
-from common.json_output import to_json
+from preempt_base import InvalidInputError, PlannerError
+from preempt_base.atomic import atomic_open, atomic_save, atomic_write_text
+from preempt_base.json_output import to_json
 
 __all__ = ["EGO_COLUMNS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
 
@@ -218,7 +218,7 @@ def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") ->
         The episode.
     out_dir
         Directory (created if missing). Every file is written atomically
-        (:mod:`common.atomic`).
+        (:mod:`preempt_base.atomic`).
     fmt
         ``"csv"`` (standard library) or ``"parquet"`` (needs pyarrow).
     """

@@ -6,7 +6,7 @@ hostile variant -- truncated, bytes flipped or inserted, re-encoded, a number re
 huge, negative, non-finite or 5000-digit one, a value's type changed, lines repeated or
 dropped, a parsed value replaced deep inside the structure -- and :func:`fuzz_file` loads it.
 The contract: the reader either loads the file or raises the project's error
-(:class:`common.PlannerError`), within a time bound. Anything else is a *crash*: its input is
+(:class:`preempt_base.PlannerError`), within a time bound. Anything else is a *crash*: its input is
 kept, and it becomes a fixed test case (``tests/test_fuzz_readers.py``).
 
 ``preempt bench fuzz`` is the long run; the test suite runs a few examples per reader.
@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
 
-from common import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError, require_range
+from preempt_base import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError, require_range
 
 __all__ = ["FUZZ_TARGETS", "FuzzFinding", "FuzzReport", "FuzzTarget", "format_fuzz_report", "fuzz_file",
            "mutate", "run_fuzz"]
@@ -92,19 +92,19 @@ def _population(folder: Path) -> Path:
 
 
 def _load_population(path: Path) -> object:
-    from scenarios.population import load_population_config
+    from study.population import load_population_config
 
     return load_population_config(path)
 
 
 def _calibration(folder: Path) -> Path:
-    from scenarios.recorder import default_calibration, save_calibration
+    from study.recorder import default_calibration, save_calibration
 
     return save_calibration(default_calibration(), folder / "calibration.toml")
 
 
 def _load_calibration(path: Path) -> object:
-    from scenarios.recorder import load_calibration
+    from study.recorder import load_calibration
 
     return load_calibration(path)
 
@@ -117,7 +117,7 @@ def _script(folder: Path) -> Path:
 
 
 def _load_script(path: Path) -> object:
-    from scenarios.recorder import ScriptedSource
+    from study.recorder import ScriptedSource
 
     return ScriptedSource(path)
 
@@ -141,7 +141,7 @@ _DATASETS: dict[Path, Path] = {}  # seed folder -> its dataset, written once per
 
 def _dataset(name: str) -> Callable[[Path], Path]:
     def seed(folder: Path) -> Path:
-        from scenarios import run_study
+        from study import run_study
 
         if folder not in _DATASETS:
             run_study(folder / "data", n_drivers=1, seed=3)
@@ -161,7 +161,7 @@ def _refresh_checksums(mutated: Path) -> None:
 
 
 def _load_dataset(path: Path) -> object:
-    from scenarios import load_demonstrations
+    from study import load_demonstrations
 
     return load_demonstrations(path.parent)
 

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
 from planner.mpc import body_lateral_extent
+from preempt_base import InvalidInputError
 
 __all__ = [
     "CYCLE_HISTOGRAM_EDGES_MS",

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
-from common import InvalidInputError, PlannerError
-from common.atomic import atomic_save
+from preempt_base import InvalidInputError, PlannerError
+from preempt_base.atomic import atomic_save
 
 __all__ = ["animate_episode", "benchmark_plots", "plot_episode", "plot_min_distance",
            "plot_policy_comparison", "plot_rule_pareto"]

@@ -7,7 +7,7 @@
 ``rule``           (b) the ``rule`` set: plus the rule-based occlusion speed limit.
 ``learned``        (c) the ``learned`` set: plus the learned hazard envelopes (ours); tracks the
                    learned corridor's centre where it applies.
-``human``          (d) a simulated human driver of the study (:class:`scenarios.SimulatedDriver`),
+``human``          (d) a simulated human driver of the study (:class:`study.SimulatedDriver`),
                    its style drawn from the default population by the episode's seed.
 =================  ==========================================================================
 
@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from benchmarks.closed_loop import Policy, PolicyStep
-from common import InvalidInputError, Registry
 from constraints import (
     ConstraintContext,
     ConstraintGenerator,
@@ -52,7 +51,9 @@ from constraints import (
     default_models,
 )
 from planner import Planner, PlannerSettings, default_generators
-from scenarios import ScenarioSpec, SimulatedDriver, default_population_config, draw_population
+from preempt_base import InvalidInputError, Registry
+from scenarios import ScenarioSpec
+from study import SimulatedDriver, default_population_config, draw_population
 from vehicle import VehicleParams
 
 __all__ = ["ABLATION_POLICIES", "CLEARANCE_ABLATION_M", "KSIGMA_ABLATION", "POLICIES", "RULE_GRID",

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenarios.recorder import (
+from scenarios.spec import study_scenario
+from study.recorder import (
     Drive,
     DriveSettings,
     FirstPersonView,
@@ -26,8 +27,7 @@ from scenarios.recorder import (
     WindowSettings,
     require_pygame,
 )
-from scenarios.recorder.crowd import CrowdSettings
-from scenarios.spec import study_scenario
+from study.recorder.crowd import CrowdSettings
 
 __all__ = ["RecordFpsTiming", "format_record_fps", "time_record_fps"]
 

@@ -18,8 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from common import InvalidInputError
-from common.atomic import atomic_open, atomic_save
 from constraints import Envelope
 from planner.mpc.backends import available_backends, exact_qp_solution
 from planner.mpc.controller import MpcController
@@ -27,6 +25,8 @@ from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import Plan, envelope_violation
 from planner.mpc.qp import QpData, QpLayout, corridor_over_body
 from planner.mpc.settings import MpcSettings
+from preempt_base import InvalidInputError
+from preempt_base.atomic import atomic_open, atomic_save
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 __all__ = [

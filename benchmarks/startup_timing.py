@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from common import InvalidInputError, PlannerError
+from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "time_startup"]
 
@@ -142,7 +142,7 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                 add(label, f"first Planner(...), {state} cache", figures["planner_s"])
                 add(label, f"first cycle, {state} cache", figures["first_cycle_s"])
         for label, root in roots.items():
-            drive = ["-m", "cli", "drive", "--scenario", SCENARIO, "--no-plots", "--quiet", "--out",
+            drive = ["-m", "preempt_cli", "drive", "--scenario", SCENARIO, "--no-plots", "--quiet", "--out",
                      str(Path(envs[label]["TMPDIR"]) / "drive")]
             wall, _ = _run(drive, root, envs[label], timeout_s)
             add(label, f"preempt drive --scenario {SCENARIO} --no-plots, warm cache", wall)

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from benchmarks.metrics import wilson_interval
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 
 __all__ = [
     "EVENTS",

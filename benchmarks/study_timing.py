@@ -37,10 +37,10 @@ def time_study(n_drivers: int = 24, seed: int = 0, plots: bool = True) -> StudyT
     """Run ``preempt study`` + ``preempt analyze`` in a temporary directory and time each stage."""
     # Imported here: loading the study and SciPy's statistics costs every `import benchmarks`
     # (and every `preempt drive`) seconds otherwise.
-    from scenarios.analysis import analyze_demonstrations
-    from scenarios.demonstrations import load_demonstrations
-    from scenarios.report import write_report
-    from scenarios.study import SIMULATED_NOTE, run_study
+    from study.analysis import analyze_demonstrations
+    from study.demonstrations import load_demonstrations
+    from study.report import write_report
+    from study.runner import SIMULATED_NOTE, run_study
 
     with tempfile.TemporaryDirectory(prefix="study-timing-") as tmp:
         root = Path(tmp)

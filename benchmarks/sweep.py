@@ -41,9 +41,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from common import InvalidInputError, PlannerError
-from common.atomic import atomic_open, atomic_write_text, output_error
-from common.json_output import to_json
+from preempt_base import InvalidInputError, PlannerError
+from preempt_base.atomic import atomic_open, atomic_write_text, output_error
+from preempt_base.json_output import to_json
 
 _LOG = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from common.validation import require_range
+from preempt_base.validation import require_range
 
 __all__ = ["require_body_dimensions"]
 

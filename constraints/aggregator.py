@@ -38,10 +38,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_finite, require_range
 from constraints._arrays import sorted_unique
 from constraints.envelope import Envelope, EnvelopeFlag
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite, require_range
 from scenarios import LaneGeometry
 
 __all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "RoadLayout",

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 __all__ = ["ClusteredKeyframes", "cluster_keyframes", "dtw_path"]
 

@@ -40,8 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common import InvalidInputError
 from constraints.model import ScenarioModel
+from preempt_base import InvalidInputError
 
 __all__ = ["FEATURES", "RESAMPLE_STEP_M", "ConditionedModel", "condition_model", "model_weights"]
 

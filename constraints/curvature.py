@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.validation import require_range
 from constraints._arrays import sorted_unique
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
+from preempt_base.validation import require_range
 
 __all__ = ["LateralAccelerationGenerator", "LateralAccelerationSettings"]
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.validation import require_finite, require_range
 from constraints.envelope import Envelope
+from preempt_base.validation import require_finite, require_range
 from scenarios import SUB_LANE_WIDTH_M
 
 __all__ = ["EgoFrameEnvelope", "envelope_in_ego_frame", "sub_lane_index", "sub_lane_offset_m"]

@@ -40,11 +40,11 @@ from typing import Any
 
 import numpy as np
 
-from common.validation import require_finite, require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
+from preempt_base.validation import require_finite, require_range
 
 __all__ = ["EmergencyGenerator", "EmergencySettings", "PedestrianObservation"]
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 __all__ = ["Envelope", "EnvelopeFlag"]
 

@@ -34,13 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import newton
 
-from common.validation import require_range
 from constraints._arrays import even_knots
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.passing import PassingSettings, in_corridor, pass_gap
 from constraints.road_users import RoadUserTrack
+from preempt_base.validation import require_range
 
 __all__ = ["FollowingGenerator", "FollowingSettings", "idm_equilibrium_gap_m", "idm_equilibrium_speed_mps"]
 

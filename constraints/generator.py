@@ -64,13 +64,13 @@ from typing import Any, Protocol, TypeVar, overload
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from common import InvalidInputError
-from common.validation import require_finite, require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.conditioning import FEATURES, ConditionedModel, condition_model
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import RowOccluder, hand_over, merge_rows
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite, require_range
 from scenarios.objects import Hazard
 
 MODEL_SELECTIONS = ("conditioned", "nearest")

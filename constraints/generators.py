@@ -17,13 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.validation import require_range
 from constraints._arrays import sorted_unique
 from constraints.aggregator import ConstraintAggregator, ConstraintContext
 from constraints.envelope import Envelope
 from constraints.generator import EnvelopeGenerator
 from constraints.model import ScenarioModelSet, default_models
 from constraints.obstacles import lane_free_width_m
+from preempt_base.validation import require_range
 
 __all__ = ["LEARNED_HAZARDS", "LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
            "SpeedLimitGenerator", "standard_aggregator"]

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from common import InvalidInputError
-from common.validation import require_finite_array, require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite_array, require_range
 
 __all__ = ["KeyframeSettings", "extract_keyframes"]
 

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from common import InvalidInputError, ModelFileError
-from common.atomic import atomic_write_text
-from common.validation import require_range
+from preempt_base import InvalidInputError, ModelFileError
+from preempt_base.atomic import atomic_write_text
+from preempt_base.validation import require_range
 from scenarios import read_document
 
 __all__ = ["MODEL_FILE_FORMAT", "MODEL_FILE_VERSION", "ScenarioModel", "ScenarioModelSet", "default_models"]

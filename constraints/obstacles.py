@@ -36,12 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from common.validation import require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.passing import free_gaps, oncoming_in_zone
+from preempt_base.validation import require_range
 
 __all__ = ["StaticObstacleGenerator", "StaticObstacleSettings", "lane_free_width_m"]
 

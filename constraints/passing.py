@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from common.validation import require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.road_users import RoadUserTrack
+from preempt_base.validation import require_range
 
 __all__ = ["PassingGenerator", "PassingSettings", "free_gaps", "in_corridor", "oncoming_in_zone", "pass_gap"]
 

@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
-from common.atomic import atomic_save
 from constraints._hazard_geometry import hazard_side_sign
 from constraints.aggregator import ConstraintContext, RoadLayout
 from constraints.ego_frame import envelope_in_ego_frame
 from constraints.generator import EnvelopeGenerator, GeneratorSettings
 from constraints.generators import standard_aggregator
 from constraints.model import ScenarioModelSet
+from preempt_base import InvalidInputError
+from preempt_base.atomic import atomic_save
 from scenarios import to_hazard_frame
 
 __all__ = ["plot_envelope_figure"]

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_finite
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite
 from scenarios.road_users import RoadUserKindInfo, road_user_kind
 
 __all__ = ["RoadUserTrack", "road_user_from_object"]

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.validation import require_range
 from constraints._arrays import even_knots, sorted_unique
 from constraints.aggregator import ConstraintContext
 from constraints.envelope import Envelope
+from preempt_base.validation import require_range
 
 __all__ = ["OcclusionSpeedLimitGenerator", "OcclusionSpeedLimitSettings", "stopping_speed_limit_mps"]
 

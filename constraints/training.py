@@ -15,7 +15,7 @@ The scenario's key-frame sequences are then aligned and averaged by DTW barycent
 (:mod:`constraints.alignment`), giving the mean and standard deviation of ``y``, ``x`` and speed at
 every mean key-frame. D_thresh, where the model switches on, is the drivers' own: the mean over
 the scenario's demonstrations of the study analysis' onset estimate
-(:func:`scenarios.estimate_onset_distance_m`, a hinge fitted to the rise of each run's lateral
+(:func:`study.estimate_onset_distance_m`, a hinge fitted to the rise of each run's lateral
 deviation), so the model starts where the data it was trained on starts. (Where the *mean*
 curve first departs by ``onset_lateral_m`` comes 5-8 m later: a half-cosine rise leaves the
 baseline slowly, and averaging runs with different onsets flattens it further.) Without any
@@ -34,12 +34,12 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from common import InvalidInputError
-from common.validation import require_range
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.alignment import cluster_keyframes
 from constraints.keyframes import KeyframeSettings, extract_keyframes
 from constraints.model import ScenarioModel, ScenarioModelSet
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
 from vehicle import VehicleParams
 
@@ -257,7 +257,7 @@ def train_scenario_model(
 
 def _demonstration_onset_m(track: _Track) -> float:
     """Onset distance of one demonstration with the study analysis' estimator (NaN: no evasion)."""
-    from scenarios import AnalysisSettings, estimate_onset_distance_m
+    from study import AnalysisSettings, estimate_onset_distance_m
 
     analysis = AnalysisSettings()
     lo, hi = analysis.baseline_window_m
@@ -292,7 +292,7 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
     Parameters
     ----------
     dataset
-        A :class:`scenarios.DemonstrationSet` (uses ``good_runs()``), or any iterable of
+        A :class:`study.DemonstrationSet` (uses ``good_runs()``), or any iterable of
         demonstrations; only runs flagged ``good`` (inside the road, no collision) are used.
     settings
         Training settings.

@@ -50,7 +50,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from common import InvalidInputError, OutputError
+from preempt_base import InvalidInputError, OutputError
 
 __all__ = [
     "CACHE_DIR_ENV",

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from common import Registry
 from constraints import (
     ConstraintGenerator,
     EmergencyGenerator,
@@ -41,6 +40,7 @@ from constraints import (
     YieldingGenerator,
     default_models,
 )
+from preempt_base import Registry
 from vehicle import VehicleParams
 
 __all__ = ["GENERATOR_SETS", "InsetRoadLimits", "default_generators", "register_generator_set"]

@@ -16,7 +16,7 @@ from typing import Any
 
 import networkx as nx
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import RoadNetwork, RouteSegment
 
 __all__ = ["Route", "plan_route"]

@@ -34,8 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_finite_array, require_range
 from constraints import (
     ConstraintAggregator,
     ConstraintContext,
@@ -47,6 +45,8 @@ from constraints import (
 from constraints.obstacles import lane_free_width_m
 from constraints.road_users import RoadUserTrack, road_user_from_object
 from planner.mpc import MpcController, MpcSettings, Plan, SolverStatus
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite_array, require_range
 from scenarios import Hazard, Road
 from scenarios.road_users import Mobility, RoadUserKindInfo, road_user_kind
 from vehicle import VehicleParams
@@ -305,7 +305,7 @@ class PlannerSettings:
     None chooses by type: the first generator that declares ``provides_lateral_reference = True``
     (:class:`constraints.LearnedHazardGenerator` does), or the lane centre when there is none;
     :data:`LANE_CENTRE` always tracks the lane centre. A name that matches no generator raises
-    :class:`~common.InvalidInputError` when the :class:`Planner` is built."""
+    :class:`~preempt_base.InvalidInputError` when the :class:`Planner` is built."""
     speed_reference_mps: float | None = None
     """Speed to track [m/s]; None tracks the road's speed limit."""
     hazard_relevance_m: float = 1.0

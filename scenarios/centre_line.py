@@ -38,8 +38,8 @@ import numpy as np
 import shapely
 from scipy.interpolate import BSpline, make_smoothing_spline
 
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios.road import PathSegment, ReferencePath
 
 __all__ = ["MAX_CURVATURE_STEP_1PM", "SmoothedPath", "centre_line_path", "smooth_reference_path"]

@@ -58,9 +58,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from common import InvalidInputError, ScenarioFileError
-from common.atomic import atomic_save
-from common.file_limits import check_xml, read_limited_bytes
+from preempt_base import InvalidInputError, ScenarioFileError
+from preempt_base.atomic import atomic_save
+from preempt_base.file_limits import check_xml, read_limited_bytes
 from scenarios.centre_line import centre_line_path
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road

@@ -2,7 +2,7 @@
 
 Scenario files, population configs, bag indexes, dataset manifests, model files, calibration
 files and road networks are all read the same way; this is the one place that does it, on the
-limits of :mod:`common.file_limits` (size before reading; depth, value count, string and
+limits of :mod:`preempt_base.file_limits` (size before reading; depth, value count, string and
 integer sizes of what was parsed).
 """
 
@@ -15,8 +15,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from common import PlannerError, ScenarioFileError
-from common.file_limits import (
+from preempt_base import PlannerError, ScenarioFileError
+from preempt_base.file_limits import (
     FILE_LIMITS,
     FileLimits,
     check_document,
@@ -57,7 +57,7 @@ def read_document(
     fmt
         ``"toml"`` or ``"json"``; taken from the file's suffix when None.
     limits
-        The size and shape limits (:data:`common.file_limits.FILE_LIMITS` by default).
+        The size and shape limits (:data:`preempt_base.file_limits.FILE_LIMITS` by default).
 
     Raises
     ------

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import InvalidInputError, Registry
+from preempt_base import InvalidInputError, Registry
 from scenarios.io import load_scenario, scenario_suffixes
 from scenarios.network import default_network
 from scenarios.objects import Hazard, OncomingVehicle, Pedestrian

@@ -47,7 +47,7 @@ from typing import Any, cast
 import networkx as nx
 import numpy as np
 
-from common import InvalidInputError, ScenarioFileError
+from preempt_base import InvalidInputError, ScenarioFileError
 from scenarios.documents import read_document
 from scenarios.objects import FAR_GAP_M, HAZARD_SIZES_M, NEAR_FRACTION_ON_LANE, Closeness, Hazard
 from scenarios.road import ReferencePath, Road, Traffic

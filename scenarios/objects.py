@@ -11,8 +11,8 @@ from typing import Literal, cast
 import numpy as np
 import shapely
 
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios.road import Road
 
 __all__ = [

@@ -16,8 +16,8 @@ from typing import Literal, overload
 
 import numpy as np
 
-from common import InvalidInputError
-from common.validation import require_finite, require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite, require_range
 
 __all__ = ["SUB_LANE_WIDTH_M", "LaneGeometry", "PathSegment", "ReferencePath", "Road", "Traffic"]
 

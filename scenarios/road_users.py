@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 __all__ = [
     "ROAD_USER_KINDS",

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from common import InvalidInputError
-from common.validation import require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
 from scenarios.road_users import ROAD_USER_KINDS, Mobility, RoadUserKindInfo, road_user_kind
 from scenarios.spec import ScenarioSpec
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from common import InvalidInputError, ScenarioFileError
-from common.file_limits import FILE_LIMITS
-from common.validation import require_range
+from preempt_base import InvalidInputError, ScenarioFileError
+from preempt_base.file_limits import FILE_LIMITS
+from preempt_base.validation import require_range
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
 

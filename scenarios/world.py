@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from common import InvalidInputError
-from common.validation import require_finite_array, require_range
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_finite_array, require_range
 from scenarios.objects import Pedestrian, rectangle_footprint
 from scenarios.road_users import RoadUserKind
 from scenarios.scripted import ScriptedUser

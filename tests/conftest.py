@@ -32,3 +32,12 @@ def require_extra(*modules: str) -> pytest.MarkDecorator:
     return pytest.mark.skipif(
         bool(missing),
         reason=f"needs {', '.join(missing)}: pip install 'preemptive-planner[{','.join(extras)}]'")
+
+
+@pytest.fixture(scope="session")
+def small_study(tmp_path_factory):
+    """Three simulated drivers through the protocol, written to disk (the world's and study's tests)."""
+    from study import run_study
+
+    path = tmp_path_factory.mktemp("study") / "data"
+    return run_study(path, n_drivers=3, seed=5)

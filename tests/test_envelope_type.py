@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
+from preempt_base import InvalidInputError
 
 
 def _env(s, lo, hi, vlo=None, vhi=None, **kw):

@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 from benchmarks import read_records, run_sweep
-from cli import EXIT_FAILURE, main
 from constraints import ScenarioModelSet
-from scenarios import load_demonstrations, run_study
+from preempt_cli import EXIT_FAILURE, main
+from study import load_demonstrations, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -53,7 +53,7 @@ def test_kill_9_during_study(previous_study, tmp_path, delay_s):
     out = tmp_path / "data"
     shutil.copytree(previous_study, out)
     before = (out / "manifest.json").read_bytes()
-    code = _kill_after([sys.executable, "-m", "cli", "study", "--out", str(out), "--drivers", "2",
+    code = _kill_after([sys.executable, "-m", "preempt_cli", "study", "--out", str(out), "--drivers", "2",
                         "--seed", "1", "--overwrite", "--no-progress"], delay_s, tmp_path)
     data = load_demonstrations(out)  # complete, whichever it is: checksums verified
     seed = data.manifest["population"]["seed"]
@@ -74,7 +74,8 @@ def test_kill_9_during_train(previous_study, tmp_path, delay_s):
     models = tmp_path / "models.json"
     assert main(["train", str(previous_study), "--out", str(models), "--quiet"]) == 0
     previous = models.read_bytes()
-    code = _kill_after([sys.executable, "-m", "cli", "train", str(previous_study), "--out", str(models),
+    code = _kill_after([sys.executable, "-m", "preempt_cli", "train", str(previous_study), "--out",
+                        str(models),
                         "--overwrite", "--lateral-tolerance", "0.08", "--no-progress"], delay_s, tmp_path)
     loaded = ScenarioModelSet.load(models)  # never truncated
     tolerance = loaded.metadata["settings"]["keyframes"]["lateral_tolerance_m"]
@@ -121,7 +122,7 @@ def _small_tmpfs(where: Path, size: str, read_only: bool = False):
 def test_full_disk_with_a_patched_writer(previous_study, tmp_path, monkeypatch, capsys):
     def full(*_args, **_kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr("scenarios.demonstrations._write_synced", full)
+    monkeypatch.setattr("study.demonstrations._write_synced", full)
     out = tmp_path / "data"
     assert main(["study", "--out", str(out), "--drivers", "1", "--no-progress"]) == EXIT_FAILURE
     assert f"cannot write {out}: no space left on the device" in capsys.readouterr().err

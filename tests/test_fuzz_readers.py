@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from benchmarks.fuzz_readers import FUZZ_TARGETS, available_targets, fuzz_file, mutate
-from common import InvalidInputError, ScenarioFileError
+from preempt_base import InvalidInputError, ScenarioFileError
 
 TIME_BOUND_S = 20.0  # a hang, not a speed: the loads take milliseconds
 PRESENT, _MISSING = available_targets()
@@ -79,7 +79,7 @@ def test_network_crashes_found_by_fuzzing(seeds, tmp_path, edit, match):
 
 
 def test_bench_fuzz_command_reports_and_keeps_the_cli_convention(tmp_path, capsys):
-    from cli import main
+    from preempt_cli import main
 
     out = tmp_path / "fuzz"
     argv = ["bench", "fuzz", "--examples", "5", "--readers", "command-script,calibration", "--out", str(out),

@@ -12,9 +12,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NOT_FOR_PLANNING = ("scipy.stats", "control", "matplotlib", "commonroad", "commonroad_dc",
-                    "scenarios.analysis", "scenarios.driver", "scenarios.population", "scenarios.study",
-                    "scenarios.report", "scenarios.episode", "scenarios.recorder", "scenarios.commonroad_io",
-                    "scenarios.rosbag_import", "pygame")
+                    "study.analysis", "study.driver", "study.population", "study.runner",
+                    "study.report", "study.episode", "study.recorder", "scenarios.commonroad_io",
+                    "study.rosbag_import", "pygame")
 """Packages and modules that ``import planner`` must not load: the study, its statistics and
 report, the recorder, the CommonRoad tools, python-control (and matplotlib with it)."""
 
@@ -38,7 +38,7 @@ def test_import_planner_loads_neither_the_study_nor_the_statistics(statement: st
 
 def test_the_study_names_still_load_on_first_use() -> None:
     loaded = _loaded("from scenarios import run_study, analyze_demonstrations, DriverParams")
-    assert {"scenarios.study", "scenarios.analysis", "scenarios.driver"} <= set(loaded)
+    assert {"study.runner", "study.analysis", "study.driver"} <= set(loaded)
     assert "scipy.stats" in loaded
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ("common", "vehicle", "scenarios", "constraints", "planner", "benchmarks", "cli")
+ORDER = ("preempt_base", "vehicle", "scenarios", "study", "constraints", "planner", "benchmarks",
+         "preempt_cli")
 
 
 def _imported_packages(path: Path) -> set[str]:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from cli import build_parser
+from preempt_cli import build_parser
 from tests.test_readme_example import README, _embedding_example
 
 DOCS = [README, *sorted((README.parent / "docs").glob("*.md"))]

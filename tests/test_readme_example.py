@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common import InvalidInputError
 from planner import LANE_CENTRE, Planner, PlannerSettings, default_generators
+from preempt_base import InvalidInputError
 from scenarios import study_scenario
 from vehicle import VehicleParams
 

@@ -31,8 +31,8 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from common.errors import InvalidInputError
-from common.validation import require_finite_array, require_range
+from preempt_base.errors import InvalidInputError
+from preempt_base.validation import require_finite_array, require_range
 from vehicle.discretization import euler_step, rk4_step
 from vehicle.params import VehicleParams
 

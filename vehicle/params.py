@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from common.errors import InvalidInputError
-from common.validation import require_range
+from preempt_base.errors import InvalidInputError
+from preempt_base.validation import require_range
 
 __all__ = ["VehicleParams"]
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.errors import InvalidInputError
-from common.validation import require_finite_array, require_range
+from preempt_base.errors import InvalidInputError
+from preempt_base.validation import require_finite_array, require_range
 from vehicle.bicycle import Curvature, KinematicBicycle
 
 __all__ = ["Plant", "PlantSettings", "SimulationResult", "simulate"]

@@ -32,10 +32,10 @@ import osqp
 import qpsolvers
 import scipy.sparse as sp
 
-from common import InvalidInputError, Registry, SolverError
 from planner.mpc.plan import SolverStatus
 from planner.mpc.qp import QpData, QpLayout
 from planner.mpc.settings import MpcSettings
+from preempt_base import InvalidInputError, Registry, SolverError
 
 __all__ = [
     "BACKENDS",

@@ -11,8 +11,6 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from common import InvalidInputError, SolverError
-from common.validation import require_finite_array, require_range
 from constraints import Envelope, repair_envelope
 from planner.mpc.backends import (
     OsqpPiqpBackend,
@@ -24,6 +22,8 @@ from planner.mpc.backends import (
 from planner.mpc.plan import Plan, SolverStatus, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, QpData
 from planner.mpc.settings import MpcSettings
+from preempt_base import InvalidInputError, SolverError
+from preempt_base.validation import require_finite_array, require_range
 from vehicle import FrenetState, Input, KinematicBicycle, VehicleParams
 
 __all__ = ["MpcController", "checked_envelope", "coasting_function", "limited_rollout"]

@@ -15,12 +15,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from common.validation import require_finite_array
 from constraints import Envelope
 from planner.mpc.controller import checked_envelope, limited_rollout
 from planner.mpc.plan import Plan, SolverStatus, envelope_violation
 from planner.mpc.qp import NU, NX, MpcQp, shift_blocks
 from planner.mpc.settings import MpcSettings
+from preempt_base.validation import require_finite_array
 from vehicle import VehicleParams
 
 __all__ = ["NonlinearMpc"]

@@ -36,11 +36,11 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from common import InvalidInputError
 from constraints import Envelope
 from planner.compiled_cache import compiled_function, default_cache
 from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
 from planner.mpc.settings import MpcSettings
+from preempt_base import InvalidInputError
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
 
 __all__ = ["MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]

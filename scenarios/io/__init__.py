@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from common import InvalidInputError, Registry, ScenarioFileError
+from preempt_base import InvalidInputError, Registry, ScenarioFileError
 
 if TYPE_CHECKING:
     from scenarios.road import Road

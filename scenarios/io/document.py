@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from common import ScenarioFileError
-from common.atomic import atomic_write_text
-from common.json_output import to_json
+from preempt_base import ScenarioFileError
+from preempt_base.atomic import atomic_write_text
+from preempt_base.json_output import to_json
 from scenarios import _toml
 from scenarios.documents import read_document
 from scenarios.io import ScenarioFormat, register_format

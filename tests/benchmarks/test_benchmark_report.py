@@ -17,8 +17,8 @@ from benchmarks.closed_loop_benchmark import (
 )
 from benchmarks.policies import ABLATION_POLICIES, RULE_GRID, rule_grid_policy
 from benchmarks.sweep import EpisodeSpec
-from common import InvalidInputError
 from constraints import ConstraintContext, RoadLayout
+from preempt_base import InvalidInputError
 from scenarios import study_scenario
 
 
@@ -120,7 +120,7 @@ def test_benchmark_runs_both_triggers_into_their_folders(tmp_path):
 
 
 def test_cli_options_reach_the_benchmark(tmp_path, capsys):
-    from cli import main
+    from preempt_cli import main
 
     out = tmp_path / "cli"
     args = ["bench", "closed-loop", "--out", str(out), "--episodes", "1", "--policies", "human",

@@ -20,7 +20,7 @@ from benchmarks import (
     run_episode,
     write_episode_log,
 )
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import FAMILIES, family_scenario
 
 SHORT = ClosedLoopSettings(max_duration_s=6.0)
@@ -208,7 +208,7 @@ def test_benchmark_episodes_of_chosen_families_cycle_through_them():
 @pytest.mark.parametrize(("families", "message"), [([], "at least one"), (["nope"], "nope")])
 def test_benchmark_episodes_refuse_bad_families(families, message):
     from benchmarks.closed_loop_benchmark import benchmark_episodes
-    from common import InvalidInputError
+    from preempt_base import InvalidInputError
 
     with pytest.raises(InvalidInputError, match=message):
         benchmark_episodes(2, ["learned"], families=families)

@@ -11,7 +11,7 @@ pytest.importorskip("commonroad.geometry.shape",
                            "(2026.1 has no commonroad.geometry.shape)")
 
 from benchmarks.closed_loop import ClosedLoopSettings, PolicyStep, run_episode
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from tests.scenarios.test_commonroad_streets import _braking_lead, _straight_scene
 from vehicle import VehicleParams
 

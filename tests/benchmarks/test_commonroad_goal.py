@@ -16,7 +16,7 @@ from benchmarks.closed_loop import ClosedLoopSettings, PolicyStep, run_episode
 from benchmarks.commonroad_check import check_episode
 from benchmarks.commonroad_goal import GoalMonitor, goal_monitor
 from benchmarks.metrics import episode_metrics
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import load_scenario, study_scenario
 from tests.scenarios import commonroad_files as cr
 from vehicle import VehicleParams
@@ -102,7 +102,7 @@ def test_the_monitor_needs_increasing_times_and_a_positive_step(tmp_path):
 
 
 def test_the_drive_summary_line_says_the_goal_commonroad_says(tmp_path, capsys):
-    from cli import main
+    from preempt_cli import main
 
     path = cr.write(tmp_path / "window.xml", [cr.lane(cr.straight(), 1)], [], cr.initial(START_X, 0.0),
                     goal_steps=(13, 20))

@@ -22,8 +22,8 @@ from benchmarks.collision_attribution import (
     attribute_contact,
 )
 from benchmarks.commonroad_check import check_episode
-from cli import main
-from common import InvalidInputError
+from preempt_base import InvalidInputError
+from preempt_cli import main
 from scenarios import load_scenario
 from tests.scenarios import commonroad_files as cr
 from vehicle import VehicleParams

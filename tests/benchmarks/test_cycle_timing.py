@@ -8,7 +8,7 @@ import pytest
 
 import benchmarks.closed_loop_benchmark as closed_loop_benchmark
 from benchmarks import format_cycle_timing, time_planner_cycles
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 POLICIES = ("lane-keeping", "learned")
 

@@ -7,7 +7,7 @@ import pytest
 
 from benchmarks import BinnedEnvelopeModel, format_evaluation, leave_one_driver_out
 from benchmarks.envelope_timing import benchmark_hazards, format_envelope_timing, time_envelope_pipeline
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 
 def test_baseline_reproduces_per_bin_statistics(study_runs):

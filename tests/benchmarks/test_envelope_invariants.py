@@ -21,8 +21,8 @@ from benchmarks.envelope_invariants import (
     layout_violations,
     place_vehicles,
 )
-from common import InvalidInputError
 from constraints import EnvelopeFlag, EnvelopeGenerator, GeneratorSettings, default_models
+from preempt_base import InvalidInputError
 from scenarios import Hazard
 
 GENERATOR = EnvelopeGenerator(default_models())

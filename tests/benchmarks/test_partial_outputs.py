@@ -10,8 +10,8 @@ import pytest
 from benchmarks.closed_loop import run_episode
 from benchmarks.plots import animate_episode, plot_episode
 from benchmarks.policies import make_policy
-from cli import EXIT_FAILURE, main
-from common import OutputError
+from preempt_base import OutputError
+from preempt_cli import EXIT_FAILURE, main
 from scenarios import study_scenario
 
 SPEC = study_scenario("van-near-uni")

@@ -12,8 +12,8 @@ from benchmarks.policies import (
     make_policy,
     register_policy,
 )
-from common import InvalidInputError
 from planner import default_generators
+from preempt_base import InvalidInputError
 
 
 def test_the_default_benchmark_and_its_headline_come_from_the_entries():

@@ -18,10 +18,10 @@ from benchmarks.solver_timing import (
     write_solver_timing_csv,
     write_solver_timing_plot,
 )
-from common import InvalidInputError
 from planner.mpc import MpcController, MpcSettings, NonlinearMpc
 from planner.mpc.backends import exact_qp_solution
 from planner.mpc.qp import QpData
+from preempt_base import InvalidInputError
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 

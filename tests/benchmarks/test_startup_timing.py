@@ -8,8 +8,8 @@ import pytest
 
 import benchmarks.startup_timing as startup
 from benchmarks import StartupRow, StartupTiming, format_startup_timing, time_startup
-from cli import EXIT_USAGE, main
-from common import InvalidInputError, PlannerError
+from preempt_base import InvalidInputError, PlannerError
+from preempt_cli import EXIT_USAGE, main
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

@@ -16,7 +16,7 @@ from benchmarks.statistics import (
     policy_rates,
     ratio_interval,
 )
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 
 @pytest.mark.parametrize(("only_a", "only_b", "expected"), [

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from benchmarks import EpisodeSpec, read_records, run_sweep
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from tests.conftest import require_extra
 
 

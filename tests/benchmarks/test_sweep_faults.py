@@ -15,8 +15,8 @@ import pytest
 
 from benchmarks import EpisodeSpec, read_records, run_sweep
 from benchmarks.sweep import quarantine_path, settings_path
-from cli import main
-from common import InvalidInputError
+from preempt_base import InvalidInputError
+from preempt_cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -15,7 +15,7 @@ from benchmarks.metrics import (
     summarize_by_policy,
     wilson_interval,
 )
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 
 
 @settings(max_examples=60, deadline=None)

@@ -9,7 +9,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import (
     ConstraintAggregator,
     ConstraintContext,
@@ -23,6 +22,7 @@ from constraints import (
     repair_envelope,
     standard_aggregator,
 )
+from preempt_base import InvalidInputError
 from scenarios import Hazard
 
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import cluster_keyframes, dtw_path
+from preempt_base import InvalidInputError
 
 
 def brute_force_dtw_cost(a: np.ndarray, b: np.ndarray) -> float:

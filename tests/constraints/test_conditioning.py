@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.envelope_loso import format_loso, leave_one_scene_out
-from common import InvalidInputError
 from constraints import (
     EnvelopeFlag,
     EnvelopeGenerator,
@@ -19,6 +18,7 @@ from constraints import (
     condition_model,
     model_weights,
 )
+from preempt_base import InvalidInputError
 from scenarios import Hazard, ReferencePath, Road
 
 

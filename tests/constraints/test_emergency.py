@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import EmergencyGenerator, EmergencySettings, PedestrianObservation
+from preempt_base import InvalidInputError
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()

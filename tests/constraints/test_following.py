@@ -10,7 +10,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from common import InvalidInputError
 from constraints import (
     ConstraintContext,
     FollowingGenerator,
@@ -19,6 +18,7 @@ from constraints import (
     RoadUserTrack,
     idm_equilibrium_speed_mps,
 )
+from preempt_base import InvalidInputError
 from scenarios import road_user_kind
 
 BODY_FRONT, REAR, WIDTH = 3.7, 1.0, 1.8

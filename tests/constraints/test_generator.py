@@ -7,7 +7,6 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import (
     EnvelopeFlag,
     EnvelopeGenerator,
@@ -16,6 +15,7 @@ from constraints import (
     envelope_in_ego_frame,
     relevant_hazards,
 )
+from preempt_base import InvalidInputError
 from scenarios import Hazard
 
 RIGHT_EDGE, LEFT_EDGE = -1.75, 5.25

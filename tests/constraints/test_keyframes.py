@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
-from common import InvalidInputError
 from constraints import KeyframeSettings, extract_keyframes
+from preempt_base import InvalidInputError
 
 TIGHT = KeyframeSettings(lateral_tolerance_m=1e-6, speed_tolerance_mps=1e-6)
 

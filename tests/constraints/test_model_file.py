@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from common import ModelFileError
 from constraints import (
     MODEL_FILE_VERSION,
     EnvelopeGenerator,
     ScenarioModelSet,
     default_models,
 )
+from preempt_base import ModelFileError
 from scenarios import Hazard
 
 HAZARDS = {

@@ -7,9 +7,9 @@ import json
 
 import pytest
 
-from common import ModelFileError
 from constraints import ScenarioModelSet, default_models
 from constraints.model import MAX_KEYFRAMES
+from preempt_base import ModelFileError
 
 
 def _document():

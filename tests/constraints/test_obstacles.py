@@ -98,7 +98,7 @@ def test_a_hazard_with_a_nan_position_gets_the_envelopes_message():
     """A broken perception estimate is reported by name, not passed on as a NaN knot."""
     from types import SimpleNamespace
 
-    from common import InvalidInputError
+    from preempt_base import InvalidInputError
 
     broken = SimpleNamespace(s_m=float("nan"), d_m=0.0, length_m=4.5, width_m=2.0, side="right")
     with pytest.raises(InvalidInputError, match="s_m contains NaN"):

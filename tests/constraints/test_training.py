@@ -9,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import (
     EnvelopeGenerator,
     GeneratorSettings,
@@ -17,6 +16,7 @@ from constraints import (
     train_models,
     train_scenario_model,
 )
+from preempt_base import InvalidInputError
 from scenarios import Hazard, from_hazard_frame, to_hazard_frame
 
 

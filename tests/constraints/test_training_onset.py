@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from constraints import TrainingSettings, train_models
-from scenarios import AnalysisSettings, estimate_onset_distance_m, to_hazard_frame
+from scenarios import to_hazard_frame
+from study import AnalysisSettings, estimate_onset_distance_m
 
 
 def _drivers_onset_m(runs) -> float:

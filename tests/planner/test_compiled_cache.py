@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import planner.compiled_cache as cc
-from common import InvalidInputError
 from planner.compiled_cache import CacheSettings, CompiledCache, compiled_function
+from preempt_base import InvalidInputError
 
 ROOT = Path(__file__).resolve().parents[2]
 needs_compiler = pytest.mark.skipif(cc.find_compiler() is None,

@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.linalg import spsolve_triangular
 
-from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc import MpcController, MpcQp, MpcSettings, QpData, QpLayout, shift_blocks
+from preempt_base import InvalidInputError
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
-from common import InvalidInputError
 from constraints import Envelope
 from planner import MpcController, MpcSettings, available_backends
 from planner.mpc import BACKENDS, QpData, exact_qp_solution, make_backend
+from preempt_base import InvalidInputError
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 

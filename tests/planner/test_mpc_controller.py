@@ -11,7 +11,6 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
-from common import InvalidInputError
 from constraints import Envelope, EnvelopeFlag
 from planner import MpcController, MpcSettings
 from planner.mpc import (
@@ -22,6 +21,7 @@ from planner.mpc import (
     envelope_violation,
     limited_rollout,
 )
+from preempt_base import InvalidInputError
 from scenarios import ego_footprint
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams

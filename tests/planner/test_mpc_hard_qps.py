@@ -64,7 +64,7 @@ def test_qp_set_file_round_trip(tmp_path: Path) -> None:
 
 
 def test_qp_set_file_errors_name_the_file(tmp_path: Path) -> None:
-    from common import InvalidInputError
+    from preempt_base import InvalidInputError
 
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not an npz")

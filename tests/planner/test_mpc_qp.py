@@ -10,10 +10,10 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
 from constraints import Envelope
 from planner.mpc import CORRIDOR_KNOTS, STRETCH_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
 from planner.mpc.qp import QpData, _affine_step, bounds_at
+from preempt_base import InvalidInputError
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()

@@ -9,8 +9,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from common import InvalidInputError, ScenarioFileError
 from planner import plan_route
+from preempt_base import InvalidInputError, ScenarioFileError
 from scenarios import RoadNetwork, Street, default_network, load_network
 
 

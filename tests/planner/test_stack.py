@@ -8,7 +8,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from common import InvalidInputError
 from constraints import (
     ConstraintContext,
     EmergencyGenerator,
@@ -20,6 +19,7 @@ from constraints import (
     stopping_speed_limit_mps,
 )
 from planner import MpcSettings, Planner, PlannerSettings, default_generators
+from preempt_base import InvalidInputError
 from scenarios import Hazard, ObservedObject, study_scenario
 from vehicle import VehicleParams
 

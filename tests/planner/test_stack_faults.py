@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 
 from benchmarks.closed_loop import ClosedLoopSettings, run_episode
 from benchmarks.policies import PlannerPolicy
-from common import InvalidInputError
 from planner import Planner, default_generators
 from planner.stack import OBJECT_RANGES, check_object_ranges
+from preempt_base import InvalidInputError
 from scenarios import ObservedObject, study_scenario
 from vehicle import VehicleParams
 

@@ -10,7 +10,7 @@ import shapely
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios.centre_line import MAX_CURVATURE_STEP_1PM, centre_line_path, smooth_reference_path
 
 

@@ -15,7 +15,7 @@ pytest.importorskip("commonroad.geometry.shape",
 from commonroad.geometry.shape import Circle, Rectangle
 from commonroad.scenario.obstacle import ObstacleType
 
-from common import ScenarioFileError
+from preempt_base import ScenarioFileError
 from scenarios import STUDY_SCENARIO_NAMES, World, load_scenario, save_scenario, study_scenario
 from scenarios.scripted import ScriptedScenarioSpec
 from tests.scenarios import commonroad_files as cr

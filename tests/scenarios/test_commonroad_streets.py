@@ -20,7 +20,7 @@ from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
 from commonroad.scenario.state import CustomState
 from commonroad.scenario.trajectory import Trajectory
 
-from common import ScenarioFileError
+from preempt_base import ScenarioFileError
 from scenarios import World, load_scenario
 from tests.scenarios import commonroad_files as cr
 from vehicle import VehicleParams
@@ -263,7 +263,7 @@ def test_a_scripted_user_takes_every_kind_of_the_table(kind):
 
 
 def test_a_scripted_user_of_a_name_outside_the_table_is_refused_with_the_names():
-    from common import InvalidInputError
+    from preempt_base import InvalidInputError
     from scenarios import ScriptedUser
 
     with pytest.raises(InvalidInputError,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from common import ModelFileError, ScenarioFileError
+from preempt_base import ModelFileError, ScenarioFileError
 from scenarios import read_document
 
 

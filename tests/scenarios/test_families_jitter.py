@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import JITTER_RANGES, family_names, family_scenario, jitter_scenario
 
 FAMILIES = ["van-near-uni", "truck-far-bi", "three-hazards", "bi-oncoming", "random", "network"]

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common import InvalidInputError, ScenarioFileError
+from preempt_base import InvalidInputError, ScenarioFileError
 from scenarios import FORMATS, ReferencePath, Road, ScenarioFormat, load_road, load_scenario, register_format
 from scenarios.families import resolve_scenario
 from scenarios.io import format_for, scenario_suffixes, unregister_format

@@ -9,10 +9,11 @@ import shutil
 
 import pytest
 
-from common import ModelFileError, ScenarioFileError
-from common.file_limits import FILE_LIMITS, FileLimits
-from scenarios import load_demonstrations, load_scenario, read_document, save_scenario, study_scenario
+from preempt_base import ModelFileError, ScenarioFileError
+from preempt_base.file_limits import FILE_LIMITS, FileLimits
+from scenarios import load_scenario, read_document, save_scenario, study_scenario
 from scenarios.spec import MAX_PATH_SEGMENTS
+from study import load_demonstrations
 
 
 def _scenario_dict():
@@ -130,7 +131,7 @@ def _sparse(path, size):
 def _readers():
     from constraints import ScenarioModelSet
     from scenarios import load_network
-    from scenarios.recorder import ScriptedSource, load_calibration
+    from study.recorder import ScriptedSource, load_calibration
 
     return [
         ("scenario.json", load_scenario, ScenarioFileError, "scenario file"),
@@ -201,7 +202,7 @@ def test_document_shape_limits(tmp_path, text, match):
     ("max_shape_size_m", float("nan")), ("max_coordinate_m", 0.0),
 ])
 def test_file_limits_are_validated(field, value):
-    from common import InvalidInputError
+    from preempt_base import InvalidInputError
 
     with pytest.raises(InvalidInputError, match=rf"{field} must be a positive"):
         FileLimits(**{field: value})
@@ -269,7 +270,7 @@ def test_hostile_commonroad_text_is_refused_before_parsing(tmp_path, edit, match
 
 
 def test_xml_point_element_and_depth_limits(tmp_path):
-    from common.file_limits import check_xml
+    from preempt_base.file_limits import check_xml
 
     raw = _van_file(tmp_path).read_bytes()
     for limits, match in [(FileLimits(max_points=10), r"more than 10 <point> elements"),
@@ -287,7 +288,7 @@ def test_xml_point_element_and_depth_limits(tmp_path):
     ("deadzone = {a = 1}", r"field 'steering': deadzone must be a number, got dict"),
 ])
 def test_calibration_field_types(tmp_path, line, match):
-    from scenarios.recorder import default_calibration, load_calibration, save_calibration
+    from study.recorder import default_calibration, load_calibration, save_calibration
 
     path = save_calibration(default_calibration(), tmp_path / "cal.toml")
     text = path.read_text()
@@ -300,7 +301,7 @@ def test_calibration_field_types(tmp_path, line, match):
 
 
 def test_calibration_table_of_the_wrong_type(tmp_path):
-    from scenarios.recorder import load_calibration
+    from study.recorder import load_calibration
 
     path = tmp_path / "cal.toml"
     path.write_text('steering = "left"\n')
@@ -309,7 +310,7 @@ def test_calibration_table_of_the_wrong_type(tmp_path):
 
 
 def test_row_count_limit_wording(tmp_path):
-    from common.file_limits import check_row_count
+    from preempt_base.file_limits import check_row_count
 
     with pytest.raises(ModelFileError, match=r"t\.csv: dataset table: 4 rows; at most 3 are allowed"):
         check_row_count(b"a\nb\nc\nd", tmp_path / "t.csv", "dataset table", ModelFileError,

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import (
     Hazard,
     OncomingVehicle,

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import SUB_LANE_WIDTH_M, PathSegment, ReferencePath, Road
 
 CURVED = ReferencePath([(30.0, 0.0), (40.0, 0.02), (25.0, -0.05), (30.0, 0.0)], (1.0, 2.0), 0.3)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import ROAD_USER_KINDS, Mobility, RoadUserKind, RoadUserKindInfo, road_user_kind
 
 

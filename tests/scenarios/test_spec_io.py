@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from common import InvalidInputError, ScenarioFileError
+from preempt_base import InvalidInputError, ScenarioFileError
 from scenarios import STUDY_SCENARIO_NAMES, ScenarioSpec, load_scenario, save_scenario, study_scenario
 from scenarios.spec import parse_study_name
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from scenarios import Hazard, Pedestrian, ReferencePath, Road, ScenarioSpec, World, study_scenario
 from vehicle import VehicleParams
 

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from vehicle import KinematicBicycle, VehicleParams
 
 PARAMS = VehicleParams.midsize_sedan()

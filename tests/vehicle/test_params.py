@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from common import InvalidInputError, PlannerError
+from preempt_base import InvalidInputError, PlannerError
 from vehicle import VehicleParams
 
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from common import InvalidInputError
+from preempt_base import InvalidInputError
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams, simulate
 
 PARAMS = VehicleParams.midsize_sedan()

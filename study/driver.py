@@ -1,0 +1,353 @@
+"""A human-like simulated driver for the hazard study and as the closed loop's "human" policy.
+
+Behaviour, per hazard in driving order
+--------------------------------------
+* **Onset.** Once the rear axle is within ``D_thresh`` of a hazard's centre (along the road),
+  the car starts to veer away from it (the driver turns the wheel half a steering time-constant
+  earlier, so ``D_thresh`` is where the path departs, the quantity the paper measures).
+  ``D_thresh`` depends on the traffic condition and shifts with the hazard's size and closeness
+  (:meth:`DriverParams.onset_distance_m`).
+* **Lateral target.** The driver wants ``clearance`` metres between its body and the hazard's
+  lane-side flank, limited to the road: on a two-way road it may cross the lane line by at most
+  ``max_intrusion_bi_m`` (oncoming traffic), on a one-way road by ``max_intrusion_uni_m``.
+* **Profile.** The lateral reference moves to the target along a half-cosine ramp (zero slope at
+  both ends) that ends ``ramp_end_margin_m`` before the hazard's rear, holds past the hazard's
+  front, then returns to the lane centre over ``return_distance_m``. With several hazards the
+  largest evasion towards each side wins.
+* **Steering.** Pure pursuit on the reference ``lookahead_time_s`` ahead, low-pass filtered
+  with ``steering_time_constant_s``, plus Ornstein-Uhlenbeck steering-rate noise.
+* **Speed.** Cruise speed, reduced by a fraction near each hazard (more for large and near
+  ones). A pedestrian in or close to the path is braked for at ``brake_decel_mps2`` after the
+  driver's ``reaction_time_s`` from first sight.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from preempt_base import InvalidInputError
+from preempt_base.validation import require_range
+from scenarios.objects import Hazard
+from scenarios.road import Road
+from scenarios.spec import ScenarioSpec
+from scenarios.world import ObservedObject
+from vehicle import VehicleParams
+
+__all__ = ["DriverParams", "SimulatedDriver", "hazard_size_index"]
+
+_SMALL_LENGTH_M = 5.2
+_LARGE_LENGTH_M = 9.0
+_MIN_LOOKAHEAD_M = 4.0
+_SPEED_GAIN_1PS = 0.8
+_MAX_COMFORT_ACCEL_MPS2 = 1.5
+_MAX_COMFORT_DECEL_MPS2 = 3.0
+_ROAD_MARGIN_M = 0.15
+# Exponent > 1 makes the evasion start gently and bend hardest as it lines up with the hazard.
+_RAMP_SKEW = 1.3
+
+
+def hazard_size_index(hazard: Hazard) -> float:
+    """0 for a van-sized (5.2 m) hazard, 1 for a truck-sized (9 m) one, clipped to [0, 1]."""
+    return min(max((hazard.length_m - _SMALL_LENGTH_M) / (_LARGE_LENGTH_M - _SMALL_LENGTH_M), 0.0), 1.0)
+
+
+@dataclass(frozen=True)
+class DriverParams:
+    """One simulated person's driving style. Defaults are the default population's means."""
+
+    d_thresh_uni_m: float = 39.0
+    """Onset distance of the evasion on a one-way road, averaged over hazard types [m]."""
+    d_thresh_bi_m: float = 14.2
+    """Onset distance of the evasion on a two-way road, averaged over hazard types [m]."""
+    d_thresh_size_effect_uni_m: float = 0.5
+    """One-way road: onset for a large hazard minus that for a small one [m]."""
+    d_thresh_size_effect_bi_m: float = -0.47
+    """Two-way road: onset for a large hazard minus that for a small one [m]."""
+    d_thresh_closeness_effect_uni_m: float = -5.5
+    """One-way road: onset for a near hazard minus that for a far one [m]."""
+    d_thresh_closeness_effect_bi_m: float = 3.18
+    """Two-way road: onset for a near hazard minus that for a far one [m]."""
+    clearance_uni_m: float = 2.0
+    """Preferred gap between body and hazard flank on a one-way road [m]."""
+    clearance_bi_m: float = 1.6
+    """Preferred gap between body and hazard flank on a two-way road [m]."""
+    clearance_size_effect_m: float = 0.4
+    """Extra gap kept from a large hazard [m]."""
+    max_intrusion_uni_m: float = 1.2
+    """How far the body may cross into the next lane on a one-way road [m]."""
+    max_intrusion_bi_m: float = 0.3
+    """How far the body may cross into the oncoming lane on a two-way road [m]."""
+    cruise_speed_mps: float = 10.5
+    """Preferred speed on the free street [m/s]."""
+    speed_reduction: float = 0.12
+    """Fraction of the cruise speed given up next to a small, far hazard."""
+    speed_reduction_size_effect: float = 0.05
+    """Extra fraction given up next to a large hazard."""
+    speed_reduction_near_effect: float = 0.05
+    """Extra fraction given up next to a near hazard."""
+    reaction_time_s: float = 1.1
+    """Time from first sight of a pedestrian in the path to braking [s]."""
+    brake_decel_mps2: float = 6.5
+    """Deceleration when braking for a pedestrian [m/s^2]."""
+    steering_time_constant_s: float = 0.25
+    """Time constant of the steering low-pass (smoothness) [s]."""
+    lookahead_time_s: float = 1.0
+    """Preview time of the lateral controller [s]."""
+    steering_noise_radps: float = 0.004
+    """Standard deviation of the steering-rate noise [rad/s]."""
+    noise_correlation_time_s: float = 1.0
+    """Correlation time of the steering-rate noise [s]."""
+    ramp_end_margin_m: float = 3.0
+    """The evasion is complete this far before the hazard's rear end [m]."""
+    min_ramp_length_m: float = 6.0
+    """Shortest evasion ramp, when the onset is late [m]."""
+    return_distance_m: float = 15.0
+    """Length of the ramp back to the lane centre after passing [m]."""
+    hold_distance_m: float = 3.0
+    """The evasion is held this far past the hazard's front end [m]."""
+
+    def __post_init__(self) -> None:
+        ranges = {
+            "d_thresh_uni_m": (0.0, 200.0),
+            "d_thresh_bi_m": (0.0, 200.0),
+            "d_thresh_size_effect_uni_m": (-50.0, 50.0),
+            "d_thresh_size_effect_bi_m": (-50.0, 50.0),
+            "d_thresh_closeness_effect_uni_m": (-50.0, 50.0),
+            "d_thresh_closeness_effect_bi_m": (-50.0, 50.0),
+            "clearance_uni_m": (0.0, 10.0),
+            "clearance_bi_m": (0.0, 10.0),
+            "clearance_size_effect_m": (-5.0, 5.0),
+            "max_intrusion_uni_m": (-2.0, 10.0),
+            "max_intrusion_bi_m": (-2.0, 10.0),
+            "cruise_speed_mps": (0.5, 40.0),
+            "speed_reduction": (-0.5, 0.9),
+            "speed_reduction_size_effect": (-0.5, 0.5),
+            "speed_reduction_near_effect": (-0.5, 0.5),
+            "reaction_time_s": (0.0, 5.0),
+            "brake_decel_mps2": (0.5, 15.0),
+            "steering_time_constant_s": (0.01, 5.0),
+            "lookahead_time_s": (0.1, 10.0),
+            "steering_noise_radps": (0.0, 1.0),
+            "noise_correlation_time_s": (0.01, 100.0),
+            "ramp_end_margin_m": (-20.0, 100.0),
+            "min_ramp_length_m": (0.5, 100.0),
+            "return_distance_m": (0.5, 200.0),
+            "hold_distance_m": (-20.0, 100.0),
+        }
+        for name, (low, high) in ranges.items():
+            require_range(name, getattr(self, name), low, high, low_inclusive=True)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Names of every parameter, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    def onset_distance_m(self, hazard: Hazard, traffic: str) -> float:
+        """``D_thresh`` for this hazard on a road with this traffic [m]."""
+        size = hazard_size_index(hazard) - 0.5
+        near = (1.0 if hazard.closeness == "near" else 0.0) - 0.5
+        if traffic == "uni":
+            d = (
+                self.d_thresh_uni_m
+                + self.d_thresh_size_effect_uni_m * size
+                + self.d_thresh_closeness_effect_uni_m * near
+            )
+        else:
+            d = (
+                self.d_thresh_bi_m
+                + self.d_thresh_size_effect_bi_m * size
+                + self.d_thresh_closeness_effect_bi_m * near
+            )
+        return max(d, 0.5 * hazard.length_m + 1.0)
+
+    def speed_factor(self, hazard: Hazard) -> float:
+        """Fraction of the cruise speed kept next to this hazard."""
+        near = 1.0 if hazard.closeness == "near" else 0.0
+        cut = (
+            self.speed_reduction
+            + self.speed_reduction_size_effect * hazard_size_index(hazard)
+            + self.speed_reduction_near_effect * near
+        )
+        return min(max(1.0 - cut, 0.1), 1.5)
+
+
+@dataclass
+class _Evasion:
+    """The lateral and speed plan for one hazard once its onset is reached."""
+
+    start_s: float
+    full_s: float
+    hold_end_s: float
+    back_s: float
+    offset_m: float
+    speed_factor: float
+
+    def progress(self, s: np.ndarray | float) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        up = np.clip((s - self.start_s) / (self.full_s - self.start_s), 0.0, 1.0)
+        down = np.clip((s - self.hold_end_s) / (self.back_s - self.hold_end_s), 0.0, 1.0)
+        return 0.5 * (1.0 - np.cos(math.pi * up**_RAMP_SKEW)) * 0.5 * (1.0 + np.cos(math.pi * down))
+
+
+class SimulatedDriver:
+    """Drives a :class:`~vehicle.KinematicBicycle` through a scenario like a person would.
+
+    Parameters
+    ----------
+    params
+        The person's driving style.
+    road_or_spec
+        The road, or a scenario spec (its road is used). Hazards are taken from what the driver
+        sees, so any number of hazards in sequence is handled.
+    rng
+        Random generator (or seed) for the steering noise.
+    vehicle_params
+        The driven car's geometry.
+    """
+
+    def __init__(
+        self,
+        params: DriverParams,
+        road_or_spec: Road | ScenarioSpec,
+        rng: np.random.Generator | int | None = None,
+        vehicle_params: VehicleParams | None = None,
+    ) -> None:
+        if not isinstance(params, DriverParams):
+            raise InvalidInputError(f"params must be DriverParams, got {type(params).__name__}")
+        if isinstance(road_or_spec, ScenarioSpec):
+            road = road_or_spec.road
+        elif isinstance(road_or_spec, Road):
+            road = road_or_spec
+        else:
+            raise InvalidInputError(
+                f"road_or_spec must be a Road or ScenarioSpec, got {type(road_or_spec).__name__}"
+            )
+        self.params = params
+        self.road = road
+        self.vehicle_params = vehicle_params if vehicle_params is not None else VehicleParams()
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every hazard, pedestrian and the noise state (keeps the random stream)."""
+        self._evasions: dict[int, _Evasion] = {}
+        self._noise_radps = 0.0
+        self._last_t_s: float | None = None
+        self._ped_first_seen: dict[int, float] = {}
+        self._ped_memory: dict[int, tuple[float, float, float, float]] = {}  # s, d, vd, t
+        self.braking = False
+        """Whether the driver is braking for a pedestrian now."""
+
+    # Plans ----------------------------------------------------------------------------------
+    def _lateral_limits(self) -> tuple[float, float]:
+        road, hw, p = self.road, self.vehicle_params.half_width_m, self.params
+        low = road.right_edge_d_m + hw + _ROAD_MARGIN_M
+        high = road.left_edge_d_m - hw - _ROAD_MARGIN_M
+        if road.n_lanes > 1:
+            intrusion = p.max_intrusion_bi_m if road.traffic == "bi" else p.max_intrusion_uni_m
+            high = min(high, road.own_lane_left_d_m - hw + intrusion)
+        return low, high
+
+    def _plan(self, hazard: Hazard, s_now: float) -> _Evasion:
+        p, hw = self.params, self.vehicle_params.half_width_m
+        clearance = (
+            p.clearance_bi_m if self.road.traffic == "bi" else p.clearance_uni_m
+        ) + p.clearance_size_effect_m * hazard_size_index(hazard)
+        low, high = self._lateral_limits()
+        wanted = hazard.inner_edge_d_m + hazard.sign * (hw + clearance)
+        offset = min(max(wanted, low), high)
+        # Only evade away from the hazard; a hazard already clear of the path needs nothing.
+        offset = max(offset, 0.0) if hazard.sign > 0 else min(offset, 0.0)
+        full = max(hazard.rear_s_m - p.ramp_end_margin_m, s_now + p.min_ramp_length_m)
+        hold_end = max(hazard.front_s_m + p.hold_distance_m, full)
+        return _Evasion(s_now, full, hold_end, hold_end + p.return_distance_m, offset, p.speed_factor(hazard))
+
+    def lateral_reference_m(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Planned lateral offset at ``s`` given the hazards whose onset was reached [m]."""
+        s = np.asarray(s_m, dtype=float)
+        left = np.zeros_like(s)
+        right = np.zeros_like(s)
+        for ev in self._evasions.values():
+            value = ev.offset_m * ev.progress(s)
+            left = np.maximum(left, value)
+            right = np.minimum(right, value)
+        return left + right
+
+    def speed_reference_mps(self, s_m: float) -> float:
+        """Planned speed at ``s`` [m/s]."""
+        factor = 1.0
+        for ev in self._evasions.values():
+            factor = min(factor, 1.0 - (1.0 - ev.speed_factor) * float(ev.progress(s_m)))
+        return self.params.cruise_speed_mps * factor
+
+    # Acting ---------------------------------------------------------------------------------
+    def act(self, ego_state: np.ndarray, visible_objects: list[ObservedObject], t_s: float) -> np.ndarray:
+        """The command ``[accel_mps2, steer_rate_radps]`` for the current Cartesian state."""
+        p = self.params
+        dt = 0.1 if self._last_t_s is None else max(t_s - self._last_t_s, 1e-3)
+        self._last_t_s = t_s
+        x, y, heading, speed, steer = (float(v) for v in ego_state[:5])
+        path = self.road.reference_path
+        s_arr, d_arr = path.to_frenet(x, y)
+        s, d = float(s_arr), float(d_arr)
+        heading_error = math.remainder(heading - float(path.heading(s)), 2 * math.pi)
+
+        for obj in visible_objects:
+            if obj.kind == "hazard" and obj.index not in self._evasions:
+                hazard = Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m, obj.width_m,
+                                         obj.side)
+                # D_thresh is where the path visibly departs (what the analysis measures), so the
+                # driver turns the wheel half a steering time-constant of travel earlier.
+                onset = (
+                    p.onset_distance_m(hazard, self.road.traffic) + 0.5 * speed * p.steering_time_constant_s
+                )
+                if s >= hazard.s_m - onset and s < hazard.front_s_m:
+                    self._evasions[obj.index] = self._plan(hazard, s)
+
+        # Lateral: pure pursuit on the reference, curvature feed-forward, smoothed, noisy.
+        lookahead = max(p.lookahead_time_s * speed, _MIN_LOOKAHEAD_M)
+        delta_d = float(self.lateral_reference_m(s + lookahead)) - d
+        ex = lookahead * math.cos(heading_error) + delta_d * math.sin(heading_error)
+        ey = delta_d * math.cos(heading_error) - lookahead * math.sin(heading_error)
+        kappa = 2.0 * ey / (ex * ex + ey * ey) + float(path.curvature(s + 0.5 * lookahead))
+        wheelbase = self.vehicle_params.wheelbase_m
+        steer_wanted = math.atan(wheelbase * kappa)
+        limit = self.vehicle_params.max_steer_rad
+        steer_wanted = min(max(steer_wanted, -limit), limit)
+        if p.steering_noise_radps > 0.0:
+            decay = math.exp(-dt / p.noise_correlation_time_s)
+            self._noise_radps = decay * self._noise_radps + p.steering_noise_radps * math.sqrt(
+                1.0 - decay * decay
+            ) * float(self.rng.standard_normal())
+        steer_rate = (steer_wanted - steer) / p.steering_time_constant_s + self._noise_radps
+
+        # Longitudinal: speed plan, or braking for a pedestrian in the path.
+        accel = _SPEED_GAIN_1PS * (self.speed_reference_mps(s) - speed)
+        accel = min(max(accel, -_MAX_COMFORT_DECEL_MPS2), _MAX_COMFORT_ACCEL_MPS2)
+        self.braking = self._pedestrian_in_path(visible_objects, s, d, t_s)
+        if self.braking:
+            accel = -p.brake_decel_mps2
+        return np.array([accel, steer_rate])
+
+    def _pedestrian_in_path(self, visible: list[ObservedObject], s: float, d: float, t_s: float) -> bool:
+        for obj in visible:
+            if obj.kind == "pedestrian":
+                self._ped_memory[obj.index] = (obj.s_m, obj.d_m, obj.vd_mps, t_s)
+                if obj.vd_mps != 0.0:
+                    self._ped_first_seen.setdefault(obj.index, t_s)
+        hw = self.vehicle_params.half_width_m
+        front = self.vehicle_params.body_front_m
+        for index, seen in self._ped_first_seen.items():
+            if t_s - seen < self.params.reaction_time_s:
+                continue
+            ps, pd, vd, t_mem = self._ped_memory[index]
+            pd_now = pd + vd * (t_s - t_mem)
+            ahead = -1.0 <= ps - (s + front) <= 40.0
+            # In the path, or walking towards it and not yet past the far side of the body.
+            crossing = (pd_now - d) * (1.0 if vd > 0 else -1.0) < hw + 0.8
+            if ahead and crossing and abs(pd_now - d) < hw + 3.0:
+                return True
+        return False
