@@ -87,7 +87,7 @@ def _population(folder: Path) -> Path:
     from importlib import resources
 
     target = folder / "population.toml"
-    target.write_bytes(resources.files("scenarios").joinpath("default_population.toml").read_bytes())
+    target.write_bytes(resources.files("study").joinpath("default_population.toml").read_bytes())
     return target
 
 

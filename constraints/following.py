@@ -14,7 +14,10 @@ equilibrium speed ``v_eq(g)`` of the gap ``g`` the ego's front bumper would leav
 lead's rear, with the lead where it is predicted to be when the ego, at its present speed,
 arrives at ``s`` (:meth:`constraints.RoadUserTrack.positions`: constant velocity by default).
 Behind a lead at ``v_l`` the bound is then flat at ``v_eq`` of the present gap, and the ego's
-gap settles where ``v_eq(g) = v_l``: the IDM's ``s*(v_l)``. A second bound keeps the ego able
+gap settles where ``v_eq(g) = v_l``: the IDM's ``s*(v_l)``. Closer than that (a lead cut in,
+or the ego came up fast), the bound is no lower than what braking at the IDM's comfortable
+deceleration from the present speed allows (``FollowingSettings.comfortable_decel_mps2``), so
+the ego drops back instead of braking at once to ``v_eq``. A second bound keeps the ego able
 to stop ``s0`` behind the lead should it brake now at ``brake_mps2`` (both brake at that rate,
 so ``v^2 <= v_l^2 + 2 b (g - s0)``, in the spirit of the RSS safe distance of Shalev-Shwartz,
 Shammah and Shashua, 2017, without a response time: the bound is re-planned every cycle). It
@@ -61,6 +64,11 @@ class FollowingSettings:
     """How far beside the body's strip a road user's flank still counts as in the corridor [m]."""
     brake_mps2: float = 3.0
     """Braking the stopping bound assumes of the lead and of the ego [m/s^2]."""
+    comfortable_decel_mps2: float = 2.0
+    """IDM's comfortable deceleration ``b``: closer than its steady-state gap to a lead, the
+    ego's bound falls from its present speed no faster than this along its path, so that it
+    drops back as a driver does instead of braking at once to the equilibrium speed; the
+    stopping bound stays the hard one [m/s^2]."""
     knots: int = 16
     """Knots of the bound over the horizon."""
 
@@ -71,6 +79,7 @@ class FollowingSettings:
         require_range("desired_speed_mps", self.desired_speed_mps, 0.0, 70.0, unit="m/s")
         require_range("lateral_margin_m", self.lateral_margin_m, 0.0, 5.0, low_inclusive=True, unit="m")
         require_range("brake_mps2", self.brake_mps2, 0.0, 20.0, unit="m/s^2")
+        require_range("comfortable_decel_mps2", self.comfortable_decel_mps2, 0.0, 20.0, unit="m/s^2")
         require_range("knots", self.knots, 2, 200, low_inclusive=True)
 
 
@@ -172,9 +181,19 @@ class FollowingGenerator:
         v0 = float(limit) if math.isfinite(limit) else st.desired_speed_mps
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
         s = even_knots(context.ego_s_m, s_end, st.knots)
+        # A knot where each lead's stopping bound reaches zero: between two even knots a linear
+        # look-up of the square-root bound would let the ego creep past its stop point.
+        stops = np.array([lead.s_m - 0.5 * lead.length_m + max(lead.vs_mps, 0.0) ** 2 / (2.0 * st.brake_mps2)
+                          - self.body_front_m - st.min_gap_m for lead in leads])
+        stops = stops[(stops > s[0]) & (stops < s[-1])]
+        if stops.size:
+            s = np.union1d(s, stops)
         front = s + self.body_front_m
         arrival = (s - context.ego_s_m) / max(context.ego_speed_mps, 0.5)
         speed = np.full(s.size, np.inf)
+        # How fast the ego may still be at each knot braking comfortably from its speed now.
+        comfortable = np.sqrt(np.maximum(context.ego_speed_mps ** 2
+                                         - 2.0 * st.comfortable_decel_mps2 * (s - context.ego_s_m), 0.0))
         for lead in leads:
             rear_s, _d = lead.positions(arrival)
             gap = rear_s - 0.5 * lead.length_m - front
@@ -183,7 +202,7 @@ class FollowingGenerator:
             stop_gap = (lead.s_m - 0.5 * lead.length_m + v_lead * v_lead / (2.0 * st.brake_mps2)
                         - front - st.min_gap_m)
             stopping = np.sqrt(2.0 * st.brake_mps2 * np.maximum(stop_gap, 0.0))
-            np.minimum(speed, idm_equilibrium_speed_mps(gap, st, v0), out=speed)
+            np.minimum(speed, np.maximum(idm_equilibrium_speed_mps(gap, st, v0), comfortable), out=speed)
             np.minimum(speed, stopping, out=speed)
         bounds = np.empty((4, s.size))
         bounds[0], bounds[1], bounds[2], bounds[3] = -np.inf, np.inf, 0.0, speed

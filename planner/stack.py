@@ -122,14 +122,15 @@ OBJECT_RANGES: dict[str, tuple[float, float, str]] = {
     "width_m": (0.0, 100.0, "m"),
     "radius_m": (0.0, 2.0, "m"),
     "vs_mps": (-70.0, 70.0, "m/s"),
-    "vd_mps": (-10.0, 10.0, "m/s"),
+    "vd_mps": (-70.0, 70.0, "m/s"),
 }
 """Range of each numeric attribute of a perceived object, whatever its kind: (low, high, unit),
 closed at both ends except that a size (length, width, radius) must be positive. Positions are
 in the road frame (``s`` along the reference path, ``d`` left of it); sizes reach from a
 pedestrian (radius up to 2 m) to a standing obstacle as perception may report it, a wall or a
 road boundary up to 1 km long (the planner keeps only its part near the road, in pieces of a
-hazard's size); speeds are along (``vs``) and across (``vd``) the road."""
+hazard's size); speeds are along (``vs``) and across (``vd``) the road, either up to 70 m/s
+(a car crossing at a junction moves across the road at its whole speed)."""
 
 _SIZES = frozenset({"length_m", "width_m", "radius_m"})
 

@@ -11,10 +11,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-NOT_FOR_PLANNING = ("scipy.stats", "control", "matplotlib", "commonroad", "commonroad_dc",
-                    "study.analysis", "study.driver", "study.population", "study.runner",
-                    "study.report", "study.episode", "study.recorder", "scenarios.commonroad_io",
-                    "study.rosbag_import", "pygame")
+NOT_FOR_PLANNING = ("scipy.stats", "control", "matplotlib", "commonroad", "commonroad_dc", "study",
+                    "scenarios.commonroad_io", "pygame")
 """Packages and modules that ``import planner`` must not load: the study, its statistics and
 report, the recorder, the CommonRoad tools, python-control (and matplotlib with it)."""
 
@@ -36,14 +34,14 @@ def test_import_planner_loads_neither_the_study_nor_the_statistics(statement: st
     assert "scenarios.road" in loaded  # the check itself sees the package's modules
 
 
-def test_the_study_names_still_load_on_first_use() -> None:
-    loaded = _loaded("from scenarios import run_study, analyze_demonstrations, DriverParams")
+def test_the_study_loads_what_it_needs_when_it_is_imported() -> None:
+    loaded = _loaded("from study import run_study, analyze_demonstrations, DriverParams")
     assert {"study.runner", "study.analysis", "study.driver"} <= set(loaded)
     assert "scipy.stats" in loaded
 
 
-def test_an_unknown_name_is_an_attribute_error() -> None:
+def test_the_world_holds_none_of_the_studys_names() -> None:
     import scenarios
 
-    with pytest.raises(AttributeError, match="module 'scenarios' has no attribute 'no_such_name'"):
-        scenarios.no_such_name  # noqa: B018
+    with pytest.raises(AttributeError, match="module 'scenarios' has no attribute 'run_study'"):
+        scenarios.run_study  # noqa: B018

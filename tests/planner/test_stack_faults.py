@@ -136,7 +136,7 @@ def test_ego_state_at_the_ends_of_its_ranges_is_accepted(planner):
     (SimpleNamespace(kind="hazard", s_m=60.0, d_m=-1e4, length_m=5.0, width_m=2.0),
      r"\(hazard\): d_m must lie in \[-1000, 1000\] m"),
     (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=100.0, radius_m=0.3),
-     r"\(pedestrian\): vd_mps must lie in \[-10, 10\] m/s, got 100 m/s"),
+     r"\(pedestrian\): vd_mps must lie in \[-70, 70\] m/s, got 100 m/s"),
     (SimpleNamespace(kind="pedestrian", s_m=60.0, d_m=-2.0, vd_mps=1.0, radius_m=5.0),
      r"\(pedestrian\): radius_m must lie in \(0, 2\] m"),
     (SimpleNamespace(kind="oncoming", s_m=2e6, d_m=1.75, vs_mps=-9.0, length_m=4.7, width_m=1.9),

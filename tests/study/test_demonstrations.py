@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from preempt_base import InvalidInputError, ModelFileError
-from scenarios import demonstrations as demo_module
+from study import demonstrations as demo_module
 from study import load_demonstrations, write_demonstrations
 
 
