@@ -21,7 +21,10 @@ the ego drops back instead of braking at once to ``v_eq``. A second bound keeps 
 to stop ``s0`` behind the lead should it brake now at ``brake_mps2`` (both brake at that rate,
 so ``v^2 <= v_l^2 + 2 b (g - s0)``, in the spirit of the RSS safe distance of Shalev-Shwartz,
 Shammah and Shashua, 2017, without a response time: the bound is re-planned every cycle). It
-never binds in steady following and stops the ego ``s0`` behind a lead that stops.
+never binds in steady following and stops the ego ``s0`` behind a lead that stops. Where the
+ego is already inside that distance behind a lead that, keeping its speed, would still leave
+``s0`` while the ego brakes at ``b``, the bound asks for RSS's proper response, braking at
+``b`` from now, and no harder.
 
 The lead is every road user (``context.extras["road_users"]``) that is not driving against
 the ego, whose rear is ahead of the ego's front bumper and whose lateral span overlaps the strip
@@ -194,6 +197,8 @@ class FollowingGenerator:
         # How fast the ego may still be at each knot braking comfortably from its speed now.
         comfortable = np.sqrt(np.maximum(context.ego_speed_mps ** 2
                                          - 2.0 * st.comfortable_decel_mps2 * (s - context.ego_s_m), 0.0))
+        responding = np.sqrt(np.maximum(context.ego_speed_mps ** 2
+                                        - 2.0 * st.brake_mps2 * (s - context.ego_s_m), 0.0))
         for lead in leads:
             rear_s, _d = lead.positions(arrival)
             gap = rear_s - 0.5 * lead.length_m - front
@@ -202,6 +207,15 @@ class FollowingGenerator:
             stop_gap = (lead.s_m - 0.5 * lead.length_m + v_lead * v_lead / (2.0 * st.brake_mps2)
                         - front - st.min_gap_m)
             stopping = np.sqrt(2.0 * st.brake_mps2 * np.maximum(stop_gap, 0.0))
+            # Already closer than that (a lead cut in, the scene starts so) behind a lead that
+            # keeps its speed: the proper response of the RSS rule, braking at b from now and
+            # not harder (braking harder than needed is what gets a car hit from behind), as
+            # long as that keeps s0 to the lead as it drives now; a stopped or slow lead ahead
+            # keeps the hard bound.
+            closing = max(context.ego_speed_mps - v_lead, 0.0)
+            gap_now = lead.s_m - 0.5 * lead.length_m - (context.ego_s_m + self.body_front_m)
+            if gap_now - closing * closing / (2.0 * st.brake_mps2) >= st.min_gap_m:
+                np.maximum(stopping, responding, out=stopping)
             np.minimum(speed, np.maximum(idm_equilibrium_speed_mps(gap, st, v0), comfortable), out=speed)
             np.minimum(speed, stopping, out=speed)
         bounds = np.empty((4, s.size))
