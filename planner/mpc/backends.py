@@ -150,6 +150,33 @@ class QpBackend(ABC):
         """
         return False
 
+    # The hooks of a hybrid backend (a fast iterative solver with an exact one behind it). The
+    # controller calls them on every backend; these defaults are a backend with nothing behind
+    # it, so that the controller needs no test of the backend's type.
+    hands_over: bool = False
+    """True when the backend has an exact solver behind its own (:meth:`hand_over`): the
+    controller then hands it the QPs whose active set moved and checks its solutions'
+    consistency, continuing (:meth:`continue_solve`) or handing over those that fail."""
+
+    @property
+    def after_handover(self) -> bool:
+        """True right after a hand-over (a hybrid backend's iterative solver on its short limit)."""
+        return False
+
+    def hand_over(self, qp: QpData, first: QpSolution | None = None) -> QpSolution:
+        """Solve ``qp`` exactly, after the backend's own attempt ``first`` or without one.
+
+        A backend with nothing behind it solves it the one way it has.
+        """
+        return self.solve(qp)
+
+    def continue_solve(self, first: QpSolution, max_iter: int) -> QpSolution:
+        """``first`` continued at tighter tolerances for up to ``max_iter`` iterations.
+
+        A backend that cannot continue a solve returns ``first``.
+        """
+        return first
+
 
 _B = TypeVar("_B", bound=type[QpBackend])
 
@@ -740,6 +767,7 @@ class OsqpPiqpBackend(QpBackend):
     """
 
     supports_warm_start = True
+    hands_over = True
 
     @classmethod
     def available(cls) -> bool:
@@ -791,6 +819,10 @@ class OsqpPiqpBackend(QpBackend):
             self._limit(short=False)
             return first
         return self.hand_over(qp, first)
+
+    def continue_solve(self, first: QpSolution, max_iter: int) -> QpSolution:
+        """:meth:`refine` (the hook the controller calls)."""
+        return self.refine(first, max_iter)
 
     def refine(self, first: QpSolution, max_iter: int) -> QpSolution:
         """OSQP's ``first`` solution continued at 10x tighter tolerances.

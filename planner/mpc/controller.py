@@ -13,7 +13,6 @@ import numpy as np
 
 from constraints import Envelope, repair_envelope
 from planner.mpc.backends import (
-    OsqpPiqpBackend,
     QpBackend,
     QpSolution,
     check_backend_name,
@@ -232,18 +231,33 @@ class MpcController:
                 )
         if not callable(curvature):
             curvature = float(curvature)
-        return self._solve_prepared(state, checked_envelope(envelope), curvature, speed_ref_mps,
-                                    lateral_ref_m, start)
+        return self.solve_prepared(state, checked_envelope(envelope), curvature, speed_ref_mps,
+                                   lateral_ref_m, start)
 
-    def _solve_prepared(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
-                        speed_ref_mps: float, lateral_ref_m: np.ndarray | None,
-                        start: float | None = None) -> Plan:
+    def solve_prepared(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
+                       speed_ref_mps: float, lateral_ref_m: np.ndarray | None,
+                       start: float | None = None) -> Plan:
         """:meth:`solve` for arguments that already are what its checks make of them.
 
-        ``state`` a finite float array (5,) (read, never written), ``envelope`` valid,
-        ``curvature`` a float or a callable, ``speed_ref_mps`` in [0, 150] m/s,
-        ``lateral_ref_m`` None or a finite float array (N+1,). :class:`planner.Planner` builds
-        them so every cycle and calls this directly (the checks cost about 10 us a cycle).
+        For a caller that builds its arguments checked every cycle (the checks cost about
+        10 us a cycle), as :class:`planner.Planner` does. Nothing is checked here: passing
+        anything else is undefined.
+
+        Parameters
+        ----------
+        state
+            A finite float array (5,), the Frenet state (read, never written).
+        envelope
+            A valid :class:`constraints.Envelope` (every envelope is, once built).
+        curvature
+            A float or a vectorised ``kappa(s)`` [1/m].
+        speed_ref_mps
+            The desired speed, in [0, 150] m/s.
+        lateral_ref_m
+            None, or a finite float array (N+1,) [m].
+        start
+            ``time.perf_counter()`` at the start of the cycle, for the plan's total time; None
+            takes it now.
         """
         if start is None:
             start = time.perf_counter()
@@ -252,7 +266,7 @@ class MpcController:
 
     def _solve_locked(self, state: np.ndarray, envelope: Envelope, curvature: Curvature,
                       speed_ref_mps: float, lateral_ref_m: np.ndarray | None, start: float) -> Plan:
-        """:meth:`_solve_prepared` under the controller's lock."""
+        """:meth:`solve_prepared` under the controller's lock."""
         outside = self._outside_corridor_m(state, envelope)
         if outside > self.settings.max_off_corridor_m:
             return self._stop(state, envelope, curvature, SolverStatus.OFF_CORRIDOR,
@@ -290,12 +304,12 @@ class MpcController:
             # over (MpcSettings.direct_handover_speed_mps); right after a hand-over, while the
             # manoeuvre goes on, already when it moves at all.
             at_once = False
-            if z_warm is not None and isinstance(self._backend, OsqpPiqpBackend):
+            if z_warm is not None and self._backend.hands_over:
                 limit = (st.direct_handover_speed_after_handover_mps
                          if self._backend.after_handover else st.direct_handover_speed_mps)
                 at_once = self.qp.speed_rows_violation(z_warm) > limit
             solution = self._solve_checked(self._backend, qp, z_warm, y_warm, at_once)
-            if (isinstance(self._backend, OsqpPiqpBackend) and solution.detail != "piqp"
+            if (self._backend.hands_over and solution.detail != "piqp"
                     and solution.status.usable and solution.x is not None
                     and self._dynamics_gap(solution.x) > self.settings.consistency_tolerance_m):
                 solution = self._consistent(self._backend, qp, solution)
@@ -387,18 +401,18 @@ class MpcController:
         if not qp.is_finite():
             return QpSolution(None, None, SolverStatus.INVALID_QP_DATA, -1, 0.0)
         try:
-            if at_once and isinstance(backend, OsqpPiqpBackend):
+            if at_once and backend.hands_over:
                 return backend.hand_over(qp)
             return backend.solve(qp, z_warm, y_warm)
         except (ValueError, RuntimeError, ArithmeticError) as error:
             return QpSolution(None, None, SolverStatus.SOLVER_ERROR, -1, 0.0,
                               detail=type(error).__name__)
 
-    def _consistent(self, backend: OsqpPiqpBackend, qp: QpData, solution: QpSolution) -> QpSolution:
+    def _consistent(self, backend: QpBackend, qp: QpData, solution: QpSolution) -> QpSolution:
         """A solution that passes the consistency check: OSQP refined, else PIQP's."""
         limit = self.settings.consistency_refine_iterations
         if limit > 0:
-            refined = backend.refine(solution, limit)
+            refined = backend.continue_solve(solution, limit)
             if (refined.status.usable and refined.x is not None
                     and self._dynamics_gap(refined.x) <= self.settings.consistency_tolerance_m):
                 return refined

@@ -193,6 +193,33 @@ class MpcSettings:
     """Compile the fused linearisation function to C (needs a C compiler; falls back to the
     CasADi virtual machine if compiling fails)."""
 
+    @classmethod
+    def realtime(cls) -> MpcSettings:
+        """The planner's preset (what :class:`planner.PlannerSettings` uses).
+
+        Horizon N = 50 steps of 0.1 s; warm-started OSQP without polishing (tens of iterations per
+        cycle), capped at 200 iterations, with PIQP for the QPs it does not finish by then (about 5 %
+        of the learned policy's cycles in the study's closed loops, nearly all in emergency stops,
+        where the active set changes) and for the solutions whose inputs do not keep the body inside
+        through the QP's own dynamics (``MpcSettings.consistency_tolerance_m``): the cycle stays
+        bounded and those plans are exact to a millimetre (see ``planner.mpc.OsqpPiqpBackend``).
+
+        Three solver settings were chosen on the learned closed loop (8 study scenarios x 3 seeds,
+        variants interleaved episode by episode). OSQP checks for termination every 7 iterations
+        (warm-started QPs mostly converge within 7 to 14; checks every 4, 5, 6, 7, 8, 10 and 12 gave
+        cycle medians of 1.15, 1.12, 1.16, 1.10, 1.11, 1.18 and 1.22 ms in one run, solver medians
+        0.62, 0.59, 0.62, 0.56, 0.58, 0.64 and 0.69 ms), and PIQP stops at 1e-6 / 1e-7 instead of its
+        1e-8 / 1e-9 (on the 178 QPs it was handed: 12 instead of 14 iterations, 1.59 against 1.72 ms,
+        plans within 0.09 cm of the tighter ones); both held on seeds 3-5. OSQP is given the body-
+        corner rows weighted by 2 (``MpcSettings.osqp_corner_row_weight``), so that it stops with them
+        within about 6 mm instead of 1.2 cm: 170 instead of 180 QPs handed to PIQP, the p99 cycle 2.56
+        against 2.73 ms at the same median; on 30 random scenarios it was not chosen on, 42 against 53
+        hand-overs and 2.38 against 2.80 ms. The plans then stop about twice as far from the exact QP
+        solution (study: 90th percentile 0.34 against 0.18 cm laterally).
+        """
+        return cls(polishing=False, backend="osqp-piqp", max_iter=200, check_termination=7,
+                   piqp_eps_abs=1e-6, piqp_eps_rel=1e-7, osqp_corner_row_weight=2.0)
+
     def __post_init__(self) -> None:
         if not isinstance(self.horizon_steps, int) or not 2 <= self.horizon_steps <= 1000:
             raise InvalidInputError(

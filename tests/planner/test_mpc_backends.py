@@ -180,3 +180,12 @@ def test_piqp_tolerances_are_checked(field: str, value: float) -> None:
 def test_osqp_corner_row_weight_is_checked(weight: float) -> None:
     with pytest.raises(InvalidInputError, match="osqp_corner_row_weight"):
         MpcSettings(osqp_corner_row_weight=weight)
+
+
+def test_the_planner_uses_the_realtime_preset_and_only_the_hybrid_backend_hands_over():
+    from planner import PlannerSettings
+    from planner.mpc import BACKENDS, MpcSettings
+
+    assert PlannerSettings().mpc == MpcSettings.realtime()
+    assert MpcSettings.realtime() != MpcSettings()
+    assert [name for name, cls in BACKENDS.items() if cls.hands_over] == ["osqp-piqp"]
