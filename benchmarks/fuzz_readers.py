@@ -69,26 +69,22 @@ def _load_scenario(path: Path) -> object:
     return load_scenario(path)
 
 
-def _network(folder: Path) -> Path:
-    from importlib import resources
+def _packaged(package: str, resource: str, name: str) -> Callable[[Path], Path]:
+    """A seed that copies a file shipped in ``package`` (``resource``, a path inside it) as ``name``."""
 
-    target = folder / "network.json"
-    target.write_bytes(resources.files("scenarios").joinpath("default_network.json").read_bytes())
-    return target
+    def seed(folder: Path) -> Path:
+        from importlib import resources
+
+        target = folder / name
+        target.write_bytes(resources.files(package).joinpath(resource).read_bytes())
+        return target
+    return seed
 
 
 def _load_network(path: Path) -> object:
     from scenarios import load_network
 
     return load_network(path)
-
-
-def _population(folder: Path) -> Path:
-    from importlib import resources
-
-    target = folder / "population.toml"
-    target.write_bytes(resources.files("study").joinpath("default_population.toml").read_bytes())
-    return target
 
 
 def _load_population(path: Path) -> object:
@@ -120,14 +116,6 @@ def _load_script(path: Path) -> object:
     from study.recorder import ScriptedSource
 
     return ScriptedSource(path)
-
-
-def _models(folder: Path) -> Path:
-    from importlib import resources
-
-    target = folder / "models.json"
-    target.write_bytes((resources.files("constraints") / "data" / "default_models.json").read_bytes())
-    return target
 
 
 def _load_models(path: Path) -> object:
@@ -170,11 +158,14 @@ FUZZ_TARGETS: dict[str, FuzzTarget] = {t.name: t for t in (
     FuzzTarget("scenario-json", ScenarioFileError, _scenario("json"), _load_scenario),
     FuzzTarget("scenario-toml", ScenarioFileError, _scenario("toml"), _load_scenario),
     FuzzTarget("scenario-xml", ScenarioFileError, _scenario("xml"), _load_scenario, needs="commonroad"),
-    FuzzTarget("network", ScenarioFileError, _network, _load_network),
-    FuzzTarget("population", ScenarioFileError, _population, _load_population),
+    FuzzTarget("network", ScenarioFileError, _packaged("scenarios", "default_network.json", "network.json"),
+               _load_network),
+    FuzzTarget("population", ScenarioFileError,
+               _packaged("study", "default_population.toml", "population.toml"), _load_population),
     FuzzTarget("calibration", ScenarioFileError, _calibration, _load_calibration),
     FuzzTarget("command-script", ScenarioFileError, _script, _load_script),
-    FuzzTarget("models", ModelFileError, _models, _load_models),
+    FuzzTarget("models", ModelFileError, _packaged("constraints", "data/default_models.json", "models.json"),
+               _load_models),
     FuzzTarget("dataset-manifest", ModelFileError, _dataset("manifest.json"), _load_dataset),
     FuzzTarget("dataset-runs", ModelFileError, _dataset("runs.csv"), _load_dataset, _refresh_checksums),
     FuzzTarget("dataset-samples", ModelFileError, _dataset("samples.csv"), _load_dataset,
