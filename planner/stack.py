@@ -499,7 +499,7 @@ class Planner:
 
         Objects need a ``kind`` (a name of ``scenarios.ROAD_USER_KINDS``; any other name is an
         ``"unknown"`` obstacle), ``s_m``, ``d_m``, ``length_m``, ``width_m`` and, for pedestrians,
-        ``vs_mps`` and ``vd_mps`` (e.g. ``scenarios.ObservedObject``); see :func:`validate_objects`.
+        ``vd_mps`` (e.g. ``scenarios.ObservedObject``); see :func:`validate_objects`.
         Standing vehicles that may hide someone (the study's ``"hazard"``, a ``parked`` vehicle)
         become ``scenarios.Hazard`` objects in ``extras["all_hazards"]`` and, beside the ego
         lane, ``hazards``; other standing obstacles only ``extras["all_hazards"]``; pedestrians
@@ -519,7 +519,7 @@ class Planner:
             if bucket is _Bucket.HAZARD:
                 hazards.append(self._hazard(obj))
             elif bucket is _Bucket.OBSTACLE:
-                obstacles.extend(self._obstacle_pieces(obj))
+                obstacles.extend(self._obstacle_pieces(obj, info))
             else:
                 if bucket is _Bucket.PEDESTRIAN:
                     pedestrians.append(obj)
@@ -562,7 +562,7 @@ class Planner:
             self._observed[key] = hazard
         return hazard
 
-    def _obstacle_pieces(self, obj: Any) -> list[Hazard]:
+    def _obstacle_pieces(self, obj: Any, info: RoadUserKindInfo) -> list[Hazard]:
         """A standing obstacle's footprint as hazards ``scenarios.Hazard`` can hold.
 
         The part of its lateral span within :data:`_OBSTACLE_REACH_M` of the road (none when it
@@ -577,8 +577,7 @@ class Planner:
         s_lo = float(obj.s_m) - 0.5 * float(obj.length_m)
         n = max(1, math.ceil(float(obj.length_m) / _OBSTACLE_PIECE_M))
         piece = float(obj.length_m) / n
-        kind = road_user_kind(obj.kind).name
-        return [Hazard(s_lo + (i + 0.5) * piece, 0.5 * (d_lo + d_hi), piece, d_hi - d_lo, kind,
+        return [Hazard(s_lo + (i + 0.5) * piece, 0.5 * (d_lo + d_hi), piece, d_hi - d_lo, info.name,
                        "near", "right" if d_lo + d_hi < 0 else "left") for i in range(n)]
 
     def _lateral_reference(self, frenet_state: np.ndarray, envelopes: dict[str, Envelope | None]
