@@ -40,6 +40,7 @@ from benchmarks.envelope_timing import (
     format_envelope_timing,
     time_envelope_pipeline,
 )
+from benchmarks.episode_hash import EpisodeHash, format_episode_hash, study_episode_hash
 from benchmarks.episode_log import (
     EGO_COLUMNS,
     OBJECT_COLUMNS,
@@ -123,6 +124,7 @@ __all__ = [
     "CycleTiming",
     "EnvelopeScore",
     "EnvelopeTiming",
+    "EpisodeHash",
     "EpisodeLog",
     "EpisodeSpec",
     "HumanPolicy",
@@ -146,6 +148,7 @@ __all__ = [
     "episode_metrics",
     "format_cycle_timing",
     "format_envelope_timing",
+    "format_episode_hash",
     "format_evaluation",
     "format_record_fps",
     "format_solver_timing",
@@ -166,6 +169,7 @@ __all__ = [
     "run_episode",
     "run_solver_timing",
     "run_sweep",
+    "study_episode_hash",
     "summarize_by_policy",
     "time_envelope_pipeline",
     "time_planner_cycles",

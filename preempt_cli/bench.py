@@ -17,6 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         bench_commonroad,
         bench_concurrency,
         bench_envelope,
+        bench_episode_hash,
         bench_fuzz,
         bench_record,
         bench_solver,
@@ -32,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json(vehicle)
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
-                   bench_record, bench_startup, bench_concurrency, bench_fuzz):
+                   bench_record, bench_startup, bench_concurrency, bench_fuzz,
+                   bench_episode_hash):
         module.register(targets)
 
 
