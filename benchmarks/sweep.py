@@ -44,6 +44,7 @@ from typing import Any, Literal
 from preempt_base import InvalidInputError, PlannerError
 from preempt_base.atomic import atomic_open, atomic_write_text, output_error
 from preempt_base.json_output import to_json
+from preempt_base.scratch import process_alive
 
 _LOG = logging.getLogger(__name__)
 
@@ -284,22 +285,13 @@ def _exit_with_parent(parent_pid: int) -> None:
         except (OSError, AttributeError):  # pragma: no cover - no libc prctl: the thread remains
             pass
 
-    def alive(pid: int) -> bool:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:  # pragma: no cover - exists, owned by someone else
-            return True
-        return True
-
     def watch() -> None:
         while True:
-            if os.getppid() != original_ppid or not alive(parent_pid):
+            if os.getppid() != original_ppid or not process_alive(parent_pid):
                 os._exit(1)
             time.sleep(0.5)
 
-    if os.getppid() != original_ppid or not alive(parent_pid):  # pragma: no cover - died already
+    if os.getppid() != original_ppid or not process_alive(parent_pid):  # pragma: no cover - died already
         os._exit(1)
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 

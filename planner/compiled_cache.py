@@ -51,6 +51,7 @@ import casadi as ca
 import numpy as np
 
 from preempt_base import InvalidInputError, OutputError
+from preempt_base.scratch import process_alive
 
 __all__ = [
     "CACHE_DIR_ENV",
@@ -200,16 +201,6 @@ def _instruction_set(compiler_path: str) -> str:
     except (OSError, subprocess.SubprocessError):
         pass
     return _cpu_fingerprint()
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process
-        return True
-    return True
 
 
 def _folder_bytes(path: Path) -> int:
@@ -505,7 +496,7 @@ class CompiledCache:
                 age_s = now - child.stat().st_mtime
             except OSError:
                 continue
-            dead = match is None or not _pid_alive(int(match.group(1)))
+            dead = match is None or not process_alive(int(match.group(1)))
             if dead or age_s > self.settings.stale_after_s:
                 if child.is_dir():
                     shutil.rmtree(child, ignore_errors=True)

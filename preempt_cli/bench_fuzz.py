@@ -37,20 +37,19 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
-    import tempfile
-    from pathlib import Path
-
     from preempt_base.atomic import atomic_directory, check_output
+    from preempt_base.json_output import to_json
+    from preempt_base.scratch import scratch_directory
 
     out = check_output(args.out, overwrite=args.overwrite, kind="dir") if args.out else None
     from benchmarks.fuzz_readers import available_targets, format_fuzz_report, run_fuzz
 
     console = Console(args)
     targets, _ = available_targets(args.readers)
-    with tempfile.TemporaryDirectory(prefix="preempt-fuzz-") as scratch, \
+    # A scratch folder a killed run does not leave behind: the next run removes it.
+    with scratch_directory("preempt-fuzz-") as scratch, \
             console.bar(len(targets) * args.examples, "fuzz", unit="file") as bar:
-        report = run_fuzz(Path(scratch), args.examples, args.seed, args.readers, args.time_bound,
+        report = run_fuzz(scratch, args.examples, args.seed, args.readers, args.time_bound,
                           progress=bar.update)
     summary = {
         "readers": list(report.readers), "files_tried": report.files_tried, "loaded": report.loaded,
@@ -63,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
         with atomic_directory(out, replace=True) as tmp:
             for i, finding in enumerate(report.findings):
                 (tmp / f"finding-{i}-{finding.reader}.bin").write_bytes(finding.data)
-            (tmp / "report.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+            (tmp / "report.json").write_text(to_json(summary, indent=2) + "\n", encoding="utf-8")
     console.say(format_fuzz_report(report))
     console.summary({"command": "bench fuzz", **summary, "out": str(out) if out else None})
     return 1 if report.findings else 0
