@@ -38,9 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from constraints import EnvelopeGenerator, relevant_hazards
+from constraints import EnvelopeGenerator, HazardLike, relevant_hazards
 from constraints.envelope import Envelope
-from constraints.generator import HazardLike
 from constraints.multi_hazard import hand_over, merge_rows
 from preempt_base import InvalidInputError
 from scenarios import Hazard, ReferencePath, Road

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from constraints.generator import EnvelopeGenerator
+from constraints import EnvelopeGenerator
 from constraints.model import ScenarioModelSet
 from constraints.training import TrainingSettings, train_models
 from scenarios import Hazard

@@ -2,7 +2,7 @@
 
 =================  ==========================================================================
 ``lane-keeping``   (a) the planner with the ``lane-keeping`` generator set
-                   (:mod:`planner.generators`): no pre-emptive constraint; tracks the lane
+                   (:mod:`planner.generator_sets`): no pre-emptive constraint; tracks the lane
                    centre at the speed limit.
 ``rule``           (b) the ``rule`` set: plus the rule-based occlusion speed limit.
 ``learned``        (c) the ``learned`` set: plus the learned hazard envelopes (ours); tracks the

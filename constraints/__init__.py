@@ -2,13 +2,13 @@
 
 from constraints.aggregator import (
     ConstraintAggregator,
-    ConstraintContext,
     ConstraintGenerator,
-    RoadLayout,
     repair_envelope,
+    standard_aggregator,
 )
 from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
 from constraints.conditioning import ConditionedModel, condition_model, model_weights
+from constraints.context import ConstraintContext, HazardLike, RoadLayout, relevant_hazards
 from constraints.curvature import LateralAccelerationGenerator, LateralAccelerationSettings
 from constraints.ego_frame import (
     EgoFrameEnvelope,
@@ -24,23 +24,15 @@ from constraints.following import (
     idm_equilibrium_gap_m,
     idm_equilibrium_speed_mps,
 )
-from constraints.generator import (
+from constraints.keyframes import KeyframeSettings, extract_keyframes
+from constraints.learned_envelope import (
+    LEARNED_HAZARDS,
     EnvelopeGenerator,
     GeneratorSettings,
-    HazardLike,
+    LearnedHazardGenerator,
     ModelChoice,
     body_reach_m,
-    relevant_hazards,
 )
-from constraints.generators import (
-    LEARNED_HAZARDS,
-    LearnedHazardGenerator,
-    OwnLaneAllowanceGenerator,
-    RoadLimitsGenerator,
-    SpeedLimitGenerator,
-    standard_aggregator,
-)
-from constraints.keyframes import KeyframeSettings, extract_keyframes
 from constraints.model import (
     MODEL_FILE_FORMAT,
     MODEL_FILE_VERSION,
@@ -52,6 +44,7 @@ from constraints.multi_hazard import HandOver, HandOverRule, hand_over
 from constraints.obstacles import StaticObstacleGenerator, StaticObstacleSettings
 from constraints.passing import PassingGenerator, PassingSettings, pass_gap
 from constraints.plotting import plot_envelope_figure
+from constraints.road_rules import OwnLaneAllowanceGenerator, RoadLimitsGenerator, SpeedLimitGenerator
 from constraints.road_users import RoadUserTrack, road_user_from_object
 from constraints.rule_based import (
     OcclusionSpeedLimitGenerator,

@@ -26,113 +26,28 @@ static obstacles, a pass) keeps it clear of: the free gap wins, and the soft gen
 choose where in it the body goes.
 
 Repaired envelopes carry :attr:`EnvelopeFlag.REPAIRED`; crossed bounds never leave the
-aggregator.
+aggregator. :func:`standard_aggregator` is one with the learned hazard envelopes and the rules
+of the road (:mod:`constraints.road_rules`). What a generator reads is in
+:mod:`constraints.context`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from constraints._arrays import sorted_unique
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope, EnvelopeFlag
+from constraints.learned_envelope import EnvelopeGenerator, LearnedHazardGenerator
+from constraints.model import ScenarioModelSet, default_models
+from constraints.road_rules import OwnLaneAllowanceGenerator, RoadLimitsGenerator, SpeedLimitGenerator
 from preempt_base import InvalidInputError
-from preempt_base.validation import require_finite, require_range
-from scenarios import LaneGeometry
+from preempt_base.validation import require_range
 
-__all__ = ["ConstraintAggregator", "ConstraintContext", "ConstraintGenerator", "RoadLayout",
-           "repair_envelope"]
-
-
-@dataclass(frozen=True)
-class RoadLayout(LaneGeometry):
-    """Lateral layout of a straight road section in the road frame (the shared conventions)."""
-
-    lane_width_m: float = 3.5
-    """Width of one lane [m]."""
-    n_lanes: int = 2
-    """Number of lanes; lane 0 is the ego's, its centre line is d = 0."""
-    road_type: str = "uni"
-    """``"uni"`` (one-way) or ``"bi"`` (two-way, the other lanes carry opposing traffic)."""
-    speed_limit_mps: float = np.inf
-    """Legal speed limit [m/s]."""
-
-    def __post_init__(self) -> None:
-        require_range("lane_width_m", self.lane_width_m, 0.0, 10.0, unit="m")
-        if not isinstance(self.n_lanes, int) or self.n_lanes < 1:
-            raise InvalidInputError(f"n_lanes must be an integer >= 1, got {self.n_lanes!r}")
-        if self.road_type not in ("uni", "bi"):
-            raise InvalidInputError(f"road_type must be 'uni' or 'bi', got {self.road_type!r}")
-        if not self.speed_limit_mps > 0:
-            raise InvalidInputError(f"speed_limit_mps must be > 0, got {self.speed_limit_mps!r}")
-
-    @classmethod
-    def from_road(cls, road: Any) -> RoadLayout:
-        """The layout of a ``scenarios.Road``."""
-        return cls(lane_width_m=float(road.lane_width_m), n_lanes=int(road.n_lanes),
-                   road_type=str(road.traffic), speed_limit_mps=float(road.speed_limit_mps))
-
-
-@dataclass(frozen=True)
-class ConstraintContext:
-    """What a generator may look at: ego state in the road frame, the road, hazards, horizon."""
-
-    ego_s_m: float
-    """Ego position along the road [m]."""
-    ego_d_m: float
-    """Ego lateral offset [m], positive left."""
-    ego_heading_rad: float
-    """Ego heading relative to the road's direction [rad]."""
-    ego_speed_mps: float
-    """Ego speed [m/s]."""
-    layout: RoadLayout = field(default_factory=RoadLayout)
-    """Lanes, road type and speed limit."""
-    hazards: tuple[Any, ...] = ()
-    """Perceived hazards (``scenarios.Hazard`` or anything with ``s_m``, ``d_m``, ``length_m``,
-    ``width_m``, ``side``)."""
-    horizon_s: float = 5.0
-    """Time horizon [s]."""
-    min_horizon_m: float = 30.0
-    """Shortest distance horizon [m]."""
-    road: Any | None = None
-    """The full road object when one is known (for generators that need its geometry)."""
-    extras: dict[str, Any] = field(default_factory=dict)
-    """Free slot for generators registered by users (perception outputs and the like)."""
-
-    def __post_init__(self) -> None:
-        # One expression for the usual case (a planner builds a context every cycle); anything
-        # it does not pass goes through the checks that say what is wrong.
-        try:
-            plain = (math.isfinite(self.ego_s_m) and math.isfinite(self.ego_d_m)
-                     and math.isfinite(self.ego_heading_rad) and 0.0 <= self.ego_speed_mps <= 100.0
-                     and 0.0 < self.horizon_s <= 60.0 and 0.0 < self.min_horizon_m <= 1e3)
-        except TypeError:
-            plain = False
-        if not plain:
-            require_finite("ego_s_m", self.ego_s_m)
-            require_finite("ego_d_m", self.ego_d_m)
-            require_finite("ego_heading_rad", self.ego_heading_rad)
-            require_range("ego_speed_mps", self.ego_speed_mps, 0.0, 100.0, low_inclusive=True,
-                          unit="m/s")
-            require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
-            require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
-        if not isinstance(self.layout, RoadLayout):
-            raise InvalidInputError("layout must be a RoadLayout (use RoadLayout.from_road(road))")
-        object.__setattr__(self, "hazards", tuple(self.hazards))
-
-    @property
-    def horizon_m(self) -> float:
-        """Distance horizon: speed times the time horizon, at least ``min_horizon_m`` [m]."""
-        return max(self.ego_speed_mps * self.horizon_s, self.min_horizon_m)
-
-    @property
-    def s_end_m(self) -> float:
-        """Road position at the end of the distance horizon [m]."""
-        return self.ego_s_m + self.horizon_m
+__all__ = ["ConstraintAggregator", "ConstraintGenerator", "repair_envelope", "standard_aggregator"]
 
 
 @runtime_checkable
@@ -355,3 +270,21 @@ class ConstraintAggregator:
         if hard is None:
             hard = _intersection(hard_bounds, grid)
         return repair_envelope(result, Envelope._from_checked(hard, "hard", frozenset()))
+
+
+def standard_aggregator(models: ScenarioModelSet | None = None, allowance_m: float = 0.5,
+                        generator: EnvelopeGenerator | None = None) -> ConstraintAggregator:
+    """An aggregator with the learned, road-limit, own-lane-allowance and speed-limit generators.
+
+    Parameters
+    ----------
+    models
+        Scenario models; the shipped :func:`default_models` when omitted.
+    allowance_m
+        Own-lane allowance on two-way roads [m].
+    generator
+        A ready envelope generator (overrides ``models``).
+    """
+    learned = generator or EnvelopeGenerator(models if models is not None else default_models())
+    return ConstraintAggregator([LearnedHazardGenerator(learned), RoadLimitsGenerator(),
+                                 OwnLaneAllowanceGenerator(allowance_m), SpeedLimitGenerator()])

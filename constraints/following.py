@@ -42,7 +42,7 @@ from scipy.optimize import newton
 
 from constraints._arrays import even_knots
 from constraints._body import require_body_dimensions
-from constraints.aggregator import ConstraintContext
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.passing import PassingSettings, in_corridor, pass_gap
 from constraints.road_users import RoadUserTrack

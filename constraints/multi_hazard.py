@@ -11,7 +11,7 @@ once its D_thresh is reached. For consecutive hazards A (first) and B:
   average of the two centres (``(s_A + s_B) / 2``).
 
 Key-frames of A before the hand-over and of B after it are joined by one cubic spline (see
-:mod:`constraints.generator`). When the boxes overlap by more than ``overlap_limit`` of the
+:mod:`constraints.learned_envelope`). When the boxes overlap by more than ``overlap_limit`` of the
 shorter one, the demonstrations say nothing about the case (the paper's stated limitation) and
 the result is flagged :attr:`~constraints.envelope.EnvelopeFlag.OVERLAP_LIMIT`.
 """

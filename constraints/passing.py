@@ -33,7 +33,7 @@ import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
-from constraints.aggregator import ConstraintContext
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.road_users import RoadUserTrack
 from preempt_base.validation import require_range

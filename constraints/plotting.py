@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from constraints._hazard_geometry import hazard_side_sign
-from constraints.aggregator import ConstraintContext, RoadLayout
+from constraints.aggregator import standard_aggregator
+from constraints.context import ConstraintContext, RoadLayout
 from constraints.ego_frame import envelope_in_ego_frame
-from constraints.generator import EnvelopeGenerator, GeneratorSettings
-from constraints.generators import standard_aggregator
+from constraints.learned_envelope import EnvelopeGenerator, GeneratorSettings
 from constraints.model import ScenarioModelSet
 from preempt_base import InvalidInputError
 from preempt_base.atomic import atomic_save

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
-from constraints.aggregator import ConstraintContext
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from preempt_base.validation import require_range
 

@@ -117,8 +117,7 @@ def test_a_car_at_the_other_kerb_ends_a_run():
 
 @pytest.mark.parametrize("y", [-60.0, -10.0, -2.6, -1.0, 0.0, 0.7, 2.6, 5.0, 30.0])
 def test_a_drawn_out_behaviour_maps_back_to_the_model(y):
-    from constraints import default_models
-    from constraints.generator import ModelChoice
+    from constraints import ModelChoice, default_models
 
     model = default_models()["van-near-uni"]
     choice = ModelChoice(model, True, 1.0, 0.0, stretch_m=20.0)

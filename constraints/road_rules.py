@@ -1,6 +1,5 @@
-"""The standard constraint generators the aggregator combines.
+"""The rules of the road as constraint generators: its edges, the own lane and the speed limit.
 
-* :class:`LearnedHazardGenerator` — the learned hazard envelopes (:class:`EnvelopeGenerator`);
 * :class:`RoadLimitsGenerator` — the road's edges (hard);
 * :class:`OwnLaneAllowanceGenerator` — on a two-way road, the body may reach at most
   ``allowance_m`` past the left edge of its own lane into the opposing lane, except around a
@@ -8,7 +7,8 @@
   then passes it through the opposing lane when oncoming traffic allows);
 * :class:`SpeedLimitGenerator` — the legal speed limit (hard).
 
-:func:`standard_aggregator` registers all four.
+With the learned hazard envelopes (:class:`constraints.LearnedHazardGenerator`) they make
+:func:`constraints.standard_aggregator`.
 """
 
 from __future__ import annotations
@@ -18,49 +18,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from constraints._arrays import sorted_unique
-from constraints.aggregator import ConstraintAggregator, ConstraintContext
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
-from constraints.generator import EnvelopeGenerator
-from constraints.model import ScenarioModelSet, default_models
 from constraints.obstacles import lane_free_width_m
 from preempt_base.validation import require_range
 
-__all__ = ["LEARNED_HAZARDS", "LearnedHazardGenerator", "OwnLaneAllowanceGenerator", "RoadLimitsGenerator",
-           "SpeedLimitGenerator", "standard_aggregator"]
+__all__ = ["OwnLaneAllowanceGenerator", "RoadLimitsGenerator", "SpeedLimitGenerator"]
 
 
 def _constant(context: ConstraintContext, lower: float, upper: float, speed_upper: float,
               source: str) -> Envelope:
     """Bounds that do not change over the context's horizon."""
     return Envelope.constant(context.ego_s_m, context.s_end_m, lower, upper, 0.0, speed_upper, source)
-
-
-LEARNED_HAZARDS = "learned-hazards"
-"""Default name of :class:`LearnedHazardGenerator` (the key of its envelope in a planner result)."""
-
-
-class LearnedHazardGenerator:
-    """Learned envelopes for the context's hazards; does not apply when there are none.
-
-    Its corridor is the demonstrated path, so it declares itself a lateral reference
-    (``provides_lateral_reference``): a :class:`planner.Planner` tracks the centre of its
-    corridor where it applies without being told its name.
-    """
-
-    hard = False
-    provides_lateral_reference = True
-
-    def __init__(self, generator: EnvelopeGenerator, name: str = LEARNED_HAZARDS) -> None:
-        self.generator = generator
-        self.name = name
-
-    def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The learned envelope, or None without hazards."""
-        if not context.hazards:
-            return None
-        return self.generator.generate(context.ego_s_m, context.ego_d_m, context.ego_heading_rad,
-                                       context.ego_speed_mps, context.hazards, context.layout.road_type,
-                                       road=context.road, horizon_m=context.horizon_m)
 
 
 class RoadLimitsGenerator:
@@ -160,21 +129,3 @@ class SpeedLimitGenerator:
         if not np.isfinite(limit):
             return None
         return _constant(context, -np.inf, np.inf, float(limit), self.name)
-
-
-def standard_aggregator(models: ScenarioModelSet | None = None, allowance_m: float = 0.5,
-                        generator: EnvelopeGenerator | None = None) -> ConstraintAggregator:
-    """An aggregator with the learned, road-limit, own-lane-allowance and speed-limit generators.
-
-    Parameters
-    ----------
-    models
-        Scenario models; the shipped :func:`default_models` when omitted.
-    allowance_m
-        Own-lane allowance on two-way roads [m].
-    generator
-        A ready envelope generator (overrides ``models``).
-    """
-    learned = generator or EnvelopeGenerator(models if models is not None else default_models())
-    return ConstraintAggregator([LearnedHazardGenerator(learned), RoadLimitsGenerator(),
-                                 OwnLaneAllowanceGenerator(allowance_m), SpeedLimitGenerator()])

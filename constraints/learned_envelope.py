@@ -59,13 +59,14 @@ import bisect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeVar, overload
+from typing import Any, overload
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.conditioning import FEATURES, ConditionedModel, condition_model
+from constraints.context import ConstraintContext, HazardLike, relevant_hazards
 from constraints.envelope import Envelope, EnvelopeFlag
 from constraints.model import ScenarioModel, ScenarioModelSet
 from constraints.multi_hazard import RowOccluder, hand_over, merge_rows
@@ -76,44 +77,14 @@ from scenarios.objects import Hazard
 MODEL_SELECTIONS = ("conditioned", "nearest")
 """Values of :attr:`GeneratorSettings.model_selection`."""
 
-__all__ = ["EnvelopeGenerator", "GeneratorSettings", "HazardLike", "ModelChoice", "body_reach_m",
-           "relevant_hazards"]
+__all__ = ["LEARNED_HAZARDS", "EnvelopeGenerator", "GeneratorSettings", "LearnedHazardGenerator",
+           "ModelChoice", "body_reach_m"]
 
 
 _Profile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 """Mean lateral offset, its std, mean speed and its std at road positions."""
 _SpeedProfile = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Mean speed and its std at road positions (the last two of a :data:`_Profile`)."""
-
-
-class HazardLike(Protocol):
-    """What the generator reads of a perceived hazard (``scenarios.Hazard`` satisfies it).
-
-    Read-only members, so frozen dataclasses satisfy it too.
-    """
-
-    @property
-    def s_m(self) -> float:
-        """Centre along the road [m]."""
-
-    @property
-    def d_m(self) -> float:
-        """Lateral offset of the centre [m], positive left."""
-
-    @property
-    def length_m(self) -> float:
-        """Length along the road [m]."""
-
-    @property
-    def width_m(self) -> float:
-        """Width across the road [m]."""
-
-    @property
-    def side(self) -> str:
-        """``"right"`` or ``"left"``."""
-
-
-_H = TypeVar("_H", bound=HazardLike)
 
 
 @dataclass(frozen=True)
@@ -213,35 +184,6 @@ class GeneratorSettings:
         if not isinstance(self.row_min_vehicles, int) or self.row_min_vehicles < 2:
             raise InvalidInputError(f"row_min_vehicles must be an integer >= 2, "
                                     f"got {self.row_min_vehicles!r}")
-
-
-def relevant_hazards(hazards: Sequence[_H], lane_width_m: float, relevance_m: float = 1.0
-                     ) -> tuple[_H, ...]:
-    """The hazards next to the ego lane: those whose lane-side flank is within ``relevance_m``.
-
-    The ego lane is centred on ``d = 0`` with width ``lane_width_m``; a hazard's lane-side flank
-    is its left side for a hazard on the right and its right side for one on the left. Hazards
-    beyond (a van at the far curb of a one-way street, one across the oncoming lane) shaped no
-    demonstrated behaviour, so they shape no learned envelope. Nor does a hazard standing across
-    the lane's centre line (an obstacle in the lane, not beside it) or anything overlapping it
-    along the road: no learned model covers them, and
-    :class:`constraints.StaticObstacleGenerator` passes or stops for those.
-
-    Parameters
-    ----------
-    hazards
-        Perceived hazards.
-    lane_width_m
-        Width of the ego lane [m].
-    relevance_m
-        How far outside the ego lane's edges a flank may be [m].
-    """
-    half = 0.5 * float(lane_width_m)
-    low, high = -half - relevance_m, half + relevance_m
-    beside = [h for h in hazards if low <= h.d_m + hazard_side_sign(h) * 0.5 * h.width_m <= high]
-    blocking = [h for h in hazards if abs(h.d_m) < 0.5 * h.width_m]
-    return tuple(h for h in beside
-                 if not any(abs(h.s_m - b.s_m) < 0.5 * (h.length_m + b.length_m) for b in blocking))
 
 
 @overload
@@ -952,3 +894,31 @@ class EnvelopeGenerator:
             return out[:, 0], np.maximum(out[:, 1], 0.0), out[:, 2], np.maximum(out[:, 3], 0.0)
 
         return profile, (float(start), float(end)), overlapped
+
+
+LEARNED_HAZARDS = "learned-hazards"
+"""Default name of :class:`LearnedHazardGenerator` (the key of its envelope in a planner result)."""
+
+
+class LearnedHazardGenerator:
+    """Learned envelopes for the context's hazards; does not apply when there are none.
+
+    Its corridor is the demonstrated path, so it declares itself a lateral reference
+    (``provides_lateral_reference``): a :class:`planner.Planner` tracks the centre of its
+    corridor where it applies without being told its name.
+    """
+
+    hard = False
+    provides_lateral_reference = True
+
+    def __init__(self, generator: EnvelopeGenerator, name: str = LEARNED_HAZARDS) -> None:
+        self.generator = generator
+        self.name = name
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The learned envelope, or None without hazards."""
+        if not context.hazards:
+            return None
+        return self.generator.generate(context.ego_s_m, context.ego_d_m, context.ego_heading_rad,
+                                       context.ego_speed_mps, context.hazards, context.layout.road_type,
+                                       road=context.road, horizon_m=context.horizon_m)
