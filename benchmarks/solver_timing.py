@@ -631,7 +631,7 @@ def capture_closed_loop_qps(families: Sequence[str] | None = None, seeds: Sequen
     captured: list[CapturedQp] = []
     where = {"label": ""}
 
-    def record(qp: QpData, warm_x: np.ndarray | None, warm_y: np.ndarray | None) -> None:
+    def capture(qp: QpData, warm_x: np.ndarray | None, warm_y: np.ndarray | None) -> None:
         captured.append(CapturedQp(_copy_qp(qp), None if warm_x is None else warm_x.copy(),
                                    None if warm_y is None else warm_y.copy(),
                                    f"{where['label']}/{len(captured)}"))
@@ -642,12 +642,12 @@ def capture_closed_loop_qps(families: Sequence[str] | None = None, seeds: Sequen
             runner.reset(spec, seed)
             if runner.planner is None:  # pragma: no cover - reset always builds it
                 raise InvalidInputError("the policy built no planner")
-            runner.planner.controller.qp_recorder = record
+            runner.planner.controller.qp_capture = capture
             where["label"] = f"{family}/{seed}"
             try:
                 run_episode(spec, runner, seed)
             finally:
-                runner.planner.controller.qp_recorder = None
+                runner.planner.controller.qp_capture = None
     return captured
 
 

@@ -373,11 +373,11 @@ class PlannerResult:
         return float(lo[0]), float(hi[0]), float(vhi[0])
 
 
-class _Recorder:
-    """Wraps a generator so the planner can report what it returned this cycle.
+class _TracedGenerator:
+    """Wraps a generator so the planner can report what it returned this cycle (the cycle's trace).
 
-    And isolates its failures: a generator that raises is logged, recorded and treated as not applying, so
-    one faulty generator cannot take the whole planner (and the car's plan) down.
+    And isolates its failures: a generator that raises is logged, its failure kept in the trace and it is
+    treated as not applying, so one faulty generator cannot take the whole planner (and the car's plan) down.
     """
 
     def __init__(self, generator: ConstraintGenerator) -> None:
@@ -441,19 +441,19 @@ class Planner:
         self.settings = settings if settings is not None else PlannerSettings()
         self.controller = controller if controller is not None else MpcController(self.params,
                                                                                  self.settings.mpc)
-        self._recorders = [_Recorder(g) for g in generators]
+        self._traced = [_TracedGenerator(g) for g in generators]
         self.aggregator = ConstraintAggregator(
-            self._recorders, min_corridor_m=self.params.width_m + self.settings.body_corridor_margin_m)
+            self._traced, min_corridor_m=self.params.width_m + self.settings.body_corridor_margin_m)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
         self._clear_width_m = self.params.width_m + self.settings.body_corridor_margin_m + _IN_LANE_MARGIN_M
         self._set_road(road)
 
     def _choose_reference(self, requested: str | None) -> str | None:
-        names = [r.name for r in self._recorders]
+        names = [r.name for r in self._traced]
         if requested == LANE_CENTRE:
             return None
         if requested is None:
-            return next((r.name for r in self._recorders
+            return next((r.name for r in self._traced
                          if getattr(r.inner, "provides_lateral_reference", False)), None)
         if requested not in names:
             raise InvalidInputError(f"reference_generator {requested!r} is not one of the planner's "
@@ -463,7 +463,7 @@ class Planner:
     @property
     def generators(self) -> tuple[ConstraintGenerator, ...]:
         """The generators, in order."""
-        return tuple(r.inner for r in self._recorders)
+        return tuple(r.inner for r in self._traced)
 
     def set_road(self, road: Road) -> None:
         """Switch to another road (the next route segment) and forget the previous plan."""
@@ -664,8 +664,8 @@ class Planner:
         context = self.context(frenet, perceived_objects)
         t1 = time.perf_counter()
         aggregate = self.aggregator.aggregate(context)
-        envelopes = {r.name: r.last for r in self._recorders}
-        failed = {r.name: r.failure for r in self._recorders if r.failure is not None}
+        envelopes = {r.name: r.last for r in self._traced}
+        failed = {r.name: r.failure for r in self._traced if r.failure is not None}
         lateral_ref = self._lateral_reference(frenet, envelopes)
         t2 = time.perf_counter()
         speed_ref = (self.settings.speed_reference_mps if self.settings.speed_reference_mps is not None

@@ -138,7 +138,7 @@ class MpcController:
         self.layout = self.qp.layout
         self._backend: QpBackend | None = None
         self._backend_name = self.settings.backend
-        self.qp_recorder: Callable[[QpData, np.ndarray | None, np.ndarray | None], None] | None = None
+        self.qp_capture: Callable[[QpData, np.ndarray | None, np.ndarray | None], None] | None = None
         """Called with every QP and its warm start (primal, dual) just before it is solved: a
         hook to capture the closed loop's QPs (``benchmarks.solver_timing`` keeps hard ones)."""
         # Fail early on an unknown backend name, before the first closed-loop cycle.
@@ -296,8 +296,8 @@ class MpcController:
                 self._backend = make_backend(self._backend_name, self.settings, qp)
             if round_index == 0 and trusted:
                 z_warm, y_warm = self._warm_start()
-            if self.qp_recorder is not None:
-                self.qp_recorder(qp, z_warm, y_warm)
+            if self.qp_capture is not None:
+                self.qp_capture(qp, z_warm, y_warm)
             # The speed band moved away from the warm start where the last plan was (knots
             # 1..N-1; knot N is new), slack included: an emergency stop begins or ends, and the
             # active set changes along the horizon, which ADMM takes hundreds of iterations

@@ -20,8 +20,8 @@ def test_the_closed_loop_hands_file_predictions_on_only_when_asked(tmp_path):
     lead, *_ = _braking_lead()
     spec = _straight_scene(tmp_path, "lead", [lead], goal_steps=(0, 3))
 
-    class Recorder:
-        name = "recorder"
+    class PredictionLog:
+        name = "prediction-log"
 
         def __init__(self) -> None:
             self.predicted: list[object] = []
@@ -34,7 +34,7 @@ def test_the_closed_loop_hands_file_predictions_on_only_when_asked(tmp_path):
             return PolicyStep(np.zeros(2), uses_planner=False)
 
     for on in (False, True):
-        policy = Recorder()
+        policy = PredictionLog()
         settings = ClosedLoopSettings(vehicle=VehicleParams.bmw_320i(), file_predictions=on)
         run_episode(spec, policy, 0, settings)
         assert policy.predicted and all((p is not None) == on for p in policy.predicted)

@@ -256,7 +256,7 @@ def test_the_warm_start_is_the_last_plan_shifted() -> None:
     lane = Envelope.constant(-10.0, 300.0, -1.0, 1.0, 0.0, 7.0)
     first = mpc.solve(state, lane, 0.0, 9.0)
     seen: list[np.ndarray] = []
-    mpc.qp_recorder = lambda qp, z, y: seen.append(np.array(z))
+    mpc.qp_capture = lambda qp, z, y: seen.append(np.array(z))
     now = first.states[1].copy()
     mpc.solve(now, lane, 0.0, 9.0)
     lay, n = mpc.layout, 12
@@ -617,7 +617,7 @@ def _cold_plan(x0: np.ndarray, envelope: Envelope, tolerance_m: float) -> tuple[
 
     mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, cold_start_tolerance_m=tolerance_m))
     solved: list[int] = []
-    mpc.qp_recorder = lambda qp, x, y: solved.append(1)
+    mpc.qp_capture = lambda qp, x, y: solved.append(1)
     plan = mpc.solve(x0, envelope, 0.0, 10.0)
     assert not plan.fallback
     return len(solved), plan.states
@@ -665,7 +665,7 @@ def test_a_plan_that_moved_along_the_road_and_left_the_corridor_there_is_solved_
         mpc = MpcController(PARAMS, replace(PlannerSettings().mpc, relinearize_tolerance_m=tolerance))
         plant = Plant(KinematicBicycle(PARAMS, "frenet"), np.array([0.0, 0.0, 0.0, 9.0, 0.0]),
                       PlantSettings(dt_s=0.1), 0.0)
-        mpc.qp_recorder = lambda qp, z, y: solves.append(1)
+        mpc.qp_capture = lambda qp, z, y: solves.append(1)
         worst[tolerance], second_rounds[tolerance] = 0.0, 0
         for cycle in range(12):
             before = len(solves)
