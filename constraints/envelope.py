@@ -179,6 +179,32 @@ class Envelope:
         out = self._rows_at(1, 3, s_m)
         return out[0], out[1]
 
+    def centre_at(self, s_m: float | np.ndarray, unbounded_m: float = math.nan) -> np.ndarray:
+        """The corridor's centre line at positions ``s_m``, where both of its sides are bounded.
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m], a number or an array of any shape (read flat).
+        unbounded_m
+            The value at a position where either side of the corridor is infinite [m]; NaN
+            unless given (a planner gives its preferred lateral offset there).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n,) for n positions: ``(lower + upper) / 2`` of :meth:`lateral_at` where the
+            corridor's width is finite, ``unbounded_m`` elsewhere [m]. A crossed corridor
+            (lower > upper) still has its midpoint as centre.
+        """
+        lower, upper = self.lateral_at(s_m)
+        # where= keeps the infinities out of the sum (no warning, no NaN to clean up).
+        bounded = np.isfinite(lower) & np.isfinite(upper)
+        centre = np.full(lower.shape, float(unbounded_m))
+        np.add(lower, upper, out=centre, where=bounded)
+        np.multiply(centre, 0.5, out=centre, where=bounded)
+        return centre
+
     def at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Bounds at positions ``s_m``: (lateral lower, lateral upper, speed lower, speed upper).
 

@@ -13,8 +13,9 @@
 3. asks every generator for its envelope and lets the :class:`constraints.ConstraintAggregator`
    intersect and repair them,
 4. solves the MPC through the aggregated envelope, tracking the speed limit and, laterally,
-   the centre of the *reference generator*'s corridor where it applies (the learned envelope
-   by default: it is the demonstrated path) and the lane centre elsewhere,
+   the centre of the *reference generator*'s corridor where it applies
+   (:meth:`constraints.Envelope.centre_at`; the learned envelope by default: it is the
+   demonstrated path) and the lane centre elsewhere,
 
 and returns a :class:`PlannerResult` with every intermediate result and the cycle's timings.
 Generators are pluggable: pass any objects that follow the :class:`constraints.ConstraintGenerator`
@@ -584,11 +585,10 @@ class Planner:
                            ) -> np.ndarray:
         mpc = self.settings.mpc
         n = mpc.horizon_steps
-        reference = np.full(n + 1, float(mpc.lateral_offset_m))
         name = self.reference_generator
         envelope = envelopes.get(name) if name is not None else None
         if envelope is None:
-            return reference
+            return np.full(n + 1, float(mpc.lateral_offset_m))
         previous = self.controller.previous_plan
         if previous is not None and previous.states.shape[0] == n + 1:
             s_pred = np.empty(n + 1)
@@ -597,19 +597,8 @@ class Planner:
             np.maximum(s_pred, frenet_state[0], out=s_pred)
         else:
             s_pred = frenet_state[0] + max(frenet_state[3], 1.0) * mpc.dt_s * np.arange(n + 1)
-        # The centre where both sides are bounded, the preferred offset elsewhere. np.interp on
-        # the corridor's rows is Envelope.lateral_at without its rule for -inf/+inf segments,
-        # which only decides which non-finite value such a position gets: it is not bounded on
-        # both sides either way. The width is finite exactly where both sides are (upper minus
-        # lower takes no infinity of the same sign), and the ufuncs' where= keeps infinities
-        # out of the sum.
-        knots = envelope.s_m
-        lo = np.interp(s_pred, knots, envelope.lateral_lower_m)
-        hi = np.interp(s_pred, knots, envelope.lateral_upper_m)
-        active = np.isfinite(hi - lo)
-        np.add(lo, hi, out=reference, where=active)
-        np.multiply(reference, 0.5, out=reference, where=active)
-        return reference
+        # The corridor's centre where both sides are bounded, the preferred offset elsewhere.
+        return envelope.centre_at(s_pred, float(mpc.lateral_offset_m))
 
     def _outside_road_m(self, frenet_state: np.ndarray) -> float:
         """How far a road-frame state lies outside the road: past its edges, start or end [m]."""

@@ -239,3 +239,41 @@ def test_rows_a_generator_computed_make_the_envelope_the_constructor_makes(rows)
 def test_rows_that_fail_a_check_get_the_constructors_message(s_m, rows, message):
     with pytest.raises(InvalidInputError, match=message):
         Envelope._from_rows(s_m, rows, "gen")
+
+
+def _reference_centre(env: Envelope, x: float, unbounded_m: float) -> float:
+    """The corridor's centre at one position, from the plain-Python interpolation rule."""
+    knots = env.s_m.tolist()
+    lower = _reference_bound(knots, env.lateral_lower_m.tolist(), x)
+    upper = _reference_bound(knots, env.lateral_upper_m.tolist(), x)
+    if not (np.isfinite(lower) and np.isfinite(upper)):
+        return unbounded_m
+    return 0.5 * (lower + upper)
+
+
+@given(st.lists(st.tuples(st.floats(0.1, 5.0), _BOUND, _BOUND), min_size=1, max_size=10),
+       st.lists(st.floats(-5.0, 60.0), min_size=1, max_size=12),
+       st.sampled_from([np.nan, 0.0, -0.4]))
+def test_centre_at_matches_a_plain_python_reference(rows, positions, unbounded_m):
+    """The midpoint of the corridor where both sides are finite, the given value elsewhere."""
+    knots = np.cumsum([r[0] for r in rows]).tolist()
+    env = _env(knots, [r[1] for r in rows], [r[2] for r in rows])
+    probe = np.array(positions + knots)
+    got = env.centre_at(probe, unbounded_m)
+    expected = [_reference_centre(env, float(x), unbounded_m) for x in probe]
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+    assert got.shape == probe.shape
+    # One position at a time gives the same bits as the whole array.
+    for i, x in enumerate(probe):
+        np.testing.assert_array_equal(env.centre_at(float(x), unbounded_m), got[i:i + 1])
+
+
+@pytest.mark.parametrize(("lower", "upper", "at_5", "at_15"), [
+    ([-1.0, -1.0, -3.0], [1.0, 3.0, 3.0], 0.5, 0.5),              # bounded everywhere
+    ([-1.0, -np.inf, -1.0], [1.0, 1.0, 1.0], np.nan, np.nan),     # a side open in the middle
+    ([1.0, 1.0, 1.0], [-1.0, -1.0, -1.0], 0.0, 0.0),              # crossed: still the midpoint
+])
+def test_centre_at_on_hand_computed_corridors(lower, upper, at_5, at_15):
+    env = _env([0.0, 10.0, 20.0], lower, upper)
+    np.testing.assert_array_equal(env.centre_at([5.0, 15.0]), [at_5, at_15])
+    assert env.centre_at(np.array([[0.0, 20.0]])).shape == (2,)
