@@ -32,7 +32,13 @@ class Registry(Mapping[str, T], Generic[T]):
         self._items: dict[str, T] = {}
 
     def register(self, name: str) -> Callable[[T], T]:
-        """Register the decorated item under ``name``; a name is registered once."""
+        """Register the decorated item under ``name``; a name is registered once.
+
+        Parameters
+        ----------
+        name
+            The name to register the decorated item under (not yet taken).
+        """
 
         def decorate(item: T) -> T:
             self.add(name, item)
@@ -42,6 +48,13 @@ class Registry(Mapping[str, T], Generic[T]):
 
     def add(self, name: str, item: T) -> None:
         """Register ``item`` under ``name``.
+
+        Parameters
+        ----------
+        name
+            The name to register it under (not yet taken).
+        item
+            The item.
 
         Raises
         ------
@@ -57,6 +70,11 @@ class Registry(Mapping[str, T], Generic[T]):
     def lookup(self, name: str) -> T:
         """The item registered as ``name``.
 
+        Parameters
+        ----------
+        name
+            A registered name.
+
         Raises
         ------
         InvalidInputError
@@ -70,6 +88,11 @@ class Registry(Mapping[str, T], Generic[T]):
 
     def remove(self, name: str) -> T:
         """Take ``name`` out of the registry and return its item.
+
+        Parameters
+        ----------
+        name
+            A registered name.
 
         Raises
         ------

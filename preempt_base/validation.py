@@ -14,6 +14,13 @@ def require_finite(name: str, value: float) -> float:
 
     A string is not a number here even when it reads as one (``"0.5"`` in a file is a typing
     mistake to report, not to guess at).
+
+    Parameters
+    ----------
+    name
+        The field's name, used in the error message.
+    value
+        The value to check.
     """
     if isinstance(value, str | bytes):
         raise InvalidInputError(f"{name} must be a number, got the string {value!r}")
@@ -36,7 +43,25 @@ def require_range(
     high_inclusive: bool = True,
     unit: str = "",
 ) -> float:
-    """Return ``value`` if it lies in the interval, else raise naming the field and the range."""
+    """Return ``value`` if it lies in the interval, else raise naming the field and the range.
+
+    Parameters
+    ----------
+    name
+        The field's name, used in the error message.
+    value
+        The number to check.
+    low
+        Lower end of the interval; unbounded below when None.
+    high
+        Upper end of the interval; unbounded above when None.
+    low_inclusive
+        Whether ``value == low`` is allowed.
+    high_inclusive
+        Whether ``value == high`` is allowed.
+    unit
+        Unit written after the numbers in the message (``"m"``, ``"s"`` ...).
+    """
     value = require_finite(name, value)
     too_low = low is not None and (value < low if low_inclusive else value <= low)
     too_high = high is not None and (value > high if high_inclusive else value >= high)
@@ -50,7 +75,17 @@ def require_range(
 
 
 def require_finite_array(name: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
-    """Return ``value`` as a float array, checking its shape and that every entry is finite."""
+    """Return ``value`` as a float array, checking its shape and that every entry is finite.
+
+    Parameters
+    ----------
+    name
+        The field's name, used in the error message.
+    value
+        Anything NumPy turns into a float array.
+    shape
+        The required shape; any shape when None.
+    """
     array = np.asarray(value, dtype=float)
     if shape is not None and array.shape != shape:
         raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")

@@ -78,6 +78,15 @@ def centre_line_path(points_xy_m: np.ndarray, max_deviation_m: float = 0.25,
     """The exact path through the vertices when it is smooth, else the smoothed one (module docstring).
 
     Parameters and errors as :func:`smooth_reference_path`.
+
+    Parameters
+    ----------
+    points_xy_m
+        Vertices of the centre line in the world frame, shape (n, 2) [m].
+    max_deviation_m
+        Farthest the smoothed path may lie from the vertices' polyline [m].
+    min_radius_m
+        Tightest turning radius of the smoothed path [m].
     """
     try:
         exact = ReferencePath.from_polyline(points_xy_m)

@@ -65,7 +65,13 @@ _EMERGENCE = 0.3
 
 
 def register_family(name: str) -> Callable[[FamilyFunction], FamilyFunction]:
-    """Register a scenario family under ``name`` (a decorator)."""
+    """Register a scenario family under ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name
+        The family's name (not yet taken).
+    """
     return FAMILIES.register(name)
 
 
@@ -259,6 +265,13 @@ def jitter_scenario(spec: ScenarioSpec, seed: int) -> ScenarioSpec:
 
     The draws come from their own stream (seeded by the seed and the scenario's name), so they
     do not depend on the policy or on the world's own draws (whether the pedestrian walks out).
+
+    Parameters
+    ----------
+    spec
+        The scene to vary.
+    seed
+        Seed of the draws; the same seed gives the same scene.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
@@ -322,6 +335,11 @@ def family_scenario(family: str, variation: int = 0, *, seed: int | None = None,
 
 def resolve_scenario(text: str | Path) -> ScenarioSpec:
     """A scenario from what a user typed: a file path, a family name, or ``family:variation``.
+
+    Parameters
+    ----------
+    text
+        A scenario file's path, a family name, or ``family:variation``.
 
     Raises
     ------

@@ -184,7 +184,13 @@ class Street:
         return math.atan2(y1 - y0, x1 - x0) - self.arc_angle_rad / 2.0
 
     def centre_line(self, n_points: int = 50) -> np.ndarray:
-        """World points of the centre line from FROM to TO, shape (n_points, 2) [m]."""
+        """World points of the centre line from FROM to TO, shape (n_points, 2) [m].
+
+        Parameters
+        ----------
+        n_points
+            Number of points, evenly spaced along the street.
+        """
         s = np.linspace(0.0, self.length_m, n_points)
         return _arc_points(self.start_xy_m, self.start_heading_rad, self.curvature_1pm, s)
 
@@ -254,7 +260,13 @@ class RouteSegment:
         return self.right_edge_d_m + self.lanes * self.lane_width_m
 
     def centre_line(self, n_points: int = 50) -> np.ndarray:
-        """World points of the ego lane's centre line, shape (n_points, 2) [m]."""
+        """World points of the ego lane's centre line, shape (n_points, 2) [m].
+
+        Parameters
+        ----------
+        n_points
+            Number of points, evenly spaced along the lane.
+        """
         s = np.linspace(0.0, self.length_m, n_points)
         return _arc_points(self.start_xy_m, self.start_heading_rad, self.curvature_1pm, s)
 
@@ -303,7 +315,15 @@ class RoadNetwork:
                                     forward=False, length_m=street.length_m)
 
     def segment(self, street_index: int, forward: bool = True) -> RouteSegment:
-        """The route segment of driving one street in one direction."""
+        """The route segment of driving one street in one direction.
+
+        Parameters
+        ----------
+        street_index
+            Index of the street in :attr:`streets`.
+        forward
+            True to drive it from its FROM node to its TO node, False the other way.
+        """
         street = self.streets[street_index]
         if not forward and street.traffic != "bi":
             raise InvalidInputError(f"street {street.name} is one-way ({street.start} -> {street.end})")
@@ -425,6 +445,11 @@ def network_from_dict(data: Mapping[str, Any], path: Path) -> RoadNetwork:
 
 def load_network(path: str | Path) -> RoadNetwork:
     """Load a road network from a JSON or TOML file (format in the module docstring).
+
+    Parameters
+    ----------
+    path
+        A ``.json`` or ``.toml`` network file.
 
     Raises
     ------

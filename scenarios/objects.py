@@ -46,6 +46,17 @@ def hazard_lateral_offset_m(road: Road, width_m: float, closeness: str, side: st
     ``side`` is the road edge it is parked at: ``"right"`` the right curb, ``"left"`` the left
     road edge (on a two-lane street, beyond the left lane, not in it). *near*: 10 % of its width
     on the road at that edge; *far*: its road-side flank 0.3 m beyond the edge, on the curb.
+
+    Parameters
+    ----------
+    road
+        The road (its edges and lane width).
+    width_m
+        Width of the hazard [m].
+    closeness
+        ``"near"`` or ``"far"``.
+    side
+        ``"right"`` or ``"left"`` road edge.
     """
     if closeness not in ("near", "far"):
         raise InvalidInputError(f"closeness must be 'near' or 'far', got {closeness!r}")
@@ -95,6 +106,24 @@ class Hazard:
 
         *near* when its road-side flank stands on the road, else *far*; ``side`` is the road
         edge it is parked at (the sign of ``d`` when perception does not say).
+
+        Parameters
+        ----------
+        road
+            The road it stands on (its edges decide near or far).
+        s_m
+            Centre along the road [m].
+        d_m
+            Lateral offset of the centre [m], positive left.
+        length_m
+            Length along the road [m].
+        width_m
+            Width across the road [m].
+        side
+            ``"right"`` or ``"left"``: the road edge it is parked at; empty for the sign of
+            ``d_m``.
+        kind
+            Its kind (a label, ``"seen"`` when perception gives none).
         """
         chosen = side or ("right" if d_m < 0 else "left")
         inner = d_m + (0.5 if chosen == "right" else -0.5) * width_m
@@ -116,6 +145,23 @@ class Hazard:
         """A hazard of a study kind parked at ``s_m`` at the ``side`` road edge.
 
         With the lateral offset its closeness implies (:func:`hazard_lateral_offset_m`).
+
+        Parameters
+        ----------
+        road
+            The road it is parked on.
+        s_m
+            Centre along the road [m].
+        kind
+            A study kind, ``"van"`` or ``"truck"`` (sets the default size).
+        closeness
+            ``"near"`` (10 % of its width on the lane) or ``"far"`` (clear of the road).
+        side
+            ``"right"`` or ``"left"`` road edge.
+        length_m
+            Length [m]; the kind's when None.
+        width_m
+            Width [m]; the kind's when None.
         """
         if (length_m is None or width_m is None) and kind not in HAZARD_SIZES_M:
             raise InvalidInputError(
@@ -149,7 +195,13 @@ class Hazard:
         return self.d_m + self.sign * 0.5 * self.width_m
 
     def footprint(self, road: Road) -> shapely.Polygon:
-        """World-frame footprint polygon (follows the road's curvature)."""
+        """World-frame footprint polygon (follows the road's curvature).
+
+        Parameters
+        ----------
+        road
+            The road whose frame the hazard's ``s``/``d`` are in.
+        """
         return rectangle_footprint(road, self.s_m, self.d_m, self.length_m, self.width_m)
 
     def footprint_frenet(self) -> np.ndarray:
@@ -249,7 +301,13 @@ class Pedestrian:
         require_range("radius_m", self.radius_m, 0.0, 2.0, unit="m")
 
     def start_position(self, hazard: Hazard) -> tuple[float, float]:
-        """Road-frame ``(s, d)`` where it waits [m]."""
+        """Road-frame ``(s, d)`` where it waits [m].
+
+        Parameters
+        ----------
+        hazard
+            The hazard it waits behind.
+        """
         return hazard.front_s_m + self.gap_m + self.radius_m, hazard.d_m
 
 
@@ -277,5 +335,11 @@ class OncomingVehicle:
         require_range("width_m", self.width_m, 0.0, 5.0, unit="m")
 
     def s_at(self, t_s: float) -> float:
-        """Arc length of its centre at time ``t`` [m]."""
+        """Arc length of its centre at time ``t`` [m].
+
+        Parameters
+        ----------
+        t_s
+            Time since the start of the run [s].
+        """
         return self.s_start_m - self.speed_mps * t_s

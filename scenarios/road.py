@@ -102,7 +102,17 @@ class ReferencePath:
     def straight(
         cls, length_m: float, start_xy_m: tuple[float, float] = (0.0, 0.0), start_heading_rad: float = 0.0
     ) -> ReferencePath:
-        """A single straight piece of ``length_m`` metres."""
+        """A single straight piece of ``length_m`` metres.
+
+        Parameters
+        ----------
+        length_m
+            Length of the path [m].
+        start_xy_m
+            World position of its start [m].
+        start_heading_rad
+            Heading of the line [rad], counter-clockwise from +x.
+        """
         return cls([PathSegment(length_m, 0.0)], start_xy_m, start_heading_rad)
 
     @classmethod
@@ -244,7 +254,13 @@ class ReferencePath:
     def curvature(self, s_m: np.ndarray) -> np.ndarray: ...
 
     def curvature(self, s_m: float | np.ndarray) -> float | np.ndarray:
-        """Path curvature at ``s`` [1/m] (vectorised)."""
+        """Path curvature at ``s`` [1/m] (vectorised).
+
+        Parameters
+        ----------
+        s_m
+            Arc lengths along the path [m], a number or an array.
+        """
         if isinstance(s_m, float | int):
             return np.float64(self._pose_scalar(float(s_m))[3])
         s = np.asarray(s_m, dtype=float)
@@ -258,7 +274,13 @@ class ReferencePath:
     def heading(self, s_m: np.ndarray) -> np.ndarray: ...
 
     def heading(self, s_m: float | np.ndarray) -> float | np.ndarray:
-        """Path heading at ``s`` [rad] (vectorised, not wrapped)."""
+        """Path heading at ``s`` [rad] (vectorised, not wrapped).
+
+        Parameters
+        ----------
+        s_m
+            Arc lengths along the path [m], a number or an array.
+        """
         if isinstance(s_m, float | int):
             return np.float64(self._pose_scalar(float(s_m))[2])
         s = np.asarray(s_m, dtype=float)
@@ -266,7 +288,13 @@ class ReferencePath:
         return h0 + k * ds
 
     def point(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World position of the path at ``s`` [m]."""
+        """World position of the path at ``s`` [m].
+
+        Parameters
+        ----------
+        s_m
+            Arc lengths along the path [m], a number or an array.
+        """
         s = np.asarray(s_m, dtype=float)
         x0, y0, h0, k, ds = self._local(s)
         return _advance(x0, y0, h0, k, ds)
@@ -282,7 +310,15 @@ class ReferencePath:
 
     def to_cartesian(self, s_m: float | np.ndarray, d_m: float | np.ndarray
                      ) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
-        """World ``(x, y)`` [m] of road-frame points ``(s, d)``, ``d`` positive left."""
+        """World ``(x, y)`` [m] of road-frame points ``(s, d)``, ``d`` positive left.
+
+        Parameters
+        ----------
+        s_m
+            Arc lengths along the path [m], a number or an array.
+        d_m
+            Lateral offsets [m], positive left, broadcast with ``s_m``.
+        """
         if isinstance(s_m, float | int) and isinstance(d_m, float | int):
             x0, y0, h0, _k = self._pose_scalar(float(s_m))
             return np.float64(x0 - d_m * math.sin(h0)), np.float64(y0 + d_m * math.cos(h0))
@@ -306,6 +342,13 @@ class ReferencePath:
         """Road-frame ``(s, d)`` [m] of world points: the nearest-point projection on the path.
 
         Each piece is projected in closed form; the nearest admissible projection wins.
+
+        Parameters
+        ----------
+        x_m
+            World x [m], a number or an array.
+        y_m
+            World y [m], the same shape as ``x_m``.
         """
         if len(self.segments) == 1 and self._k[0] == 0.0:
             # A straight road (the study's) has one closed form everywhere, tangents included.
@@ -497,6 +540,11 @@ class LaneGeometry:
         """Index of the 0.2 m strip containing ``d``, 0 at the right road edge.
 
         (may be negative on the curb).
+
+        Parameters
+        ----------
+        d_m
+            Lateral offsets [m], positive left, a number or an array.
         """
         return np.floor((np.asarray(d_m, dtype=float) - self.right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
 
@@ -540,7 +588,13 @@ class Road(LaneGeometry):
         require_range("curb_width_m", self.curb_width_m, 0.0, 20.0, low_inclusive=True, unit="m")
 
     def lane_center_d_m(self, lane: int) -> float:
-        """Lateral offset of the centre of lane ``lane`` (0 = ego lane) [m]."""
+        """Lateral offset of the centre of lane ``lane`` (0 = ego lane) [m].
+
+        Parameters
+        ----------
+        lane
+            Lane index, 0 for the ego lane, counting leftwards.
+        """
         if not 0 <= lane < self.n_lanes:
             raise InvalidInputError(f"lane must lie in [0, {self.n_lanes - 1}], got {lane}")
         return lane * self.lane_width_m

@@ -152,6 +152,11 @@ def road_user_kind(name: object) -> RoadUserKindInfo:
     A road user of a kind the project has no rule for is an obstacle with its footprint, so an
     unexpected name (a newer CommonRoad type, a typo in an embedder's perception) is never an
     error here.
+
+    Parameters
+    ----------
+    name
+        A kind name (anything: not a string gives ``"unknown"`` too).
     """
     if isinstance(name, StrEnum):
         name = name.value

@@ -117,17 +117,39 @@ class ScriptedUser:
         return max(last, float(self.occupancy_times_s[-1])) if self.set_based else last
 
     def active(self, t_s: float) -> bool:
-        """Whether it is in the scenario at ``t_s`` (from its first sample to its last)."""
+        """Whether it is in the scenario at ``t_s`` (from its first sample to its last).
+
+        Parameters
+        ----------
+        t_s
+            Time since the start of the scenario [s].
+        """
         return float(self.times_s[0]) - 1e-9 <= t_s <= self.end_time_s + 1e-9
 
     def pose(self, t_s: float) -> tuple[float, float, float, float]:
-        """``(x, y, heading, speed)`` at ``t_s``, linearly interpolated on its grid (clamped)."""
+        """``(x, y, heading, speed)`` at ``t_s``, linearly interpolated on its grid (clamped).
+
+        Parameters
+        ----------
+        t_s
+            Time since the start of the scenario [s].
+        """
         t = self.times_s
         return (float(np.interp(t_s, t, self.xy_m[:, 0])), float(np.interp(t_s, t, self.xy_m[:, 1])),
                 float(np.interp(t_s, t, self.heading_rad)), float(np.interp(t_s, t, self.speed_mps)))
 
     def body(self, x: float, y: float, heading: float) -> shapely.Polygon:
-        """Its footprint at a pose."""
+        """Its footprint at a pose.
+
+        Parameters
+        ----------
+        x
+            World x of its centre [m].
+        y
+            World y of its centre [m].
+        heading
+            Heading [rad], counter-clockwise from +x.
+        """
         if self.shape == "circle":
             return shapely.Point(x, y).buffer(0.5 * self.length_m, quad_segs=8)
         c, s = math.cos(heading), math.sin(heading)
@@ -141,6 +163,11 @@ class ScriptedUser:
         Its body at the interpolated pose, or (set-based) the occupancy set of that sample or the union of
         the two sets around it; None when it is
         not in the scenario then.
+
+        Parameters
+        ----------
+        t_s
+            Time since the start of the scenario [s].
         """
         if not self.active(t_s):
             return None
@@ -160,7 +187,15 @@ class ScriptedUser:
         return shapely.union(polys[j - 1], polys[j]) if j > 0 else polys[j]
 
     def predicted_footprints(self, t_s: float, horizon_s: float) -> list[shapely.Geometry]:
-        """Its footprint now and every occupancy set of the next ``horizon_s`` seconds."""
+        """Its footprint now and every occupancy set of the next ``horizon_s`` seconds.
+
+        Parameters
+        ----------
+        t_s
+            Time since the start of the scenario [s].
+        horizon_s
+            How far ahead the occupancy sets reach [s].
+        """
         now = self.footprint(t_s)
         out = [] if now is None else [now]
         if self.set_based:

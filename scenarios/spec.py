@@ -317,6 +317,13 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
     """Build a :class:`ScenarioSpec` from the dictionary :meth:`ScenarioSpec.to_dict` writes.
 
     Raises :class:`ScenarioFileError` naming ``path`` and the offending field.
+
+    Parameters
+    ----------
+    data
+        The dictionary, as :meth:`ScenarioSpec.to_dict` writes it.
+    path
+        Where it came from, named in error messages.
     """
     r = _Reader(Path(path))
     version = r.get(data, "format_version", "", int, SCENARIO_FORMAT_VERSION)

@@ -104,7 +104,15 @@ def _wrap(angle: float) -> float:
 
 
 def ego_footprint(state: np.ndarray, params: VehicleParams) -> shapely.Polygon:
-    """World footprint of the ego body from a Cartesian rear-axle state."""
+    """World footprint of the ego body from a Cartesian rear-axle state.
+
+    Parameters
+    ----------
+    state
+        Cartesian rear-axle state ``(x, y, heading, ...)``.
+    params
+        The vehicle's footprint sizes.
+    """
     x, y, h = float(state[0]), float(state[1]), float(state[2])
     c, s = math.cos(h), math.sin(h)
     lon = (-params.rear_overhang_m, params.body_front_m)
@@ -166,7 +174,14 @@ class World:
 
     # Evolution ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
-        """Restart the run at time zero; a new ``seed`` redraws the random choices."""
+        """Restart the run at time zero; a new ``seed`` redraws the random choices.
+
+        Parameters
+        ----------
+        seed
+            Seed of the random choices (pedestrian timing and the like); the current one when
+            None.
+        """
         if seed is not None:
             self.seed = seed
         rng = np.random.default_rng(self.seed)
@@ -199,7 +214,15 @@ class World:
         return any(p.will_emerge for p in self.pedestrians)
 
     def step(self, ego_state: np.ndarray, dt_s: float) -> None:
-        """Advance pedestrians and oncoming cars by ``dt_s`` given the ego's Cartesian state."""
+        """Advance pedestrians and oncoming cars by ``dt_s`` given the ego's Cartesian state.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        dt_s
+            Time step [s].
+        """
         ego_state = require_finite_array("ego_state", ego_state)
         require_range("dt_s", dt_s, 0.0, 10.0, unit="s")
         self._last_dt_s = dt_s
@@ -254,18 +277,36 @@ class World:
 
     # Geometry -------------------------------------------------------------------------------
     def pedestrian_xy(self, index: int) -> tuple[float, float]:
-        """World position of pedestrian ``index`` [m]."""
+        """World position of pedestrian ``index`` [m].
+
+        Parameters
+        ----------
+        index
+            Index of the pedestrian in the scenario.
+        """
         p = self.pedestrians[index]
         x, y = self.road.reference_path.to_cartesian(p.s_m, p.d_m)
         return float(x), float(y)
 
     def oncoming_sd(self, index: int) -> tuple[float, float]:
-        """Road-frame position of oncoming car ``index`` now [m]."""
+        """Road-frame position of oncoming car ``index`` now [m].
+
+        Parameters
+        ----------
+        index
+            Index of the oncoming car in the scenario.
+        """
         car = self.spec.oncoming[index]
         return car.s_at(self.time_s), self.road.lane_center_d_m(car.lane)
 
     def oncoming_footprint(self, index: int) -> shapely.Polygon:
-        """World footprint of oncoming car ``index`` now."""
+        """World footprint of oncoming car ``index`` now.
+
+        Parameters
+        ----------
+        index
+            Index of the oncoming car in the scenario.
+        """
         if self._footprint_time_s != self.time_s:
             self._footprint_cache.clear()
             self._footprint_time_s = self.time_s
@@ -278,7 +319,13 @@ class World:
         return cached
 
     def eye_xy(self, ego_pose: np.ndarray) -> tuple[float, float]:
-        """World position of the driver's eye [m]."""
+        """World position of the driver's eye [m].
+
+        Parameters
+        ----------
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
+        """
         x, y, h = float(ego_pose[0]), float(ego_pose[1]), float(ego_pose[2])
         return x + self.eye_offset_m * math.cos(h), y + self.eye_offset_m * math.sin(h)
 
@@ -346,11 +393,26 @@ class World:
 
         Every vehicle now: the hazards, the oncoming cars and the scripted road users whose kind
         blocks sight.
+
+        Parameters
+        ----------
+        eye_xy
+            World position of the eye [m].
+        points_xy
+            World points, shape (n, 2) [m].
         """
         return self._seen(eye_xy, points_xy)
 
     def pedestrian_visible(self, index: int, ego_pose: np.ndarray) -> bool:
-        """Whether any part of pedestrian ``index`` is in line of sight of the driver."""
+        """Whether any part of pedestrian ``index`` is in line of sight of the driver.
+
+        Parameters
+        ----------
+        index
+            Index of the pedestrian in the scenario.
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
+        """
         x, y = self.pedestrian_xy(index)
         r = self.spec.pedestrians[index].radius_m
         angles = np.linspace(0.0, 2 * math.pi, _PEDESTRIAN_SAMPLES, endpoint=False)
@@ -362,6 +424,11 @@ class World:
 
         Parked hazards are always reported (they are what occludes); pedestrians and oncoming
         cars only when a line of sight to part of them exists.
+
+        Parameters
+        ----------
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
         """
         out: list[ObservedObject] = []
         path = self.road.reference_path
@@ -420,7 +487,13 @@ class World:
         return out
 
     def scripted_footprint(self, index: int) -> shapely.Geometry | None:
-        """What scripted user ``index`` occupies now (None once it has left the scenario)."""
+        """What scripted user ``index`` occupies now (None once it has left the scenario).
+
+        Parameters
+        ----------
+        index
+            Index of the scripted user in the scenario.
+        """
         return self._scripted_footprints()[index]
 
     def _scripted_footprints(self) -> list[shapely.Geometry | None]:
@@ -505,6 +578,13 @@ class World:
         ``"pedestrian"``, ``"hazard"``, ``"oncoming"`` (the spec's own objects), a scripted road
         user's kind (``"car"``, ``"bicycle"``, ``"parkedVehicle"``, ...), ``"road_boundary"``, or
         ``None``.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state.
+        vehicle_params
+            The ego's size; the default vehicle when None.
         """
         params = vehicle_params if vehicle_params is not None else self.vehicle_params
         body = ego_footprint(ego_state, params)

@@ -142,7 +142,19 @@ class KinematicBicycle:
     # NumPy ---------------------------------------------------------------------------------
     def derivative(self, state: np.ndarray, control: np.ndarray, curvature: float = 0.0
                    ) -> np.ndarray:
-        """State derivative as a NumPy array; states may be batched along a trailing axis."""
+        """State derivative as a NumPy array; states may be batched along a trailing axis.
+
+        Parameters
+        ----------
+        state
+            State, shape (5,) or (5, n) for n states: Cartesian ``(x, y, heading, speed,
+            steer)`` or road-frame ``(s, d, heading_error, speed, steer)`` as the model's
+            ``frame`` says [m, rad, m/s].
+        control
+            Inputs ``(acceleration [m/s^2], steering rate [rad/s])``, shape (2,) or (2, n).
+        curvature
+            Path curvature at the state [1/m] (road-frame form only).
+        """
         return self._rhs(state, control, curvature, self.params.wheelbase_m, _NUMPY_OPS)
 
     def step(
@@ -157,6 +169,22 @@ class KinematicBicycle:
 
         ``curvature`` is a number or a callable ``kappa(s)``; a callable is evaluated at every
         stage of the integrator (Frenet form only).
+
+        Parameters
+        ----------
+        state
+            State, shape (5,) or (5, n) for n states: Cartesian ``(x, y, heading, speed,
+            steer)`` or road-frame ``(s, d, heading_error, speed, steer)`` as the model's
+            ``frame`` says [m, rad, m/s].
+        control
+            Inputs ``(acceleration [m/s^2], steering rate [rad/s])``, shape (2,) or (2, n).
+        dt_s
+            Step length, in (0, 10] [s].
+        curvature
+            Path curvature [1/m]; a number, or a callable ``kappa(s)`` evaluated at every stage
+            (road-frame form only; the Cartesian form ignores it).
+        method
+            Integrator: ``"rk4"`` (classical Runge-Kutta) or ``"euler"``.
         """
         require_range("dt_s", dt_s, 0.0, 10.0, unit="s")
         state = require_finite_array("state", state)
@@ -176,7 +204,25 @@ class KinematicBicycle:
         curvature: Curvature,
         stepper: Callable[..., Any] = rk4_step,
     ) -> np.ndarray:
-        """:meth:`step` without argument checks, for hot loops that validated their inputs."""
+        """:meth:`step` without argument checks, for hot loops that validated their inputs.
+
+        Parameters
+        ----------
+        state
+            State, shape (5,) or (5, n) for n states: Cartesian ``(x, y, heading, speed,
+            steer)`` or road-frame ``(s, d, heading_error, speed, steer)`` as the model's
+            ``frame`` says [m, rad, m/s].
+        control
+            Inputs ``(acceleration [m/s^2], steering rate [rad/s])``, shape (2,) or (2, n).
+        dt_s
+            Step length [s].
+        curvature
+            Path curvature [1/m]; a number, or a callable ``kappa(s)`` evaluated at every stage
+            (road-frame form only; the Cartesian form ignores it).
+        stepper
+            One integrator step ``(f, x, u, p, dt) -> x_next`` (:func:`vehicle.rk4_step` or
+            :func:`vehicle.euler_step`).
+        """
         wheelbase = self.params.wheelbase_m
         if callable(curvature):
             kappa_of_s = curvature
@@ -193,7 +239,17 @@ class KinematicBicycle:
 
     # CasADi --------------------------------------------------------------------------------
     def derivative_casadi(self, state: Any, control: Any, curvature: Any = 0.0) -> Any:
-        """State derivative as a CasADi expression of ``SX``/``MX`` arguments."""
+        """State derivative as a CasADi expression of ``SX``/``MX`` arguments.
+
+        Parameters
+        ----------
+        state
+            State, a CasADi ``SX``/``MX`` of 5 entries in the model's frame.
+        control
+            Inputs (acceleration, steering rate), a CasADi ``SX``/``MX`` of 2 entries.
+        curvature
+            Path curvature [1/m], a number or a CasADi symbol (road-frame form only).
+        """
         return self._rhs(state, control, curvature, self.params.wheelbase_m, _CASADI_OPS)
 
     def continuous_function(self) -> ca.Function:
@@ -208,7 +264,15 @@ class KinematicBicycle:
         return self._function_cache[key]
 
     def discrete_function(self, dt_s: float, method: Method = "rk4") -> ca.Function:
-        """CasADi ``Function`` ``(x, u, kappa) -> x_next`` over one step, curvature held constant."""
+        """CasADi ``Function`` ``(x, u, kappa) -> x_next`` over one step, curvature held constant.
+
+        Parameters
+        ----------
+        dt_s
+            Step length [s].
+        method
+            Integrator: ``"rk4"`` or ``"euler"``.
+        """
         return self._discrete(dt_s, method)[0]
 
     def linearization_function(self, dt_s: float, method: Method = "rk4") -> ca.Function:
@@ -216,6 +280,13 @@ class KinematicBicycle:
 
         ``A = d x_next / d x`` and ``B = d x_next / d u`` are differentiated symbolically
         through the integrator, so they are exact for the discrete map.
+
+        Parameters
+        ----------
+        dt_s
+            Step length [s].
+        method
+            Integrator: ``"rk4"`` or ``"euler"``.
         """
         return self._discrete(dt_s, method)[1]
 
@@ -253,12 +324,24 @@ class KinematicBicycle:
             ) from None
 
     def slip_angle_cg(self, steer_rad: float | np.ndarray) -> float | np.ndarray:
-        """Slip angle at the centre of gravity implied by the steering angle [rad]."""
+        """Slip angle at the centre of gravity implied by the steering angle [rad].
+
+        Parameters
+        ----------
+        steer_rad
+            Front-wheel steering angle [rad], a number or an array.
+        """
         p = self.params
         return np.arctan(p.lr_m * np.tan(steer_rad) / p.wheelbase_m)
 
     def turning_radius_m(self, steer_rad: float) -> float:
-        """Radius of the circle the rear axle drives at constant steering angle [m]."""
+        """Radius of the circle the rear axle drives at constant steering angle [m].
+
+        Parameters
+        ----------
+        steer_rad
+            Front-wheel steering angle [rad]; zero gives an infinite radius.
+        """
         if steer_rad == 0.0:
             return float("inf")
         return self.params.wheelbase_m / abs(float(np.tan(steer_rad)))

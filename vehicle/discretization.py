@@ -15,12 +15,40 @@ Rhs = Callable[[Any, Any, Any], Any]
 
 
 def euler_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
-    """One explicit Euler step of ``x' = f(x, u, p)`` (first order, for comparison)."""
+    """One explicit Euler step of ``x' = f(x, u, p)`` (first order, for comparison).
+
+    Parameters
+    ----------
+    f
+        Right-hand side ``f(x, u, p) -> x'``.
+    x
+        State (NumPy array or CasADi expression).
+    u
+        Inputs, held over the step.
+    p
+        Parameters passed to ``f`` unchanged (the curvature).
+    dt
+        Step length [s].
+    """
     return x + dt * f(x, u, p)
 
 
 def rk4_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
-    """One classical fourth-order Runge-Kutta step of ``x' = f(x, u, p)``, inputs held."""
+    """One classical fourth-order Runge-Kutta step of ``x' = f(x, u, p)``, inputs held.
+
+    Parameters
+    ----------
+    f
+        Right-hand side ``f(x, u, p) -> x'``.
+    x
+        State (NumPy array or CasADi expression).
+    u
+        Inputs, held over the step.
+    p
+        Parameters passed to ``f`` unchanged (the curvature).
+    dt
+        Step length [s].
+    """
     k1 = f(x, u, p)
     k2 = f(x + 0.5 * dt * k1, u, p)
     k3 = f(x + 0.5 * dt * k2, u, p)

@@ -131,6 +131,15 @@ class VehicleParams:
 
         The centre of gravity ``lr_fraction`` of it ahead of the rear axle; other ``fields`` as keyword
         arguments.
+
+        Parameters
+        ----------
+        wheelbase_m
+            Distance between the axles, in (0, 20] [m].
+        lr_fraction
+            Share of the wheelbase from the rear axle to the centre of gravity, in (0, 1).
+        **fields
+            Any other field of :class:`VehicleParams` by name.
         """
         require_range("wheelbase_m", wheelbase_m, 0.0, 20.0, unit="m")
         require_range("lr_fraction", lr_fraction, 0.0, 1.0, high_inclusive=False)
@@ -139,7 +148,13 @@ class VehicleParams:
 
     @classmethod
     def preset(cls, name: str) -> VehicleParams:
-        """Return a preset by name: ``midsize-sedan``, ``ford-escort``, ``bmw-320i``, ``vw-vanagon``."""
+        """Return a preset by name: ``midsize-sedan``, ``ford-escort``, ``bmw-320i``, ``vw-vanagon``.
+
+        Parameters
+        ----------
+        name
+            ``"midsize-sedan"``, ``"ford-escort"``, ``"bmw-320i"`` or ``"vw-vanagon"``.
+        """
         presets = {
             "midsize-sedan": cls.midsize_sedan,
             "ford-escort": cls.ford_escort,

@@ -106,14 +106,27 @@ class Plant:
         x[3] = min(max(x[3], 0.0), p.max_speed_mps)
 
     def saturate(self, command: np.ndarray) -> np.ndarray:
-        """Clip a command (acceleration, steering rate) to the actuator limits."""
+        """Clip a command (acceleration, steering rate) to the actuator limits.
+
+        Parameters
+        ----------
+        command
+            Commanded (acceleration [m/s^2], steering rate [rad/s]), shape (2,).
+        """
         p = self.model.params
         accel = min(max(float(command[0]), -p.max_emergency_decel_mps2), p.max_accel_mps2)
         rate = min(max(float(command[1]), -p.max_steer_rate_radps), p.max_steer_rate_radps)
         return np.array([accel, rate])
 
     def step(self, command: Sequence[float] | np.ndarray) -> np.ndarray:
-        """Apply one command for one control period; return the new state (a copy)."""
+        """Apply one command for one control period; return the new state (a copy).
+
+        Parameters
+        ----------
+        command
+            Commanded (acceleration [m/s^2], steering rate [rad/s]), shape (2,); saturated,
+            lagged and delayed as the plant's settings say.
+        """
         command = require_finite_array("command", command, (2,))
         self._queue.append(command.copy())
         applied = self.saturate(self._queue.popleft())
@@ -157,6 +170,20 @@ def simulate(
     """Roll the plant out under a sequence of commands, shape (T, 2).
 
     Returns the states after every control period, starting with ``initial_state``.
+
+    Parameters
+    ----------
+    model
+        The kinematic bicycle to roll out (its frame is the states').
+    initial_state
+        State at time zero, shape (5,).
+    commands
+        One command (acceleration [m/s^2], steering rate [rad/s]) per control period, shape (T, 2).
+    settings
+        The plant's control period, lag, delay and saturation; the defaults when None.
+    curvature
+        Path curvature [1/m]; a number, or a callable ``kappa(s)`` evaluated at every stage
+        (road-frame form only; the Cartesian form ignores it).
     """
     commands = require_finite_array("commands", commands)
     if commands.ndim != 2 or commands.shape[1] != 2:

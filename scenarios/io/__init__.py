@@ -80,6 +80,11 @@ _DISCOVERED = False
 def register_format(fmt: ScenarioFormat) -> ScenarioFormat:
     """Register a format under its name and suffixes; returns it.
 
+    Parameters
+    ----------
+    fmt
+        The format; its name and suffixes must not be taken.
+
     Raises
     ------
     InvalidInputError
@@ -97,6 +102,11 @@ def register_format(fmt: ScenarioFormat) -> ScenarioFormat:
 
 def unregister_format(name: str) -> ScenarioFormat:
     """Take a format out of the registry (and its suffixes); returns it.
+
+    Parameters
+    ----------
+    name
+        A registered format's name.
 
     Raises
     ------
@@ -130,6 +140,11 @@ def scenario_suffixes() -> tuple[str, ...]:
 def format_for(path: str | os.PathLike) -> ScenarioFormat:
     """The format that owns ``path``'s suffix.
 
+    Parameters
+    ----------
+    path
+        A file path; only its suffix is read.
+
     Raises
     ------
     InvalidInputError
@@ -155,6 +170,11 @@ def _readable_format(path: Path) -> ScenarioFormat:
 def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
     """Read a scenario file in the format its suffix names (:data:`FORMATS`).
 
+    Parameters
+    ----------
+    path
+        A scenario file with a registered suffix.
+
     Raises
     ------
     ScenarioFileError
@@ -172,6 +192,11 @@ def load_scenario(path: str | os.PathLike) -> ScenarioSpec:
 def load_road(path: str | os.PathLike) -> Road:
     """Read only the road of a scenario or map file (a map-only format's ``read_road``).
 
+    Parameters
+    ----------
+    path
+        A scenario or map file with a registered suffix.
+
     Raises
     ------
     ScenarioFileError
@@ -186,6 +211,13 @@ def load_road(path: str | os.PathLike) -> Road:
 
 def save_scenario(spec: ScenarioSpec, path: str | os.PathLike) -> Path:
     """Write a scenario in the format its suffix names; returns the path.
+
+    Parameters
+    ----------
+    spec
+        The scenario to write.
+    path
+        Where to write it; its suffix chooses the format.
 
     Raises
     ------
