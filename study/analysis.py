@@ -136,6 +136,15 @@ def estimate_onset_distance_m(
     """Onset distance ``-y0`` of a hinge ``a * max(0, y - y0)^2`` fitted to the deviation's rise.
 
     Returns NaN when the peak deviation before ``peak_window_end_m`` is below ``min_evasion_m``.
+
+    Parameters
+    ----------
+    y_m
+        Hazard-frame positions along the road of one run's samples [m].
+    deviation_m
+        The run's lateral deviation from its start at those positions [m].
+    settings
+        Window and minimum evasion; the defaults when None.
     """
     settings = settings if settings is not None else AnalysisSettings()
     y = np.asarray(y_m, dtype=float)
@@ -180,6 +189,15 @@ def bin_run(
     Bin centres ``y_m`` and the mean ``x_m`` (lateral), ``sub_lane`` and ``speed`` per bin (NaN for empty
     bins; with ``drop_after_pedestrian``, samples
     from the first one where the pedestrian walks are left out).
+
+    Parameters
+    ----------
+    run
+        One demonstration run.
+    settings
+        Bin width and the pedestrian rule; the defaults when None.
+    y_range_m
+        Hazard-frame range ``(first, last)`` the bins cover [m].
     """
     settings = settings if settings is not None else AnalysisSettings()
     x, y = run.hazard_frame()
@@ -204,7 +222,19 @@ def bin_run(
 def max_curvature_point_m(
     y_m: np.ndarray, x_m: np.ndarray, window: tuple[float, float], noise_m: float = 0.005
 ) -> float:
-    """``y`` of the largest curvature magnitude of a smoothing spline of ``x(y)`` within ``window``."""
+    """``y`` of the largest curvature magnitude of a smoothing spline of ``x(y)`` within ``window``.
+
+    Parameters
+    ----------
+    y_m
+        Positions along the road, increasing [m].
+    x_m
+        Lateral positions at ``y_m`` [m].
+    window
+        Range ``(low, high)`` of ``y`` searched [m].
+    noise_m
+        Expected noise of ``x_m`` [m]: sets the spline's smoothing.
+    """
     y = np.asarray(y_m, dtype=float)
     x = np.asarray(x_m, dtype=float)
     ok = np.isfinite(x) & np.isfinite(y)
@@ -338,7 +368,15 @@ def _pvalues(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def analyze_demonstrations(
     data: DemonstrationSet | Sequence[Run], settings: AnalysisSettings | None = None
 ) -> StudyAnalysis:
-    """Run the paper's analysis (module docstring) on a dataset."""
+    """Run the paper's analysis (module docstring) on a dataset.
+
+    Parameters
+    ----------
+    data
+        A dataset, or its runs.
+    settings
+        Binning, onset and test settings; the paper's when None.
+    """
     settings = settings if settings is not None else AnalysisSettings()
     runs = list(data.runs if isinstance(data, DemonstrationSet) else data)
     if not runs:

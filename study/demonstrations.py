@@ -360,6 +360,8 @@ def write_demonstrations(
         study's 8).
     source, note, protocol, population
         Provenance stored in the manifest.
+    overwrite
+        Replace ``out_dir`` if it exists (as a whole, atomically).
     """
     runs = list(runs)
     ids = [r.run_id for r in runs]
@@ -473,6 +475,11 @@ def _check_manifest_types(manifest_path: Path, manifest: dict) -> None:
 
 def load_demonstrations(path: str | os.PathLike) -> DemonstrationSet:
     """Load and validate a dataset directory (see the module docstring for the schema).
+
+    Parameters
+    ----------
+    path
+        A dataset folder.
 
     Raises
     ------

@@ -146,7 +146,15 @@ class DriverParams:
         return tuple(f.name for f in fields(cls))
 
     def onset_distance_m(self, hazard: Hazard, traffic: str) -> float:
-        """``D_thresh`` for this hazard on a road with this traffic [m]."""
+        """``D_thresh`` for this hazard on a road with this traffic [m].
+
+        Parameters
+        ----------
+        hazard
+            The hazard (its kind and closeness choose the onset).
+        traffic
+            ``"uni"`` (one-way) or ``"bi"`` (two-way).
+        """
         size = hazard_size_index(hazard) - 0.5
         near = (1.0 if hazard.closeness == "near" else 0.0) - 0.5
         if traffic == "uni":
@@ -164,7 +172,13 @@ class DriverParams:
         return max(d, 0.5 * hazard.length_m + 1.0)
 
     def speed_factor(self, hazard: Hazard) -> float:
-        """Fraction of the cruise speed kept next to this hazard."""
+        """Fraction of the cruise speed kept next to this hazard.
+
+        Parameters
+        ----------
+        hazard
+            The hazard (its kind and closeness choose the factor).
+        """
         near = 1.0 if hazard.closeness == "near" else 0.0
         cut = (
             self.speed_reduction
@@ -266,7 +280,13 @@ class SimulatedDriver:
         return _Evasion(s_now, full, hold_end, hold_end + p.return_distance_m, offset, p.speed_factor(hazard))
 
     def lateral_reference_m(self, s_m: float | np.ndarray) -> np.ndarray:
-        """Planned lateral offset at ``s`` given the hazards whose onset was reached [m]."""
+        """Planned lateral offset at ``s`` given the hazards whose onset was reached [m].
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m], a number or an array.
+        """
         s = np.asarray(s_m, dtype=float)
         left = np.zeros_like(s)
         right = np.zeros_like(s)
@@ -277,7 +297,13 @@ class SimulatedDriver:
         return left + right
 
     def speed_reference_mps(self, s_m: float) -> float:
-        """Planned speed at ``s`` [m/s]."""
+        """Planned speed at ``s`` [m/s].
+
+        Parameters
+        ----------
+        s_m
+            Position along the road [m].
+        """
         factor = 1.0
         for ev in self._evasions.values():
             factor = min(factor, 1.0 - (1.0 - ev.speed_factor) * float(ev.progress(s_m)))
@@ -285,7 +311,17 @@ class SimulatedDriver:
 
     # Acting ---------------------------------------------------------------------------------
     def act(self, ego_state: np.ndarray, visible_objects: list[ObservedObject], t_s: float) -> np.ndarray:
-        """The command ``[accel_mps2, steer_rate_radps]`` for the current Cartesian state."""
+        """The command ``[accel_mps2, steer_rate_radps]`` for the current Cartesian state.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        visible_objects
+            What the driver sees now (:meth:`scenarios.World.visible_objects`).
+        t_s
+            Time since the start of the run [s].
+        """
         p = self.params
         dt = 0.1 if self._last_t_s is None else max(t_s - self._last_t_s, 1e-3)
         self._last_t_s = t_s

@@ -53,6 +53,19 @@ def drive_episode(
 
     The drive ends when the rear axle passes ``spec.end_s_m``, at the first collision, or after
     ``spec.max_duration_s``.
+
+    Parameters
+    ----------
+    spec
+        The scenario to drive.
+    driver_params
+        The simulated driver.
+    seed
+        Seed of the pedestrian draw and the driver's noise.
+    vehicle_params
+        The ego vehicle; the default one when None.
+    substeps
+        Plant steps per control period.
     """
     vehicle_params = vehicle_params if vehicle_params is not None else VehicleParams()
     seeds = np.random.SeedSequence(seed).spawn(2)

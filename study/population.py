@@ -84,7 +84,13 @@ class ParameterDistribution:
         return self.value
 
     def draw(self, rng: np.random.Generator) -> float:
-        """One value."""
+        """One value.
+
+        Parameters
+        ----------
+        rng
+            The random generator to draw from.
+        """
         if self.distribution == "normal":
             return float(np.clip(rng.normal(self.mean, self.sd), self.min, self.max))
         if self.distribution == "uniform":
@@ -138,6 +144,11 @@ class PopulationConfig:
 
 def load_population_config(path: str | os.PathLike) -> PopulationConfig:
     """Read a population config (TOML).
+
+    Parameters
+    ----------
+    path
+        A population TOML file.
 
     Raises
     ------
@@ -204,7 +215,17 @@ def _config_from_dict(data: dict, where: str) -> PopulationConfig:
 
 
 def draw_population(config: PopulationConfig, n_drivers: int, seed: int) -> list[DriverParams]:
-    """Draw ``n_drivers`` drivers; driver ``i`` only depends on ``(seed, i)``."""
+    """Draw ``n_drivers`` drivers; driver ``i`` only depends on ``(seed, i)``.
+
+    Parameters
+    ----------
+    config
+        The population's parameter distributions.
+    n_drivers
+        How many drivers to draw.
+    seed
+        Seed of the population; driver ``i`` depends only on it and ``i``.
+    """
     if not isinstance(n_drivers, int) or n_drivers < 1:
         raise InvalidInputError(f"n_drivers must be a positive integer, got {n_drivers!r}")
     children = np.random.SeedSequence([int(seed), 1]).spawn(n_drivers)

@@ -48,6 +48,19 @@ def write_report(
     The report is built in a temporary sibling folder and moved into place when complete
     (:func:`preempt_base.atomic.atomic_directory`): a failure (disk full, a plot error) leaves no
     partial report, and a new folder never appears without ``table1.md``.
+
+    Parameters
+    ----------
+    analysis
+        The analysis to report.
+    out_dir
+        Folder of the report.
+    source_note
+        Where the data came from, printed at the top (simulated drivers or recorded people).
+    dataset
+        Name of the dataset, printed in the report.
+    plots
+        Also write the PNG plots (needs matplotlib).
     """
     final = Path(out_dir)
     with atomic_directory(final) as out:
@@ -210,6 +223,15 @@ def plot_profiles(analysis: StudyAnalysis, out_dir: str | os.PathLike, title: st
 
     (+/- 1 sd) of lateral position and speed per scenario of the good runs; ``title`` goes above them (say
     what the data are).
+
+    Parameters
+    ----------
+    analysis
+        The analysis to plot.
+    out_dir
+        Folder the PNG files are written to.
+    title
+        Prefix of the figures' titles.
     """
     try:
         import matplotlib

@@ -71,6 +71,25 @@ def import_rosbag(
 ) -> Run:
     """Read one recorded drive of ``spec`` from a ROS 1 or ROS 2 bag as a :class:`Run`.
 
+    Parameters
+    ----------
+    bag_path
+        A ROS 1 ``.bag`` file or a ROS 2 bag folder.
+    spec
+        The scenario that was driven.
+    run_id
+        Id of the run in the dataset.
+    driver_id
+        Id of the driver.
+    topics
+        Names of the pose, speed and input topics; the defaults when None.
+    collision
+        What the ego hit, if anything (a label).
+    pedestrian_emerged
+        Whether the pedestrian walked out in this run.
+    sample_rate_hz
+        Rate the run is resampled to [Hz].
+
     Raises
     ------
     ModelFileError
@@ -190,6 +209,15 @@ def import_rosbag_index(
     ``[[runs]]`` table per bag with ``bag`` (path, relative to the index), ``scenario`` (a study
     scenario name, or a scenario ``.toml``/``.json`` file relative to the index), ``driver_id``,
     and optionally ``collision`` and ``pedestrian_emerged``.
+
+    Parameters
+    ----------
+    index_path
+        The index TOML listing the bags and their scenarios.
+    out_dir
+        The dataset folder to write.
+    overwrite
+        Replace ``out_dir`` if it exists (as a whole, atomically).
 
     Raises
     ------

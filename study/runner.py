@@ -146,7 +146,19 @@ def run_from_record(run_id: int, driver_id: int, spec: ScenarioSpec, record: Epi
 def simulate_runs(
     drivers: Sequence[DriverParams], seed: int, protocol: StudyProtocol | None = None, progress: bool = False
 ) -> StudyResult:
-    """Drive every driver through the protocol in memory (nothing is written)."""
+    """Drive every driver through the protocol in memory (nothing is written).
+
+    Parameters
+    ----------
+    drivers
+        The drivers.
+    seed
+        Seed of every run.
+    protocol
+        Scenarios, repetitions and order; the paper's when None.
+    progress
+        Show a progress bar on stderr.
+    """
     protocol = protocol if protocol is not None else StudyProtocol()
     specs = {name: study_scenario(name, protocol.emergence_probability) for name in protocol.scenario_names}
     pilot = study_scenario(protocol.pilot_scenario, protocol.pilot_emergence_probability)
@@ -199,6 +211,12 @@ def run_study(
         Seed of the population draw and of every run.
     config
         A :class:`PopulationConfig`, a path to a population TOML, or ``None`` for the default.
+    protocol
+        Scenarios, repetitions and order; the paper's when None.
+    progress
+        Show a progress bar on stderr.
+    overwrite
+        Replace ``out_dir`` if it exists (as a whole, atomically).
     """
     if config is None:
         config = default_population_config()

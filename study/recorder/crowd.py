@@ -29,6 +29,11 @@ def pathway_bands_d_m(road: Road) -> tuple[tuple[float, float], tuple[float, flo
 
     Beyond each road edge lies the curb strip (``road.curb_width_m``, where a *far* hazard
     parks), then a pathway :data:`_PATHWAY_WIDTH_M` wide.
+
+    Parameters
+    ----------
+    road
+        The road (its edges).
     """
     right_inner = road.right_edge_d_m - road.curb_width_m
     left_inner = road.left_edge_d_m + road.curb_width_m
@@ -126,7 +131,19 @@ class Crowd:
             )
 
     def step(self, dt_s: float, ego_s_m: float, ego_front_m: float, ego_speed_mps: float) -> None:
-        """Move everyone by ``dt_s``; crossers start when the ego is ``crossing_tta_s`` away."""
+        """Move everyone by ``dt_s``; crossers start when the ego is ``crossing_tta_s`` away.
+
+        Parameters
+        ----------
+        dt_s
+            Time step [s].
+        ego_s_m
+            The ego's rear axle along the road [m].
+        ego_front_m
+            Distance from the ego's rear axle to its front bumper [m].
+        ego_speed_mps
+            The ego's speed [m/s].
+        """
         lo, hi = self.s_range_m
         span = hi - lo
         (r_low, _), (_, l_high) = pathway_bands_d_m(self.road)
@@ -159,6 +176,13 @@ class Crowd:
         The world's own test (:meth:`World.pedestrian_visible`): sight lines from the eye to
         8 points on the rim of the person's disc (at 0.95 of its radius), blocked by the
         parked hazards; visible when any line is free.
+
+        Parameters
+        ----------
+        world
+            The world whose vehicles occlude.
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
         """
         xy = self.positions_xy()
         if len(xy) == 0:
@@ -171,7 +195,13 @@ class Crowd:
         return np.any(seen, axis=1)
 
     def collision(self, body: shapely.Polygon) -> bool:
-        """Whether the ego body touches anyone (only crossers can reach the road)."""
+        """Whether the ego body touches anyone (only crossers can reach the road).
+
+        Parameters
+        ----------
+        body
+            The ego's footprint in the world frame.
+        """
         r = self.settings.radius_m
         crossers = self.positions_xy()[self._n_walkers :]
         return any(shapely.distance(body, shapely.Point(float(x), float(y))) < r for x, y in crossers)

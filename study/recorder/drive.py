@@ -28,7 +28,13 @@ __all__ = ["Drive", "DriveSettings", "world_seed"]
 
 
 def world_seed(run_seed: int) -> int:
-    """Seed of the :class:`World` of a run, derived as :func:`drive_episode` derives it."""
+    """Seed of the :class:`World` of a run, derived as :func:`drive_episode` derives it.
+
+    Parameters
+    ----------
+    run_seed
+        The run's seed.
+    """
     return int(np.random.SeedSequence(int(run_seed)).spawn(2)[0].generate_state(1)[0])
 
 
@@ -170,7 +176,13 @@ class Drive:
             self.finished = True
 
     def step(self, driver_input: DriverInput) -> bool:
-        """One control period with ``driver_input``; returns whether the run is over."""
+        """One control period with ``driver_input``; returns whether the run is over.
+
+        Parameters
+        ----------
+        driver_input
+            Pedals and wheel for this control period.
+        """
         if self.finished:
             raise InvalidInputError("the run is over; start a new Drive")
         st = self.settings
@@ -192,6 +204,11 @@ class Drive:
         """The ego state a fraction ``alpha`` of the way from the previous sample to the latest.
 
         (rendering runs faster than the control period; interpolating keeps motion smooth).
+
+        Parameters
+        ----------
+        alpha
+            Fraction of the control period, in [0, 1].
         """
         a = min(max(float(alpha), 0.0), 1.0)
         prev, cur = self.previous_state, self.state

@@ -101,7 +101,15 @@ class ControlMapping:
         require_range("coast_decel_mps2", self.coast_decel_mps2, 0.0, 5.0, low_inclusive=True, unit="m/s^2")
 
     def accel_mps2(self, driver_input: DriverInput, vehicle: VehicleParams) -> float:
-        """Longitudinal acceleration commanded by the pedals [m/s^2]."""
+        """Longitudinal acceleration commanded by the pedals [m/s^2].
+
+        Parameters
+        ----------
+        driver_input
+            Pedals and wheel now.
+        vehicle
+            The ego vehicle (its acceleration limits).
+        """
         t, b = driver_input.throttle, driver_input.brake
         return (
             t * vehicle.max_accel_mps2
@@ -116,6 +124,17 @@ class ControlMapping:
 
         The steering rate is the one that brings the commanded road-wheel angle to the wheel's
         position within one control period; the plant then applies its own rate limit.
+
+        Parameters
+        ----------
+        driver_input
+            Pedals and wheel now.
+        commanded_steer_rad
+            The steering angle the plant was last commanded to [rad].
+        vehicle
+            The ego vehicle (its limits).
+        dt_s
+            Control period [s].
         """
         target = driver_input.steer * vehicle.max_steer_rad
         return np.array([self.accel_mps2(driver_input, vehicle), (target - commanded_steer_rad) / dt_s])
@@ -127,7 +146,19 @@ class ControlMapping:
         vehicle: VehicleParams,
         dt_s: float,
     ) -> DriverInput:
-        """The pedals and wheel that produce ``command`` (clipped to what the pedals can do)."""
+        """The pedals and wheel that produce ``command`` (clipped to what the pedals can do).
+
+        Parameters
+        ----------
+        command
+            Plant command ``[accel_mps2, steer_rate_radps]``.
+        commanded_steer_rad
+            The steering angle the plant was last commanded to [rad].
+        vehicle
+            The ego vehicle (its limits).
+        dt_s
+            Control period [s].
+        """
         accel, rate = float(command[0]), float(command[1])
         steer = _clip((commanded_steer_rad + rate * dt_s) / vehicle.max_steer_rad, -1.0, 1.0)
         if accel >= -self.coast_decel_mps2:
@@ -179,16 +210,42 @@ class InputSource:
         return self.name
 
     def start_run(self, spec: ScenarioSpec, vehicle: VehicleParams) -> None:
-        """A new run of ``spec`` starts (scripted sources restart; devices re-centre nothing)."""
+        """A new run of ``spec`` starts (scripted sources restart; devices re-centre nothing).
+
+        Parameters
+        ----------
+        spec
+            The scenario of the run.
+        vehicle
+            The ego vehicle of the run.
+        """
 
     def handle_event(self, event: object) -> None:
-        """React to one SDL event (key presses, device added or removed)."""
+        """React to one SDL event (key presses, device added or removed).
+
+        Parameters
+        ----------
+        event
+            A pygame (SDL) event.
+        """
 
     def update(self, frame_dt_s: float) -> None:
-        """Advance internal filters by one rendered frame of ``frame_dt_s`` seconds."""
+        """Advance internal filters by one rendered frame of ``frame_dt_s`` seconds.
+
+        Parameters
+        ----------
+        frame_dt_s
+            Duration of the frame [s].
+        """
 
     def read(self, context: ControlContext) -> DriverInput:
-        """The driver's input now."""
+        """The driver's input now.
+
+        Parameters
+        ----------
+        context
+            The run's time, the ego's state and the scenario (:class:`ControlContext`).
+        """
         raise NotImplementedError
 
 
@@ -227,6 +284,11 @@ class KeyboardSource(InputSource):
     """Arrow keys (or WASD): left/right turn a rate-limited virtual wheel.
 
     Up is the throttle, down the brake. Key state follows the KEYDOWN/KEYUP events the source is given.
+
+    Parameters
+    ----------
+    settings
+        Rates of the virtual wheel and pedals; the defaults when None.
     """
 
     name = "keyboard"
@@ -253,12 +315,26 @@ class KeyboardSource(InputSource):
         return bool(self._held & self._keys[action])
 
     def start_run(self, spec: ScenarioSpec, vehicle: VehicleParams) -> None:
-        """Prepare for a new run of ``spec`` driven with ``vehicle``."""
+        """Prepare for a new run of ``spec`` driven with ``vehicle``.
+
+        Parameters
+        ----------
+        spec
+            The scenario of the run.
+        vehicle
+            The ego vehicle of the run.
+        """
         self._held.clear()
         self.steer = self.throttle = self.brake = 0.0
 
     def handle_event(self, event: object) -> None:
-        """Take one SDL event (key, axis, button, device added or removed)."""
+        """Take one SDL event (key, axis, button, device added or removed).
+
+        Parameters
+        ----------
+        event
+            A pygame (SDL) event.
+        """
         etype = getattr(event, "type", None)
         if etype == self._pygame.KEYDOWN:
             self._held.add(int(event.key))  # type: ignore[attr-defined]
@@ -266,7 +342,13 @@ class KeyboardSource(InputSource):
             self._held.discard(int(event.key))  # type: ignore[attr-defined]
 
     def update(self, frame_dt_s: float) -> None:
-        """Advance time-dependent state (rate-limited steering) by ``frame_dt_s`` [s]."""
+        """Advance time-dependent state (rate-limited steering) by ``frame_dt_s`` [s].
+
+        Parameters
+        ----------
+        frame_dt_s
+            Duration of the frame [s].
+        """
         s, dt = self.settings, max(float(frame_dt_s), 0.0)
         left, right = self._down("left"), self._down("right")
         if left and not right:
@@ -280,7 +362,13 @@ class KeyboardSource(InputSource):
         self.brake = _towards(self.brake, 1.0 if self._down("brake") else 0.0, step)
 
     def read(self, context: ControlContext) -> DriverInput:
-        """The driver's input now."""
+        """The driver's input now.
+
+        Parameters
+        ----------
+        context
+            The run's time, the ego's state and the scenario (:class:`ControlContext`).
+        """
         return DriverInput(self.steer, self.throttle, self.brake)
 
 
@@ -289,7 +377,13 @@ class JoystickLike(Protocol):
     """The part of ``pygame.joystick.JoystickType`` the sources use."""
 
     def get_axis(self, axis_number: int) -> float:
-        """Position of axis ``axis_number``, in [-1, 1]."""
+        """Position of axis ``axis_number``, in [-1, 1].
+
+        Parameters
+        ----------
+        axis_number
+            Index of the axis.
+        """
 
     def get_numaxes(self) -> int:
         """Number of axes."""
@@ -332,7 +426,13 @@ class AxisCalibration:
         require_range("deadzone", self.deadzone, 0.0, 0.9, low_inclusive=True)
 
     def steer(self, raw: float) -> float:
-        """Steering fraction (positive left) for a raw reading."""
+        """Steering fraction (positive left) for a raw reading.
+
+        Parameters
+        ----------
+        raw
+            Raw axis reading, in [-1, 1].
+        """
         full = self.full_left if (raw - self.centre) * (self.full_left - self.centre) > 0 else self.full_right
         travel = _clip((raw - self.centre) / (full - self.centre), 0.0, 1.0)
         travel = 0.0 if travel <= self.deadzone else (travel - self.deadzone) / (1.0 - self.deadzone)
@@ -364,7 +464,13 @@ class PedalCalibration:
         require_range("deadzone", self.deadzone, 0.0, 0.9, low_inclusive=True)
 
     def travel(self, raw: float) -> float:
-        """Pedal travel in [0, 1] for a raw reading."""
+        """Pedal travel in [0, 1] for a raw reading.
+
+        Parameters
+        ----------
+        raw
+            Raw axis reading, in [-1, 1].
+        """
         value = _clip((raw - self.rest) / (self.full - self.rest), 0.0, 1.0)
         return 0.0 if value <= self.deadzone else (value - self.deadzone) / (1.0 - self.deadzone)
 
@@ -412,6 +518,11 @@ def default_calibration(kind: str = "wheel") -> Calibration:
     the clutch). Xbox layout: left stick x (axis 0) steers, right trigger (axis 5) accelerates,
     left trigger (axis 4) brakes; triggers read -1 released and +1 pressed; the stick's
     response is curved (exponent 2.5) for fine control near centre.
+
+    Parameters
+    ----------
+    kind
+        ``"wheel"`` or ``"gamepad"``.
     """
     if kind == "wheel":
         return Calibration("wheel", device="Logitech G29 (defaults)")
@@ -428,7 +539,15 @@ def default_calibration(kind: str = "wheel") -> Calibration:
 
 
 def save_calibration(calibration: Calibration, path: str | os.PathLike) -> Path:
-    """Write a calibration as TOML (or JSON by suffix), atomically; returns the path."""
+    """Write a calibration as TOML (or JSON by suffix), atomically; returns the path.
+
+    Parameters
+    ----------
+    calibration
+        The calibration to write.
+    path
+        A ``.toml`` or ``.json`` file.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".toml":
@@ -442,6 +561,11 @@ def save_calibration(calibration: Calibration, path: str | os.PathLike) -> Path:
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration file written by :func:`save_calibration`.
+
+    Parameters
+    ----------
+    path
+        A calibration TOML or JSON file.
 
     Raises
     ------
@@ -526,7 +650,13 @@ class JoystickSource(InputSource):
         return self._device_name
 
     def handle_event(self, event: object) -> None:
-        """Take one SDL event (key, axis, button, device added or removed)."""
+        """Take one SDL event (key, axis, button, device added or removed).
+
+        Parameters
+        ----------
+        event
+            A pygame (SDL) event.
+        """
         pygame = require_pygame()
         etype = getattr(event, "type", None)
         if etype == pygame.JOYDEVICEREMOVED and self._joystick is not None:
@@ -545,7 +675,13 @@ class JoystickSource(InputSource):
                 self._device_name = device.get_name()
 
     def read(self, context: ControlContext | None = None) -> DriverInput:
-        """The wheel and pedals now; the last good reading if the device just vanished."""
+        """The wheel and pedals now; the last good reading if the device just vanished.
+
+        Parameters
+        ----------
+        context
+            Unused: a device needs no context (accepted for :class:`InputSource`).
+        """
         if self._joystick is None:
             return self._last
         c, device = self.calibration, self._joystick
@@ -640,6 +776,11 @@ class ScriptedSource(InputSource):
     The file is CSV with the header ``t_s,steer,throttle,brake`` (times strictly increasing,
     values in the :class:`DriverInput` ranges); blank lines and lines starting with ``#`` are
     skipped.
+
+    Parameters
+    ----------
+    path
+        A command file (CSV: ``t_s, steer, throttle, brake``).
     """
 
     name = "script"
@@ -681,7 +822,13 @@ class ScriptedSource(InputSource):
         return str(self.path)
 
     def read(self, context: ControlContext) -> DriverInput:
-        """The driver's input now."""
+        """The driver's input now.
+
+        Parameters
+        ----------
+        context
+            The run's time, the ego's state and the scenario (:class:`ControlContext`).
+        """
         k = int(np.searchsorted(self._times, context.t_s + 1e-9, side="right")) - 1
         return DriverInput() if k < 0 else self._inputs[k]
 
@@ -691,6 +838,13 @@ class SimulatedDriverSource(InputSource):
 
     Its command is turned into wheel and pedal positions (:meth:`ControlMapping.input_for_command`) and goes
     the person's way.
+
+    Parameters
+    ----------
+    params
+        The simulated driver; the defaults of :class:`~study.DriverParams` when None.
+    seed
+        Seed (or generator) of the driver's noise.
     """
 
     name = "simulated"
@@ -701,11 +855,25 @@ class SimulatedDriverSource(InputSource):
         self._driver: SimulatedDriver | None = None
 
     def start_run(self, spec: ScenarioSpec, vehicle: VehicleParams) -> None:
-        """Prepare for a new run of ``spec`` driven with ``vehicle``."""
+        """Prepare for a new run of ``spec`` driven with ``vehicle``.
+
+        Parameters
+        ----------
+        spec
+            The scenario of the run.
+        vehicle
+            The ego vehicle of the run.
+        """
         self._driver = SimulatedDriver(self.params, spec, self._rng, vehicle)
 
     def read(self, context: ControlContext) -> DriverInput:
-        """The driver's input now."""
+        """The driver's input now.
+
+        Parameters
+        ----------
+        context
+            The run's time, the ego's state and the scenario (:class:`ControlContext`).
+        """
         if self._driver is None:
             raise InvalidInputError("SimulatedDriverSource.read called before start_run")
         command = self._driver.act(context.state, list(context.visible), context.t_s)

@@ -94,6 +94,8 @@ def merge_demonstrations(
         Dataset folders (two or more), e.g. a recorded session and a simulated study.
     out_dir
         The merged dataset; must not exist unless ``overwrite``.
+    overwrite
+        Replace ``out_dir`` if it exists (as a whole, atomically).
 
     Raises
     ------

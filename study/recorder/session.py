@@ -122,7 +122,17 @@ class SessionSettings:
 
 
 def participant_plan(protocol: StudyProtocol, seed: int, driver_id: int) -> tuple[list[str], list[int]]:
-    """Run order and seeds of a participant: ``(order, [pilot_seed, seed per run...])``."""
+    """Run order and seeds of a participant: ``(order, [pilot_seed, seed per run...])``.
+
+    Parameters
+    ----------
+    protocol
+        Scenarios and whether their order is shuffled.
+    seed
+        The session's seed.
+    driver_id
+        The participant's id.
+    """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(driver_id), 14]))
     order = list(protocol.scenario_names)
     if protocol.shuffle_order:
@@ -313,6 +323,11 @@ def run_session(
         Continue the participant's interrupted session.
     log
         Receives one line per event (run recorded, aborted); ``None`` for silence.
+    settings
+        Vehicle, view, control period and protocol of the session; the defaults when None.
+    participant
+        Id of the participant whose interrupted session ``resume`` continues (when ``form`` is
+        None).
 
     Raises
     ------
@@ -427,7 +442,25 @@ def screenshot_run(
     settings: SessionSettings | None = None,
     seed: int = 0,
 ) -> Path:
-    """Drive ``scenario`` until ``at_s`` and save the view as PNG (nothing is recorded)."""
+    """Drive ``scenario`` until ``at_s`` and save the view as PNG (nothing is recorded).
+
+    Parameters
+    ----------
+    window
+        The simulator window.
+    source
+        Who drives.
+    scenario
+        A study scenario's name.
+    path
+        The PNG file to write.
+    at_s
+        Position along the road at which the view is saved [m].
+    settings
+        Vehicle, view and control period; the defaults when None.
+    seed
+        Seed of the run (pedestrian and traffic).
+    """
     settings = settings if settings is not None else SessionSettings()
     spec = study_scenario(scenario, settings.protocol.emergence_probability)
     drive = Drive(spec, seed, settings.drive, settings.crowd, crowd_seed=seed)
@@ -468,6 +501,19 @@ def replay(
     The ego, the pedestrian and the oncoming cars are placed where the samples say (oncoming
     cars move with time only); the crowd of a recorded session is regenerated from its seed.
     Visibility is evaluated from each replayed pose, as in the live view. ``Esc`` stops.
+
+    Parameters
+    ----------
+    window
+        The simulator window.
+    dataset
+        A dataset folder.
+    run_ids
+        The runs to play; every run when None.
+    speed
+        Playback speed, 1 for real time.
+    screenshot
+        Save the view at a position and stop; None to play to the end.
     """
     require_range("speed", speed, 0.0, 100.0, unit="x")
     data = load_demonstrations(dataset)

@@ -438,6 +438,11 @@ class FirstPersonView:
         """Everything the driver sees from ``ego_pose``.
 
         (Cartesian ``x, y, heading, ...``), in painting order (first painted first).
+
+        Parameters
+        ----------
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
         """
         st = self.settings
         world = self.world
@@ -569,13 +574,32 @@ class FirstPersonView:
         """Paint the view of ``ego_pose`` and the instruments on a pygame surface.
 
         Returns the draw list that was painted.
+
+        Parameters
+        ----------
+        surface
+            A pygame surface.
+        ego_pose
+            The ego's Cartesian state; x, y and heading are used.
+        hud
+            Speedometer and messages; none drawn when None.
         """
         items = self.draw_list(ego_pose)
         self.paint(surface, items, hud)
         return items
 
     def paint(self, surface: object, items: Sequence[DrawItem], hud: Hud | None = None) -> None:
-        """Paint a draw list, the bonnet and the instruments on a pygame surface."""
+        """Paint a draw list, the bonnet and the instruments on a pygame surface.
+
+        Parameters
+        ----------
+        surface
+            A pygame surface.
+        items
+            The draw list (:meth:`draw_list`).
+        hud
+            Speedometer and messages; none drawn when None.
+        """
         pygame = require_pygame()
         draw_polygon = pygame.draw.polygon
         fill = surface.fill  # type: ignore[attr-defined]

@@ -96,7 +96,15 @@ class DriveOutcome:
 
 
 def save_surface_png(surface: object, path: str | os.PathLike) -> Path:
-    """Write a pygame surface as PNG atomically (temporary file in the same folder, then rename)."""
+    """Write a pygame surface as PNG atomically (temporary file in the same folder, then rename).
+
+    Parameters
+    ----------
+    surface
+        A pygame surface.
+    path
+        The PNG file to write.
+    """
     pygame = require_pygame()
     path = Path(path)
     if path.suffix.lower() != ".png":
@@ -171,7 +179,13 @@ class SimulatorWindow:
         return events
 
     def is_quit(self, event: object) -> bool:
-        """Whether ``event`` asks to stop (window closed or Esc)."""
+        """Whether ``event`` asks to stop (window closed or Esc).
+
+        Parameters
+        ----------
+        event
+            A pygame (SDL) event.
+        """
         pygame = self._pygame
         etype = getattr(event, "type", None)
         return etype == pygame.QUIT or (
@@ -179,7 +193,13 @@ class SimulatorWindow:
         )
 
     def is_confirm(self, event: object) -> bool:
-        """Whether ``event`` confirms a prompt (Enter or a joystick button)."""
+        """Whether ``event`` confirms a prompt (Enter or a joystick button).
+
+        Parameters
+        ----------
+        event
+            A pygame (SDL) event.
+        """
         pygame = self._pygame
         etype = getattr(event, "type", None)
         return etype == pygame.JOYBUTTONDOWN or (
@@ -193,14 +213,30 @@ class SimulatorWindow:
         return 0.0
 
     def show(self, view: FirstPersonView, pose: np.ndarray, hud: Hud) -> list:
-        """Render one frame and flip it to the screen; returns the draw list."""
+        """Render one frame and flip it to the screen; returns the draw list.
+
+        Parameters
+        ----------
+        view
+            The first-person view to render.
+        pose
+            The ego's Cartesian state.
+        hud
+            Speedometer and messages.
+        """
         items = view.render(self.surface, pose, hud)
         self._pygame.display.flip()
         self.frames += 1
         return items
 
     def save_screenshot(self, path: str | os.PathLike) -> Path:
-        """Save what the window shows now as PNG."""
+        """Save what the window shows now as PNG.
+
+        Parameters
+        ----------
+        path
+            The PNG file to write (atomically).
+        """
         return save_surface_png(self.surface, path)
 
     # Prompts --------------------------------------------------------------------------------
@@ -215,6 +251,19 @@ class SimulatorWindow:
         """Show the start of the next run until the person confirms; False if they quit.
 
         Non-interactive windows return at once (after drawing one frame).
+
+        Parameters
+        ----------
+        view
+            The first-person view to render.
+        pose
+            The ego's Cartesian start state.
+        source
+            Who drives (a confirmation from it starts the run).
+        message
+            The headline shown.
+        lines
+            Further lines shown under it.
         """
         hud = Hud(speed_mps=float(pose[3]), title="", message=message, lines=tuple(lines))
         while True:
@@ -230,7 +279,13 @@ class SimulatorWindow:
             self.tick()
 
     def confirm(self, prompt: str) -> None:
-        """Show a prompt on a blank screen until Enter or a joystick button (calibration)."""
+        """Show a prompt on a blank screen until Enter or a joystick button (calibration).
+
+        Parameters
+        ----------
+        prompt
+            The text shown.
+        """
         pygame = self._pygame
         view = self.settings.view
         font = pygame.font.Font(None, max(int(34 * view.height_px / 720), 12))
@@ -255,7 +310,21 @@ class SimulatorWindow:
         title: str = "",
         screenshot: Screenshot | None = None,
     ) -> DriveOutcome:
-        """Drive ``drive`` to its end in real time with ``source`` at the wheel."""
+        """Drive ``drive`` to its end in real time with ``source`` at the wheel.
+
+        Parameters
+        ----------
+        drive
+            The run to drive.
+        source
+            Who drives.
+        view
+            The first-person view to render.
+        title
+            Shown in the window's title bar.
+        screenshot
+            Save the view at a position and stop the run unrecorded; None to drive to the end.
+        """
         pygame = self._pygame
         dt = drive.dt_s
         realtime = self.settings.realtime
