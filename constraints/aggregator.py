@@ -60,12 +60,26 @@ class ConstraintGenerator(Protocol):
         ...
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The bounds this generator imposes in ``context``, or None when it does not apply."""
+        """The bounds this generator imposes in ``context``, or None when it does not apply.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         ...
 
 
 def repair_envelope(envelope: Envelope, hard: Envelope | None = None) -> Envelope:
-    """Repair crossed knots (see the module docstring); returns ``envelope`` itself when valid."""
+    """Repair crossed knots (see the module docstring); returns ``envelope`` itself when valid.
+
+    Parameters
+    ----------
+    envelope
+        The envelope to repair.
+    hard
+        Intersection of the hard generators' bounds the repair stays inside; none when None.
+    """
     if envelope.is_valid():
         return envelope
     lo, hi = envelope.lateral_lower_m, envelope.lateral_upper_m
@@ -190,7 +204,13 @@ class ConstraintAggregator:
         return tuple(self._generators)
 
     def register(self, generator: ConstraintGenerator) -> ConstraintAggregator:
-        """Add a generator (returns the aggregator so calls can be chained)."""
+        """Add a generator (returns the aggregator so calls can be chained).
+
+        Parameters
+        ----------
+        generator
+            Any object with ``name`` and ``generate(context)`` (:class:`ConstraintGenerator`).
+        """
         if not isinstance(generator, ConstraintGenerator) or not isinstance(generator.name, str):
             raise InvalidInputError(
                 f"{generator!r} is not a constraint generator: it needs a `name` string and a "
@@ -201,7 +221,13 @@ class ConstraintAggregator:
         return self
 
     def unregister(self, name: str) -> None:
-        """Remove the generator called ``name``."""
+        """Remove the generator called ``name``.
+
+        Parameters
+        ----------
+        name
+            A registered generator's name.
+        """
         kept = [g for g in self._generators if g.name != name]
         if len(kept) == len(self._generators):
             raise InvalidInputError(f"no generator named {name!r}; registered: "
@@ -216,6 +242,11 @@ class ConstraintAggregator:
         intersection at every knot (pairwise :meth:`Envelope.intersect` would compound
         interpolation between knots) and builds one envelope per cycle instead of one per
         generator.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
         """
         start, end = context.ego_s_m, context.s_end_m
         envelopes: list[Envelope] = []

@@ -75,6 +75,15 @@ def model_weights(models: Sequence[ScenarioModel], length_m: float, intrusion_m:
 
     The query is used as given (no clamping); the weights sum to 1 and reproduce the models'
     features that vary: ``sum_i w_i f_i = q``.
+
+    Parameters
+    ----------
+    models
+        The models of one road type.
+    length_m
+        Length of the hazard [m].
+    intrusion_m
+        How far the hazard's flank reaches onto the lane [m].
     """
     if not models:
         raise InvalidInputError("conditioning needs at least one scenario model")

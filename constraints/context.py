@@ -50,7 +50,13 @@ class RoadLayout(LaneGeometry):
 
     @classmethod
     def from_road(cls, road: Any) -> RoadLayout:
-        """The layout of a ``scenarios.Road``."""
+        """The layout of a ``scenarios.Road``.
+
+        Parameters
+        ----------
+        road
+            A ``scenarios.Road`` (or anything with its lane and limit fields).
+        """
         return cls(lane_width_m=float(road.lane_width_m), n_lanes=int(road.n_lanes),
                    road_type=str(road.traffic), speed_limit_mps=float(road.speed_limit_mps))
 

@@ -37,7 +37,13 @@ class LateralAccelerationSettings:
 
 
 class LateralAccelerationGenerator:
-    """Speed bound from the road's curvature (module docstring)."""
+    """Speed bound from the road's curvature (module docstring).
+
+    Parameters
+    ----------
+    settings
+        The lateral-acceleration limit and sampling; the defaults when None.
+    """
 
     name = "lateral-acceleration"
     hard = False
@@ -46,7 +52,13 @@ class LateralAccelerationGenerator:
         self.settings = settings if settings is not None else LateralAccelerationSettings()
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The bound over the horizon, or None on a straight road."""
+        """The bound over the horizon, or None on a straight road.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         road = context.road
         path = getattr(road, "reference_path", None)
         if path is None or path.is_straight:

@@ -23,12 +23,28 @@ from scenarios import SUB_LANE_WIDTH_M
 __all__ = ["EgoFrameEnvelope", "envelope_in_ego_frame", "sub_lane_index", "sub_lane_offset_m"]
 
 def sub_lane_index(d_m: float | np.ndarray, right_edge_d_m: float = -1.75) -> np.ndarray:
-    """Sub-lane index of lateral offset(s) ``d_m`` (0 at the right road edge)."""
+    """Sub-lane index of lateral offset(s) ``d_m`` (0 at the right road edge).
+
+    Parameters
+    ----------
+    d_m
+        Lateral offsets [m], positive left.
+    right_edge_d_m
+        Lateral offset of the road's right edge [m].
+    """
     return np.floor((np.asarray(d_m, dtype=float) - right_edge_d_m) / SUB_LANE_WIDTH_M).astype(int)
 
 
 def sub_lane_offset_m(index: int | np.ndarray, right_edge_d_m: float = -1.75) -> np.ndarray:
-    """Lateral offset of the middle of sub-lane ``index`` [m]."""
+    """Lateral offset of the middle of sub-lane ``index`` [m].
+
+    Parameters
+    ----------
+    index
+        Sub-lane indices, 0 at the right road edge.
+    right_edge_d_m
+        Lateral offset of the road's right edge [m].
+    """
     return right_edge_d_m + (np.asarray(index, dtype=float) + 0.5) * SUB_LANE_WIDTH_M
 
 

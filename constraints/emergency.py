@@ -127,7 +127,13 @@ class EmergencyGenerator:
         self.settings = settings if settings is not None else EmergencySettings()
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The emergency envelope for the pedestrians in ``context.extras["pedestrians"]``."""
+        """The emergency envelope for the pedestrians in ``context.extras["pedestrians"]``.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         observed = context.extras.get("pedestrians", ())
         if not observed:
             return None
@@ -142,7 +148,19 @@ class EmergencyGenerator:
 
     def threats(self, ego_s_m: float, pedestrians: Sequence[PedestrianObservation],
                 road_right_m: float, road_left_m: float) -> list[PedestrianObservation]:
-        """The pedestrians ahead that are on the road or walking towards it."""
+        """The pedestrians ahead that are on the road or walking towards it.
+
+        Parameters
+        ----------
+        ego_s_m
+            The ego's rear axle along the road [m].
+        pedestrians
+            The pedestrians perceived.
+        road_right_m
+            Lateral offset of the road's right edge [m].
+        road_left_m
+            Lateral offset of the road's left edge [m].
+        """
         st = self.settings
         out = []
         for p in pedestrians:
@@ -160,6 +178,13 @@ class EmergencyGenerator:
         The path curvature builds up at ``swerve_curvature_rate_1pms`` per second after
         ``latency_s`` (lateral offset ``v^2 c t^3 / 6``), and the lateral acceleration stays
         within ``swerve_lateral_accel_mps2`` (offset ``a t^2 / 2``); the smaller one counts.
+
+        Parameters
+        ----------
+        speed_mps
+            The ego's speed [m/s].
+        distance_m
+            Distance travelled along the road [m].
         """
         st = self.settings
         speed = max(float(speed_mps), 0.0)
@@ -170,7 +195,15 @@ class EmergencyGenerator:
         return float(min(ramp, 0.5 * st.swerve_lateral_accel_mps2 * t * t))
 
     def stop_possible(self, speed_mps: float, gap_m: float) -> bool:
-        """Whether the ego can stand before covering ``gap_m`` (latency, then ``decel_mps2``)."""
+        """Whether the ego can stand before covering ``gap_m`` (latency, then ``decel_mps2``).
+
+        Parameters
+        ----------
+        speed_mps
+            The ego's speed [m/s].
+        gap_m
+            Distance from the front bumper to the conflict [m].
+        """
         st = self.settings
         speed = max(float(speed_mps), 0.0)
         return gap_m > 0.0 and speed * st.latency_s + speed * speed / (2.0 * st.decel_mps2) < gap_m
@@ -185,6 +218,27 @@ class EmergencyGenerator:
         for a swerve: where one stands next to the conflict zone, its flank replaces the road edge;
         so do ``oncoming`` cars (with ``s_m``, ``d_m``, ``vs_mps``, ``length_m``, ``width_m``) that
         reach the zone before the ego has passed it.
+
+        Parameters
+        ----------
+        ego_s_m
+            The ego's rear axle along the road [m].
+        ego_d_m
+            The ego's lateral offset [m], positive left.
+        ego_speed_mps
+            The ego's speed [m/s].
+        s_end_m
+            End of the horizon along the road [m].
+        pedestrians
+            The pedestrians perceived.
+        road_right_m
+            Lateral offset of the road's right edge [m].
+        road_left_m
+            Lateral offset of the road's left edge [m].
+        hazards
+            Standing vehicles that narrow the room for a swerve.
+        oncoming
+            Oncoming cars that narrow the room for a swerve.
         """
         require_finite("ego_s_m", ego_s_m)
         require_finite("s_end_m", s_end_m)

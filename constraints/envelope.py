@@ -171,11 +171,22 @@ class Envelope:
         Linear between knots, constant beyond the first and last knot; a position between two
         knots takes an infinite bound if either knot has one (infinite bounds stay infinite; a
         segment between ``-inf`` and ``+inf`` takes ``-inf``). A NaN position gives NaN bounds.
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m], a number or an array.
         """
         return self._rows_at(1, 5, s_m)
 
     def lateral_at(self, s_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The corridor (lateral lower, lateral upper) at positions ``s_m``, as :meth:`bounds_at`."""
+        """The corridor (lateral lower, lateral upper) at positions ``s_m``, as :meth:`bounds_at`.
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m], a number or an array.
+        """
         out = self._rows_at(1, 3, s_m)
         return out[0], out[1]
 
@@ -209,6 +220,11 @@ class Envelope:
         """Bounds at positions ``s_m``: (lateral lower, lateral upper, speed lower, speed upper).
 
         The rows of :meth:`bounds_at`.
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m], a number or an array.
         """
         out = self.bounds_at(s_m)
         return out[0], out[1], out[2], out[3]
@@ -256,13 +272,27 @@ class Envelope:
         return out
 
     def resample(self, s_m: np.ndarray) -> Envelope:
-        """The same envelope evaluated on new knots."""
+        """The same envelope evaluated on new knots.
+
+        Parameters
+        ----------
+        s_m
+            The new knots, finite and strictly increasing [m].
+        """
         lo, hi, vlo, vhi = self.at(s_m)
         return replace(self, s_m=np.asarray(s_m, float), lateral_lower_m=lo, lateral_upper_m=hi,
                        speed_lower_mps=vlo, speed_upper_mps=vhi)
 
     def intersect(self, other: Envelope, source: str | None = None) -> Envelope:
-        """Pointwise intersection on the union of both knot sets (may be crossed)."""
+        """Pointwise intersection on the union of both knot sets (may be crossed).
+
+        Parameters
+        ----------
+        other
+            The envelope to intersect with.
+        source
+            Source of the result; both sources joined by ``&`` when None.
+        """
         s = np.union1d(self.s_m, other.s_m)
         a, b = self.at(s), other.at(s)
         return Envelope(
@@ -276,7 +306,13 @@ class Envelope:
         )
 
     def with_flags(self, *flags: str) -> Envelope:
-        """A copy with extra flags."""
+        """A copy with extra flags.
+
+        Parameters
+        ----------
+        *flags
+            Flag names to add (:class:`EnvelopeFlag` or your own).
+        """
         return replace(self, flags=self.flags | set(flags))
 
     @classmethod
@@ -316,7 +352,25 @@ class Envelope:
     def constant(cls, s_start_m: float, s_end_m: float, lateral_lower_m: float, lateral_upper_m: float,
                  speed_lower_mps: float = 0.0, speed_upper_mps: float = np.inf,
                  source: str = "constant") -> Envelope:
-        """The same bounds everywhere between two positions (two knots)."""
+        """The same bounds everywhere between two positions (two knots).
+
+        Parameters
+        ----------
+        s_start_m
+            First knot [m].
+        s_end_m
+            Last knot [m], after ``s_start_m``.
+        lateral_lower_m
+            Right edge of the corridor [m].
+        lateral_upper_m
+            Left edge of the corridor [m].
+        speed_lower_mps
+            Lowest speed [m/s].
+        speed_upper_mps
+            Highest speed [m/s].
+        source
+            Which generator made it.
+        """
         # Six numbers are checked as floats; anything wrong goes through the full check, which
         # says what (generators build two or three of these every cycle).
         bounds: tuple[float, ...]
@@ -346,7 +400,17 @@ class Envelope:
 
     @classmethod
     def unbounded(cls, s_start_m: float, s_end_m: float, source: str = "unbounded") -> Envelope:
-        """An envelope that restricts nothing between two positions."""
+        """An envelope that restricts nothing between two positions.
+
+        Parameters
+        ----------
+        s_start_m
+            First knot [m].
+        s_end_m
+            Last knot [m].
+        source
+            Which generator made it.
+        """
         inf = np.inf
         return cls(s_m=np.array([s_start_m, s_end_m]), lateral_lower_m=np.array([-inf, -inf]),
                    lateral_upper_m=np.array([inf, inf]), speed_lower_mps=np.zeros(2),

@@ -88,7 +88,17 @@ class FollowingSettings:
 
 def idm_equilibrium_gap_m(speed_mps: float | np.ndarray, settings: FollowingSettings,
                           desired_speed_mps: float) -> np.ndarray:
-    """The IDM's steady-state gap ``s*(v) = (s0 + v T) / sqrt(1 - (v/v0)^delta)`` [m] (inf at ``v0``)."""
+    """The IDM's steady-state gap ``s*(v) = (s0 + v T) / sqrt(1 - (v/v0)^delta)`` [m] (inf at ``v0``).
+
+    Parameters
+    ----------
+    speed_mps
+        Speeds [m/s], a number or an array.
+    settings
+        The IDM's parameters (``s0``, ``T``, ``delta``).
+    desired_speed_mps
+        The IDM's desired speed ``v0`` [m/s].
+    """
     v = np.asarray(speed_mps, dtype=float)
     ratio = np.clip(v / desired_speed_mps, 0.0, 1.0) ** settings.exponent
     with np.errstate(divide="ignore"):
@@ -102,6 +112,15 @@ def idm_equilibrium_speed_mps(gap_m: np.ndarray, settings: FollowingSettings,
     The root of ``f(v) = g^2 (1 - (v/v0)^delta) - (s0 + v T)^2`` on ``[0, v0)``: ``f`` falls and is
     concave there, so Newton's method (SciPy's, vectorised over the gaps) started at ``v0``
     approaches the root from above without overshooting it.
+
+    Parameters
+    ----------
+    gap_m
+        Bumper-to-bumper gaps [m].
+    settings
+        The IDM's parameters (``s0``, ``T``, ``delta``).
+    desired_speed_mps
+        The IDM's desired speed ``v0`` [m/s].
     """
     g = np.asarray(gap_m, dtype=float)
     s0, t_gap, delta, v0 = settings.min_gap_m, settings.time_gap_s, settings.exponent, desired_speed_mps
@@ -156,7 +175,13 @@ class FollowingGenerator:
         self.passing = passing
 
     def leads(self, context: ConstraintContext) -> list[RoadUserTrack]:
-        """The road users this generator follows in ``context``."""
+        """The road users this generator follows in ``context``.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         front = context.ego_s_m + self.body_front_m
         out = []
         for track in context.extras.get("road_users", ()):
@@ -175,7 +200,13 @@ class FollowingGenerator:
         return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The speed bound behind the leads, or None when there is none."""
+        """The speed bound behind the leads, or None when there is none.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         leads = self.leads(context)
         if not leads:
             return None

@@ -200,6 +200,17 @@ def body_reach_m(slope: np.ndarray | float, body_front_m: float, rear_overhang_m
     psi`` to the right and ``max(l_f sin psi, -l_r sin psi) + w cos psi`` to the left [m].
     A number gives numbers (the ego's own heading, every cycle: no array calls), an array
     arrays.
+
+    Parameters
+    ----------
+    slope
+        Path slope ``dd/ds``, a number or an array.
+    body_front_m
+        Rear axle to front bumper [m].
+    rear_overhang_m
+        Rear axle to rear bumper [m].
+    half_width_m
+        Half the body's width [m].
     """
     if isinstance(slope, float | int):
         cos_f = 1.0 / math.sqrt(1.0 + slope * slope)
@@ -235,7 +246,13 @@ class ModelChoice:
     """The features outside the trained range (see :class:`constraints.ConditionedModel`)."""
 
     def road_offset_m(self, y_m: np.ndarray | float) -> np.ndarray:
-        """Road offset from the hazard's centre of model-relative distances ``y_m`` [m]."""
+        """Road offset from the hazard's centre of model-relative distances ``y_m`` [m].
+
+        Parameters
+        ----------
+        y_m
+            Distances in the model's hazard frame [m].
+        """
         y = np.asarray(y_m, float)
         if self.stretch_m == 0.0:
             return y
@@ -243,7 +260,13 @@ class ModelChoice:
         return y + self.stretch_m * np.clip(y / half, -1.0, 1.0)
 
     def model_y_m(self, offset_m: np.ndarray) -> np.ndarray:
-        """Model-relative distances of road offsets from the hazard's centre (the inverse) [m]."""
+        """Model-relative distances of road offsets from the hazard's centre (the inverse) [m].
+
+        Parameters
+        ----------
+        offset_m
+            Offsets along the road from the hazard's centre [m].
+        """
         if self.stretch_m == 0.0:
             return offset_m
         half = 0.5 * self.model.hazard_length_m
@@ -374,6 +397,15 @@ class EnvelopeGenerator:
         behaviour drawn out along it (:attr:`ModelChoice.stretch_m`): the model is chosen (or
         conditioned) for a vehicle of at most the longest trained length, and a row longer than
         that by more than the length tolerance is flagged ``out-of-distribution:length``.
+
+        Parameters
+        ----------
+        hazard
+            The perceived hazard.
+        road_type
+            ``"uni"`` or ``"bi"``.
+        lane_width_m
+            Lane width for the hazard's intrusion [m]; the settings' when None.
         """
         half_lane = 0.5 * (lane_width_m or self.settings.lane_width_m)
         sign = hazard_side_sign(hazard)
@@ -420,6 +452,17 @@ class EnvelopeGenerator:
         outside the stretch the hazards restrict; None when no hazard is relevant. What the
         hand-over rule (:mod:`constraints.multi_hazard`) decides is visible here: each hazard's
         own model curve on its side of the hand-overs.
+
+        Parameters
+        ----------
+        s_m
+            Positions along the road [m].
+        hazards
+            The perceived hazards.
+        road_type
+            ``"uni"`` or ``"bi"``.
+        lane_width_m
+            Lane width [m]; the settings' when None.
         """
         plan = self._plan(hazards, road_type, lane_width_m or self.settings.lane_width_m)
         if plan is None:
@@ -431,6 +474,15 @@ class EnvelopeGenerator:
         """Envelope knots over the distance horizon from ``ego_s_m`` [m].
 
         The horizon is ``max(speed * horizon_s, min_horizon_m)`` unless ``horizon_m`` is given.
+
+        Parameters
+        ----------
+        ego_s_m
+            The ego's rear axle along the road [m].
+        ego_speed_mps
+            The ego's speed [m/s] (sets the distance horizon).
+        horizon_m
+            Distance horizon [m]; ``max(speed * horizon_s, min_horizon_m)`` when None.
 
         Raises
         ------
@@ -906,6 +958,13 @@ class LearnedHazardGenerator:
     Its corridor is the demonstrated path, so it declares itself a lateral reference
     (``provides_lateral_reference``): a :class:`planner.Planner` tracks the centre of its
     corridor where it applies without being told its name.
+
+    Parameters
+    ----------
+    generator
+        The learned envelope generator.
+    name
+        Its name, the key of its envelope in a planner result.
     """
 
     hard = False
@@ -916,7 +975,13 @@ class LearnedHazardGenerator:
         self.name = name
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The learned envelope, or None without hazards."""
+        """The learned envelope, or None without hazards.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         if not context.hazards:
             return None
         return self.generator.generate(context.ego_s_m, context.ego_d_m, context.ego_heading_rad,

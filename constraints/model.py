@@ -185,6 +185,11 @@ class ScenarioModel:
 
         Returns lateral mean [m], lateral std [m], speed mean [m/s] and speed std [m/s]; values
         are held constant outside :attr:`y_range_m`.
+
+        Parameters
+        ----------
+        y_m
+            Hazard-frame distances along the road [m], a number or an array.
         """
         y = np.atleast_1d(np.asarray(y_m, dtype=float))
         t = self._table
@@ -196,6 +201,11 @@ class ScenarioModel:
 
         Half its work, for callers that take the lateral side from elsewhere (the learned
         envelope's body corridor).
+
+        Parameters
+        ----------
+        y_m
+            Hazard-frame distances along the road [m], a number or an array.
         """
         y = np.atleast_1d(np.asarray(y_m, dtype=float))
         t = self._table
@@ -222,7 +232,13 @@ class ScenarioModel:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ScenarioModel:
-        """Inverse of :meth:`to_dict`; raises :class:`InvalidInputError` on bad content."""
+        """Inverse of :meth:`to_dict`; raises :class:`InvalidInputError` on bad content.
+
+        Parameters
+        ----------
+        data
+            The mapping :meth:`to_dict` writes.
+        """
         if not isinstance(data, Mapping):
             raise InvalidInputError(f"a model entry must be an object, got {type(data).__name__}")
         required = ("name", "road_type", "hazard_length_m", "hazard_width_m", "hazard_intrusion_m",
@@ -295,7 +311,13 @@ class ScenarioModelSet:
         raise InvalidInputError(f"no scenario model named {name!r}; available: {list(self.names)}")
 
     def for_road_type(self, road_type: str) -> tuple[ScenarioModel, ...]:
-        """Models trained on roads of ``road_type``."""
+        """Models trained on roads of ``road_type``.
+
+        Parameters
+        ----------
+        road_type
+            ``"uni"`` or ``"bi"``.
+        """
         return tuple(m for m in self.models if m.road_type == road_type)
 
     # Files ---------------------------------------------------------------------------------
@@ -306,6 +328,11 @@ class ScenarioModelSet:
 
     def save(self, path: str | Path) -> Path:
         """Write the set as one JSON file, atomically (parents created); returns the path.
+
+        Parameters
+        ----------
+        path
+            The JSON file to write.
 
         Raises
         ------
@@ -320,7 +347,15 @@ class ScenarioModelSet:
 
     @classmethod
     def from_dict(cls, document: Any, origin: str = "<memory>") -> ScenarioModelSet:
-        """Validate and build a set from a parsed JSON document; :class:`ModelFileError` if bad."""
+        """Validate and build a set from a parsed JSON document; :class:`ModelFileError` if bad.
+
+        Parameters
+        ----------
+        document
+            The parsed JSON document.
+        origin
+            Where it came from, named in error messages.
+        """
         if not isinstance(document, Mapping):
             raise ModelFileError(f"{origin}: a model file must hold a JSON object")
         if document.get("format") != MODEL_FILE_FORMAT:
@@ -352,7 +387,13 @@ class ScenarioModelSet:
 
     @classmethod
     def load(cls, path: str | Path) -> ScenarioModelSet:
-        """Read and validate a model file; raises :class:`ModelFileError` when it is unusable."""
+        """Read and validate a model file; raises :class:`ModelFileError` when it is unusable.
+
+        Parameters
+        ----------
+        path
+            A model JSON file.
+        """
         path = Path(path)
         document = read_document(path, "model file", ModelFileError, fmt="json")
         return cls.from_dict(document, origin=str(path))

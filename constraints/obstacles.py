@@ -119,7 +119,13 @@ class StaticObstacleGenerator:
         self.settings = settings if settings is not None else StaticObstacleSettings()
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The clearance envelope, or None when no hazard ahead reaches onto the road."""
+        """The clearance envelope, or None when no hazard ahead reaches onto the road.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         st = self.settings
         layout = context.layout
         right, left = layout.right_edge_d_m, layout.left_edge_d_m

@@ -136,6 +136,21 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
     """The pass zone (rear-axle positions) and the body's lateral gap, or None.
 
     None when the road user is not passed (see the module docstring).
+
+    Parameters
+    ----------
+    context
+        The ego, the road's layout, the hazards and ``extras`` of this cycle.
+    track
+        The road user that may be passed.
+    body_front_m
+        Rear axle to front bumper of the ego [m].
+    rear_overhang_m
+        Rear axle to rear bumper of the ego [m].
+    width_m
+        Width of the ego [m].
+    settings
+        The passing rule's parameters.
     """
     if track.name in _NOT_PASSED:
         return None
@@ -200,7 +215,13 @@ class PassingGenerator:
         self.settings = settings if settings is not None else PassingSettings()
 
     def passes(self, context: ConstraintContext) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        """The (zone, gap) of every road user passed in ``context``."""
+        """The (zone, gap) of every road user passed in ``context``.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         front = context.ego_s_m + self.body_front_m
         out = []
         for track in context.extras.get("road_users", ()):
@@ -217,7 +238,13 @@ class PassingGenerator:
         return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The corridor through each pass's gap over its zone, or None when nothing is passed."""
+        """The corridor through each pass's gap over its zone, or None when nothing is passed.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         passes = self.passes(context)
         if not passes:
             return None

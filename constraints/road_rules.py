@@ -50,7 +50,13 @@ class RoadLimitsGenerator:
         self.margin_m = require_range("margin_m", margin_m, 0.0, 2.0, low_inclusive=True, unit="m")
 
     def generate(self, context: ConstraintContext) -> Envelope:
-        """Constant bounds at the road edges (moved inwards by the margin)."""
+        """Constant bounds at the road edges (moved inwards by the margin).
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         layout = context.layout
         return _constant(context, layout.right_edge_d_m + self.margin_m,
                          layout.left_edge_d_m - self.margin_m, np.inf, self.name)
@@ -94,7 +100,13 @@ class OwnLaneAllowanceGenerator:
         return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """Upper lateral bound on two-way roads; None on one-way roads."""
+        """Upper lateral bound on two-way roads; None on one-way roads.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         layout = context.layout
         if layout.road_type != "bi":
             return None
@@ -116,7 +128,13 @@ class OwnLaneAllowanceGenerator:
 
 
 class SpeedLimitGenerator:
-    """The legal speed limit (hard); does not apply to an unlimited road."""
+    """The legal speed limit (hard); does not apply to an unlimited road.
+
+    Parameters
+    ----------
+    name
+        Label in the aggregate's source.
+    """
 
     hard = True
 
@@ -124,7 +142,13 @@ class SpeedLimitGenerator:
         self.name = name
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """Upper speed bound at the limit."""
+        """Upper speed bound at the limit.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         limit = context.layout.speed_limit_mps
         if not np.isfinite(limit):
             return None

@@ -84,6 +84,11 @@ class RoadUserTrack:
 
         Along the source's ``predicted`` path (linear between its samples, held before its first
         and after its last), or at constant velocity when it has none.
+
+        Parameters
+        ----------
+        times_s
+            Times from now, >= 0 [s].
         """
         t = np.asarray(times_s, dtype=float)
         if self.predicted is None:
@@ -105,6 +110,14 @@ def road_user_from_object(obj: object, info: RoadUserKindInfo | None = None) -> 
     Velocities default to 0, the size to the kind's typical footprint; a pedestrian's size may be
     given as ``radius_m`` instead of ``width_m``. ``info`` is the object's kind when the caller
     has looked it up already.
+
+    Parameters
+    ----------
+    obj
+        A perceived object (``kind``, ``s_m``, ``d_m``, optional velocities, size and
+        ``predicted``).
+    info
+        Its kind's table entry, when already looked up.
     """
     if info is None:
         info = road_user_kind(getattr(obj, "kind", None))

@@ -42,6 +42,15 @@ def stopping_speed_limit_mps(visible_distance_m: np.ndarray | float, decel_mps2:
     """Largest speed from which the ego stops within the visible distance [m/s].
 
     ``v = -a t_r + sqrt(a^2 t_r^2 + 2 a d)``; negative distances count as zero.
+
+    Parameters
+    ----------
+    visible_distance_m
+        Distance the ego can see clear ahead [m].
+    decel_mps2
+        Braking deceleration [m/s^2].
+    reaction_time_s
+        Time before braking begins [s].
     """
     d = np.maximum(np.asarray(visible_distance_m, dtype=float), 0.0)
     a, tr = float(decel_mps2), float(reaction_time_s)
@@ -93,6 +102,8 @@ class OcclusionSpeedLimitGenerator:
         Rear axle (the envelope's reference) to front bumper of the ego [m].
     settings
         The rule's parameters.
+    half_width_m
+        Half the ego's width [m]: the body's side that must see past the occluder.
     """
 
     name = "occlusion-speed-limit"
@@ -107,6 +118,11 @@ class OcclusionSpeedLimitGenerator:
         """The speed bound over the context's horizon from the perceived hazards (None if none).
 
         ``context.extras["all_hazards"]`` when given, else ``context.hazards``.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
         """
         front = context.ego_s_m + self.body_front_m
         margin = self.settings.emergence_margin_m

@@ -88,7 +88,15 @@ class YieldingGenerator:
         self.settings = settings if settings is not None else YieldingSettings()
 
     def conflict_m(self, context: ConstraintContext, track: RoadUserTrack) -> float | None:
-        """Where the road user's predicted occupancy of the ego's path begins (nearest edge) [m], or None."""
+        """Where the road user's predicted occupancy of the ego's path begins (nearest edge) [m], or None.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        track
+            The road user.
+        """
         found = self._conflicts(context, (track,))
         return found[0] if found else None
 
@@ -142,7 +150,13 @@ class YieldingGenerator:
         return out
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        """The stopping bound before the nearest conflict, or None without conflicts."""
+        """The stopping bound before the nearest conflict, or None without conflicts.
+
+        Parameters
+        ----------
+        context
+            The ego, the road's layout, the hazards and ``extras`` of this cycle.
+        """
         conflicts = self._conflicts(context, tuple(context.extras.get("road_users", ())))
         if not conflicts:
             return None

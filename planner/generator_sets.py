@@ -53,7 +53,13 @@ GENERATOR_SETS: Registry[GeneratorSetFactory] = Registry("generator set")
 
 
 def register_generator_set(name: str) -> Callable[[GeneratorSetFactory], GeneratorSetFactory]:
-    """Register a generator-set factory under ``name`` (a decorator)."""
+    """Register a generator-set factory under ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name
+        The set's name (not yet taken).
+    """
     return GENERATOR_SETS.register(name)
 
 
@@ -62,6 +68,13 @@ class InsetRoadLimits(RoadLimitsGenerator):
 
     The low level meets its bounds only to its solver tolerance, and a body exactly on the curb line already
     counts as leaving the road.
+
+    Parameters
+    ----------
+    margin_m
+        How far inside each edge the bound lies [m].
+    name
+        Label in the aggregate's source.
     """
 
     def __init__(self, margin_m: float = 0.15, name: str = "road-limits") -> None:

@@ -40,6 +40,15 @@ class Route:
 def plan_route(network: RoadNetwork, start: str, goal: str) -> Route:
     """The shortest milestone plan from ``start`` to ``goal`` (Dijkstra on street length).
 
+    Parameters
+    ----------
+    network
+        The road network.
+    start
+        Name of the start node.
+    goal
+        Name of the goal node.
+
     Raises
     ------
     InvalidInputError

@@ -369,7 +369,13 @@ class PlannerResult:
         return self.plan.status
 
     def bounds_at(self, s_m: float) -> tuple[float, float, float]:
-        """Aggregated (lateral lower, lateral upper, speed upper) at ``s_m``."""
+        """Aggregated (lateral lower, lateral upper, speed upper) at ``s_m``.
+
+        Parameters
+        ----------
+        s_m
+            Position along the road [m].
+        """
         lo, hi, _vlo, vhi = self.aggregate.at(s_m)
         return float(lo[0]), float(hi[0]), float(vhi[0])
 
@@ -467,7 +473,13 @@ class Planner:
         return tuple(r.inner for r in self._traced)
 
     def set_road(self, road: Road) -> None:
-        """Switch to another road (the next route segment) and forget the previous plan."""
+        """Switch to another road (the next route segment) and forget the previous plan.
+
+        Parameters
+        ----------
+        road
+            The road of the next route segment.
+        """
         with self._lock:
             self._set_road(road)
 
@@ -489,7 +501,13 @@ class Planner:
             self.controller.reset()
 
     def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
-        """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state."""
+        """Road-frame state (s, d, heading error, speed, steer) of a Cartesian ego state.
+
+        Parameters
+        ----------
+        ego_state
+            Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        """
         s_arr, d_arr = self._path.to_frenet(ego_state[0], ego_state[1])
         s = float(s_arr)
         err = (float(ego_state[2]) - float(self._path.heading(s)) + math.pi) % (2 * math.pi) - math.pi
@@ -507,6 +525,13 @@ class Planner:
         ``extras["pedestrians"]``, ``"oncoming"`` cars and vehicles driving against the road
         ``extras["oncoming"]``; and every road user that is not a standing obstacle also
         ``extras["road_users"]`` as a :class:`constraints.RoadUserTrack`.
+
+        Parameters
+        ----------
+        frenet_state
+            The ego's road-frame state ``(s, d, heading_error, speed, steer)``.
+        perceived_objects
+            What perception reports now (see :meth:`plan`).
         """
         perceived_objects = validate_objects(perceived_objects)
         hazards: list[Hazard] = []

@@ -92,7 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``preempt`` console script; returns the process exit code."""
+    """Entry point of the ``preempt`` console script; returns the process exit code.
+
+    Parameters
+    ----------
+    argv
+        The arguments after the program name; ``sys.argv[1:]`` when None.
+    """
     from preempt_cli._common import configure_logging
 
     parser = build_parser()
