@@ -68,10 +68,28 @@ class Policy(Protocol):
     """Policy label used in records."""
 
     def reset(self, spec: ScenarioSpec, seed: int) -> None:
-        """Prepare for a new episode on ``spec``."""
+        """Prepare for a new episode on ``spec``.
+
+        Parameters
+        ----------
+        spec
+            The episode's scenario.
+        seed
+            The episode's seed.
+        """
 
     def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
-        """The command for the Cartesian ego state and the currently visible objects."""
+        """The command for the Cartesian ego state and the currently visible objects.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        visible_objects
+            What the ego sees now (:meth:`scenarios.World.visible_objects`).
+        t_s
+            Time since the start of the episode [s].
+        """
 
 
 @dataclass(frozen=True)

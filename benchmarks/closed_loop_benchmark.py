@@ -96,6 +96,17 @@ def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = 
     streets and 30 % random variations; the seed of episode ``i`` is ``base_seed + i``. Given
     ``families``, episode ``i`` is variation ``i // len(families)`` of family
     ``families[i % len(families)]`` instead (e.g. ``["parked-row"]``).
+
+    Parameters
+    ----------
+    n_scenarios
+        Number of episodes (each run by every policy).
+    policies
+        Policy names; every registered policy when None.
+    base_seed
+        Seed of the first episode.
+    families
+        Scenario families to draw from instead of the default mix.
     """
     if not isinstance(n_scenarios, int) or n_scenarios < 1:
         raise InvalidInputError(f"n_scenarios must be a positive integer, got {n_scenarios!r}")
@@ -188,7 +199,13 @@ class BenchmarkEpisodeRunner:
 
 
 def run_benchmark_episode(spec: EpisodeSpec) -> dict[str, Any]:
-    """Run one benchmark episode (shipped models, defaults of :class:`BenchmarkEpisodeRunner`)."""
+    """Run one benchmark episode (shipped models, defaults of :class:`BenchmarkEpisodeRunner`).
+
+    Parameters
+    ----------
+    spec
+        The episode (scene, seed and policy).
+    """
     return _run_episode(spec, None, BenchmarkEpisodeRunner())
 
 
@@ -241,7 +258,13 @@ TUNING_RECORDS = "rule_tuning.jsonl"
 
 
 def holds_benchmark_records(out_dir: str | Path) -> bool:
-    """Whether ``out_dir`` holds records (or recorded settings) of a benchmark run to resume."""
+    """Whether ``out_dir`` holds records (or recorded settings) of a benchmark run to resume.
+
+    Parameters
+    ----------
+    out_dir
+        A benchmark's output folder.
+    """
     folder = Path(out_dir)
     return any((folder / trigger / name).exists() or settings_path(folder / trigger / name).exists()
                for trigger in PEDESTRIAN_TRIGGERS for name in (EPISODE_RECORDS, TUNING_RECORDS))
@@ -801,7 +824,15 @@ def _run_collector_paused(spec: Any, policy: Any, seed: int) -> tuple[Any, int]:
 
 
 def format_cycle_timing(timings: Sequence[CycleTiming], horizon_steps: int = 50) -> str:
-    """Markdown tables of :func:`time_planner_cycles`: times, then solver and envelope figures."""
+    """Markdown tables of :func:`time_planner_cycles`: times, then solver and envelope figures.
+
+    Parameters
+    ----------
+    timings
+        The cycle timings, one per policy.
+    horizon_steps
+        The MPC horizon N the timings were taken with.
+    """
     lines = [f"| policy (N = {horizon_steps}) | cycles | median [ms] | p99 [ms] | p99/median | "
              "p99 without first cycles (ratio) | first cycle max | max [ms] | perception | "
              "generators + aggregation | MPC | solver | overhead (cycle/solver) | MPC outside solver |",

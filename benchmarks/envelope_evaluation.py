@@ -64,7 +64,19 @@ class BinnedEnvelopeModel:
     @classmethod
     def fit(cls, runs: Sequence[Any], min_lateral_std_m: float = 0.05, min_speed_std_mps: float = 0.1,
             window_m: tuple[float, float] = (-70.0, 40.0)) -> BinnedEnvelopeModel:
-        """Fit on good runs grouped by scenario (each run averaged within a bin first)."""
+        """Fit on good runs grouped by scenario (each run averaged within a bin first).
+
+        Parameters
+        ----------
+        runs
+            Demonstration runs (the caller picks the good ones), grouped by their scenario.
+        min_lateral_std_m
+            Floor of the lateral spread per bin [m].
+        min_speed_std_mps
+            Floor of the speed spread per bin [m/s].
+        window_m
+            Hazard-frame range ``(first, last)`` of the bins [m].
+        """
         edges = np.arange(window_m[0], window_m[1] + BIN_WIDTH_M, BIN_WIDTH_M)
         groups: dict[str, list[Any]] = defaultdict(list)
         for run in runs:
@@ -98,7 +110,15 @@ class BinnedEnvelopeModel:
         return cls(centres, values)
 
     def evaluate(self, scenario: str, y_m: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Lateral mean, lateral std, speed mean, speed std at distances ``y_m``."""
+        """Lateral mean, lateral std, speed mean, speed std at distances ``y_m``.
+
+        Parameters
+        ----------
+        scenario
+            A scenario the model was fitted on.
+        y_m
+            Hazard-frame distances along the road [m].
+        """
         if scenario not in self.centres_m:
             raise InvalidInputError(f"the baseline has no scenario {scenario!r}")
         c, v = self.centres_m[scenario], self.values[scenario]
@@ -230,7 +250,13 @@ def _score_run(run: Any, models: ScenarioModelSet, plain: ScenarioModelSet | Non
 
 
 def format_evaluation(result: LeaveOneDriverOutResult) -> str:
-    """A plain-text table of the evaluation."""
+    """A plain-text table of the evaluation.
+
+    Parameters
+    ----------
+    result
+        The leave-one-driver-out evaluation.
+    """
     lines = [f"leave-one-driver-out, {result.n_folds} folds, band mean +/- {result.k_sigma:g} std",
              f"{'model':<18} {'lateral':>8} {'speed':>8} {'both':>8} "
              f"{'traj>=' + format(result.trajectory_share, '.0%'):>10} {'width m':>8} "

@@ -25,7 +25,13 @@ ROW_TARGETS_MS = {12: 1.0}
 
 
 def benchmark_hazards(count: int) -> list[Hazard]:
-    """``count`` hazards in a row, alternating van / truck, near / far, every 25 m (right side)."""
+    """``count`` hazards in a row, alternating van / truck, near / far, every 25 m (right side).
+
+    Parameters
+    ----------
+    count
+        Number of hazards.
+    """
     kinds = [("van", 5.2, 2.0, -2.55), ("truck", 9.0, 2.5, -3.3)]
     hazards = []
     for index in range(count):
@@ -88,6 +94,8 @@ def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None 
         Timed calls per hazard count (after 50 warm-up calls).
     row_counts
         Numbers of cars of the rows (:func:`benchmark_row`) to time `generate` for, side by side.
+    settings
+        Training settings; the defaults when None.
     """
     training_s, n_runs = None, 0
     if dataset is not None:
@@ -123,7 +131,13 @@ def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None 
 
 
 def format_envelope_timing(timing: EnvelopeTiming) -> str:
-    """A plain-text table with the targets."""
+    """A plain-text table with the targets.
+
+    Parameters
+    ----------
+    timing
+        The figures of :func:`time_envelope_pipeline`.
+    """
     lines = []
     if timing.training_s is not None:
         verdict = "meets" if timing.training_s < TRAINING_TARGET_S else "MISSES"

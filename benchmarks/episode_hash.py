@@ -85,7 +85,13 @@ def study_episode_hash(policies: Sequence[str] = ("lane-keeping", "rule", "learn
 
 
 def format_episode_hash(result: EpisodeHash) -> str:
-    """The fingerprint and the outcomes as text."""
+    """The fingerprint and the outcomes as text.
+
+    Parameters
+    ----------
+    result
+        The fingerprint of :func:`episode_hash`.
+    """
     lines = [f"episode hash {result.digest[:16]} ({result.episodes} episodes)"]
     lines += [f"  {name}: {n} reached the goal" for name, n in result.goals.items()]
     lines += [f"  {other}" for other in result.others]

@@ -68,7 +68,13 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 
 
 def cycle_time_histogram(cycle_times_s: np.ndarray) -> dict[str, int]:
-    """Sparse histogram of planner cycle times on :data:`CYCLE_HISTOGRAM_EDGES_MS` (bin -> count)."""
+    """Sparse histogram of planner cycle times on :data:`CYCLE_HISTOGRAM_EDGES_MS` (bin -> count).
+
+    Parameters
+    ----------
+    cycle_times_s
+        Planner cycle times [s].
+    """
     ms = np.asarray(cycle_times_s, dtype=float) * 1e3
     ms = ms[np.isfinite(ms)]
     counts, _ = np.histogram(np.clip(ms, 0.0, CYCLE_HISTOGRAM_EDGES_MS[-1] * 0.999999),
@@ -77,7 +83,15 @@ def cycle_time_histogram(cycle_times_s: np.ndarray) -> dict[str, int]:
 
 
 def histogram_quantile_ms(histogram: dict[str, int], q: float) -> float:
-    """Quantile ``q`` in [0, 1] of a cycle-time histogram [ms] (upper edge of the bin reached)."""
+    """Quantile ``q`` in [0, 1] of a cycle-time histogram [ms] (upper edge of the bin reached).
+
+    Parameters
+    ----------
+    histogram
+        A histogram of :func:`cycle_time_histogram`.
+    q
+        The quantile, in [0, 1].
+    """
     if not histogram:
         return float("nan")
     idx = np.array(sorted(int(k) for k in histogram))
@@ -113,6 +127,11 @@ def episode_metrics(log: Any) -> dict[str, Any]:
     ``max_speed_violation_mps``, ``cycle_time_*``, ``cycle_time_histogram`` and
     ``cycle_overruns`` (planner cycles that took longer than the control period, the logged
     samples' spacing: on a car, the command would have come late).
+
+    Parameters
+    ----------
+    log
+        The episode's log.
     """
     t = log.times_s
     speed = log.ego_states[:, 3]
@@ -201,7 +220,13 @@ class PolicySummary:
     _MAXES = ("max_envelope_violation_m", "max_speed_violation_mps")
 
     def add(self, record: dict[str, Any]) -> None:
-        """Count one episode record."""
+        """Count one episode record.
+
+        Parameters
+        ----------
+        record
+            One episode record of a sweep file.
+        """
         self.episodes += 1
         self.emerged += bool(record.get("pedestrian_emerged"))
         collision = record.get("collision")
@@ -227,12 +252,24 @@ class PolicySummary:
             self._histogram[key] = self._histogram.get(key, 0) + int(count)
 
     def mean(self, name: str) -> float:
-        """Mean of a per-episode figure over the episodes where it is defined (NaN if none)."""
+        """Mean of a per-episode figure over the episodes where it is defined (NaN if none).
+
+        Parameters
+        ----------
+        name
+            Name of a per-episode figure of the records.
+        """
         acc = self._sums.get(name)
         return acc[0] / acc[1] if acc and acc[1] else float("nan")
 
     def maximum(self, name: str) -> float:
-        """Largest value of a per-episode maximum figure (NaN if none)."""
+        """Largest value of a per-episode maximum figure (NaN if none).
+
+        Parameters
+        ----------
+        name
+            Name of a per-episode maximum figure of the records.
+        """
         acc = self._sums.get(name)
         return acc[0] if acc and acc[1] else float("nan")
 
@@ -247,7 +284,13 @@ class PolicySummary:
         return wilson_interval(self.pedestrian_collisions, self.emerged)
 
     def cycle_time_ms(self, q: float) -> float:
-        """Quantile of the planner cycle time over every cycle of the policy [ms]."""
+        """Quantile of the planner cycle time over every cycle of the policy [ms].
+
+        Parameters
+        ----------
+        q
+            The quantile, in [0, 1].
+        """
         return histogram_quantile_ms(self._histogram, q)
 
 
@@ -256,6 +299,13 @@ def summarize_by_policy(records: Iterable[dict[str, Any]],
     """Aggregate streamed episode records per policy.
 
     Policies named in ``order`` come first, in that order; others follow as they first appear.
+
+    Parameters
+    ----------
+    records
+        Episode records (:func:`read_records`).
+    order
+        Policies to list first, in this order.
     """
     out: dict[str, PolicySummary] = {}
     for record in records:
@@ -270,7 +320,13 @@ def _fmt(value: float, digits: int = 2) -> str:
 
 
 def format_summary_table(summaries: dict[str, PolicySummary]) -> str:
-    """Markdown table of the per-policy summaries."""
+    """Markdown table of the per-policy summaries.
+
+    Parameters
+    ----------
+    summaries
+        Policy name -> its summary (:func:`summarize_by_policy`).
+    """
     header = ("| policy | episodes | emerged | ped. collision rate [95 % CI] | hazard/boundary/oncoming "
               "collisions | timeouts | min ped. distance [m] | min TTC [s] | speed at hazard [m/s] | "
               "travel time [s] | peak decel [m/s^2] | peak jerk [m/s^3] | peak lat. accel [m/s^2] | "

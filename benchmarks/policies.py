@@ -167,14 +167,32 @@ class PlannerPolicy:
         self.planner: Planner | None = None
 
     def reset(self, spec: ScenarioSpec, seed: int) -> None:
-        """Point the planner at the episode's road and forget the previous plan."""
+        """Point the planner at the episode's road and forget the previous plan.
+
+        Parameters
+        ----------
+        spec
+            The episode's scenario.
+        seed
+            The episode's seed.
+        """
         if self.planner is None:
             self.planner = Planner(spec.road, self.generators, self.params, self.settings)
         else:
             self.planner.set_road(spec.road)
 
     def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
-        """One planner cycle."""
+        """One planner cycle.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        visible_objects
+            What the ego sees now (:meth:`scenarios.World.visible_objects`).
+        t_s
+            Time since the start of the episode [s].
+        """
         if self.planner is None:
             raise InvalidInputError("call reset(spec, seed) before act()")
         result = self.planner.plan(ego_state, visible_objects)
@@ -205,13 +223,31 @@ class HumanPolicy:
         self.driver: Any = None
 
     def reset(self, spec: ScenarioSpec, seed: int) -> None:
-        """A new driver from the population, with its own noise stream from the seed."""
+        """A new driver from the population, with its own noise stream from the seed.
+
+        Parameters
+        ----------
+        spec
+            The episode's scenario.
+        seed
+            The episode's seed.
+        """
         rng = np.random.default_rng([int(seed), 7])
         style = self.population[int(rng.integers(len(self.population)))]
         self.driver = SimulatedDriver(style, spec, rng, self.params)
 
     def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
-        """The driver's command."""
+        """The driver's command.
+
+        Parameters
+        ----------
+        ego_state
+            The ego's Cartesian rear-axle state ``(x, y, heading, speed, steer)``.
+        visible_objects
+            What the ego sees now (:meth:`scenarios.World.visible_objects`).
+        t_s
+            Time since the start of the episode [s].
+        """
         command = self.driver.act(ego_state, visible_objects, t_s)
         return PolicyStep(command=np.asarray(command, float), uses_planner=False)
 
@@ -239,7 +275,17 @@ def _human(params: VehicleParams | None, models: ScenarioModelSet | None) -> Pol
 
 def make_policy(name: str, params: VehicleParams | None = None,
                 models: ScenarioModelSet | None = None) -> Policy:
-    """The policy registered as ``name`` (see :data:`POLICIES`)."""
+    """The policy registered as ``name`` (see :data:`POLICIES`).
+
+    Parameters
+    ----------
+    name
+        A registered policy's name.
+    params
+        The ego vehicle; the default one when None.
+    models
+        Scenario models for the learned policies; the shipped ones when None.
+    """
     return POLICIES.lookup(name).factory(params, models)
 
 

@@ -65,7 +65,19 @@ class RecordFpsTiming:
 def time_record_fps(
     width_px: int = 1280, height_px: int = 720, scenario: str = "van-near-bi", max_seconds: float = 8.0
 ) -> RecordFpsTiming:
-    """Run the window's loop uncapped for one run of ``scenario`` (at most ``max_seconds``)."""
+    """Run the window's loop uncapped for one run of ``scenario`` (at most ``max_seconds``).
+
+    Parameters
+    ----------
+    width_px
+        Window width [px].
+    height_px
+        Window height [px].
+    scenario
+        A study scenario's name.
+    max_seconds
+        Longest wall-clock time of the run [s].
+    """
     pygame = require_pygame()
     stamps: list[float] = []
     quit_event = pygame.event.Event(pygame.QUIT)
@@ -119,7 +131,13 @@ def time_record_fps(
 
 
 def format_record_fps(t: RecordFpsTiming) -> str:
-    """A small table of the figures."""
+    """A small table of the figures.
+
+    Parameters
+    ----------
+    t
+        The figures of :func:`time_record_fps`.
+    """
     rows = [
         ("window", f"{t.width_px} x {t.height_px} px, SDL video driver {t.video_driver!r}"),
         ("scenario", t.scenario),

@@ -247,7 +247,13 @@ class SolverTimingRow:
 
 
 def benchmark_curvature(s_m: np.ndarray | float) -> np.ndarray:
-    """Curvature of the benchmark road: a gentle S-bend, at most 2e-3 1/m (500 m radius) [1/m]."""
+    """Curvature of the benchmark road: a gentle S-bend, at most 2e-3 1/m (500 m radius) [1/m].
+
+    Parameters
+    ----------
+    s_m
+        Positions along the benchmark road [m].
+    """
     return 2e-3 * np.sin(2.0 * np.pi * np.asarray(s_m, float) / 250.0)
 
 
@@ -267,6 +273,25 @@ def hazard_envelope(
     into the adjacent lane, and beside it the right bound rises to the hazard's left edge plus a
     clearance, with ramps of 15 m before and 5 m after. The speed band caps the speed at
     ``passing_speed_mps`` from 20 m before the hazard to its end.
+
+    Parameters
+    ----------
+    hazard_s_m
+        Centre of the hazard along the road [m].
+    hazard_length_m
+        Length of the hazard [m].
+    hazard_left_edge_m
+        Lateral offset of the hazard's left edge [m].
+    clearance_m
+        Room kept from the hazard's edge beside it [m].
+    lane_width_m
+        Lane width [m].
+    cruise_speed_mps
+        Speed cap away from the hazard [m/s].
+    passing_speed_mps
+        Speed cap beside the hazard [m/s].
+    road_length_m
+        Length of the envelope [m].
     """
     half = 0.5 * lane_width_m
     start, end = hazard_s_m - 0.5 * hazard_length_m, hazard_s_m + 0.5 * hazard_length_m
@@ -460,7 +485,19 @@ def time_variants(
 
 
 def time_variant(variant: str, horizon_steps: int, steps: int = 200, **options: object) -> SolverTimingRow:
-    """One variant's closed loop alone; ``options`` as for :func:`time_variants`."""
+    """One variant's closed loop alone; ``options`` as for :func:`time_variants`.
+
+    Parameters
+    ----------
+    variant
+        A QP backend name or :data:`NMPC_VARIANT`.
+    horizon_steps
+        Horizon N.
+    steps
+        Closed-loop cycles.
+    **options
+        Further keywords of :func:`time_variants`.
+    """
     return time_variants([variant], horizon_steps, steps, **options)[0]  # type: ignore[arg-type]
 
 
@@ -486,6 +523,23 @@ def run_solver_timing(
     ``settings`` are the MPC settings of every variant (backend and horizon replaced);
     :class:`MpcSettings` () when None; ``preempt bench solver`` passes the planner's
     (``PlannerSettings().mpc``). ``block_cycles`` as for :func:`time_variants` (1: lockstep).
+
+    Parameters
+    ----------
+    horizons
+        Horizons N to time.
+    variants
+        QP backend names or :data:`NMPC_VARIANT`; :func:`default_variants` when None.
+    steps
+        Closed-loop cycles per variant and horizon.
+    reference_solver
+        qpsolvers solver for the exact QP solve at tight tolerance; None skips that check.
+    progress
+        Receives one line per horizon; None for silence.
+    settings
+        MPC settings of every variant; :class:`MpcSettings` () when None.
+    block_cycles
+        Consecutive cycles of one variant before the next variant's turn (1: lockstep).
     """
     names = list(variants) if variants is not None else default_variants()
     rows = []
@@ -508,7 +562,13 @@ def default_variants() -> list[str]:
 
 
 def format_solver_timing(rows: Sequence[SolverTimingRow]) -> str:
-    """A fixed-width table of the rows."""
+    """A fixed-width table of the rows.
+
+    Parameters
+    ----------
+    rows
+        The rows of :func:`run_solver_timing`.
+    """
     header = (f"{'variant':<24} {'N':>4} {'med':>7} {'p95':>7} {'p99':>7} {'max':>7} {'cpu med':>7} "
               f"{'cpu p99':>7} {'solver':>7} {'ovh':>5} "
               f"{'it med':>6} {'it max':>6} {'cost':>10} {'viol cm':>7} {'exact cm':>8} {'fb':>3}")
@@ -528,7 +588,15 @@ def format_solver_timing(rows: Sequence[SolverTimingRow]) -> str:
 
 
 def write_solver_timing_csv(rows: Sequence[SolverTimingRow], path: str | Path) -> Path:
-    """Write the rows as CSV (one column per :class:`SolverTimingRow` field)."""
+    """Write the rows as CSV (one column per :class:`SolverTimingRow` field).
+
+    Parameters
+    ----------
+    rows
+        The rows of :func:`run_solver_timing`.
+    path
+        The CSV file to write.
+    """
     path = Path(path)
     with atomic_open(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=[f.name for f in fields(SolverTimingRow)])
@@ -543,6 +611,15 @@ def write_solver_timing_plot(rows: Sequence[SolverTimingRow], path: str | Path, 
     """PNG of median (line) and p99 (dashed) per-cycle time against N, log scale, per variant.
 
     ``steps`` (the closed loop's cycles) goes into the title.
+
+    Parameters
+    ----------
+    rows
+        The rows of :func:`run_solver_timing`.
+    path
+        The PNG file to write.
+    steps
+        The closed loop's cycles, named in the title; left out when None.
     """
     try:
         import matplotlib

@@ -187,7 +187,13 @@ def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
 
 
 def format_startup_timing(result: StartupTiming) -> str:
-    """The figures as a Markdown table (seconds; the speed-up where there is a baseline)."""
+    """The figures as a Markdown table (seconds; the speed-up where there is a baseline).
+
+    Parameters
+    ----------
+    result
+        The figures of :func:`time_startup`.
+    """
     with_base = result.baseline is not None
     head = "| figure | now [s] |" + (" before [s] | speed-up |" if with_base else "")
     rule = "|---|---:|" + ("---:|---:|" if with_base else "")

@@ -34,7 +34,17 @@ class StudyTiming:
 
 
 def time_study(n_drivers: int = 24, seed: int = 0, plots: bool = True) -> StudyTiming:
-    """Run ``preempt study`` + ``preempt analyze`` in a temporary directory and time each stage."""
+    """Run ``preempt study`` + ``preempt analyze`` in a temporary directory and time each stage.
+
+    Parameters
+    ----------
+    n_drivers
+        Size of the population.
+    seed
+        Seed of the study.
+    plots
+        Also write (and time) the report's plots.
+    """
     # Imported here: loading the study and SciPy's statistics costs every `import benchmarks`
     # (and every `preempt drive`) seconds otherwise.
     from study.analysis import analyze_demonstrations
@@ -57,7 +67,15 @@ def time_study(n_drivers: int = 24, seed: int = 0, plots: bool = True) -> StudyT
 
 
 def format_study_timing(timing: StudyTiming, target_s: float = 60.0) -> str:
-    """A small table of the stages and the verdict against the target."""
+    """A small table of the stages and the verdict against the target.
+
+    Parameters
+    ----------
+    timing
+        The figures of :func:`time_study`.
+    target_s
+        The target total time [s].
+    """
     rows = [
         ("simulate + write", timing.simulate_and_write_s),
         ("load + validate", timing.load_s),

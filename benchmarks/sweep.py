@@ -112,7 +112,13 @@ class EpisodeSpec:
 
     @classmethod
     def from_key(cls, key: str) -> EpisodeSpec:
-        """Inverse of :attr:`key`."""
+        """Inverse of :attr:`key`.
+
+        Parameters
+        ----------
+        key
+            A key as :attr:`key` writes it.
+        """
         parts = key.split("/")
         if len(parts) != 4:
             raise InvalidInputError(f"episode key must be 'family/variation/policy/seed', got {key!r}")
@@ -253,7 +259,13 @@ def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool)
 
 
 def read_records(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Stream the records of a sweep file (a torn last line and corrupt lines are skipped)."""
+    """Stream the records of a sweep file (a torn last line and corrupt lines are skipped).
+
+    Parameters
+    ----------
+    path
+        A sweep's ``episodes.jsonl`` file.
+    """
     path = Path(path)
     if not path.exists():
         raise InvalidInputError(f"sweep file {path} does not exist")

@@ -41,7 +41,15 @@ def _median_us(fn, calls: int) -> float:
 
 
 def time_vehicle_model(calls: int = 5000, seed: int = 0) -> VehicleTiming:
-    """Time the NumPy plant step and the CasADi linearisation, median of ``calls`` calls each."""
+    """Time the NumPy plant step and the CasADi linearisation, median of ``calls`` calls each.
+
+    Parameters
+    ----------
+    calls
+        Timed calls per function.
+    seed
+        Seed of the random states and inputs.
+    """
     rng = np.random.default_rng(seed)
     params = VehicleParams()
     cart = KinematicBicycle(params, "cartesian")
@@ -67,7 +75,13 @@ def time_vehicle_model(calls: int = 5000, seed: int = 0) -> VehicleTiming:
 
 
 def format_vehicle_timing(timing: VehicleTiming) -> str:
-    """A Markdown table of the timing figures."""
+    """A Markdown table of the timing figures.
+
+    Parameters
+    ----------
+    timing
+        The figures of :func:`time_vehicle_model`.
+    """
     rows = [
         ("NumPy RK4 step (Cartesian)", timing.numpy_rk4_step_us),
         ("Plant step (4 RK4 sub-steps, saturation)", timing.plant_step_us),
