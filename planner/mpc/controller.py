@@ -48,6 +48,20 @@ def limited_rollout(model: KinematicBicycle, state: np.ndarray, inputs: np.ndarr
 
     Like the plant it neither reverses (braking stops at standstill) nor steers past the
     steering-angle limit.
+
+    Parameters
+    ----------
+    model
+        The kinematic bicycle (road-frame form).
+    state
+        The Frenet state ``(s [m], d [m], heading error [rad], speed [m/s], steer [rad])``, shape
+        (5,).
+    inputs
+        Inputs (acceleration [m/s^2], steering rate [rad/s]), shape (T, 2).
+    dt_s
+        Step length [s].
+    curvature
+        Reference-path curvature: a number or a vectorised ``kappa(s)`` [1/m].
     """
     p = model.params
     states = np.empty((inputs.shape[0] + 1, NX))
@@ -73,6 +87,15 @@ def coasting_function(model: KinematicBicycle, horizon_steps: int, dt_s: float) 
     the steering angle within its limit (then neither limit acts). One call takes about 27 us
     at N = 50, the Python rollout about 740 us; it is the linearisation point of every cold
     start, the first cycle of each episode among them.
+
+    Parameters
+    ----------
+    model
+        The kinematic bicycle (road-frame form).
+    horizon_steps
+        Number of steps N.
+    dt_s
+        Step length [s].
     """
     step = model.discrete_function(dt_s)
     state, kappa = ca.SX.sym("state", NX), ca.SX.sym("kappa")
@@ -88,6 +111,11 @@ def checked_envelope(envelope: Envelope) -> Envelope:
     becomes the corridor between the two conflicting bounds, a crossed speed band drops to its
     upper bound); repaired envelopes carry :attr:`~constraints.EnvelopeFlag.REPAIRED`. An
     :class:`~constraints.Envelope` never holds NaN (it refuses them when built).
+
+    Parameters
+    ----------
+    envelope
+        The envelope to check (and repair when crossed).
     """
     if not isinstance(envelope, Envelope):
         raise InvalidInputError(f"envelope must be a constraints.Envelope, got {type(envelope).__name__}")
@@ -357,6 +385,21 @@ class MpcController:
         :attr:`SolverStatus.OFF_ROAD`): full comfortable braking and a zero steering rate (the
         one command that is safe without knowing where the road is). The plan is a fallback,
         so the next solve starts cold from the state it is given.
+
+        Parameters
+        ----------
+        state
+            The Frenet state ``(s [m], d [m], heading error [rad], speed [m/s], steer [rad])``,
+            shape (5,).
+        envelope
+            The envelope the plan is reported against.
+        curvature
+            Reference-path curvature: a number or a vectorised ``kappa(s)`` [1/m].
+        status
+            Why nothing is solved (:attr:`SolverStatus.OFF_CORRIDOR` or
+            :attr:`SolverStatus.OFF_ROAD`).
+        detail
+            The plan's message, saying what was wrong.
         """
         with self._lock:
             return self._stop(np.asarray(state, float), envelope, curvature, status, detail,
@@ -510,6 +553,12 @@ class MpcController:
         """A braking profile within the actuator limits.
 
         Full comfortable braking to standstill, the steering wheel returned towards straight, shape (N, 2).
+
+        Parameters
+        ----------
+        state
+            The Frenet state ``(s [m], d [m], heading error [rad], speed [m/s], steer [rad])``,
+            shape (5,).
         """
         p, dt, n = self.params, self.settings.dt_s, self.layout.N
         inputs = np.zeros((n, NU))

@@ -127,7 +127,23 @@ class NonlinearMpc:
 
     def solve(self, state: np.ndarray, envelope: Envelope, curvature: Curvature = 0.0,
               speed_ref_mps: float = 10.0, lateral_ref_m: float | np.ndarray | None = None) -> Plan:
-        """Plan from ``state``; see :meth:`planner.MpcController.solve`."""
+        """Plan from ``state``; see :meth:`planner.MpcController.solve`.
+
+        Parameters
+        ----------
+        state
+            The Frenet state ``(s [m], d [m], heading error [rad], speed [m/s], steer [rad])``,
+            shape (5,).
+        envelope
+            Corridor for the body and speed band along ``s``.
+        curvature
+            Reference-path curvature: a number or a vectorised ``kappa(s)`` [1/m].
+        speed_ref_mps
+            Desired speed [m/s].
+        lateral_ref_m
+            Lateral reference for the rear-axle point, scalar or per knot (N+1,) [m]; None as
+            :meth:`planner.MpcController.solve`.
+        """
         start = time.perf_counter()
         state = require_finite_array("state", state, (NX,)).astype(float, copy=True)
         envelope = checked_envelope(envelope)

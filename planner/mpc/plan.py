@@ -175,6 +175,13 @@ def body_lateral_extent(states: np.ndarray, params: BodyDimensions) -> tuple[np.
 
     Uses the exact (not linearised) corner positions ``d + l sin(psi) +/- w cos(psi)`` for the
     front and rear bumper.
+
+    Parameters
+    ----------
+    states
+        States with the columns (s, d, heading error) first, shape (T, >= 3).
+    params
+        The body's sizes (front and rear extent from the rear axle, width).
     """
     states = np.atleast_2d(states)
     d, psi = states[:, FrenetState.D], states[:, FrenetState.HEADING_ERROR]
@@ -191,6 +198,15 @@ def envelope_violation(states: np.ndarray, envelope: Envelope, params: VehiclePa
     The lateral figure [m] is the largest distance by which a corner of the body lies outside
     the tightest corridor over the stretch of road the body covers; the speed figure [m/s] is
     the distance outside the speed band there. Zero where inside.
+
+    Parameters
+    ----------
+    states
+        Frenet states, shape (T, 5) (one state, shape (5,), is taken as T = 1).
+    envelope
+        The envelope to measure against.
+    params
+        The vehicle (its body's sizes).
     """
     states = np.atleast_2d(states)
     lo, hi, vlo, vhi = corridor_over_body(envelope, states[:, FrenetState.S], params.rear_overhang_m,
