@@ -94,7 +94,12 @@ class ClosedLoopSettings:
     max_duration_s: float | None = None
     """Time-out [s]; None uses the scenario's ``max_duration_s``."""
     keep_details: bool = False
-    """Keep every policy result (plans, envelopes) in ``EpisodeLog.extra["steps"]`` (memory!)."""
+    """Keep every policy result (plans, envelopes) in ``EpisodeLog.extra["steps"]`` and the
+    driver's visible area at every sample in ``EpisodeLog.extra["visible_area"]`` (shapely
+    geometries, :meth:`scenarios.World.visible_area`; memory!)."""
+    visible_area_range_m: float = 80.0
+    """Radius of the visible area kept with the details [m] (what a log viewer draws; the
+    world's line of sight itself has no range)."""
     file_predictions: bool = False
     """Hand the policy each scripted road user's future path from the file
     (:attr:`scenarios.ObservedObject.predicted`); off, it predicts from what it sees now."""
@@ -105,6 +110,7 @@ class ClosedLoopSettings:
         if not isinstance(self.vehicle, VehicleParams):
             raise InvalidInputError(f"vehicle must be VehicleParams, got {type(self.vehicle).__name__}")
         require_range("dt_s", self.dt_s, 0.0, 1.0, unit="s")
+        require_range("visible_area_range_m", self.visible_area_range_m, 0.0, 10_000.0, unit="m")
         if self.max_duration_s is not None:
             require_range("max_duration_s", self.max_duration_s, 0.0, 3600.0, unit="s")
         require_range("perception_latency_s", self.perception_latency_s, 0.0, 5.0, low_inclusive=True,
@@ -159,6 +165,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     times, states, frenet, inputs, bounds, cycles, fallbacks = [], [], [], [], [], [], []
     obj_cols: dict[str, list[Any]] = {k: [] for k in OBJECT_COLUMNS}
     details: list[Any] = []
+    areas: list[shapely.Geometry] = []
     hazard_rows = []
     for i, h in enumerate(spec.hazards):
         hx, hy = path.to_cartesian(h.s_m, h.d_m)
@@ -214,6 +221,8 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             if obj.kind == "pedestrian":
                 ttc = _time_to_collision(fr, obj, params)
                 min_ttc = min(min_ttc, ttc)
+        if st.keep_details:
+            areas.append(world.visible_area(state, st.visible_area_range_m))
         times.append(t_s)
         states.append(state.copy())
         frenet.append(fr)
@@ -267,7 +276,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         hazard_d_m=np.array([h.d_m for h in spec.hazards]),
         min_pedestrian_distance_m=min_ped_dist, min_ttc_s=min_ttc,
         goal_time_s=goal_time if outcome == "goal" else math.nan,
-        extra={"steps": details} if st.keep_details else {},
+        extra={"steps": details, "visible_area": areas} if st.keep_details else {},
     )
 
 

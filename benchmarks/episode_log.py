@@ -1,4 +1,4 @@
-"""The log of one closed-loop episode and its on-disk schema (CSV or Parquet).
+"""The log of one closed-loop episode and its on-disk schema (CSV, Parquet or MCAP).
 
 An episode is written as two tables plus a small JSON header:
 
@@ -42,6 +42,10 @@ column             unit   meaning
                           a replayed user's footprint or occupancy set)
 =================  =====  ===================================================================
 
+``episode.mcap`` — instead of the two tables, the episode for Foxglove: the same rows as
+Foxglove messages plus each cycle's plan, envelope and the driver's visible area
+(:mod:`benchmarks.episode_mcap`, the extra ``mcap``).
+
 ``episode.json`` — ``scenario``, ``policy``, ``seed``, ``outcome`` (``goal``, ``collision``,
 ``timeout``), ``collision`` (kind or null), ``pedestrian_emerged``, the ego's footprint
 (``ego_length_m``, ``ego_width_m``, ``ego_rear_overhang_m``, ``wheelbase_m``; the rear axle is
@@ -53,7 +57,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -61,7 +65,10 @@ from preempt_base import InvalidInputError, PlannerError
 from preempt_base.atomic import atomic_open, atomic_save, atomic_write_text
 from preempt_base.json_output import to_json
 
-__all__ = ["EGO_COLUMNS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
+if TYPE_CHECKING:
+    from scenarios import Road
+
+__all__ = ["EGO_COLUMNS", "LOG_FORMATS", "OBJECT_COLUMNS", "EpisodeLog", "write_episode_log"]
 
 EGO_COLUMNS = ("step", "t_s", "x_m", "y_m", "heading_rad", "speed_mps", "steer_rad", "s_m", "d_m",
                "heading_error_rad", "accel_mps2", "steer_rate_radps", "envelope_lower_m",
@@ -209,8 +216,13 @@ def _write_csv(path: Path, columns: dict[str, np.ndarray], order: tuple[str, ...
                              (int(v) if isinstance(v, np.integer | np.bool_ | bool) else v) for v in row])
 
 
-def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") -> list[Path]:
-    """Write the log's tables and header into ``out_dir``; returns the files written.
+LOG_FORMATS = ("csv", "parquet", "mcap")
+"""The formats :func:`write_episode_log` writes."""
+
+
+def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv", *,
+                      road: Road | None = None) -> list[Path]:
+    """Write the log's tables (or MCAP file) and header into ``out_dir``; returns the files written.
 
     Parameters
     ----------
@@ -220,14 +232,30 @@ def write_episode_log(log: EpisodeLog, out_dir: str | Path, fmt: str = "csv") ->
         Directory (created if missing). Every file is written atomically
         (:mod:`preempt_base.atomic`).
     fmt
-        ``"csv"`` (standard library) or ``"parquet"`` (needs pyarrow).
+        ``"csv"`` (standard library), ``"parquet"`` (needs pyarrow) or ``"mcap"`` (needs the
+        extra ``mcap``; :func:`benchmarks.episode_mcap.write_episode_mcap`).
+    road
+        The episode's road; needed for ``"mcap"``, which draws plans and envelopes (road
+        frame) in the world frame.
+
+    Returns
+    -------
+    list of Path
+        The files written.
     """
-    if fmt not in ("csv", "parquet"):
-        raise InvalidInputError(f"fmt must be 'csv' or 'parquet', got {fmt!r}")
+    if fmt not in LOG_FORMATS:
+        raise InvalidInputError(f"fmt must be one of {list(LOG_FORMATS)}, got {fmt!r}")
     out = Path(out_dir)
     ego = log.ego_table()
     files = []
-    if fmt == "csv":
+    if fmt == "mcap":
+        from benchmarks.episode_mcap import write_episode_mcap
+
+        if road is None:
+            raise InvalidInputError("an MCAP log needs the episode's road (road=spec.road): it draws the "
+                                    "plans and envelopes in the world frame")
+        files.append(write_episode_mcap(log, out / "episode.mcap", road))
+    elif fmt == "csv":
         _write_csv(out / "ego.csv", ego, EGO_COLUMNS)
         _write_csv(out / "objects.csv", log.objects, OBJECT_COLUMNS)
         files += [out / "ego.csv", out / "objects.csv"]

@@ -32,7 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "an unknown name lists the registered ones")
     add_seed(parser, "the episode (pedestrian draw, driver)")
     parser.add_argument("--out", required=True, help="output directory")
-    parser.add_argument("--format", default="csv", choices=["csv", "parquet"], help="episode log format")
+    parser.add_argument("--format", default="csv", choices=["csv", "parquet", "mcap"],
+                        help="episode log format: ego.csv + objects.csv, the same as Parquet (extra "
+                             "'parquet'), or episode.mcap for Foxglove with each cycle's plan, envelope "
+                             "and visible area (extra 'mcap'; docs/logs.md)")
     parser.add_argument("--input-delay", type=non_negative_float, default=0.0, help="actuator dead time [s]")
     parser.add_argument("--perception-latency", type=non_negative_float, default=0.0,
                         help="age of what the policy sees [s] (the benchmark uses 0.3)")
@@ -66,7 +69,7 @@ class _Ticking:
 
 
 OUTPUTS = frozenset({"metrics.json", "ego.csv", "objects.csv", "ego.parquet", "objects.parquet",
-                     "episode.json", "episode.png", "episode.gif", "solution.xml"})
+                     "episode.mcap", "episode.json", "episode.png", "episode.gif", "solution.xml"})
 """Every name `preempt drive` writes into its --out folder. --overwrite replaces the folder whole
 (an earlier run's figures do not stay beside a new run without them), so a folder holding any
 other name is refused instead: its files are not the command's to delete."""
@@ -85,6 +88,10 @@ def _run(args: argparse.Namespace) -> int:
     console = Console(args)
     out = check_output(args.out, overwrite=args.overwrite, kind="dir")
     refuse_foreign_entries(out, OUTPUTS, "preempt drive")
+    if args.format == "mcap":
+        from benchmarks.episode_mcap import require_mcap
+
+        require_mcap()  # the install hint now, not after the episode
     from benchmarks.closed_loop import ClosedLoopSettings, run_episode
     from benchmarks.metrics import episode_metrics
     from benchmarks.policies import make_policy
@@ -99,7 +106,9 @@ def _run(args: argparse.Namespace) -> int:
     with as_flag("--input-delay / --perception-latency"):
         settings = ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
                                       perception_latency_s=args.perception_latency,
-                                      file_predictions=args.prediction == "file")
+                                      file_predictions=args.prediction == "file",
+                                      # The MCAP file shows every cycle's plan, envelope and view.
+                                      keep_details=args.format == "mcap")
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)
@@ -154,7 +163,7 @@ def _write_outputs(args: argparse.Namespace, console: Console, log: object, spec
                     + "".join(f"; {a}" for a in verdict.attributions)
                     + "".join(f"; {e}" for e in verdict.checker_errors))
     files = [atomic_write_text(folder / "metrics.json", to_json(metrics, indent=2))]
-    files += write_episode_log(log, folder, args.format)  # type: ignore[arg-type]
+    files += write_episode_log(log, folder, args.format, road=spec.road)  # type: ignore[arg-type, attr-defined]
     if solution is not None:
         files.append(solution)
     if not args.no_plots:

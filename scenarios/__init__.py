@@ -32,6 +32,7 @@ from scenarios.spec import (
     scenario_from_dict,
     study_scenario,
 )
+from scenarios.visibility import visible_area
 from scenarios.world import ObservedObject, PedestrianState, World, ego_footprint
 
 __all__ = [
@@ -87,4 +88,5 @@ __all__ = [
     "smooth_reference_path",
     "study_scenario",
     "to_hazard_frame",
+    "visible_area",
 ]

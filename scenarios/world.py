@@ -30,6 +30,7 @@ from scenarios.objects import Pedestrian, rectangle_footprint
 from scenarios.road_users import RoadUserKind
 from scenarios.scripted import ScriptedUser
 from scenarios.spec import ScenarioSpec
+from scenarios.visibility import visible_area
 from vehicle import VehicleParams
 
 __all__ = ["ObservedObject", "PedestrianState", "World", "ego_footprint"]
@@ -348,6 +349,28 @@ class World:
         blocks sight.
         """
         return self._seen(eye_xy, points_xy)
+
+    def visible_area(self, ego_pose: np.ndarray, range_m: float = 80.0) -> shapely.Geometry:
+        """The area the driver sees from ``ego_pose`` now, within ``range_m`` of the eye.
+
+        The region :meth:`line_of_sight` calls seen, as a polygon (:func:`scenarios.visibility.visible_area`):
+        the disc around the eye minus what every vehicle now hides.
+
+        Parameters
+        ----------
+        ego_pose
+            Cartesian ego state (x, y, heading used) [m, m, rad].
+        range_m
+            Radius of the disc [m]; the world's line of sight itself has no range.
+
+        Returns
+        -------
+        shapely.Geometry
+            A polygon or multi-polygon, world frame [m].
+        """
+        tree, _owners = self._occluders()
+        geoms = () if tree is None else (tree.geometries if isinstance(tree, shapely.STRtree) else tree)
+        return visible_area(self.eye_xy(ego_pose), list(geoms), range_m)
 
     def pedestrian_visible(self, index: int, ego_pose: np.ndarray) -> bool:
         """Whether any part of pedestrian ``index`` is in line of sight of the driver."""
