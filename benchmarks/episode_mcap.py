@@ -67,8 +67,8 @@ if TYPE_CHECKING:
     from benchmarks.episode_log import EpisodeLog
     from scenarios import Road
 
-__all__ = ["EGO_STATE_FIELDS", "INSTALL_HINT", "TOPICS", "McapMessage", "read_episode_mcap", "require_mcap",
-           "write_episode_mcap"]
+__all__ = ["EGO_STATE_FIELDS", "INSTALL_HINT", "TOPICS", "McapMessage", "foxglove_layout",
+           "read_episode_mcap", "require_mcap", "write_episode_mcap"]
 
 INSTALL_HINT = 'MCAP logs need foxglove-sdk and mcap: pip install "preemptive-planner[mcap]"'
 """What to install when the extra is missing."""
@@ -197,15 +197,21 @@ def _rings(geometry: shapely.Geometry) -> list[np.ndarray]:
 
 
 def _fill(scene: _Scene, geometry: shapely.Geometry, colour: str) -> list[fm.TriangleListPrimitive]:
-    """A translucent triangle fill of ``geometry`` (shapely >= 2.1; none before)."""
+    """A translucent triangle fill of ``geometry`` (shapely >= 2.1; none before).
+
+    The triangles' corners are the outline's own vertices, so each is stored once and the
+    triangles index them (a third of the points of a plain triangle list).
+    """
     triangulate = getattr(shapely, "constrained_delaunay_triangles", None)
     if triangulate is None or geometry.is_empty:
         return []
-    points = [scene.m.Point3(x=float(x), y=float(y), z=0.01)
-              for triangle in shapely.get_parts(triangulate(geometry))
-              for x, y in np.asarray(triangle.exterior.coords)[:3]]
-    return [scene.m.TriangleListPrimitive(pose=scene.pose(0.0, 0.0, 0.0), points=points,
-                                          color=scene.colour(colour))]
+    corners = np.concatenate([np.asarray(t.exterior.coords)[:3]
+                              for t in shapely.get_parts(triangulate(geometry))])
+    vertices, indices = np.unique(corners, axis=0, return_inverse=True)
+    return [scene.m.TriangleListPrimitive(
+        pose=scene.pose(0.0, 0.0, 0.0), color=scene.colour(colour),
+        points=[scene.m.Point3(x=float(x), y=float(y), z=0.01) for x, y in vertices],
+        indices=[int(i) for i in indices.ravel()])]
 
 
 def _road_lines(road: Road) -> list[np.ndarray]:
@@ -336,6 +342,57 @@ def write_episode_mcap(log: EpisodeLog, path: str | Path, road: Road) -> Path:
     require_mcap()
     target = Path(path)
     return atomic_save(target, lambda tmp: _write(tmp, log, road))
+
+
+def foxglove_layout() -> str:
+    """The Foxglove layout that opens an episode's file (``docs/foxglove-layout.json``).
+
+    A 3D panel from above following the ego (every topic of :data:`TOPICS` shown, the plan as a
+    line), beside a Plot of the speed against the envelope's speed bound, a Plot of the lateral
+    offset between the corridor's edges, and the raw ``/ego/state``; built with
+    ``foxglove.layouts``.
+
+    Returns
+    -------
+    str
+        The layout as JSON text.
+
+    Raises
+    ------
+    PlannerError
+        The extra ``mcap`` is not installed (:data:`INSTALL_HINT`).
+    """
+    require_mcap()
+    import foxglove.layouts as fl
+
+    scenes = ("/ego/footprint", "/road", "/road_users", "/planner/envelope", "/visibility")
+    scene_topics = {topic: fl.BaseRendererSceneUpdateTopicSettings(visible=True) for topic in scenes}
+    topics: dict[str, fl.BaseRendererTopicSettings] = {
+        **scene_topics,
+        "/ego/pose": fl.BaseRendererPoseTopicSettings(visible=True, type="axis", axis_scale=2.0),
+        "/planner/trajectory": fl.BaseRendererPosesTopicSettings(visible=True, type="line", line_width=0.15,
+                                                                 gradient=("#1f77b4ff", "#17becfff")),
+    }
+    scene = fl.ThreeDeePanel(title="episode (world frame, from above)", config=fl.ThreeDeeConfig(
+        follow_tf=_EGO, fixed_frame=_WORLD, follow_mode="follow-position", topics=topics,
+        camera_state=fl.ThreeDeeCameraState(perspective=False, distance=70.0)))
+
+    def plot(title: str, series: list[tuple[str, str]]) -> fl.PlotPanel:
+        return fl.PlotPanel(title=title, config=fl.PlotConfig(show_legend=True, paths=[
+            fl.PlotSeries(value=f"/ego/state.{field}", label=label) for field, label in series]))
+
+    speed = plot("speed [m/s]", [("speed_mps", "speed"),
+                                 ("envelope_speed_upper_mps", "envelope speed bound")])
+    lateral = plot("lateral offset d [m] (positive left)", [
+        ("d_m", "rear axle d"), ("envelope_lower_m", "corridor right edge"),
+        ("envelope_upper_m", "corridor left edge")])
+    raw = fl.RawMessagesPanel(config=fl.RawMessagesConfig(topic_path="/ego/state"))
+    side = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(content=speed), fl.SplitItem(content=lateral),
+        fl.SplitItem(proportion=0.6, content=raw)])
+    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2.0, content=scene), fl.SplitItem(proportion=1.0, content=side)]))
+    return layout.to_json()
 
 
 @dataclass(frozen=True)

@@ -86,6 +86,8 @@ def visible_area(eye_xy: tuple[float, float], occluders: Sequence[shapely.Geomet
         for polygon in getattr(geometry, "geoms", [geometry]):
             if polygon.is_empty or polygon.distance(shapely.Point(eye)) >= range_m:
                 continue  # wholly beyond the range: hides nothing inside the disc
+            if polygon.covers(shapely.Point(eye)):
+                return shapely.Polygon()  # every sight line starts inside it (after a collision)
             # The far side lies beyond the range and beyond every vertex, so no shadow folds over.
             farthest_m = float(np.max(np.linalg.norm(np.asarray(polygon.exterior.coords) - eye, axis=1)))
             far_m = 2.0 * max(range_m, farthest_m)

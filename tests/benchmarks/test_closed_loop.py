@@ -108,7 +108,7 @@ def test_episode_log_files_follow_the_schema(tmp_path, lane_keeping):
     table = pq.read_table(tmp_path / "pq" / "ego.parquet")
     assert table.column_names == list(EGO_COLUMNS)
     assert np.array_equal(table.column("speed_mps").to_numpy(), log.ego_states[:, 3])
-    with pytest.raises(InvalidInputError, match="fmt must be 'csv' or 'parquet'"):
+    with pytest.raises(InvalidInputError, match=r"fmt must be one of \['csv', 'parquet', 'mcap'\], got"):
         write_episode_log(log, tmp_path, "xlsx")
 
 
