@@ -52,7 +52,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import shapely
@@ -64,10 +64,9 @@ from preempt_base.json_output import to_json
 if TYPE_CHECKING:
     import foxglove.messages as fm
 
-    from benchmarks.episode_log import EpisodeLog
     from scenarios import Road
 
-__all__ = ["EGO_STATE_FIELDS", "INSTALL_HINT", "TOPICS", "McapMessage", "foxglove_layout",
+__all__ = ["EGO_STATE_FIELDS", "INSTALL_HINT", "TOPICS", "EpisodeRecord", "McapMessage", "foxglove_layout",
            "read_episode_mcap", "require_mcap", "write_episode_mcap"]
 
 INSTALL_HINT = 'MCAP logs need foxglove-sdk and mcap: pip install "preemptive-planner[mcap]"'
@@ -93,6 +92,67 @@ _COLOURS = {
     "visible": (0.2, 0.8, 0.3, 0.15),
 }
 """RGBA in [0, 1] of what is drawn; a road user takes ``pedestrian``, ``hazard`` (parked) or ``vehicle``."""
+
+
+class EpisodeRecord(Protocol):
+    """What the writer reads of an episode: a :class:`benchmarks.episode_log.EpisodeLog`.
+
+    (A protocol, so that module, which hands its logs to this one, need not be imported back.)
+    """
+
+    @property
+    def times_s(self) -> np.ndarray:
+        """Sample times, shape (T,) [s]."""
+
+    @property
+    def ego_states(self) -> np.ndarray:
+        """Cartesian ego states (x, y, heading, speed, steer), shape (T, 5)."""
+
+    @property
+    def objects(self) -> dict[str, np.ndarray]:
+        """The object table as columns."""
+
+    @property
+    def extra(self) -> dict[str, Any]:
+        """Details: ``steps`` (policy results) and ``visible_area`` when kept."""
+
+    @property
+    def ego_length_m(self) -> float:
+        """Ego body length [m]."""
+
+    @property
+    def ego_width_m(self) -> float:
+        """Ego body width [m]."""
+
+    @property
+    def ego_rear_overhang_m(self) -> float:
+        """Rear axle to rear bumper [m]."""
+
+    @property
+    def ego_body_front_m(self) -> float:
+        """Rear axle to front bumper [m]."""
+
+    @property
+    def n_steps(self) -> int:
+        """Number of samples."""
+
+    def ego_table(self) -> dict[str, np.ndarray]:
+        """The ego table as columns.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Column name to values.
+        """
+
+    def header(self) -> dict[str, Any]:
+        """The JSON header (``episode.json``).
+
+        Returns
+        -------
+        dict of str to object
+            The header's fields.
+        """
 
 
 def require_mcap() -> tuple[ModuleType, ModuleType]:
@@ -226,7 +286,7 @@ def _road_lines(road: Road) -> list[np.ndarray]:
     return lines
 
 
-def _write(path: Path, log: EpisodeLog, road: Road) -> None:
+def _write(path: Path, log: EpisodeRecord, road: Road) -> None:
     foxglove, m = require_mcap()
     from foxglove import channels
 
@@ -314,7 +374,7 @@ def _write(path: Path, log: EpisodeLog, road: Road) -> None:
                          log_time=ns)
 
 
-def write_episode_mcap(log: EpisodeLog, path: str | Path, road: Road) -> Path:
+def write_episode_mcap(log: EpisodeRecord, path: str | Path, road: Road) -> Path:
     """Write ``log`` as one MCAP file at ``path``, atomically; returns ``path``.
 
     Parameters
