@@ -469,7 +469,8 @@ class McapMessage:
     """The decoded message: a protobuf message, or a dict for JSON."""
 
 
-def read_episode_mcap(path: str | Path, topics: Sequence[str] | None = None) -> list[McapMessage]:
+def read_episode_mcap(path: str | Path, topics: Sequence[str] | None = None, start_ns: int | None = None,
+                      end_ns: int | None = None) -> list[McapMessage]:
     """Every message of an MCAP file in log-time order, decoded.
 
     Protobuf messages are decoded with classes built from the file's own schemas (its
@@ -482,6 +483,9 @@ def read_episode_mcap(path: str | Path, topics: Sequence[str] | None = None) -> 
         The MCAP file.
     topics
         Only these topics (None: all).
+    start_ns, end_ns
+        Only messages logged in ``[start_ns, end_ns)`` [ns] (None: from the start, to the end);
+        decoding is the slow part, so a viewer of one moment asks for that moment.
 
     Returns
     -------
@@ -503,7 +507,8 @@ def read_episode_mcap(path: str | Path, topics: Sequence[str] | None = None) -> 
     classes: dict[int, Any] = {}
     out = []
     with open(path, "rb") as handle:
-        for schema, channel, record in make_reader(handle).iter_messages(topics=topics):
+        for schema, channel, record in make_reader(handle).iter_messages(topics=topics, starting_at=start_ns,
+                                                                         ending_before=end_ns):
             if channel.message_encoding == "json":
                 message: object = json.loads(record.data)
             elif channel.message_encoding == "protobuf" and schema is not None:

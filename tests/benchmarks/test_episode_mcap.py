@@ -19,6 +19,7 @@ from benchmarks.policies import make_policy
 from preempt_base import InvalidInputError, PlannerError
 from preempt_cli import main
 from scenarios import World, study_scenario
+from tests.conftest import require_extra
 
 SCENARIO = "van-near-bi"
 SEED = 2
@@ -246,3 +247,21 @@ def test_an_mcap_log_needs_the_extra_and_the_road(tmp_path, monkeypatch):
     with pytest.raises(PlannerError, match=r"MCAP logs need foxglove-sdk and mcap: pip install"):
         write_episode_log(log, tmp_path, "mcap", road=spec.road)
     assert list(tmp_path.iterdir()) == []
+
+
+@require_extra("matplotlib")
+def test_the_figure_is_drawn_from_the_files_messages(episode, tmp_path, capsys):
+    from benchmarks.mcap_figure import _first_sighting_s, main, plot_episode_mcap
+
+    _spec, _log, folder, _files, ego, objects = episode
+    mcap_file = folder / "mcap" / "episode.mcap"
+    seen = [int(r["step"]) for r in objects if r["kind"] == "pedestrian" and r["visible"] == "1"]
+    assert _first_sighting_s(read_episode_mcap(mcap_file, topics=["/road_users"])) == pytest.approx(
+        ego["t_s"][seen[0]])
+    png = plot_episode_mcap(mcap_file, tmp_path / "episode.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(InvalidInputError, match=r"time_s must lie in \[0, 7\.5\] s \(the episode\), got 99"):
+        plot_episode_mcap(mcap_file, tmp_path / "late.png", time_s=99.0)
+    before = png.read_bytes()
+    assert main([str(mcap_file), str(png), "--time", "3"]) == 2
+    assert "exists; pass --overwrite" in capsys.readouterr().err and png.read_bytes() == before
