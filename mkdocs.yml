@@ -39,6 +39,7 @@ nav:
       - "The command line": cli.md
       - "The MPC low level": mpc-low-level.md
       - "The closed-loop benchmark": benchmark.md
+      - "Episode logs and Foxglove": logs.md
       - "CommonRoad in and out": commonroad.md
       - "Road users and the behaviours every policy has": behaviours.md
       - "Recording demonstrations": recorder.md
