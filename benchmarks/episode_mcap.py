@@ -7,33 +7,33 @@ otherwise. The file's clock is the episode's: a message of the sample at ``t_s``
 geometry is in the frame ``world`` (x east, y north, z up; metres, radians); heights are for
 display only.
 
-=========================  =======================  ================================================
-topic                      schema                   content
-=========================  =======================  ================================================
-``/tf``                    ``foxglove.FrameTransform``  ``world`` -> ``ego`` at the rear axle
-``/ego/pose``              ``foxglove.PoseInFrame``     rear-axle pose, yaw = heading
-``/ego/footprint``         ``foxglove.SceneUpdate``     entity ``ego``: a box of the body
-``/ego/state``             JSON ``preempt.EgoState``    the ego table's row (:data:`EGO_STATE_FIELDS`):
-                                                        speed and the envelope's bounds at the ego's s,
-                                                        for the Plot panel; a bound that is not finite
-                                                        (no bound) is ``null``
-``/road``                  ``foxglove.SceneUpdate``     the road's edges and lane lines, once at 0
-``/road_users``            ``foxglove.SceneUpdate``     one entity per road user of the step (id
-                                                        ``hazard-0``, ``pedestrian-0``...): a box of its
-                                                        footprint and the outline the world checks
-                                                        collisions against; metadata ``kind`` and
-                                                        ``visible``; a user the ego could not see is
-                                                        drawn translucent magenta
-``/planner/trajectory``    ``foxglove.PosesInFrame``    the MPC's plan of the cycle (knots 0..N), per
-                                                        planner cycle
-``/planner/envelope``      ``foxglove.SceneUpdate``     entity ``envelope``: lines ``lower`` (the body
-                                                        corridor's right edge) and ``upper`` (left
-                                                        edge) over the horizon, per planner cycle;
-                                                        unbounded stretches are left out
-``/visibility``            ``foxglove.SceneUpdate``     entity ``visible-area``: the outline (and,
-                                                        with shapely >= 2.1, a translucent fill) of
-                                                        what the driver sees within the range, per step
-=========================  =======================  ================================================
+=======================  ============================  ==============================================
+topic                    schema                        content
+=======================  ============================  ==============================================
+``/tf``                  ``foxglove.FrameTransform``   ``world`` -> ``ego`` at the rear axle
+``/ego/pose``            ``foxglove.PoseInFrame``      rear-axle pose, yaw = heading
+``/ego/footprint``       ``foxglove.SceneUpdate``      entity ``ego``: a box of the body
+``/ego/state``           JSON ``preempt.EgoState``     the ego table's row (:data:`EGO_STATE_FIELDS`):
+                                                       speed and the envelope's bounds at the ego's
+                                                       s, for the Plot panel; a bound that is not
+                                                       finite (no bound) is ``null``
+``/road``                ``foxglove.SceneUpdate``      the road's edges and lane lines, once at 0
+``/road_users``          ``foxglove.SceneUpdate``      one entity per road user of the step (id
+                                                       ``hazard-0``, ``pedestrian-0``...): a box of
+                                                       its footprint and the outline the world
+                                                       checks collisions against; metadata ``kind``
+                                                       and ``visible``; a user the ego could not see
+                                                       is drawn translucent magenta
+``/planner/trajectory``  ``foxglove.PosesInFrame``     the MPC's plan of the cycle (knots 0..N), per
+                                                       planner cycle
+``/planner/envelope``    ``foxglove.SceneUpdate``      entity ``envelope``: the body corridor's right
+                                                       edge (red) and left edge (purple) over the
+                                                       horizon as lines, per planner cycle;
+                                                       unbounded stretches are left out
+``/visibility``          ``foxglove.SceneUpdate``      entity ``visible-area``: the outline (and,
+                                                       with shapely >= 2.1, a translucent fill) of
+                                                       what the driver sees within the range
+=======================  ============================  ==============================================
 
 Plans, envelopes and the visible area come from an episode run with
 :attr:`benchmarks.closed_loop.ClosedLoopSettings.keep_details` (``preempt drive --format mcap``
@@ -483,9 +483,11 @@ def read_episode_mcap(path: str | Path, topics: Sequence[str] | None = None, sta
         The MCAP file.
     topics
         Only these topics (None: all).
-    start_ns, end_ns
-        Only messages logged in ``[start_ns, end_ns)`` [ns] (None: from the start, to the end);
-        decoding is the slow part, so a viewer of one moment asks for that moment.
+    start_ns
+        Only messages logged at or after this time [ns] (None: from the start); decoding is
+        the slow part, so a viewer of one moment asks for that moment.
+    end_ns
+        Only messages logged before this time [ns] (None: to the end).
 
     Returns
     -------

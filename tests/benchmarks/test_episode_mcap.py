@@ -265,3 +265,23 @@ def test_the_figure_is_drawn_from_the_files_messages(episode, tmp_path, capsys):
     before = png.read_bytes()
     assert main([str(mcap_file), str(png), "--time", "3"]) == 2
     assert "exists; pass --overwrite" in capsys.readouterr().err and png.read_bytes() == before
+
+
+@pytest.mark.parametrize(("range_m", "message"), [
+    (0.0, r"must lie in \(0, 10000\] m"), (-5.0, r"must lie in \(0, 10000\] m"),
+    (20_000.0, r"must lie in \(0, 10000\] m"), (math.inf, "must be a finite number, got inf")])
+def test_the_visible_areas_range_is_checked(range_m, message):
+    with pytest.raises(InvalidInputError, match=f"visible_area_range_m {message}"):
+        ClosedLoopSettings(visible_area_range_m=range_m)
+
+
+def test_details_and_visible_areas_are_kept_only_when_asked():
+    spec = study_scenario(SCENARIO)
+    plain = run_episode(spec, make_policy("human"), 0, ClosedLoopSettings(max_duration_s=0.3))
+    settings = ClosedLoopSettings(max_duration_s=0.3, keep_details=True, visible_area_range_m=30.0)
+    kept = run_episode(spec, make_policy("human"), 0, settings)
+    assert plain.extra == {}
+    areas = kept.extra["visible_area"]
+    assert len(areas) == kept.n_steps
+    assert all(area.area <= math.pi * 30.0**2 + 1e-6 for area in areas)
+    assert np.array_equal(plain.ego_states, kept.ego_states)  # keeping them changes nothing
