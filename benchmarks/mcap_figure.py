@@ -30,7 +30,7 @@ from preempt_base.validation import require_range
 __all__ = ["main", "plot_episode_mcap"]
 
 _WINDOW_M = (-25.0, 45.0)
-"""What the scene panel shows along x around the ego [m] (behind, ahead)."""
+"""What the scene panel shows around the ego along its heading [m] (behind, ahead)."""
 
 
 def _at(messages: list[McapMessage], topic: str, t_ns: int) -> McapMessage | None:
@@ -70,7 +70,10 @@ def _draw_scene(scene: Any, mcap_path: str | Path, time_s: float) -> None:
     messages = read_episode_mcap(mcap_path, ["/road"]) + read_episode_mcap(
         mcap_path, _SCENE_TOPICS, start_ns=t_ns, end_ns=t_ns + 1)
     ego = _at(messages, "/ego/pose", t_ns)
-    x0 = ego.message.pose.position.x if ego is not None else 0.0  # type: ignore[attr-defined]
+    if ego is None:
+        raise InvalidInputError(f"{mcap_path}: no /ego/pose message at {time_s:g} s")
+    pose = ego.message.pose  # type: ignore[attr-defined]
+    heading = 2.0 * np.arctan2(pose.orientation.z, pose.orientation.w)
 
     def lines(topic: str, width: float, label: str | None = None) -> None:
         update = _at(messages, topic, t_ns)
@@ -111,8 +114,13 @@ def _draw_scene(scene: Any, mcap_path: str | Path, time_s: float) -> None:
     if plan is not None:
         xy = np.array([[p.position.x, p.position.y] for p in plan.message.poses])  # type: ignore[attr-defined]
         scene.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=2.0, ls="--", label="MPC plan")
-    scene.set_xlim(x0 + _WINDOW_M[0], x0 + _WINDOW_M[1])
-    scene.set_ylim(-8.0, 12.0)
+    # A window ahead of the car, long along the axis it mostly drives along, at equal scale.
+    ahead = 0.5 * (_WINDOW_M[0] + _WINDOW_M[1])
+    centre = (pose.position.x + ahead * np.cos(heading), pose.position.y + ahead * np.sin(heading))
+    half = (0.5 * (_WINDOW_M[1] - _WINDOW_M[0]), 10.0)
+    half = half if abs(np.cos(heading)) >= abs(np.sin(heading)) else half[::-1]
+    scene.set_xlim(centre[0] - half[0], centre[0] + half[0])
+    scene.set_ylim(centre[1] - half[1], centre[1] + half[1])
     scene.set_aspect("equal")
     scene.set_ylabel("y [m] (north)")
     scene.set_title(f"t = {time_s:.1f} s", fontsize=10)
