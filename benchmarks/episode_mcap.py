@@ -265,8 +265,8 @@ def _fill(scene: _Scene, geometry: shapely.Geometry, colour: str) -> list[fm.Tri
     triangulate = getattr(shapely, "constrained_delaunay_triangles", None)
     if triangulate is None or geometry.is_empty:
         return []
-    corners = np.concatenate([np.asarray(t.exterior.coords)[:3]
-                              for t in shapely.get_parts(triangulate(geometry))])
+    # Every triangle is a closed ring of four points: the first three are its corners.
+    corners = shapely.get_coordinates(triangulate(geometry)).reshape(-1, 4, 2)[:, :3].reshape(-1, 2)
     vertices, indices = np.unique(corners, axis=0, return_inverse=True)
     return [scene.m.TriangleListPrimitive(
         pose=scene.pose(0.0, 0.0, 0.0), color=scene.colour(colour),
