@@ -21,6 +21,8 @@ EXTRA_OF_MODULE = {
     "rosbags": "ros",
     "piqp": "crosscheck",
     "clarabel": "crosscheck",
+    "foxglove": "mcap",
+    "mcap": "mcap",
 }
 """The optional extra that brings each optional module (see pyproject.toml)."""
 

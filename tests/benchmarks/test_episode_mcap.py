@@ -199,8 +199,8 @@ def test_the_header_is_the_files_metadata(episode):
     assert {k: json.loads(v) for k, v in records[0].metadata.items()} == header
 
 
+@require_extra("foxglove")
 def test_the_layout_file_opens_the_files_topics():
-    pytest.importorskip("foxglove", reason=INSTALL_HINT)
     from benchmarks.episode_mcap import foxglove_layout
 
     shipped = json.loads((Path(__file__).parents[2] / "docs" / "foxglove-layout.json").read_text())
@@ -216,8 +216,8 @@ def test_the_layout_file_opens_the_files_topics():
     assert plotted <= set(EGO_STATE_FIELDS) and {"speed_mps", "envelope_speed_upper_mps"} <= plotted
 
 
+@require_extra("foxglove", "mcap")
 def test_drive_writes_the_mcap_file(tmp_path, capsys):
-    pytest.importorskip("foxglove", reason=INSTALL_HINT)
     out = tmp_path / "run"
     code = main(["drive", "--scenario", SCENARIO, "--format", "mcap", "--no-plots", "--no-progress",
                  "--out", str(out), "--json"])
