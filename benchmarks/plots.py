@@ -77,11 +77,11 @@ def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
     road = spec.road
     path = road.reference_path
     s = np.linspace(max(s_lo, 0.0), min(s_hi, path.length_m), 200)
-    lines = ((road.right_edge_d_m, "k-", "road edge"), (road.left_edge_d_m, "k-", None),
-             (road.own_lane_left_d_m, "k--", "lane line"))
+    lines = ((road.right_edge_at(s), "k-", "road edge"), (road.left_edge_at(s), "k-", None),
+             (road.own_lane_left_at(s), "k--", "lane line"))
     points = []
     for d, style, label in lines:
-        x, y = path.to_cartesian(s, np.full_like(s, d))
+        x, y = path.to_cartesian(s, d)
         ax.plot(x, y, style, lw=0.8, label=label)
         points.append(np.column_stack([x, y]))
     for index, hazard in enumerate(spec.hazards):

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -81,10 +82,28 @@ class RoadLimitsGenerator:
         self.margin_m = require_range("margin_m", margin_m, 0.0, 2.0, low_inclusive=True, unit="m")
 
     def generate(self, context: ConstraintContext) -> Envelope:
-        """Constant bounds at the road edges (moved inwards by the margin)."""
+        """Bounds at the road edges (moved inwards by the margin).
+
+        Constant, unless the context's road has a lane-width profile: then the edges' own knots
+        over the horizon, exact because both are linear between knots.
+        """
         layout = context.layout
-        return _constant(context, layout.right_edge_d_m + self.margin_m,
-                         layout.left_edge_d_m - self.margin_m, np.inf, self.name)
+        road = context.road
+        if road is None or getattr(road, "lane_width_profile", None) is None:
+            return _constant(context, layout.right_edge_d_m + self.margin_m,
+                             layout.left_edge_d_m - self.margin_m, np.inf, self.name)
+        s = _width_knots(context, road)
+        bounds = np.empty((4, s.size))
+        bounds[0] = road.right_edge_at(s) + self.margin_m
+        bounds[1] = road.left_edge_at(s) - self.margin_m
+        bounds[2], bounds[3] = 0.0, np.inf
+        return Envelope._from_rows(s, bounds, self.name, knots_checked=True)
+
+
+def _width_knots(context: ConstraintContext, road: Any) -> np.ndarray:
+    """The ego, the knots of ``road``'s lane-width profile over the horizon, the horizon's end [m]."""
+    s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
+    return np.concatenate([[context.ego_s_m], road.width_knots(context.ego_s_m, s_end), [s_end]])
 
 
 @dataclass(frozen=True)
@@ -131,14 +150,20 @@ class OwnLaneAllowanceGenerator:
             return None
         upper = layout.own_lane_left_d_m + self.allowance_m
         lifted = [(a, b) for a, b in self._lifted(context) if b > context.ego_s_m and a < context.s_end_m]
-        if not lifted:
+        road: Any = context.road
+        profiled = road is not None and getattr(road, "lane_width_profile", None) is not None
+        width_knots = _width_knots(context, road) if profiled else None
+        if not lifted and width_knots is None:
             return _constant(context, -np.inf, upper, np.inf, self.name)
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
         edges = [context.ego_s_m, s_end]
         for a, b in lifted:
             edges += [a - 1e-3, a, b, b + 1e-3]
+        if width_knots is not None:
+            edges += width_knots.tolist()
         s = sorted_unique(np.array([min(max(e, context.ego_s_m), s_end) for e in edges]))
-        bound = np.full(s.size, upper)
+        bound = (np.full(s.size, upper) if width_knots is None
+                 else road.own_lane_left_at(s) + self.allowance_m)
         for a, b in lifted:
             bound[(s >= a) & (s <= b)] = np.inf
         bounds = np.empty((4, s.size))

@@ -614,8 +614,10 @@ class Planner:
     def _outside_road_m(self, frenet_state: np.ndarray) -> float:
         """How far a road-frame state lies outside the road: past its edges, start or end [m]."""
         s, d = float(frenet_state[0]), float(frenet_state[1])
-        return max(-s, s - self._path.length_m, self.road.right_edge_d_m - d, d - self.road.left_edge_d_m,
-                   0.0)
+        right, left = self.road.right_edge_d_m, self.road.left_edge_d_m
+        if self.road.lane_width_profile is not None:
+            right, left = float(self.road.right_edge_at(s)), float(self.road.left_edge_at(s))
+        return max(-s, s - self._path.length_m, right - d, d - left, 0.0)
 
     def _check_ego_ranges(self, ego_state: np.ndarray) -> None:
         """Refuse an ego state outside :data:`EGO_RANGES` or the steering limit (with the range)."""

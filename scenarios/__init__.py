@@ -14,6 +14,8 @@ from scenarios.families import (
 )
 from scenarios.frames import from_hazard_frame, to_hazard_frame
 from scenarios.io import FORMATS, ScenarioFormat, load_road, load_scenario, register_format, save_scenario
+from scenarios.kerbside import ParkingArea
+from scenarios.lane_width import LaneWidthProfile
 from scenarios.network import NetworkHazard, RoadNetwork, RouteSegment, Street, default_network, load_network
 from scenarios.objects import (
     HAZARD_SIZES_M,
@@ -46,10 +48,12 @@ __all__ = [
     "SUB_LANE_WIDTH_M",
     "Hazard",
     "LaneGeometry",
+    "LaneWidthProfile",
     "Mobility",
     "NetworkHazard",
     "ObservedObject",
     "OncomingVehicle",
+    "ParkingArea",
     "PathSegment",
     "Pedestrian",
     "PedestrianState",

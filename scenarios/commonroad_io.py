@@ -13,8 +13,9 @@ Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xm
   a goal in time only takes the straightest way. The reference path is
   :func:`scenarios.centre_line.centre_line_path` of the joined centre lines (exact through the
   vertices when that is already smooth, else a smoothing spline within 0.25 m that the ego's
-  turning circle can drive); the lane width is the narrowest lanelet of the route (each
-  lanelet's median width: the project's road has one width); each lanelet to the left adds a
+  turning circle can drive); the lane width along the route is measured between the route
+  lanelets' bounds (:meth:`scenarios.LaneWidthProfile.from_bounds`, within 1 cm; none when it is
+  constant), the nominal width the narrowest lanelet's median width; each lanelet to the left adds a
   lane, and an adjacent left lanelet running the other way makes the road two-way.
 * **static obstacles** (parked vehicles and any other static obstacle near the route) become
   hazards: the road-frame box around the obstacle's outline (so a tilted car keeps every
@@ -62,6 +63,7 @@ from preempt_base import InvalidInputError, ScenarioFileError
 from preempt_base.atomic import atomic_save
 from preempt_base.file_limits import check_xml, read_limited_bytes
 from scenarios.centre_line import centre_line_path
+from scenarios.lane_width import LaneWidthProfile
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road
 from scenarios.road_users import RoadUserKind, road_user_kind
@@ -376,10 +378,20 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     except InvalidInputError as error:
         ids = ", ".join(str(lid) for lid in route)
         raise _fail(path, f"<lanelet> route {ids}", f"the ego cannot follow it: {error}") from None
-    # The road has one lane width: the narrowest lanelet of the route (each lanelet's median
-    # width, so that a lanelet's tapered end does not narrow the whole road).
+    # The nominal lane width (lane centres, hazard sides): the narrowest lanelet of the route
+    # (each lanelet's median width, so that a tapered end does not narrow it); the edges follow
+    # the width measured along the route between the lanelets' bounds.
     lane_width = min(float(np.median(np.hypot(*(ll.left_vertices - ll.right_vertices).T)))
                      for ll in lanelets)
+    try:
+        profile: LaneWidthProfile | None = LaneWidthProfile.from_bounds(
+            ref, np.concatenate([ll.left_vertices for ll in lanelets]),
+            np.concatenate([ll.right_vertices for ll in lanelets]))
+    except InvalidInputError as error:
+        ids = ", ".join(str(lid) for lid in route)
+        raise _fail(path, f"<lanelet> route {ids}", f"its bounds give no lane width: {error}") from None
+    if profile is not None and profile.is_constant:  # the road of one width, as without a profile
+        lane_width, profile = profile.width_m[0], None
     # Lanes to the left of the ego: an opposite-direction lanelet's own right is the ego's left.
     n_lanes, traffic, ll, same = 1, "uni", lanelets[0], True
     seen = {ll.lanelet_id}
@@ -407,7 +419,7 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     try:
         road = Road(ref, lane_width_m=min(max(lane_width, 1.0), 10.0), n_lanes=n_lanes,
                     traffic=traffic, speed_limit_mps=min(limit, 70.0),  # type: ignore[arg-type]
-                    name=f"commonroad-{path.stem}")
+                    name=f"commonroad-{path.stem}", lane_width_profile=profile)
     except InvalidInputError as error:
         raise _fail(path, "<lanelet>", str(error)) from None
 

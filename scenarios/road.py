@@ -18,6 +18,8 @@ import numpy as np
 
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite, require_range
+from scenarios.kerbside import ParkingArea
+from scenarios.lane_width import LaneWidthProfile
 
 __all__ = ["SUB_LANE_WIDTH_M", "LaneGeometry", "PathSegment", "ReferencePath", "Road", "Traffic"]
 
@@ -523,6 +525,14 @@ class Road(LaneGeometry):
     """Width of the curb / sidewalk strip beyond the right road edge [m]."""
     name: str = field(default="road", compare=False)
     """A label for reports."""
+    lane_width_profile: LaneWidthProfile | None = None
+    """The lane width along the road where it varies (a real route's lanelets), else None: one
+    width, ``lane_width_m``, everywhere. The road's edges and the ego lane's left edge follow it
+    (:meth:`right_edge_at`, :meth:`left_edge_at`, :meth:`own_lane_left_at`); ``lane_width_m``
+    stays the nominal width that lane centres and sub-lanes are counted in. Every lane is taken
+    as wide as the ego's."""
+    parking_areas: tuple[ParkingArea, ...] = ()
+    """Kerbside context from a map: where vehicles may park beside the road, in driving order."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.reference_path, ReferencePath):
@@ -538,6 +548,101 @@ class Road(LaneGeometry):
             raise InvalidInputError("a two-way ('bi') road needs n_lanes >= 2, got 1")
         require_range("speed_limit_mps", self.speed_limit_mps, 0.0, 70.0, unit="m/s")
         require_range("curb_width_m", self.curb_width_m, 0.0, 20.0, low_inclusive=True, unit="m")
+        if self.lane_width_profile is not None and not isinstance(self.lane_width_profile, LaneWidthProfile):
+            raise InvalidInputError(f"lane_width_profile must be a LaneWidthProfile or None, got "
+                                    f"{type(self.lane_width_profile).__name__}")
+        object.__setattr__(self, "parking_areas", tuple(self.parking_areas))
+        for i, area in enumerate(self.parking_areas):
+            if not isinstance(area, ParkingArea):
+                raise InvalidInputError(f"parking_areas[{i}] must be a ParkingArea, got "
+                                        f"{type(area).__name__}")
+
+    # Edges along s: with no profile these are the constant edges of LaneGeometry, the same
+    # floats, so a road without a profile behaves exactly as before profiles existed.
+    def lane_width_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Lane width at ``s`` [m] (vectorised).
+
+        Parameters
+        ----------
+        s_m
+            Arc length(s) along the reference path [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            The width at each ``s`` [m]: the profile's, else ``lane_width_m``.
+        """
+        if self.lane_width_profile is None:
+            return np.full(np.shape(s_m), self.lane_width_m)
+        return self.lane_width_profile.width_at(s_m)
+
+    def right_edge_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Lateral offset of the right road edge at ``s`` [m] (vectorised).
+
+        Parameters
+        ----------
+        s_m
+            Arc length(s) along the reference path [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``-w(s) / 2``, the shape of ``s_m`` [m].
+        """
+        if self.lane_width_profile is None:
+            return np.full(np.shape(s_m), self.right_edge_d_m)
+        return -0.5 * self.lane_width_profile.width_at(s_m)
+
+    def left_edge_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Lateral offset of the left road edge at ``s`` [m] (vectorised).
+
+        Parameters
+        ----------
+        s_m
+            Arc length(s) along the reference path [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n_lanes - 1/2) w(s)``, the shape of ``s_m`` [m].
+        """
+        if self.lane_width_profile is None:
+            return np.full(np.shape(s_m), self.left_edge_d_m)
+        return (self.n_lanes - 0.5) * self.lane_width_profile.width_at(s_m)
+
+    def own_lane_left_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Lateral offset of the ego lane's left edge at ``s`` [m] (vectorised).
+
+        Parameters
+        ----------
+        s_m
+            Arc length(s) along the reference path [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``w(s) / 2``, the shape of ``s_m`` [m].
+        """
+        if self.lane_width_profile is None:
+            return np.full(np.shape(s_m), self.own_lane_left_d_m)
+        return 0.5 * self.lane_width_profile.width_at(s_m)
+
+    def width_knots(self, s_lo_m: float, s_hi_m: float) -> np.ndarray:
+        """Where the edges bend inside ``(s_lo_m, s_hi_m)`` [m]: the profile's knots, none without one.
+
+        Parameters
+        ----------
+        s_lo_m, s_hi_m
+            The stretch of road [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            Increasing arc lengths [m], possibly empty.
+        """
+        if self.lane_width_profile is None:
+            return np.empty(0)
+        return self.lane_width_profile.knots_between(s_lo_m, s_hi_m)
 
     def lane_center_d_m(self, lane: int) -> float:
         """Lateral offset of the centre of lane ``lane`` (0 = ego lane) [m]."""
@@ -555,11 +660,13 @@ class Road(LaneGeometry):
             self.speed_limit_mps,
             self.curb_width_m,
             self.name,
+            self.lane_width_profile,
+            self.parking_areas,
         )
 
     def to_dict(self) -> dict:
-        """A JSON/TOML-friendly description."""
-        return {
+        """A JSON/TOML-friendly description (the profile and parking areas only when the road has them)."""
+        out: dict = {
             "reference_path": self.reference_path.to_dict(),
             "lane_width_m": self.lane_width_m,
             "n_lanes": self.n_lanes,
@@ -568,3 +675,8 @@ class Road(LaneGeometry):
             "curb_width_m": self.curb_width_m,
             "name": self.name,
         }
+        if self.lane_width_profile is not None:
+            out["lane_width_profile"] = self.lane_width_profile.to_dict()
+        if self.parking_areas:
+            out["parking_areas"] = [area.to_dict() for area in self.parking_areas]
+        return out

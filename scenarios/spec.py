@@ -16,6 +16,8 @@ from typing import Any
 from preempt_base import InvalidInputError, ScenarioFileError
 from preempt_base.file_limits import FILE_LIMITS
 from preempt_base.validation import require_range
+from scenarios.kerbside import ParkingArea
+from scenarios.lane_width import MAX_WIDTH_KNOTS, LaneWidthProfile
 from scenarios.objects import HAZARD_SIZES_M, Hazard, OncomingVehicle, Pedestrian
 from scenarios.road import PathSegment, ReferencePath, Road
 
@@ -357,6 +359,8 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
             speed_limit_mps=r.get(road_t, "speed_limit_mps", "road", float, 11.2),
             curb_width_m=r.get(road_t, "curb_width_m", "road", float, 2.0),
             name=r.get(road_t, "name", "road", str, "road"),
+            lane_width_profile=_width_profile(r, road_t),
+            parking_areas=_parking_areas(r, road_t),
         )
 
     def build_list(key: str, make: Callable[[dict, str], Any]) -> tuple:
@@ -423,3 +427,35 @@ def scenario_from_dict(data: dict, path: str | os.PathLike = "<dict>") -> Scenar
         )
     r.check_unknown()
     return spec
+
+
+def _width_profile(r: _Reader, road_t: dict) -> LaneWidthProfile | None:
+    """``road.lane_width_profile`` (``s_m`` and ``width_m`` lists), None when the file has none."""
+    table = r.get(road_t, "lane_width_profile", "road", dict, None)
+    if table is None:
+        return None
+    where = "road.lane_width_profile"
+    s_m = r.get(table, "s_m", where, list)
+    width_m = r.get(table, "width_m", where, list)
+    if len(s_m) > MAX_WIDTH_KNOTS:
+        raise r.fail(f"{where}.s_m", f"{len(s_m)} knots; at most {MAX_WIDTH_KNOTS} are allowed")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in [*s_m, *width_m]):
+        raise r.fail(where, "s_m and width_m must be lists of numbers")
+    with r.building(where):
+        return LaneWidthProfile(tuple(float(v) for v in s_m), tuple(float(v) for v in width_m))
+
+
+def _parking_areas(r: _Reader, road_t: dict) -> tuple[ParkingArea, ...]:
+    """``road.parking_areas``: a list of tables with :class:`ParkingArea`'s fields."""
+    items = r.limited_list(road_t, "parking_areas", "road", FILE_LIMITS.max_objects)
+    out = []
+    for i, item in enumerate(items):
+        where = f"road.parking_areas[{i}]"
+        if not isinstance(item, dict):
+            raise r.fail(where, f"expected a table, got {type(item).__name__}")
+        with r.building(where):
+            out.append(ParkingArea(
+                r.get(item, "s_start_m", where, float), r.get(item, "s_end_m", where, float),
+                r.get(item, "d_min_m", where, float), r.get(item, "d_max_m", where, float),
+                r.get(item, "side", where, str), r.get(item, "source_id", where, int, 0)))
+    return tuple(out)

@@ -522,8 +522,12 @@ class World:
             if shape is not None and shapely.intersects(shape, body):
                 return user.kind
         corners = np.array(body.exterior.coords)[:-1]
-        _s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
-        if np.any(d < self.road.right_edge_d_m) or np.any(d > self.road.left_edge_d_m):
+        s, d = self.road.reference_path.to_frenet(corners[:, 0], corners[:, 1])
+        right: float | np.ndarray = self.road.right_edge_d_m
+        left: float | np.ndarray = self.road.left_edge_d_m
+        if self.road.lane_width_profile is not None:  # the edges where each corner is
+            right, left = self.road.right_edge_at(s), self.road.left_edge_at(s)
+        if np.any(d < right) or np.any(d > left):
             return "road_boundary"
         return None
 

@@ -1,0 +1,193 @@
+"""A lane width that varies along the road: a piecewise-linear profile over the arc length ``s``.
+
+A real route's lanelets widen and narrow (a tapered lanelet before a junction, a wider lane at
+a bus stop); the study's streets have one width. :class:`LaneWidthProfile` holds the width at
+knots along the reference path, linear between them and held constant before the first and after
+the last, the same convention as :class:`constraints.Envelope` so that a bound built from it is
+exact. :meth:`LaneWidthProfile.from_bounds` measures one from a lane's left and right bound
+polylines (a CommonRoad or Lanelet2 route).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+
+from preempt_base import InvalidInputError
+
+if TYPE_CHECKING:  # the road imports this module
+    from scenarios.road import ReferencePath
+
+__all__ = ["MAX_WIDTH_KNOTS", "WIDTH_TOLERANCE_M", "LaneWidthProfile"]
+
+MAX_WIDTH_KNOTS = 4096
+"""Most knots a profile may have (a long route's bounds simplified within the tolerance)."""
+WIDTH_TOLERANCE_M = 0.01
+"""How far a profile measured from bounds may deviate from the measured widths [m]: knots that a
+straight line through their neighbours reproduces within it are dropped."""
+_MIN_WIDTH_M, _MAX_WIDTH_M = 1.0, 10.0
+
+
+@dataclass(frozen=True)
+class LaneWidthProfile:
+    """Lane width [m] at knots along the road; linear between knots, constant outside them."""
+
+    s_m: tuple[float, ...]
+    """Knot positions along the reference path, strictly increasing [m]."""
+    width_m: tuple[float, ...]
+    """Lane width at each knot [m], in [1, 10] like a road's lane width."""
+    _s: np.ndarray = field(init=False, repr=False, compare=False)
+    _w: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.s_m, dtype=float)
+        w = np.asarray(self.width_m, dtype=float)
+        if s.ndim != 1 or s.shape != w.shape or s.size < 1:
+            raise InvalidInputError(f"a lane-width profile needs as many widths as knots (at least one), got "
+                                    f"{s.size} knots and {w.size} widths")
+        if s.size > MAX_WIDTH_KNOTS:
+            raise InvalidInputError(f"a lane-width profile has at most {MAX_WIDTH_KNOTS} knots, got {s.size}")
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(w))):
+            raise InvalidInputError("lane-width profile knots and widths must be finite")
+        if np.any(np.diff(s) <= 0.0):
+            raise InvalidInputError("lane-width profile knots s_m must be strictly increasing")
+        bad = np.flatnonzero((w < _MIN_WIDTH_M) | (w > _MAX_WIDTH_M))
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidInputError(f"lane-width profile width_m[{i}] is {w[i]:g} m at s = {s[i]:g} m; a "
+                                    f"lane is {_MIN_WIDTH_M:g} to {_MAX_WIDTH_M:g} m wide")
+        object.__setattr__(self, "s_m", tuple(float(v) for v in s))
+        object.__setattr__(self, "width_m", tuple(float(v) for v in w))
+        object.__setattr__(self, "_s", s)
+        object.__setattr__(self, "_w", w)
+
+    @classmethod
+    def constant(cls, width_m: float) -> LaneWidthProfile:
+        """One width everywhere.
+
+        Parameters
+        ----------
+        width_m
+            The lane width [m].
+
+        Returns
+        -------
+        LaneWidthProfile
+            A profile with a single knot at ``s = 0``.
+        """
+        return cls((0.0,), (float(width_m),))
+
+    @property
+    def is_constant(self) -> bool:
+        """True when every knot has the same width."""
+        return bool(np.all(self._w == self._w[0]))
+
+    @property
+    def min_width_m(self) -> float:
+        """The narrowest width anywhere [m] (a knot's: the profile is linear between knots)."""
+        return float(self._w.min())
+
+    def width_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Lane width at ``s`` [m] (vectorised; constant before the first and after the last knot).
+
+        Parameters
+        ----------
+        s_m
+            Arc length(s) along the reference path [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            The width at each ``s``, the shape of ``s_m`` [m].
+        """
+        return np.interp(np.asarray(s_m, dtype=float), self._s, self._w)
+
+    def knots_between(self, s_lo_m: float, s_hi_m: float) -> np.ndarray:
+        """The knots strictly inside ``(s_lo_m, s_hi_m)`` [m]: where a bound built from the profile bends.
+
+        Parameters
+        ----------
+        s_lo_m, s_hi_m
+            The stretch of road [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            Increasing knot positions [m], possibly empty.
+        """
+        return self._s[(self._s > s_lo_m) & (self._s < s_hi_m)]
+
+    def to_dict(self) -> dict:
+        """A JSON/TOML-friendly description (the knots and widths as lists)."""
+        return {"s_m": list(self.s_m), "width_m": list(self.width_m)}
+
+    @classmethod
+    def from_bounds(cls, path: ReferencePath, left_xy_m: np.ndarray | Sequence[Sequence[float]],
+                    right_xy_m: np.ndarray | Sequence[Sequence[float]],
+                    tolerance_m: float = WIDTH_TOLERANCE_M) -> LaneWidthProfile:
+        """The width of a lane between two bound polylines, measured across the reference path.
+
+        Every vertex of either bound is projected onto ``path`` (its road-frame ``(s, d)``); each
+        bound's lateral offset is then linear between its own vertices in ``s`` (exact on a
+        straight path), and the width at every vertex of either is the left bound's offset minus
+        the right one's there. Knots that the straight line through their neighbours reproduces
+        within ``tolerance_m`` are dropped (shapely's Douglas-Peucker simplification of the
+        ``(s, width)`` polyline), so a lanelet of constant width is one knot.
+
+        Parameters
+        ----------
+        path
+            The reference path of the lane (its centre line, ``d = 0``).
+        left_xy_m, right_xy_m
+            The lane's left and right bound vertices in driving order, shape (n, 2) [m].
+        tolerance_m
+            Largest deviation of the profile from the measured widths [m].
+
+        Returns
+        -------
+        LaneWidthProfile
+            The measured profile, each width clipped to the lane-width range [1, 10] m.
+
+        Raises
+        ------
+        InvalidInputError
+            For bounds that are not (n, 2) finite arrays of at least two vertices, or that do not
+            overlap along the path.
+        """
+        if not 0.0 <= tolerance_m <= 1.0:
+            raise InvalidInputError(f"tolerance_m must lie in [0, 1] m, got {tolerance_m!r}")
+        sides = []
+        for name, xy in (("left", left_xy_m), ("right", right_xy_m)):
+            pts = np.asarray(xy, dtype=float)
+            if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+                raise InvalidInputError(f"the {name} bound needs at least two finite (x, y) vertices, got an "
+                                        f"array of shape {pts.shape}")
+            s, d = path.to_frenet(pts[:, 0], pts[:, 1])
+            # Joined lanelets repeat their shared vertex; keep a bound's s increasing.
+            keep = np.concatenate([[True], np.diff(s) > 1e-6])
+            sides.append((s[keep], d[keep]))
+        (s_left, d_left), (s_right, d_right) = sides
+        lo = max(float(s_left[0]), float(s_right[0]), 0.0)
+        hi = min(float(s_left[-1]), float(s_right[-1]), path.length_m)
+        if not hi > lo:
+            raise InvalidInputError(f"the bounds do not overlap along the path (s = {lo:g} .. {hi:g} m)")
+        s = np.unique(np.concatenate([[lo, hi], s_left, s_right]))
+        s = s[(s >= lo) & (s <= hi)]
+        width = np.interp(s, s_left, d_left) - np.interp(s, s_right, d_right)
+        width = np.clip(width, _MIN_WIDTH_M, _MAX_WIDTH_M)
+        if len(s) > 1 and tolerance_m > 0.0:
+            # Shapely's simplification keeps the end points and every knot that matters.
+            simple = shapely.get_coordinates(shapely.simplify(shapely.LineString(np.column_stack([s, width])),
+                                                              tolerance_m, preserve_topology=False))
+            s, width = simple[:, 0], simple[:, 1]
+        if len(s) > 1 and float(np.ptp(width)) <= tolerance_m:
+            return cls.constant(float(np.median(width)))
+        if len(s) > MAX_WIDTH_KNOTS:
+            step = math.ceil(len(s) / MAX_WIDTH_KNOTS)
+            s, width = np.concatenate([s[:-1:step], s[-1:]]), np.concatenate([width[:-1:step], width[-1:]])
+        return cls(tuple(s), tuple(width))
