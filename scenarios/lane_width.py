@@ -13,17 +13,30 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import shapely
 
 from preempt_base import InvalidInputError
 
-if TYPE_CHECKING:  # the road imports this module
-    from scenarios.road import ReferencePath
 
-__all__ = ["MAX_WIDTH_KNOTS", "WIDTH_TOLERANCE_M", "LaneWidthProfile"]
+class PathFrame(Protocol):
+    """What :meth:`LaneWidthProfile.from_bounds` needs of a path: a :class:`scenarios.ReferencePath`.
+
+    (The road module imports this one, so the path is named by what it offers.)
+    """
+
+    @property
+    def length_m(self) -> float:
+        """Total arc length [m]."""
+        ...
+
+    def to_frenet(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Road-frame ``(s, d)`` [m] of world points ``(x, y)`` [m]."""
+        ...
+
+__all__ = ["MAX_WIDTH_KNOTS", "WIDTH_TOLERANCE_M", "LaneWidthProfile", "PathFrame"]
 
 MAX_WIDTH_KNOTS = 4096
 """Most knots a profile may have (a long route's bounds simplified within the tolerance)."""
@@ -127,7 +140,7 @@ class LaneWidthProfile:
         return {"s_m": list(self.s_m), "width_m": list(self.width_m)}
 
     @classmethod
-    def from_bounds(cls, path: ReferencePath, left_xy_m: np.ndarray | Sequence[Sequence[float]],
+    def from_bounds(cls, path: PathFrame, left_xy_m: np.ndarray | Sequence[Sequence[float]],
                     right_xy_m: np.ndarray | Sequence[Sequence[float]],
                     tolerance_m: float = WIDTH_TOLERANCE_M) -> LaneWidthProfile:
         """The width of a lane between two bound polylines, measured across the reference path.

@@ -14,6 +14,7 @@ format            suffixes        module
 ``toml``          ``.toml``       :mod:`scenarios.io.document` (the project's own)
 ``json``          ``.json``       :mod:`scenarios.io.document`
 ``commonroad``    ``.xml``        :mod:`scenarios.io.commonroad` (extra ``commonroad``)
+``lanelet2``      ``.osm``        :mod:`scenarios.io.lanelet2` (extra ``lanelet2``; map and route)
 ================  ==============  ==================================================
 """
 
