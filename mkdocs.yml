@@ -40,6 +40,7 @@ nav:
       - "The MPC low level": mpc-low-level.md
       - "The closed-loop benchmark": benchmark.md
       - "CommonRoad in and out": commonroad.md
+      - "Lanelet2 maps in": lanelet2.md
       - "Road users and the behaviours every policy has": behaviours.md
       - "Recording demonstrations": recorder.md
   - Tiers:

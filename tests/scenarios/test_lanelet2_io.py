@@ -180,3 +180,10 @@ def test_drive_refuses_a_map_without_a_route_and_writes_nothing(street, tmp_path
     assert main(["drive", "--scenario", str(path), "--policy", "human", "--out", str(out), "--no-plots"]) == 2
     assert "street.route.toml: no route file" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_osm_suffix_is_the_lanelet2_format():
+    from scenarios.io import format_for
+
+    fmt = format_for("maps/Town.OSM")
+    assert fmt.name == "lanelet2" and fmt.read is not None and fmt.read_road is not None
