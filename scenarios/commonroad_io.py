@@ -385,13 +385,12 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
                      for ll in lanelets)
     try:
         profile: LaneWidthProfile | None = LaneWidthProfile.from_bounds(
-            ref, np.concatenate([ll.left_vertices for ll in lanelets]),
-            np.concatenate([ll.right_vertices for ll in lanelets]))
+            ref, [ll.left_vertices for ll in lanelets], [ll.right_vertices for ll in lanelets])
     except InvalidInputError as error:
         ids = ", ".join(str(lid) for lid in route)
         raise _fail(path, f"<lanelet> route {ids}", f"its bounds give no lane width: {error}") from None
-    if profile is not None and profile.is_constant:  # the road of one width, as without a profile
-        lane_width, profile = profile.width_m[0], None
+    if profile is not None and profile.is_constant:
+        profile = None  # one width along the route (within 1 cm): the road exactly as without profiles
     # Lanes to the left of the ego: an opposite-direction lanelet's own right is the ego's left.
     n_lanes, traffic, ll, same = 1, "uni", lanelets[0], True
     seen = {ll.lanelet_id}

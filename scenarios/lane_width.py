@@ -32,9 +32,17 @@ class PathFrame(Protocol):
         """Total arc length [m]."""
         ...
 
+    def to_cartesian(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World ``(x, y)`` [m] of road-frame points ``(s, d)`` [m]."""
+        ...
+
     def to_frenet(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Road-frame ``(s, d)`` [m] of world points ``(x, y)`` [m]."""
         ...
+
+
+Polyline = np.ndarray | Sequence[Sequence[float]]
+"""Vertices of a polyline, shape (n, 2) [m]."""
 
 __all__ = ["MAX_WIDTH_KNOTS", "WIDTH_TOLERANCE_M", "LaneWidthProfile", "PathFrame"]
 
@@ -140,26 +148,35 @@ class LaneWidthProfile:
         return {"s_m": list(self.s_m), "width_m": list(self.width_m)}
 
     @classmethod
-    def from_bounds(cls, path: PathFrame, left_xy_m: np.ndarray | Sequence[Sequence[float]],
-                    right_xy_m: np.ndarray | Sequence[Sequence[float]],
+    def from_bounds(cls, path: PathFrame, left_xy_m: Polyline | Sequence[Polyline],
+                    right_xy_m: Polyline | Sequence[Polyline], step_m: float = 0.5,
                     tolerance_m: float = WIDTH_TOLERANCE_M) -> LaneWidthProfile:
-        """The width of a lane between two bound polylines, measured across the reference path.
+        """The width of a lane between its bound polylines, measured across the reference path.
 
-        Every vertex of either bound is projected onto ``path`` (its road-frame ``(s, d)``); each
-        bound's lateral offset is then linear between its own vertices in ``s`` (exact on a
-        straight path), and the width at every vertex of either is the left bound's offset minus
-        the right one's there. Knots that the straight line through their neighbours reproduces
-        within ``tolerance_m`` are dropped (shapely's Douglas-Peucker simplification of the
-        ``(s, width)`` polyline), so a lanelet of constant width is one knot.
+        Every ``step_m`` along ``path`` the normal to the path is intersected with each bound
+        (shapely); the width there is the distance from the path to the nearest crossing on the
+        left plus that on the right. A route of several lanelets gives its bounds piece by piece
+        (lists of polylines, one per lanelet): each piece is measured only where its own lanelet
+        lies along the path, so the gap between two lanelets that do not meet end to start (at
+        a junction) is no bound. Stations where a normal crosses no bound (past the bounds' ends)
+        are left out: the profile is held constant beyond the measured ones. Knots that the
+        straight line through their neighbours reproduces within about ``tolerance_m`` are
+        dropped (shapely's Douglas-Peucker simplification of the ``(s, width)`` polyline), so a
+        lanelet of one width gives a single knot. Normals rather than projecting the bounds'
+        vertices onto the path: at a sharp junction turn a vertex of the outer bound projects
+        onto the wrong stretch of the path, a normal does not.
 
         Parameters
         ----------
         path
             The reference path of the lane (its centre line, ``d = 0``).
         left_xy_m, right_xy_m
-            The lane's left and right bound vertices in driving order, shape (n, 2) [m].
+            The lane's left and right bound vertices in driving order, shape (n, 2) [m], or one
+            such polyline per lanelet of a route (as many on the left as on the right).
+        step_m
+            Spacing of the measuring stations along the path [m], in (0, 10].
         tolerance_m
-            Largest deviation of the profile from the measured widths [m].
+            Largest deviation of the profile from the measured widths [m], in [0, 1].
 
         Returns
         -------
@@ -169,38 +186,69 @@ class LaneWidthProfile:
         Raises
         ------
         InvalidInputError
-            For bounds that are not (n, 2) finite arrays of at least two vertices, or that do not
-            overlap along the path.
+            For bounds that are not (n, 2) finite arrays of at least two vertices, or that no
+            normal of the path crosses on both sides.
         """
         if not 0.0 <= tolerance_m <= 1.0:
             raise InvalidInputError(f"tolerance_m must lie in [0, 1] m, got {tolerance_m!r}")
-        sides = []
-        for name, xy in (("left", left_xy_m), ("right", right_xy_m)):
-            pts = np.asarray(xy, dtype=float)
-            if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
-                raise InvalidInputError(f"the {name} bound needs at least two finite (x, y) vertices, got an "
-                                        f"array of shape {pts.shape}")
-            s, d = path.to_frenet(pts[:, 0], pts[:, 1])
-            # Joined lanelets repeat their shared vertex; keep a bound's s increasing.
-            keep = np.concatenate([[True], np.diff(s) > 1e-6])
-            sides.append((s[keep], d[keep]))
-        (s_left, d_left), (s_right, d_right) = sides
-        lo = max(float(s_left[0]), float(s_right[0]), 0.0)
-        hi = min(float(s_left[-1]), float(s_right[-1]), path.length_m)
-        if not hi > lo:
-            raise InvalidInputError(f"the bounds do not overlap along the path (s = {lo:g} .. {hi:g} m)")
-        s = np.unique(np.concatenate([[lo, hi], s_left, s_right]))
-        s = s[(s >= lo) & (s <= hi)]
-        width = np.interp(s, s_left, d_left) - np.interp(s, s_right, d_right)
-        width = np.clip(width, _MIN_WIDTH_M, _MAX_WIDTH_M)
+        if not 0.0 < step_m <= 10.0:
+            raise InvalidInputError(f"step_m must lie in (0, 10] m, got {step_m!r}")
+        n = max(math.ceil(path.length_m / step_m), 1)
+        s = np.linspace(0.0, path.length_m, n + 1)
+        x0, y0 = path.to_cartesian(s, np.zeros_like(s))
+        origin = shapely.points(x0, y0)
+        reach = 0.5 * _MAX_WIDTH_M + 1.0  # a half width plus what a smoothed path may be off the middle
+        lefts, rights = _pieces("left", left_xy_m), _pieces("right", right_xy_m)
+        if len(lefts) != len(rights):
+            raise InvalidInputError(f"give as many left bound pieces as right ones, got {len(lefts)} and "
+                                    f"{len(rights)}")
+        pieces = list(zip(lefts, rights, strict=True))
+        offsets = []
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            x1, y1 = path.to_cartesian(s, np.full_like(s, sign * reach))
+            ends_xy = np.stack([np.column_stack([x0, y0]), np.column_stack([x1, y1])], axis=1)
+            normals = shapely.linestrings(ends_xy)
+            nearest = np.full(s.size, np.nan)
+            for piece in pieces:
+                # Where this lanelet lies along the path: between its ends' middles.
+                ends = 0.5 * (piece[0][[0, -1]] + piece[1][[0, -1]])
+                s_ends, _d = path.to_frenet(ends[:, 0], ends[:, 1])
+                inside = (s >= float(np.min(s_ends)) - step_m) & (s <= float(np.max(s_ends)) + step_m)
+                if not np.any(inside):
+                    continue
+                crossings = shapely.intersection(normals[inside], shapely.LineString(piece[side]))
+                # Distance to the nearest crossing; NaN where the normal crosses nothing.
+                distance = shapely.distance(origin[inside], crossings)
+                found = np.where(shapely.is_empty(crossings), np.nan, distance)
+                nearest[inside] = np.fmin(nearest[inside], found)
+            offsets.append(nearest)
+        width = offsets[0] + offsets[1]
+        measured = np.isfinite(width)
+        if not np.any(measured):
+            raise InvalidInputError("no normal of the path crosses both bounds: they do not run along it")
+        s, width = s[measured], np.clip(width[measured], _MIN_WIDTH_M, _MAX_WIDTH_M)
         if len(s) > 1 and tolerance_m > 0.0:
             # Shapely's simplification keeps the end points and every knot that matters.
             simple = shapely.get_coordinates(shapely.simplify(shapely.LineString(np.column_stack([s, width])),
                                                               tolerance_m, preserve_topology=False))
             s, width = simple[:, 0], simple[:, 1]
-        if len(s) > 1 and float(np.ptp(width)) <= tolerance_m:
+        if len(s) == 1 or float(np.ptp(width)) <= tolerance_m:
             return cls.constant(float(np.median(width)))
         if len(s) > MAX_WIDTH_KNOTS:
             step = math.ceil(len(s) / MAX_WIDTH_KNOTS)
             s, width = np.concatenate([s[:-1:step], s[-1:]]), np.concatenate([width[:-1:step], width[-1:]])
         return cls(tuple(s), tuple(width))
+
+
+def _pieces(name: str, bounds: Polyline | Sequence[Polyline]) -> list[np.ndarray]:
+    """One bound as a list of (n, 2) polylines: itself, or its pieces (one per lanelet)."""
+    first = np.asarray(bounds[0], dtype=float) if len(bounds) else np.empty((0,))
+    if first.ndim == 1:
+        pieces = [np.asarray(bounds, dtype=float)]
+    else:
+        pieces = [np.asarray(b, dtype=float) for b in bounds]
+    for i, pts in enumerate(pieces):
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+            raise InvalidInputError(f"the {name} bound (piece {i}) needs at least two finite (x, y) "
+                                    f"vertices, got an array of shape {pts.shape}")
+    return pieces

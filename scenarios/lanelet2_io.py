@@ -338,8 +338,8 @@ def _road(path: Path, lanelet_map: LaneletMap, lanelets: list[ConstLanelet]) -> 
     turning_radius = params.wheelbase_m / math.tan(params.max_steer_rad)
     try:
         ref = centre_line_path(centre, _MAX_DEVIATION_M, max(turning_radius, 1.0)).path
-        profile = LaneWidthProfile.from_bounds(ref, np.concatenate([_xy(ll.leftBound) for ll in lanelets]),
-                                               np.concatenate([_xy(ll.rightBound) for ll in lanelets]))
+        profile = LaneWidthProfile.from_bounds(ref, [_xy(ll.leftBound) for ll in lanelets],
+                                               [_xy(ll.rightBound) for ll in lanelets])
     except InvalidInputError as error:
         raise ScenarioFileError(f"{path}: route lanelets {ids}: the ego cannot follow them: "
                                 f"{error}") from None

@@ -124,9 +124,9 @@ def test_constant_bounds_give_a_single_knot():
 def test_bounds_that_do_not_overlap_the_path_are_refused():
     path = ReferencePath.straight(50.0)
     far = np.array([[100.0, 1.5], [150.0, 1.5]])
-    with pytest.raises(InvalidInputError, match="do not overlap"):
+    with pytest.raises(InvalidInputError, match="no normal of the path crosses both bounds"):
         LaneWidthProfile.from_bounds(path, far, far - [0.0, 3.0])
-    with pytest.raises(InvalidInputError, match="left bound needs at least two"):
+    with pytest.raises(InvalidInputError, match=r"left bound \(piece 0\) needs at least two"):
         LaneWidthProfile.from_bounds(path, np.array([[0.0, 1.0]]), far)
 
 
