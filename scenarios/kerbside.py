@@ -75,6 +75,12 @@ class ParkingArea:
         return self.s_start_m <= s_hi_m and self.s_end_m >= s_lo_m and math.isfinite(s_lo_m + s_hi_m)
 
     def to_dict(self) -> dict:
-        """A JSON/TOML-friendly description."""
+        """A JSON/TOML-friendly description.
+
+        Returns
+        -------
+        dict
+            The fields by name, what an entry of ``road.parking_areas`` holds in a scenario file.
+        """
         return {"s_start_m": self.s_start_m, "s_end_m": self.s_end_m, "d_min_m": self.d_min_m,
                 "d_max_m": self.d_max_m, "side": self.side, "source_id": self.source_id}

@@ -33,11 +33,33 @@ class PathFrame(Protocol):
         ...
 
     def to_cartesian(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World ``(x, y)`` [m] of road-frame points ``(s, d)`` [m]."""
+        """World ``(x, y)`` of road-frame points.
+
+        Parameters
+        ----------
+        s_m, d_m
+            Arc length and lateral offset (positive left) [m].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(x, y)`` [m].
+        """
         ...
 
     def to_frenet(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Road-frame ``(s, d)`` [m] of world points ``(x, y)`` [m]."""
+        """Road-frame ``(s, d)`` of world points.
+
+        Parameters
+        ----------
+        x_m, y_m
+            World position [m].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(s, d)`` [m].
+        """
         ...
 
 
@@ -144,7 +166,14 @@ class LaneWidthProfile:
         return self._s[(self._s > s_lo_m) & (self._s < s_hi_m)]
 
     def to_dict(self) -> dict:
-        """A JSON/TOML-friendly description (the knots and widths as lists)."""
+        """A JSON/TOML-friendly description.
+
+        Returns
+        -------
+        dict
+            ``{"s_m": [...], "width_m": [...]}``, what ``road.lane_width_profile`` holds in a
+            scenario file.
+        """
         return {"s_m": list(self.s_m), "width_m": list(self.width_m)}
 
     @classmethod

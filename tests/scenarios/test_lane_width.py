@@ -225,3 +225,27 @@ def test_commonroad_lanelet_of_one_width_keeps_the_road_of_before(tmp_path):
     file = cr.write(tmp_path / "flat.xml", [cr.lane(cr.straight(), 1)], [], cr.initial(20.0, 0.0))
     road = load_scenario(file).road
     assert road.lane_width_profile is None and road.lane_width_m == pytest.approx(3.5, abs=1e-6)
+
+
+def test_commonroad_route_of_two_widths_steps_where_the_lanelets_meet(tmp_path):
+    pytest.importorskip("commonroad.geometry.shape",
+                        reason="needs the 'commonroad' extra (commonroad-io 2024.x, the range it pins)")
+    from scenarios import load_scenario
+    from tests.scenarios import commonroad_files as cr
+
+    first = cr.lane(cr.straight(100.0, 11), 1, 3.5, successor=[2])
+    second = cr.lane(cr.straight(100.0, 11) + np.array([100.0, 0.0]), 2, 3.0, predecessor=[1])
+    road = load_scenario(cr.write(tmp_path / "two.xml", [first, second], [], cr.initial(20.0, 0.0))).road
+    assert road.reference_path.length_m == pytest.approx(200.0, abs=0.01)
+    # The nominal width is the narrower lanelet's; the edges follow each lanelet's own.
+    assert road.lane_width_m == pytest.approx(3.0, abs=1e-6)
+    s = np.concatenate([np.linspace(1.0, 99.0, 30), np.linspace(101.0, 199.0, 30)])
+    x, y = road.reference_path.to_cartesian(s, np.zeros_like(s))
+    centre = shapely.points(x, y)
+    reference = np.where(
+        s < 100.0,
+        shapely.distance(centre, shapely.LineString(first.left_vertices))
+        + shapely.distance(centre, shapely.LineString(first.right_vertices)),
+        shapely.distance(centre, shapely.LineString(second.left_vertices))
+        + shapely.distance(centre, shapely.LineString(second.right_vertices)))
+    np.testing.assert_allclose(road.lane_width_at(s), reference, atol=0.01)
