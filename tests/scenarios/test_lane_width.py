@@ -113,6 +113,19 @@ def test_profile_from_tapered_bounds_matches_shapely_distances(make):
         assert float(np.max(shapely.distance(shapely.points(ex, ey), line))) < 0.02
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(2.0, 5.0), min_size=2, max_size=9))
+def test_measured_profile_is_the_built_one_within_its_tolerance(widths):
+    # Bounds of a straight lane whose width is linear between stations 12 m apart.
+    x = 12.0 * np.arange(len(widths))
+    w = np.asarray(widths)
+    path = ReferencePath.straight(float(x[-1]))
+    left, right = np.column_stack([x, 0.5 * w]), np.column_stack([x, -0.5 * w])
+    profile = LaneWidthProfile.from_bounds(path, left, right)
+    s = np.linspace(0.0, x[-1], 200)
+    np.testing.assert_allclose(profile.width_at(s), np.interp(s, x, w), atol=0.015)
+
+
 def test_constant_bounds_give_a_single_knot():
     path, left, right = straight_taper()
     flat_left, flat_right = left.copy(), right.copy()
