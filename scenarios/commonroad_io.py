@@ -37,8 +37,9 @@ Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xm
   lasts until the last time step of the goal, and the speed limit is the route's speed sign,
   else the initial speed.
 
-Writing (:func:`save_commonroad`): one lanelet per lane along the reference path (opposite
-direction for the left lanes of a two-way road), hazards as parked vehicles (a rectangle on a
+Writing (:func:`save_commonroad`): one lanelet per lane along the reference path, its bounds
+following the lane-width profile when the road has one (opposite direction for the left lanes
+of a two-way road), hazards as parked vehicles (a rectangle on a
 straight stretch, the road-bent outline on a curve), oncoming cars as trajectories, each hidden
 pedestrian as the trajectory it walks when it steps out (the ego assumed at its start speed),
 and a planning problem from the ego start with the end of the run as its goal.
@@ -582,8 +583,12 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
 
 
 # Writing ----------------------------------------------------------------------------------
-def _sample_path(road: Road, d_m: float, step_m: float = 1.0) -> np.ndarray:
-    """Points along the path at offset ``d``: segment ends plus every ``step_m`` on arcs."""
+def _sample_path(road: Road, lane: int, half_widths: float, step_m: float = 1.0) -> np.ndarray:
+    """Points along lane ``lane``'s centre moved ``half_widths`` half lane widths to the left.
+
+    Segment ends plus every ``step_m`` on arcs, and the lane-width profile's knots (where the
+    lane's bounds bend).
+    """
     path = road.reference_path
     s_pts = [0.0]
     s = 0.0
@@ -592,7 +597,11 @@ def _sample_path(road: Road, d_m: float, step_m: float = 1.0) -> np.ndarray:
         s_pts += list(s + seg.length_m * np.arange(1, n + 1) / n)
         s += seg.length_m
     s_arr = np.array(s_pts)
-    x, y = path.to_cartesian(s_arr, np.full(s_arr.size, d_m))
+    if road.lane_width_profile is not None:
+        s_arr = np.union1d(s_arr, road.width_knots(0.0, path.length_m))
+    w = road.lane_width_at(s_arr)
+    # lane * w + k * 0.5 * w: without a profile the floats the writer always wrote.
+    x, y = path.to_cartesian(s_arr, lane * w + half_widths * 0.5 * w if half_widths else lane * w)
     return np.column_stack([x, y])
 
 
@@ -634,9 +643,9 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     network = LaneletNetwork()
     ids = list(range(1, road.n_lanes + 1))
     for lane in range(road.n_lanes):
-        right = _sample_path(road, lane * w - 0.5 * w)
-        left = _sample_path(road, lane * w + 0.5 * w)
-        centre = _sample_path(road, lane * w)
+        right = _sample_path(road, lane, -1.0)
+        left = _sample_path(road, lane, 1.0)
+        centre = _sample_path(road, lane, 0.0)
         opposite = road.traffic == "bi" and lane > 0
         if opposite:  # drives the other way: its own right is the path's left
             right, left, centre = left[::-1], right[::-1], centre[::-1]

@@ -262,3 +262,16 @@ def test_commonroad_route_of_two_widths_steps_where_the_lanelets_meet(tmp_path):
         shapely.distance(centre, shapely.LineString(second.left_vertices))
         + shapely.distance(centre, shapely.LineString(second.right_vertices)))
     np.testing.assert_allclose(road.lane_width_at(s), reference, atol=0.01)
+
+
+def test_a_tapered_road_round_trips_through_commonroad_xml(tmp_path):
+    pytest.importorskip("commonroad.geometry.shape",
+                        reason="needs the 'commonroad' extra (commonroad-io 2024.x, the range it pins)")
+    from scenarios import load_scenario, save_scenario
+
+    road = tapered_road(n_lanes=1, traffic="uni")
+    spec = ScenarioSpec("taper", road, ego_start_s_m=10.0, ego_start_speed_mps=8.0, end_s_m=180.0)
+    back = load_scenario(save_scenario(spec, tmp_path / "taper.xml")).road
+    assert back.lane_width_profile is not None
+    s = np.linspace(0.0, 200.0, 101)
+    np.testing.assert_allclose(back.lane_width_at(s), road.lane_width_at(s), atol=0.01)
