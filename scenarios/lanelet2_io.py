@@ -228,11 +228,10 @@ def _lanelet_at(path: Path, lanelet_map: LaneletMap, end: str, route: Lanelet2Ro
 
 def _route(path: Path, lanelet_map: LaneletMap, route: Lanelet2Route) -> list[ConstLanelet]:
     """The lanelets from start to goal along Lanelet2's routing graph, without lane changes."""
+    import lanelet2.geometry
     import lanelet2.routing
-    import lanelet2.traffic_rules as traffic_rules
 
-    rules = traffic_rules.create(traffic_rules.Locations.Germany, traffic_rules.Participants.Vehicle)
-    graph = lanelet2.routing.RoutingGraph(lanelet_map, rules)
+    graph = lanelet2.routing.RoutingGraph(lanelet_map, _vehicle_rules())
     best: list[ConstLanelet] | None = None
     best_length = math.inf
     starts = _lanelet_at(path, lanelet_map, "start", route)
@@ -322,11 +321,16 @@ def _parking_areas(lanelet_map: LaneletMap, road: Road) -> tuple[ParkingArea, ..
     return tuple(sorted(out, key=lambda a: a.s_start_m))
 
 
-def _speed_limit_mps(lanelets: list[ConstLanelet]) -> float:
-    """The lowest speed limit Lanelet2's German vehicle rules give along the route [m/s]."""
+def _vehicle_rules() -> Any:
+    """Lanelet2's traffic rules for a vehicle in Germany (the rules it ships with)."""
     import lanelet2.traffic_rules as traffic_rules
 
-    rules = traffic_rules.create(traffic_rules.Locations.Germany, traffic_rules.Participants.Vehicle)
+    return traffic_rules.create(traffic_rules.Locations.Germany, traffic_rules.Participants.Vehicle)
+
+
+def _speed_limit_mps(lanelets: list[ConstLanelet]) -> float:
+    """The lowest speed limit Lanelet2's German vehicle rules give along the route [m/s]."""
+    rules = _vehicle_rules()
     # Lanelet2's Python binding gives the limit in km/h.
     return min(float(rules.speedLimit(ll).speedLimit) for ll in lanelets) / 3.6
 
