@@ -41,6 +41,7 @@ nav:
       - "The closed-loop benchmark": benchmark.md
       - "Episode logs and Foxglove": logs.md
       - "CommonRoad in and out": commonroad.md
+      - "Lanelet2 maps in": lanelet2.md
       - "Road users and the behaviours every policy has": behaviours.md
       - "Recording demonstrations": recorder.md
   - Tiers:

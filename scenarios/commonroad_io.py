@@ -13,8 +13,9 @@ Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xm
   a goal in time only takes the straightest way. The reference path is
   :func:`scenarios.centre_line.centre_line_path` of the joined centre lines (exact through the
   vertices when that is already smooth, else a smoothing spline within 0.25 m that the ego's
-  turning circle can drive); the lane width is the narrowest lanelet of the route (each
-  lanelet's median width: the project's road has one width); each lanelet to the left adds a
+  turning circle can drive); the lane width along the route is measured between the route
+  lanelets' bounds (:meth:`scenarios.LaneWidthProfile.from_bounds`, within 1 cm; none when it is
+  constant), the nominal width the narrowest lanelet's median width; each lanelet to the left adds a
   lane, and an adjacent left lanelet running the other way makes the road two-way.
 * **static obstacles** (parked vehicles and any other static obstacle near the route) become
   hazards: the road-frame box around the obstacle's outline (so a tilted car keeps every
@@ -36,8 +37,9 @@ Reading (:func:`load_commonroad`, also :func:`scenarios.load_scenario` for ``.xm
   lasts until the last time step of the goal, and the speed limit is the route's speed sign,
   else the initial speed.
 
-Writing (:func:`save_commonroad`): one lanelet per lane along the reference path (opposite
-direction for the left lanes of a two-way road), hazards as parked vehicles (a rectangle on a
+Writing (:func:`save_commonroad`): one lanelet per lane along the reference path, its bounds
+following the lane-width profile when the road has one (opposite direction for the left lanes
+of a two-way road), hazards as parked vehicles (a rectangle on a
 straight stretch, the road-bent outline on a curve), oncoming cars as trajectories, each hidden
 pedestrian as the trajectory it walks when it steps out (the ego assumed at its start speed),
 and a planning problem from the ego start with the end of the run as its goal.
@@ -62,6 +64,7 @@ from preempt_base import InvalidInputError, ScenarioFileError
 from preempt_base.atomic import atomic_save
 from preempt_base.file_limits import check_xml, read_limited_bytes
 from scenarios.centre_line import centre_line_path
+from scenarios.lane_width import LaneWidthProfile
 from scenarios.objects import HAZARD_SIZES_M, Hazard
 from scenarios.road import ReferencePath, Road
 from scenarios.road_users import RoadUserKind, road_user_kind
@@ -376,10 +379,19 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     except InvalidInputError as error:
         ids = ", ".join(str(lid) for lid in route)
         raise _fail(path, f"<lanelet> route {ids}", f"the ego cannot follow it: {error}") from None
-    # The road has one lane width: the narrowest lanelet of the route (each lanelet's median
-    # width, so that a lanelet's tapered end does not narrow the whole road).
+    # The nominal lane width (lane centres, hazard sides): the narrowest lanelet of the route
+    # (each lanelet's median width, so that a tapered end does not narrow it); the edges follow
+    # the width measured along the route between the lanelets' bounds.
     lane_width = min(float(np.median(np.hypot(*(ll.left_vertices - ll.right_vertices).T)))
                      for ll in lanelets)
+    try:
+        profile: LaneWidthProfile | None = LaneWidthProfile.from_bounds(
+            ref, [ll.left_vertices for ll in lanelets], [ll.right_vertices for ll in lanelets])
+    except InvalidInputError as error:
+        ids = ", ".join(str(lid) for lid in route)
+        raise _fail(path, f"<lanelet> route {ids}", f"its bounds give no lane width: {error}") from None
+    if profile is not None and profile.is_constant:
+        profile = None  # one width along the route (within 1 cm): the road exactly as without profiles
     # Lanes to the left of the ego: an opposite-direction lanelet's own right is the ego's left.
     n_lanes, traffic, ll, same = 1, "uni", lanelets[0], True
     seen = {ll.lanelet_id}
@@ -407,7 +419,7 @@ def load_commonroad(path: str | os.PathLike, vehicle_preset: str = COMMONROAD_VE
     try:
         road = Road(ref, lane_width_m=min(max(lane_width, 1.0), 10.0), n_lanes=n_lanes,
                     traffic=traffic, speed_limit_mps=min(limit, 70.0),  # type: ignore[arg-type]
-                    name=f"commonroad-{path.stem}")
+                    name=f"commonroad-{path.stem}", lane_width_profile=profile)
     except InvalidInputError as error:
         raise _fail(path, "<lanelet>", str(error)) from None
 
@@ -571,8 +583,12 @@ def _scripted_user(obstacle: Any, t0_step: int, dt: float, path: Path, element: 
 
 
 # Writing ----------------------------------------------------------------------------------
-def _sample_path(road: Road, d_m: float, step_m: float = 1.0) -> np.ndarray:
-    """Points along the path at offset ``d``: segment ends plus every ``step_m`` on arcs."""
+def _sample_path(road: Road, lane: int, half_widths: float, step_m: float = 1.0) -> np.ndarray:
+    """Points along lane ``lane``'s centre moved ``half_widths`` half lane widths to the left.
+
+    Segment ends plus every ``step_m`` on arcs, and the lane-width profile's knots (where the
+    lane's bounds bend).
+    """
     path = road.reference_path
     s_pts = [0.0]
     s = 0.0
@@ -581,7 +597,11 @@ def _sample_path(road: Road, d_m: float, step_m: float = 1.0) -> np.ndarray:
         s_pts += list(s + seg.length_m * np.arange(1, n + 1) / n)
         s += seg.length_m
     s_arr = np.array(s_pts)
-    x, y = path.to_cartesian(s_arr, np.full(s_arr.size, d_m))
+    if road.lane_width_profile is not None:
+        s_arr = np.union1d(s_arr, road.width_knots(0.0, path.length_m))
+    w = road.lane_width_at(s_arr)
+    # lane * w + k * 0.5 * w: without a profile the floats the writer always wrote.
+    x, y = path.to_cartesian(s_arr, lane * w + half_widths * 0.5 * w if half_widths else lane * w)
     return np.column_stack([x, y])
 
 
@@ -623,9 +643,9 @@ def save_commonroad(spec: ScenarioSpec, path: str | os.PathLike, dt_s: float = 0
     network = LaneletNetwork()
     ids = list(range(1, road.n_lanes + 1))
     for lane in range(road.n_lanes):
-        right = _sample_path(road, lane * w - 0.5 * w)
-        left = _sample_path(road, lane * w + 0.5 * w)
-        centre = _sample_path(road, lane * w)
+        right = _sample_path(road, lane, -1.0)
+        left = _sample_path(road, lane, 1.0)
+        centre = _sample_path(road, lane, 0.0)
         opposite = road.traffic == "bi" and lane > 0
         if opposite:  # drives the other way: its own right is the path's left
             right, left, centre = left[::-1], right[::-1], centre[::-1]
