@@ -10,8 +10,8 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from constraints.aggregator import ConstraintContext, RoadLayout
-from constraints.generators import OwnLaneAllowanceGenerator, RoadLimitsGenerator
+from constraints.context import ConstraintContext, RoadLayout
+from constraints.road_rules import OwnLaneAllowanceGenerator, RoadLimitsGenerator
 from preempt_base import InvalidInputError
 from scenarios import LaneWidthProfile, ReferencePath, Road, ScenarioSpec, World, scenario_from_dict
 from vehicle import VehicleParams
