@@ -12,6 +12,17 @@ __all__ = ["VehicleParams"]
 
 _FT = 0.3048  # [m] per foot; the CommonRoad parameter sets give axle distances in feet
 
+_CR_FRICTION = 11.5
+"""CommonRoad's ``a_max`` of its three vehicles: the friction circle's radius [m/s^2]."""
+_CR_LATERAL_ACCEL = 5.0
+"""Lateral acceleration the planner may ask of a CommonRoad vehicle [m/s^2]: a firm evasive
+swerve (the emergency generator assumes 4), leaving most of the circle to braking."""
+_CR_EMERGENCY_DECEL = math.floor(10 * math.sqrt(_CR_FRICTION ** 2 - _CR_LATERAL_ACCEL ** 2)) / 10
+"""10.3 m/s^2: the hardest braking that, with :data:`_CR_LATERAL_ACCEL`, stays within the
+circle, so that any acceleration the planner's box allows is one CommonRoad's KS check accepts."""
+_CR_TYRES = {"friction_accel_mps2": _CR_FRICTION, "max_lateral_accel_mps2": _CR_LATERAL_ACCEL,
+             "max_emergency_decel_mps2": _CR_EMERGENCY_DECEL}
+
 
 @dataclass(frozen=True)
 class VehicleParams:
@@ -43,6 +54,22 @@ class VehicleParams:
     """Largest emergency deceleration, a positive number, at least ``max_decel_mps2`` [m/s^2]."""
     max_speed_mps: float = 30.0
     """Largest forward speed [m/s]."""
+    friction_accel_mps2: float = math.inf
+    """Radius of the tyres' friction circle [m/s^2]: the longitudinal and the lateral
+    acceleration together stay within it (CommonRoad's ``a_max``, which its KS feasibility
+    check applies as ``a^2 + (v^2 tan(delta) / wheelbase)^2 <= a_max^2``). With
+    ``max_lateral_accel_mps2`` it must hold ``max_emergency_decel_mps2^2 +
+    max_lateral_accel_mps2^2 <= friction_accel_mps2^2``, so that the planner's box of
+    accelerations lies inside the circle; inf: no friction circle."""
+    max_lateral_accel_mps2: float = math.inf
+    """Largest lateral acceleration ``v^2 tan(delta) / wheelbase`` the planner asks for
+    [m/s^2]; it bounds the steering angle at speed (see :meth:`steer_limit_rad`). inf: only
+    ``max_steer_rad``."""
+    switching_speed_mps: float = math.inf
+    """Speed above which the engine's power, not the tyres, limits forward acceleration: above
+    it the largest forward acceleration is ``friction_accel_mps2 * switching_speed_mps / v``
+    (CommonRoad's ``v_switch``; see :meth:`accel_limit_mps2`) [m/s]. inf: ``max_accel_mps2``
+    at every speed."""
     name: str = field(default="midsize-sedan", compare=False)
     """A label for reports."""
 
@@ -61,6 +88,21 @@ class VehicleParams:
         require_range("max_emergency_decel_mps2", self.max_emergency_decel_mps2,
                       0.0, 30.0, unit="m/s^2")
         require_range("max_speed_mps", self.max_speed_mps, 0.0, 150.0, unit="m/s")
+        for name in ("friction_accel_mps2", "max_lateral_accel_mps2", "switching_speed_mps"):
+            value = getattr(self, name)
+            if value != math.inf:  # inf: the limit is not modelled
+                require_range(name, value, 0.0, 150.0, unit="m/s" if name.startswith("switching")
+                              else "m/s^2")
+        lateral = 0.0 if math.isinf(self.max_lateral_accel_mps2) else self.max_lateral_accel_mps2
+        if math.hypot(self.max_emergency_decel_mps2, lateral) > self.friction_accel_mps2 * (1 + 1e-12):
+            raise InvalidInputError(
+                "max_emergency_decel_mps2 and max_lateral_accel_mps2 must lie within the friction "
+                f"circle: hypot({self.max_emergency_decel_mps2:g}, {self.max_lateral_accel_mps2:g}) > "
+                f"friction_accel_mps2 = {self.friction_accel_mps2:g} m/s^2"
+            )
+        if math.isfinite(self.switching_speed_mps) and math.isinf(self.friction_accel_mps2):
+            raise InvalidInputError("switching_speed_mps needs a finite friction_accel_mps2 (the "
+                                    "power limit is friction_accel_mps2 * switching_speed_mps / v)")
         if self.max_emergency_decel_mps2 < self.max_decel_mps2:
             raise InvalidInputError(
                 "max_emergency_decel_mps2 must be >= max_decel_mps2 "
@@ -87,6 +129,47 @@ class VehicleParams:
         """Distance from the rear axle (reference point) forward to the front bumper [m]."""
         return self.length_m - self.rear_overhang_m
 
+    def steer_limit_rad(self, speed_mps: float) -> float:
+        """Largest steering angle magnitude at a speed [rad].
+
+        ``min(max_steer_rad, atan(max_lateral_accel_mps2 * wheelbase_m / v^2))``: the angle
+        at which the kinematic model's lateral acceleration ``v^2 tan(delta) / wheelbase``
+        reaches ``max_lateral_accel_mps2``.
+
+        Parameters
+        ----------
+        speed_mps
+            Forward speed [m/s].
+
+        Returns
+        -------
+        float
+            The bound [rad].
+        """
+        return min(self.max_steer_rad,
+                   math.atan2(self.max_lateral_accel_mps2 * self.wheelbase_m, speed_mps * speed_mps))
+
+    def accel_limit_mps2(self, speed_mps: float) -> float:
+        """Largest forward acceleration at a speed [m/s^2].
+
+        ``max_accel_mps2``, and above ``switching_speed_mps`` at most
+        ``friction_accel_mps2 * switching_speed_mps / v`` (the power limit of CommonRoad's
+        vehicle models).
+
+        Parameters
+        ----------
+        speed_mps
+            Forward speed [m/s].
+
+        Returns
+        -------
+        float
+            The bound [m/s^2].
+        """
+        if speed_mps <= self.switching_speed_mps:
+            return self.max_accel_mps2
+        return min(self.max_accel_mps2, self.friction_accel_mps2 * self.switching_speed_mps / speed_mps)
+
     # Presets -------------------------------------------------------------------------------
     @classmethod
     def midsize_sedan(cls) -> VehicleParams:
@@ -97,32 +180,40 @@ class VehicleParams:
     def ford_escort(cls) -> VehicleParams:
         """CommonRoad vehicle 1 (Ford Escort): geometry and steering limits from its parameter set.
 
-        Longitudinal limits are those of a comfortable road car; CommonRoad's 11.5 m/s^2 is the
-        tyre-force bound, kept here as the emergency deceleration.
+        Longitudinal limits are those of a comfortable road car. CommonRoad's 11.5 m/s^2 is the
+        tyres' friction circle and its ``v_switch`` the power limit's switching speed; the
+        emergency deceleration and the lateral acceleration share the circle
+        (:data:`_CR_LATERAL_ACCEL`, :data:`_CR_EMERGENCY_DECEL`).
         """
         lf, lr, length = 2.9 * _FT, 4.95 * _FT, 4.298
         return cls(lf_m=lf, lr_m=lr, length_m=length, width_m=1.674,
                    rear_overhang_m=0.5 * (length - lf - lr), max_steer_rad=0.910,
                    max_steer_rate_radps=0.4, max_accel_mps2=3.0, max_decel_mps2=4.0,
-                   max_emergency_decel_mps2=11.5, max_speed_mps=45.8, name="ford-escort")
+                   max_speed_mps=45.8, switching_speed_mps=4.755, name="ford-escort", **_CR_TYRES)
 
     @classmethod
     def bmw_320i(cls) -> VehicleParams:
-        """CommonRoad vehicle 2 (BMW 320i): geometry and steering limits from its parameter set."""
+        """CommonRoad vehicle 2 (BMW 320i): geometry, steering and tyre limits from its parameter set.
+
+        As :meth:`ford_escort`, with ``parameters_vehicle2``'s values.
+        """
         lf, lr, length = 3.793293 * _FT, 4.667707 * _FT, 4.508
         return cls(lf_m=lf, lr_m=lr, length_m=length, width_m=1.610,
                    rear_overhang_m=0.5 * (length - lf - lr), max_steer_rad=1.066,
                    max_steer_rate_radps=0.4, max_accel_mps2=3.0, max_decel_mps2=4.0,
-                   max_emergency_decel_mps2=11.5, max_speed_mps=50.8, name="bmw-320i")
+                   max_speed_mps=50.8, switching_speed_mps=7.319, name="bmw-320i", **_CR_TYRES)
 
     @classmethod
     def vw_vanagon(cls) -> VehicleParams:
-        """CommonRoad vehicle 3 (VW Vanagon): geometry and steering limits from its parameter set."""
+        """CommonRoad vehicle 3 (VW Vanagon): geometry, steering and tyre limits from its parameter set.
+
+        As :meth:`ford_escort`, with ``parameters_vehicle3``'s values.
+        """
         lf, lr, length = 3.775563 * _FT, 4.334437 * _FT, 4.569
         return cls(lf_m=lf, lr_m=lr, length_m=length, width_m=1.844,
                    rear_overhang_m=0.5 * (length - lf - lr), max_steer_rad=1.023,
                    max_steer_rate_radps=0.4, max_accel_mps2=3.0, max_decel_mps2=4.0,
-                   max_emergency_decel_mps2=11.5, max_speed_mps=41.7, name="vw-vanagon")
+                   max_speed_mps=41.7, switching_speed_mps=7.824, name="vw-vanagon", **_CR_TYRES)
 
     @classmethod
     def from_wheelbase(cls, wheelbase_m: float, lr_fraction: float = 0.55, **fields: float | str

@@ -39,6 +39,7 @@ import scipy.sparse as sp
 from constraints import Envelope
 from planner.compiled_cache import compiled_function, default_cache
 from planner.mpc.corridor import CORRIDOR_KNOTS, corridor_function
+from planner.mpc.limits import speed_dependent_bounds
 from planner.mpc.settings import MpcSettings
 from preempt_base import InvalidInputError
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
@@ -498,8 +499,12 @@ class MpcQp:
                       (lay.row_speed + 2 * knots, vlo)]
         up_values = [equality, (fp + 2, hi - offset[2]), (fp + 3, hi - offset[3]),
                      (lay.row_speed + 2 * knots + 1, vhi)]
-        lower = _scatter(self.l, low_values)
-        upper = _scatter(self.u, up_values)
+        # The friction circle's steering bound and the power limit, at the linearisation speeds.
+        low_limits, up_limits = speed_dependent_bounds(
+            p, lay.row_state + 2 * knots, lay.row_input + NU * knots, X[int(_V), 1:].T,
+            ca.vertcat(state[int(_V)], X[int(_V), 1:n].T))
+        lower = _scatter(self.l, low_values + low_limits)
+        upper = _scatter(self.u, up_values + up_limits)
         template_q = self.q.copy()
         template_q[:lay.el0] = 0.0
         inner = np.arange(1, n)
