@@ -26,6 +26,12 @@ ego is already inside that distance behind a lead that, keeping its speed, would
 ``s0`` while the ego brakes at ``b``, the bound asks for RSS's proper response, braking at
 ``b`` from now, and no harder.
 
+The bound is written at the rear axle's position, and the MPC holds the rear axle to the
+tightest bound over the stretch the body covers (``planner.mpc.qp.corridor_over_body``): behind
+a stopped lead the ego therefore stands ``s0 + body_front_m`` from it (5.75 m for the generic
+sedan), the room to pull out round a stopped car it will pass (docs/behaviours.md, "Standstill
+gap behind a stopped lead"); where the bound is flat, in steady following, the gap is IDM's.
+
 The lead is every road user (``context.extras["road_users"]``) that is not driving against
 the ego, whose rear is ahead of the ego's front bumper and whose lateral span overlaps the strip
 the body sweeps between the lane centre and where it is now (widened by ``lateral_margin_m``),
@@ -58,7 +64,8 @@ class FollowingSettings:
     time_gap_s: float = 1.5
     """IDM time gap ``T`` [s]."""
     min_gap_m: float = 2.0
-    """IDM standstill gap ``s0`` between the front bumper and the lead's rear [m]."""
+    """IDM standstill gap ``s0`` between the front bumper and the lead's rear [m]; the ego
+    stands ``s0 + body_front_m`` behind a stopped lead (module docstring)."""
     exponent: float = 4.0
     """IDM acceleration exponent ``delta``."""
     desired_speed_mps: float = 30.0

@@ -100,10 +100,12 @@ def test_following_a_lead_that_brakes_converges_to_the_idm_gap_and_stops_behind_
     reference = _steady_gap(v_lead, idm, ONE_LANE.speed_limit_mps)
     assert gaps[19.5] == pytest.approx(reference, rel=0.05)
     assert gaps[19.5] == pytest.approx(gaps[16.0], abs=0.3)  # settled
-    assert log[-1][1][3] < 0.3  # standing, or nearly: the IDM approaches s0 asymptotically
-    # Stopped behind it, no closer than s0. (The last metres are crept at about 0.1 m/s: the
-    # bound falls to zero at s0 and the plan approaches it slowly; 5.6 m at 30 s, 4.6 m at 44 s.)
-    assert idm.min_gap_m - 0.3 <= gaps[29.9] <= idm.min_gap_m + 4.0
+    assert log[-1][1][3] < 0.1  # standing, or nearly
+    # Stopped behind it at the standstill gap's closed form s0 + body_front_m (5.75 m): the
+    # generator's bound reaches zero where the rear axle leaves s0 to the lead, and the MPC
+    # holds the rear axle to the tightest bound over the stretch the body covers, whose front
+    # end reaches that point body_front_m earlier (docs/behaviours.md, "Standstill gap").
+    assert gaps[29.9] == pytest.approx(idm.min_gap_m + PARAMS.body_front_m, abs=0.1)
 
 
 def test_yielding_to_a_car_crossing_at_a_junction_stops_short_of_its_path(controller):
