@@ -20,8 +20,14 @@ swerve (the emergency generator assumes 4), leaving most of the circle to brakin
 _CR_EMERGENCY_DECEL = math.floor(10 * math.sqrt(_CR_FRICTION ** 2 - _CR_LATERAL_ACCEL ** 2)) / 10
 """10.3 m/s^2: the hardest braking that, with :data:`_CR_LATERAL_ACCEL`, stays within the
 circle, so that any acceleration the planner's box allows is one CommonRoad's KS check accepts."""
+_CR_JERK = 30.0
+"""Jerk the planner may ask of a CommonRoad vehicle [m/s^3]: full braking (10.3 m/s^2) builds
+up over 0.34 s, the order of a hydraulic brake's rise time. CommonRoad's KS model has no jerk
+limit, but its feasibility check holds one input over each step of the file's grid: a 10 Hz
+input that jumps within a 0.2 s step cannot be matched within the check's 2 cm (an onset from
+0 to 10.3 m/s^2 in the middle of one misses by about 5 cm)."""
 _CR_TYRES = {"friction_accel_mps2": _CR_FRICTION, "max_lateral_accel_mps2": _CR_LATERAL_ACCEL,
-             "max_emergency_decel_mps2": _CR_EMERGENCY_DECEL}
+             "max_emergency_decel_mps2": _CR_EMERGENCY_DECEL, "max_jerk_mps3": _CR_JERK}
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,10 @@ class VehicleParams:
     """Largest lateral acceleration ``v^2 tan(delta) / wheelbase`` the planner asks for
     [m/s^2]; it bounds the steering angle at speed (see :meth:`steer_limit_rad`). inf: only
     ``max_steer_rad``."""
+    max_jerk_mps3: float = math.inf
+    """Largest change of the acceleration per second the planner asks for from one control
+    period to the next [m/s^3]: brakes and engine build up force over a fraction of a second.
+    inf: none (the acceleration may jump between two periods)."""
     switching_speed_mps: float = math.inf
     """Speed above which the engine's power, not the tyres, limits forward acceleration: above
     it the largest forward acceleration is ``friction_accel_mps2 * switching_speed_mps / v``
@@ -88,11 +98,12 @@ class VehicleParams:
         require_range("max_emergency_decel_mps2", self.max_emergency_decel_mps2,
                       0.0, 30.0, unit="m/s^2")
         require_range("max_speed_mps", self.max_speed_mps, 0.0, 150.0, unit="m/s")
-        for name in ("friction_accel_mps2", "max_lateral_accel_mps2", "switching_speed_mps"):
+        units = {"friction_accel_mps2": "m/s^2", "max_lateral_accel_mps2": "m/s^2",
+                 "max_jerk_mps3": "m/s^3", "switching_speed_mps": "m/s"}
+        for name, unit in units.items():
             value = getattr(self, name)
             if value != math.inf:  # inf: the limit is not modelled
-                require_range(name, value, 0.0, 150.0, unit="m/s" if name.startswith("switching")
-                              else "m/s^2")
+                require_range(name, value, 0.0, 1000.0 if name == "max_jerk_mps3" else 150.0, unit=unit)
         lateral = 0.0 if math.isinf(self.max_lateral_accel_mps2) else self.max_lateral_accel_mps2
         if math.hypot(self.max_emergency_decel_mps2, lateral) > self.friction_accel_mps2 * (1 + 1e-12):
             raise InvalidInputError(

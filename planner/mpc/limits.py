@@ -7,7 +7,11 @@ Two limits of CommonRoad's vehicle models depend on the speed (see
   ``max_lateral_accel_mps2``, so the steering angle of knot ``k`` is bounded by
   ``atan(max_lateral_accel_mps2 * wheelbase / v_k^2)`` (and ``max_steer_rad``);
 * the power limit: above ``switching_speed_mps`` the forward acceleration of input ``k`` is at
-  most ``friction_accel_mps2 * switching_speed_mps / v_k``.
+  most ``friction_accel_mps2 * switching_speed_mps / v_k``;
+* the jerk limit: the first input's acceleration, the one applied, lies within
+  ``max_jerk_mps3 * dt`` of the acceleration applied in the previous cycle. Only the first: a
+  bound on every change along the horizon needs rows of its own, and the first input is the
+  one the car drives (the next cycle bounds its successor in turn).
 
 Both keep the QP linear: the speed ``v_k`` is the linearisation point's (the current state's
 for input 0, the last plan shifted for the others), so each is a box on a variable that already
@@ -30,7 +34,7 @@ __all__ = ["has_speed_dependent_limits", "speed_dependent_bounds"]
 
 
 def has_speed_dependent_limits(params: VehicleParams) -> bool:
-    """Whether ``params`` has a lateral-acceleration or power limit.
+    """Whether ``params`` has a lateral-acceleration, power or jerk limit.
 
     Parameters
     ----------
@@ -42,11 +46,13 @@ def has_speed_dependent_limits(params: VehicleParams) -> bool:
     bool
         True when :func:`speed_dependent_bounds` bounds anything.
     """
-    return math.isfinite(params.max_lateral_accel_mps2) or math.isfinite(params.switching_speed_mps)
+    return (math.isfinite(params.max_lateral_accel_mps2) or math.isfinite(params.switching_speed_mps)
+            or math.isfinite(params.max_jerk_mps3))
 
 
 def speed_dependent_bounds(params: VehicleParams, steer_rows: np.ndarray, accel_rows: np.ndarray,
-                           state_speeds: ca.MX, input_speeds: ca.MX
+                           state_speeds: ca.MX, input_speeds: ca.MX, previous_accel: ca.MX,
+                           dt_s: float, decel_mps2: float
                            ) -> tuple[list[tuple[np.ndarray, ca.MX]], list[tuple[np.ndarray, ca.MX]]]:
     """Lower and upper bounds of the steering and acceleration rows at the given speeds.
 
@@ -62,6 +68,12 @@ def speed_dependent_bounds(params: VehicleParams, steer_rows: np.ndarray, accel_
         Linearisation speeds at knots 1..N [m/s], an (N, 1) CasADi expression.
     input_speeds
         Linearisation speeds at knots 0..N-1, where each input starts [m/s], (N, 1).
+    previous_accel
+        The acceleration applied in the previous cycle [m/s^2], a scalar expression.
+    dt_s
+        The control period [s].
+    decel_mps2
+        The deceleration the QP allows otherwise (a positive number) [m/s^2].
 
     Returns
     -------
@@ -76,8 +88,18 @@ def speed_dependent_bounds(params: VehicleParams, steer_rows: np.ndarray, accel_
                                                        state_speeds * state_speeds))
         lower.append((steer_rows, -steer))
         upper.append((steer_rows, steer))
+    accel_upper = ca.MX(ca.DM(np.full(accel_rows.size, params.max_accel_mps2)))
     if math.isfinite(params.switching_speed_mps):
         power = params.friction_accel_mps2 * params.switching_speed_mps / ca.fmax(
             input_speeds, params.switching_speed_mps)
-        upper.append((accel_rows, ca.fmin(params.max_accel_mps2, power)))
+        accel_upper = ca.fmin(params.max_accel_mps2, power)
+    if math.isfinite(params.max_jerk_mps3):
+        step = params.max_jerk_mps3 * dt_s
+        first_upper = ca.fmin(accel_upper[0], previous_accel + step)
+        # Never an empty box: after a bad state the previous input may lie outside this one.
+        first_lower = ca.fmin(ca.fmax(-decel_mps2, previous_accel - step), first_upper)
+        lower.append((accel_rows[:1], first_lower))
+        accel_upper = ca.vertcat(first_upper, accel_upper[1:])
+    if math.isfinite(params.switching_speed_mps) or math.isfinite(params.max_jerk_mps3):
+        upper.append((accel_rows, accel_upper))
     return lower, upper

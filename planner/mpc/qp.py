@@ -499,10 +499,11 @@ class MpcQp:
                       (lay.row_speed + 2 * knots, vlo)]
         up_values = [equality, (fp + 2, hi - offset[2]), (fp + 3, hi - offset[3]),
                      (lay.row_speed + 2 * knots + 1, vhi)]
-        # The friction circle's steering bound and the power limit, at the linearisation speeds.
+        # The friction circle's steering bound, the power and the jerk limit (planner/mpc/limits.py).
+        decel = p.max_emergency_decel_mps2 if st.use_emergency_braking else p.max_decel_mps2
         low_limits, up_limits = speed_dependent_bounds(
             p, lay.row_state + 2 * knots, lay.row_input + NU * knots, X[int(_V), 1:].T,
-            ca.vertcat(state[int(_V)], X[int(_V), 1:n].T))
+            ca.vertcat(state[int(_V)], X[int(_V), 1:n].T), u_prev[0], st.dt_s, decel)
         lower = _scatter(self.l, low_values + low_limits)
         upper = _scatter(self.u, up_values + up_limits)
         template_q = self.q.copy()

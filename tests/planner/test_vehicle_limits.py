@@ -112,3 +112,44 @@ def test_a_planned_swerve_is_ks_feasible_for_commonroads_checker(tmp_path):
     # OSQP's stopping test leaves the steering rows about eps_rel x speed (0.02 rad) of play, so
     # the driven peak is above the 5 m/s^2 bound, and well inside the circle.
     assert feasible["bounded"][0] is True and feasible["bounded"][1] < 0.7 * bmw.friction_accel_mps2
+
+
+def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(tmp_path):
+    """A pedestrian steps into the lane of a file on a 0.2 s grid; the ego stops for it.
+
+    Without the jerk limit the braking starts with a jump to full deceleration inside one step of
+    the file's grid, which the checker's one input per step cannot follow; with it, every change
+    of the applied acceleration is at most ``max_jerk_mps3 * dt`` and the check passes.
+    """
+    extra = "(the 'commonroad' extra)"
+    pytest.importorskip("commonroad.geometry.shape", reason=f"needs commonroad-io 2024.x {extra}")
+    pytest.importorskip("commonroad_dc", reason=f"needs commonroad-drivability-checker {extra}")
+    pytest.importorskip("vehiclemodels", reason=f"needs commonroad-vehicle-models {extra}")
+    from commonroad.geometry.shape import Circle
+    from commonroad.scenario.obstacle import ObstacleType
+
+    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+    from benchmarks.commonroad_check import check_episode
+    from benchmarks.policies import make_policy
+    from scenarios import load_scenario
+    from tests.scenarios import commonroad_files as cr
+
+    steps, dt = 26, 0.2
+    # Out of sight behind nothing, 1.5 m/s across the lane from 3 m right of its centre at x = 55.
+    xy = np.column_stack([np.full(steps, 55.0), -3.0 + 1.5 * dt * np.arange(steps)])
+    walker = cr.trajectory_obstacle(5, ObstacleType.PEDESTRIAN, Circle(0.3), xy, 0.5 * math.pi, 1.5)
+    path = cr.write(tmp_path / "walker.xml", [cr.lane(cr.straight(), 1)], [walker],
+                    cr.initial(10.0, 0.0, speed=15.0), dt=dt, goal_steps=(0, 20))
+    spec = load_scenario(path)
+    bmw = VehicleParams.bmw_320i()
+    verdicts = {}
+    for label, params in (("limited", bmw), ("unlimited", dataclasses.replace(bmw, max_jerk_mps3=math.inf))):
+        log = run_episode(spec, make_policy("lane-keeping", params), 0, ClosedLoopSettings(vehicle=params))
+        verdict = check_episode(log, spec, params=params)
+        assert log.collision is None and verdict.collision is False
+        accel = log.applied_inputs[:-1, 0]
+        assert accel.min() < -0.5 * params.max_emergency_decel_mps2  # it did brake hard
+        verdicts[label] = (verdict.kinematically_feasible, float(np.abs(np.diff(accel)).max()))
+    assert verdicts["unlimited"][0] is False
+    assert verdicts["limited"][0] is True
+    assert verdicts["limited"][1] <= bmw.max_jerk_mps3 * 0.1 + 1e-6
