@@ -30,24 +30,7 @@ import numpy as np
 
 from vehicle import VehicleParams
 
-__all__ = ["has_speed_dependent_limits", "speed_dependent_bounds"]
-
-
-def has_speed_dependent_limits(params: VehicleParams) -> bool:
-    """Whether ``params`` has a lateral-acceleration, power or jerk limit.
-
-    Parameters
-    ----------
-    params
-        The vehicle.
-
-    Returns
-    -------
-    bool
-        True when :func:`speed_dependent_bounds` bounds anything.
-    """
-    return (math.isfinite(params.max_lateral_accel_mps2) or math.isfinite(params.switching_speed_mps)
-            or math.isfinite(params.max_jerk_mps3))
+__all__ = ["speed_dependent_bounds"]
 
 
 def speed_dependent_bounds(params: VehicleParams, steer_rows: np.ndarray, accel_rows: np.ndarray,
