@@ -20,14 +20,8 @@ swerve (the emergency generator assumes 4), leaving most of the circle to brakin
 _CR_EMERGENCY_DECEL = math.floor(10 * math.sqrt(_CR_FRICTION ** 2 - _CR_LATERAL_ACCEL ** 2)) / 10
 """10.3 m/s^2: the hardest braking that, with :data:`_CR_LATERAL_ACCEL`, stays within the
 circle, so that any acceleration the planner's box allows is one CommonRoad's KS check accepts."""
-_CR_JERK = 30.0
-"""Jerk the planner may ask of a CommonRoad vehicle [m/s^3]: full braking (10.3 m/s^2) builds
-up over 0.34 s, the order of a hydraulic brake's rise time. CommonRoad's KS model has no jerk
-limit, but its feasibility check holds one input over each step of the file's grid: a 10 Hz
-input that jumps within a 0.2 s step cannot be matched within the check's 2 cm (an onset from
-0 to 10.3 m/s^2 in the middle of one misses by about 5 cm)."""
 _CR_TYRES = {"friction_accel_mps2": _CR_FRICTION, "max_lateral_accel_mps2": _CR_LATERAL_ACCEL,
-             "max_emergency_decel_mps2": _CR_EMERGENCY_DECEL, "max_jerk_mps3": _CR_JERK}
+             "max_emergency_decel_mps2": _CR_EMERGENCY_DECEL}
 
 
 @dataclass(frozen=True)
@@ -74,7 +68,10 @@ class VehicleParams:
     max_jerk_mps3: float = math.inf
     """Largest change of the acceleration per second the planner asks for from one control
     period to the next [m/s^3]: brakes and engine build up force over a fraction of a second.
-    inf: none (the acceleration may jump between two periods)."""
+    inf (every preset): none, the acceleration may jump between two periods. CommonRoad's KS
+    check holds one input per step of the file's grid, so a jump inside a step fails it; a
+    limit helps on a 0.2 s grid and hurts on a 0.25 s one (docs/commonroad.md, "KS
+    feasibility")."""
     switching_speed_mps: float = math.inf
     """Speed above which the engine's power, not the tyres, limits forward acceleration: above
     it the largest forward acceleration is ``friction_accel_mps2 * switching_speed_mps / v``

@@ -117,9 +117,10 @@ def test_a_planned_swerve_is_ks_feasible_for_commonroads_checker(tmp_path):
 def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(tmp_path):
     """A pedestrian steps into the lane of a file on a 0.2 s grid; the ego stops for it.
 
-    Without the jerk limit the braking starts with a jump to full deceleration inside one step of
-    the file's grid, which the checker's one input per step cannot follow; with it, every change
-    of the applied acceleration is at most ``max_jerk_mps3 * dt`` and the check passes.
+    Without a jerk limit (the presets') the braking starts with a jump to full deceleration
+    inside one step of the file's grid, which the checker's one input per step cannot follow;
+    with 30 m/s^3 every change of the applied acceleration is at most ``max_jerk_mps3 * dt`` and
+    the check passes.
     """
     extra = "(the 'commonroad' extra)"
     pytest.importorskip("commonroad.geometry.shape", reason=f"needs commonroad-io 2024.x {extra}")
@@ -142,8 +143,9 @@ def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(t
                     cr.initial(10.0, 0.0, speed=15.0), dt=dt, goal_steps=(0, 20))
     spec = load_scenario(path)
     bmw = VehicleParams.bmw_320i()
+    limited = dataclasses.replace(bmw, max_jerk_mps3=30.0)
     verdicts = {}
-    for label, params in (("limited", bmw), ("unlimited", dataclasses.replace(bmw, max_jerk_mps3=math.inf))):
+    for label, params in (("limited", limited), ("unlimited", bmw)):
         log = run_episode(spec, make_policy("lane-keeping", params), 0, ClosedLoopSettings(vehicle=params))
         verdict = check_episode(log, spec, params=params)
         assert log.collision is None and verdict.collision is False
@@ -152,4 +154,4 @@ def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(t
         verdicts[label] = (verdict.kinematically_feasible, float(np.abs(np.diff(accel)).max()))
     assert verdicts["unlimited"][0] is False
     assert verdicts["limited"][0] is True
-    assert verdicts["limited"][1] <= bmw.max_jerk_mps3 * 0.1 + 1e-6
+    assert verdicts["limited"][1] <= limited.max_jerk_mps3 * 0.1 + 1e-6
