@@ -42,7 +42,7 @@ from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 _LOG = logging.getLogger(__name__)
 
-__all__ = ["ClosedLoopSettings", "Policy", "PolicyStep", "run_episode"]
+__all__ = ["ClosedLoopSettings", "Policy", "PolicyStep", "file_input_hold_s", "run_episode"]
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,11 @@ class ClosedLoopSettings:
     file_predictions: bool = False
     """Hand the policy each scripted road user's future path from the file
     (:attr:`scenarios.ObservedObject.predicted`); off, it predicts from what it sees now."""
+    input_hold_s: float = 0.0
+    """Hold each command this long, a whole number of control periods [s]; 0 (or one period):
+    a new command every period. The policy still runs every period (what it sees, its plans),
+    but the car takes its command only at multiples of the hold. CommonRoad's solution model
+    holds its inputs over the file's time step (:func:`file_input_hold_s`)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.file_predictions, bool):
@@ -110,6 +115,46 @@ class ClosedLoopSettings:
         require_range("perception_latency_s", self.perception_latency_s, 0.0, 5.0, low_inclusive=True,
                       unit="s")
         PlantSettings(self.dt_s, self.substeps, self.steering_lag_s, self.input_delay_s)
+        require_range("input_hold_s", self.input_hold_s, 0.0, 10.0, low_inclusive=True, unit="s")
+        periods = self.input_hold_s / self.dt_s
+        if self.input_hold_s > 0.0 and abs(periods - round(periods)) > 1e-9:
+            raise InvalidInputError(f"input_hold_s must be a whole number of control periods "
+                                    f"({self.dt_s:g} s), got {self.input_hold_s:g} s")
+
+    @property
+    def hold_periods(self) -> int:
+        """Control periods each command is held (at least 1)."""
+        return max(1, round(self.input_hold_s / self.dt_s))
+
+
+def file_input_hold_s(spec: ScenarioSpec, dt_s: float = 0.1) -> float:
+    """How long to hold each command on a scenario read from a file [s].
+
+    A CommonRoad solution is checked with one input per step of the file's grid (the KS
+    feasibility check): on a grid that is a whole number of control periods (0.2 s against
+    0.1 s) the closed loop holds each command over one grid step, so that the driven
+    trajectory is one that check can follow; on a grid that is not (0.25 s), or one period
+    long, every command is taken (0).
+
+    Parameters
+    ----------
+    spec
+        The scenario (its ``time_step_s``, when it has one, is the file's grid).
+    dt_s
+        The control period [s].
+
+    Returns
+    -------
+    float
+        The hold for :attr:`ClosedLoopSettings.input_hold_s` [s].
+    """
+    grid = getattr(spec, "time_step_s", None)
+    if not isinstance(grid, float) or not getattr(spec, "source_path", ""):
+        return 0.0
+    periods = grid / dt_s
+    if round(periods) > 1 and abs(periods - round(periods)) < 1e-9:
+        return round(periods) * dt_s
+    return 0.0
 
 
 def _start_state(spec: ScenarioSpec) -> np.ndarray:
@@ -250,7 +295,9 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         if st.keep_details:
             details.append(result.detail)
         world.step(state, st.dt_s)
-        state = plant.step(np.asarray(result.command, dtype=float))
+        if step % st.hold_periods == 0:
+            command = np.asarray(result.command, dtype=float)
+        state = plant.step(command)
         inputs.append(plant.last_applied.copy())
 
     _warn_overruns(np.asarray(cycles, float), st.dt_s, spec.name, getattr(policy, "name", "policy"))

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+from benchmarks.closed_loop import ClosedLoopSettings, file_input_hold_s, run_episode
 from benchmarks.commonroad_check import check_episode
 from benchmarks.policies import POLICIES, default_benchmark_policies, make_policy
 from preempt_base import InvalidInputError, ModelFileError, PlannerError, ScenarioFileError
@@ -156,7 +156,7 @@ def _episode_row(path: Path, spec: object, policy: str, seed: int, solutions: Pa
     preset = getattr(spec, "vehicle_preset", None) or "bmw-320i"
     vehicle = VehicleParams.preset(preset)
     log = run_episode(spec, make_policy(policy, vehicle), seed,  # type: ignore[arg-type]
-                      ClosedLoopSettings(vehicle=vehicle))
+                      ClosedLoopSettings(vehicle=vehicle, input_hold_s=file_input_hold_s(spec)))  # type: ignore[arg-type]
     verdict = check_episode(log, spec, vehicle,  # type: ignore[arg-type]
                             solution_path=solutions / f"{path.stem}__{policy}.xml")
     cycles = log.cycle_times_s[np.isfinite(log.cycle_times_s)] * 1e3

@@ -85,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
     console = Console(args)
     out = check_output(args.out, overwrite=args.overwrite, kind="dir")
     refuse_foreign_entries(out, OUTPUTS, "preempt drive")
-    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+    from benchmarks.closed_loop import ClosedLoopSettings, file_input_hold_s, run_episode
     from benchmarks.metrics import episode_metrics
     from benchmarks.policies import make_policy
     from scenarios import resolve_scenario
@@ -99,7 +99,8 @@ def _run(args: argparse.Namespace) -> int:
     with as_flag("--input-delay / --perception-latency"):
         settings = ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
                                       perception_latency_s=args.perception_latency,
-                                      file_predictions=args.prediction == "file")
+                                      file_predictions=args.prediction == "file",
+                                      input_hold_s=file_input_hold_s(spec))
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
         log = run_episode(spec, _Ticking(policy, bar), args.seed, settings)  # type: ignore[arg-type]
     metrics = episode_metrics(log)

@@ -212,3 +212,29 @@ def test_benchmark_episodes_refuse_bad_families(families, message):
 
     with pytest.raises(InvalidInputError, match=message):
         benchmark_episodes(2, ["learned"], families=families)
+
+
+@pytest.mark.parametrize(("hold", "message"), [
+    (0.15, r"input_hold_s must be a whole number of control periods \(0.1 s\), got 0.15 s"),
+    (-0.1, r"input_hold_s must lie in"),
+])
+def test_an_input_hold_that_is_not_whole_periods_is_refused(hold, message):
+    from benchmarks.closed_loop import ClosedLoopSettings
+
+    with pytest.raises(InvalidInputError, match=message):
+        ClosedLoopSettings(input_hold_s=hold)
+
+
+@pytest.mark.parametrize(("grid", "source", "hold"), [
+    (0.2, "x.xml", 0.2), (0.3, "x.xml", 0.3), (0.1, "x.xml", 0.0), (0.25, "x.xml", 0.0), (0.2, "", 0.0),
+])
+def test_a_file_grid_of_whole_periods_is_held(grid, source, hold):
+    from benchmarks.closed_loop import ClosedLoopSettings, file_input_hold_s
+
+    class Spec:
+        time_step_s = grid
+        source_path = source
+
+    assert file_input_hold_s(Spec()) == pytest.approx(hold)
+    settings = ClosedLoopSettings(input_hold_s=file_input_hold_s(Spec()))
+    assert settings.hold_periods == max(1, round(hold / 0.1))

@@ -114,13 +114,14 @@ def test_a_planned_swerve_is_ks_feasible_for_commonroads_checker(tmp_path):
     assert feasible["bounded"][0] is True and feasible["bounded"][1] < 0.7 * bmw.friction_accel_mps2
 
 
-def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(tmp_path):
+def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_input_held_or_a_jerk_limit(tmp_path):
     """A pedestrian steps into the lane of a file on a 0.2 s grid; the ego stops for it.
 
-    Without a jerk limit (the presets') the braking starts with a jump to full deceleration
-    inside one step of the file's grid, which the checker's one input per step cannot follow;
-    with 30 m/s^3 every change of the applied acceleration is at most ``max_jerk_mps3 * dt`` and
-    the check passes.
+    With a new command every 0.1 s and no jerk limit (the presets') the braking starts with a
+    jump to full deceleration inside one step of the file's grid, which the checker's one input
+    per step cannot follow. Holding each command over the file's step (what ``drive`` and
+    ``bench commonroad`` do, :func:`benchmarks.closed_loop.file_input_hold_s`) makes every step
+    one constant input; a 30 m/s^3 jerk limit keeps the change within a step small instead.
     """
     extra = "(the 'commonroad' extra)"
     pytest.importorskip("commonroad.geometry.shape", reason=f"needs commonroad-io 2024.x {extra}")
@@ -129,29 +130,35 @@ def test_an_emergency_stop_on_a_coarse_grid_is_ks_feasible_with_the_jerk_limit(t
     from commonroad.geometry.shape import Circle
     from commonroad.scenario.obstacle import ObstacleType
 
-    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+    from benchmarks.closed_loop import ClosedLoopSettings, file_input_hold_s, run_episode
     from benchmarks.commonroad_check import check_episode
     from benchmarks.policies import make_policy
     from scenarios import load_scenario
     from tests.scenarios import commonroad_files as cr
 
     steps, dt = 26, 0.2
-    # Out of sight behind nothing, 1.5 m/s across the lane from 3 m right of its centre at x = 55.
+    # 1.5 m/s across the lane from 3 m right of its centre at x = 55.
     xy = np.column_stack([np.full(steps, 55.0), -3.0 + 1.5 * dt * np.arange(steps)])
     walker = cr.trajectory_obstacle(5, ObstacleType.PEDESTRIAN, Circle(0.3), xy, 0.5 * math.pi, 1.5)
     path = cr.write(tmp_path / "walker.xml", [cr.lane(cr.straight(), 1)], [walker],
                     cr.initial(10.0, 0.0, speed=15.0), dt=dt, goal_steps=(0, 20))
     spec = load_scenario(path)
+    assert file_input_hold_s(spec) == pytest.approx(0.2)
     bmw = VehicleParams.bmw_320i()
-    limited = dataclasses.replace(bmw, max_jerk_mps3=30.0)
-    verdicts = {}
-    for label, params in (("limited", limited), ("unlimited", bmw)):
-        log = run_episode(spec, make_policy("lane-keeping", params), 0, ClosedLoopSettings(vehicle=params))
+    jerk = dataclasses.replace(bmw, max_jerk_mps3=30.0)
+    results = {}
+    for label, params, hold in (("every period", bmw, 0.0), ("jerk limit", jerk, 0.0),
+                                ("held", bmw, file_input_hold_s(spec))):
+        log = run_episode(spec, make_policy("lane-keeping", params), 0,
+                          ClosedLoopSettings(vehicle=params, input_hold_s=hold))
         verdict = check_episode(log, spec, params=params)
         assert log.collision is None and verdict.collision is False
         accel = log.applied_inputs[:-1, 0]
         assert accel.min() < -0.5 * params.max_emergency_decel_mps2  # it did brake hard
-        verdicts[label] = (verdict.kinematically_feasible, float(np.abs(np.diff(accel)).max()))
-    assert verdicts["unlimited"][0] is False
-    assert verdicts["limited"][0] is True
-    assert verdicts["limited"][1] <= limited.max_jerk_mps3 * 0.1 + 1e-6
+        results[label] = (verdict.kinematically_feasible, accel)
+    assert results["every period"][0] is False
+    assert results["jerk limit"][0] is True
+    assert np.abs(np.diff(results["jerk limit"][1])).max() <= jerk.max_jerk_mps3 * 0.1 + 1e-6
+    assert results["held"][0] is True
+    held = results["held"][1]
+    assert np.array_equal(held[0::2][:len(held[1::2])], held[1::2])  # one command per 0.2 s step
