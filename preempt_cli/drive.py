@@ -92,7 +92,7 @@ def _run(args: argparse.Namespace) -> int:
         from benchmarks.episode_mcap import require_mcap
 
         require_mcap()  # the install hint now, not after the episode
-    from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+    from benchmarks.closed_loop import ClosedLoopSettings, file_input_hold_s, run_episode
     from benchmarks.metrics import episode_metrics
     from benchmarks.policies import make_policy
     from scenarios import resolve_scenario
@@ -107,6 +107,7 @@ def _run(args: argparse.Namespace) -> int:
         settings = ClosedLoopSettings(vehicle=vehicle, input_delay_s=args.input_delay,
                                       perception_latency_s=args.perception_latency,
                                       file_predictions=args.prediction == "file",
+                                      input_hold_s=file_input_hold_s(spec),
                                       # The MCAP file shows every cycle's plan, envelope and view.
                                       keep_details=args.format == "mcap")
     with console.bar(None, f"drive {spec.name}", unit="cycle") as bar:
