@@ -29,7 +29,7 @@ Procedure
    pre-empting the hazard, and one emergency stop would dominate a user's speed difference.
 6. **Point of maximum curvature.** The mean lateral profile of each group (each run linearly
    interpolated at the 0.5 m bin centres, then averaged over the group's runs) is smoothed
-   with a cubic smoothing spline (``scipy.interpolate.UnivariateSpline``, smoothing
+   with a quintic smoothing spline (``scipy.interpolate.UnivariateSpline``, ``k = 5``, smoothing
    ``n * spline_noise_m^2``); the curvature ``x'' / (1 + x'^2)^1.5`` is evaluated on a 0.1 m
    grid and the ``y`` of its largest magnitude within ``[-D_thresh, curvature_window_end_m]``
    (the pre-emptive part, up to the hazard's centre) is reported.
@@ -204,14 +204,35 @@ def bin_run(
 def max_curvature_point_m(
     y_m: np.ndarray, x_m: np.ndarray, window: tuple[float, float], noise_m: float = 0.005
 ) -> float:
-    """``y`` of the largest curvature magnitude of a smoothing spline of ``x(y)`` within ``window``."""
+    """``y`` of the largest curvature magnitude of a smoothing spline of ``x(y)`` within ``window``.
+
+    Parameters
+    ----------
+    y_m
+        Positions along the road (hazard frame) [m].
+    x_m
+        Lateral positions at ``y_m`` [m]; NaN entries are left out.
+    window
+        ``(low, high)`` range of ``y`` searched [m].
+    noise_m
+        Assumed noise of ``x``: the spline's smoothing is ``n * noise_m^2`` [m].
+
+    Returns
+    -------
+    float
+        The ``y`` of the largest curvature magnitude [m], NaN with fewer than six samples or an
+        empty window.
+    """
     y = np.asarray(y_m, dtype=float)
     x = np.asarray(x_m, dtype=float)
     ok = np.isfinite(x) & np.isfinite(y)
     y, x = y[ok], x[ok]
     if len(y) < 6:
         return math.nan
-    spline = interpolate.UnivariateSpline(y, x, k=3, s=len(y) * noise_m**2)
+    # Quintic, not cubic: a cubic spline's second derivative is piecewise linear, so its largest
+    # curvature always sits on a knot and the point jumps between the knots the fit picks (up to
+    # 1.2 m off the true peak of a bump placed off the bins); a quintic's is a smooth quartic.
+    spline = interpolate.UnivariateSpline(y, x, k=5, s=len(y) * noise_m**2)
     grid = np.arange(max(window[0], y[0]), min(window[1], y[-1]), 0.1)
     if len(grid) == 0:
         return math.nan

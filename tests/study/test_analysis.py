@@ -38,12 +38,20 @@ def test_onset_estimator_ignores_runs_without_evasion():
     assert math.isnan(estimate_onset_distance_m(y, 0.05 * np.sin(y)))
 
 
-def test_max_curvature_of_a_gaussian_bump_is_at_its_top():
-    # x = A exp(-y^2 / (2 s^2)): curvature is largest at y = 0 when A is large against s^2/A.
-    y = np.arange(-60.0, 30.0, 0.5)
-    x = 2.0 * np.exp(-((y + 7.0) ** 2) / (2 * 4.0**2))
-    # The spline's second derivative is piecewise linear, so the peak lands within a bin.
-    assert max_curvature_point_m(y, x, (-40.0, 0.0), noise_m=0.001) == pytest.approx(-7.0, abs=0.6)
+@settings(max_examples=40, deadline=None)
+@given(
+    centre=st.floats(-25.0, -3.0),
+    width=st.floats(2.5, 4.5),
+    amplitude=st.floats(1.5, 2.5),
+    phase=st.floats(0.0, 0.5),
+)
+def test_max_curvature_of_a_gaussian_bump_is_at_its_top(centre, width, amplitude, phase):
+    # x = A exp(-(y - c)^2 / (2 w^2)) has x' = 0 and the largest |x''| at y = c, so its
+    # curvature peaks exactly at the centre: a closed-form answer, placed anywhere off the bins.
+    # The quintic spline's adaptive knots leave up to about 0.8 m (a cubic's: up to 3 m).
+    y = np.arange(-60.0, 30.0, 0.5) + phase
+    x = amplitude * np.exp(-((y - centre) ** 2) / (2 * width**2))
+    assert max_curvature_point_m(y, x, (-40.0, 0.0)) == pytest.approx(centre, abs=1.0)
 
 
 def _run(run_id, driver, scenario, y, x, speed, kind="van", closeness="near", road="uni", good=True):
