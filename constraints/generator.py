@@ -72,6 +72,7 @@ from constraints.multi_hazard import RowOccluder, hand_over, merge_rows
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite, require_range
 from scenarios.objects import Hazard
+from scenarios.rows import ROW_MERGE_GAP_M, ROW_MIN_VEHICLES
 
 MODEL_SELECTIONS = ("conditioned", "nearest")
 """Values of :attr:`GeneratorSettings.model_selection`."""
@@ -175,12 +176,12 @@ class GeneratorSettings:
     # travel time. Chained, each car of a row gets the van's behaviour and its hand-over at the
     # car's front, so the corridor swings back towards the kerb at every gap a pedestrian can
     # step out of. Under the aimed trigger neither collided (30 pairs, +/-0.3 % time).
-    row_merge_gap_m: float | None = 4.0
+    row_merge_gap_m: float | None = ROW_MERGE_GAP_M
     """Take runs of at least :attr:`row_min_vehicles` hazards at one kerb at most this far
     apart as one long occluder (:func:`constraints.multi_hazard.merge_rows`), whose nearest
     model's behaviour is drawn out along the row [m]; None chains every hazard on its own (the
     paper's rule). Each vehicle's own envelope and box still hold beside it."""
-    row_min_vehicles: int = 3
+    row_min_vehicles: int = ROW_MIN_VEHICLES
     """Fewest vehicles of a row taken as one occluder: two hazards keep the paper's rule."""
 
     def __post_init__(self) -> None:

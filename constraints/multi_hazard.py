@@ -18,9 +18,10 @@ the result is flagged :attr:`~constraints.envelope.EnvelopeFlag.OVERLAP_LIMIT`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+
+# Rows live in scenarios so the simulated driver (study) can use the same rule; re-exported.
+from scenarios.rows import RowOccluder, merge_rows
 
 __all__ = ["HandOver", "HandOverRule", "RowOccluder", "hand_over", "merge_rows"]
 
@@ -73,69 +74,3 @@ def hand_over(
     if first_end <= next_start:
         return HandOver(first_end, HandOverRule.BOX_END, fraction)
     return HandOver(0.5 * (first_s_m + next_s_m), HandOverRule.CENTRE_AVERAGE, fraction)
-
-
-class _Box(Protocol):
-    """What :func:`merge_rows` reads of a hazard."""
-
-    @property
-    def s_m(self) -> float: ...
-    @property
-    def d_m(self) -> float: ...
-    @property
-    def length_m(self) -> float: ...
-    @property
-    def width_m(self) -> float: ...
-    @property
-    def side(self) -> str: ...
-
-
-@dataclass(frozen=True)
-class RowOccluder:
-    """Several parked vehicles at one kerb taken as one long occluder (:func:`merge_rows`)."""
-
-    s_m: float
-    """Centre of the row along the road [m]."""
-    d_m: float
-    """Lateral offset of its centre [m]: its lane-side flank is the flank reaching furthest
-    towards the lane."""
-    length_m: float
-    """From the first vehicle's rear to the last one's front [m]."""
-    width_m: float
-    """Width of the widest vehicle [m]."""
-    side: str
-    """``"right"`` or ``"left"``."""
-    count: int
-    """Vehicles in the row."""
-
-
-def merge_rows(hazards: Sequence[_Box], max_gap_m: float, min_count: int = 2
-               ) -> tuple[_Box | RowOccluder, ...]:
-    """Hazards ordered along the road, with runs at one kerb at most ``max_gap_m`` apart merged.
-
-    A run of at least ``min_count`` consecutive hazards (in the order given, which must be
-    along the road) on the same side whose boxes are at most ``max_gap_m`` apart becomes one
-    :class:`RowOccluder`; the hazards of shorter runs stay as they are.
-    """
-    runs: list[list[_Box]] = []
-    for hazard in hazards:
-        last = runs[-1][-1] if runs else None
-        if (last is not None and last.side == hazard.side
-                and (hazard.s_m - 0.5 * hazard.length_m) - max(h.s_m + 0.5 * h.length_m for h in runs[-1])
-                <= max_gap_m):
-            runs[-1].append(hazard)
-        else:
-            runs.append([hazard])
-    out: list[_Box | RowOccluder] = []
-    for run in runs:
-        if len(run) < max(min_count, 2):
-            out.extend(run)
-            continue
-        sign = -1.0 if run[0].side == "left" else 1.0
-        rear = min(h.s_m - 0.5 * h.length_m for h in run)
-        front = max(h.s_m + 0.5 * h.length_m for h in run)
-        width = max(h.width_m for h in run)
-        flank = max(sign * (h.d_m + sign * 0.5 * h.width_m) for h in run) * sign
-        out.append(RowOccluder(0.5 * (rear + front), flank - sign * 0.5 * width, front - rear, width,
-                               run[0].side, len(run)))
-    return tuple(out)

@@ -41,6 +41,7 @@ from constraints.model import ScenarioModel, ScenarioModelSet
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
+from scenarios.families import is_parked_row
 from vehicle import VehicleParams
 
 __all__ = ["TrainingSettings", "train_models", "train_scenario_model"]
@@ -314,7 +315,9 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
     models = []
     skipped = []
     for name in sorted(groups):
-        if len(groups[name]) < settings.min_demonstrations:
+        # A row of parked cars is met as one occluder drawn out from a single scene's model
+        # (scenarios.rows); its runs are not a scene model of their own.
+        if len(groups[name]) < settings.min_demonstrations or is_parked_row(name):
             skipped.append(name)
             continue
         models.append(train_scenario_model(name, groups[name], settings, width))

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from preempt_cli._common import Console, add_json, add_overwrite, add_progress, add_seed, positive_int
+from preempt_cli._common import (
+    Console,
+    add_json,
+    add_overwrite,
+    add_progress,
+    add_seed,
+    comma_list,
+    non_negative_int,
+    positive_int,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +30,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed(parser, "the population and the runs")
     parser.add_argument(
         "--config", default=None, help="population config TOML (default: the shipped calibration)"
+    )
+    parser.add_argument(
+        "--parked-rows",
+        type=comma_list(non_negative_int),
+        default=None,
+        metavar="N,M,...",
+        help="also drive these variations of the parked-row family (rows of 4-12 parked cars) after "
+        "the 8 scenes; they are recorded but kept out of Table 1 (default: none, the paper's study)",
     )
     parser.add_argument(
         "--from-bags",
@@ -42,6 +59,11 @@ def _run(args: argparse.Namespace) -> int:
     console = Console(args)
     if args.from_bags is not None and args.config is not None:
         raise InvalidInputError("--config describes simulated drivers; it cannot be used with --from-bags")
+    if args.from_bags is not None and args.parked_rows is not None:
+        raise InvalidInputError("--parked-rows adds simulated runs; it cannot be used with --from-bags")
+    from study import StudyProtocol
+
+    protocol = StudyProtocol(parked_row_variations=tuple(args.parked_rows or ()))
     out = check_output(args.out, overwrite=args.overwrite, kind="dir")
     # Held for the whole run: a second `preempt study` into the same --out fails at once
     # instead of simulating for minutes and then replacing this one's dataset.
@@ -57,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
         from study import run_study
 
         result = run_study(out, n_drivers=args.drivers, seed=args.seed, config=args.config,
-                           progress=console.progress, overwrite=args.overwrite)
+                           protocol=protocol, progress=console.progress, overwrite=args.overwrite)
     good = sum(r.good for r in result.runs)
     emerged = sum(r.pedestrian_emerged for r in result.runs)
     console.say(

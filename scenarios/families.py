@@ -49,8 +49,8 @@ from scenarios.road import PathSegment, ReferencePath, Road, Traffic
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
 
 __all__ = ["FAMILIES", "JITTER_RANGES", "OOTD_FAMILIES", "PARKED_ROW_CARS", "PARKED_ROW_GAPS_M",
-           "family_names", "family_scenario", "jitter_scenario", "parked_row", "register_family",
-           "resolve_scenario"]
+           "family_names", "family_scenario", "is_parked_row", "jitter_scenario", "parked_row",
+           "register_family", "resolve_scenario"]
 
 FamilyFunction = Callable[[int], ScenarioSpec]
 """Builds the scenario of one variation."""
@@ -153,6 +153,23 @@ PARKED_ROW_GAPS_M = (0.5, 3.0)
 _ROW_SIZES_M = ((3.6, 1.65), (4.3, 1.8), (4.7, 1.85), (5.0, 1.95), (5.2, 2.0), (6.0, 2.1))
 """(length, width) of the kinds of a row [m]: small, compact and mid-size cars, an estate or
 SUV, a van and a long van; drawn with equal probability, then each within +/-0.2 m."""
+
+
+def is_parked_row(scenario_name: str) -> bool:
+    """Whether a scenario name is one of the ``parked-row`` family's (``parked-row-N``).
+
+    Parameters
+    ----------
+    scenario_name
+        A scenario's name.
+
+    Returns
+    -------
+    bool
+        True for ``parked-row-`` followed by a variation number.
+    """
+    head, _, number = scenario_name.rpartition("-")
+    return head == "parked-row" and number.isdigit()
 
 
 def parked_row(variation: int) -> ScenarioSpec:

@@ -49,6 +49,7 @@ from scipy import interpolate, stats
 
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
+from scenarios.families import is_parked_row
 from scenarios.road import SUB_LANE_WIDTH_M
 from study.demonstrations import DemonstrationSet, Run
 
@@ -298,9 +299,10 @@ class StudyAnalysis:
     d_thresh_by_traffic_m: dict
     """Traffic -> D_thresh over all its runs [m] (start of the analysed window)."""
     profiles: dict
-    """Scenario -> {"y_m", "x_mean", "x_sd", "speed_mean", "speed_sd", "n"} of binned good runs."""
+    """Scenario -> {"y_m", "x_mean", "x_sd", "speed_mean", "speed_sd", "n"} of binned good runs
+    (``parked-row`` scenes too, in their first car's frame)."""
     n_runs: int
-    """Runs in the dataset."""
+    """Runs of the study scenes in the dataset (``parked-row`` runs are not counted)."""
     n_good: int
     """Runs analysed."""
     drivers_hitting_pedestrian: int
@@ -361,9 +363,13 @@ def analyze_demonstrations(
 ) -> StudyAnalysis:
     """Run the paper's analysis (module docstring) on a dataset."""
     settings = settings if settings is not None else AnalysisSettings()
-    runs = list(data.runs if isinstance(data, DemonstrationSet) else data)
+    every_run = list(data.runs if isinstance(data, DemonstrationSet) else data)
+    # Rows of parked cars are not one of the paper's conditions (one van or truck, near or far):
+    # they are kept out of Table 1 and the tests and only get their mean profiles.
+    rows = [r for r in every_run if is_parked_row(r.scenario)]
+    runs = [r for r in every_run if not is_parked_row(r.scenario)]
     if not runs:
-        raise InvalidInputError("the dataset has no runs to analyse")
+        raise InvalidInputError("the dataset has no runs of the study scenes to analyse")
     good = [r for r in runs if r.good]
     if not good:
         raise InvalidInputError("the dataset has no good (collision-free) runs to analyse")
@@ -463,8 +469,11 @@ def analyze_demonstrations(
                 )
 
     profiles = {}
-    for name in sorted({r.scenario for r in good}):
-        members = [r for r in good if r.scenario == name]
+    good_rows = [r for r in rows if r.good]
+    binned.update({r.run_id: bin_run(r, settings) for r in good_rows})
+    sampled.update({r.run_id: _interpolated(r, binned[r.run_id]["y_m"]) for r in good_rows})
+    for name in sorted({r.scenario for r in (*good, *good_rows)}):
+        members = [r for r in (*good, *good_rows) if r.scenario == name]
         xs = np.vstack([sampled[r.run_id]["x_m"] for r in members])
         vs = np.vstack([sampled[r.run_id]["speed"] for r in members])
         with warnings.catch_warnings():

@@ -10,10 +10,14 @@ Behaviour, per hazard in driving order
 * **Lateral target.** The driver wants ``clearance`` metres between its body and the hazard's
   lane-side flank, limited to the road: on a two-way road it may cross the lane line by at most
   ``max_intrusion_bi_m`` (oncoming traffic), on a one-way road by ``max_intrusion_uni_m``.
-* **Profile.** The lateral reference moves to the target along a half-cosine ramp (zero slope at
-  both ends) that ends ``ramp_end_margin_m`` before the hazard's rear, holds past the hazard's
-  front, then returns to the lane centre over ``return_distance_m``. With several hazards the
-  largest evasion towards each side wins.
+* **Profile.** The lateral reference moves to the target along a ramp that starts at the
+  driver's preview point and is complete at ``y_end`` (hazard frame, :meth:`DriverParams.evasion_end_m`:
+  like the onset, it depends on the traffic condition and shifts with the hazard's size and
+  closeness). The ramp (:func:`evasion_ramp`) bends gently and evenly at first (a parabola, so
+  the path departs as the onset estimator assumes) and hardest as it lines up, so the path has
+  one dominant bend. The offset is held until the car itself is ``hold_distance_m`` past the
+  hazard's front, then returns to the lane centre over ``return_distance_m``. With several
+  hazards the largest evasion towards each side wins.
 * **Steering.** Pure pursuit on the reference ``lookahead_time_s`` ahead, low-pass filtered
   with ``steering_time_constant_s``, plus Ornstein-Uhlenbeck steering-rate noise.
 * **Speed.** Cruise speed, reduced by a fraction near each hazard (more for large and near
@@ -32,11 +36,12 @@ from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
 from scenarios.objects import Hazard
 from scenarios.road import Road
+from scenarios.rows import ROW_MERGE_GAP_M, ROW_MIN_VEHICLES, RowOccluder, merge_rows
 from scenarios.spec import ScenarioSpec
 from scenarios.world import ObservedObject
 from vehicle import VehicleParams
 
-__all__ = ["DriverParams", "SimulatedDriver", "hazard_size_index"]
+__all__ = ["DriverParams", "SimulatedDriver", "evasion_ramp", "hazard_size_index"]
 
 _SMALL_LENGTH_M = 5.2
 _LARGE_LENGTH_M = 9.0
@@ -45,8 +50,40 @@ _SPEED_GAIN_1PS = 0.8
 _MAX_COMFORT_ACCEL_MPS2 = 1.5
 _MAX_COMFORT_DECEL_MPS2 = 3.0
 _ROAD_MARGIN_M = 0.15
-# Exponent > 1 makes the evasion start gently and bend hardest as it lines up with the hazard.
-_RAMP_SKEW = 1.3
+# Fraction of the evasion ramp that is the parabolic start; the rest is the closing bend. At 2/3
+# the closing bend is pi times as sharp as the start (pi p / (2 (1 - p))), so the path's largest
+# curvature is where the evasion completes, also in a mean over drivers whose starts spread.
+_RAMP_START_FRACTION = 2.0 / 3.0
+# How far after the plan is made the onset estimator finds the path's departure, per metre of
+# preview and of ramp (see SimulatedDriver._trigger_distance_m).
+_DEPARTURE_LAG_PREVIEW = 0.2
+_DEPARTURE_LAG_RAMP = 0.2
+
+
+def evasion_ramp(u: np.ndarray | float) -> np.ndarray:
+    """Shape of an evasion: 0 at ``u <= 0``, 1 at ``u >= 1``, zero slope at both ends.
+
+    The second derivative is ``2 / p`` on ``[0, p]`` (a parabola, ``u^2 / p``), then a negative
+    half-sine lobe on ``[p, 1]`` of peak ``pi / (1 - p)``, with ``p = 2 / 3``. Unlike a half-cosine,
+    whose bends at the start and the end are equally sharp (so the argmax of the curvature jumps
+    between them from one draw to the next), this one has a single sharpest bend, near the end,
+    and its start is the hinge ``a (y - y0)^2`` that the study's onset estimator fits.
+
+    Parameters
+    ----------
+    u
+        Progress along the ramp (0 at its start, 1 at its end); values outside are clipped.
+
+    Returns
+    -------
+    numpy.ndarray
+        The fraction of the full offset reached at ``u``.
+    """
+    p = _RAMP_START_FRACTION
+    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    v = np.clip((u - p) / (1.0 - p), 0.0, 1.0)
+    closing = p + 2.0 * (u - p) - (1.0 - p) * (v - np.sin(math.pi * v) / math.pi)
+    return np.where(u <= p, u * u / p, closing)
 
 
 def hazard_size_index(hazard: Hazard) -> float:
@@ -58,9 +95,9 @@ def hazard_size_index(hazard: Hazard) -> float:
 class DriverParams:
     """One simulated person's driving style. Defaults are the default population's means."""
 
-    d_thresh_uni_m: float = 39.0
+    d_thresh_uni_m: float = 37.4
     """Onset distance of the evasion on a one-way road, averaged over hazard types [m]."""
-    d_thresh_bi_m: float = 14.2
+    d_thresh_bi_m: float = 14.8
     """Onset distance of the evasion on a two-way road, averaged over hazard types [m]."""
     d_thresh_size_effect_uni_m: float = 0.5
     """One-way road: onset for a large hazard minus that for a small one [m]."""
@@ -68,7 +105,7 @@ class DriverParams:
     """Two-way road: onset for a large hazard minus that for a small one [m]."""
     d_thresh_closeness_effect_uni_m: float = -5.5
     """One-way road: onset for a near hazard minus that for a far one [m]."""
-    d_thresh_closeness_effect_bi_m: float = 3.18
+    d_thresh_closeness_effect_bi_m: float = 2.5
     """Two-way road: onset for a near hazard minus that for a far one [m]."""
     clearance_uni_m: float = 2.0
     """Preferred gap between body and hazard flank on a one-way road [m]."""
@@ -76,6 +113,8 @@ class DriverParams:
     """Preferred gap between body and hazard flank on a two-way road [m]."""
     clearance_size_effect_m: float = 0.4
     """Extra gap kept from a large hazard [m]."""
+    clearance_near_effect_m: float = 0.4
+    """Extra gap kept from a near hazard (one standing on the road) [m]."""
     max_intrusion_uni_m: float = 1.2
     """How far the body may cross into the next lane on a one-way road [m]."""
     max_intrusion_bi_m: float = 0.3
@@ -100,8 +139,20 @@ class DriverParams:
     """Standard deviation of the steering-rate noise [rad/s]."""
     noise_correlation_time_s: float = 1.0
     """Correlation time of the steering-rate noise [s]."""
-    ramp_end_margin_m: float = 3.0
-    """The evasion is complete this far before the hazard's rear end [m]."""
+    evasion_end_uni_m: float = -3.0
+    """One-way road: hazard-frame ``y`` where the planned evasion is complete, averaged over
+    hazard types (negative: before the hazard's centre) [m]."""
+    evasion_end_bi_m: float = -4.0
+    """Two-way road: hazard-frame ``y`` where the planned evasion is complete, averaged over
+    hazard types [m]."""
+    evasion_end_size_effect_uni_m: float = 0.5
+    """One-way road: ``y`` of the evasion's end for a large hazard minus that for a small one [m]."""
+    evasion_end_size_effect_bi_m: float = 0.0
+    """Two-way road: ``y`` of the evasion's end for a large hazard minus that for a small one [m]."""
+    evasion_end_closeness_effect_uni_m: float = 10.0
+    """One-way road: ``y`` of the evasion's end for a near hazard minus that for a far one [m]."""
+    evasion_end_closeness_effect_bi_m: float = 0.0
+    """Two-way road: ``y`` of the evasion's end for a near hazard minus that for a far one [m]."""
     min_ramp_length_m: float = 6.0
     """Shortest evasion ramp, when the onset is late [m]."""
     return_distance_m: float = 15.0
@@ -120,6 +171,7 @@ class DriverParams:
             "clearance_uni_m": (0.0, 10.0),
             "clearance_bi_m": (0.0, 10.0),
             "clearance_size_effect_m": (-5.0, 5.0),
+            "clearance_near_effect_m": (-5.0, 5.0),
             "max_intrusion_uni_m": (-2.0, 10.0),
             "max_intrusion_bi_m": (-2.0, 10.0),
             "cruise_speed_mps": (0.5, 40.0),
@@ -132,7 +184,12 @@ class DriverParams:
             "lookahead_time_s": (0.1, 10.0),
             "steering_noise_radps": (0.0, 1.0),
             "noise_correlation_time_s": (0.01, 100.0),
-            "ramp_end_margin_m": (-20.0, 100.0),
+            "evasion_end_uni_m": (-100.0, 50.0),
+            "evasion_end_bi_m": (-100.0, 50.0),
+            "evasion_end_size_effect_uni_m": (-50.0, 50.0),
+            "evasion_end_size_effect_bi_m": (-50.0, 50.0),
+            "evasion_end_closeness_effect_uni_m": (-50.0, 50.0),
+            "evasion_end_closeness_effect_bi_m": (-50.0, 50.0),
             "min_ramp_length_m": (0.5, 100.0),
             "return_distance_m": (0.5, 200.0),
             "hold_distance_m": (-20.0, 100.0),
@@ -146,22 +203,48 @@ class DriverParams:
         return tuple(f.name for f in fields(cls))
 
     def onset_distance_m(self, hazard: Hazard, traffic: str) -> float:
-        """``D_thresh`` for this hazard on a road with this traffic [m]."""
-        size = hazard_size_index(hazard) - 0.5
-        near = (1.0 if hazard.closeness == "near" else 0.0) - 0.5
+        """``D_thresh`` for this hazard on a road with this traffic [m].
+
+        Parameters
+        ----------
+        hazard
+            The parked hazard (its size and closeness shift the onset).
+        traffic
+            ``"uni"`` or ``"bi"``.
+
+        Returns
+        -------
+        float
+            Distance before the hazard's centre where the path departs [m].
+        """
         if traffic == "uni":
-            d = (
-                self.d_thresh_uni_m
-                + self.d_thresh_size_effect_uni_m * size
-                + self.d_thresh_closeness_effect_uni_m * near
-            )
+            d = _with_effects(hazard, self.d_thresh_uni_m, self.d_thresh_size_effect_uni_m,
+                              self.d_thresh_closeness_effect_uni_m)
         else:
-            d = (
-                self.d_thresh_bi_m
-                + self.d_thresh_size_effect_bi_m * size
-                + self.d_thresh_closeness_effect_bi_m * near
-            )
+            d = _with_effects(hazard, self.d_thresh_bi_m, self.d_thresh_size_effect_bi_m,
+                              self.d_thresh_closeness_effect_bi_m)
         return max(d, 0.5 * hazard.length_m + 1.0)
+
+    def evasion_end_m(self, hazard: Hazard, traffic: str) -> float:
+        """Hazard-frame ``y`` where the planned evasion of this hazard is complete [m].
+
+        Parameters
+        ----------
+        hazard
+            The parked hazard (its size and closeness shift the end).
+        traffic
+            ``"uni"`` or ``"bi"``.
+
+        Returns
+        -------
+        float
+            ``y`` of the ramp's end, relative to the hazard's centre (negative: before it) [m].
+        """
+        if traffic == "uni":
+            return _with_effects(hazard, self.evasion_end_uni_m, self.evasion_end_size_effect_uni_m,
+                                 self.evasion_end_closeness_effect_uni_m)
+        return _with_effects(hazard, self.evasion_end_bi_m, self.evasion_end_size_effect_bi_m,
+                             self.evasion_end_closeness_effect_bi_m)
 
     def speed_factor(self, hazard: Hazard) -> float:
         """Fraction of the cruise speed kept next to this hazard."""
@@ -172,6 +255,13 @@ class DriverParams:
             + self.speed_reduction_near_effect * near
         )
         return min(max(1.0 - cut, 0.1), 1.5)
+
+
+def _with_effects(hazard: Hazard, mean: float, size_effect: float, closeness_effect: float) -> float:
+    """``mean`` shifted by half of each effect towards the hazard's size and closeness levels."""
+    size = hazard_size_index(hazard) - 0.5
+    near = (1.0 if hazard.closeness == "near" else 0.0) - 0.5
+    return mean + size_effect * size + closeness_effect * near
 
 
 @dataclass
@@ -189,7 +279,7 @@ class _Evasion:
         s = np.asarray(s, dtype=float)
         up = np.clip((s - self.start_s) / (self.full_s - self.start_s), 0.0, 1.0)
         down = np.clip((s - self.hold_end_s) / (self.back_s - self.hold_end_s), 0.0, 1.0)
-        return 0.5 * (1.0 - np.cos(math.pi * up**_RAMP_SKEW)) * 0.5 * (1.0 + np.cos(math.pi * down))
+        return evasion_ramp(up) * 0.5 * (1.0 + np.cos(math.pi * down))
 
 
 class SimulatedDriver:
@@ -234,6 +324,7 @@ class SimulatedDriver:
     def reset(self) -> None:
         """Forget every hazard, pedestrian and the noise state (keeps the random stream)."""
         self._evasions: dict[int, _Evasion] = {}
+        self._hazards: dict[int, Hazard] = {}  # every hazard seen so far, by object index
         self._noise_radps = 0.0
         self._last_t_s: float | None = None
         self._ped_first_seen: dict[int, float] = {}
@@ -251,19 +342,119 @@ class SimulatedDriver:
             high = min(high, road.own_lane_left_d_m - hw + intrusion)
         return low, high
 
-    def _plan(self, hazard: Hazard, s_now: float) -> _Evasion:
+    def _offset_m(self, hazard: Hazard) -> float:
+        """The lateral offset the driver wants beside this hazard (or row) [m]."""
         p, hw = self.params, self.vehicle_params.half_width_m
+        near = 1.0 if hazard.closeness == "near" else 0.0
         clearance = (
-            p.clearance_bi_m if self.road.traffic == "bi" else p.clearance_uni_m
-        ) + p.clearance_size_effect_m * hazard_size_index(hazard)
+            (p.clearance_bi_m if self.road.traffic == "bi" else p.clearance_uni_m)
+            + p.clearance_size_effect_m * hazard_size_index(hazard)
+            + p.clearance_near_effect_m * near
+        )
         low, high = self._lateral_limits()
         wanted = hazard.inner_edge_d_m + hazard.sign * (hw + clearance)
         offset = min(max(wanted, low), high)
         # Only evade away from the hazard; a hazard already clear of the path needs nothing.
-        offset = max(offset, 0.0) if hazard.sign > 0 else min(offset, 0.0)
-        full = max(hazard.rear_s_m - p.ramp_end_margin_m, s_now + p.min_ramp_length_m)
-        hold_end = max(hazard.front_s_m + p.hold_distance_m, full)
-        return _Evasion(s_now, full, hold_end, hold_end + p.return_distance_m, offset, p.speed_factor(hazard))
+        return max(offset, 0.0) if hazard.sign > 0 else min(offset, 0.0)
+
+    def _plan(self, hazard: Hazard, s_now: float, preview_m: float, whole: Hazard,
+              front_s_m: float) -> _Evasion:
+        """The plan for ``hazard``, offset for ``whole``, held to ``front_s_m``.
+
+        ``whole`` and ``front_s_m`` are the hazard's own, or those of the row it starts.
+        """
+        p = self.params
+        # The ramp starts at the preview point: a ramp starting at the car would put the point
+        # the driver steers for well into it at once, a jerk of the wheel that is the sharpest
+        # bend of the whole path on a short (two-way) evasion.
+        start = s_now + preview_m
+        full = max(hazard.s_m + p.evasion_end_m(hazard, self.road.traffic), start + p.min_ramp_length_m)
+        # Held until the car itself, not only its preview point, is past the hazard's front.
+        hold_end = max(front_s_m + p.hold_distance_m + preview_m, full)
+        return _Evasion(start, full, hold_end, hold_end + p.return_distance_m, self._offset_m(whole),
+                        p.speed_factor(whole))
+
+    def _plan_evasions(self, visible: list[ObservedObject], s: float, preview_m: float,
+                       speed_mps: float) -> None:
+        """Plan an evasion for every occluder whose onset is reached (one per row of cars).
+
+        A row of parked vehicles is one occluder by the rule the learned constraints use
+        (:func:`scenarios.rows.merge_rows`): the driver meets it like its first vehicle (onset
+        and ramp from that one's size and closeness), keeps the offset its widest, most
+        intruding vehicle needs, and holds it until past the last one's front. As more of the row
+        comes into view, the plan's hold is drawn out to the new front.
+        """
+        for obj in visible:
+            if obj.kind == "hazard" and obj.index not in self._hazards:
+                self._hazards[obj.index] = Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m,
+                                                           obj.width_m, obj.side)
+        ordered = sorted(self._hazards.items(), key=lambda item: item[1].s_m)
+        occluders = merge_rows([h for _, h in ordered], ROW_MERGE_GAP_M, ROW_MIN_VEHICLES)
+        position = 0
+        for occluder in occluders:
+            count = occluder.count if isinstance(occluder, RowOccluder) else 1
+            index, first = ordered[position]
+            position += count
+            whole, front = first, first.front_s_m
+            if isinstance(occluder, RowOccluder):
+                # A stand-in with the row's flank and width; its length only sets the size
+                # index, which is a truck's for any row of cars (it saturates at 9 m).
+                whole = Hazard.observed(self.road, occluder.s_m, occluder.d_m,
+                                        min(occluder.length_m, _LARGE_LENGTH_M), occluder.width_m,
+                                        occluder.side)
+                front = occluder.s_m + 0.5 * occluder.length_m
+            if index in self._evasions:
+                if count > 1:
+                    self._extend(self._evasions[index], whole, front, preview_m)
+                continue
+            # D_thresh is where the path visibly departs (what the analysis measures). The plan
+            # is made at the trigger distance before the hazard, the ramp runs from the preview
+            # point to the evasion's end, and a hinge fitted to the first half of the path's
+            # rise lands a fraction of that ramp after the moment of the plan.
+            trigger = self._trigger_distance_m(first, preview_m, speed_mps)
+            if s >= first.s_m - trigger and s < front:
+                self._evasions[index] = self._plan(first, s, preview_m, whole, front)
+
+    def _extend(self, evasion: _Evasion, row: Hazard, front_s_m: float, preview_m: float) -> None:
+        """Draw a row's plan out to the row as now seen (its front and its offset)."""
+        offset = self._offset_m(row)
+        if abs(offset) > abs(evasion.offset_m):
+            evasion.offset_m = offset
+        hold_end = max(evasion.hold_end_s, front_s_m + self.params.hold_distance_m + preview_m)
+        evasion.hold_end_s = hold_end
+        evasion.back_s = hold_end + self.params.return_distance_m
+
+    def _trigger_distance_m(self, hazard: Hazard, preview_m: float, speed_mps: float) -> float:
+        """How far before the hazard's centre the plan is made, so the path departs at D_thresh [m].
+
+        The departure the onset estimator finds lags the moment of the plan by about
+        ``a L + b R`` (preview ``L``, ramp length ``R = T - L + y_end``, ``a = b = 0.2``;
+        measured on the study scenes with a noiseless driver: 9 m on the 33 m one-way ramps,
+        4 m on the 6 m two-way ones); solving ``T = D + a L + b R`` for ``T``. The steering lag
+        adds half a time-constant of travel.
+
+        Parameters
+        ----------
+        hazard
+            The hazard (or a row's first vehicle) met.
+        preview_m
+            The driver's preview distance now [m].
+        speed_mps
+            The car's speed now [m/s].
+
+        Returns
+        -------
+        float
+            Distance before the hazard's centre at which the plan is made [m].
+        """
+        p, traffic = self.params, self.road.traffic
+        d, end = p.onset_distance_m(hazard, traffic), p.evasion_end_m(hazard, traffic)
+        a, b = _DEPARTURE_LAG_PREVIEW, _DEPARTURE_LAG_RAMP
+        trigger = (d + a * preview_m + b * (end - preview_m)) / (1.0 - b)
+        # A late onset gets the shortest ramp, and the lag of that ramp.
+        if trigger - preview_m + end < p.min_ramp_length_m:
+            trigger = d + a * preview_m + b * p.min_ramp_length_m
+        return trigger + 0.5 * speed_mps * p.steering_time_constant_s
 
     def lateral_reference_m(self, s_m: float | np.ndarray) -> np.ndarray:
         """Planned lateral offset at ``s`` given the hazards whose onset was reached [m]."""
@@ -295,20 +486,9 @@ class SimulatedDriver:
         s, d = float(s_arr), float(d_arr)
         heading_error = math.remainder(heading - float(path.heading(s)), 2 * math.pi)
 
-        for obj in visible_objects:
-            if obj.kind == "hazard" and obj.index not in self._evasions:
-                hazard = Hazard.observed(self.road, obj.s_m, obj.d_m, obj.length_m, obj.width_m,
-                                         obj.side)
-                # D_thresh is where the path visibly departs (what the analysis measures), so the
-                # driver turns the wheel half a steering time-constant of travel earlier.
-                onset = (
-                    p.onset_distance_m(hazard, self.road.traffic) + 0.5 * speed * p.steering_time_constant_s
-                )
-                if s >= hazard.s_m - onset and s < hazard.front_s_m:
-                    self._evasions[obj.index] = self._plan(hazard, s)
-
         # Lateral: pure pursuit on the reference, curvature feed-forward, smoothed, noisy.
         lookahead = max(p.lookahead_time_s * speed, _MIN_LOOKAHEAD_M)
+        self._plan_evasions(visible_objects, s, lookahead, speed)
         delta_d = float(self.lateral_reference_m(s + lookahead)) - d
         ex = lookahead * math.cos(heading_error) + delta_d * math.sin(heading_error)
         ey = delta_d * math.cos(heading_error) - lookahead * math.sin(heading_error)

@@ -4,10 +4,17 @@ Protocol (after the paper): one pilot run per driver to get used to the car (dri
 recorded), then the 8 study scenarios in a per-driver random order; in every run the
 pedestrian behind the hazard walks out with probability 0.3. Every random choice derives from
 one seed, so ``run_study(..., seed=N)`` is reproducible.
+
+Optionally (:attr:`StudyProtocol.parked_row_variations`) every driver then also drives rows of
+parked cars of the ``parked-row`` family (:func:`scenarios.families.parked_row`), recorded like
+the others, with the pedestrian stepping out of one of the row's gaps with the same
+probability. They come after the 8 scenes from a random stream of their own, so the 8 scenes'
+runs are the same with or without them, and the analysis keeps them out of Table 1.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -17,6 +24,7 @@ import numpy as np
 
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
+from scenarios.families import parked_row
 from scenarios.spec import STUDY_SCENARIO_NAMES, ScenarioSpec, study_scenario
 from study.demonstrations import Run, write_demonstrations
 from study.driver import DriverParams
@@ -50,6 +58,9 @@ class StudyProtocol:
     """Drive the scenarios in a per-driver random order."""
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     """The car every driver drives."""
+    parked_row_variations: tuple[int, ...] = ()
+    """Variations of the ``parked-row`` family every driver also drives, recorded, after the 8
+    scenes (none in the paper's study)."""
 
     def __post_init__(self) -> None:
         for name in (*self.scenario_names, self.pilot_scenario):
@@ -61,6 +72,31 @@ class StudyProtocol:
         require_range(
             "pilot_emergence_probability", self.pilot_emergence_probability, 0.0, 1.0, low_inclusive=True
         )
+        variations = self.parked_row_variations
+        if not isinstance(variations, tuple) or any(
+            isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in variations
+        ):
+            raise InvalidInputError(
+                f"parked_row_variations must be a tuple of non-negative integers, got {variations!r}"
+            )
+        if len(set(variations)) != len(variations):
+            raise InvalidInputError(f"parked_row_variations has repeats: {variations!r}")
+
+    def row_scenarios(self) -> dict[str, ScenarioSpec]:
+        """The parked-row scenes of the protocol by name, with its emergence probability.
+
+        Returns
+        -------
+        dict
+            Scenario name (``parked-row-N``) -> spec, in the order of the variations.
+        """
+        out = {}
+        for variation in self.parked_row_variations:
+            spec = parked_row(variation)
+            peds = tuple(dataclasses.replace(p, emergence_probability=self.emergence_probability)
+                         for p in spec.pedestrians)
+            out[spec.name] = dataclasses.replace(spec, pedestrians=peds)
+        return out
 
     def to_dict(self) -> dict:
         """For the manifest."""
@@ -73,6 +109,8 @@ class StudyProtocol:
             "shuffle_order": self.shuffle_order,
             "sample_rate_hz": 10.0,
             "vehicle": self.vehicle.name,
+            **({"parked_row_variations": list(self.parked_row_variations)}
+               if self.parked_row_variations else {}),
         }
 
 
@@ -150,14 +188,17 @@ def simulate_runs(
     protocol = protocol if protocol is not None else StudyProtocol()
     specs = {name: study_scenario(name, protocol.emergence_probability) for name in protocol.scenario_names}
     pilot = study_scenario(protocol.pilot_scenario, protocol.pilot_emergence_probability)
+    rows = protocol.row_scenarios()
     runs: list[Run] = []
     pilot_collisions = 0
     per_driver = np.random.SeedSequence([int(seed), 2]).spawn(len(drivers))
+    # A stream of its own, so the 8 scenes' runs do not depend on whether rows are driven.
+    row_seeds = np.random.SeedSequence([int(seed), 3]).generate_state(max(len(drivers) * len(rows), 1))
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(drivers) * (len(specs) + 1), desc="study", unit="run")
+        bar = tqdm(total=len(drivers) * (len(specs) + len(rows) + 1), desc="study", unit="run")
     for driver_id, (params, child) in enumerate(zip(drivers, per_driver, strict=True)):
         rng = np.random.default_rng(child)
         order = list(protocol.scenario_names)
@@ -171,6 +212,11 @@ def simulate_runs(
         for name, run_seed in zip(order, run_seeds[1:], strict=True):
             record = drive_episode(specs[name], params, int(run_seed), protocol.vehicle)
             runs.append(run_from_record(len(runs), driver_id, specs[name], record))
+            if bar is not None:
+                bar.update()
+        for k, spec in enumerate(rows.values()):
+            record = drive_episode(spec, params, int(row_seeds[driver_id * len(rows) + k]), protocol.vehicle)
+            runs.append(run_from_record(len(runs), driver_id, spec, record))
             if bar is not None:
                 bar.update()
     if bar is not None:
@@ -213,6 +259,7 @@ def run_study(
         name: study_scenario(name, protocol.emergence_probability).to_dict()
         for name in protocol.scenario_names
     }
+    scenarios.update({name: spec.to_dict() for name, spec in protocol.row_scenarios().items()})
     population = {
         "config": config.to_dict(),
         "n_drivers": n_drivers,

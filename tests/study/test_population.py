@@ -20,8 +20,13 @@ def test_default_config_documents_every_parameter():
 
 def test_default_onsets_are_those_of_table_1():
     params = default_population_config().expected_params()
-    assert params.d_thresh_uni_m == pytest.approx(39.0)
-    assert params.d_thresh_bi_m == pytest.approx(14.2)
+    # The plan is made so that the departure the analysis measures is D_thresh itself, so the
+    # means are Table 1's rows (one-way between the size and the closeness rows, as the paper's
+    # rows do not average to one value) ...
+    assert params.d_thresh_uni_m == pytest.approx(37.4)
+    assert params.d_thresh_bi_m == pytest.approx(14.8)
+    # ... and the driver's own defaults are the population's means.
+    assert params == DriverParams()
 
 
 def test_draws_are_reproducible_and_follow_the_distribution():
