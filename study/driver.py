@@ -2,22 +2,26 @@
 
 Behaviour, per hazard in driving order
 --------------------------------------
-* **Onset.** Once the rear axle is within ``D_thresh`` of a hazard's centre (along the road),
-  the car starts to veer away from it (the driver turns the wheel half a steering time-constant
-  earlier, so ``D_thresh`` is where the path departs, the quantity the paper measures).
-  ``D_thresh`` depends on the traffic condition and shifts with the hazard's size and closeness
-  (:meth:`DriverParams.onset_distance_m`).
-* **Lateral target.** The driver wants ``clearance`` metres between its body and the hazard's
-  lane-side flank, limited to the road: on a two-way road it may cross the lane line by at most
-  ``max_intrusion_bi_m`` (oncoming traffic), on a one-way road by ``max_intrusion_uni_m``.
+* **Onset.** ``D_thresh`` (:meth:`DriverParams.onset_distance_m`) is where the path visibly
+  departs, the quantity the paper measures; it depends on the traffic condition and shifts with
+  the hazard's size and closeness. The plan is made a little earlier, so that the departure the
+  study's onset estimator finds after the preview and the steering lag is ``D_thresh``
+  (:meth:`SimulatedDriver._trigger_distance_m`).
+* **Rows.** Three or more parked vehicles at one kerb at most 4 m apart are one occluder, by the
+  rule the learned constraints use (:mod:`scenarios.rows`): met like the first vehicle, passed
+  with the offset its most intruding vehicle needs, held past the last one's front.
+* **Lateral target.** The driver wants ``clearance`` metres (more for large and near hazards)
+  between its body and the hazard's lane-side flank, limited to the road: on a two-way road it
+  may cross the lane line by at most ``max_intrusion_bi_m`` (oncoming traffic), on a one-way
+  road by ``max_intrusion_uni_m``.
 * **Profile.** The lateral reference moves to the target along a ramp that starts at the
-  driver's preview point and is complete at ``y_end`` (hazard frame, :meth:`DriverParams.evasion_end_m`:
-  like the onset, it depends on the traffic condition and shifts with the hazard's size and
-  closeness). The ramp (:func:`evasion_ramp`) bends gently and evenly at first (a parabola, so
-  the path departs as the onset estimator assumes) and hardest as it lines up, so the path has
-  one dominant bend. The offset is held until the car itself is ``hold_distance_m`` past the
-  hazard's front, then returns to the lane centre over ``return_distance_m``. With several
-  hazards the largest evasion towards each side wins.
+  driver's preview point and is complete at ``y_end`` (hazard frame,
+  :meth:`DriverParams.evasion_end_m`: like the onset, it depends on the traffic condition and
+  shifts with the hazard's size and closeness). The ramp (:func:`evasion_ramp`) bends gently
+  and evenly at first (a parabola, so the path departs as the onset estimator assumes) and
+  hardest as it lines up, so the path has one dominant bend. The offset is held until the car
+  itself is ``hold_distance_m`` past the hazard's front, then returns to the lane centre over
+  ``return_distance_m``. With several hazards the largest evasion towards each side wins.
 * **Steering.** Pure pursuit on the reference ``lookahead_time_s`` ahead, low-pass filtered
   with ``steering_time_constant_s``, plus Ornstein-Uhlenbeck steering-rate noise.
 * **Speed.** Cruise speed, reduced by a fraction near each hazard (more for large and near
@@ -97,7 +101,7 @@ class DriverParams:
 
     d_thresh_uni_m: float = 37.4
     """Onset distance of the evasion on a one-way road, averaged over hazard types [m]."""
-    d_thresh_bi_m: float = 14.8
+    d_thresh_bi_m: float = 14.1
     """Onset distance of the evasion on a two-way road, averaged over hazard types [m]."""
     d_thresh_size_effect_uni_m: float = 0.5
     """One-way road: onset for a large hazard minus that for a small one [m]."""

@@ -24,7 +24,7 @@ def test_default_onsets_are_those_of_table_1():
     # means are Table 1's rows (one-way between the size and the closeness rows, as the paper's
     # rows do not average to one value) ...
     assert params.d_thresh_uni_m == pytest.approx(37.4)
-    assert params.d_thresh_bi_m == pytest.approx(14.8)
+    assert params.d_thresh_bi_m == pytest.approx(14.1)
     # ... and the driver's own defaults are the population's means.
     assert params == DriverParams()
 
