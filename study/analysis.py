@@ -29,7 +29,7 @@ Procedure
    pre-empting the hazard, and one emergency stop would dominate a user's speed difference.
 6. **Point of maximum curvature.** The mean lateral profile of each group (each run linearly
    interpolated at the 0.5 m bin centres, then averaged over the group's runs) is smoothed
-   with a cubic smoothing spline (``scipy.interpolate.UnivariateSpline``, smoothing
+   with a quintic smoothing spline (``scipy.interpolate.UnivariateSpline``, ``k = 5``, smoothing
    ``n * spline_noise_m^2``); the curvature ``x'' / (1 + x'^2)^1.5`` is evaluated on a 0.1 m
    grid and the ``y`` of its largest magnitude within ``[-D_thresh, curvature_window_end_m]``
    (the pre-emptive part, up to the hazard's centre) is reported.
@@ -49,6 +49,7 @@ from scipy import interpolate, stats
 
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
+from scenarios.families import is_parked_row
 from scenarios.road import SUB_LANE_WIDTH_M
 from study.demonstrations import DemonstrationSet, Run
 
@@ -227,13 +228,19 @@ def max_curvature_point_m(
     Parameters
     ----------
     y_m
-        Positions along the road, increasing [m].
+        Positions along the road (hazard frame) [m].
     x_m
-        Lateral positions at ``y_m`` [m].
+        Lateral positions at ``y_m`` [m]; NaN entries are left out.
     window
-        Range ``(low, high)`` of ``y`` searched [m].
+        ``(low, high)`` range of ``y`` searched [m].
     noise_m
-        Expected noise of ``x_m`` [m]: sets the spline's smoothing.
+        Assumed noise of ``x``: the spline's smoothing is ``n * noise_m^2`` [m].
+
+    Returns
+    -------
+    float
+        The ``y`` of the largest curvature magnitude [m], NaN with fewer than six samples or an
+        empty window.
     """
     y = np.asarray(y_m, dtype=float)
     x = np.asarray(x_m, dtype=float)
@@ -241,7 +248,10 @@ def max_curvature_point_m(
     y, x = y[ok], x[ok]
     if len(y) < 6:
         return math.nan
-    spline = interpolate.UnivariateSpline(y, x, k=3, s=len(y) * noise_m**2)
+    # Quintic, not cubic: a cubic spline's second derivative is piecewise linear, so its largest
+    # curvature always sits on a knot and the point jumps between the knots the fit picks (up to
+    # 1.2 m off the true peak of a bump placed off the bins); a quintic's is a smooth quartic.
+    spline = interpolate.UnivariateSpline(y, x, k=5, s=len(y) * noise_m**2)
     grid = np.arange(max(window[0], y[0]), min(window[1], y[-1]), 0.1)
     if len(grid) == 0:
         return math.nan
@@ -307,9 +317,10 @@ class StudyAnalysis:
     d_thresh_by_traffic_m: dict
     """Traffic -> D_thresh over all its runs [m] (start of the analysed window)."""
     profiles: dict
-    """Scenario -> {"y_m", "x_mean", "x_sd", "speed_mean", "speed_sd", "n"} of binned good runs."""
+    """Scenario -> {"y_m", "x_mean", "x_sd", "speed_mean", "speed_sd", "n"} of binned good runs
+    (``parked-row`` scenes too, in their first car's frame)."""
     n_runs: int
-    """Runs in the dataset."""
+    """Runs of the study scenes in the dataset (``parked-row`` runs are not counted)."""
     n_good: int
     """Runs analysed."""
     drivers_hitting_pedestrian: int
@@ -378,9 +389,13 @@ def analyze_demonstrations(
         Binning, onset and test settings; the paper's when None.
     """
     settings = settings if settings is not None else AnalysisSettings()
-    runs = list(data.runs if isinstance(data, DemonstrationSet) else data)
+    every_run = list(data.runs if isinstance(data, DemonstrationSet) else data)
+    # Rows of parked cars are not one of the paper's conditions (one van or truck, near or far):
+    # they are kept out of Table 1 and the tests and only get their mean profiles.
+    rows = [r for r in every_run if is_parked_row(r.scenario)]
+    runs = [r for r in every_run if not is_parked_row(r.scenario)]
     if not runs:
-        raise InvalidInputError("the dataset has no runs to analyse")
+        raise InvalidInputError("the dataset has no runs of the study scenes to analyse")
     good = [r for r in runs if r.good]
     if not good:
         raise InvalidInputError("the dataset has no good (collision-free) runs to analyse")
@@ -480,8 +495,11 @@ def analyze_demonstrations(
                 )
 
     profiles = {}
-    for name in sorted({r.scenario for r in good}):
-        members = [r for r in good if r.scenario == name]
+    good_rows = [r for r in rows if r.good]
+    binned.update({r.run_id: bin_run(r, settings) for r in good_rows})
+    sampled.update({r.run_id: _interpolated(r, binned[r.run_id]["y_m"]) for r in good_rows})
+    for name in sorted({r.scenario for r in (*good, *good_rows)}):
+        members = [r for r in (*good, *good_rows) if r.scenario == name]
         xs = np.vstack([sampled[r.run_id]["x_m"] for r in members])
         vs = np.vstack([sampled[r.run_id]["speed"] for r in members])
         with warnings.catch_warnings():
