@@ -2,6 +2,7 @@
 
 from planner.mpc.backends import (
     BACKENDS,
+    BackendOptions,
     CasadiOsqpBackend,
     OsqpBackend,
     OsqpPiqpBackend,
@@ -20,13 +21,15 @@ from planner.mpc.controller import MpcController, checked_envelope, coasting_fun
 from planner.mpc.corridor import CORRIDOR_KNOTS, STRETCH_KNOTS, corridor_function
 from planner.mpc.nmpc import NonlinearMpc
 from planner.mpc.plan import BodyDimensions, Plan, SolverStatus, body_lateral_extent, envelope_violation
-from planner.mpc.qp import MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
+from planner.mpc.qp import AssemblyInput, MpcQp, QpData, QpLayout, bounds_at, corridor_over_body, shift_blocks
 from planner.mpc.settings import LateralReference, MpcSettings
 
 __all__ = [
     "BACKENDS",
     "CORRIDOR_KNOTS",
     "STRETCH_KNOTS",
+    "AssemblyInput",
+    "BackendOptions",
     "BodyDimensions",
     "CasadiOsqpBackend",
     "LateralReference",

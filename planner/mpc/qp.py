@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -43,7 +43,7 @@ from planner.mpc.settings import MpcSettings
 from preempt_base import InvalidInputError
 from vehicle import FrenetState, KinematicBicycle, VehicleParams
 
-__all__ = ["MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]
+__all__ = ["AssemblyInput", "MpcQp", "QpData", "QpLayout", "bounds_at", "corridor_over_body", "shift_blocks"]
 
 NX, NU = len(FrenetState), 2
 _S, _D, _PSI, _V, _STEER = (FrenetState.S, FrenetState.D, FrenetState.HEADING_ERROR,
@@ -89,6 +89,111 @@ class QpData:
         # QP either).
         return (math.isfinite(float(self.q.sum()) + float(self.A.data.sum()) + float(self.P.data.sum()))
                 and not np.isnan(self.lower).any() and not np.isnan(self.upper).any())
+
+
+@dataclass(frozen=True)
+class AssemblyInput:
+    """The blocks of the compiled assembly's input vector ``w``: names, sizes and slices.
+
+    The one place that knows where each block lives: :meth:`MpcQp._build_assembly` splits the
+    symbolic input with :meth:`split` and the per-cycle update writes through :meth:`view`.
+    Blocks, in order (knots 1..N unless said otherwise):
+
+    * ``states``: linearisation states ``x_0 .. x_N``, column-major (5 each; ``s`` relative to
+      the measured one);
+    * ``inputs``: linearisation inputs ``u_0 .. u_{N-1}`` (2 each);
+    * ``curvature``: path curvature at ``x_0 .. x_{N-1}`` [1/m];
+    * ``state``: the measured state (5);
+    * ``lateral_lower``, ``lateral_upper``, ``speed_lower``, ``speed_upper``: the corridor over
+      the body's stretch;
+    * ``lateral_reference``, ``speed_reference``;
+    * ``previous_input``: the input applied in the previous cycle (2);
+    * ``terminal``: the terminal weight of (d, psi, v, steer), column-major (16).
+    """
+
+    horizon_steps: int
+    """Horizon N."""
+    blocks: tuple[tuple[str, int], ...] = field(init=False)
+    """(name, size) of every block, in order (derived from :attr:`horizon_steps`)."""
+    slices: dict[str, slice] = field(init=False, repr=False, compare=False)
+    """Where each block lives in ``w`` (derived)."""
+
+    #: The corridor and the references: consecutive blocks the look-up writes at once.
+    REFERENCES: ClassVar[tuple[str, ...]] = ("lateral_lower", "lateral_upper", "speed_lower",
+                                             "speed_upper", "lateral_reference", "speed_reference")
+
+    def __post_init__(self) -> None:
+        n = self.horizon_steps
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise InvalidInputError(f"horizon_steps must be an integer of at least 2, got {n!r}")
+        blocks = (("states", NX * (n + 1)), ("inputs", NU * n), ("curvature", n), ("state", NX),
+                  *((name, n) for name in self.REFERENCES), ("previous_input", NU),
+                  ("terminal", (NX - 1) ** 2))
+        slices, at = {}, 0
+        for name, size in blocks:
+            slices[name] = slice(at, at + size)
+            at += size
+        object.__setattr__(self, "blocks", blocks)
+        object.__setattr__(self, "slices", slices)
+
+    @property
+    def size(self) -> int:
+        """Length of ``w``."""
+        return sum(size for _, size in self.blocks)
+
+    def span(self, first: str, last: str) -> slice:
+        """The slice from block ``first`` to block ``last`` (both included).
+
+        Parameters
+        ----------
+        first, last
+            Block names, ``first`` not after ``last``.
+
+        Returns
+        -------
+        slice
+            Where the blocks lie in ``w``.
+        """
+        start, stop = self.slices[first].start, self.slices[last].stop
+        if stop <= start:
+            raise InvalidInputError(f"block {first!r} comes after {last!r}")
+        return slice(start, stop)
+
+    def view(self, w: np.ndarray, name: str) -> np.ndarray:
+        """Block ``name`` of an input vector (a view, for writing in place).
+
+        Parameters
+        ----------
+        w
+            An input vector of this layout, shape (:attr:`size`,).
+        name
+            A block name.
+
+        Returns
+        -------
+        numpy.ndarray
+            The block.
+        """
+        return w[self.slices[name]]
+
+    def split(self, w: ca.MX) -> dict[str, ca.MX]:
+        """The blocks of a symbolic input vector, by name.
+
+        Parameters
+        ----------
+        w
+            A CasADi column of length :attr:`size`.
+
+        Returns
+        -------
+        dict
+            Block name -> its part of ``w``.
+        """
+        offsets = [0]
+        for _, size in self.blocks:
+            offsets.append(offsets[-1] + size)
+        parts = ca.vertsplit(w, offsets)
+        return {name: part for (name, _), part in zip(self.blocks, parts, strict=True)}
 
 
 class QpLayout:
@@ -310,8 +415,16 @@ class MpcQp:
         # compiled function writing straight into the QP's arrays; Python only looks up the
         # corridor and the references. Measured on the learned policy's closed loop: the
         # NumPy assembly took about as long as OSQP's own solve.
+        self.inputs = inputs = AssemblyInput(n)
         self._assembly = self._build_assembly()
-        self._a_in = np.zeros(self._assembly.size1_in(0))
+        self._a_in = np.zeros(inputs.size)
+        # The blocks the update writes every cycle, as views (see AssemblyInput).
+        self._w_lin_x = inputs.view(self._a_in, "states").reshape(n + 1, NX)
+        self._w_lin_u = inputs.view(self._a_in, "inputs")
+        self._w_kappa = inputs.view(self._a_in, "curvature")
+        self._w_state = inputs.view(self._a_in, "state")
+        self._w_previous_input = inputs.view(self._a_in, "previous_input")
+        self._w_terminal = inputs.view(self._a_in, "terminal")
         self._a_buffer, self._assemble = self._assembly.buffer()
         # CasADi's type stubs ask for a size; the binding takes it from the buffer.
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
@@ -335,8 +448,7 @@ class MpcQp:
         # The corridor and the references at knots 1..N occupy six consecutive blocks of the
         # assembly's input; the compiled look-up (jit only: interpreted it is slower than NumPy)
         # writes them there.
-        at = NX * (n + 1) + NU * n + n + NX
-        self._references = self._a_in[at:at + 6 * n]
+        self._references = self._a_in[inputs.span("lateral_lower", "speed_reference")]
         self._corridor_call: Any = None
         self._corridor_finite_call: Any = None
         if settings.jit:
@@ -460,10 +572,11 @@ class MpcQp:
         if key in _ASSEMBLY_CACHE:
             return _ASSEMBLY_CACHE[key]
         lay, n, p, st = self.layout, self.N, self.params, self.settings
-        sizes = [NX * (n + 1), NU * n, n, NX, n, n, n, n, n, n, NU, (NX - 1) ** 2]
-        w = ca.MX.sym("w", sum(sizes))
-        parts = ca.vertsplit(w, list(np.concatenate([[0], np.cumsum(sizes)]).astype(int)))
-        x_flat, u_flat, kappa, state, lo, hi, vlo, vhi, d_ref, v_ref, u_prev, terminal = parts
+        w = ca.MX.sym("w", self.inputs.size)
+        parts = self.inputs.split(w)
+        x_flat, u_flat, kappa, state = (parts[name] for name in ("states", "inputs", "curvature", "state"))
+        lo, hi, vlo, vhi, d_ref, v_ref = (parts[name] for name in AssemblyInput.REFERENCES)
+        u_prev, terminal = parts["previous_input"], parts["terminal"]
         X = ca.reshape(x_flat, NX, n + 1)
         # The step kernel gives the structural non-zeros of -A_k and -B_k in the pattern's
         # order, so the mapped kernel's columns are already the values of A.data's dynamics
@@ -824,14 +937,12 @@ class MpcQp:
         n = self.N
         s_origin = float(state[_S])
         s_lin = x_lin[:, _S]
-        w_in = self._a_in
-        at = NX * (n + 1) + NU * n  # the curvature block of the assembly's input
         if callable(curvature):
             kappa_all = np.broadcast_to(np.asarray(curvature(s_lin), float), (n + 1,))
-            w_in[at:at + n], kappa_terminal = kappa_all[:n], float(kappa_all[n])
+            self._w_kappa[:], kappa_terminal = kappa_all[:n], float(kappa_all[n])
         else:
             kappa_terminal = float(curvature)
-            w_in[at:at + n] = kappa_terminal
+            self._w_kappa[:] = kappa_terminal
         # The corridor and references land in their blocks of the assembly's input.
         if not self._compiled_references(envelope, s_lin[1:], lateral_ref_m, float(speed_ref_mps)):
             self._references.reshape(6, n)[:] = self.references(envelope, s_lin[1:], lateral_ref_m,
@@ -842,18 +953,17 @@ class MpcQp:
         changed = key != self._terminal_key
         if changed:
             terminal = self._cached_terminal_weight(key)
-            w_in[at + n + NX + 6 * n + NU:] = terminal.ravel(order="F")
+            self._w_terminal[:] = terminal.ravel(order="F")
             ti, tj = self._terminal_iu
             self.P.data[self._pos_terminal] = 2.0 * terminal[ti, tj]
             self._p_finite = bool(np.isfinite(self.P.data).all())
             self._terminal_key = key
-        xs = w_in[:NX * (n + 1)].reshape(n + 1, NX)
+        xs = self._w_lin_x
         xs[:] = x_lin
         xs[:, _S] -= s_origin
-        w_in[NX * (n + 1):at] = u_lin.ravel()
-        w_in[at + n:at + n + NX] = state
-        at += n + NX + 6 * n
-        w_in[at:at + NU] = previous_input
+        self._w_lin_u[:] = u_lin.ravel()
+        self._w_state[:] = state
+        self._w_previous_input[:] = previous_input
         self._assemble()
         return QpData(P=self.P, q=self.q, A=self.A, lower=self.l, upper=self.u, P_changed=changed,
                       finite=self._p_finite and not self._unfit[0])
@@ -868,7 +978,7 @@ class MpcQp:
         """
         lay = self.layout
         z = np.empty(lay.n_variables)
-        z[:lay.el0] = self._a_in[:lay.el0]  # the assembly's input starts with states, inputs
+        z[:lay.el0] = self._a_in[self.inputs.span("states", "inputs")]
         z[lay.el0:lay.ev0 - 1] = lateral_slack_m
         z[lay.ev0:-1] = speed_slack_mps
         z[lay.ev0 - 1] = z[-1] = 0.0

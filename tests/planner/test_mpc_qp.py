@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
@@ -11,7 +12,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from constraints import Envelope
-from planner.mpc import CORRIDOR_KNOTS, STRETCH_KNOTS, MpcQp, MpcSettings, QpLayout, corridor_over_body
+from planner.mpc import (
+    CORRIDOR_KNOTS,
+    STRETCH_KNOTS,
+    AssemblyInput,
+    MpcQp,
+    MpcSettings,
+    QpLayout,
+    corridor_over_body,
+)
 from planner.mpc.qp import QpData, _affine_step, bounds_at
 from preempt_base import InvalidInputError
 from vehicle import VehicleParams
@@ -420,3 +429,39 @@ def _speed_check_qp(jit: bool) -> MpcQp:
     if jit not in _SPEED_CHECK_QPS:
         _SPEED_CHECK_QPS[jit] = MpcQp(PARAMS, MpcSettings(horizon_steps=8, jit=jit))
     return _SPEED_CHECK_QPS[jit]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 300))
+def test_the_assembly_input_blocks_tile_the_vector_in_order(horizon: int) -> None:
+    layout = AssemblyInput(horizon)
+    stops = [0]
+    for name, size in layout.blocks:
+        assert layout.slices[name] == slice(stops[-1], stops[-1] + size)
+        stops.append(stops[-1] + size)
+    assert stops[-1] == layout.size == 5 * (horizon + 1) + 2 * horizon + horizon + 5 + 6 * horizon + 2 + 16
+    assert layout.span("lateral_lower", "speed_reference") == slice(
+        layout.slices["lateral_lower"].start, layout.slices["speed_reference"].stop)
+
+
+def test_the_assembly_input_layout_is_what_the_compiled_assembly_reads() -> None:
+    """Blocks written through ``view`` come out of ``split`` (the assembly's side) unchanged."""
+    qp = MpcQp(PARAMS, MpcSettings(horizon_steps=4, jit=False))
+    layout = qp.inputs
+    assert layout.size == qp._assembly.size1_in(0)
+    w = np.zeros(layout.size)
+    for index, (name, _) in enumerate(layout.blocks):
+        layout.view(w, name)[:] = index + 1.0
+    symbol = ca.MX.sym("w", layout.size)
+    parts = layout.split(symbol)
+    read = ca.Function("read", [symbol], [parts[name] for name, _ in layout.blocks])(w)
+    for index, ((name, size), block) in enumerate(zip(layout.blocks, read, strict=True)):
+        np.testing.assert_array_equal(np.asarray(block).ravel(), np.full(size, index + 1.0), err_msg=name)
+
+
+@pytest.mark.parametrize("horizon", [1, 2.0, True])
+def test_the_assembly_input_layout_refuses_a_bad_horizon(horizon: object) -> None:
+    with pytest.raises(InvalidInputError, match=r"horizon_steps must be an integer of at least 2, got"):
+        AssemblyInput(horizon)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="comes after"):
+        AssemblyInput(3).span("terminal", "states")
