@@ -83,6 +83,15 @@ def register(targets: argparse._SubParsersAction) -> None:
                         help="also run the policies with these MpcSettings overrides, interleaved "
                              "episode by episode (repeatable), e.g. 'osqp:backend=osqp,max_iter=4000'; "
                              "the defaults run as 'default'")
+    timing.add_argument("--load", choices=("none", "busy"), default="none",
+                        help="'busy': run a busy-loop process pinned to another CPU for the whole run, "
+                             "this one pinned to the first (a defined load on the other core)")
+    timing.add_argument("--baseline", default=None, metavar="DIR",
+                        help="also time a checkout of older code (run through PYTHONPATH), side by side: "
+                             "each version in a fresh process, taking turns, under the same --load, "
+                             "with the ratios now / before")
+    timing.add_argument("--rounds", type=positive_int, default=1,
+                        help="with --baseline: runs per version, the order swapped every round")
     add_json(timing)
     timing.set_defaults(handler=_run_timing)
 
@@ -187,6 +196,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_timing(args: argparse.Namespace) -> int:
+    from preempt_base import InvalidInputError
+
     console = Console(args)
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
@@ -201,11 +212,27 @@ def _run_timing(args: argparse.Namespace) -> int:
         console.summary({"command": "bench closed-loop-timing", "crowd": asdict(crowd),
                          "median_ratio": crowd.median_ratio})
         return 0
+    from benchmarks.cycle_side_by_side import busy_load, format_side_by_side, pinned, time_side_by_side
+
+    if args.baseline is not None:
+        if args.variant:
+            raise InvalidInputError("--baseline runs each version's defaults: leave out --variant")
+        with as_flag("--baseline"):
+            side = time_side_by_side(args.policies, seeds=args.seeds, baseline=args.baseline,
+                                     load=args.load, rounds=args.rounds)
+        console.say(format_side_by_side(side))
+        from dataclasses import asdict
+
+        console.summary({"command": "bench closed-loop-timing", **asdict(side),
+                         "ratios": {p: {f: side.ratio(p, f) for f in ("median_ms", "p99_over_median")}
+                                    for p in args.policies}})
+        return 0
     variants = None
     if args.variant:
         with as_flag("--variant"):
             variants = {"default": {}, **dict(_parse_variant(text) for text in args.variant)}
-    timings = time_planner_cycles(args.policies, seeds=range(args.seeds), mpc_variants=variants)
+    with busy_load(args.load) as load, pinned(load.cpu):
+        timings = time_planner_cycles(args.policies, seeds=range(args.seeds), mpc_variants=variants)
     console.say(format_cycle_timing(timings))
     from dataclasses import asdict
 

@@ -1,0 +1,121 @@
+"""The defined load and the side-by-side runs of ``bench closed-loop-timing``."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from benchmarks import cycle_side_by_side as sbs
+from preempt_base import InvalidInputError
+
+HAS_AFFINITY = hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) >= 2
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system time of a process, from /proc (Linux)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads process times from /proc")
+def test_the_busy_load_spins_on_another_cpu_and_stops_with_the_block() -> None:
+    with sbs.busy_load("busy") as load:
+        assert load.pid is not None and _alive(load.pid)
+        deadline = time.monotonic() + 10.0
+        while _cpu_seconds(load.pid) < 0.05 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _cpu_seconds(load.pid) >= 0.05  # it is spinning
+        if HAS_AFFINITY:
+            assert load.cpu is not None and load.cpu not in os.sched_getaffinity(load.pid)
+    assert not _alive(load.pid)  # stopped and reaped
+
+
+def test_the_busy_load_stops_on_an_error_too() -> None:
+    pids: list[int] = []
+    with pytest.raises(RuntimeError, match="inside"), sbs.busy_load("busy") as load:
+        assert load.pid is not None
+        pids.append(load.pid)
+        raise RuntimeError("inside")
+    assert not _alive(pids[0])
+
+
+def test_no_load_starts_nothing() -> None:
+    with sbs.busy_load("none") as load:
+        assert load == sbs.RunningLoad(None, None)
+
+
+def test_an_unknown_load_is_refused() -> None:
+    with pytest.raises(InvalidInputError, match="load must be one of none, busy, got 'heavy'"), \
+            sbs.busy_load("heavy"):  # type: ignore[arg-type]
+        pass
+
+
+@pytest.mark.skipif(not HAS_AFFINITY, reason="needs CPU affinity and two CPUs")
+def test_pinning_is_undone_after_the_block() -> None:
+    before = os.sched_getaffinity(0)
+    cpu = min(before)
+    with sbs.pinned(cpu):
+        assert os.sched_getaffinity(0) == {cpu}
+    assert os.sched_getaffinity(0) == before
+
+
+def _summary(median: float, p99: float) -> list[dict[str, object]]:
+    return [{"policy": "learned", "median_ms": median, "p99_ms": p99, "solver_median_ms": 0.5,
+             "handovers": 3, "stage_median_ms": {"generators": 0.2, "mpc": 0.7, "perception": 0.05}}]
+
+
+def test_the_versions_take_turns_and_the_ratios_are_per_round(monkeypatch: pytest.MonkeyPatch,
+                                                               tmp_path: Path) -> None:
+    baseline = tmp_path / "old"
+    (baseline / "planner").mkdir(parents=True)
+    (baseline / "planner" / "__init__.py").write_text("")
+    (baseline / "preempt_cli").mkdir()
+    order: list[str] = []
+    figures = {"now": iter([(1.0, 2.0), (0.8, 2.4)]), "before": iter([(2.0, 3.0), (1.0, 2.0)])}
+
+    def fake_timing(root: Path, policies: object, seeds: int, cpu: object, timeout_s: float
+                    ) -> list[dict[str, object]]:
+        version = "before" if root == baseline.resolve() else "now"
+        order.append(version)
+        return _summary(*next(figures[version]))
+
+    monkeypatch.setattr(sbs, "_timing_in", fake_timing)
+    timing = sbs.time_side_by_side(["learned"], seeds=1, baseline=baseline, rounds=2)
+    assert order == ["now", "before", "before", "now"]
+    # round 0: 1.0 / 2.0 = 0.5, round 1: 0.8 / 1.0 = 0.8 -> median 0.65
+    assert timing.ratio("learned", "median_ms") == pytest.approx(0.65)
+    # p99/median: round 0 2.0 against 1.5, round 1 3.0 against 2.0 -> (1.3333 + 1.5) / 2
+    assert timing.ratio("learned", "p99_over_median") == pytest.approx((2.0 / 1.5 + 1.5) / 2)
+    text = sbs.format_side_by_side(timing)
+    assert "| learned | now | 0 | 1.000 | 2.000 | 2.00 |" in text
+    assert "| learned | before | 1 | 1.000 | 2.000 | 2.00 |" in text
+    assert "Ratios now / before" in text and "| learned | 0.650 |" in text
+
+
+def test_without_a_baseline_there_is_no_ratio(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sbs, "_timing_in", lambda *args: _summary(1.0, 2.0))
+    timing = sbs.time_side_by_side(["learned"], seeds=1)
+    assert timing.ratio("learned", "median_ms") is None
+    assert "Ratios" not in sbs.format_side_by_side(timing)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"rounds": 0}, r"rounds must be an integer of at least 1, got 0"),
+    ({"baseline": "/nonexistent/checkout"}, r"baseline /nonexistent/checkout must be a source folder"),
+])
+def test_bad_arguments_are_refused_before_any_run(monkeypatch: pytest.MonkeyPatch, kwargs: dict[str, object],
+                                                  message: str) -> None:
+    monkeypatch.setattr(sbs, "_timing_in", lambda *args: pytest.fail("nothing may run"))
+    with pytest.raises(InvalidInputError, match=message):
+        sbs.time_side_by_side(["learned"], **kwargs)  # type: ignore[arg-type]
