@@ -4,9 +4,10 @@
 :func:`default_generators` builds one of the standard generator sets; :func:`plan_route` plans
 milestones over a :class:`scenarios.RoadNetwork`. :class:`MpcController` is the low level on
 its own. Everything else of the tier is reachable from its module (``planner.mpc``,
-``planner.stack``, ``planner.generators``, ``planner.route``).
+``planner.stack``, ``planner.generators``, ``planner.generator_cache``, ``planner.route``).
 """
 
+from planner.generator_cache import GeneratorCacheSettings
 from planner.generators import GENERATOR_SETS, InsetRoadLimits, default_generators, register_generator_set
 from planner.mpc import MpcController, MpcSettings, Plan, available_backends
 from planner.route import Route, plan_route
@@ -15,6 +16,7 @@ from planner.stack import LANE_CENTRE, Planner, PlannerResult, PlannerSettings
 __all__ = [
     "GENERATOR_SETS",
     "LANE_CENTRE",
+    "GeneratorCacheSettings",
     "InsetRoadLimits",
     "MpcController",
     "MpcSettings",

@@ -44,6 +44,7 @@ from constraints import (
 )
 from constraints.obstacles import lane_free_width_m
 from constraints.road_users import RoadUserTrack, road_user_from_object
+from planner.generator_cache import CachedGenerator, GeneratorCacheSettings
 from planner.mpc import MpcController, MpcSettings, Plan, SolverStatus
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite_array, require_range
@@ -297,6 +298,11 @@ class PlannerSettings:
     error): soft generators never narrow a hard corridor below it
     (:class:`constraints.ConstraintAggregator` ``min_corridor_m``)."""
 
+    generator_cache: GeneratorCacheSettings | None = field(default_factory=GeneratorCacheSettings)
+    """How far the ego may move before a generator is asked again: each generator's envelope is
+    kept while every other input of the cycle stays the same (:mod:`planner.generator_cache`);
+    None asks every generator every cycle."""
+
     max_off_road_m: float = 5.0
     """Farthest the ego's rear axle may be outside its road's frame -- beyond the road's edges
     laterally, before the reference path's start or past its end -- for a plan [m]. Beyond it
@@ -307,6 +313,9 @@ class PlannerSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.mpc, MpcSettings):
             raise InvalidInputError(f"mpc must be MpcSettings, got {type(self.mpc).__name__}")
+        if self.generator_cache is not None and not isinstance(self.generator_cache, GeneratorCacheSettings):
+            raise InvalidInputError("generator_cache must be GeneratorCacheSettings or None, got "
+                                    f"{type(self.generator_cache).__name__}")
         require_range("horizon_s", self.horizon_s, 0.0, 60.0, unit="s")
         require_range("min_horizon_m", self.min_horizon_m, 0.0, 1e3, unit="m")
         require_range("hazard_relevance_m", self.hazard_relevance_m, 0.0, 20.0, low_inclusive=True, unit="m")
@@ -380,8 +389,14 @@ class _Recorder:
     one faulty generator cannot take the whole planner (and the car's plan) down.
     """
 
-    def __init__(self, generator: ConstraintGenerator) -> None:
+    def __init__(self, generator: ConstraintGenerator, cache: GeneratorCacheSettings | None = None) -> None:
         self.inner = generator
+        # What is asked each cycle: the generator, or its envelope kept while the inputs stay put.
+        # A generator that reads more than the context (its own state, a clock) says
+        # ``cacheable = False``.
+        self.source: ConstraintGenerator | CachedGenerator = generator
+        if cache is not None and getattr(generator, "cacheable", True):
+            self.source = CachedGenerator(generator, cache)
         self.name = generator.name
         self.hard = bool(getattr(generator, "hard", False))
         self.last: Envelope | None = None
@@ -390,7 +405,7 @@ class _Recorder:
     def generate(self, context: ConstraintContext) -> Envelope | None:
         self.failure = None
         try:
-            self.last = self.inner.generate(context)
+            self.last = self.source.generate(context)
         except Exception as error:
             self.last = None
             self.failure = f"{type(error).__name__}: {error}"
@@ -441,7 +456,7 @@ class Planner:
         self.settings = settings if settings is not None else PlannerSettings()
         self.controller = controller if controller is not None else MpcController(self.params,
                                                                                  self.settings.mpc)
-        self._recorders = [_Recorder(g) for g in generators]
+        self._recorders = [_Recorder(g, self.settings.generator_cache) for g in generators]
         self.aggregator = ConstraintAggregator(
             self._recorders, min_corridor_m=self.params.width_m + self.settings.body_corridor_margin_m)
         self.reference_generator = self._choose_reference(self.settings.reference_generator)
@@ -480,11 +495,19 @@ class Planner:
         # A straight road hands the controller a number: no curvature look-up per knot and cycle.
         self._curvature: float | Callable[[np.ndarray], np.ndarray] = (
             0.0 if self._path.is_straight else self._path.curvature)
+        self._clear_generator_caches()
         self.controller.reset()
+
+    def _clear_generator_caches(self) -> None:
+        """Forget every kept envelope (a new episode or road starts from fresh calls)."""
+        for recorder in self._recorders:
+            if isinstance(recorder.source, CachedGenerator):
+                recorder.source.clear()
 
     def reset(self) -> None:
         """Forget the previous plan (new episode on the same road)."""
         with self._lock:
+            self._clear_generator_caches()
             self.controller.reset()
 
     def to_frenet(self, ego_state: np.ndarray) -> np.ndarray:
