@@ -33,7 +33,19 @@ Load = Literal["none", "busy"]
 LOADS: tuple[Load, ...] = ("none", "busy")
 """The loads ``--load`` takes: nothing else, or one busy-loop process on another CPU."""
 
-_BUSY_LOOP = "while True:\n    pass\n"
+# Spins, and ends by itself once its parent is gone (a parent killed by a signal runs no
+# clean-up): the parent's id is looked at every million turns, a few times a second.
+_BUSY_LOOP = """
+import os
+parent = os.getppid()
+turns = 0
+while True:
+    turns += 1
+    if turns == 1_000_000:
+        turns = 0
+        if os.getppid() != parent:
+            break
+"""
 _FIGURES = ("median_ms", "p99_ms", "p99_over_median", "generators_ms", "mpc_ms", "solver_ms")
 
 
@@ -59,7 +71,7 @@ def busy_load(load: Load) -> Iterator[RunningLoad]:
 
     The loop is pinned to the last CPU this process may use; the block receives the CPU left
     for the measured code. The loop is stopped by its own id when the block ends, also on an
-    error or Ctrl-C.
+    error or Ctrl-C, and stops by itself within a second when this process dies.
 
     Parameters
     ----------

@@ -50,6 +50,37 @@ def test_the_busy_load_stops_on_an_error_too() -> None:
     assert not _alive(pids[0])
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads process states from /proc")
+def test_the_busy_loop_ends_by_itself_when_its_parent_dies() -> None:
+    import subprocess
+    import sys
+
+    # A parent that starts the loop and is killed before it can stop it.
+    parent = subprocess.Popen([sys.executable, "-c", (
+        "import subprocess, sys, time\n"
+        "from benchmarks.cycle_side_by_side import _BUSY_LOOP\n"
+        "child = subprocess.Popen([sys.executable, '-c', _BUSY_LOOP])\n"
+        "print(child.pid, flush=True)\n"
+        "time.sleep(60)\n")], stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[2])
+    assert parent.stdout is not None
+    spinner = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 20.0
+    while _alive(spinner) and _zombie_or_running(spinner) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(spinner) or not _zombie_or_running(spinner)
+
+
+def _zombie_or_running(pid: int) -> bool:
+    """True while ``pid`` still runs (a zombie, waiting for its reaper, has ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
 def test_no_load_starts_nothing() -> None:
     with sbs.busy_load("none") as load:
         assert load == sbs.RunningLoad(None, None)
