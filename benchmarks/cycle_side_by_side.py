@@ -34,10 +34,11 @@ LOADS: tuple[Load, ...] = ("none", "busy")
 """The loads ``--load`` takes: nothing else, or one busy-loop process on another CPU."""
 
 # Spins, and ends by itself once its parent is gone (a parent killed by a signal runs no
-# clean-up): the parent's id is looked at every million turns, a few times a second.
+# clean-up): the parent's id is looked at every million turns, a few times a second. The parent
+# passes its id (reading it at start-up would take the new parent's of an orphan).
 _BUSY_LOOP = """
-import os
-parent = os.getppid()
+import os, sys
+parent = int(sys.argv[1])
 turns = 0
 while True:
     turns += 1
@@ -89,7 +90,7 @@ def busy_load(load: Load) -> Iterator[RunningLoad]:
         yield RunningLoad(None, None)
         return
     cpus = _cpus()
-    spinner = subprocess.Popen([sys.executable, "-c", _BUSY_LOOP], stdin=subprocess.DEVNULL,
+    spinner = subprocess.Popen([sys.executable, "-c", _BUSY_LOOP, str(os.getpid())], stdin=subprocess.DEVNULL,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         measured: int | None = None

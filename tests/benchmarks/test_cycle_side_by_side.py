@@ -57,9 +57,9 @@ def test_the_busy_loop_ends_by_itself_when_its_parent_dies() -> None:
 
     # A parent that starts the loop and is killed before it can stop it.
     parent = subprocess.Popen([sys.executable, "-c", (
-        "import subprocess, sys, time\n"
+        "import os, subprocess, sys, time\n"
         "from benchmarks.cycle_side_by_side import _BUSY_LOOP\n"
-        "child = subprocess.Popen([sys.executable, '-c', _BUSY_LOOP])\n"
+        "child = subprocess.Popen([sys.executable, '-c', _BUSY_LOOP, str(os.getpid())])\n"
         "print(child.pid, flush=True)\n"
         "time.sleep(60)\n")], stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[2])
     assert parent.stdout is not None
