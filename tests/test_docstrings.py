@@ -174,9 +174,7 @@ def assert_parameters_documented(module: types.ModuleType,
     assert not problems, f"{len(problems)} undocumented:\n" + "\n".join(problems)
 
 
-PENDING_MODULES = {
-    "planner.mpc.backends": "the backends are being split into a package with one module and one "
-                            "options dataclass per backend; their docs are written there",
+PENDING_MODULES: dict[str, str] = {
     "planner.mpc.qp": "the QP assembly's input layout is being rewritten as one layout object; "
                       "its methods' docs are written with it",
 }

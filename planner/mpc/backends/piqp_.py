@@ -80,6 +80,15 @@ class PiqpBackend(QpBackend):
     the rest two-sided inequalities. An interior-point method does not use a warm start; its
     iteration count barely depends on the active set, which is what bounds the cycle when the
     active set changes (ADMM then needs hundreds of iterations).
+
+    Parameters
+    ----------
+    settings
+        The MPC's settings (:class:`PiqpOptions` are taken from them).
+    qp
+        A QP of the pattern; the workspace is set up on it.
+    option
+        Unused (the name takes no option).
     """
 
     supports_warm_start = False
