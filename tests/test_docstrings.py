@@ -174,10 +174,7 @@ def assert_parameters_documented(module: types.ModuleType,
     assert not problems, f"{len(problems)} undocumented:\n" + "\n".join(problems)
 
 
-PENDING_MODULES: dict[str, str] = {
-    "planner.mpc.qp": "the QP assembly's input layout is being rewritten as one layout object; "
-                      "its methods' docs are written with it",
-}
+PENDING_MODULES: dict[str, str] = {}
 """Modules whose public parameters are not documented yet, and why. Each is checked on its own
 and expected to fail (strictly: once documented, its entry must go)."""
 

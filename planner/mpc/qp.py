@@ -198,7 +198,13 @@ class AssemblyInput:
 
 
 class QpLayout:
-    """Index arithmetic of the decision vector and the constraint rows for horizon ``N``."""
+    """Index arithmetic of the decision vector and the constraint rows for horizon ``N``.
+
+    Parameters
+    ----------
+    horizon_steps
+        Horizon ``N``: the number of steps (knots ``0 .. N`` of the states).
+    """
 
     def __init__(self, horizon_steps: int) -> None:
         n = self.N = horizon_steps
@@ -227,27 +233,95 @@ class QpLayout:
         self._dual_shift = shift_blocks(np.arange(self.n_constraints), self.dual_blocks)
 
     def states(self, z: np.ndarray) -> np.ndarray:
-        """The state block of a solution, shape (N+1, 5) (a view)."""
+        """The state block of a solution, shape (N+1, 5) (a view).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (:attr:`n_variables`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            States ``x_0 .. x_N``, one row each.
+        """
         return z[self.x0:self.u0].reshape(self.N + 1, NX)
 
     def inputs(self, z: np.ndarray) -> np.ndarray:
-        """The input block of a solution, shape (N, 2) (a view)."""
+        """The input block of a solution, shape (N, 2) (a view).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (:attr:`n_variables`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Inputs ``u_0 .. u_{N-1}`` (acceleration [m/s^2], steering rate [rad/s]), one row each.
+        """
         return z[self.u0:self.el0].reshape(self.N, NU)
 
     def lateral_slack(self, z: np.ndarray) -> np.ndarray:
-        """Lateral slack ``e_1 .. e_N`` [m] (a view)."""
+        """Lateral slack ``e_1 .. e_N`` [m] (a view).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (:attr:`n_variables`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The lateral slack, shape (N,).
+        """
         return z[self.el0:self.ev0]
 
     def speed_slack(self, z: np.ndarray) -> np.ndarray:
-        """Speed slack ``e^v_1 .. e^v_N`` [m/s] (a view)."""
+        """Speed slack ``e^v_1 .. e^v_N`` [m/s] (a view).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (:attr:`n_variables`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The speed slack, shape (N,).
+        """
         return z[self.ev0:self.n_variables]
 
     def shift_primal(self, z: np.ndarray) -> np.ndarray:
-        """A solution moved one step ahead in time (the last knot repeated)."""
+        """A solution moved one step ahead in time (the last knot repeated).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (:attr:`n_variables`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            A new vector of the same shape: each block's knot ``k + 1`` at knot ``k``.
+        """
         return z[self._primal_shift]
 
     def shift_dual(self, y: np.ndarray) -> np.ndarray:
-        """Constraint multipliers moved one step ahead in time (the last knot repeated)."""
+        """Constraint multipliers moved one step ahead in time (the last knot repeated).
+
+        The initial-state rows are kept as they are.
+
+        Parameters
+        ----------
+        y
+            Multipliers of this layout's constraint rows, shape (:attr:`n_constraints`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            A new vector of the same shape: each row block's knot ``k + 1`` at knot ``k``.
+        """
         return y[self._dual_shift]
 
 
@@ -255,6 +329,19 @@ def shift_blocks(vector: np.ndarray, blocks: tuple[tuple[int, int, int], ...]) -
     """A copy of ``vector`` with every (start, knots, width) block moved one knot earlier.
 
     Each block holds ``knots`` consecutive groups of ``width`` entries; the last group is kept.
+
+    Parameters
+    ----------
+    vector
+        A one-dimensional array holding the blocks.
+    blocks
+        ``(start, knots, width)`` of every block: its first index in ``vector``, its number of
+        knots and the entries per knot.
+
+    Returns
+    -------
+    numpy.ndarray
+        The shifted copy, of the shape of ``vector``; entries outside the blocks unchanged.
     """
     out = vector.copy()
     for start, knots, width in blocks:
@@ -301,9 +388,19 @@ class _Pattern:
 
 
 def bounds_at(envelope: Envelope, s_m: np.ndarray) -> np.ndarray:
-    """All four bounds at positions ``s_m`` at once, shape.
+    """All four bounds at positions ``s_m`` at once (see :meth:`constraints.Envelope.bounds_at`).
 
-    (4, len(s_m)) (see :meth:`constraints.Envelope.bounds_at`).
+    Parameters
+    ----------
+    envelope
+        The envelope to read.
+    s_m
+        Positions along the road [m], shape (n,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Lateral lower, lateral upper [m], speed lower, speed upper [m/s], shape (4, n).
     """
     return envelope.bounds_at(s_m)
 
@@ -316,8 +413,25 @@ def corridor_over_body(envelope: Envelope, s_m: np.ndarray, rear_m: float, front
     its ends or at a knot inside it. Where the speed band is crossed over a stretch (its lower
     bound somewhere above its upper bound somewhere else), the lower bound drops to the upper
     one, the aggregator's rule (:func:`constraints.repair_envelope`); the lateral corridor is
-    left as it is (the body then does not fit, which the QP's slack shows). Returns (lateral
-    lower, lateral upper, speed lower, speed upper), each of the shape of ``s_m``.
+    left as it is (the body then does not fit, which the QP's slack shows).
+
+    Parameters
+    ----------
+    envelope
+        The envelope to read.
+    s_m
+        Positions of the body's reference point (the rear axle) along the road [m], a number or
+        an array of any shape.
+    rear_m
+        Distance from the reference point back to the rear bumper [m].
+    front_m
+        Distance from the reference point forward to the front bumper [m].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Lateral lower, lateral upper [m], speed lower, speed upper [m/s], each of the shape of
+        ``s_m`` (at least one-dimensional).
     """
     s = np.atleast_1d(np.asarray(s_m, float))
     count = s.size
@@ -791,6 +905,23 @@ class MpcQp:
         (:func:`corridor_over_body`), lateral reference (:meth:`lateral_reference`) and speed
         reference (the wanted speed clipped into the band and to the vehicle's limit). The
         compiled look-up computes the same; this is its reference and its fallback.
+
+        Parameters
+        ----------
+        envelope
+            Valid envelope (no crossed bounds).
+        s_m
+            Along-road positions of knots 1..N (absolute, the rear axle) [m], shape (N,).
+        lateral_ref_m
+            Lateral reference [m]: a number, or one per knot 0..N, shape (N+1,) (knot 0 unused);
+            None for the setting's rule (see :meth:`lateral_reference`).
+        speed_ref_mps
+            Desired speed [m/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The six rows above at knots 1..N, shape (6, N).
         """
         p = self.params
         lo, hi, vlo, vhi = corridor_over_body(envelope, s_m, p.rear_overhang_m, p.body_front_m)
@@ -889,6 +1020,19 @@ class MpcQp:
         speed (rounded to 0.5 m/s) and curvature (rounded to 5e-3 1/m), straight with zero
         steering. The along-road position is left out: nothing depends on it and it is not
         penalised, so it would make the Riccati equation ill-posed.
+
+        Parameters
+        ----------
+        speed_mps
+            Speed of the linearisation point [m/s]; taken as at least 1 m/s.
+        curvature
+            Path curvature of the linearisation point [1/m]; a non-finite value is taken as 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            The weight of (d, psi, v, steer), symmetric, shape (4, 4); the diagonal of the stage
+            weights when ``settings.terminal_lqr`` is off.
         """
         return self._cached_terminal_weight(self._terminal_cache_key(speed_mps, curvature))
 
@@ -981,6 +1125,18 @@ class MpcQp:
         States (along-road position relative to the measured one) and inputs as the assembly
         took them, then the slacks ``e_1 .. e_{N-1}`` given (N-1,) each and 0 at knot N: the
         warm start of a cycle linearised around the last plan.
+
+        Parameters
+        ----------
+        lateral_slack_m
+            Lateral slack at knots 1..N-1 [m], shape (N-1,).
+        speed_slack_mps
+            Speed slack at knots 1..N-1 [m/s], shape (N-1,).
+
+        Returns
+        -------
+        numpy.ndarray
+            A new decision vector of this layout, shape (n_variables,).
         """
         lay = self.layout
         z = np.empty(lay.n_variables)
@@ -1008,7 +1164,25 @@ class MpcQp:
 
     def lateral_reference(self, lo: np.ndarray, hi: np.ndarray,
                           lateral_ref_m: float | np.ndarray | None) -> np.ndarray:
-        """Lateral reference at knots 1..N, clipped into the corridor the body allows [m]."""
+        """Lateral reference at knots 1..N, clipped into the corridor the body allows [m].
+
+        The wanted offset is clipped into ``[lo + w, hi - w]`` (``w`` the half width); where
+        the body does not fit, it is the middle of that range (if both ends are finite).
+
+        Parameters
+        ----------
+        lo, hi
+            Lateral lower and upper bound over the body's stretch at knots 1..N [m], shape (N,).
+        lateral_ref_m
+            Wanted offset [m]: a number, or one per knot 0..N, shape (N+1,) (knot 0 unused);
+            None for the setting's rule (``centre``: the middle of ``[lo, hi]`` where both are
+            finite, else ``lateral_offset_m``; ``offset``: ``lateral_offset_m``).
+
+        Returns
+        -------
+        numpy.ndarray
+            The reference, shape (N,).
+        """
         st, w = self.settings, self.params.half_width_m
         n = self.N
         if lateral_ref_m is not None:
@@ -1030,7 +1204,20 @@ class MpcQp:
         return np.where(room, clipped, centre)
 
     def unshift_states(self, z: np.ndarray, s_origin: float) -> np.ndarray:
-        """The solution's states with the absolute along-road position restored, (N+1, 5)."""
+        """The solution's states with the absolute along-road position restored, (N+1, 5).
+
+        Parameters
+        ----------
+        z
+            A decision vector of this layout, shape (n_variables,).
+        s_origin
+            The measured along-road position the states' ``s`` is relative to [m].
+
+        Returns
+        -------
+        numpy.ndarray
+            States ``x_0 .. x_N`` (a copy), one row each.
+        """
         states = self.layout.states(z).copy()
         states[:, _S] += s_origin
         return states
