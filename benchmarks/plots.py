@@ -6,7 +6,7 @@ a missing one raises a :class:`PlannerError` naming the extra to install.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +17,7 @@ from preempt_base import InvalidInputError, PlannerError
 from preempt_base.atomic import atomic_save
 
 __all__ = ["animate_episode", "benchmark_plots", "plot_episode", "plot_min_distance",
-           "plot_policy_comparison", "plot_rule_pareto"]
+           "plot_policy_comparison", "plot_rule_pareto", "plot_tradeoff"]
 
 
 def _colour(policy: str, default: str = "0.5") -> str:
@@ -374,4 +374,72 @@ def plot_rule_pareto(points: Sequence[Any], best: str, path: str | Path) -> Path
     ax.set_ylabel("pedestrian collision rate")
     ax.set_title("rule baseline: collision rate vs travel time")
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+_TRADEOFF_STYLE = {"lane keeping, speed scaled": ("tab:red", "s"), "move over": ("tab:olive", "^"),
+                   "move over and slow": ("tab:gray", "v"), "rule": ("tab:orange", "o"),
+                   "learned": ("tab:blue", "*")}
+"""Colour and marker of each trade-off group."""
+
+
+def plot_tradeoff(points: Mapping[str, Sequence[Any]], tuned: Mapping[str, tuple[str, str]],
+                  path: str | Path) -> Path:
+    """Collision and near-miss rate against paired travel time, per trigger; each baseline's front joined.
+
+    Parameters
+    ----------
+    points
+        Per trigger the :class:`benchmarks.tradeoff.TradeoffPoint` of every policy.
+    tuned
+        Per trigger the rule's (lowest-risk, matched-time) points, ringed.
+    path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    from benchmarks.tradeoff import front
+
+    plt = _pyplot()
+    triggers = list(points)
+    fig, axes = plt.subplots(2, len(triggers), figsize=(6.2 * len(triggers), 8.4), squeeze=False)
+    for col, trigger in enumerate(triggers):
+        for row, (event, name) in enumerate((("collision", "pedestrian collision rate"),
+                                              ("near_miss", "collision or closer than 0.5 m"))):
+            ax = axes[row][col]
+            for group, (colour, marker) in _TRADEOFF_STYLE.items():
+                mine = [p for p in points[trigger] if p.group == group]
+                if not mine:
+                    continue
+                x = [p.time.difference_s for p in mine]
+                y = [p.rate(event) for p in mine]
+                ends = [(p.collision_low, p.collision_high) if event == "collision"
+                        else (p.near_miss_low, p.near_miss_high) for p in mine]
+                low = [v - lo for v, (lo, _hi) in zip(y, ends, strict=True)]
+                high = [hi - v for v, (_lo, hi) in zip(y, ends, strict=True)]
+                ax.errorbar(x, y, yerr=[low, high], fmt=marker, color=colour,
+                            ms=9 if group == "learned" else 6, capsize=2, lw=0.8, label=group)
+                if group != "learned":
+                    hull = front(mine, event)
+                    ax.plot([p.time.difference_s for p in hull], [p.rate(event) for p in hull], "-",
+                            color=colour, lw=1.2)
+                for p in mine:
+                    short = (p.policy.replace("lane-keeping-speed-", "lk x").replace("move-over-", "mo ")
+                             .replace("learned-", "").replace("-slow-", " v"))
+                    ax.annotate(short, (p.time.difference_s, p.rate(event)), fontsize=6.5, xytext=(3, 3),
+                                textcoords="offset points")
+            for policy in dict.fromkeys(tuned.get(trigger, ())):
+                p = next((q for q in points[trigger] if q.policy == policy), None)
+                if p is not None:
+                    ax.plot(p.time.difference_s, p.rate(event), "o", ms=14, mfc="none", mec="tab:red",
+                            mew=1.5)
+            ax.set_xlabel("travel time minus lane keeping's, paired [s]")
+            ax.set_ylabel(name)
+            ax.set_title(f"trigger {trigger}: {name}", fontsize=10)
+            ax.grid(alpha=0.3)
+            if row == 0 and col == 0:
+                ax.legend(fontsize=7, loc="upper right")
     return _save(fig, path)

@@ -47,18 +47,23 @@ from constraints import (
     LearnedHazardGenerator,
     OcclusionSpeedLimitGenerator,
     OcclusionSpeedLimitSettings,
+    OwnLaneAllowanceGenerator,
     ScenarioModelSet,
     default_models,
 )
+from constraints.move_over import MoveOverGenerator, MoveOverSettings
+from constraints.two_way import FreeOncomingLaneAllowance, FreeOncomingLaneGenerator, OnTwoWayRoads
 from planner import Planner, PlannerSettings, default_generators
 from preempt_base import InvalidInputError, Registry
 from scenarios import ScenarioSpec
 from study import SimulatedDriver, default_population_config, draw_population
 from vehicle import VehicleParams
 
-__all__ = ["ABLATION_POLICIES", "CLEARANCE_ABLATION_M", "KSIGMA_ABLATION", "POLICIES", "RULE_GRID",
-           "HumanPolicy", "PlannerPolicy", "PolicyEntry", "default_benchmark_policies", "headline_pairs",
-           "make_policy", "policy_names", "register_policy", "rule_grid_policy"]
+__all__ = ["ABLATION_POLICIES", "CLEARANCE_ABLATION_M", "KSIGMA_ABLATION", "LANE_KEEPING_SPEED_SCALES",
+           "MOVE_OVER_OFFSETS_M", "MOVE_OVER_SLOW", "PHANTOM_PEDESTRIAN", "POLICIES", "RULE_GRID",
+           "TRADEOFF_POLICIES", "HumanPolicy", "PlannerPolicy", "PolicyEntry", "default_benchmark_policies",
+           "headline_pairs", "make_policy", "move_over_policy", "policy_names", "register_policy",
+           "rule_grid_policy"]
 
 PolicyFactory = Callable[[VehicleParams | None, ScenarioModelSet | None], Policy]
 """Builds one policy for a vehicle (and, where it uses them, scenario models)."""
@@ -373,3 +378,144 @@ ABLATION_POLICIES: tuple[str, ...] = (
     "learned-no-emergency", *(f"learned-ksigma-{k:g}" for k in KSIGMA_ABLATION),
     *(f"learned-clearance-{c:g}" for c in CLEARANCE_ABLATION_M))
 """The ablation rows of ``preempt bench closed-loop --ablations``, in table order."""
+
+
+# The trade-off study: the baselines one would build first, and the two-way policy -------------
+#
+# ``lane-keeping-speed-F``  lane keeping under F times the speed limit (F in LANE_KEEPING_SPEED_SCALES);
+# ``move-over-X``           lane keeping moved X m away from a parked vehicle while passing it;
+# ``move-over-X-slow-V``    the same and at most V m/s near the vehicle's front (constraints.move_over);
+# ``learned-oncoming``      the learned corridor moved a further 0.5 m into the free oncoming lane on
+#                           two-way roads (constraints.two_way.FreeOncomingLaneGenerator);
+# ``learned-phantom``       the learned policy plus, on two-way roads, the speed bound of a phantom
+#                           pedestrian at the parked vehicle's front (constraints.two_way.OnTwoWayRoads);
+# ``learned-two-way``       both.
+
+LANE_KEEPING_SPEED_SCALES = (0.8, 0.9)
+"""Fractions of the speed limit of the scaled lane-keeping points."""
+MOVE_OVER_OFFSETS_M = (0.5, 1.0, 1.5)
+"""``X`` of the move-over points [m]."""
+MOVE_OVER_SLOW = ((1.0, 4.0),)
+"""``(X [m], speed near the front [m/s])`` of the move-over-and-slow points."""
+PHANTOM_PEDESTRIAN = OcclusionSpeedLimitSettings(decel_mps2=5.0, reaction_time_s=0.3, walking_speed_mps=1.7)
+"""The phantom pedestrian's speed bound: the rule's stop within the visible distance (5 m/s^2 after
+0.3 s, the tuned rule's point) or clearing the conflict before a pedestrian walking at 1.7 m/s
+(the fastest of the benchmark's jitter) reaches the body from the parked vehicle's flank."""
+
+
+class _ScaledSpeedLimit:
+    """The road's speed limit times a factor (hard): the scaled lane-keeping baseline."""
+
+    hard = True
+
+    def __init__(self, factor: float) -> None:
+        self.factor = factor
+        self.name = f"speed-limit-x{factor:g}"
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The scaled limit over the horizon, None on an unlimited road.
+
+        Parameters
+        ----------
+        context
+            The road layout (its speed limit) and the horizon.
+
+        Returns
+        -------
+        Envelope or None
+            A constant speed bound.
+        """
+        limit = context.layout.speed_limit_mps
+        if not np.isfinite(limit):
+            return None
+        return Envelope.constant(context.ego_s_m, context.s_end_m, -np.inf, np.inf, 0.0,
+                                 self.factor * float(limit), self.name)
+
+
+def move_over_policy(offset_m: float, slow_speed_mps: float | None = None) -> str:
+    """Policy name of a move-over point.
+
+    Parameters
+    ----------
+    offset_m
+        The shift ``X`` [m].
+    slow_speed_mps
+        The speed near the front for move over and slow down; None for move over alone [m/s].
+
+    Returns
+    -------
+    str
+        ``move-over-X`` or ``move-over-X-slow-V``.
+    """
+    name = f"move-over-{offset_m:g}"
+    return name if slow_speed_mps is None else f"{name}-slow-{slow_speed_mps:g}"
+
+
+ExtraGenerators = Callable[[VehicleParams, ScenarioModelSet | None], list[ConstraintGenerator]]
+
+
+def _adding(base: str, extra: ExtraGenerators, swap: Swap = _keep) -> GeneratorSetFactory:
+    """The ``base`` set passed through ``swap``, with ``extra`` generators before the emergency generator.
+
+    The emergency generator stays last: its speed bound answers a visible pedestrian whatever the
+    pre-emptive generators ask.
+    """
+    inner = _swapping(base, swap)
+
+    def factory(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+        generators = inner(params, models)
+        at = next((i for i, g in enumerate(generators) if isinstance(g, EmergencyGenerator)), len(generators))
+        return [*generators[:at], *extra(params, models), *generators[at:]]
+
+    return factory
+
+
+def _move_over(offset_m: float, slow_speed_mps: float | None) -> ExtraGenerators:
+    def extra(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+        settings = MoveOverSettings(offset_m=offset_m, slow_speed_mps=slow_speed_mps)
+        return [MoveOverGenerator(params.body_front_m, params.rear_overhang_m, params.width_m, settings)]
+    return extra
+
+
+def _scaled_speed(factor: float) -> ExtraGenerators:
+    def extra(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+        return [_ScaledSpeedLimit(factor)]
+    return extra
+
+
+def _phantom(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+    rule = OcclusionSpeedLimitGenerator(params.body_front_m, PHANTOM_PEDESTRIAN, params.half_width_m)
+    return [OnTwoWayRoads(rule, name="phantom-pedestrian")]
+
+
+def _nothing(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
+    return []
+
+
+def _free_oncoming_lane(g: ConstraintGenerator, params: VehicleParams, models: ScenarioModelSet | None
+                        ) -> ConstraintGenerator | None:
+    """The learned corridor and the own-lane allowance, both moved over where the oncoming lane is free."""
+    if isinstance(g, LearnedHazardGenerator):
+        return FreeOncomingLaneGenerator(g, params.body_front_m, params.rear_overhang_m, params.width_m)
+    if isinstance(g, OwnLaneAllowanceGenerator):
+        return FreeOncomingLaneAllowance(g, params.body_front_m, params.rear_overhang_m)
+    return g
+
+
+for _f in LANE_KEEPING_SPEED_SCALES:
+    _register_planner(f"lane-keeping-speed-{_f:g}", "tab:pink", _adding("lane-keeping", _scaled_speed(_f)))
+for _x in MOVE_OVER_OFFSETS_M:
+    _register_planner(move_over_policy(_x), "tab:olive", _adding("lane-keeping", _move_over(_x, None)))
+for _x, _v in MOVE_OVER_SLOW:
+    _register_planner(move_over_policy(_x, _v), "tab:gray", _adding("lane-keeping", _move_over(_x, _v)))
+_register_planner("learned-oncoming", "tab:cyan", _adding("learned", _nothing, _free_oncoming_lane), True)
+_register_planner("learned-phantom", "tab:purple", _adding("learned", _phantom), True)
+_register_planner("learned-two-way", "navy", _adding("learned", _phantom, _free_oncoming_lane), True)
+
+TRADEOFF_POLICIES: tuple[str, ...] = (
+    "lane-keeping", "lane-keeping-speed-0.9", move_over_policy(0.5), move_over_policy(1.5),
+    *(move_over_policy(x, v) for x, v in MOVE_OVER_SLOW), "learned", "learned-oncoming", "learned-two-way")
+"""The trade-off study's policies besides the rule's points (``preempt bench tradeoff``), in table order.
+A subset of the registered points (``lane-keeping-speed-0.8``, ``move-over-1`` and
+``learned-phantom`` are left out), so that a run fits the machine's time: each point costs
+0.6 CPU-s per episode on a quiet core."""

@@ -34,13 +34,19 @@ __all__ = [
     "EVENTS",
     "NEAR_MISS_M",
     "PairedComparison",
+    "PairedEventDifference",
+    "PairedTravelTime",
     "PolicyRates",
     "bootstrap_ratios",
+    "cluster_mean_interval",
+    "clustered_mcnemar_p",
     "compare_policies",
     "episode_event",
     "format_comparisons",
     "format_rates",
     "mcnemar_exact_p",
+    "paired_event_difference",
+    "paired_travel_time",
     "policy_rates",
     "ratio_interval",
 ]
@@ -332,3 +338,244 @@ def format_comparisons(comparisons: Sequence[PairedComparison], labels: dict[str
                      f"[{_f(c.ratio_low)}, {_f(c.ratio_high)}] | {claim} | "
                      f"{_f(100 * c.travel_time_change, 1)} % |")
     return "\n".join(lines)
+
+
+# Cluster-aware estimates for the trade-off study -----------------------------------------------
+#
+# A cluster is a scene (the record's ``scenario``): every jittered episode of a study scene or an
+# out-of-training family shares one. The bootstrap below resamples whole clusters; it is
+# scipy.stats.bootstrap given one row per cluster (its sum and its count, ``paired=True``), so
+# resampling rows is resampling clusters, and its BCa interval is used (the percentile interval
+# of a ratio of sums undercovers with few clusters). No Jeffreys draw: the interval is meant to
+# cover 95 %, and tests/benchmarks/test_statistics_coverage.py measures that it does.
+
+
+def _sum_over_count(sums: np.ndarray, counts: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.sum(sums, axis=axis) / np.sum(counts, axis=axis)
+
+
+def cluster_mean_interval(clusters: Sequence[Any], values: Sequence[float], confidence: float = 0.95,
+                          n_boot: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """Mean of ``values`` and its cluster-bootstrap BCa interval.
+
+    Parameters
+    ----------
+    clusters
+        Cluster of each value (any hashable label; compared as strings).
+    values
+        One number per observation (an event as 0/1, a paired difference).
+    confidence
+        Coverage of the interval.
+    n_boot
+        Bootstrap resamples.
+    seed
+        Seed of the resampling.
+
+    Returns
+    -------
+    tuple of float
+        ``(mean, low, high)``: NaN without values; the interval collapses onto the mean when
+        every cluster has the same mean (nothing to resample) or there is a single cluster.
+    """
+    require_range("confidence", confidence, 0.0, 1.0, high_inclusive=False)
+    if not isinstance(n_boot, int) or n_boot < 1:
+        raise InvalidInputError(f"n_boot must be a positive integer, got {n_boot!r}")
+    x = np.asarray(values, dtype=float)
+    if x.shape != (len(clusters),):
+        raise InvalidInputError(f"clusters and values must have the same length, got {len(clusters)} "
+                                f"and {x.shape}")
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    if not np.isfinite(x).all():
+        raise InvalidInputError("values must be finite numbers")
+    _, index = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    sums = np.bincount(index, weights=x)
+    counts = np.bincount(index).astype(float)
+    mean = float(sums.sum() / counts.sum())
+    per_cluster = sums / counts
+    if sums.size < 2 or np.ptp(per_cluster) == 0.0:
+        return mean, mean, mean
+    from scipy.stats import bootstrap
+
+    result = bootstrap((sums, counts), _sum_over_count, paired=True, vectorized=True,
+                       confidence_level=confidence, n_resamples=n_boot, method="BCa",
+                       random_state=np.random.default_rng(seed))
+    low, high = float(result.confidence_interval.low), float(result.confidence_interval.high)
+    if not (math.isfinite(low) and math.isfinite(high)):  # BCa undefined (degenerate jackknife)
+        result = bootstrap((sums, counts), _sum_over_count, paired=True, vectorized=True,
+                           confidence_level=confidence, n_resamples=n_boot, method="percentile",
+                           random_state=np.random.default_rng(seed))
+        low, high = float(result.confidence_interval.low), float(result.confidence_interval.high)
+    return mean, low, high
+
+
+def clustered_mcnemar_p(clusters: Sequence[Any], events_a: Sequence[bool] | np.ndarray,
+                        events_b: Sequence[bool] | np.ndarray) -> float:
+    """Two-sided p-value of McNemar's test for clustered pairs (Durkalski et al., 2003).
+
+    With ``b_k`` / ``c_k`` the pairs of cluster ``k`` in which only the first / only the second
+    policy had the event, ``X = (sum b_k - sum c_k)^2 / sum (b_k - c_k)^2`` is chi-squared with
+    one degree of freedom under equal rates, whatever the correlation inside a cluster; with one
+    pair per cluster it is McNemar's statistic without continuity correction.
+
+    Parameters
+    ----------
+    clusters
+        Cluster of each pair.
+    events_a, events_b
+        Whether the first / the second policy had the event in each pair.
+
+    Returns
+    -------
+    float
+        The p-value; 1 without discordant pairs.
+    """
+    a = np.asarray(events_a, dtype=bool)
+    b = np.asarray(events_b, dtype=bool)
+    if a.shape != (len(clusters),) or b.shape != a.shape:
+        raise InvalidInputError("clusters and both event sequences must have the same length")
+    if a.size == 0:
+        return 1.0
+    _, index = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    diff = np.bincount(index, weights=(a & ~b).astype(float) - (b & ~a).astype(float))
+    denominator = float(np.sum(diff * diff))
+    if denominator == 0.0:
+        return 1.0
+    from scipy.stats import chi2
+
+    return float(chi2.sf(float(diff.sum()) ** 2 / denominator, 1))
+
+
+@dataclass(frozen=True)
+class PairedTravelTime:
+    """A candidate's travel time against a baseline's on the episodes both finished."""
+
+    baseline: str
+    """Policy compared against."""
+    candidate: str
+    """Policy compared."""
+    pairs: int
+    """Episodes both policies drove to the goal."""
+    clusters: int
+    """Distinct scenes among them."""
+    baseline_mean_s: float
+    """Baseline's mean travel time over those episodes [s]."""
+    difference_s: float
+    """Mean of candidate minus baseline travel time over those episodes [s]."""
+    low_s: float
+    """Lower end of its 95 % cluster-bootstrap interval [s]."""
+    high_s: float
+    """Upper end [s]."""
+
+    @property
+    def relative(self) -> float:
+        """The difference as a fraction of the baseline's mean (NaN without pairs)."""
+        return self.difference_s / self.baseline_mean_s if self.pairs else math.nan
+
+
+def paired_travel_time(records: Iterable[dict[str, Any]], baseline: str, candidate: str,
+                       n_boot: int = 2000, seed: int = 0) -> PairedTravelTime:
+    """Travel time of ``candidate`` minus ``baseline``, paired on the episodes both finished.
+
+    The mean over each policy's own finished episodes is biased when one policy collides more:
+    the episodes it fails to finish are the hard ones, and they drop out of its mean only.
+
+    Parameters
+    ----------
+    records
+        Episode records (``policy``, ``family``, ``variation``, ``seed``, ``outcome``,
+        ``travel_time_s``, ``scenario``).
+    baseline, candidate
+        The two policies.
+    n_boot
+        Bootstrap resamples of the interval.
+    seed
+        Seed of the resampling.
+
+    Returns
+    -------
+    PairedTravelTime
+        NaN figures without common finished episodes.
+    """
+    by_policy: dict[str, dict[str, dict[str, Any]]] = {baseline: {}, candidate: {}}
+    for r in records:
+        if r["policy"] in by_policy and r.get("outcome") == "goal":
+            t = r.get("travel_time_s")
+            if t is not None and math.isfinite(float(t)):
+                by_policy[r["policy"]][_episode_id(r)] = r
+    common = sorted(set(by_policy[baseline]) & set(by_policy[candidate]))
+    clusters = [str(by_policy[baseline][k].get("scenario", by_policy[baseline][k]["family"])) for k in common]
+    base = np.array([float(by_policy[baseline][k]["travel_time_s"]) for k in common])
+    cand = np.array([float(by_policy[candidate][k]["travel_time_s"]) for k in common])
+    mean, low, high = cluster_mean_interval(clusters, cand - base, n_boot=n_boot, seed=seed)
+    return PairedTravelTime(baseline, candidate, len(common), len(set(clusters)),
+                            float(base.mean()) if common else math.nan, mean, low, high)
+
+
+@dataclass(frozen=True)
+class PairedEventDifference:
+    """A candidate's event rate against a baseline's on the same episodes, clusters respected."""
+
+    baseline: str
+    """Policy compared against."""
+    candidate: str
+    """Policy compared."""
+    event: str
+    """``"collision"`` or ``"near_miss"``."""
+    pairs: int
+    """Episodes both drove in which the pedestrian walked out for both."""
+    clusters: int
+    """Distinct scenes among them."""
+    baseline_events: int
+    """Events of the baseline in the pairs."""
+    candidate_events: int
+    """Events of the candidate in the pairs."""
+    difference: float
+    """Candidate rate minus baseline rate (negative: the candidate is safer)."""
+    low: float
+    """Lower end of the 95 % cluster-bootstrap (BCa) interval of the difference."""
+    high: float
+    """Upper end."""
+    clustered_p: float
+    """Two-sided p of the clustered McNemar test (:func:`clustered_mcnemar_p`)."""
+    exact_p: float
+    """Two-sided p of McNemar's exact test, which treats the pairs as independent."""
+
+
+def paired_event_difference(records: Iterable[dict[str, Any]], baseline: str, candidate: str,
+                            event: str = "collision", n_boot: int = 2000, seed: int = 0
+                            ) -> PairedEventDifference:
+    """The paired difference of event rates, with a cluster-bootstrap interval and clustered test.
+
+    Parameters
+    ----------
+    records
+        Episode records (see :func:`compare_policies`).
+    baseline, candidate
+        The two policies.
+    event
+        One of :data:`EVENTS`.
+    n_boot
+        Bootstrap resamples of the interval.
+    seed
+        Seed of the resampling.
+
+    Returns
+    -------
+    PairedEventDifference
+        NaN figures without pairs.
+    """
+    by_policy: dict[str, dict[str, dict[str, Any]]] = {baseline: {}, candidate: {}}
+    for r in records:
+        if r["policy"] in by_policy and r.get("pedestrian_emerged"):
+            by_policy[r["policy"]][_episode_id(r)] = r
+    common = sorted(set(by_policy[baseline]) & set(by_policy[candidate]))
+    clusters = [str(by_policy[baseline][k].get("scenario", by_policy[baseline][k]["family"])) for k in common]
+    a = np.array([episode_event(by_policy[baseline][k], event) for k in common], dtype=bool)
+    b = np.array([episode_event(by_policy[candidate][k], event) for k in common], dtype=bool)
+    mean, low, high = cluster_mean_interval(clusters, b.astype(float) - a.astype(float), n_boot=n_boot,
+                                            seed=seed)
+    only_a, only_b = int(np.sum(a & ~b)), int(np.sum(b & ~a))
+    return PairedEventDifference(baseline, candidate, event, len(common), len(set(clusters)), int(a.sum()),
+                                 int(b.sum()), mean, low, high, clustered_mcnemar_p(clusters, a, b),
+                                 mcnemar_exact_p(only_a, only_b))

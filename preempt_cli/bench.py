@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         bench_solver,
         bench_startup,
         bench_study,
+        bench_tradeoff,
     )
 
     parser = sub.add_parser("bench", help="run a benchmark and print its table")
@@ -34,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
                    bench_record, bench_startup, bench_concurrency, bench_fuzz,
-                   bench_episode_hash):
+                   bench_episode_hash, bench_tradeoff):
         module.register(targets)
 
 
