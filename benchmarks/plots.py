@@ -401,7 +401,7 @@ def plot_tradeoff(points: Mapping[str, Sequence[Any]], tuned: Mapping[str, tuple
     Path
         The file written.
     """
-    from benchmarks.tradeoff import front
+    from benchmarks.statistics import lower_left_front
 
     plt = _pyplot()
     triggers = list(points)
@@ -423,7 +423,10 @@ def plot_tradeoff(points: Mapping[str, Sequence[Any]], tuned: Mapping[str, tuple
                 ax.errorbar(x, y, yerr=[low, high], fmt=marker, color=colour,
                             ms=9 if group == "learned" else 6, capsize=2, lw=0.8, label=group)
                 if group != "learned":
-                    hull = front(mine, event)
+                    def rate(p: Any, e: str = event) -> float:
+                        return float(p.rate(e))
+
+                    hull = lower_left_front(mine, lambda p: p.time.difference_s, rate)
                     ax.plot([p.time.difference_s for p in hull], [p.rate(event) for p in hull], "-",
                             color=colour, lw=1.2)
                 for p in mine:
@@ -436,6 +439,7 @@ def plot_tradeoff(points: Mapping[str, Sequence[Any]], tuned: Mapping[str, tuple
                 if p is not None:
                     ax.plot(p.time.difference_s, p.rate(event), "o", ms=14, mfc="none", mec="tab:red",
                             mew=1.5)
+            ax.set_ylim(bottom=-0.02)  # rates start at 0; a panel without events is not centred on it
             ax.set_xlabel("travel time minus lane keeping's, paired [s]")
             ax.set_ylabel(name)
             ax.set_title(f"trigger {trigger}: {name}", fontsize=10)

@@ -308,13 +308,13 @@ Swap = Callable[[ConstraintGenerator, VehicleParams, ScenarioModelSet | None], C
 
 
 def _register_planner(name: str, colour: str, factory: GeneratorSetFactory,
-                      uses_models: bool = False) -> None:
+                      uses_models: bool = False, compared_with: tuple[str, ...] = ()) -> None:
     # The policy builds its own generators: the planner's registry of standard sets is not
     # filled from here.
     def policy(params: VehicleParams | None, models: ScenarioModelSet | None) -> Policy:
         return PlannerPolicy(name, params, models=models, generator_set=factory)
 
-    register_policy(name, colour, uses_learned_models=uses_models)(policy)
+    register_policy(name, colour, uses_learned_models=uses_models, compared_with=compared_with)(policy)
 
 
 def _swapping(base: str, swap: Swap) -> GeneratorSetFactory:
@@ -508,9 +508,13 @@ for _x in MOVE_OVER_OFFSETS_M:
     _register_planner(move_over_policy(_x), "tab:olive", _adding("lane-keeping", _move_over(_x, None)))
 for _x, _v in MOVE_OVER_SLOW:
     _register_planner(move_over_policy(_x, _v), "tab:gray", _adding("lane-keeping", _move_over(_x, _v)))
-_register_planner("learned-oncoming", "tab:cyan", _adding("learned", _nothing, _free_oncoming_lane), True)
-_register_planner("learned-phantom", "tab:purple", _adding("learned", _phantom), True)
-_register_planner("learned-two-way", "navy", _adding("learned", _phantom, _free_oncoming_lane), True)
+# Not in the default benchmark; compared with the learned policy (and the rule) wherever a run has both.
+_register_planner("learned-oncoming", "tab:cyan", _adding("learned", _nothing, _free_oncoming_lane), True,
+                  compared_with=("learned",))
+_register_planner("learned-phantom", "tab:purple", _adding("learned", _phantom), True,
+                  compared_with=("learned",))
+_register_planner("learned-two-way", "navy", _adding("learned", _phantom, _free_oncoming_lane), True,
+                  compared_with=("learned", "rule"))
 
 TRADEOFF_POLICIES: tuple[str, ...] = (
     "lane-keeping", "lane-keeping-speed-0.9", move_over_policy(0.5), move_over_policy(1.5),

@@ -20,9 +20,9 @@ pedestrian, or hit it).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -44,6 +44,7 @@ __all__ = [
     "episode_event",
     "format_comparisons",
     "format_rates",
+    "lower_left_front",
     "mcnemar_exact_p",
     "paired_event_difference",
     "paired_travel_time",
@@ -579,3 +580,29 @@ def paired_event_difference(records: Iterable[dict[str, Any]], baseline: str, ca
     return PairedEventDifference(baseline, candidate, event, len(common), len(set(clusters)), int(a.sum()),
                                  int(b.sum()), mean, low, high, clustered_mcnemar_p(clusters, a, b),
                                  mcnemar_exact_p(only_a, only_b))
+
+
+_P = TypeVar("_P")
+
+
+def lower_left_front(points: Sequence[_P], x: Callable[[_P], float], y: Callable[[_P], float]) -> list[_P]:
+    """The points no other point dominates in (x, y), lower being better in both, by increasing x.
+
+    Parameters
+    ----------
+    points
+        Any objects.
+    x, y
+        Their coordinates (e.g. travel time and collision rate); points with a non-finite
+        coordinate are left out.
+
+    Returns
+    -------
+    list
+        The front, sorted by ``x``.
+    """
+    valid = [(x(p), y(p), p) for p in points]
+    valid = [v for v in valid if math.isfinite(v[0]) and math.isfinite(v[1])]
+    kept = [v for v in valid if not any(
+        (w[0] <= v[0] and w[1] <= v[1]) and (w[0], w[1]) != (v[0], v[1]) for w in valid)]
+    return [p for _x, _y, p in sorted(kept, key=lambda v: (v[0], v[1]))]

@@ -51,6 +51,7 @@ from benchmarks.statistics import (
     PairedTravelTime,
     cluster_mean_interval,
     episode_event,
+    lower_left_front,
     paired_event_difference,
     paired_travel_time,
 )
@@ -239,13 +240,7 @@ def front(points: Sequence[TradeoffPoint], event: str) -> list[TradeoffPoint]:
     list of TradeoffPoint
         The points no other point dominates, by increasing travel time.
     """
-    def key(p: TradeoffPoint) -> tuple[float, float]:
-        return p.time.difference_s, p.rate(event)
-
-    valid = [p for p in points if all(math.isfinite(v) for v in key(p))]
-    kept = [p for p in valid if not any(
-        key(q)[0] <= key(p)[0] and key(q)[1] <= key(p)[1] and key(q) != key(p) for q in valid)]
-    return sorted(kept, key=key)
+    return lower_left_front(points, lambda p: p.time.difference_s, lambda p: p.rate(event))
 
 
 def beyond_front(point: TradeoffPoint, group: Sequence[TradeoffPoint], event: str) -> bool:
@@ -395,7 +390,8 @@ def _comparisons(records: Sequence[Mapping[str, Any]], points: Sequence[Tradeoff
                 if near not in baselines:
                     baselines.append(near)
         pairs += [(b, candidate) for b in baselines]
-    return [(paired_event_difference(rows, b, c, event, n_boot=n_boot), paired_travel_time(rows, b, c, n_boot))
+    return [(paired_event_difference(rows, b, c, event, n_boot=n_boot),
+             paired_travel_time(rows, b, c, n_boot))
             for b, c in pairs for event in ("collision", "near_miss")]
 
 
