@@ -44,6 +44,7 @@ from benchmarks.closed_loop_benchmark import (
     TUNING_SEED_OFFSET,
     BenchmarkEpisodeRunner,
     benchmark_episodes,
+    episode_scenario,
 )
 from benchmarks.policies import RULE_GRID, TRADEOFF_POLICIES, rule_grid_policy
 from benchmarks.statistics import (
@@ -61,9 +62,23 @@ from preempt_base.atomic import atomic_write_text
 from preempt_base.json_output import to_json
 from scenarios import PEDESTRIAN_TRIGGERS
 
-__all__ = ["MATCHED_TIME_TOLERANCE", "RULE_POINTS", "TUNING_FAMILIES", "TUNING_VARIATION_OFFSET",
-           "TradeoffPoint", "TradeoffReport", "beyond_front", "choose_rule_points", "evaluation_policies",
-           "front", "policy_group", "run_tradeoff", "tradeoff_points", "tuning_episodes"]
+__all__ = [
+    "MATCHED_TIME_TOLERANCE",
+    "RULE_POINTS",
+    "TUNING_FAMILIES",
+    "TUNING_VARIATION_OFFSET",
+    "TradeoffPoint",
+    "TradeoffReport",
+    "beyond_front",
+    "choose_rule_points",
+    "evaluation_policies",
+    "front",
+    "policy_group",
+    "road_type_table",
+    "run_tradeoff",
+    "tradeoff_points",
+    "tuning_episodes",
+]
 
 RULE_POINTS = (8,)
 """Indices of :data:`benchmarks.policies.RULE_GRID` evaluated besides the two tuned points: 2 m/s
@@ -425,6 +440,47 @@ def _csv(points: Sequence[TradeoffPoint]) -> str:
     return buffer.getvalue()
 
 
+def road_type_table(records: Sequence[Mapping[str, Any]], policies: Sequence[str],
+                    runner: BenchmarkEpisodeRunner) -> str:
+    """Collisions and near misses per policy on one-way and on two-way roads (Markdown).
+
+    The learned policy's collisions under the time-to-arrival trigger were mostly on two-way
+    roads; this is the measurement the two-way policy is judged by.
+
+    Parameters
+    ----------
+    records
+        Episode records of one trigger.
+    policies
+        Policies, in table order.
+    runner
+        The episodes' runner (with its trigger and emergence each scene is rebuilt for its road type).
+
+    Returns
+    -------
+    str
+        One row per policy.
+    """
+    traffic: dict[tuple[str, int, int], str] = {}
+    for r in records:
+        key = (str(r["family"]), int(r["variation"]), int(r["seed"]))
+        if key not in traffic:
+            spec = EpisodeSpec(key[0], key[1], str(r["policy"]), key[2])
+            traffic[key] = str(episode_scenario(spec, runner).road.traffic)
+    lines = ["| policy | one-way: collisions / emerged | one-way: collision or < 0.5 m | "
+             "two-way: collisions / emerged | two-way: collision or < 0.5 m |", "|---|---:|---:|---:|---:|"]
+    for policy in policies:
+        cells = []
+        for road in ("uni", "bi"):
+            mine = [r for r in records if r["policy"] == policy and r.get("pedestrian_emerged")
+                    and traffic[(str(r["family"]), int(r["variation"]), int(r["seed"]))] == road]
+            hits = sum(episode_event(dict(r), "collision") for r in mine)
+            close = sum(episode_event(dict(r), "near_miss") for r in mine)
+            cells += [f"{hits} / {len(mine)}", f"{close} / {len(mine)}"]
+        lines.append(f"| {policy} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def evaluation_policies(tuned: tuple[str, str], rule_points: Sequence[int] = RULE_POINTS) -> list[str]:
     """The evaluation's policies: the trade-off set, the tuned rule points and the grid points.
 
@@ -535,6 +591,7 @@ def run_tradeoff(out_dir: str | Path, n_episodes: int = 200, triggers: Sequence[
         sections += [f"## Trigger `{trigger}`", "", "### Rule tuned on the tuning layouts", "",
                      tuning_table, "",
                      "### Points", "", _points_table(points[trigger], labels[trigger]), "",
+                     "### By road type", "", road_type_table(records, policies, runner), "",
                      "### Do the learned points lie beyond each baseline's front?", "",
                      _fronts_table(points[trigger]), "",
                      "### Paired comparisons (the tuned rule, and each group's point nearest in travel time)",
