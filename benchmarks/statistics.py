@@ -20,7 +20,7 @@ pedestrian, or hit it).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -42,6 +42,7 @@ __all__ = [
     "clustered_mcnemar_p",
     "compare_policies",
     "episode_event",
+    "finished_episodes",
     "format_comparisons",
     "format_rates",
     "lower_left_front",
@@ -474,8 +475,28 @@ class PairedTravelTime:
         return self.difference_s / self.baseline_mean_s if self.pairs else math.nan
 
 
+def finished_episodes(records: Iterable[dict[str, Any]], policy: str) -> set[str]:
+    """The episodes (``family/variation/seed``) that ``policy`` drove to the goal.
+
+    Parameters
+    ----------
+    records
+        Episode records.
+    policy
+        The policy.
+
+    Returns
+    -------
+    set of str
+        Episode ids, as :func:`paired_travel_time` takes them.
+    """
+    return {_episode_id(r) for r in records if r["policy"] == policy and r.get("outcome") == "goal"
+            and r.get("travel_time_s") is not None and math.isfinite(float(r["travel_time_s"]))}
+
+
 def paired_travel_time(records: Iterable[dict[str, Any]], baseline: str, candidate: str,
-                       n_boot: int = 2000, seed: int = 0) -> PairedTravelTime:
+                       n_boot: int = 2000, seed: int = 0,
+                       episodes: Collection[str] | None = None) -> PairedTravelTime:
     """Travel time of ``candidate`` minus ``baseline``, paired on the episodes both finished.
 
     The mean over each policy's own finished episodes is biased when one policy collides more:
@@ -492,6 +513,9 @@ def paired_travel_time(records: Iterable[dict[str, Any]], baseline: str, candida
         Bootstrap resamples of the interval.
     seed
         Seed of the resampling.
+    episodes
+        Only these episode ids (:func:`finished_episodes`); e.g. the episodes every policy of a
+        plot finished, so that all its points are differences on the same episodes.
 
     Returns
     -------
@@ -505,6 +529,8 @@ def paired_travel_time(records: Iterable[dict[str, Any]], baseline: str, candida
             if t is not None and math.isfinite(float(t)):
                 by_policy[r["policy"]][_episode_id(r)] = r
     common = sorted(set(by_policy[baseline]) & set(by_policy[candidate]))
+    if episodes is not None:
+        common = [k for k in common if k in episodes]
     clusters = [str(by_policy[baseline][k].get("scenario", by_policy[baseline][k]["family"])) for k in common]
     base = np.array([float(by_policy[baseline][k]["travel_time_s"]) for k in common])
     cand = np.array([float(by_policy[candidate][k]["travel_time_s"]) for k in common])

@@ -4,9 +4,10 @@ Every policy of :data:`benchmarks.policies.TRADEOFF_POLICIES` and a set of the r
 points drive the same episodes (the closed-loop benchmark's standard mix, jittered, every
 pedestrian walking out), per pedestrian trigger. Each policy is one point: its pedestrian
 collision rate, and its "collision or closer than 0.5 m" rate, against its travel time as a
-*paired* difference to lane keeping on the episodes both finished (the mean over a policy's own
-finished episodes favours a policy that collides on the hard ones). Intervals and tests resample
-whole scenes (:func:`benchmarks.statistics.cluster_mean_interval`,
+*paired* difference to lane keeping on the episodes that every point finished (the mean over a
+policy's own finished episodes favours a policy that collides on the hard ones, and a common set
+makes all points of a plot differences on the same episodes). Intervals and tests resample whole
+scenes (:func:`benchmarks.statistics.cluster_mean_interval`,
 :func:`benchmarks.statistics.clustered_mcnemar_p`).
 
 The rule is tuned on layouts that never appear in the evaluation: random variations and
@@ -52,6 +53,7 @@ from benchmarks.statistics import (
     PairedTravelTime,
     cluster_mean_interval,
     episode_event,
+    finished_episodes,
     lower_left_front,
     paired_event_difference,
     paired_travel_time,
@@ -80,10 +82,11 @@ __all__ = [
     "tuning_episodes",
 ]
 
-RULE_POINTS = (8,)
-"""Indices of :data:`benchmarks.policies.RULE_GRID` evaluated besides the two tuned points: 2 m/s
-of walk credit at 5 m/s^2 after 0.3 s, one of the grid's fastest, so the rule's front reaches
-towards lane keeping's travel time."""
+RULE_POINTS = (6, 8)
+"""Indices of :data:`benchmarks.policies.RULE_GRID` evaluated besides the two tuned points: the
+plain stop rule at 5 m/s^2 after 0.3 s (the safe, slow end; the closed-loop benchmark's tuned
+rule) and 2 m/s of walk credit at the same braking (one of the grid's fastest), so the rule's
+front spans the grid's travel times whichever points the tuning picks."""
 TUNING_FAMILIES = ("random", "parked-row")
 """Families of the tuning episodes, alternating."""
 TUNING_VARIATION_OFFSET = 1_000_000
@@ -183,7 +186,7 @@ class TradeoffPoint:
     goal_rate: float
     """Share of the episodes that reached the goal."""
     time: PairedTravelTime
-    """Travel time against lane keeping on the episodes both finished."""
+    """Travel time against lane keeping on the episodes every point of the study finished."""
 
     def rate(self, event: str) -> float:
         """The collision or near-miss rate.
@@ -222,11 +225,12 @@ def tradeoff_points(records: Iterable[Mapping[str, Any]], policies: Sequence[str
         One per policy that drove an episode.
     """
     rows = [dict(r) for r in records]
+    driven = [p for p in policies if any(r["policy"] == p for r in rows)]
+    # Every point's travel time is a difference on the same episodes: those all of them finished.
+    common = set.intersection(*(finished_episodes(rows, p) for p in driven)) if driven else set()
     out = []
-    for policy in policies:
+    for policy in driven:
         mine = [r for r in rows if r["policy"] == policy]
-        if not mine:
-            continue
         emerged = [r for r in mine if r.get("pedestrian_emerged")]
         clusters = [str(r.get("scenario", r["family"])) for r in emerged]
         hits = [float(episode_event(r, "collision")) for r in emerged]
@@ -236,7 +240,7 @@ def tradeoff_points(records: Iterable[Mapping[str, Any]], policies: Sequence[str
         goal = sum(r.get("outcome") == "goal" for r in mine) / len(mine)
         out.append(TradeoffPoint(policy, policy_group(policy), trigger, len(emerged), int(sum(hits)), c, c_lo,
                                  c_hi, int(sum(close)), m, m_lo, m_hi, goal,
-                                 paired_travel_time(rows, REFERENCE, policy, n_boot=n_boot)))
+                                 paired_travel_time(rows, REFERENCE, policy, n_boot=n_boot, episodes=common)))
     return out
 
 
@@ -562,8 +566,9 @@ def run_tradeoff(out_dir: str | Path, n_episodes: int = 200, triggers: Sequence[
                 f"seeds from {base_seed}; the rule tuned on {tune_episodes} episodes per grid point of "
                 f"layouts the evaluation never has ({', '.join(TUNING_FAMILIES)} from variation "
                 f"{TUNING_VARIATION_OFFSET}). Rates with 95 % cluster-bootstrap (BCa, scenes resampled) "
-                f"intervals; travel time as the paired difference to {REFERENCE} on the episodes both "
-                "finished.", ""]
+                f"intervals; a point's travel time is the paired difference to {REFERENCE} on the "
+                "episodes every point finished (the same for all points), a comparison's on the episodes "
+                "both of its policies finished.", ""]
     for trigger in triggers:
         sub = out / trigger
         sub.mkdir(parents=True, exist_ok=True)

@@ -11,6 +11,7 @@ from scipy.stats import chi2
 from benchmarks.statistics import (
     cluster_mean_interval,
     clustered_mcnemar_p,
+    finished_episodes,
     paired_event_difference,
     paired_travel_time,
 )
@@ -122,3 +123,14 @@ def test_event_difference_counts_pairs_where_both_saw_the_pedestrian():
     assert (d.pairs, d.baseline_events, d.candidate_events) == (3, 2, 1)
     assert d.difference == pytest.approx(-1 / 3)
     assert d.exact_p == pytest.approx(1.0)  # one discordant pair
+
+
+def test_travel_time_on_a_given_set_of_episodes():
+    records = [record("base", 0, t=10.0), record("cand", 0, t=12.0),
+               record("base", 1, t=20.0), record("cand", 1, t=26.0),
+               record("other", 0, t=11.0), record("other", 1, hit=True)]
+    common = finished_episodes(records, "base") & finished_episodes(records, "cand") & finished_episodes(
+        records, "other")
+    assert common == {"s/0/0"}
+    paired = paired_travel_time(records, "base", "cand", n_boot=200, episodes=common)
+    assert (paired.pairs, paired.difference_s) == (1, pytest.approx(2.0))

@@ -15,6 +15,7 @@ from benchmarks.tradeoff import (
     evaluation_policies,
     front,
     policy_group,
+    tradeoff_points,
     tuning_episodes,
 )
 from constraints import EmergencyGenerator, LearnedHazardGenerator, OwnLaneAllowanceGenerator
@@ -133,3 +134,16 @@ def test_the_command_refuses_a_folder_that_is_not_its_own(tmp_path, capsys):
     assert main(["bench", "tradeoff", "--out", str(out), "--episodes", "1", "--no-plots"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     assert (out / "notes.txt").read_text() == "a user's file"
+
+
+def test_every_point_is_timed_on_the_episodes_all_points_finished():
+    records = [record("lane-keeping", 0, False, 10.0), record("learned", 0, False, 11.0),
+               record("rule-g06", 0, False, 14.0),
+               record("lane-keeping", 1, True, 0.0), record("learned", 1, False, 12.0),
+               record("rule-g06", 1, False, 18.0)]
+    points = tradeoff_points(records, ["lane-keeping", "learned", "rule-g06", "move-over-1.5"], "tta",
+                             n_boot=100)
+    assert [p.policy for p in points] == ["lane-keeping", "learned", "rule-g06"]  # move-over never drove
+    assert [p.time.pairs for p in points] == [1, 1, 1]
+    assert [p.time.difference_s for p in points] == pytest.approx([0.0, 1.0, 4.0])
+    assert points[0].collisions == 1 and points[0].goal_rate == 0.5
