@@ -232,11 +232,16 @@ class FollowingGenerator:
         front = s + self.body_front_m
         arrival = (s - context.ego_s_m) / max(context.ego_speed_mps, 0.5)
         speed = np.full(s.size, np.inf)
-        # How fast the ego may still be at each knot braking comfortably from its speed now.
+        # How fast the ego may still be at each knot braking comfortably from its speed now. These
+        # floors are about the rear axle's own path, and the MPC reads a bound ``body_front_m``
+        # ahead of the rear axle (the tightest over the body's stretch): written one body front
+        # further on, the rear axle meets them where they are meant, instead of a harder brake at
+        # once (a floor read early asked for 8 m/s from 8.8 m/s at the first knot, 10 m/s^2).
+        travelled = np.maximum(s - context.ego_s_m - self.body_front_m, 0.0)
         comfortable = np.sqrt(np.maximum(context.ego_speed_mps ** 2
-                                         - 2.0 * st.comfortable_decel_mps2 * (s - context.ego_s_m), 0.0))
+                                         - 2.0 * st.comfortable_decel_mps2 * travelled, 0.0))
         responding = np.sqrt(np.maximum(context.ego_speed_mps ** 2
-                                        - 2.0 * st.brake_mps2 * (s - context.ego_s_m), 0.0))
+                                        - 2.0 * st.brake_mps2 * travelled, 0.0))
         for lead in leads:
             rear_s, _d = lead.positions(arrival)
             gap = rear_s - 0.5 * lead.length_m - front

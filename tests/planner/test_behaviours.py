@@ -108,6 +108,34 @@ def test_following_a_lead_that_brakes_converges_to_the_idm_gap_and_stops_behind_
     assert gaps[29.9] == pytest.approx(idm.min_gap_m + PARAMS.body_front_m, abs=0.1)
 
 
+@pytest.mark.parametrize("gap_m", [3.4, 6.0])
+def test_a_lead_that_cuts_in_close_is_dropped_back_from_no_harder_than_the_floors(controller, gap_m):
+    # A lead a little faster than the ego, closer than the IDM's steady-state gap (a cut-in, or a
+    # recorded scene that starts so): the ego drops back braking no harder than the generator's
+    # floors allow, the IDM's comfortable deceleration (2 m/s^2) or, inside the RSS distance,
+    # RSS's proper response (FollowingSettings.brake_mps2, 3 m/s^2), and keeps s0 to the lead.
+    # Floors the MPC read one body front early asked for 8 m/s from 8.8 m/s at the first knot:
+    # the car braked at its limit, 8 m/s^2, for 0.4 s.
+    idm = FollowingSettings()
+    v_ego, v_lead = 8.8, 9.1
+    start = 20.0
+    lead0 = start + PARAMS.body_front_m + gap_m + 2.25
+
+    def lead_s(t):
+        return lead0 + v_lead * t
+
+    log = _drive(controller, ONE_LANE, lambda t: [Seen("car", lead_s(t), 0.0, 4.5, 1.8, v_lead)], 3.0,
+                 start_s=start, speed=v_ego)
+    speeds = np.array([state[3] for _t, state, _seen, _d in log])
+    decel = -np.diff(speeds) / 0.1
+    # Mean over the first second, then the peak: the plant's actuator lag makes the MPC catch up
+    # with a braking profile that starts now, 1.5 m/s^2 over it at most.
+    assert (v_ego - speeds[10]) / 1.0 <= idm.brake_mps2 + 0.5
+    assert decel.max() <= idm.brake_mps2 + 1.5
+    gaps = [lead_s(t) - 2.25 - (state[0] + PARAMS.body_front_m) for t, state, _seen, _d in log]
+    assert min(gaps) >= min(gap_m, idm.min_gap_m) - 0.05
+
+
 def test_yielding_to_a_car_crossing_at_a_junction_stops_short_of_its_path(controller):
     """A car crosses the street at s = 75 m from the right at 3 m/s; the ego waits for it."""
     yielding = YieldingSettings()
