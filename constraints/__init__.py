@@ -8,7 +8,14 @@ from constraints.aggregator import (
 )
 from constraints.alignment import ClusteredKeyframes, cluster_keyframes, dtw_path
 from constraints.conditioning import ConditionedModel, condition_model, model_weights
-from constraints.context import ConstraintContext, HazardLike, RoadLayout, relevant_hazards
+from constraints.context import (
+    ConstraintContext,
+    HazardLike,
+    OncomingLike,
+    PerceivedObject,
+    RoadLayout,
+    relevant_hazards,
+)
 from constraints.curvature import LateralAccelerationGenerator, LateralAccelerationSettings
 from constraints.ego_frame import (
     EgoFrameEnvelope,
@@ -82,10 +89,12 @@ __all__ = [
     "ModelChoice",
     "OcclusionSpeedLimitGenerator",
     "OcclusionSpeedLimitSettings",
+    "OncomingLike",
     "OwnLaneAllowanceGenerator",
     "PassingGenerator",
     "PassingSettings",
     "PedestrianObservation",
+    "PerceivedObject",
     "RoadLayout",
     "RoadLimitsGenerator",
     "RoadUserTrack",

@@ -5,6 +5,8 @@
 * :class:`ConstraintContext` — one cycle's input to the generators: the ego in the road frame,
   the layout, the hazards, the horizon and free ``extras`` (road users and the like);
 * :class:`HazardLike` — what a generator reads of a perceived hazard;
+* :class:`PerceivedObject` — what the planner and the generators read of any perceived object;
+* :class:`OncomingLike` — what a generator reads of an oncoming car;
 * :func:`relevant_hazards` — the hazards next to the ego lane, the one rule by which the learned
   envelope and the planner's context both pick the hazards that shape pre-emptive behaviour.
 """
@@ -14,16 +16,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeVar
+from typing import Protocol, TypeVar
 
 import numpy as np
 
 from constraints._hazard_geometry import hazard_side_sign
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite, require_range
-from scenarios import LaneGeometry
+from scenarios import LaneGeometry, Road
 
-__all__ = ["ConstraintContext", "HazardLike", "RoadLayout", "relevant_hazards"]
+__all__ = ["ConstraintContext", "HazardLike", "OncomingLike", "PerceivedObject", "RoadLayout",
+           "relevant_hazards"]
 
 
 @dataclass(frozen=True)
@@ -49,13 +52,13 @@ class RoadLayout(LaneGeometry):
             raise InvalidInputError(f"speed_limit_mps must be > 0, got {self.speed_limit_mps!r}")
 
     @classmethod
-    def from_road(cls, road: Any) -> RoadLayout:
+    def from_road(cls, road: Road) -> RoadLayout:
         """The layout of a ``scenarios.Road``.
 
         Parameters
         ----------
         road
-            A ``scenarios.Road`` (or anything with its lane and limit fields).
+            The road (its lane width, lane count, traffic and speed limit are read).
         """
         return cls(lane_width_m=float(road.lane_width_m), n_lanes=int(road.n_lanes),
                    road_type=str(road.traffic), speed_limit_mps=float(road.speed_limit_mps))
@@ -75,17 +78,20 @@ class ConstraintContext:
     """Ego speed [m/s]."""
     layout: RoadLayout = field(default_factory=RoadLayout)
     """Lanes, road type and speed limit."""
-    hazards: tuple[Any, ...] = ()
+    hazards: tuple[HazardLike, ...] = ()
     """Perceived hazards (``scenarios.Hazard`` or anything with ``s_m``, ``d_m``, ``length_m``,
     ``width_m``, ``side``)."""
     horizon_s: float = 5.0
     """Time horizon [s]."""
     min_horizon_m: float = 30.0
     """Shortest distance horizon [m]."""
-    road: Any | None = None
+    road: Road | None = None
     """The full road object when one is known (for generators that need its geometry)."""
-    extras: dict[str, Any] = field(default_factory=dict)
-    """Free slot for generators registered by users (perception outputs and the like)."""
+    extras: dict[str, object] = field(default_factory=dict)
+    """Free slot for generators registered by users (perception outputs and the like). Values
+    are whatever their producer puts there, so a reader states the type it relies on: the
+    planner's keys (``all_hazards``, ``pedestrians``, ``oncoming``, ``road_users``) are
+    described in ``planner.Planner.context``."""
 
     def __post_init__(self) -> None:
         # One expression for the usual case (a planner builds a context every cycle); anything
@@ -144,6 +150,51 @@ class HazardLike(Protocol):
     @property
     def side(self) -> str:
         """``"right"`` or ``"left"``."""
+
+
+class PerceivedObject(Protocol):
+    """What every perceived object offers (``scenarios.ObservedObject`` satisfies it).
+
+    The planner checks the rest at its boundary (``planner.OBJECT_FIELDS``): the footprint
+    (``length_m``, ``width_m`` or a pedestrian's ``radius_m``) and the optional velocities
+    depend on the kind, so they are not part of this protocol.
+    """
+
+    @property
+    def kind(self) -> str:
+        """Kind of road user (a name of ``scenarios.ROAD_USER_KINDS``; others are obstacles)."""
+
+    @property
+    def s_m(self) -> float:
+        """Centre along the road [m]."""
+
+    @property
+    def d_m(self) -> float:
+        """Lateral offset of the centre [m], positive left."""
+
+
+class OncomingLike(Protocol):
+    """What a generator reads of an oncoming car (``scenarios.ObservedObject`` satisfies it)."""
+
+    @property
+    def s_m(self) -> float:
+        """Centre along the road [m]."""
+
+    @property
+    def d_m(self) -> float:
+        """Lateral offset of the centre [m], positive left."""
+
+    @property
+    def vs_mps(self) -> float:
+        """Velocity along the road [m/s], negative when it drives against the road's direction."""
+
+    @property
+    def length_m(self) -> float:
+        """Length along the road [m]."""
+
+    @property
+    def width_m(self) -> float:
+        """Width across the road [m]."""
 
 
 _H = TypeVar("_H", bound=HazardLike)

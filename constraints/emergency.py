@@ -36,13 +36,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
-from constraints.context import ConstraintContext
+from constraints.context import ConstraintContext, HazardLike, OncomingLike
 from constraints.envelope import Envelope
 from preempt_base.validation import require_finite, require_range
 
@@ -134,7 +134,8 @@ class EmergencyGenerator:
         context
             The ego, the road's layout, the hazards and ``extras`` of this cycle.
         """
-        observed = context.extras.get("pedestrians", ())
+        # Pedestrian observations, or perceived objects with s_m, d_m, vd_mps and width_m.
+        observed = cast("Sequence[Any]", context.extras.get("pedestrians", ()))
         if not observed:
             return None
         pedestrians = [p if isinstance(p, PedestrianObservation) else
@@ -143,8 +144,8 @@ class EmergencyGenerator:
         layout = context.layout
         return self.envelope(context.ego_s_m, context.ego_d_m, context.ego_speed_mps, context.s_end_m,
                              pedestrians, layout.right_edge_d_m, layout.left_edge_d_m,
-                             context.extras.get("all_hazards", context.hazards),
-                             context.extras.get("oncoming", ()))
+                             cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards)),
+                             cast("Sequence[OncomingLike]", context.extras.get("oncoming", ())))
 
     def threats(self, ego_s_m: float, pedestrians: Sequence[PedestrianObservation],
                 road_right_m: float, road_left_m: float) -> list[PedestrianObservation]:
@@ -210,8 +211,8 @@ class EmergencyGenerator:
 
     def envelope(self, ego_s_m: float, ego_d_m: float, ego_speed_mps: float, s_end_m: float,
                  pedestrians: Sequence[PedestrianObservation], road_right_m: float,
-                 road_left_m: float, hazards: Sequence[Any] = (),
-                 oncoming: Sequence[Any] = ()) -> Envelope | None:
+                 road_left_m: float, hazards: Sequence[HazardLike] = (),
+                 oncoming: Sequence[OncomingLike] = ()) -> Envelope | None:
         """The emergency envelope from ``ego_s_m`` to ``s_end_m``, or None without a threat.
 
         ``hazards`` (objects with ``s_m``, ``d_m``, ``length_m``, ``width_m``) narrow the room

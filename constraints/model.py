@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from preempt_base import InvalidInputError, ModelFileError
+from preempt_base import InvalidInputError, JsonObject, JsonValue, ModelFileError
 from preempt_base.atomic import atomic_write_text
 from preempt_base.validation import require_range
 from scenarios import read_document
@@ -212,9 +212,9 @@ class ScenarioModel:
         return np.interp(y, t[0], t[3]), np.interp(y, t[0], t[4])
 
     # Serialisation -------------------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         """Plain JSON-ready dictionary (floats written with full precision)."""
-        out: dict[str, Any] = {
+        out: JsonObject = {
             "name": self.name,
             "road_type": self.road_type,
             "hazard_length_m": float(self.hazard_length_m),
@@ -231,7 +231,7 @@ class ScenarioModel:
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> ScenarioModel:
+    def from_dict(cls, data: Mapping[str, object]) -> ScenarioModel:
         """Inverse of :meth:`to_dict`; raises :class:`InvalidInputError` on bad content.
 
         Parameters
@@ -246,6 +246,7 @@ class ScenarioModel:
         missing = [key for key in required if key not in data]
         if missing:
             raise InvalidInputError(f"model entry {data.get('name', '?')!r} lacks fields {missing}")
+        # Read from a mapping of unknown content; each value is checked below before use.
         kwargs: dict[str, Any] = {key: data[key] for key in required}
         for key in ("hazard_length_m", "hazard_width_m", "hazard_intrusion_m", "demo_vehicle_width_m",
                     "d_thresh_m", "active_end_m"):
@@ -277,7 +278,7 @@ class ScenarioModelSet:
 
     models: tuple[ScenarioModel, ...]
     """One model per scenario, names unique."""
-    metadata: Mapping[str, Any] = field(default_factory=dict)
+    metadata: Mapping[str, JsonValue] = field(default_factory=dict)
     """Free-form provenance (training settings, the dataset's name and checksums); no time or
     machine path, so that the file is reproducible."""
 
@@ -321,7 +322,7 @@ class ScenarioModelSet:
         return tuple(m for m in self.models if m.road_type == road_type)
 
     # Files ---------------------------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         """The JSON document of this set."""
         return {"format": MODEL_FILE_FORMAT, "version": MODEL_FILE_VERSION,
                 "metadata": dict(self.metadata), "models": [m.to_dict() for m in self.models]}
@@ -346,7 +347,7 @@ class ScenarioModelSet:
         )
 
     @classmethod
-    def from_dict(cls, document: Any, origin: str = "<memory>") -> ScenarioModelSet:
+    def from_dict(cls, document: object, origin: str = "<memory>") -> ScenarioModelSet:
         """Validate and build a set from a parsed JSON document; :class:`ModelFileError` if bad.
 
         Parameters

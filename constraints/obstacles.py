@@ -31,14 +31,15 @@ the body is in untouched, as the study's near hazards do, bounds nothing the bod
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import cast
 
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
-from constraints.context import ConstraintContext
+from constraints.context import ConstraintContext, HazardLike, OncomingLike
 from constraints.envelope import Envelope
 from constraints.passing import free_gaps, oncoming_in_zone
 from preempt_base.validation import require_range
@@ -49,7 +50,8 @@ _UNRESTRICTED = np.array([[np.inf], [0.0], [np.inf]])
 """Lateral upper, speed lower and speed upper bound where no obstacle restricts."""
 
 
-def lane_free_width_m(hazard: Any, lane_right_d_m: float, lane_left_d_m: float, margin_m: float) -> float:
+def lane_free_width_m(hazard: HazardLike, lane_right_d_m: float, lane_left_d_m: float,
+                      margin_m: float) -> float:
     """The widest part of the lane ``[lane_right_d_m, lane_left_d_m]`` left free by a hazard [m].
 
     The hazard's span is widened by ``margin_m`` on both sides.
@@ -132,7 +134,7 @@ class StaticObstacleGenerator:
         lane_lo, lane_hi = right, layout.own_lane_left_d_m
         ego_front = context.ego_s_m + self.body_front_m
         spans = []
-        for h in context.extras.get("all_hazards", context.hazards):
+        for h in cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards)):
             d_lo, d_hi = h.d_m - 0.5 * h.width_m, h.d_m + 0.5 * h.width_m
             s_lo, s_hi = h.s_m - 0.5 * h.length_m, h.s_m + 0.5 * h.length_m
             if s_hi < context.ego_s_m - self.rear_overhang_m or s_lo > context.s_end_m + self.body_front_m:
@@ -148,7 +150,7 @@ class StaticObstacleGenerator:
         if not spans:
             return None
         # Hazards of the ego's lane pull in every other hazard standing beside them.
-        for h in context.extras.get("all_hazards", context.hazards):
+        for h in cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards)):
             d_lo, d_hi = h.d_m - 0.5 * h.width_m, h.d_m + 0.5 * h.width_m
             if d_hi <= right or d_lo >= left:
                 continue
@@ -166,7 +168,7 @@ class StaticObstacleGenerator:
                 groups.append([span])
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
         knots = [context.ego_s_m, s_end]
-        oncoming = context.extras.get("oncoming", ())
+        oncoming = cast("Sequence[OncomingLike]", context.extras.get("oncoming", ()))
         # Per group: its zone, and the gap the body passes through or the stop line before it.
         plans: list[tuple[float, float, tuple[float, float] | None, float, float]] = []
         for group in groups:

@@ -25,15 +25,15 @@ road user instead (it asks :func:`pass_gap` the same question).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import cast
 
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
-from constraints.context import ConstraintContext
+from constraints.context import ConstraintContext, HazardLike, OncomingLike
 from constraints.envelope import Envelope
 from constraints.road_users import RoadUserTrack
 from preempt_base.validation import require_range
@@ -97,7 +97,8 @@ def free_gaps(lo: float, hi: float, blocked: Iterable[tuple[float, float]]) -> l
     return [g for g in gaps if g[1] > g[0]]
 
 
-def oncoming_in_zone(oncoming: Iterable[Any], zone: tuple[float, float], lateral: tuple[float, float],
+def oncoming_in_zone(oncoming: Iterable[OncomingLike], zone: tuple[float, float],
+                     lateral: tuple[float, float],
                      until_s: float) -> bool:
     """True when an oncoming car overlaps the stretch ``zone`` and the strip ``lateral`` before ``until_s``.
 
@@ -170,7 +171,10 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
             front + max(track.vs_mps, 0.0) * duration + rear_overhang_m + settings.longitudinal_margin_m)
     clearance = _clearance(track, settings)
     blocked = [(track.d_m - 0.5 * track.width_m - clearance, track.d_m + 0.5 * track.width_m + clearance)]
-    for other in (*context.extras.get("all_hazards", ()), *context.extras.get("road_users", ())):
+    others: tuple[HazardLike | RoadUserTrack, ...] = (
+        *cast("Sequence[HazardLike]", context.extras.get("all_hazards", ())),
+        *cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ())))
+    for other in others:
         if other is track:
             continue
         o_lo, o_hi = other.s_m - 0.5 * other.length_m, other.s_m + 0.5 * other.length_m
@@ -181,7 +185,7 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
     gaps = free_gaps(layout.right_edge_d_m + settings.road_margin_m,
                      layout.left_edge_d_m - settings.road_margin_m, blocked)
     until = duration + settings.time_margin_s
-    oncoming = context.extras.get("oncoming", ())
+    oncoming = cast("Sequence[OncomingLike]", context.extras.get("oncoming", ()))
     for lo, hi in sorted((g for g in gaps if g[1] - g[0] >= width_m), key=lambda g: abs(0.5 * (g[0] + g[1]))):
         needs_opposing = layout.road_type == "bi" and lo + width_m > layout.own_lane_left_d_m
         if needs_opposing and oncoming_in_zone(oncoming, zone, (lo, hi), until):
@@ -224,7 +228,7 @@ class PassingGenerator:
         """
         front = context.ego_s_m + self.body_front_m
         out = []
-        for track in context.extras.get("road_users", ()):
+        for track in cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ())):
             if track.s_m + 0.5 * track.length_m < context.ego_s_m - self.rear_overhang_m:
                 continue  # behind the ego
             if track.s_m - 0.5 * track.length_m > context.s_end_m + front - context.ego_s_m:

@@ -29,7 +29,6 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
-from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -38,10 +37,11 @@ from constraints._hazard_geometry import hazard_intrusion_m, hazard_side_sign
 from constraints.alignment import cluster_keyframes
 from constraints.keyframes import KeyframeSettings, extract_keyframes
 from constraints.model import ScenarioModel, ScenarioModelSet
-from preempt_base import InvalidInputError
+from preempt_base import InvalidInputError, JsonObject, JsonValue
 from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
 from scenarios.families import is_parked_row
+from study import DemonstrationSet, Run
 from vehicle import VehicleParams
 
 __all__ = ["TrainingSettings", "train_models", "train_scenario_model"]
@@ -105,7 +105,7 @@ class TrainingSettings:
                 raise InvalidInputError(f"{name} must be an integer >= 1, got {value!r}")
 
 
-def _run_intrusion_m(run: Any) -> float:
+def _run_intrusion_m(run: Run) -> float:
     return hazard_intrusion_m(run.hazard, float(getattr(run, "lane_right_m", -1.75)),
                               float(getattr(run, "lane_left_m", 1.75)))
 
@@ -120,7 +120,7 @@ class _Track:
     driver_id: str
 
 
-def _to_track(run: Any) -> _Track:
+def _to_track(run: Run) -> _Track:
     hazard = run.hazard
     x, y = to_hazard_frame(run.s_m, run.d_m, hazard)
     x = hazard_side_sign(hazard) * np.asarray(x, dtype=float)
@@ -179,7 +179,7 @@ def _at_fixed_distance(mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, n
 
 
 def train_scenario_model(
-    name: str, runs: Iterable[Any], settings: TrainingSettings | None = None,
+    name: str, runs: Iterable[Run], settings: TrainingSettings | None = None,
     demo_vehicle_width_m: float | None = None,
 ) -> ScenarioModel:
     """Train the model of one scenario from its good demonstrations.
@@ -287,7 +287,8 @@ def _with_extent(model: ScenarioModel, d_thresh_m: float, active_end_m: float) -
     return ScenarioModel.from_dict(data)
 
 
-def train_models(dataset: Any, settings: TrainingSettings | None = None) -> ScenarioModelSet:
+def train_models(dataset: DemonstrationSet | Iterable[Run],
+                 settings: TrainingSettings | None = None) -> ScenarioModelSet:
     """Train one model per scenario found in ``dataset``.
 
     Parameters
@@ -304,16 +305,16 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
         The models, with the training settings and the number of runs in ``metadata``.
     """
     settings = settings or TrainingSettings()
-    runs = list(dataset.good_runs()) if hasattr(dataset, "good_runs") else [
+    runs = dataset.good_runs() if isinstance(dataset, DemonstrationSet) else [
         run for run in dataset if getattr(run, "good", True)]
     width = _demo_vehicle_width_m(dataset)
-    groups: dict[str, list[Any]] = defaultdict(list)
+    groups: dict[str, list[Run]] = defaultdict(list)
     for run in runs:
         groups[str(run.scenario)].append(run)
     if not groups:
         raise InvalidInputError("the data set holds no good demonstrations to train on")
     models = []
-    skipped = []
+    skipped: list[JsonValue] = []  # scenario names, kept for the model file's metadata
     for name in sorted(groups):
         # A row of parked cars is met as one occluder drawn out from a single scene's model
         # (scenarios.rows); its runs are not a scene model of their own.
@@ -326,11 +327,12 @@ def train_models(dataset: Any, settings: TrainingSettings | None = None) -> Scen
             f"no scenario has {settings.min_demonstrations} good demonstrations; skipped {skipped}")
     # No time, date or machine in the payload: the same data and settings give the same file,
     # byte for byte (`preempt train` reports the time on the terminal instead).
-    metadata = {"settings": _settings_dict(settings), "skipped_scenarios": skipped, "n_runs": len(runs)}
+    metadata: dict[str, JsonValue] = {"settings": _settings_dict(settings), "skipped_scenarios": skipped,
+                                      "n_runs": len(runs)}
     return ScenarioModelSet(tuple(models), metadata)
 
 
-def _demo_vehicle_width_m(dataset: Any) -> float | None:
+def _demo_vehicle_width_m(dataset: DemonstrationSet | Iterable[Run]) -> float | None:
     """Width of the car named in a data set's manifest (``protocol.vehicle``), if it names one."""
     manifest = getattr(dataset, "manifest", None)
     name = manifest.get("protocol", {}).get("vehicle") if isinstance(manifest, dict) else None
@@ -342,5 +344,5 @@ def _demo_vehicle_width_m(dataset: Any) -> float | None:
         return None
 
 
-def _settings_dict(settings: TrainingSettings) -> dict[str, Any]:
+def _settings_dict(settings: TrainingSettings) -> JsonObject:
     return asdict(settings)

@@ -23,7 +23,9 @@ here.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -157,7 +159,8 @@ class YieldingGenerator:
         context
             The ego, the road's layout, the hazards and ``extras`` of this cycle.
         """
-        conflicts = self._conflicts(context, tuple(context.extras.get("road_users", ())))
+        users = cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ()))
+        conflicts = self._conflicts(context, tuple(users))
         if not conflicts:
             return None
         st = self.settings

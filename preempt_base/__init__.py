@@ -16,12 +16,15 @@ from preempt_base.errors import (
     ScenarioFileError,
     SolverError,
 )
+from preempt_base.json_output import JsonObject, JsonValue
 from preempt_base.registry import Registry
 from preempt_base.validation import require_finite, require_finite_array, require_range
 
 __all__ = [
     "InfeasibleError",
     "InvalidInputError",
+    "JsonObject",
+    "JsonValue",
     "ModelFileError",
     "OutputError",
     "PlannerError",

@@ -16,8 +16,17 @@ import dataclasses
 import json
 import math
 from collections.abc import Callable, Mapping
+from typing import TypeAlias
 
-__all__ = ["finite_or_null", "to_json"]
+__all__ = ["JsonObject", "JsonValue", "finite_or_null", "to_json"]
+
+# A string alias because it refers to itself: typing evaluates it lazily, mypy reads it as the
+# recursive type it is.
+JsonValue: TypeAlias = "bool | int | float | str | list[JsonValue] | dict[str, JsonValue] | None"
+"""A value of a parsed or to-be-written JSON document (``json.loads``'s result types)."""
+
+JsonObject: TypeAlias = "dict[str, JsonValue]"
+"""A JSON object: the top level of every document the project writes or reads."""
 
 def finite_or_null(data: object) -> object:
     """``data`` with every non-finite float (NaN, +-inf) replaced by None, recursively.

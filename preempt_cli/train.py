@@ -7,8 +7,12 @@ Training is deterministic (key-frames, DTW barycentres, no random draws), so it 
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from preempt_cli._common import Console, add_json, add_overwrite, add_progress, as_flag
+
+if TYPE_CHECKING:  # preempt_base loads NumPy: the command's help does not wait for it
+    from preempt_base import JsonObject
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=_run)
 
 
-def dataset_provenance(directory: str, manifest: dict) -> dict[str, object]:
+def dataset_provenance(directory: str, manifest: dict) -> JsonObject:
     """What a model file records about its training data.
 
     The folder's name (not the machine's path, which says nothing on another computer and leaks the user's
