@@ -35,6 +35,7 @@ from preempt_base.errors import InvalidInputError
 from preempt_base.validation import require_finite_array, require_range
 from vehicle.discretization import euler_step, rk4_step
 from vehicle.params import VehicleParams
+from vehicle.symbolic import Stepper, Symbolic, SymbolicT
 
 __all__ = [
     "CartesianState",
@@ -45,7 +46,8 @@ __all__ = [
 
 Frame = Literal["cartesian", "frenet"]
 Method = Literal["rk4", "euler"]
-Curvature = float | Callable[[Any], Any]
+Curvature = float | Callable[[np.ndarray], np.ndarray | float]
+"""A path curvature [1/m]: a number, or ``kappa(s)`` of the arc lengths [m] of the states."""
 
 
 class CartesianState(IntEnum):
@@ -202,7 +204,7 @@ class KinematicBicycle:
         control: np.ndarray,
         dt_s: float,
         curvature: Curvature,
-        stepper: Callable[..., Any] = rk4_step,
+        stepper: Stepper = rk4_step,
     ) -> np.ndarray:
         """:meth:`step` without argument checks, for hot loops that validated their inputs.
 
@@ -227,18 +229,19 @@ class KinematicBicycle:
         if callable(curvature):
             kappa_of_s = curvature
 
-            def rhs(x: np.ndarray, u: np.ndarray, _p: Any) -> np.ndarray:
+            def rhs(x: np.ndarray, u: np.ndarray, _p: Symbolic | None) -> np.ndarray:
                 return self._rhs(x, u, kappa_of_s(x[0]), wheelbase, _NUMPY_OPS)
 
             return stepper(rhs, state, control, None, dt_s)
 
-        def rhs_const(x: np.ndarray, u: np.ndarray, p: Any) -> np.ndarray:
+        def rhs_const(x: np.ndarray, u: np.ndarray, p: Symbolic | None) -> np.ndarray:
             return self._rhs(x, u, p, wheelbase, _NUMPY_OPS)
 
         return stepper(rhs_const, state, control, float(curvature), dt_s)
 
     # CasADi --------------------------------------------------------------------------------
-    def derivative_casadi(self, state: Any, control: Any, curvature: Any = 0.0) -> Any:
+    def derivative_casadi(self, state: SymbolicT, control: SymbolicT,
+                          curvature: SymbolicT | float = 0.0) -> SymbolicT:
         """State derivative as a CasADi expression of ``SX``/``MX`` arguments.
 
         Parameters
@@ -298,7 +301,7 @@ class KinematicBicycle:
             wheelbase = self.params.wheelbase_m
             x, u, p = ca.SX.sym("x", 5), ca.SX.sym("u", 2), ca.SX.sym("kappa")
 
-            def rhs(xs: Any, us: Any, ps: Any) -> Any:
+            def rhs(xs: ca.SX, us: ca.SX, ps: Symbolic | None) -> ca.SX:
                 return self._rhs(xs, us, ps, wheelbase, _CASADI_OPS)
 
             x_next = stepper(rhs, x, u, p, float(dt_s))
@@ -315,7 +318,7 @@ class KinematicBicycle:
 
     # Helpers -------------------------------------------------------------------------------
     @staticmethod
-    def _stepper(method: str) -> Callable[..., Any]:
+    def _stepper(method: str) -> Stepper:
         try:
             return _STEPPERS[method]
         except KeyError:

@@ -6,15 +6,12 @@ simulation's plant step are literally the same formula.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
+from vehicle.symbolic import Rhs, Symbolic, SymbolicT
 
 __all__ = ["euler_step", "rk4_step"]
 
-Rhs = Callable[[Any, Any, Any], Any]
 
-
-def euler_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
+def euler_step(f: Rhs[SymbolicT], x: SymbolicT, u: SymbolicT, p: Symbolic | None, dt: float) -> SymbolicT:
     """One explicit Euler step of ``x' = f(x, u, p)`` (first order, for comparison).
 
     Parameters
@@ -33,7 +30,7 @@ def euler_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
     return x + dt * f(x, u, p)
 
 
-def rk4_step(f: Rhs, x: Any, u: Any, p: Any, dt: float) -> Any:
+def rk4_step(f: Rhs[SymbolicT], x: SymbolicT, u: SymbolicT, p: Symbolic | None, dt: float) -> SymbolicT:
     """One classical fourth-order Runge-Kutta step of ``x' = f(x, u, p)``, inputs held.
 
     Parameters
