@@ -73,6 +73,7 @@ from constraints.multi_hazard import RowOccluder, hand_over, merge_rows
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite, require_range
 from scenarios.objects import Hazard
+from scenarios.road import LaneGeometry
 from scenarios.rows import ROW_MERGE_GAP_M, ROW_MIN_VEHICLES
 
 MODEL_SELECTIONS = ("conditioned", "nearest")
@@ -509,7 +510,7 @@ class EnvelopeGenerator:
         ego_speed_mps: float,
         hazards: Sequence[HazardLike],
         road_type: str = "uni",
-        road: Any | None = None,
+        road: LaneGeometry | None = None,
         horizon_m: float | None = None,
     ) -> Envelope:
         """The learned envelope ahead of the ego.

@@ -21,7 +21,8 @@ from constraints.learned_envelope import EnvelopeGenerator, GeneratorSettings
 from constraints.model import ScenarioModelSet
 from preempt_base import InvalidInputError
 from preempt_base.atomic import atomic_save
-from scenarios import to_hazard_frame
+from scenarios import ScenarioSpec, to_hazard_frame
+from study import Run
 
 __all__ = ["plot_envelope_figure"]
 
@@ -45,7 +46,7 @@ def _draw_box(ax: Any, centre_x: float, centre_y: float, along: float, across: f
 
 
 def plot_envelope_figure(
-    models: ScenarioModelSet, spec: Any, out: str | Path, demonstrations: Sequence[Any] = (),
+    models: ScenarioModelSet, spec: ScenarioSpec, out: str | Path, demonstrations: Sequence[Run] = (),
     k_sigma: float = 1.0,
 ) -> Path:
     """Draw the envelope figure for a scenario and save it.

@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from constraints import (
     ConstraintContext,
     ConstraintGenerator,
     Envelope,
+    PerceivedObject,
     RoadLayout,
     relevant_hazards,
 )
@@ -70,7 +71,7 @@ absent), and must then be finite numbers too."""
 _OPTIONAL_FIELDS = ("vs_mps", "vd_mps", "heading_rad")
 
 
-def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
+def validate_objects(perceived_objects: object) -> tuple[PerceivedObject, ...]:
     """The perceived objects, checked at the planner's boundary.
 
     Every object needs a ``kind`` (any name: one that ``scenarios.ROAD_USER_KINDS`` does not list
@@ -114,7 +115,8 @@ def validate_objects(perceived_objects: object) -> tuple[Any, ...]:
             raise InvalidInputError(f"perceived_objects[{index}] ({label}): parked must be True or False "
                                     f"when given, got {parked!r}")
         check_object_ranges(index, kind, obj)
-    return tuple(perceived_objects)
+    # Each one now has a kind and the numbers its kind needs (the checks above).
+    return cast("tuple[PerceivedObject, ...]", tuple(perceived_objects))
 
 
 OBJECT_RANGES: dict[str, tuple[float, float, str]] = {
@@ -536,7 +538,8 @@ class Planner:
         err = (float(ego_state[2]) - float(self._path.heading(s)) + math.pi) % (2 * math.pi) - math.pi
         return np.array([s, float(d_arr), err, float(ego_state[3]), float(ego_state[4])])
 
-    def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[Any]) -> ConstraintContext:
+    def context(self, frenet_state: np.ndarray, perceived_objects: Sequence[PerceivedObject]
+                ) -> ConstraintContext:
         """The generators' input for a road-frame state and the perceived objects.
 
         Objects need a ``kind`` (a name of ``scenarios.ROAD_USER_KINDS``; any other name is an
@@ -559,8 +562,8 @@ class Planner:
         perceived_objects = validate_objects(perceived_objects)
         hazards: list[Hazard] = []
         obstacles: list[Hazard] = []
-        pedestrians: list[Any] = []
-        oncoming: list[Any] = []
+        pedestrians: list[PerceivedObject] = []
+        oncoming: list[PerceivedObject] = []
         road_users: list[RoadUserTrack] = []
         for obj in perceived_objects:
             info = road_user_kind(obj.kind)
@@ -668,7 +671,7 @@ class Planner:
             raise InvalidInputError(f"ego_state steer must lie in [{-limit:g}, {limit:g}] rad (the vehicle's "
                                     f"steering limit + {STEER_MARGIN_RAD:g}), got {values[4]:g} rad")
 
-    def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[Any] = ()) -> PlannerResult:
+    def plan(self, ego_state: np.ndarray, perceived_objects: Sequence[PerceivedObject] = ()) -> PlannerResult:
         """One planning cycle from a Cartesian ego state (x, y, heading, speed, steer).
 
         Parameters
@@ -692,7 +695,8 @@ class Planner:
         with self._lock:
             return self._plan_cycle(ego_state, perceived_objects)
 
-    def _plan_cycle(self, ego_state: np.ndarray, perceived_objects: Sequence[Any]) -> PlannerResult:
+    def _plan_cycle(self, ego_state: np.ndarray,
+                    perceived_objects: Sequence[PerceivedObject]) -> PlannerResult:
         """:meth:`plan` without the lock (the caller holds it)."""
         t0 = time.perf_counter()
         cycle = self._cycle

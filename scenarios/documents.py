@@ -13,7 +13,7 @@ import json
 import os
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from preempt_base import PlannerError, ScenarioFileError
 from preempt_base.file_limits import (
@@ -37,14 +37,23 @@ def _parse(fmt: str, text: str, limits: FileLimits) -> Any:
     return tomllib.loads(text)
 
 
+@overload
+def read_document(path: str | os.PathLike, what: str, error: type[PlannerError] = ...,
+                  *, fmt: Literal["toml"], limits: FileLimits = ...) -> dict[str, object]: ...
+@overload
+def read_document(path: str | os.PathLike, what: str, error: type[PlannerError] = ...,
+                  fmt: str | None = None, limits: FileLimits = ...) -> object: ...
 def read_document(
     path: str | os.PathLike,
     what: str,
     error: type[PlannerError] = ScenarioFileError,
     fmt: str | None = None,
     limits: FileLimits = FILE_LIMITS,
-) -> Any:
+) -> object:
     """The parsed contents of a TOML or JSON file.
+
+    A TOML file is always a table (``dict[str, object]``); a JSON document may be any JSON
+    value, so its caller checks what it got.
 
     Parameters
     ----------

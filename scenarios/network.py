@@ -374,7 +374,7 @@ def _number(value: Any, where: str, path: Path) -> float:
     return float(value)
 
 
-def network_from_dict(data: Mapping[str, Any], path: Path) -> RoadNetwork:
+def network_from_dict(data: object, path: Path) -> RoadNetwork:
     """Build a network from parsed file content; ``path`` names the file in error messages."""
     if not isinstance(data, Mapping):
         raise ScenarioFileError(f"{path}: the top level must be a table/object")
