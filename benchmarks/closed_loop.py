@@ -37,7 +37,7 @@ from benchmarks.episode_log import OBJECT_COLUMNS, EpisodeLog
 from benchmarks.metrics import cycle_overruns
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
-from scenarios import ScenarioSpec, World, ego_footprint
+from scenarios import ObservedObject, ScenarioSpec, World, ego_footprint
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
 
 _LOG = logging.getLogger(__name__)
@@ -57,7 +57,7 @@ class PolicyStep:
     """True when the low level returned its fallback plan."""
     uses_planner: bool = True
     """False for policies without a planner (the simulated human); their cycle time is not logged."""
-    detail: Any = None
+    detail: object = None
     """The policy's full result (e.g. :class:`planner.PlannerResult`), for inspection."""
 
 
@@ -78,7 +78,7 @@ class Policy(Protocol):
             The episode's seed.
         """
 
-    def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
+    def act(self, ego_state: np.ndarray, visible_objects: list[ObservedObject], t_s: float) -> PolicyStep:
         """The command for the Cartesian ego state and the currently visible objects.
 
         Parameters

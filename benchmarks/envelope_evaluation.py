@@ -19,9 +19,8 @@ trajectory counts as inside when at least ``trajectory_share`` of its samples ar
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
@@ -31,6 +30,7 @@ from constraints.training import TrainingSettings, train_models
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
+from study import DemonstrationSet, Run
 
 __all__ = ["BinnedEnvelopeModel", "EnvelopeScore", "LeaveOneDriverOutResult", "format_evaluation",
            "leave_one_driver_out"]
@@ -45,7 +45,7 @@ BASELINE_MODEL = "per-bin baseline"
 """Label of the per-bin mean +/- std baseline."""
 
 
-def _hazard_frame_track(run: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _hazard_frame_track(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(y, x mirrored to a right-side hazard, speed) of one run."""
     x, y = to_hazard_frame(run.s_m, run.d_m, run.hazard)
     return np.asarray(y, float), hazard_side_sign(run.hazard) * np.asarray(x, float), np.asarray(
@@ -62,7 +62,7 @@ class BinnedEnvelopeModel:
     """Per scenario, shape (4, bins): lateral mean, lateral std [m], speed mean, speed std [m/s]."""
 
     @classmethod
-    def fit(cls, runs: Sequence[Any], min_lateral_std_m: float = 0.05, min_speed_std_mps: float = 0.1,
+    def fit(cls, runs: Sequence[Run], min_lateral_std_m: float = 0.05, min_speed_std_mps: float = 0.1,
             window_m: tuple[float, float] = (-70.0, 40.0)) -> BinnedEnvelopeModel:
         """Fit on good runs grouped by scenario (each run averaged within a bin first).
 
@@ -78,7 +78,7 @@ class BinnedEnvelopeModel:
             Hazard-frame range ``(first, last)`` of the bins [m].
         """
         edges = np.arange(window_m[0], window_m[1] + BIN_WIDTH_M, BIN_WIDTH_M)
-        groups: dict[str, list[Any]] = defaultdict(list)
+        groups: dict[str, list[Run]] = defaultdict(list)
         for run in runs:
             groups[str(run.scenario)].append(run)
         centres, values = {}, {}
@@ -162,7 +162,7 @@ class LeaveOneDriverOutResult:
 
 
 def leave_one_driver_out(
-    dataset: Any, settings: TrainingSettings | None = None, k_sigma: float = 1.0,
+    dataset: DemonstrationSet | Iterable[Run], settings: TrainingSettings | None = None, k_sigma: float = 1.0,
     trajectory_share: float = 0.9, max_folds: int | None = None, compare_plain_spread: bool = True,
 ) -> LeaveOneDriverOutResult:
     """Run the evaluation (see the module docstring).
@@ -232,7 +232,7 @@ class _Tally:
                              self.samples, self.trajectories)
 
 
-def _score_run(run: Any, models: ScenarioModelSet, plain: ScenarioModelSet | None,
+def _score_run(run: Run, models: ScenarioModelSet, plain: ScenarioModelSet | None,
                baseline: BinnedEnvelopeModel, k: float, share: float, tallies: dict[str, _Tally]) -> None:
     if run.scenario not in models.names or run.scenario not in baseline.centres_m:
         return

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from constraints import EnvelopeGenerator
 from constraints.model import ScenarioModelSet
 from constraints.training import TrainingSettings, train_models
 from scenarios import Hazard
+from study import DemonstrationSet, Run
 
 __all__ = ["EnvelopeTiming", "benchmark_hazards", "benchmark_row", "format_envelope_timing",
            "time_envelope_pipeline"]
@@ -76,7 +77,8 @@ class EnvelopeTiming:
     """95th percentile of the same [ms]."""
 
 
-def time_envelope_pipeline(dataset: Any | None, models: ScenarioModelSet | None = None,
+def time_envelope_pipeline(dataset: DemonstrationSet | Iterable[Run] | None,
+                           models: ScenarioModelSet | None = None,
                            hazard_counts: tuple[int, ...] = (1, 2, 3, 5), calls: int = 2000,
                            settings: TrainingSettings | None = None,
                            row_counts: tuple[int, ...] = (12,)) -> EnvelopeTiming:

@@ -57,11 +57,11 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from preempt_base import InvalidInputError, PlannerError
+from preempt_base import InvalidInputError, JsonObject, PlannerError
 from preempt_base.atomic import atomic_open, atomic_save, atomic_write_text
 from preempt_base.json_output import to_json
 
@@ -130,7 +130,7 @@ class EpisodeLog:
     goal_time_s: float = float("nan")
     """Time at which the goal was first reached [s] (NaN: not reached); on a CommonRoad
     scenario a time of the file's grid, and the run may go on after it."""
-    extra: dict[str, Any] = field(default_factory=dict)
+    extra: JsonObject = field(default_factory=dict)
     """Free-form details (e.g. which generator envelopes were active)."""
 
     @property
@@ -193,7 +193,7 @@ class EpisodeLog:
             "fallback": self.fallback_flags.astype(int),
         }
 
-    def header(self) -> dict[str, Any]:
+    def header(self) -> JsonObject:
         """The JSON header (``episode.json``)."""
         return {
             "scenario": self.scenario, "policy": self.policy, "seed": self.seed,

@@ -10,14 +10,14 @@ over the episodes in which a pedestrian emerged, with the Wilson score interval
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
+from benchmarks.episode_log import EpisodeLog
 from planner.mpc import body_lateral_extent
-from preempt_base import InvalidInputError
+from preempt_base import InvalidInputError, JsonObject, JsonValue
 
 __all__ = [
     "CYCLE_HISTOGRAM_EDGES_MS",
@@ -114,7 +114,7 @@ class _LoggedBody:
     half_width_m: float
 
 
-def episode_metrics(log: Any) -> dict[str, Any]:
+def episode_metrics(log: EpisodeLog) -> JsonObject:
     """Figures of one episode from its log (see :class:`~benchmarks.episode_log.EpisodeLog`).
 
     Returns a flat dict: ``outcome``, ``collision`` (kind or None), ``pedestrian_emerged``,
@@ -179,7 +179,7 @@ def episode_metrics(log: Any) -> dict[str, Any]:
         "cycle_time_median_ms": float(np.median(cycle) * 1e3) if cycle.size else float("nan"),
         "cycle_time_p99_ms": float(np.percentile(cycle, 99) * 1e3) if cycle.size else float("nan"),
         "cycle_time_max_ms": float(np.max(cycle) * 1e3) if cycle.size else float("nan"),
-        "cycle_time_histogram": cycle_time_histogram(cycle),
+        "cycle_time_histogram": dict(cycle_time_histogram(cycle)),
         "cycle_overruns": cycle_overruns(log.cycle_times_s, dt),
     }
 
@@ -219,7 +219,7 @@ class PolicySummary:
               "peak_decel_mps2", "peak_jerk_mps3", "rms_jerk_mps3", "peak_lateral_accel_mps2")
     _MAXES = ("max_envelope_violation_m", "max_speed_violation_mps")
 
-    def add(self, record: dict[str, Any]) -> None:
+    def add(self, record: Mapping[str, JsonValue]) -> None:
         """Count one episode record.
 
         Parameters
@@ -235,21 +235,26 @@ class PolicySummary:
         self.boundary_collisions += collision == "road_boundary"
         self.oncoming_collisions += collision == "oncoming"
         self.timeouts += record.get("outcome") == "timeout"
-        self.cycle_overruns += int(record.get("cycle_overruns") or 0)
+        self.cycle_overruns += int(_figure(record, "cycle_overruns") or 0)
         for name in self._MEANS:
-            value = record.get(name)
-            if value is not None and np.isfinite(value):
+            value = _figure(record, name)
+            if value is not None and math.isfinite(value):
                 acc = self._sums.setdefault(name, [0.0, 0.0])
                 acc[0] += float(value)
                 acc[1] += 1
         for name in self._MAXES:
-            value = record.get(name)
-            if value is not None and np.isfinite(value):
+            value = _figure(record, name)
+            if value is not None and math.isfinite(value):
                 acc = self._sums.setdefault(name, [0.0, 0.0])
                 acc[0] = max(acc[0], float(value))
                 acc[1] += 1
-        for key, count in (record.get("cycle_time_histogram") or {}).items():
-            self._histogram[key] = self._histogram.get(key, 0) + int(count)
+        histogram = record.get("cycle_time_histogram") or {}
+        if not isinstance(histogram, Mapping):
+            raise InvalidInputError(f"episode record field 'cycle_time_histogram' must be an object of "
+                                    f"counts, got {histogram!r}")
+        for key in histogram:
+            self._histogram[key] = self._histogram.get(key, 0) + int(
+                _figure(histogram, key, "cycle_time_histogram bin") or 0)
 
     def mean(self, name: str) -> float:
         """Mean of a per-episode figure over the episodes where it is defined (NaN if none).
@@ -294,7 +299,17 @@ class PolicySummary:
         return histogram_quantile_ms(self._histogram, q)
 
 
-def summarize_by_policy(records: Iterable[dict[str, Any]],
+def _figure(record: Mapping[str, JsonValue], name: str, what: str = "episode record field") -> float | None:
+    """The number ``record[name]``, None when it is absent or null (JSON's undefined figure)."""
+    value = record.get(name)
+    if value is None:
+        return None
+    if not isinstance(value, int | float):
+        raise InvalidInputError(f"{what} {name!r} must be a number or null, got {value!r}")
+    return float(value)
+
+
+def summarize_by_policy(records: Iterable[Mapping[str, JsonValue]],
                         order: Sequence[str] = ()) -> dict[str, PolicySummary]:
     """Aggregate streamed episode records per policy.
 
@@ -309,7 +324,7 @@ def summarize_by_policy(records: Iterable[dict[str, Any]],
     """
     out: dict[str, PolicySummary] = {}
     for record in records:
-        policy = record["policy"]
+        policy = str(record["policy"])
         out.setdefault(policy, PolicySummary(policy)).add(record)
     rank = {name: i for i, name in enumerate(order)}
     return dict(sorted(out.items(), key=lambda item: rank.get(item[0], len(rank))))
