@@ -6,15 +6,16 @@ a missing one raises a :class:`PlannerError` naming the extra to install.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from benchmarks.episode_log import EpisodeLog
-from preempt_base import InvalidInputError, PlannerError
+from preempt_base import InvalidInputError, JsonValue, PlannerError
 from preempt_base.atomic import atomic_save
+from scenarios import ScenarioSpec
 
 __all__ = ["animate_episode", "benchmark_plots", "plot_episode", "plot_min_distance",
            "plot_policy_comparison", "plot_rule_pareto"]
@@ -69,7 +70,7 @@ def _min_span(ax: Any, span: float, floor: float | None = None) -> None:
     ax.set_ylim(lo, hi)
 
 
-def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
+def _road_outline(ax: Any, spec: ScenarioSpec, s_lo: float, s_hi: float) -> np.ndarray:
     """Road edges, lane line, hazards and the pedestrians' start points on a map axis.
 
     Each gets a legend entry; returns the outline's points (rows x, y) for fitting the axes.
@@ -90,8 +91,8 @@ def _road_outline(ax: Any, spec: Any, s_lo: float, s_hi: float) -> np.ndarray:
         points.append(poly[:, :2])
     for index, ped in enumerate(spec.pedestrians):
         ps, pd = ped.start_position(spec.hazards[ped.hazard_index])
-        x, y = path.to_cartesian(ps, pd)
-        ax.plot(x, y, "mo", ms=4, zorder=3, label="pedestrian start" if index == 0 else None)
+        px, py = path.to_cartesian(ps, pd)
+        ax.plot(px, py, "mo", ms=4, zorder=3, label="pedestrian start" if index == 0 else None)
     return np.vstack(points)
 
 
@@ -112,7 +113,7 @@ def _fit_map(ax: Any, points: np.ndarray, margin_m: float = 1.5) -> None:
         ax.set_ylabel("y [m] (stretched)")
 
 
-def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str,
+def _envelope_lines(ax: Any, spec: ScenarioSpec, log: EpisodeLog, colour: str,
                     label: str | None = "envelope (at the ego)") -> None:
     """The aggregated body corridor at the ego's position, step by step, on the map."""
     path = spec.road.reference_path
@@ -125,7 +126,7 @@ def _envelope_lines(ax: Any, spec: Any, log: EpisodeLog, colour: str,
             ax.plot(x, y, ls=":", color=colour, lw=1.0, label=label if column == 0 else None)
 
 
-def plot_episode(log: EpisodeLog, spec: Any, path: str | Path) -> Path:
+def plot_episode(log: EpisodeLog, spec: ScenarioSpec, path: str | Path) -> Path:
     """Map view (trajectory, footprint at the end, envelope) and speed profile of one episode."""
     plt = _pyplot()
     fig, (ax_map, ax_speed) = plt.subplots(2, 1, figsize=(10, 7))
@@ -162,7 +163,7 @@ GIF_MAX_FRAMES = 300
 600 s scenario renders as quickly, and in as little memory, as a 60 s one."""
 
 
-def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2, fps: int = 10,
+def animate_episode(log: EpisodeLog, spec: ScenarioSpec, path: str | Path, every: int = 2, fps: int = 10,
                     max_frames: int = GIF_MAX_FRAMES,
                     progress: Callable[[int, int], None] | None = None) -> Path:
     """An animated GIF of the episode (ego footprint, objects, visibility) [matplotlib + pillow].
@@ -246,7 +247,8 @@ def animate_episode(log: EpisodeLog, spec: Any, path: str | Path, every: int = 2
         plt.close(fig)
 
 
-def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: Any, path: str | Path, note: str = "") -> Path:
+def plot_policy_comparison(logs: Sequence[EpisodeLog], spec: ScenarioSpec, path: str | Path,
+                           note: str = "") -> Path:
     """Trajectories of several policies on one episode over the map, and their speed profiles.
 
     With their envelopes; ``note`` (e.g. the run's settings) is added to the title.
@@ -319,7 +321,7 @@ def benchmark_plots(records_path: str | Path, wanted: set[str] | None, out_dir: 
     return {"metrics_plot": _save(fig, Path(out_dir) / "metrics_per_policy.png")}
 
 
-def plot_min_distance(records: Sequence[dict[str, Any]], policies: Sequence[str], path: str | Path,
+def plot_min_distance(records: Sequence[Mapping[str, JsonValue]], policies: Sequence[str], path: str | Path,
                       labels: dict[str, str] | None = None) -> Path:
     """Distribution of the closest body-to-pedestrian distance per policy.
 
@@ -358,7 +360,27 @@ def plot_min_distance(records: Sequence[dict[str, Any]], policies: Sequence[str]
     return _save(fig, path)
 
 
-def plot_rule_pareto(points: Sequence[Any], best: str, path: str | Path) -> Path:
+class ParetoPointLike(Protocol):
+    """What the Pareto figure reads of a parameter point (``benchmarks.ParetoPoint``)."""
+
+    @property
+    def policy(self) -> str:
+        """Policy name."""
+
+    @property
+    def travel_time_s(self) -> float:
+        """Mean travel time to the goal [s]."""
+
+    @property
+    def collision_rate(self) -> float:
+        """Pedestrian collisions per emerged pedestrian."""
+
+    @property
+    def on_front(self) -> bool:
+        """True on the Pareto front."""
+
+
+def plot_rule_pareto(points: Sequence[ParetoPointLike], best: str, path: str | Path) -> Path:
     """Collision rate against travel time of the rule's parameter points, the front joined."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
