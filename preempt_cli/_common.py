@@ -19,7 +19,7 @@ import argparse
 import logging
 import math
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
@@ -136,7 +136,7 @@ class Console:
         self.say(text)
         self.summary({"command": command, "result": result})
 
-    def summary(self, data: dict[str, Any]) -> None:
+    def summary(self, data: Mapping[str, object]) -> None:
         """The machine-readable summary on stdout (only with ``--json``)."""
         if self.json:
             from preempt_base.json_output import to_json  # strict JSON: an undefined figure is null
