@@ -28,7 +28,7 @@ import numpy as np
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
 from constraints._hazard_geometry import hazard_side_sign
-from constraints.aggregator import ConstraintContext
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
