@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from constraints import ConstraintContext
-from constraints.aggregator import RoadLayout
+from constraints.context import RoadLayout
 from constraints.move_over import MoveOverGenerator, MoveOverSettings, passing_zones
 from preempt_base import InvalidInputError
 

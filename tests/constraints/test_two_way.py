@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from constraints import ConstraintContext, Envelope, OcclusionSpeedLimitGenerator, OwnLaneAllowanceGenerator
-from constraints.aggregator import RoadLayout
+from constraints.context import RoadLayout
 from constraints.two_way import (
     FreeOncomingLaneAllowance,
     FreeOncomingLaneGenerator,
