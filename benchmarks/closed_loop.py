@@ -157,6 +157,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
     ped_radius = [p.radius_m for p in spec.pedestrians]
 
     times, states, frenet, inputs, bounds, cycles, fallbacks = [], [], [], [], [], [], []
+    cpu_cycles: list[float] = []
     obj_cols: dict[str, list[Any]] = {k: [] for k in OBJECT_COLUMNS}
     details: list[Any] = []
     hazard_rows = []
@@ -237,14 +238,16 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
             inputs.append(np.zeros(2))
             bounds.append((math.nan, math.nan, math.nan))
             cycles.append(math.nan)
+            cpu_cycles.append(math.nan)
             fallbacks.append(False)
             break
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         perceived.append(visible)
         # The oldest report in the window; parked hazards are reported from the first step on.
         result = policy.act(state, perceived[0], t_s)
-        cycle = time.perf_counter() - t0
+        cycle, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         cycles.append(cycle if result.uses_planner else math.nan)
+        cpu_cycles.append(cpu if result.uses_planner else math.nan)
         bounds.append(result.envelope_bounds)
         fallbacks.append(result.fallback)
         if st.keep_details:
@@ -267,6 +270,7 @@ def run_episode(spec: ScenarioSpec, policy: Policy, seed: int,
         hazard_d_m=np.array([h.d_m for h in spec.hazards]),
         min_pedestrian_distance_m=min_ped_dist, min_ttc_s=min_ttc,
         goal_time_s=goal_time if outcome == "goal" else math.nan,
+        cycle_cpu_times_s=np.asarray(cpu_cycles, float),
         extra={"steps": details} if st.keep_details else {},
     )
 

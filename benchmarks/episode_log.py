@@ -123,6 +123,9 @@ class EpisodeLog:
     goal_time_s: float = float("nan")
     """Time at which the goal was first reached [s] (NaN: not reached); on a CommonRoad
     scenario a time of the file's grid, and the run may go on after it."""
+    cycle_cpu_times_s: np.ndarray = field(default_factory=lambda: np.empty(0))
+    """CPU time of the planner call of each step [s] (``time.process_time``; NaN: no planner;
+    empty when not measured)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form details (e.g. which generator envelopes were active)."""
 

@@ -69,7 +69,7 @@ def _add_verbosity(parser: argparse.ArgumentParser, default: object) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    from preempt_cli import analyze, bench, cache, demo, drive, envelope, record, study, train
+    from preempt_cli import analyze, bench, cache, demo, drive, envelope, peers, record, study, train
 
     parser = argparse.ArgumentParser(
         prog="preempt",
@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     _add_verbosity(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (demo, study, analyze, train, envelope, drive, record, bench, cache):
+    for module in (demo, study, analyze, train, envelope, drive, record, bench, cache, peers):
         module.register(sub)
     for child in _subparsers(parser):
         # Defaults are shown in every --help; the sub-level flags must not reset what was given

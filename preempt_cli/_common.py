@@ -70,6 +70,14 @@ def non_negative_float(text: str) -> float:
     return value
 
 
+def positive_float(text: str) -> float:
+    """Argparse type: a finite number > 0 (timeouts)."""
+    value = non_negative_float(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def comma_list(item: Callable[[str], T] = str) -> Callable[[str], list[T]]:  # type: ignore[assignment]
     """Argparse type: a comma-separated list (``a,b,c``), each entry converted by ``item``."""
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from preempt_cli._common import Console, add_json, add_overwrite, add_progress, comma_list
+from preempt_cli._common import Console, add_json, add_overwrite, add_progress, comma_list, positive_float
 
 
 def register(targets: argparse._SubParsersAction) -> None:
@@ -24,6 +24,14 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser.add_argument("--policies", type=comma_list(), default=None,
                         help="comma-separated policies (default: those registered for the default "
                              "benchmark, benchmarks.policies.default_benchmark_policies())")
+    parser.add_argument("--peers", type=comma_list(), default=[],
+                        help="also drive each file with these planners of the field, in the peers' own "
+                             "environment (reactive-planner); needs `preempt peers install`")
+    parser.add_argument("--peers-venv", default=None,
+                        help="the peers' environment (default: the one `preempt peers install` made, "
+                             "in the user's data folder)")
+    parser.add_argument("--peer-timeout", type=positive_float, default=900.0,
+                        help="seconds allowed to one run of a peer or of CriMe")
     add_overwrite(parser)
     add_progress(parser)
     add_json(parser)
@@ -36,10 +44,21 @@ def _run(args: argparse.Namespace) -> int:
 
     console = Console(args)
     check_output(args.out, overwrite=args.overwrite, kind="dir")  # before the heavy imports
+    if args.peers:
+        # The install hint before any work (exit 2); the environment module is light.
+        from benchmarks.peers.environment import PEERS, require_peers
+
+        unknown = [p for p in args.peers if p not in PEERS]
+        if unknown:
+            from preempt_base import InvalidInputError
+
+            raise InvalidInputError(f"--peers: unknown {unknown}; registered: {', '.join(PEERS)}")
+        require_peers(args.peers_venv)
     from benchmarks.commonroad_benchmark import run_commonroad_benchmark
 
     report = run_commonroad_benchmark(args.directory, args.out, args.policies, progress=console.progress,
-                                      overwrite=args.overwrite)
+                                      overwrite=args.overwrite, peers=args.peers, peers_venv=args.peers_venv,
+                                      peer_timeout_s=args.peer_timeout)
     console.say(report.table_markdown)
     failed = report.failed
     if failed:
