@@ -252,7 +252,7 @@ def _peer_row(path: Path, spec: ScriptedScenarioSpec, peer: str, solutions: Path
               timeout_s: float) -> CommonRoadRow:
     """The file driven by ``peer`` in its environment, judged like a policy's episode."""
     with scratch_directory("preempt-peer-solution-") as folder:
-        run = run_peer(peer, path, spec.planning_problem_id, folder / "solution.xml", python,
+        run = run_peer(peer, path, int(spec.planning_problem_id or 0), folder / "solution.xml", python,
                        ignored_obstacle_ids=spec.ignored_obstacle_ids, timeout_s=timeout_s)
         solution = run.solution_path
         if run.error or solution is None:

@@ -55,9 +55,11 @@ def episode_from_solution(solution_path: str | os.PathLike, spec: ScriptedScenar
     """
     from commonroad.common.solution import CommonRoadSolutionReader
 
+    wanted = spec.planning_problem_id
+    if wanted is None or not spec.source_path:
+        raise InvalidInputError("episode_from_solution needs a scenario read from a CommonRoad file")
     solution = CommonRoadSolutionReader.open(str(solution_path))
-    matching = [p for p in solution.planning_problem_solutions
-                if int(p.planning_problem_id) == int(spec.planning_problem_id)]
+    matching = [p for p in solution.planning_problem_solutions if int(p.planning_problem_id) == int(wanted)]
     if not matching:
         raise InvalidInputError(f"{solution_path}: no solution for planning problem "
                                 f"{spec.planning_problem_id}")
@@ -66,7 +68,7 @@ def episode_from_solution(solution_path: str | os.PathLike, spec: ScriptedScenar
     if steps.size == 0 or np.any(np.diff(steps) != 1):
         raise InvalidInputError(f"{solution_path}: the trajectory's time steps are not consecutive")
     scenario, problems = read_commonroad_file(spec.source_path)
-    t0 = int(problems.planning_problem_dict[spec.planning_problem_id].initial_state.time_step)
+    t0 = int(problems.planning_problem_dict[wanted].initial_state.time_step)
     heading = np.unwrap(np.array([float(s.orientation) for s in states]))
     centre = np.array([np.asarray(s.position, float) for s in states])
     rear = centre - params.lr_m * np.column_stack([np.cos(heading), np.sin(heading)])

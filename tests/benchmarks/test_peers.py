@@ -130,7 +130,8 @@ def test_crime_measures_are_read(tmp_path):
     measures = run_crime(tmp_path / "scene.xml", tmp_path / "solution.xml", _fake_python(tmp_path, body),
                          ignored_obstacle_ids=(9,))
     assert measures == CrimeMeasures(min_ttc_s=1.5, min_thw_s=None, max_required_deceleration_mps2=2.0,
-                                     dce_m=3.25, ttce_s=0.4, error="CriMe time headway: ValueError: no lanelet")
+                                     dce_m=3.25, ttce_s=0.4,
+                                     error="CriMe time headway: ValueError: no lanelet")
 
 
 def test_an_environment_is_installed_only_with_its_record_and_interpreter(tmp_path):
@@ -140,7 +141,8 @@ def test_an_environment_is_installed_only_with_its_record_and_interpreter(tmp_pa
                                                 rf"--venv {venv}`"):
         require_peers(venv)
     (venv / "bin").mkdir(parents=True)
-    (venv / MARKER).write_text(json.dumps({"packages": {"commonroad-crime": "0.4.5"}, "python_version": "3.11.7"}))
+    record = {"packages": {"commonroad-crime": "0.4.5"}, "python_version": "3.11.7"}
+    (venv / MARKER).write_text(json.dumps(record))
     assert not peer_environment(venv).installed  # no interpreter
     (venv / "bin" / "python").write_text("")
     environment = require_peers(venv)

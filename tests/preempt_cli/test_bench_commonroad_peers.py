@@ -27,7 +27,8 @@ def _files(tmp_path: Path) -> Path:
     folder = tmp_path / "files"
     folder.mkdir()
     van = cr.parked(5, 60.0, -2.55)
-    cr.write(folder / "van.xml", [cr.lane(cr.straight(), 1)], [van], cr.initial(20.0, 0.0), goal_steps=(0, 10))
+    cr.write(folder / "van.xml", [cr.lane(cr.straight(), 1)], [van], cr.initial(20.0, 0.0),
+             goal_steps=(0, 10))
     return folder
 
 
@@ -35,7 +36,8 @@ def _fake_venv(tmp_path: Path, body: str) -> Path:
     venv = tmp_path / "venv"
     (venv / "bin").mkdir(parents=True)
     python = venv / "bin" / "python"
-    python.write_text(f"#!{sys.executable}\nimport json, os, sys\nargv = sys.argv[1:]\n{body}\n", encoding="utf-8")
+    python.write_text(f"#!{sys.executable}\nimport json, os, sys\nargv = sys.argv[1:]\n{body}\n",
+                      encoding="utf-8")
     python.chmod(python.stat().st_mode | stat.S_IXUSR)
     (venv / MARKER).write_text(json.dumps({"packages": {}, "python_version": "3.11.7"}), encoding="utf-8")
     return venv
@@ -47,8 +49,8 @@ def _strict(text: str) -> dict:
 
 def test_peers_without_the_environment_is_exit_2_with_the_hint_before_any_work(tmp_path, capsys):
     out = tmp_path / "out"
-    code = main(["bench", "commonroad", str(_files(tmp_path)), "--out", str(out), "--peers", "reactive-planner",
-                 "--peers-venv", str(tmp_path / "absent"), "--no-progress"])
+    code = main(["bench", "commonroad", str(_files(tmp_path)), "--out", str(out), "--peers",
+                 "reactive-planner", "--peers-venv", str(tmp_path / "absent"), "--no-progress"])
     assert code == 2
     err = capsys.readouterr().err
     assert f"not installed at {tmp_path / 'absent'}; run `preempt peers install --venv" in err
