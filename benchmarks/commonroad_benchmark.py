@@ -251,8 +251,12 @@ def _episode_row(path: Path, spec: object, policy: str, seed: int, solutions: Pa
 def _peer_row(path: Path, spec: ScriptedScenarioSpec, peer: str, solutions: Path, python: Path,
               timeout_s: float) -> CommonRoadRow:
     """The file driven by ``peer`` in its environment, judged like a policy's episode."""
+    problem = spec.planning_problem_id
+    if problem is None:  # a file read from CommonRoad always names its planning problem
+        return CommonRoadRow(scenario=path.stem, policy=peer, error=f"{peer}: no planning problem",
+                             error_kind="peer")
     with scratch_directory("preempt-peer-solution-") as folder:
-        run = run_peer(peer, path, int(spec.planning_problem_id or 0), folder / "solution.xml", python,
+        run = run_peer(peer, path, problem, folder / "solution.xml", python,
                        ignored_obstacle_ids=spec.ignored_obstacle_ids, timeout_s=timeout_s)
         solution = run.solution_path
         if run.error or solution is None:

@@ -71,7 +71,18 @@ def non_negative_float(text: str) -> float:
 
 
 def positive_float(text: str) -> float:
-    """Argparse type: a finite number > 0 (timeouts)."""
+    """Argparse type: a finite number > 0 (timeouts).
+
+    Parameters
+    ----------
+    text
+        The argument as typed.
+
+    Returns
+    -------
+    float
+        The number.
+    """
     value = non_negative_float(text)
     if value == 0:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
