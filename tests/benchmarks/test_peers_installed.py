@@ -100,7 +100,8 @@ def test_the_reactive_planner_drives_past_a_parked_car_to_the_goal(tmp_path):
                      [cr.parked(5, 60.0, -3.2, length=4.5, width=1.8)], cr.initial(20.0, 0.0, speed=10.0),
                      goal_steps=(0, 150), goal_shape=goal)
     spec = load_scenario(scene)
-    run = run_peer("reactive-planner", scene, spec.planning_problem_id, tmp_path / "peer.xml", ENVIRONMENT.python)
+    run = run_peer("reactive-planner", scene, spec.planning_problem_id, tmp_path / "peer.xml",
+                   ENVIRONMENT.python)
     assert run.error == "" and run.status == "goal", run
     assert run.cycle_cpu_s and all(c > 0 for c in run.cycle_cpu_s)
     vehicle = VehicleParams.preset("bmw-320i")

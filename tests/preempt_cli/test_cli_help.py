@@ -32,7 +32,7 @@ def test_help_exits_cleanly(command, capsys):
     assert main([*command, "--help"]) == 0
     text = capsys.readouterr().out
     assert "usage: preempt" in text
-    assert "--quiet" in text or command in (("bench",), ("cache",))  # groups of subcommands
+    assert "--quiet" in text or command in (("bench",), ("cache",), ("peers",))  # groups of subcommands
 
 
 def test_console_script_runs_as_module():
