@@ -41,3 +41,15 @@ def small_study(tmp_path_factory):
 
     path = tmp_path_factory.mktemp("study") / "data"
     return run_study(path, n_drivers=3, seed=5)
+
+
+@pytest.fixture(autouse=True)
+def _peers_only_when_asked(request, monkeypatch, tmp_path_factory):
+    """Keep a peers' environment installed on the machine out of tests not marked ``peers``.
+
+    With it installed, ``bench commonroad`` adds CriMe's measures to every row (a subprocess
+    per row); the tests of the table as it was, and of everything else, must not depend on
+    whether ``preempt peers install`` was run here.
+    """
+    if request.node.get_closest_marker("peers") is None:
+        monkeypatch.setenv("PREEMPT_PEERS_VENV", str(tmp_path_factory.getbasetemp() / "no-peers-venv"))

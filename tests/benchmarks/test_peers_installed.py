@@ -23,7 +23,8 @@ from benchmarks.peers import install_hint, peer_environment, run_crime, run_peer
 from tests.scenarios import commonroad_files as cr
 
 ENVIRONMENT = peer_environment()
-pytestmark = pytest.mark.skipif(not ENVIRONMENT.installed, reason=install_hint(ENVIRONMENT.venv))
+pytestmark = [pytest.mark.peers,
+              pytest.mark.skipif(not ENVIRONMENT.installed, reason=install_hint(ENVIRONMENT.venv))]
 
 # CommonRoad's BMW 320i (vehicle type 2), the vehicle of the solution files.
 LENGTH_M = 4.508
