@@ -16,15 +16,16 @@ against it. Written to ``OUT.json``::
      "errors": {measure: reason}}
 
 * ``min_ttc_s``: smallest TTC (constant acceleration, along the lanelet) over the trajectory's
-  time steps and the other obstacles;
+  time steps and the other obstacles, each (step, obstacle) pair computed on its own;
 * ``min_thw_s``: smallest time headway;
 * ``max_required_deceleration_mps2``: the largest braking CriMe's ``ALongReq`` says the ego needs
   at any step to avoid a collision (a positive number; 0 when no braking is needed);
 * ``dce_m`` / ``ttce_s``: CriMe's distance of closest encounter over the whole trajectory (from its
   first step) and when it happens, for the nearest obstacle.
 
-``null`` means CriMe gave no finite value (no obstacle ahead in the ego's lanelet, say); a
-measure that raised is ``null`` with the reason in ``errors``.
+``null`` means CriMe gave no finite value (no obstacle ahead in the ego's lanelet, say). A pair
+for which CriMe raises (an obstacle outside the ego's curvilinear frame) is left out and counted
+in ``errors`` with the first reason; a measure that could not be set up at all is ``null``.
 """
 
 from __future__ import annotations
@@ -117,19 +118,33 @@ def main(argv: list[str]) -> int:
     steps = [s.time_step for s in states]
     errors: dict[str, str] = {}
 
-    def per_step(measure) -> list[float]:
-        values = []
+    def per_pair(measure) -> list[float]:
+        # One (step, obstacle) pair at a time: CriMe raises for an obstacle outside the ego's
+        # curvilinear frame, and over all obstacles at once that would lose the whole step.
+        values, failed, pairs, first = [], 0, 0, ""
         try:
             evaluator = measure(config)
-            for step in steps:
-                values.append(evaluator.compute_criticality(step, verbose=False))
         except Exception as error:  # CriMe raises bare exceptions; one measure must not stop the rest
             errors[measure.measure_name.value] = _reason(error)
+            return values
+        for step in steps:
+            for other in scenario.obstacles:
+                if other.obstacle_id == ego.obstacle_id or other.state_at_time(step) is None:
+                    continue
+                pairs += 1
+                try:
+                    values.append(evaluator.compute_criticality(step, other.obstacle_id, verbose=False))
+                except Exception as error:  # as above: the pair is left out and counted
+                    failed += 1
+                    first = first or _reason(error)
+        if failed:
+            errors[measure.measure_name.value] = (f"{failed} of {pairs} (step, obstacle) pairs raised, "
+                                                  f"e.g. {first}")
         return values
 
-    ttc = per_step(TTC)
-    thw = per_step(THW)
-    a_req = per_step(ALongReq)
+    ttc = per_pair(TTC)
+    thw = per_pair(THW)
+    a_req = per_pair(ALongReq)
     dce = ttce = None
     try:
         evaluator = DCE(config)
