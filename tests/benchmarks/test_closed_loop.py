@@ -170,12 +170,14 @@ def test_cycle_overruns_counts_cycles_longer_than_the_period(times, period, coun
 def test_an_overrunning_planner_is_counted_in_the_metrics_and_warned_about(monkeypatch, caplog,
                                                                            lane_keeping):
     import logging
+    import time
     from types import SimpleNamespace
 
     import benchmarks.closed_loop as closed_loop
 
     clock = iter(np.arange(0.0, 1e4, 0.15))  # each reading 150 ms after the last: every cycle overruns
-    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock)),
+                                                             process_time=time.process_time))
     with caplog.at_level(logging.WARNING, logger="benchmarks.closed_loop"):
         log = run_episode(_near_spec(), lane_keeping, 0, replace(SHORT, max_duration_s=2.0))
     metrics = episode_metrics(log)
@@ -186,12 +188,14 @@ def test_an_overrunning_planner_is_counted_in_the_metrics_and_warned_about(monke
 
 
 def test_a_timely_planner_has_no_overruns(monkeypatch, lane_keeping):
+    import time
     from types import SimpleNamespace
 
     import benchmarks.closed_loop as closed_loop
 
     clock = iter(np.arange(0.0, 1e4, 0.001))
-    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    monkeypatch.setattr(closed_loop, "time", SimpleNamespace(perf_counter=lambda: float(next(clock)),
+                                                             process_time=time.process_time))
     log = run_episode(_near_spec(), lane_keeping, 0, replace(SHORT, max_duration_s=2.0))
     assert episode_metrics(log)["cycle_overruns"] == 0
 def test_benchmark_episodes_of_chosen_families_cycle_through_them():
