@@ -14,7 +14,9 @@ bound stops the body short of the nearest edge of that occupancy,
 
 with ``a = decel_mps2``, and is zero from there on.
 
-A road user already in the strip and moving along it is the :class:`constraints.FollowingGenerator`'s;
+A road user already in the strip and moving along it (staying in it, or heading within about 27
+degrees of the road's direction, as a car ahead that turns off does) is the
+:class:`constraints.FollowingGenerator`'s;
 a pedestrian without a predicted path is the :class:`constraints.EmergencyGenerator`'s (it
 stops or swerves for every visible one), so only pedestrians with a trajectory are yielded to
 here.
@@ -133,10 +135,16 @@ class YieldingGenerator:
         s, d, size = np.vstack(s_parts), np.vstack(d_parts), np.vstack(size_parts)
         ordered = constant + [tr for tr in tracks if tr.predicted is not None]  # the rows' order
         vs = np.array([tr.vs_mps for tr in ordered])
+        vd = np.array([tr.vd_mps for tr in ordered])
         half_len, half_w = 0.5 * size[:, :1], 0.5 * size[:, 1:2]
         inside = (d + half_w > lo) & (d - half_w < hi)
-        # In the path now and staying there, moving along it: a lead to follow.
-        lead = inside[:, 0] & (vs >= -0.2) & inside.all(axis=1)
+        # In the path now and moving along it: a lead to follow, whether it stays (straight on)
+        # or heads out of the path (a car ahead turning off: at constant velocity it drifts out of
+        # the strip, which is no reason to stop behind where it is now). "Along" is within about
+        # 27 degrees of the road's direction (vs > 2 |vd|); a road user crossing the path now
+        # (vd large) stays a conflict.
+        along = (vs >= -0.2) & (inside.all(axis=1) | (vs > 2.0 * np.abs(vd)))
+        lead = inside[:, 0] & along
         near, far = s - half_len, s + half_len
         ahead = inside & (far > front) & ~lead[:, None]
         out = []
