@@ -31,7 +31,9 @@ Per hazard:
   ``sigma`` (``[sigma - l_f, sigma + l_r]``). This is exactly the dual of the MPC's body rows
   (four corners against the tightest corridor over the body's stretch), so a car on the mean path
   meets them without slack; widening by ``w`` alone (the old rule) leaves a car on a swerving
-  mean path outside its own corridor by up to ``l_f sin psi``.
+  mean path outside its own corridor by up to ``l_f sin psi``. It widens the lateral bounds
+  only: the speed band, and where hazards leave no room so that the car must stop, are the same
+  with or without it.
 * **Relevance**: only hazards whose lane-side flank lies within ``hazard_relevance_m`` of the
   ego lane shape the envelope (:func:`relevant_hazards`; a van at the far curb or in the
   oncoming lane shapes no pre-emptive behaviour). Every caller gets this rule, the
@@ -127,7 +129,8 @@ class GeneratorSettings:
     # the alternative adds a second set of soft rows to every QP.
     body_corridor: bool = True
     """Widen the reference-point corridor by the footprint a car following the mean path sweeps
-    (heading and length, see the module docstring); False widens by the half width only."""
+    (heading and length, see the module docstring); False widens by the half width only. The
+    speed bounds are the same either way."""
     body_front_m: float = 3.75
     """Distance from the demonstration car's reference point (rear axle) to its front bumper [m]
     (the default :class:`vehicle.VehicleParams`)."""
@@ -757,21 +760,24 @@ class EnvelopeGenerator:
         np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
-    def _own_bounds(self, s: np.ndarray, guards: _Guards, first: int, stop: int
+    def _own_bounds(self, s: np.ndarray, guards: _Guards, first: int, stop: int, body: bool = True
                     ) -> tuple[np.ndarray, np.ndarray]:
         """Each hazard's own lateral bounds at the knots ``s[first:stop]``, shape (G, K).
 
         :meth:`_body_corridor` for every own plan at once (one reduction over all their
-        samples); unbounded where a hazard alone restricts nothing.
+        samples); unbounded where a hazard alone restricts nothing. With ``body`` False, or for
+        plans built without the body corridor, the reference-point corridor widened by the half
+        width (``mean +/- (k * std + w)``) instead.
         """
         inside = s[first:stop]
         st = self.settings
-        if guards.lower_m is None or guards.upper_m is None:
+        if not body or guards.lower_m is None or guards.upper_m is None:
             rows = []
             for plan in guards.own:
                 d_mu, d_sd, _, _ = plan.profile(inside)
-                spread = st.k_sigma * d_sd + plan.half_width_m
-                rows.append((d_mu - spread, d_mu + spread))
+                # Term by term as the joined corridor (generate), to the last bit.
+                rows.append((d_mu - st.k_sigma * d_sd - plan.half_width_m,
+                             d_mu + st.k_sigma * d_sd + plan.half_width_m))
             lower, upper = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
         else:
             before = np.concatenate([s[first - 1:first] if first else inside[:1], inside[:-1]])
@@ -816,7 +822,15 @@ class EnvelopeGenerator:
         Where what is held on the two sides crosses (hazards facing each other with less room
         than their own envelopes ask), no lateral position is admissible: both bounds meet at
         the middle (kept out of the boxes) and the speed bounds are zero there, so the car stops
-        before it. Returns the mask of those knots, or None when there are none.
+        before it. Whether the room is there is decided on the reference-point corridors widened
+        by the half width (``mean +/- (k * std + w)``, the joined one and each hazard's own),
+        held the same way, whatever the lateral bounds are: the body corridor widens them by the
+        footprint swept along the mean path, and across a hand-over from a hazard on one side to
+        one on the other (a steep swerve) that footprint reaches past what either hazard's own
+        envelope leaves, so deciding on it would let the car on at speed where the reference
+        corridors leave no room, and the speed band would depend on the lateral widening. The
+        body corridor contains the reference one, so it crosses only where that does. Returns
+        the mask of those knots, or None when there are none.
         """
         guards = plan.guards
         if guards is None:
@@ -831,21 +845,35 @@ class EnvelopeGenerator:
         right, left = beside & guards.right, beside & ~guards.right
         box_floor = np.where(right, guards.flank_m, -np.inf).max(axis=0)
         box_ceiling = np.where(left, guards.flank_m, np.inf).min(axis=0)
-        if guards.own:
-            own_lo, own_hi = self._own_bounds(s, guards, first, stop)
-            floor = np.maximum(np.where(right, own_lo, -np.inf).max(axis=0), box_floor)
-            ceiling = np.minimum(np.where(left, own_hi, np.inf).min(axis=0), box_ceiling)
-            bridge = (seg_lo <= guards.rear_m[1:]) & (seg_hi >= guards.front_m[:-1]) & guards.apart
-            if bridge.any():
-                floor = np.maximum(floor, np.where(bridge, np.minimum(own_lo[:-1], own_lo[1:]),
-                                                   -np.inf).max(axis=0))
-                ceiling = np.minimum(ceiling, np.where(bridge, np.maximum(own_hi[:-1], own_hi[1:]),
-                                                       np.inf).min(axis=0))
+        bridge = ((seg_lo <= guards.rear_m[1:]) & (seg_hi >= guards.front_m[:-1]) & guards.apart
+                  if guards.own else None)
+
+        def hold(lateral: np.ndarray, body: bool) -> np.ndarray:
+            """Hold ``lateral`` (lower and upper rows, in place); the knots where they cross."""
+            if guards.own:
+                own_lo, own_hi = self._own_bounds(s, guards, first, stop, body)
+                floor = np.maximum(np.where(right, own_lo, -np.inf).max(axis=0), box_floor)
+                ceiling = np.minimum(np.where(left, own_hi, np.inf).min(axis=0), box_ceiling)
+                if bridge is not None and bridge.any():
+                    floor = np.maximum(floor, np.where(bridge, np.minimum(own_lo[:-1], own_lo[1:]),
+                                                       -np.inf).max(axis=0))
+                    ceiling = np.minimum(ceiling, np.where(bridge, np.maximum(own_hi[:-1], own_hi[1:]),
+                                                           np.inf).min(axis=0))
+            else:
+                floor, ceiling = box_floor, box_ceiling
+            np.maximum(lateral[0], floor, out=lateral[0])
+            np.minimum(lateral[1], ceiling, out=lateral[1])
+            return lateral[0] > lateral[1]
+
+        crossed = hold(bounds[:2], self.settings.body_corridor)
+        if self.settings.body_corridor:
+            # The numbers the generator takes without the body corridor, term by term.
+            d_mu, d_sd, _, _ = plan.profile(inside)
+            k, half = self.settings.k_sigma, plan.half_width_m
+            stopped = hold(np.array([d_mu - k * d_sd - half, d_mu + k * d_sd + half]), False)
+            crossed |= stopped
         else:
-            floor, ceiling = box_floor, box_ceiling
-        np.maximum(bounds[0], floor, out=bounds[0])
-        np.minimum(bounds[1], ceiling, out=bounds[1])
-        crossed = bounds[0] > bounds[1]
+            stopped = crossed
         if not crossed.any():
             return None
         # The middle, kept out of the boxes (relevant hazards leave the lane's centre line free,
@@ -853,7 +881,7 @@ class EnvelopeGenerator:
         middle = np.minimum(np.maximum(0.5 * (bounds[0, crossed] + bounds[1, crossed]),
                                        box_floor[crossed]), box_ceiling[crossed])
         bounds[0, crossed] = bounds[1, crossed] = middle
-        bounds[2:, crossed] = 0.0
+        bounds[2:, stopped] = 0.0
         return crossed
 
     @staticmethod

@@ -458,11 +458,20 @@ def _reference_lateral(generator, s, plan):
     return lateral
 
 
-def _reference_guard(generator, s, lateral, hazards, road_type):
-    """The hazards' own envelopes and boxes held knot by knot; the knots left with no room."""
+def _reference_centre(generator, s, plan):
+    """A plan's reference-point corridor widened by the half width at the knots ``s``, knot by knot."""
+    k, half = generator.settings.k_sigma, plan.half_width_m
+    d_mu, d_sd, _, _ = plan.profile(s)
+    active = (s >= plan.start_m) & (s <= plan.end_m)
+    return np.array([np.where(active, d_mu - k * d_sd - half, -np.inf),
+                     np.where(active, d_mu + k * d_sd + half, np.inf)])
+
+
+def _reference_hold(generator, s, lateral, hazards, road_type, corridor):
+    """The hazards' own envelopes (``corridor`` of each one's plan) and boxes held knot by knot."""
     relevant = sorted(relevant_hazards(hazards, generator.settings.lane_width_m), key=lambda h: h.s_m)
     own = [lateral if len(relevant) == 1 else
-           _reference_lateral(generator, s, generator._plan([h], road_type, generator.settings.lane_width_m))
+           corridor(generator, s, generator._plan([h], road_type, generator.settings.lane_width_m))
            for h in relevant]
     out = lateral.copy()
     for i in range(s.size):
@@ -478,14 +487,28 @@ def _reference_guard(generator, s, lateral, hazards, road_type):
             if a.front_s_m < b.rear_s_m and lo <= b.rear_s_m and hi >= a.front_s_m:
                 out[0, i] = max(out[0, i], min(own[k][0][i], own[k + 1][0][i]))
                 out[1, i] = min(out[1, i], max(own[k][1][i], own[k + 1][1][i]))
-    crossed = out[0] > out[1]
+    return out
+
+
+def _reference_guard(generator, s, plan, hazards, road_type):
+    """The held lateral bounds, the knots where they cross and those where the reference-point
+    corridors held the same way cross (no room: the car stops)."""
+    body = generator.settings.body_corridor
+    lateral = _reference_lateral(generator, s, plan) if body else _reference_centre(generator, s, plan)
+    out = _reference_hold(generator, s, lateral, hazards, road_type,
+                          _reference_lateral if body else _reference_centre)
+    centre = _reference_hold(generator, s, _reference_centre(generator, s, plan), hazards, road_type,
+                             _reference_centre)
+    stopped = centre[0] > centre[1]
+    crossed = (out[0] > out[1]) | stopped
+    relevant = relevant_hazards(hazards, generator.settings.lane_width_m)
     for i in np.flatnonzero(crossed):
         lo, hi = s[max(i - 1, 0)], s[min(i + 1, s.size - 1)]
         beside = [h for h in relevant if lo <= h.front_s_m and hi >= h.rear_s_m]
         low = max((h.d_m + 0.5 * h.width_m for h in beside if h.side == "right"), default=-np.inf)
         high = min((h.d_m - 0.5 * h.width_m for h in beside if h.side == "left"), default=np.inf)
         out[:, i] = min(max(0.5 * (out[0, i] + out[1, i]), low), high)
-    return out, crossed
+    return out, stopped
 
 
 def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
@@ -498,16 +521,17 @@ def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
     if plan is None:
         return s, rows
     active = (s >= plan.start_m) & (s <= plan.end_m)
-    lateral, crossed = _reference_guard(generator, s, _reference_lateral(generator, s, plan), hazards,
-                                        road_type)
+    lateral, stopped = _reference_guard(generator, s, plan, hazards, road_type)
     v_mu, v_sd = plan.speeds(s)
     full = np.vstack([lateral, np.maximum(v_mu - st_.k_sigma * v_sd, 0.0),
                       np.maximum(v_mu + st_.k_sigma * v_sd, 0.0)])
-    full[2:, crossed] = 0.0
+    full[2:, stopped] = 0.0
     rows = np.where(active, full, rows)
     right_reach, left_reach = body_reach_m(float(np.tan(heading)), st_.body_front_m,
                                            st_.rear_overhang_m, plan.half_width_m)
     ego = np.array([[d0 - right_reach], [d0 + left_reach], [v0], [v0]])
+    if not st_.body_corridor:
+        ego[:2] = [[d0 - plan.half_width_m], [d0 + plan.half_width_m]]
     sign = np.array([[-1.0], [1.0], [-1.0], [1.0]])
     blend = max(v0 * st_.start_blend_time_s, st_.min_start_blend_m)
     weight = np.clip(1.0 - (s - s0) / blend, 0.0, 1.0)
@@ -522,9 +546,13 @@ def _reference_envelope(generator, s0, d0, heading, v0, hazards, road_type):
                      st.floats(0.0, 15.0)),
        road_type=st.sampled_from(["uni", "bi"]))
 @example(hazards=[Hazard(s_m=60.0, d_m=-2.55)], ego=(40.0, 0.2, 0.1, 10.0), road_type="uni")
-def test_the_envelope_is_the_knot_by_knot_reference(trained, hazards, ego, road_type):
+@example(hazards=[Hazard(s_m=20.0, d_m=1.0, length_m=2.0, width_m=1.0, side="right"),
+                  Hazard(s_m=20.0, d_m=1.0, length_m=3.0, width_m=1.0, side="left")],
+         ego=(0.0, 0.0, 0.0, 0.0), road_type="uni")  # no room beside the two: a stop
+@pytest.mark.parametrize("body_corridor", [True, False])
+def test_the_envelope_is_the_knot_by_knot_reference(trained, hazards, ego, road_type, body_corridor):
     """Only the restricted knots are worked on; every knot comes out as the plain rule gives it."""
-    generator = EnvelopeGenerator(trained)
+    generator = EnvelopeGenerator(trained, GeneratorSettings(body_corridor=body_corridor))
     envelope = generator.generate(*ego, hazards, road_type)
     s, rows = _reference_envelope(generator, *ego, hazards, road_type)
     np.testing.assert_array_equal(envelope.s_m, s)
@@ -551,6 +579,11 @@ def test_kept_hazard_plans_are_bounded(trained):
        road_type=st.sampled_from(["uni", "bi"]))
 @example(hazards=[Hazard(s_m=100.0, d_m=-2.55), Hazard(s_m=112.0, d_m=-2.55)],
          ego=(60.0, 0.0, 0.0, 10.0), road_type="uni")  # two joined hazards
+# Facing each other at one place: the hand-over swerves from one side to the other, and the body
+# swept along that swerve once left room where the reference-point corridors leave none.
+@example(hazards=[Hazard(s_m=20.0, d_m=1.0, length_m=2.0, width_m=1.0, side="right"),
+                  Hazard(s_m=20.0, d_m=1.0, length_m=3.0, width_m=1.0, side="left")],
+         ego=(0.0, 0.0, 0.0, 0.0), road_type="uni")
 def test_the_speed_band_is_the_full_profiles_with_or_without_the_body_corridor(
         trained, hazards, ego, road_type):
     """With the body corridor the band comes from the plan's speed half: the same numbers."""
