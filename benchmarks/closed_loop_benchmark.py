@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.closed_loop import ClosedLoopSettings, run_episode
+from benchmarks.closed_loop import ClosedLoopSettings, Policy, run_episode
 from benchmarks.metrics import episode_metrics, format_summary_table, summarize_by_policy
 from benchmarks.policies import (
     ABLATION_POLICIES,
@@ -52,10 +52,11 @@ from benchmarks.sweep import EpisodeSpec, SweepSummary, read_records, run_sweep,
 from constraints import LEARNED_HAZARDS
 from preempt_base import InvalidInputError
 from preempt_base.atomic import atomic_open, atomic_write_text
-from preempt_base.json_output import to_json
+from preempt_base.json_output import JsonObject, to_json
 from preempt_base.validation import require_range
-from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, family_scenario
+from scenarios import OOTD_FAMILIES, PEDESTRIAN_TRIGGERS, STUDY_SCENARIO_NAMES, ScenarioSpec, family_scenario
 from scenarios.families import FAMILIES
+from vehicle import VehicleParams
 
 __all__ = [
     "EPISODE_RECORDS",
@@ -141,10 +142,10 @@ def benchmark_episodes(n_scenarios: int = 500, policies: Sequence[str] | None = 
             for policy in policies]
 
 
-_POLICY_CACHE: dict[tuple[str, str | None], Any] = {}
+_POLICY_CACHE: dict[tuple[str, str | None], Policy] = {}
 
 
-def _policy(name: str, models_path: str | None) -> Any:
+def _policy(name: str, models_path: str | None) -> Policy:
     """One policy object per process (its MPC is built once), keyed by name and model file."""
     key = (name, models_path)
     if key not in _POLICY_CACHE:
@@ -157,7 +158,7 @@ def _policy(name: str, models_path: str | None) -> Any:
     return _POLICY_CACHE[key]
 
 
-def episode_latency_s(policy: Any, latency_s: float) -> float:
+def episode_latency_s(policy: Policy, latency_s: float) -> float:
     """Perception latency to simulate for ``policy``.
 
     None for one whose own reaction time already includes perception (``includes_perception_latency``, the
@@ -192,13 +193,13 @@ class BenchmarkEpisodeRunner:
         if self.emergence is not None:
             require_range("emergence", self.emergence, 0.0, 1.0, low_inclusive=True)
 
-    def __call__(self, spec: EpisodeSpec) -> dict[str, Any]:
+    def __call__(self, spec: EpisodeSpec) -> JsonObject:
         """Run one episode and return its record."""
         models = dict(self.policy_models).get(spec.policy, self.models_path)
         return _run_episode(spec, models, self)
 
 
-def run_benchmark_episode(spec: EpisodeSpec) -> dict[str, Any]:
+def run_benchmark_episode(spec: EpisodeSpec) -> JsonObject:
     """Run one benchmark episode (shipped models, defaults of :class:`BenchmarkEpisodeRunner`).
 
     Parameters
@@ -209,14 +210,14 @@ def run_benchmark_episode(spec: EpisodeSpec) -> dict[str, Any]:
     return _run_episode(spec, None, BenchmarkEpisodeRunner())
 
 
-def episode_scenario(spec: EpisodeSpec, runner: BenchmarkEpisodeRunner) -> Any:
+def episode_scenario(spec: EpisodeSpec, runner: BenchmarkEpisodeRunner) -> ScenarioSpec:
     """The (jittered) scene of an episode under a runner's trigger and emergence."""
     return family_scenario(spec.family, spec.variation, seed=spec.seed if runner.jitter else None,
                            emergence=runner.emergence, trigger=runner.trigger)
 
 
 def _run_episode(spec: EpisodeSpec, models_path: str | None,
-                 runner: BenchmarkEpisodeRunner) -> dict[str, Any]:
+                 runner: BenchmarkEpisodeRunner) -> JsonObject:
     t0 = time.perf_counter()
     policy = _policy(spec.policy, models_path)
     scenario = episode_scenario(spec, runner)
@@ -270,7 +271,7 @@ def holds_benchmark_records(out_dir: str | Path) -> bool:
                for trigger in PEDESTRIAN_TRIGGERS for name in (EPISODE_RECORDS, TUNING_RECORDS))
 
 
-def write_episode_csv(records: Iterable[dict[str, Any]], path: Path) -> Path:
+def write_episode_csv(records: Iterable[JsonObject], path: Path) -> Path:
     """One row per episode with every scalar field of the records (written atomically)."""
     writer = None
     with atomic_open(path, "w", newline="") as handle:
@@ -348,7 +349,7 @@ def _rule_label(index: int) -> str:
     return f"a {s.decel_mps2:g} m/s^2, t_r {s.reaction_time_s:g} s, {walk}"
 
 
-def rule_pareto(records: Iterable[dict[str, Any]]) -> tuple[list[ParetoPoint], str]:
+def rule_pareto(records: Iterable[JsonObject]) -> tuple[list[ParetoPoint], str]:
     """The rule grid's collision-rate vs travel-time points, the front, and the best point.
 
     The best point (the benchmark's rule baseline) has the lowest collision rate, ties broken
@@ -470,7 +471,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
                 "McNemar's exact test uses the discordant pairs.", ""]
     comparisons: dict[str, list[PairedComparison]] = {}
     sweep = None
-    summary_json: dict[str, Any] = {}
+    summary_json: dict[str, dict[str, object]] = {}
     for trigger in triggers:
         sub = out / trigger
         sub.mkdir(parents=True, exist_ok=True)
@@ -511,7 +512,7 @@ def run_closed_loop_benchmark(out_dir: str | Path, n_scenarios: int = 500,
         files[f"{trigger}/settings"] = settings_path(records_path)
         wanted = {e.key for e in episodes}
 
-        def records(path: Path = records_path, wanted: set[str] = wanted) -> Iterable[dict[str, Any]]:
+        def records(path: Path = records_path, wanted: set[str] = wanted) -> Iterable[JsonObject]:
             return (r for r in read_records(path) if r["key"] in wanted)
 
         rule_name = next((p for p in run_policies if p == "rule" or p.startswith("rule-g")), "rule")
@@ -652,8 +653,9 @@ class CycleTiming:
     pause hid no work of the planner's)."""
 
 
-def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] | None = None,
-                    perception_latency_s: float = 0.0, runner: Any = None) -> dict[str, Path]:
+def episode_figures(episode: EpisodeSpec, out_dir: str | Path, policies: Sequence[str] | None = None,
+                    perception_latency_s: float = 0.0,
+                    runner: BenchmarkEpisodeRunner | None = None) -> dict[str, Path]:
     """Re-run one benchmark episode for every policy: comparison PNG, and a GIF of ``episode.policy``.
 
     Here, beside the episodes it re-runs, so that the plot module only draws. ``runner`` (a
@@ -681,7 +683,9 @@ def episode_figures(episode: Any, out_dir: str | Path, policies: Sequence[str] |
     return files
 
 
-def _cycle_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
+# The log of a keep_details episode: its extra["steps"] holds the planner's results, not the JSON
+# EpisodeLog.extra is typed as, so these helpers read it untyped.
+def _cycle_figures(spec: ScenarioSpec, log: Any, params: VehicleParams) -> dict[str, Any]:
     """Per-episode figures of a planner episode run with ``keep_details``."""
     import shapely
 
@@ -709,7 +713,7 @@ def _cycle_figures(spec: Any, log: Any, params: Any) -> dict[str, Any]:
 def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "learned"),
                         families: Sequence[str] = STUDY_SCENARIO_NAMES, seeds: Sequence[int] = (0, 1, 2),
                         warmup_cycles: int = 20,
-                        mpc_variants: Mapping[str, Mapping[str, Any]] | None = None) -> list[CycleTiming]:
+                        mpc_variants: Mapping[str, Mapping[str, object]] | None = None) -> list[CycleTiming]:
     """Time the planner in closed loop, in this process only (no other episodes competing).
 
     Every planner call of every episode (``families`` x ``seeds``) is timed, except the first
@@ -733,7 +737,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
     from benchmarks.policies import PlannerPolicy
 
     variants = dict(mpc_variants) if mpc_variants else {"": {}}
-    runners: list[tuple[str, Any]] = []
+    runners: list[tuple[str, PlannerPolicy]] = []
     for name in policies:
         for label, overrides in variants.items():
             policy = make_policy(name)
@@ -741,7 +745,8 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
                 raise InvalidInputError(f"policy {name!r} has no planner to time")
             if overrides:
                 base = policy.settings
-                policy.settings = _replace(base, mpc=_replace(base.mpc, **overrides))
+                changes: dict[str, Any] = dict(overrides)  # any field's value: MpcSettings checks them
+                policy.settings = _replace(base, mpc=_replace(base.mpc, **changes))
             runners.append((f"{name} [{label}]" if label else name, policy))
     records: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in runners}
     for family in families:
@@ -800,7 +805,7 @@ def time_planner_cycles(policies: Sequence[str] = ("lane-keeping", "rule", "lear
     return out
 
 
-def _run_collector_paused(spec: Any, policy: Any, seed: int) -> tuple[Any, int]:
+def _run_collector_paused(spec: ScenarioSpec, policy: Policy, seed: int) -> tuple[Any, int]:
     """One timed episode with Python's cyclic garbage collector paused.
 
     Returns the episode's log and the number of objects in reference cycles a collection found

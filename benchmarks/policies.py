@@ -32,7 +32,6 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
@@ -55,7 +54,7 @@ from constraints.move_over import MoveOverGenerator, MoveOverSettings
 from constraints.two_way import FreeOncomingLaneAllowance, FreeOncomingLaneGenerator, OnTwoWayRoads
 from planner import Planner, PlannerSettings, default_generators
 from preempt_base import InvalidInputError, Registry
-from scenarios import ScenarioSpec
+from scenarios import ObservedObject, ScenarioSpec
 from study import SimulatedDriver, default_population_config, draw_population
 from vehicle import VehicleParams
 
@@ -186,7 +185,7 @@ class PlannerPolicy:
         else:
             self.planner.set_road(spec.road)
 
-    def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
+    def act(self, ego_state: np.ndarray, visible_objects: list[ObservedObject], t_s: float) -> PolicyStep:
         """One planner cycle.
 
         Parameters
@@ -225,7 +224,7 @@ class HumanPolicy:
     def __init__(self, params: VehicleParams | None = None, population_size: int = 24) -> None:
         self.params = params if params is not None else VehicleParams()
         self.population = draw_population(default_population_config(), population_size, seed=0)
-        self.driver: Any = None
+        self.driver: SimulatedDriver | None = None
 
     def reset(self, spec: ScenarioSpec, seed: int) -> None:
         """A new driver from the population, with its own noise stream from the seed.
@@ -241,7 +240,7 @@ class HumanPolicy:
         style = self.population[int(rng.integers(len(self.population)))]
         self.driver = SimulatedDriver(style, spec, rng, self.params)
 
-    def act(self, ego_state: np.ndarray, visible_objects: list[Any], t_s: float) -> PolicyStep:
+    def act(self, ego_state: np.ndarray, visible_objects: list[ObservedObject], t_s: float) -> PolicyStep:
         """The driver's command.
 
         Parameters
@@ -253,6 +252,8 @@ class HumanPolicy:
         t_s
             Time since the start of the episode [s].
         """
+        if self.driver is None:
+            raise InvalidInputError("call reset(spec, seed) before act()")
         command = self.driver.act(ego_state, visible_objects, t_s)
         return PolicyStep(command=np.asarray(command, float), uses_planner=False)
 

@@ -36,14 +36,14 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal, TypeVar
 
 from preempt_base import InvalidInputError, PlannerError
 from preempt_base.atomic import atomic_open, atomic_write_text, output_error
-from preempt_base.json_output import to_json
+from preempt_base.json_output import JsonObject, JsonValue, to_json
 from preempt_base.scratch import process_alive
 
 _LOG = logging.getLogger(__name__)
@@ -63,7 +63,11 @@ TIMING_FIELDS = ("cycle_time_median_ms", "cycle_time_p99_ms", "cycle_time_max_ms
                  "cycle_time_histogram", "wall_time_s")
 """Record fields that measure wall-clock time and therefore differ between runs."""
 
-EpisodeFunction = Callable[["EpisodeSpec"], dict[str, Any]]
+EpisodeFunction = Callable[["EpisodeSpec"], Mapping[str, JsonValue]]
+"""Runs one episode and returns its record, a JSON object (:func:`run_sweep`)."""
+
+# An executor's handle of one submitted episode: a concurrent.futures or a Dask future.
+_Future = TypeVar("_Future", bound=Hashable)
 
 
 class SettingsMismatchError(InvalidInputError):
@@ -157,7 +161,7 @@ def quarantine_path(records_path: str | Path) -> Path:
     return records_path.with_name(f"{records_path.stem}.quarantine.jsonl")
 
 
-def _parse(raw: bytes) -> dict[str, Any] | None:
+def _parse(raw: bytes) -> JsonObject | None:
     """The record of one line, or None when it is not a JSON object with a string ``key``."""
     try:
         record = json.loads(raw)
@@ -192,7 +196,7 @@ def _scan_existing(path: Path) -> tuple[set[str], int, int]:
                     break
                 record = _parse(raw) if raw.strip() else None
                 if record is not None:
-                    done.add(record["key"])
+                    done.add(str(record["key"]))  # a string: _parse checked it
                 elif raw.strip():
                     bad.append(number)
         if not bad and not torn:
@@ -225,10 +229,10 @@ def _scan_existing(path: Path) -> tuple[set[str], int, int]:
     return done, len(bad), torn
 
 
-def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool) -> None:
+def _check_settings(records: Path, settings: Mapping[str, object], overwrite: bool) -> None:
     """Refuse to resume a sweep whose recorded settings differ; record them for a new one."""
     stored_path = settings_path(records)
-    wanted = json.loads(to_json(dict(settings), sort_keys=True))
+    wanted: JsonObject = json.loads(to_json(dict(settings), sort_keys=True))
     has_records = records.exists() and records.stat().st_size > 0
     if overwrite:
         for stale in (records, quarantine_path(records)):
@@ -239,7 +243,7 @@ def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool)
             except OSError as error:
                 raise output_error(stale, error, "remove") from None
     elif stored_path.exists() or has_records:
-        stored: Any = {}
+        stored: JsonValue = {}
         if stored_path.exists():
             try:
                 stored = json.loads(stored_path.read_text(encoding="utf-8"))
@@ -258,7 +262,7 @@ def _check_settings(records: Path, settings: Mapping[str, Any], overwrite: bool)
     atomic_write_text(stored_path, to_json(wanted, indent=2, sort_keys=True) + "\n")
 
 
-def read_records(path: str | Path) -> Iterator[dict[str, Any]]:
+def read_records(path: str | Path) -> Iterator[JsonObject]:
     """Stream the records of a sweep file (a torn last line and corrupt lines are skipped).
 
     Parameters
@@ -308,7 +312,7 @@ def _exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def _call(run_fn: EpisodeFunction, spec: EpisodeSpec) -> dict[str, Any]:
+def _call(run_fn: EpisodeFunction, spec: EpisodeSpec) -> JsonObject:
     record = dict(run_fn(spec))
     record["key"] = spec.key
     record.update({k: v for k, v in asdict(spec).items() if k not in record})
@@ -316,7 +320,7 @@ def _call(run_fn: EpisodeFunction, spec: EpisodeSpec) -> dict[str, Any]:
 
 
 def _iter_local(run_fn: EpisodeFunction, specs: list[EpisodeSpec], workers: int,
-                in_flight: int) -> Iterator[dict[str, Any]]:
+                in_flight: int) -> Iterator[JsonObject]:
     if workers == 1:
         for spec in specs:
             yield _call(run_fn, spec)
@@ -324,13 +328,17 @@ def _iter_local(run_fn: EpisodeFunction, specs: list[EpisodeSpec], workers: int,
     context = multiprocessing.get_context("forkserver" if os.name == "posix" else "spawn")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_exit_with_parent,
                                 initargs=(os.getpid(),)) as pool:
-        yield from _bounded(lambda spec: pool.submit(_call, run_fn, spec), specs, in_flight,
-                            lambda fut: fut.result(), lambda futs: cf.wait(
-                                futs, return_when=cf.FIRST_COMPLETED).done)
+        def submit(spec: EpisodeSpec) -> cf.Future[JsonObject]:
+            return pool.submit(_call, run_fn, spec)
+
+        def wait_any(futures: set[cf.Future[JsonObject]]) -> set[cf.Future[JsonObject]]:
+            return cf.wait(futures, return_when=cf.FIRST_COMPLETED).done
+
+        yield from _bounded(submit, specs, in_flight, lambda fut: fut.result(), wait_any)
 
 
 def _iter_dask(run_fn: EpisodeFunction, specs: list[EpisodeSpec], address: str | None,
-               in_flight: int) -> Iterator[dict[str, Any]]:
+               in_flight: int) -> Iterator[JsonObject]:
     try:
         from distributed import Client, wait
     except ImportError as error:  # pragma: no cover - depends on the installation
@@ -346,11 +354,11 @@ def _iter_dask(run_fn: EpisodeFunction, specs: list[EpisodeSpec], address: str |
         )
 
 
-def _bounded(submit: Callable[[EpisodeSpec], Any], specs: list[EpisodeSpec], in_flight: int,
-             result: Callable[[Any], dict[str, Any]],
-             wait_any: Callable[[set[Any]], set[Any]]) -> Iterator[dict[str, Any]]:
+def _bounded(submit: Callable[[EpisodeSpec], _Future], specs: list[EpisodeSpec], in_flight: int,
+             result: Callable[[_Future], JsonObject],
+             wait_any: Callable[[set[_Future]], set[_Future]]) -> Iterator[JsonObject]:
     """Keep at most ``in_flight`` episodes submitted; yield records as they complete."""
-    pending: set[Any] = set()
+    pending: set[_Future] = set()
     queue = iter(specs)
     for spec in queue:
         pending.add(submit(spec))
@@ -376,7 +384,7 @@ def run_sweep(
     workers: int | None = None,
     progress: bool = True,
     max_in_flight: int | None = None,
-    settings: Mapping[str, Any] | None = None,
+    settings: Mapping[str, object] | None = None,
     overwrite: bool = False,
 ) -> SweepSummary:
     """Run every episode not yet recorded in ``out_path`` and append its record there.

@@ -34,11 +34,7 @@ PACKAGES = ("preempt_base", "vehicle", "scenarios", "scenarios.io", "study", "st
 # Modules other work is rewriting at this moment: their ``Any`` goes when that work lands, and
 # each entry must then go too (the pending test below fails once a module is clean, so the list
 # cannot outlive its reason).
-PENDING_MODULES: dict[str, str] = {
-    "benchmarks.policies": "the baseline policies are being reworked for the trade-off study",
-    "benchmarks.sweep": "the trade-off study's sweep is being reworked",
-    "benchmarks.closed_loop_benchmark": "the trade-off study's benchmark is being reworked",
-}
+PENDING_MODULES: dict[str, str] = {}
 
 
 def _contains_any(hint: object) -> bool:
