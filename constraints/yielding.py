@@ -14,9 +14,9 @@ bound stops the body short of the nearest edge of that occupancy,
 
 with ``a = decel_mps2``, and is zero from there on.
 
-A road user already in the strip and moving along it (staying in it, or heading within about 27
-degrees of the road's direction, as a car ahead that turns off does) is the
-:class:`constraints.FollowingGenerator`'s;
+A road user already in the strip and moving along it (staying in it, or, no slower than the
+ego, heading within about 27 degrees of the road's direction, as a car ahead that turns off
+does) is the :class:`constraints.FollowingGenerator`'s;
 a pedestrian without a predicted path is the :class:`constraints.EmergencyGenerator`'s (it
 stops or swerves for every visible one), so only pedestrians with a trajectory are yielded to
 here.
@@ -139,11 +139,14 @@ class YieldingGenerator:
         half_len, half_w = 0.5 * size[:, :1], 0.5 * size[:, 1:2]
         inside = (d + half_w > lo) & (d - half_w < hi)
         # In the path now and moving along it: a lead to follow, whether it stays (straight on)
-        # or heads out of the path (a car ahead turning off: at constant velocity it drifts out of
-        # the strip, which is no reason to stop behind where it is now). "Along" is within about
-        # 27 degrees of the road's direction (vs > 2 |vd|); a road user crossing the path now
-        # (vd large) stays a conflict.
-        along = (vs >= -0.2) & (inside.all(axis=1) | (vs > 2.0 * np.abs(vd)))
+        # or, no slower than the ego, heads out of the path (a car ahead turning off: at constant
+        # velocity it drifts out of the strip, which is no reason to stop behind where it is now).
+        # "Along" is within about 27 degrees of the road's direction (vs > 2 |vd|). A road user
+        # crossing the path now (vd large) stays a conflict, and so does a slower one heading out:
+        # the ego reaches it while it turns, and may be passing it (the passing generator then
+        # does not follow it), so its path across the ego's is what must be kept clear.
+        heading_out = (vs > 2.0 * np.abs(vd)) & (vs >= context.ego_speed_mps)
+        along = (vs >= -0.2) & (inside.all(axis=1) | heading_out)
         lead = inside[:, 0] & along
         near, far = s - half_len, s + half_len
         ahead = inside & (far > front) & ~lead[:, None]

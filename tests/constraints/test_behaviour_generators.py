@@ -68,7 +68,8 @@ def test_yielding_stops_the_front_short_of_the_crossing(s_cross, d0, vd):
 @pytest.mark.parametrize(("track", "applies"), [
     (_user("car", 80.0, 0.0, vs=8.0), False),                    # a lead in the lane: followed
     (_user("car", 80.0, 3.5, vs=8.0), False),                    # beside, staying there
-    (_user("car", 70.0, -0.2, vs=9.2, vd=-0.5), False),          # ahead, turning off: followed
+    (_user("car", 70.0, -0.2, vs=10.5, vd=-0.5), False),         # ahead, turning off: followed
+    (_user("car", 60.0, 0.5, vs=2.0, vd=0.9), True),             # slower, turning across the pass
     (_user("car", 70.0, 0.0, vs=0.5, vd=5.0, size=(1.8, 4.5)), True),  # crossing the path now
     (_user("bicycle", 80.0, -4.0, vd=1.5, size=(1.8, 0.6)), True),  # swerving into the lane
     (_user("car", 80.0, 0.0, vs=-8.0), True),                    # oncoming in the ego's lane
