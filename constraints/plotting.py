@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,7 +22,9 @@ from constraints.model import ScenarioModelSet
 from preempt_base import InvalidInputError
 from preempt_base.atomic import atomic_save
 from scenarios import ScenarioSpec, to_hazard_frame
-from study import Run
+
+if TYPE_CHECKING:  # only a type here; the study is not loaded with the planner
+    from study import Run
 
 __all__ = ["plot_envelope_figure"]
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -41,8 +42,10 @@ from preempt_base import InvalidInputError, JsonObject, JsonValue
 from preempt_base.validation import require_range
 from scenarios import to_hazard_frame
 from scenarios.families import is_parked_row
-from study import DemonstrationSet, Run
 from vehicle import VehicleParams
+
+if TYPE_CHECKING:  # the study is what trains; importing it at run time would load it with the planner
+    from study import DemonstrationSet, Run
 
 __all__ = ["TrainingSettings", "train_models", "train_scenario_model"]
 
@@ -305,6 +308,8 @@ def train_models(dataset: DemonstrationSet | Iterable[Run],
         The models, with the training settings and the number of runs in ``metadata``.
     """
     settings = settings or TrainingSettings()
+    from study import DemonstrationSet
+
     runs = dataset.good_runs() if isinstance(dataset, DemonstrationSet) else [
         run for run in dataset if getattr(run, "good", True)]
     width = _demo_vehicle_width_m(dataset)
