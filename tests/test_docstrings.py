@@ -26,12 +26,10 @@ from collections.abc import Set as AbstractSet
 
 import pytest
 
+from tests.public_api import PACKAGES, public_methods, public_objects
+
 docscrape = pytest.importorskip(
     "numpydoc.docscrape", reason='numpydoc reads the docstrings: pip install ".[test]"')
-
-PACKAGES = ("preempt_base", "vehicle", "scenarios", "scenarios.io", "study", "study.recorder",
-            "constraints", "planner", "planner.mpc", "benchmarks", "preempt_cli")
-"""The packages whose ``__all__`` is the public interface."""
 
 _SKIPPED_PARAMETERS = frozenset({"self", "cls"})
 
@@ -89,12 +87,6 @@ def _problems(label: str, names: list[str], documented: set[str],
         yield f"{label}: {name!r} is documented but is not a parameter"
 
 
-def _is_own(obj: object, package: str) -> bool:
-    """True for an object defined in this project (not re-exported from a dependency)."""
-    root = getattr(obj, "__module__", "") or ""
-    return root.split(".")[0] == package.split(".")[0]
-
-
 def _check_function(label: str, function: Callable[..., object]) -> Iterator[str]:
     names = _signature_names(inspect.unwrap(function))
     if names:
@@ -114,20 +106,8 @@ def _check_class(label: str, cls: type) -> Iterator[str]:
             # The project's convention: a field's docstring follows it (or the class lists it).
             fields = _field_docstrings(cls) | _documented(cls.__doc__, "Attributes")
         yield from _problems(label, names, documented, fields)
-    # Public methods it defines or inherits from the project's own classes (a private base's
-    # public methods are part of this class's interface); the first definition in the MRO wins.
-    seen: set[str] = set()
-    for klass in cls.__mro__:
-        if not _is_own(klass, cls.__module__):
-            continue
-        for name, member in vars(klass).items():
-            if name.startswith("_") or name in seen:
-                continue
-            seen.add(name)
-            if isinstance(member, (staticmethod, classmethod)):
-                member = member.__func__
-            if inspect.isfunction(member):
-                yield from _check_function(f"{label}.{name}", member)
+    for name, member in public_methods(cls):
+        yield from _check_function(f"{label}.{name}", member)
 
 
 def check_module(module: types.ModuleType, skip_modules: AbstractSet[str] = frozenset()) -> list[str]:
@@ -147,15 +127,8 @@ def check_module(module: types.ModuleType, skip_modules: AbstractSet[str] = froz
         One line per undocumented parameter or documented non-parameter, empty when all is well.
     """
     problems: list[str] = []
-    for name in getattr(module, "__all__", ()):
-        obj = getattr(module, name)
-        if not _is_own(obj, module.__name__) or getattr(obj, "__module__", "") in skip_modules:
-            continue
-        label = f"{module.__name__}.{name}"
-        if inspect.isclass(obj):
-            problems += _check_class(label, obj)
-        elif inspect.isfunction(obj) or inspect.isfunction(inspect.unwrap(obj)):
-            problems += _check_function(label, obj)
+    for label, obj in public_objects(module, skip_modules):
+        problems += _check_class(label, obj) if inspect.isclass(obj) else _check_function(label, obj)
     return problems
 
 

@@ -27,9 +27,7 @@ from collections.abc import Set as AbstractSet
 
 import pytest
 
-PACKAGES = ("preempt_base", "vehicle", "scenarios", "scenarios.io", "study", "study.recorder",
-            "constraints", "planner", "planner.mpc", "benchmarks", "preempt_cli")
-"""The packages whose ``__all__`` is the public interface."""
+from tests.public_api import PACKAGES, public_methods, public_objects
 
 # Modules other work is rewriting at this moment: their ``Any`` goes when that work lands, and
 # each entry must then go too (the pending test below fails once a module is clean, so the list
@@ -105,34 +103,18 @@ def _check_function(label: str, function: Callable[..., object]) -> Iterator[str
             yield f"{label}: {where} is annotated {annotation!r}, which contains Any"
 
 
-def _is_own(obj: object, package: str) -> bool:
-    """True for an object defined in this project (not re-exported from a dependency)."""
-    root = getattr(obj, "__module__", "") or ""
-    return root.split(".")[0] == package.split(".")[0]
-
-
 def _check_class(label: str, cls: type) -> Iterator[str]:
     if dataclasses.is_dataclass(cls):
         namespace = _namespace(cls)
         for field in dataclasses.fields(cls):
             if not field.name.startswith("_") and _annotation_has_any(field.type, namespace):
                 yield f"{label}: field {field.name!r} is annotated {field.type!r}, which contains Any"
-    seen: set[str] = set()
-    for klass in cls.__mro__:
-        if not _is_own(klass, cls.__module__):
-            continue
-        for name, member in vars(klass).items():
-            if (name.startswith("_") and name != "__init__") or name in seen:
-                continue
-            if name == "__init__" and dataclasses.is_dataclass(klass):
-                continue  # the generated constructor repeats the fields, checked above
-            seen.add(name)
-            if isinstance(member, staticmethod | classmethod):
-                member = member.__func__
-            if isinstance(member, property):
-                member = member.fget
-            if inspect.isfunction(member):
-                yield from _check_function(f"{label}.{name}", member)
+    # The constructor too, unless it is a dataclass's, which repeats the fields checked above.
+    def constructor(klass: type, name: str) -> bool:
+        return name == "__init__" and not dataclasses.is_dataclass(klass)
+
+    for name, member in public_methods(cls, constructor, properties=True):
+        yield from _check_function(f"{label}.{name}", member)
 
 
 def check_module(module: types.ModuleType, skip_modules: AbstractSet[str] = frozenset()) -> list[str]:
@@ -152,15 +134,8 @@ def check_module(module: types.ModuleType, skip_modules: AbstractSet[str] = froz
         One line per offending annotation, empty when all is well.
     """
     problems: list[str] = []
-    for name in getattr(module, "__all__", ()):
-        obj = getattr(module, name)
-        if not _is_own(obj, module.__name__) or getattr(obj, "__module__", "") in skip_modules:
-            continue
-        label = f"{module.__name__}.{name}"
-        if inspect.isclass(obj):
-            problems += _check_class(label, obj)
-        elif inspect.isfunction(obj) or inspect.isfunction(inspect.unwrap(obj)):
-            problems += _check_function(label, obj)
+    for label, obj in public_objects(module, skip_modules):
+        problems += _check_class(label, obj) if inspect.isclass(obj) else _check_function(label, obj)
     return problems
 
 
