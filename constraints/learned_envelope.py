@@ -576,19 +576,36 @@ class EnvelopeGenerator:
         k, half = st.k_sigma, plan.half_width_m
         inside = s[first:stop]
         bounds = data[1:, first:stop]
+        # The two segments next to each knot (the knot itself at either end of the grid): the
+        # body corridor's windows and the guard's overlap tests both start from them.
+        seg_lo, seg_hi = np.empty(inside.size), np.empty(inside.size)
+        if first:
+            seg_lo[:] = s[first - 1:stop - 1]
+        else:
+            seg_lo[0], seg_lo[1:] = s[0], s[:stop - 1]
+        if stop < s.size:
+            seg_hi[:] = s[first + 1:stop + 1]
+        else:
+            seg_hi[-1], seg_hi[:-1] = s[-1], s[first + 1:]
+        profile: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         if st.body_corridor:
-            v_mu, v_sd = plan.speeds(inside)
-            bounds[0], bounds[1] = self._body_corridor(s, plan, first, stop)
+            bounds[0], bounds[1] = self._body_corridor(plan, seg_lo, seg_hi)
             right, left = body_reach_m(math.tan(ego_heading_rad), st.body_front_m,
                                        st.rear_overhang_m, half)
             ego_lo, ego_hi = d0 - right, d0 + left
         else:
-            d_mu, d_sd, v_mu, v_sd = plan.profile(inside)
+            profile = plan.profile(inside)
+            d_mu, d_sd = profile[0], profile[1]
             bounds[0], bounds[1] = d_mu - k * d_sd - half, d_mu + k * d_sd + half
             ego_lo, ego_hi = d0 - half, d0 + half
+        crossed, stopped, profile = self._guard(plan, inside, seg_lo, seg_hi, bounds[:2], profile)
+        # The speed half of the profile the guard sampled, when it did (the same numbers as
+        # plan.speeds, without sampling the model again: one cycle in two near a hazard).
+        v_mu, v_sd = (profile[2], profile[3]) if profile is not None else plan.speeds(inside)
         np.maximum(v_mu - k * v_sd, 0.0, out=bounds[2])
         np.maximum(v_mu + k * v_sd, 0.0, out=bounds[3])
-        crossed = self._guard(s, plan, first, stop, bounds)
+        if stopped is not None:
+            bounds[2:, stopped] = 0.0
         if crossed is not None:
             flags = flags | {EnvelopeFlag.NARROWER_THAN_CAR}
         blend = max(v0 * st.start_blend_time_s, st.min_start_blend_m)
@@ -719,34 +736,25 @@ class EnvelopeGenerator:
                        np.cumsum(sizes)[:-1, None] if own else np.zeros((0, 1), np.intp), lower, upper,
                        paths, np.array([[p.size] for p in paths], np.intp).reshape(-1, 1))
 
-    def _body_corridor(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int
+    def _body_corridor(self, plan: _HazardPlan, seg_lo: np.ndarray, seg_hi: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
-        """Lateral bounds at the knots ``s[first:stop]`` for the body of a car following the mean path.
+        """Lateral bounds at the knots for the body of a car following the mean path.
 
         The mean path and its spread are sampled every ``path_step_m`` (once per hazard
         configuration, :class:`_HazardPlan`); at each sample the body's reach at the path's
         slope gives the reference-point bound plus the reach. A knot takes the extreme over
         every reference position whose body covers any point of the two segments next to it,
-        ``[s_{i-1} - l_f, s_{i+1} + l_r]`` (the knot itself at either end of ``s``): the envelope
-        is linear between knots, so both ends of a segment then bound everything the segment
-        must admit.
+        ``[seg_lo - l_f, seg_hi + l_r]`` (``seg_lo`` and ``seg_hi`` are the knots before and
+        after it, the knot itself at either end of the grid): the envelope is linear between
+        knots, so both ends of a segment then bound everything the segment must admit.
         """
         st = self.settings
         path, lower, upper = plan.path_s_m, plan.reach_lower_m, plan.reach_upper_m
         if path is None or lower is None or upper is None:
             raise InvalidInputError("this plan was built without the body corridor")
-        count = stop - first
-        before, after = np.empty(count), np.empty(count)
-        if first:
-            before[:] = s[first - 1:stop - 1]
-        else:
-            before[0], before[1:] = s[0], s[:stop - 1]
-        if stop < s.size:
-            after[:] = s[first + 1:stop + 1]
-        else:
-            after[-1], after[:-1] = s[-1], s[first + 1:]
-        before -= st.body_front_m
-        after += st.rear_overhang_m
+        count = seg_lo.size
+        before = seg_lo - st.body_front_m
+        after = seg_hi + st.rear_overhang_m
         # Samples bracketing each window; reduceat over (first, last) pairs takes the extreme of
         # raw[first:last] at the even results (the repeated last sample keeps last == len valid).
         # Windows past either end of the samples take the end sample, which holds there.
@@ -760,16 +768,16 @@ class EnvelopeGenerator:
         np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
-    def _own_bounds(self, s: np.ndarray, guards: _Guards, first: int, stop: int, body: bool = True
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """Each hazard's own lateral bounds at the knots ``s[first:stop]``, shape (G, K).
+    def _own_bounds(self, inside: np.ndarray, seg_lo: np.ndarray, seg_hi: np.ndarray,
+                    guards: _Guards, body: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Each hazard's own lateral bounds at the knots ``inside``, shape (G, K).
 
         :meth:`_body_corridor` for every own plan at once (one reduction over all their
-        samples); unbounded where a hazard alone restricts nothing. With ``body`` False, or for
-        plans built without the body corridor, the reference-point corridor widened by the half
-        width (``mean +/- (k * std + w)``) instead.
+        samples, the segments next to each knot from ``seg_lo`` to ``seg_hi``); unbounded where
+        a hazard alone restricts nothing. With ``body`` False, or for plans built without the
+        body corridor, the reference-point corridor widened by the half width
+        (``mean +/- (k * std + w)``) instead.
         """
-        inside = s[first:stop]
         st = self.settings
         if not body or guards.lower_m is None or guards.upper_m is None:
             rows = []
@@ -780,10 +788,8 @@ class EnvelopeGenerator:
                              d_mu + st.k_sigma * d_sd + plan.half_width_m))
             lower, upper = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
         else:
-            before = np.concatenate([s[first - 1:first] if first else inside[:1], inside[:-1]])
-            before -= st.body_front_m
-            after = np.concatenate([inside[1:], s[stop:stop + 1] if stop < s.size else inside[-1:]])
-            after += st.rear_overhang_m
+            before = seg_lo - st.body_front_m
+            after = seg_hi + st.rear_overhang_m
             count = inside.size
             shape = (guards.paths_count, count)
             low, high = np.empty(shape, np.intp), np.empty(shape, np.intp)
@@ -803,8 +809,10 @@ class EnvelopeGenerator:
         lower[outside], upper[outside] = -np.inf, np.inf
         return lower, upper
 
-    def _guard(self, s: np.ndarray, plan: _HazardPlan, first: int, stop: int, bounds: np.ndarray
-               ) -> np.ndarray | None:
+    def _guard(self, plan: _HazardPlan, inside: np.ndarray, seg_lo: np.ndarray, seg_hi: np.ndarray,
+               lateral: np.ndarray, profile: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None
+               ) -> tuple[np.ndarray | None, np.ndarray | None,
+                          tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None]:
         """Hold the lateral bounds ``bounds[:2]`` to the hazards' own envelopes and out of their boxes.
 
         A knot is *beside* a hazard when a segment next to it overlaps the hazard's box along
@@ -829,19 +837,22 @@ class EnvelopeGenerator:
         one on the other (a steep swerve) that footprint reaches past what either hazard's own
         envelope leaves, so deciding on it would let the car on at speed where the reference
         corridors leave no room, and the speed band would depend on the lateral widening. The
-        body corridor contains the reference one, so it crosses only where that does. Returns
-        the mask of those knots, or None when there are none.
+        body corridor contains the reference one, so it crosses only where that does.
+
+        ``inside`` are the knots, ``seg_lo`` and ``seg_hi`` the ends of the segments next to
+        each (the knot itself at either end of the grid), ``lateral`` the (2, K) lateral bounds
+        (held in place) and ``profile`` the plan's profile at the knots when the caller has it.
+        Returns the mask of the knots where no lateral position is admissible, the mask of
+        those where the speed band must be zero (both None when there are none), and the
+        profile at the knots when it was needed here (else the one given), so that the caller
+        need not sample the plan again for the speed band.
         """
         guards = plan.guards
         if guards is None:
-            return None
-        inside = s[first:stop]
-        # The two segments next to each knot (the knot itself at either end of the grid).
-        seg_lo = np.concatenate([s[first - 1:first] if first else inside[:1], inside[:-1]])
-        seg_hi = np.concatenate([inside[1:], s[stop:stop + 1] if stop < s.size else inside[-1:]])
+            return None, None, profile
         beside = (seg_lo <= guards.front_m) & (seg_hi >= guards.rear_m)
         if not beside.any():
-            return None
+            return None, None, profile
         right, left = beside & guards.right, beside & ~guards.right
         box_floor = np.where(right, guards.flank_m, -np.inf).max(axis=0)
         box_ceiling = np.where(left, guards.flank_m, np.inf).min(axis=0)
@@ -851,7 +862,7 @@ class EnvelopeGenerator:
         def hold(lateral: np.ndarray, body: bool) -> np.ndarray:
             """Hold ``lateral`` (lower and upper rows, in place); the knots where they cross."""
             if guards.own:
-                own_lo, own_hi = self._own_bounds(s, guards, first, stop, body)
+                own_lo, own_hi = self._own_bounds(inside, seg_lo, seg_hi, guards, body)
                 floor = np.maximum(np.where(right, own_lo, -np.inf).max(axis=0), box_floor)
                 ceiling = np.minimum(np.where(left, own_hi, np.inf).min(axis=0), box_ceiling)
                 if bridge is not None and bridge.any():
@@ -865,24 +876,24 @@ class EnvelopeGenerator:
             np.minimum(lateral[1], ceiling, out=lateral[1])
             return lateral[0] > lateral[1]
 
-        crossed = hold(bounds[:2], self.settings.body_corridor)
+        crossed = hold(lateral, self.settings.body_corridor)
         if self.settings.body_corridor:
             # The numbers the generator takes without the body corridor, term by term.
-            d_mu, d_sd, _, _ = plan.profile(inside)
+            profile = plan.profile(inside)
+            d_mu, d_sd = profile[0], profile[1]
             k, half = self.settings.k_sigma, plan.half_width_m
             stopped = hold(np.array([d_mu - k * d_sd - half, d_mu + k * d_sd + half]), False)
             crossed |= stopped
         else:
             stopped = crossed
         if not crossed.any():
-            return None
+            return None, None, profile
         # The middle, kept out of the boxes (relevant hazards leave the lane's centre line free,
         # so between the boxes there is always a line).
-        middle = np.minimum(np.maximum(0.5 * (bounds[0, crossed] + bounds[1, crossed]),
+        middle = np.minimum(np.maximum(0.5 * (lateral[0, crossed] + lateral[1, crossed]),
                                        box_floor[crossed]), box_ceiling[crossed])
-        bounds[0, crossed] = bounds[1, crossed] = middle
-        bounds[2:, stopped] = 0.0
-        return crossed
+        lateral[0, crossed] = lateral[1, crossed] = middle
+        return crossed, stopped, profile
 
     @staticmethod
     def _single(hazard: HazardLike, choice: ModelChoice
