@@ -33,6 +33,7 @@ of the road (:mod:`constraints.road_rules`). What a generator reads is in
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
@@ -179,6 +180,20 @@ def _intersection(bounds: list[np.ndarray], grid: np.ndarray) -> np.ndarray:
     return data
 
 
+def _constant_corridor(hard_bounds: list[np.ndarray]) -> tuple[float, float]:
+    """The lateral corridor of the hard bounds as two numbers [m]; NaN when one varies.
+
+    What :func:`_intersection` puts at every knot when all of them are (4, 1) columns: the
+    largest lower and the smallest upper bound (unbounded without any).
+    """
+    lower, upper = -math.inf, math.inf
+    for b in hard_bounds:
+        if b.shape[1] != 1:
+            return math.nan, math.nan
+        lower, upper = max(lower, float(b[0, 0])), min(upper, float(b[1, 0]))
+    return lower, upper
+
+
 class ConstraintAggregator:
     """Intersect the envelopes of registered generators and repair conflicts.
 
@@ -279,16 +294,29 @@ class ConstraintAggregator:
         if width > 0.0:
             narrow = ~(data[2] - data[1] >= width)
             if narrow.any():
-                hard = _intersection(hard_bounds, grid)
-                fits = narrow & (hard[2] - hard[1] >= width)
-                if fits.any():
+                # The hard corridor: as numbers when every hard envelope is constant (the road
+                # edges and the speed limit, in the usual case), which are the values each knot
+                # of the spread-out rows would hold, without building and indexing them.
+                hard_lo, hard_hi = _constant_corridor(hard_bounds)
+                if math.isnan(hard_lo):
+                    hard = _intersection(hard_bounds, grid)
+                    fits = narrow & (hard[2] - hard[1] >= width)
+                elif hard_hi - hard_lo >= width:
+                    fits = narrow
+                else:
+                    fits = None
+                if fits is not None and fits.any():
                     # The window nearest the soft corridor's centre (the midpoint of crossed
                     # bounds, the finite side of a half-open corridor) inside the hard corridor.
                     lo, hi = data[1][fits], data[2][fits]
                     centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
                                       np.where(np.isfinite(lo), lo, hi))
-                    centre = np.minimum(np.maximum(centre, hard[1][fits] + 0.5 * width),
-                                        hard[2][fits] - 0.5 * width)
+                    if hard is not None:
+                        centre = np.minimum(np.maximum(centre, hard[1][fits] + 0.5 * width),
+                                            hard[2][fits] - 0.5 * width)
+                    else:
+                        centre = np.minimum(np.maximum(centre, hard_lo + 0.5 * width),
+                                            hard_hi - 0.5 * width)
                     data[1][fits], data[2][fits] = centre - 0.5 * width, centre + 0.5 * width
                     flags = flags | {EnvelopeFlag.REPAIRED}
         result = Envelope._from_checked(data, "+".join(names) or "unbounded", flags)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Protocol, TypeVar
 
 import numpy as np
@@ -114,12 +115,14 @@ class ConstraintContext:
             raise InvalidInputError("layout must be a RoadLayout (use RoadLayout.from_road(road))")
         object.__setattr__(self, "hazards", tuple(self.hazards))
 
-    @property
+    # Worked out once per context (its fields are frozen): every generator and the aggregator
+    # ask for the horizon's end, a dozen times a cycle.
+    @cached_property
     def horizon_m(self) -> float:
         """Distance horizon: speed times the time horizon, at least ``min_horizon_m`` [m]."""
         return max(self.ego_speed_mps * self.horizon_s, self.min_horizon_m)
 
-    @property
+    @cached_property
     def s_end_m(self) -> float:
         """Road position at the end of the distance horizon [m]."""
         return self.ego_s_m + self.horizon_m

@@ -380,20 +380,21 @@ class Envelope:
                       float(speed_upper_mps))
         except (TypeError, ValueError):
             start = end = math.nan
-            bounds = ()
-        if (math.isfinite(start) and math.isfinite(end) and start < end
-                and not any(math.isnan(value) for value in bounds)):
-            data = np.empty((5, 2))
-            column = data[:, 0]
-            column[0] = start
-            column[1:] = bounds
-            data[:, 1] = column
-            data[0, 1] = end
-            envelope = cls._from_checked(data, source, frozenset(),
-                                         all(math.isfinite(value) for value in bounds))
-            # Its bounds are one column by construction: the aggregator asks for it every cycle.
-            envelope.__dict__["_constant_column"] = data[1:, :1]
-            return envelope
+            bounds = (math.nan,) * 4
+        if math.isfinite(start) and math.isfinite(end) and start < end:
+            lower, upper, speed_lower, speed_upper = bounds
+            finite = (math.isfinite(lower) and math.isfinite(upper) and math.isfinite(speed_lower)
+                      and math.isfinite(speed_upper))
+            if finite or not (math.isnan(lower) or math.isnan(upper) or math.isnan(speed_lower)
+                              or math.isnan(speed_upper)):
+                # One array from nested lists (one NumPy call, where filling an empty one by
+                # column took four; these are built two or three times a cycle).
+                data = np.array([[start, end], [lower, lower], [upper, upper],
+                                 [speed_lower, speed_lower], [speed_upper, speed_upper]])
+                envelope = cls._from_checked(data, source, frozenset(), finite)
+                # Its bounds are one column by construction: the aggregator asks for it every cycle.
+                envelope.__dict__["_constant_column"] = data[1:, :1]
+                return envelope
         data = np.array([[s_start_m, s_end_m], [lateral_lower_m] * 2, [lateral_upper_m] * 2,
                          [speed_lower_mps] * 2, [speed_upper_mps] * 2], dtype=float)
         return cls(data[0], data[1], data[2], data[3], data[4], source=source)

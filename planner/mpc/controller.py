@@ -421,7 +421,8 @@ class MpcController:
     @staticmethod
     def _outside_corridor_m(state: np.ndarray, envelope: Envelope) -> float:
         """How far the rear axle lies outside the corridor's lateral bounds at its position [m]."""
-        lower, upper, _, _ = envelope.at(float(state[_S]))
+        # The lateral rows only: two look-ups of the four (the same bits as envelope.at's).
+        lower, upper = envelope.lateral_at(float(state[_S]))
         d = float(state[_D])
         return max(float(lower[0]) - d, d - float(upper[0]), 0.0)
 
