@@ -758,14 +758,17 @@ class EnvelopeGenerator:
         # Samples bracketing each window; reduceat over (first, last) pairs takes the extreme of
         # raw[first:last] at the even results (the repeated last sample keeps last == len valid).
         # Windows past either end of the samples take the end sample, which holds there.
+        # A search gives 0..path.size, so the last sample at or before a window start is at most
+        # path.size - 1 and the first after its end at least 1: one clamp each keeps them in
+        # range (the array method: no Python-level wrapper).
         pairs = np.empty(2 * count, dtype=np.intp)
         low, high = pairs[0::2], pairs[1::2]
-        low[:] = np.searchsorted(path, before, side="right")
+        low[:] = path.searchsorted(before, side="right")
         low -= 1
-        np.minimum(np.maximum(low, 0, out=low), path.size - 1, out=low)
-        high[:] = np.searchsorted(path, after, side="left")
+        np.maximum(low, 0, out=low)
+        high[:] = path.searchsorted(after, side="left")
         high += 1
-        np.minimum(np.maximum(high, 1, out=high), path.size, out=high)
+        np.minimum(high, path.size, out=high)
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
     def _own_bounds(self, inside: np.ndarray, seg_lo: np.ndarray, seg_hi: np.ndarray,
