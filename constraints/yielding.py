@@ -132,7 +132,10 @@ class YieldingGenerator:
                 s_parts.append(s_k[None, :])
                 d_parts.append(d_k[None, :])
                 size_parts.append(np.array([[tr.length_m, tr.width_m]]))
-        s, d, size = np.vstack(s_parts), np.vstack(d_parts), np.vstack(size_parts)
+        if len(s_parts) == 1:  # the usual case, one kind of track: its rows as they are
+            s, d, size = s_parts[0], d_parts[0], size_parts[0]
+        else:
+            s, d, size = np.vstack(s_parts), np.vstack(d_parts), np.vstack(size_parts)
         ordered = constant + [tr for tr in tracks if tr.predicted is not None]  # the rows' order
         vs = np.array([tr.vs_mps for tr in ordered])
         vd = np.array([tr.vd_mps for tr in ordered])
