@@ -180,7 +180,7 @@ def test_fields_are_read_only_views_of_one_checked_array():
 
 
 @pytest.mark.parametrize("bounds", [(-1.75, 5.25, 0.0, np.inf), (-np.inf, np.inf, 0.0, 13.9),
-                                    (0.5, -0.5, 2.0, 1.0)])
+                                    (0.5, -0.5, 2.0, 1.0), (1e308, 1.5e308, 1e308, 1.7e308)])
 def test_a_constant_envelope_is_the_one_the_full_check_builds(bounds):
     fast = Envelope.constant(10.0, 60.0, *bounds, source="edges")
     full = Envelope([10.0, 60.0], *([value] * 2 for value in bounds), source="edges")

@@ -127,3 +127,24 @@ def test_soft_bounds_never_squeeze_the_body_out_of_a_hard_gap(soft, expected):
                                       min_corridor_m=2.0)
     lo, hi, _vlo, _vhi = aggregator.aggregate(_context()).at(60.0)
     assert (lo[0], hi[0]) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("soft", [(-1.5, 0.0), (-1.0, 2.25), (2.5, 4.9), (4.0, 3.0), (-np.inf, 2.5),
+                                  (3.0, np.inf)])
+def test_a_constant_hard_gap_repairs_as_the_same_gap_spread_over_knots(soft):
+    # The aggregator reads constant hard bounds as two numbers; a hard envelope that is not
+    # constant (here it changes only past the horizon's end, 100 m) goes through the bounds
+    # spread over the grid. At every knot of the horizon the two hold the same gap, so the
+    # repaired corridors must be the same to the bit.
+    constant = Envelope.constant(50.0, 80.0, 2.2, 5.0, 0.0, np.inf, "gap")
+    spread = Envelope([50.0, 100.0, 150.0], [2.2] * 3, [5.0, 5.0, 5.1], [0.0] * 3, [np.inf] * 3,
+                      source="gap")
+    assert spread.constant_bounds() is None
+    preference = Envelope([50.0, 80.0], [soft[0]] * 2, [soft[1]] * 2, [0.0] * 2, [np.inf] * 2,
+                          source="soft")
+    results = [ConstraintAggregator([_Fixed("gap", hard, True), _Fixed("soft", preference, False)],
+                                    min_corridor_m=2.0).aggregate(_context())
+               for hard in (constant, spread)]
+    np.testing.assert_array_equal(results[0].s_m, results[1].s_m)
+    np.testing.assert_array_equal(results[0].stacked_bounds, results[1].stacked_bounds)
+    assert results[0].flags == results[1].flags
