@@ -143,7 +143,7 @@ class DriverParams:
     """Standard deviation of the steering-rate noise [rad/s]."""
     noise_correlation_time_s: float = 1.0
     """Correlation time of the steering-rate noise [s]."""
-    evasion_end_uni_m: float = -3.0
+    evasion_end_uni_m: float = -4.5
     """One-way road: hazard-frame ``y`` where the planned evasion is complete, averaged over
     hazard types (negative: before the hazard's centre) [m]."""
     evasion_end_bi_m: float = -4.0
