@@ -73,9 +73,17 @@ def test_protocol_rejects_unknown_scenarios():
         StudyProtocol(scenario_names=("van-near-uni", "bus-near-uni"))
 
 
+# Table 1 rows whose point of maximum curvature the default population reproduces within 3 m
+# (docs/benchmark.md: bi large and bi near are 7-9 m off, the two-way preview's opening bend).
+_CURVATURE_ROWS = (
+    ("uni", "small"), ("uni", "large"), ("uni", "near"), ("uni", "far"), ("bi", "small"), ("bi", "far"),
+)
+
+
 def test_default_population_reproduces_the_papers_findings():
     """The issue's targets: D_thresh within 15 % of Table 1, p < 0.05 for size and closeness, and
-    most drivers hit the emerging pedestrian at least once."""
+    most drivers hit the emerging pedestrian at least once; the points of maximum curvature of
+    the rows the driver reproduces within 3 m."""
     result = run_study(None, n_drivers=24, seed=0)
     analysis = analyze_demonstrations(result.runs)
     paper = {(r["traffic"], r["independent_variable"]): r for r in paper_table1()}
@@ -85,6 +93,8 @@ def test_default_population_reproduces_the_papers_findings():
             assert group.d_thresh_m > 0.85 * ref["d_thresh_m"]
         else:
             assert group.d_thresh_m == pytest.approx(ref["d_thresh_m"], rel=0.15), group
+        if (group.traffic, group.independent_variable) in _CURVATURE_ROWS:
+            assert group.max_curvature_point_m == pytest.approx(ref["max_curvature_point_m"], abs=3.0), group
     for test in analysis.tests:
         assert test.ttest_p < 0.05 and test.wilcoxon_p < 0.05, test
     assert result.drivers_hitting_pedestrian() >= 18
