@@ -429,8 +429,8 @@ def plot_tradeoff(points: Mapping[str, Sequence[Any]], tuned: Mapping[str, tuple
     triggers = list(points)
     fig, axes = plt.subplots(2, len(triggers), figsize=(6.2 * len(triggers), 8.4), squeeze=False)
     for col, trigger in enumerate(triggers):
-        for row, (event, name) in enumerate((("collision", "pedestrian collision rate"),
-                                              ("near_miss", "collision or closer than 0.5 m"))):
+        for row, (event, name) in enumerate((("collision", "collision rate (any kind)"),
+                                              ("near_miss", "collision or < 0.5 m from the pedestrian"))):
             ax = axes[row][col]
             for group, (colour, marker) in _TRADEOFF_STYLE.items():
                 mine = [p for p in points[trigger] if p.group == group]

@@ -14,7 +14,9 @@ above 1 and McNemar's test rejects equal rates at the 5 % level.
 
 Two events are scored per episode in which the pedestrian walked out: a pedestrian collision,
 and a *near miss or collision* (the body came closer than :data:`NEAR_MISS_M` to the
-pedestrian, or hit it).
+pedestrian, or hit it). Two more count collisions of any kind, per episode
+(:data:`ANY_COLLISION_EVENTS`): a policy that swerves into an oncoming car before the
+pedestrian walks out has no pedestrian event, so pedestrian rates alone would reward it.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from preempt_base import InvalidInputError
 from preempt_base.validation import require_range
 
 __all__ = [
+    "ANY_COLLISION_EVENTS",
     "EVENTS",
     "NEAR_MISS_M",
     "PairedComparison",
@@ -59,14 +62,36 @@ NEAR_MISS_M = 0.5
 EVENTS = ("collision", "near_miss")
 """Scored events: ``"collision"`` (pedestrian hit) and ``"near_miss"`` (hit or closer than
 :data:`NEAR_MISS_M`)."""
+ANY_COLLISION_EVENTS = ("any_collision", "any_collision_or_near_miss")
+"""Events of any road user, scored on every episode (whether or not the pedestrian walked out):
+``"any_collision"`` (the episode ended in a collision with anything: the pedestrian, another
+road user, a parked vehicle or the road's edge) and ``"any_collision_or_near_miss"`` (that, or
+the pedestrian closer than :data:`NEAR_MISS_M`)."""
 
 
 def episode_event(record: dict[str, Any], event: str) -> bool:
-    """Whether an episode record shows ``event`` (one of :data:`EVENTS`)."""
-    if event not in EVENTS:
-        raise InvalidInputError(f"event must be one of {list(EVENTS)}, got {event!r}")
-    hit = record.get("collision") == "pedestrian"
-    if event == "collision":
+    """Whether an episode record shows ``event``.
+
+    Parameters
+    ----------
+    record
+        An episode record (``collision``, the kind of road user hit or None, and
+        ``min_pedestrian_distance_m``).
+    event
+        One of :data:`EVENTS` (pedestrian events) or :data:`ANY_COLLISION_EVENTS`.
+
+    Returns
+    -------
+    bool
+        Whether the episode had the event.
+    """
+    if event not in EVENTS + ANY_COLLISION_EVENTS:
+        raise InvalidInputError(f"event must be one of {list(EVENTS + ANY_COLLISION_EVENTS)}, got {event!r}")
+    if event in ANY_COLLISION_EVENTS:
+        hit = record.get("collision") is not None
+    else:
+        hit = record.get("collision") == "pedestrian"
+    if event in ("collision", "any_collision"):
         return hit
     distance = record.get("min_pedestrian_distance_m")
     return hit or (distance is not None and math.isfinite(distance) and distance < NEAR_MISS_M)
@@ -548,9 +573,9 @@ class PairedEventDifference:
     candidate: str
     """Policy compared."""
     event: str
-    """``"collision"`` or ``"near_miss"``."""
+    """One of :data:`EVENTS` or :data:`ANY_COLLISION_EVENTS`."""
     pairs: int
-    """Episodes both drove in which the pedestrian walked out for both."""
+    """Episodes both drove (for a pedestrian event: in which the pedestrian walked out for both)."""
     clusters: int
     """Distinct scenes among them."""
     baseline_events: int
@@ -581,7 +606,8 @@ def paired_event_difference(records: Iterable[dict[str, Any]], baseline: str, ca
     baseline, candidate
         The two policies.
     event
-        One of :data:`EVENTS`.
+        One of :data:`EVENTS` (on the episodes in which the pedestrian walked out for both) or
+        :data:`ANY_COLLISION_EVENTS` (on every episode both drove).
     n_boot
         Bootstrap resamples of the interval.
     seed
@@ -592,9 +618,12 @@ def paired_event_difference(records: Iterable[dict[str, Any]], baseline: str, ca
     PairedEventDifference
         NaN figures without pairs.
     """
+    if event not in EVENTS + ANY_COLLISION_EVENTS:
+        raise InvalidInputError(f"event must be one of {list(EVENTS + ANY_COLLISION_EVENTS)}, got {event!r}")
+    every_episode = event in ANY_COLLISION_EVENTS
     by_policy: dict[str, dict[str, dict[str, Any]]] = {baseline: {}, candidate: {}}
     for r in records:
-        if r["policy"] in by_policy and r.get("pedestrian_emerged"):
+        if r["policy"] in by_policy and (every_episode or r.get("pedestrian_emerged")):
             by_policy[r["policy"]][_episode_id(r)] = r
     common = sorted(set(by_policy[baseline]) & set(by_policy[candidate]))
     clusters = [str(by_policy[baseline][k].get("scenario", by_policy[baseline][k]["family"])) for k in common]

@@ -2,13 +2,18 @@
 
 Every policy of :data:`benchmarks.policies.TRADEOFF_POLICIES` and a set of the rule's grid
 points drive the same episodes (the closed-loop benchmark's standard mix, jittered, every
-pedestrian walking out), per pedestrian trigger. Each policy is one point: its pedestrian
-collision rate, and its "collision or closer than 0.5 m" rate, against its travel time as a
+pedestrian walking out), per pedestrian trigger. Each policy is one point: its collision rate,
+and its "collision or closer than 0.5 m to the pedestrian" rate, per episode, against its travel time as a
 *paired* difference to lane keeping on the episodes that every point finished (the mean over a
 policy's own finished episodes favours a policy that collides on the hard ones, and a common set
 makes all points of a plot differences on the same episodes). Intervals and tests resample whole
 scenes (:func:`benchmarks.statistics.cluster_mean_interval`,
 :func:`benchmarks.statistics.clustered_mcnemar_p`).
+
+A collision is one of any kind (:data:`TRADEOFF_EVENTS`): with the pedestrian, an oncoming car,
+a parked vehicle or the road's edge. Counting the pedestrian alone rewards a policy that leaves
+its lane blindly: moving 1.5 m over hit oncoming cars in 12 of 200 time-to-arrival episodes,
+each ending before the pedestrian could be met. The pedestrian collisions are shown beside.
 
 The rule is tuned on layouts that never appear in the evaluation: random variations and
 parked rows from variation :data:`TUNING_VARIATION_OFFSET` on (the evaluation's random
@@ -49,6 +54,7 @@ from benchmarks.closed_loop_benchmark import (
 )
 from benchmarks.policies import RULE_GRID, TRADEOFF_POLICIES, rule_grid_policy
 from benchmarks.statistics import (
+    ANY_COLLISION_EVENTS,
     PairedEventDifference,
     PairedTravelTime,
     cluster_mean_interval,
@@ -67,6 +73,7 @@ from scenarios import PEDESTRIAN_TRIGGERS
 __all__ = [
     "MATCHED_TIME_TOLERANCE",
     "RULE_POINTS",
+    "TRADEOFF_EVENTS",
     "TUNING_FAMILIES",
     "TUNING_VARIATION_OFFSET",
     "TradeoffPoint",
@@ -96,6 +103,9 @@ MATCHED_TIME_TOLERANCE = 0.05
 this fraction of the learned policy's mean."""
 REFERENCE = "lane-keeping"
 """Travel times are paired differences to this policy."""
+TRADEOFF_EVENTS = dict(zip(("collision", "near_miss"), ANY_COLLISION_EVENTS, strict=True))
+"""The study's two events and what scores them (:func:`benchmarks.statistics.episode_event`): a
+collision of any kind, and that or the pedestrian closer than 0.5 m, on every episode."""
 LEARNED_POLICIES = ("learned", "learned-oncoming", "learned-phantom", "learned-two-way")
 """The learned policy and its two-way variants: the points judged against the fronts."""
 
@@ -165,20 +175,25 @@ class TradeoffPoint:
     """Its group (:func:`policy_group`)."""
     trigger: str
     """Pedestrian trigger."""
+    episodes: int
+    """Episodes driven (the rates' denominator)."""
     emerged: int
-    """Episodes in which the pedestrian walked out."""
+    """Episodes in which the pedestrian walked out (an episode that ends in a collision first
+    has none)."""
     collisions: int
-    """Pedestrian collisions among them."""
+    """Episodes that ended in a collision of any kind (:data:`TRADEOFF_EVENTS`)."""
+    pedestrian_collisions: int
+    """Of them, collisions with the pedestrian."""
     collision_rate: float
-    """Collisions per emerged pedestrian."""
+    """Collisions per episode."""
     collision_low: float
     """Lower end of its 95 % cluster-bootstrap interval."""
     collision_high: float
     """Upper end."""
     near_misses: int
-    """Collisions or passes closer than 0.5 m."""
+    """Collisions or passes closer than 0.5 m to the pedestrian."""
     near_miss_rate: float
-    """Per emerged pedestrian."""
+    """Per episode."""
     near_miss_low: float
     """Lower end of its 95 % cluster-bootstrap interval."""
     near_miss_high: float
@@ -194,7 +209,7 @@ class TradeoffPoint:
         Parameters
         ----------
         event
-            ``"collision"`` or ``"near_miss"``.
+            ``"collision"`` or ``"near_miss"`` (a key of :data:`TRADEOFF_EVENTS`).
 
         Returns
         -------
@@ -231,15 +246,16 @@ def tradeoff_points(records: Iterable[Mapping[str, Any]], policies: Sequence[str
     out = []
     for policy in driven:
         mine = [r for r in rows if r["policy"] == policy]
-        emerged = [r for r in mine if r.get("pedestrian_emerged")]
-        clusters = [str(r.get("scenario", r["family"])) for r in emerged]
-        hits = [float(episode_event(r, "collision")) for r in emerged]
-        close = [float(episode_event(r, "near_miss")) for r in emerged]
+        emerged = sum(bool(r.get("pedestrian_emerged")) for r in mine)
+        pedestrian = sum(episode_event(r, "collision") for r in mine)
+        clusters = [str(r.get("scenario", r["family"])) for r in mine]
+        hits = [float(episode_event(r, TRADEOFF_EVENTS["collision"])) for r in mine]
+        close = [float(episode_event(r, TRADEOFF_EVENTS["near_miss"])) for r in mine]
         c, c_lo, c_hi = cluster_mean_interval(clusters, hits, n_boot=n_boot)
         m, m_lo, m_hi = cluster_mean_interval(clusters, close, n_boot=n_boot)
         goal = sum(r.get("outcome") == "goal" for r in mine) / len(mine)
-        out.append(TradeoffPoint(policy, policy_group(policy), trigger, len(emerged), int(sum(hits)), c, c_lo,
-                                 c_hi, int(sum(close)), m, m_lo, m_hi, goal,
+        out.append(TradeoffPoint(policy, policy_group(policy), trigger, len(mine), emerged, int(sum(hits)),
+                                 int(pedestrian), c, c_lo, c_hi, int(sum(close)), m, m_lo, m_hi, goal,
                                  paired_travel_time(rows, REFERENCE, policy, n_boot=n_boot, episodes=common)))
     return out
 
@@ -317,11 +333,11 @@ def choose_rule_points(records: Iterable[Mapping[str, Any]], learned: str = "lea
     grid = [rule_grid_policy(i) for i in range(len(RULE_GRID))]
     stats = []
     for name in grid:
-        mine = [r for r in rows if r["policy"] == name and r.get("pedestrian_emerged")]
+        mine = [r for r in rows if r["policy"] == name]
         if not mine:
             continue
-        hits = sum(episode_event(r, "collision") for r in mine) / len(mine)
-        close = sum(episode_event(r, "near_miss") for r in mine) / len(mine)
+        hits = sum(episode_event(r, TRADEOFF_EVENTS["collision"]) for r in mine) / len(mine)
+        close = sum(episode_event(r, TRADEOFF_EVENTS["near_miss"]) for r in mine) / len(mine)
         vs_learned = _paired_time(rows, learned, name)
         stats.append((name, hits, close, vs_learned))
     if not stats:
@@ -366,13 +382,16 @@ def _pct(low: float, high: float) -> str:
 
 
 def _points_table(points: Sequence[TradeoffPoint], labels: Mapping[str, str]) -> str:
-    lines = ["| policy | group | emerged | collision % [95 % CI] | collision or < 0.5 m % [95 % CI] | "
+    lines = ["| policy | group | episodes (pedestrian out) | collision % [95 % CI] | of which pedestrian | "
+             "collision or < 0.5 m % [95 % CI] | "
              f"travel time vs {REFERENCE} [s] (paired, 95 % CI; pairs) | reached goal |",
-             "|---|---|---:|---|---|---|---:|"]
+             "|---|---|---:|---|---:|---|---|---:|"]
     for p in points:
         t = p.time
-        lines.append(f"| {labels.get(p.policy, p.policy)} | {p.group} | {p.emerged} | {p.collisions}: "
+        lines.append(f"| {labels.get(p.policy, p.policy)} | {p.group} | {p.episodes} ({p.emerged}) | "
+                     f"{p.collisions}: "
                      f"{100 * p.collision_rate:.1f} {_pct(p.collision_low, p.collision_high)} | "
+                     f"{p.pedestrian_collisions} | "
                      f"{p.near_misses}: {100 * p.near_miss_rate:.1f} "
                      f"{_pct(p.near_miss_low, p.near_miss_high)} | "
                      f"{t.difference_s:+.2f} [{t.low_s:+.2f}, {t.high_s:+.2f}]; {t.pairs} | "
@@ -411,7 +430,7 @@ def _comparisons(records: Sequence[Mapping[str, Any]], points: Sequence[Tradeoff
         pairs += [(b, candidate) for b in baselines]
     return [(paired_event_difference(rows, b, c, event, n_boot=n_boot),
              paired_travel_time(rows, b, c, n_boot))
-            for b, c in pairs for event in ("collision", "near_miss")]
+            for b, c in pairs for event in TRADEOFF_EVENTS.values()]
 
 
 def _comparisons_table(comparisons: Sequence[tuple[PairedEventDifference, PairedTravelTime]],
@@ -430,13 +449,15 @@ def _comparisons_table(comparisons: Sequence[tuple[PairedEventDifference, Paired
 def _csv(points: Sequence[TradeoffPoint]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["trigger", "policy", "group", "emerged", "collisions", "collision_rate", "collision_low",
+    writer.writerow(["trigger", "policy", "group", "episodes", "emerged", "collisions",
+                     "pedestrian_collisions", "collision_rate", "collision_low",
                      "collision_high", "near_misses", "near_miss_rate", "near_miss_low", "near_miss_high",
                      "goal_rate", "travel_time_difference_s", "travel_time_low_s", "travel_time_high_s",
                      "travel_time_pairs", "reference_travel_time_s"])
     for p in points:
         t = p.time
-        writer.writerow([p.trigger, p.policy, p.group, p.emerged, p.collisions, f"{p.collision_rate:.6g}",
+        writer.writerow([p.trigger, p.policy, p.group, p.episodes, p.emerged, p.collisions,
+                         p.pedestrian_collisions, f"{p.collision_rate:.6g}",
                          f"{p.collision_low:.6g}", f"{p.collision_high:.6g}", p.near_misses,
                          f"{p.near_miss_rate:.6g}", f"{p.near_miss_low:.6g}", f"{p.near_miss_high:.6g}",
                          f"{p.goal_rate:.6g}", f"{t.difference_s:.6g}", f"{t.low_s:.6g}", f"{t.high_s:.6g}",
@@ -446,7 +467,7 @@ def _csv(points: Sequence[TradeoffPoint]) -> str:
 
 def road_type_table(records: Sequence[Mapping[str, Any]], policies: Sequence[str],
                     runner: BenchmarkEpisodeRunner) -> str:
-    """Collisions and near misses per policy on one-way and on two-way roads (Markdown).
+    """Collisions (any kind) and near misses per policy on one-way and on two-way roads (Markdown).
 
     The learned policy's collisions under the time-to-arrival trigger were mostly on two-way
     roads; this is the measurement the two-way policy is judged by.
@@ -471,16 +492,18 @@ def road_type_table(records: Sequence[Mapping[str, Any]], policies: Sequence[str
         if key not in traffic:
             spec = EpisodeSpec(key[0], key[1], str(r["policy"]), key[2])
             traffic[key] = str(episode_scenario(spec, runner).road.traffic)
-    lines = ["| policy | one-way: collisions / emerged | one-way: collision or < 0.5 m | "
-             "two-way: collisions / emerged | two-way: collision or < 0.5 m |", "|---|---:|---:|---:|---:|"]
+    lines = ["| policy | one-way: collisions (pedestrian) / episodes | one-way: collision or < 0.5 m | "
+             "two-way: collisions (pedestrian) / episodes | two-way: collision or < 0.5 m |",
+             "|---|---:|---:|---:|---:|"]
     for policy in policies:
         cells = []
         for road in ("uni", "bi"):
-            mine = [r for r in records if r["policy"] == policy and r.get("pedestrian_emerged")
+            mine = [r for r in records if r["policy"] == policy
                     and traffic[(str(r["family"]), int(r["variation"]), int(r["seed"]))] == road]
-            hits = sum(episode_event(dict(r), "collision") for r in mine)
-            close = sum(episode_event(dict(r), "near_miss") for r in mine)
-            cells += [f"{hits} / {len(mine)}", f"{close} / {len(mine)}"]
+            hits = sum(episode_event(dict(r), TRADEOFF_EVENTS["collision"]) for r in mine)
+            walked_into = sum(episode_event(dict(r), "collision") for r in mine)
+            close = sum(episode_event(dict(r), TRADEOFF_EVENTS["near_miss"]) for r in mine)
+            cells += [f"{hits} ({walked_into}) / {len(mine)}", f"{close} / {len(mine)}"]
         lines.append(f"| {policy} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -566,7 +589,9 @@ def run_tradeoff(out_dir: str | Path, n_episodes: int = 200, triggers: Sequence[
                 f"seeds from {base_seed}; the rule tuned on {tune_episodes} episodes per grid point of "
                 f"layouts the evaluation never has ({', '.join(TUNING_FAMILIES)} from variation "
                 f"{TUNING_VARIATION_OFFSET}). Rates with 95 % cluster-bootstrap (BCa, scenes resampled) "
-                f"intervals; a point's travel time is the paired difference to {REFERENCE} on the "
+                "intervals; a collision is one of any kind (the pedestrian, another road user, a parked "
+                "vehicle, the road's edge), per episode; a point's travel time is the paired difference to "
+                f"{REFERENCE} on the "
                 "episodes every point finished (the same for all points), a comparison's on the episodes "
                 "both of its policies finished.", ""]
     for trigger in triggers:

@@ -130,3 +130,33 @@ def test_zero_events_keep_their_uncertainty(hits, claim, plain_low):
     plain = ratio_interval(bootstrap_ratios(list(range(30)), events, [1.0] * 30, [0.0] * 30, [1.0] * 30,
                                             n_boot=2000))
     assert plain[0] == plain_low
+
+
+@pytest.mark.parametrize(("collision", "distance", "expected"), [
+    # (collision kind, closest pedestrian distance) -> collision, near_miss, any_collision,
+    # any_collision_or_near_miss
+    (None, 2.0, (False, False, False, False)),
+    (None, 0.2, (False, True, False, True)),
+    ("pedestrian", 0.0, (True, True, True, True)),
+    ("oncoming", None, (False, False, True, True)),
+    ("road_boundary", 3.0, (False, False, True, True)),
+])
+def test_events_of_any_road_user(collision, distance, expected):
+    record = {"collision": collision, "min_pedestrian_distance_m": distance}
+    events = ("collision", "near_miss", "any_collision", "any_collision_or_near_miss")
+    assert tuple(episode_event(record, e) for e in events) == expected
+
+
+def test_a_paired_difference_of_any_collision_keeps_the_episodes_without_a_pedestrian():
+    from benchmarks.statistics import paired_event_difference
+
+    base = [_record("a", k) for k in range(4)]
+    # The candidate hits another car in episode 0, before the pedestrian walks out.
+    cand = [{**_record("b", 0, emerged=False), "collision": "oncoming"},
+            *(_record("b", k) for k in range(1, 4))]
+    any_kind = paired_event_difference(base + cand, "a", "b", "any_collision", n_boot=50)
+    pedestrian = paired_event_difference(base + cand, "a", "b", "collision", n_boot=50)
+    assert (any_kind.pairs, any_kind.candidate_events) == (4, 1)
+    assert (pedestrian.pairs, pedestrian.candidate_events) == (3, 0)
+    with pytest.raises(InvalidInputError, match="event must be one of"):
+        paired_event_difference(base + cand, "a", "b", "crash")

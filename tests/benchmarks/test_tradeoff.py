@@ -84,7 +84,8 @@ def test_evaluation_policies_are_unique():
 
 def point(name: str, t: float, rate: float) -> TradeoffPoint:
     time = PairedTravelTime("lane-keeping", name, 10, 5, 18.0, t, t - 0.1, t + 0.1)
-    return TradeoffPoint(name, policy_group(name), "tta", 100, int(100 * rate), rate, 0.0, 1.0, 0, rate, 0.0,
+    hits = int(100 * rate)
+    return TradeoffPoint(name, policy_group(name), "tta", 100, 100, hits, hits, rate, 0.0, 1.0, 0, rate, 0.0,
                          1.0, 1.0, time)
 
 
@@ -147,3 +148,32 @@ def test_every_point_is_timed_on_the_episodes_all_points_finished():
     assert [p.time.pairs for p in points] == [1, 1, 1]
     assert [p.time.difference_s for p in points] == pytest.approx([0.0, 1.0, 4.0])
     assert points[0].collisions == 1 and points[0].goal_rate == 0.5
+
+
+def test_a_collision_of_any_kind_counts_and_an_early_one_is_not_left_out():
+    # Move-over style: the ego hits an oncoming car before the pedestrian walks out. Scored on
+    # the pedestrian alone (and over the emerged pedestrians) that episode would vanish.
+    oncoming = {**record("move-over-1.5", 0, False, 0.0), "outcome": "collision", "travel_time_s": None,
+                "collision": "oncoming", "pedestrian_emerged": False, "min_pedestrian_distance_m": None}
+    records = [record("lane-keeping", 0, False, 10.0), oncoming,
+               record("lane-keeping", 1, False, 10.0), record("move-over-1.5", 1, True, 0.0)]
+    points = {p.policy: p for p in tradeoff_points(records, ["lane-keeping", "move-over-1.5"], "tta",
+                                                   n_boot=100)}
+    moved = points["move-over-1.5"]
+    assert (moved.episodes, moved.emerged) == (2, 1)
+    assert (moved.collisions, moved.pedestrian_collisions) == (2, 1)
+    assert moved.collision_rate == pytest.approx(1.0) and moved.near_miss_rate == pytest.approx(1.0)
+    assert points["lane-keeping"].collisions == 0
+
+
+def test_the_rule_tuning_counts_a_crash_into_another_road_user():
+    records = []
+    for seed in range(4):
+        records.append(record("learned", seed, False, 18.0))
+        # rule-g03 never meets the pedestrian: it leaves the road in half of the episodes.
+        crash = {**record("rule-g03", seed, False, 25.0), "outcome": "collision", "travel_time_s": None,
+                 "collision": "road_boundary"} if seed < 2 else record("rule-g03", seed, False, 25.0)
+        records.append(crash)
+        records.append(record("rule-g06", seed, seed < 1, 30.0))
+    lowest, _matched, _table = choose_rule_points(records)
+    assert lowest == "rule-g06"
