@@ -437,6 +437,7 @@ ABLATION_POLICIES: tuple[str, ...] = (
 # ``learned-phantom``       the learned policy plus, on two-way roads, the speed bound of a phantom
 #                           pedestrian at the parked vehicle's front (constraints.two_way.OnTwoWayRoads);
 # ``learned-two-way``       both.
+# ``learned-two-way-stop``  the same with the plain stop rule on two-way roads (no walk credit).
 
 LANE_KEEPING_SPEED_SCALES = (0.8, 0.9)
 """Fractions of the speed limit of the scaled lane-keeping points."""
@@ -448,6 +449,13 @@ PHANTOM_PEDESTRIAN = OcclusionSpeedLimitSettings(decel_mps2=5.0, reaction_time_s
 """The phantom pedestrian's speed bound: the rule's stop within the visible distance (5 m/s^2 after
 0.3 s, the tuned rule's point) or clearing the conflict before a pedestrian walking at 1.7 m/s
 (the fastest of the benchmark's jitter) reaches the body from the parked vehicle's flank."""
+STOP_BEFORE_OCCLUDER = OcclusionSpeedLimitSettings(decel_mps2=5.0, reaction_time_s=0.3, walking_speed_mps=0.0)
+"""The phantom pedestrian without walk credit: the rule's stop within the visible distance (its
+grid's safe end, ``rule-g06``). On a two-way road the learned corridor moves over about 0.1 m, so
+the walk credit of :data:`PHANTOM_PEDESTRIAN` buys the car little room there, and under the
+time-to-arrival trigger most of ``learned-two-way``'s collisions were on those roads (17 of 86
+two-way episodes against 4 of 114 one-way, 200-episode trade-off study; the rule's safe points:
+5 of 86)."""
 
 
 class _ScaledSpeedLimit:
@@ -535,6 +543,12 @@ def _phantom(params: VehicleParams, models: ScenarioModelSet | None) -> list[Con
     return [OnTwoWayRoads(rule, name="phantom-pedestrian")]
 
 
+def _stop_before_occluder(params: VehicleParams, models: ScenarioModelSet | None
+                          ) -> list[ConstraintGenerator]:
+    rule = OcclusionSpeedLimitGenerator(params.body_front_m, STOP_BEFORE_OCCLUDER, params.half_width_m)
+    return [OnTwoWayRoads(rule, name="stop-before-occluder")]
+
+
 def _nothing(params: VehicleParams, models: ScenarioModelSet | None) -> list[ConstraintGenerator]:
     return []
 
@@ -562,10 +576,14 @@ _register_planner("learned-phantom", "tab:purple", _adding("learned", _phantom),
                   compared_with=("learned",))
 _register_planner("learned-two-way", "navy", _adding("learned", _phantom, _free_oncoming_lane), True,
                   compared_with=("learned", "rule"))
+_register_planner("learned-two-way-stop", "midnightblue",
+                  _adding("learned", _stop_before_occluder, _free_oncoming_lane), True,
+                  compared_with=("learned", "rule"))
 
 TRADEOFF_POLICIES: tuple[str, ...] = (
     "lane-keeping", "lane-keeping-speed-0.9", move_over_policy(0.5), move_over_policy(1.5),
-    *(move_over_policy(x, v) for x, v in MOVE_OVER_SLOW), "learned", "learned-oncoming", "learned-two-way")
+    *(move_over_policy(x, v) for x, v in MOVE_OVER_SLOW), "learned", "learned-oncoming", "learned-two-way",
+    "learned-two-way-stop")
 """The trade-off study's policies besides the rule's points (``preempt bench tradeoff``), in table order.
 A subset of the registered points (``lane-keeping-speed-0.8``, ``move-over-1`` and
 ``learned-phantom`` are left out), so that a run fits the machine's time: each point costs

@@ -106,7 +106,8 @@ REFERENCE = "lane-keeping"
 TRADEOFF_EVENTS = dict(zip(("collision", "near_miss"), ANY_COLLISION_EVENTS, strict=True))
 """The study's two events and what scores them (:func:`benchmarks.statistics.episode_event`): a
 collision of any kind, and that or the pedestrian closer than 0.5 m, on every episode."""
-LEARNED_POLICIES = ("learned", "learned-oncoming", "learned-phantom", "learned-two-way")
+LEARNED_POLICIES = ("learned", "learned-oncoming", "learned-phantom", "learned-two-way",
+                    "learned-two-way-stop")
 """The learned policy and its two-way variants: the points judged against the fronts."""
 
 

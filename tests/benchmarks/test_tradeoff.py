@@ -27,6 +27,7 @@ from preempt_cli import main
 @pytest.mark.parametrize(("policy", "added"), [
     ("move-over-0.5", MoveOverGenerator), ("move-over-1-slow-4", MoveOverGenerator),
     ("learned-phantom", OnTwoWayRoads), ("learned-two-way", OnTwoWayRoads),
+    ("learned-two-way-stop", OnTwoWayRoads),
 ])
 def test_each_policy_adds_its_generator_before_the_emergency_generator(policy, added):
     generators = make_policy(policy).generators
@@ -50,6 +51,16 @@ def test_the_two_way_policy_moves_the_corridor_and_the_allowance_together():
     assert isinstance(allowance.inner, OwnLaneAllowanceGenerator)
     assert corridor.settings == allowance.settings
     assert not any(type(g) is LearnedHazardGenerator for g in generators)
+
+
+@pytest.mark.parametrize(("policy", "walk_credit_mps"),
+                         [("learned-two-way", 1.7), ("learned-two-way-stop", 0.0)])
+def test_the_two_way_phantoms_differ_in_walk_credit_only(policy, walk_credit_mps):
+    generators = make_policy(policy).generators
+    phantom = next(g for g in generators if isinstance(g, OnTwoWayRoads)).inner
+    assert phantom.settings.walking_speed_mps == walk_credit_mps
+    assert (phantom.settings.decel_mps2, phantom.settings.reaction_time_s) == (5.0, 0.3)
+    assert any(isinstance(g, FreeOncomingLaneGenerator) for g in generators)
 
 
 def test_every_tradeoff_policy_is_registered_and_not_in_the_default_benchmark():
