@@ -772,24 +772,32 @@ class EnvelopeGenerator:
         return np.minimum.reduceat(lower, pairs)[0::2], np.maximum.reduceat(upper, pairs)[0::2]
 
     def _own_bounds(self, inside: np.ndarray, seg_lo: np.ndarray, seg_hi: np.ndarray,
-                    guards: _Guards, body: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                    guards: _Guards, body: bool = True, needed: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """Each hazard's own lateral bounds at the knots ``inside``, shape (G, K).
 
         :meth:`_body_corridor` for every own plan at once (one reduction over all their
         samples, the segments next to each knot from ``seg_lo`` to ``seg_hi``); unbounded where
         a hazard alone restricts nothing. With ``body`` False, or for plans built without the
         body corridor, the reference-point corridor widened by the half width
-        (``mean +/- (k * std + w)``) instead.
+        (``mean +/- (k * std + w)``) instead, sampled only at the knots of ``needed`` (G, K)
+        when given (unbounded at the others).
         """
         st = self.settings
         if not body or guards.lower_m is None or guards.upper_m is None:
-            rows = []
-            for plan in guards.own:
-                d_mu, d_sd, _, _ = plan.profile(inside)
+            shape = (len(guards.own), inside.size)
+            lower, upper = np.full(shape, -np.inf), np.full(shape, np.inf)
+            # A plan's profile costs four interpolations of its model: only where the guard
+            # reads this hazard's own bounds (beside it or on a bridge next to it; a row of 12
+            # cars asks for a handful of knots of a few cars), the same numbers elementwise.
+            read = range(len(guards.own)) if needed is None else np.flatnonzero(needed.any(axis=1))
+            for index in read:
+                plan = guards.own[index]
+                at = slice(None) if needed is None else np.flatnonzero(needed[index])
+                d_mu, d_sd, _, _ = plan.profile(inside[at])
                 # Term by term as the joined corridor (generate), to the last bit.
-                rows.append((d_mu - st.k_sigma * d_sd - plan.half_width_m,
-                             d_mu + st.k_sigma * d_sd + plan.half_width_m))
-            lower, upper = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+                lower[index, at] = d_mu - st.k_sigma * d_sd - plan.half_width_m
+                upper[index, at] = d_mu + st.k_sigma * d_sd + plan.half_width_m
         else:
             before = seg_lo - st.body_front_m
             after = seg_hi + st.rear_overhang_m
@@ -861,11 +869,16 @@ class EnvelopeGenerator:
         box_ceiling = np.where(left, guards.flank_m, np.inf).min(axis=0)
         bridge = ((seg_lo <= guards.rear_m[1:]) & (seg_hi >= guards.front_m[:-1]) & guards.apart
                   if guards.own else None)
+        # Where each hazard's own bounds are read: beside it, and on the bridges next to it.
+        needed = right | left
+        if bridge is not None:
+            needed[:-1] |= bridge
+            needed[1:] |= bridge
 
         def hold(lateral: np.ndarray, body: bool) -> np.ndarray:
             """Hold ``lateral`` (lower and upper rows, in place); the knots where they cross."""
             if guards.own:
-                own_lo, own_hi = self._own_bounds(inside, seg_lo, seg_hi, guards, body)
+                own_lo, own_hi = self._own_bounds(inside, seg_lo, seg_hi, guards, body, needed)
                 floor = np.maximum(np.where(right, own_lo, -np.inf).max(axis=0), box_floor)
                 ceiling = np.minimum(np.where(left, own_hi, np.inf).min(axis=0), box_ceiling)
                 if bridge is not None and bridge.any():
