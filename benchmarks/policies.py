@@ -51,7 +51,12 @@ from constraints import (
     default_models,
 )
 from constraints.move_over import MoveOverGenerator, MoveOverSettings
-from constraints.two_way import FreeOncomingLaneAllowance, FreeOncomingLaneGenerator, OnTwoWayRoads
+from constraints.two_way import (
+    FreeOncomingLaneAllowance,
+    FreeOncomingLaneGenerator,
+    OnTwoWayRoads,
+    WithoutSpeedFloorOnTwoWayRoads,
+)
 from planner import Planner, PlannerSettings, default_generators
 from preempt_base import InvalidInputError, Registry
 from scenarios import ObservedObject, ScenarioSpec
@@ -437,7 +442,8 @@ ABLATION_POLICIES: tuple[str, ...] = (
 # ``learned-phantom``       the learned policy plus, on two-way roads, the speed bound of a phantom
 #                           pedestrian at the parked vehicle's front (constraints.two_way.OnTwoWayRoads);
 # ``learned-two-way``       both.
-# ``learned-two-way-stop``  the same with the plain stop rule on two-way roads (no walk credit).
+# ``learned-two-way-stop``  the same with the plain stop rule on two-way roads (no walk credit);
+# ``learned-two-way-stop-no-floor``  and without the learned speed floor on two-way roads.
 
 LANE_KEEPING_SPEED_SCALES = (0.8, 0.9)
 """Fractions of the speed limit of the scaled lane-keeping points."""
@@ -563,6 +569,15 @@ def _free_oncoming_lane(g: ConstraintGenerator, params: VehicleParams, models: S
     return g
 
 
+def _free_oncoming_lane_without_floor(g: ConstraintGenerator, params: VehicleParams,
+                                      models: ScenarioModelSet | None) -> ConstraintGenerator | None:
+    """:func:`_free_oncoming_lane`, the learned corridor's speed floor dropped on two-way roads."""
+    swapped = _free_oncoming_lane(g, params, models)
+    if isinstance(g, LearnedHazardGenerator) and swapped is not None:
+        return WithoutSpeedFloorOnTwoWayRoads(swapped)
+    return swapped
+
+
 for _f in LANE_KEEPING_SPEED_SCALES:
     _register_planner(f"lane-keeping-speed-{_f:g}", "tab:pink", _adding("lane-keeping", _scaled_speed(_f)))
 for _x in MOVE_OVER_OFFSETS_M:
@@ -579,11 +594,14 @@ _register_planner("learned-two-way", "navy", _adding("learned", _phantom, _free_
 _register_planner("learned-two-way-stop", "midnightblue",
                   _adding("learned", _stop_before_occluder, _free_oncoming_lane), True,
                   compared_with=("learned", "rule"))
+_register_planner("learned-two-way-stop-no-floor", "slateblue",
+                  _adding("learned", _stop_before_occluder, _free_oncoming_lane_without_floor), True,
+                  compared_with=("learned", "rule"))
 
 TRADEOFF_POLICIES: tuple[str, ...] = (
     "lane-keeping", "lane-keeping-speed-0.9", move_over_policy(0.5), move_over_policy(1.5),
     *(move_over_policy(x, v) for x, v in MOVE_OVER_SLOW), "learned", "learned-oncoming", "learned-two-way",
-    "learned-two-way-stop")
+    "learned-two-way-stop", "learned-two-way-stop-no-floor")
 """The trade-off study's policies besides the rule's points (``preempt bench tradeoff``), in table order.
 A subset of the registered points (``lane-keeping-speed-0.8``, ``move-over-1`` and
 ``learned-phantom`` are left out), so that a run fits the machine's time: each point costs

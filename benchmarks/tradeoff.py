@@ -107,7 +107,7 @@ TRADEOFF_EVENTS = dict(zip(("collision", "near_miss"), ANY_COLLISION_EVENTS, str
 """The study's two events and what scores them (:func:`benchmarks.statistics.episode_event`): a
 collision of any kind, and that or the pedestrian closer than 0.5 m, on every episode."""
 LEARNED_POLICIES = ("learned", "learned-oncoming", "learned-phantom", "learned-two-way",
-                    "learned-two-way-stop")
+                    "learned-two-way-stop", "learned-two-way-stop-no-floor")
 """The learned policy and its two-way variants: the points judged against the fronts."""
 
 

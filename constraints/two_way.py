@@ -25,6 +25,7 @@ The shift's zones are those of :mod:`constraints.move_over` (a trapezoid over th
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
@@ -41,7 +42,7 @@ from constraints.passing import oncoming_in_zone
 from preempt_base.validation import require_range
 
 __all__ = ["FreeOncomingLaneAllowance", "FreeOncomingLaneGenerator", "FreeOncomingLaneSettings",
-           "OnTwoWayRoads", "free_oncoming_zones"]
+           "OnTwoWayRoads", "WithoutSpeedFloorOnTwoWayRoads", "free_oncoming_zones"]
 
 _EPS_M = 1e-3
 """Offset of the knots that bound a lifted stretch, so interpolation does not spread it [m]."""
@@ -262,3 +263,46 @@ class OnTwoWayRoads:
         if context.layout.road_type != "bi":
             return None
         return self.inner.generate(context)
+
+
+class WithoutSpeedFloorOnTwoWayRoads:
+    """Another generator with its lowest admissible speed taken to 0 on two-way roads.
+
+    Traced in the trade-off study (``bi-oncoming``, seed 55, time-to-arrival trigger): a stop
+    bound without walk credit holds the car to a creep up to the parked vehicle's front edge and
+    ends there, and the learned envelope's speed floor just past the vehicle (6-8 m/s, where the
+    study's drivers accelerated away) then pulls the plan through the pedestrian's path at
+    3 m/s^2; the plain rule, with no floor, was still creeping when the pedestrian appeared, and
+    stopped. Without the floor the corridor and the upper speed bound stay, and the car speeds
+    up only as its speed reference asks.
+
+    Parameters
+    ----------
+    inner
+        The generator whose floor is dropped (the learned one, or a wrapper of it).
+    name
+        Label in the aggregate's source; the inner generator's name when None.
+    """
+
+    def __init__(self, inner: ConstraintGenerator, name: str | None = None) -> None:
+        self.inner = inner
+        self.name = inner.name if name is None else name
+        self.hard = bool(getattr(inner, "hard", False))
+
+    def generate(self, context: ConstraintContext) -> Envelope | None:
+        """The inner generator's envelope, without its speed floor on a two-way road.
+
+        Parameters
+        ----------
+        context
+            Ego state and road.
+
+        Returns
+        -------
+        Envelope or None
+            What the inner generator returns, its ``speed_lower_mps`` zero on a two-way road.
+        """
+        envelope = self.inner.generate(context)
+        if envelope is None or context.layout.road_type != "bi":
+            return envelope
+        return dataclasses.replace(envelope, speed_lower_mps=np.zeros(envelope.n_knots))

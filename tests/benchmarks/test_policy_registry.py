@@ -21,7 +21,9 @@ def test_the_default_benchmark_and_its_headline_come_from_the_entries():
     assert headline_pairs() == (("lane-keeping", "learned"), ("rule", "learned"), ("human", "learned"),
                                 ("learned", "learned-oncoming"), ("learned", "learned-phantom"),
                                 ("learned", "learned-two-way"), ("rule", "learned-two-way"),
-                                ("learned", "learned-two-way-stop"), ("rule", "learned-two-way-stop"))
+                                ("learned", "learned-two-way-stop"), ("rule", "learned-two-way-stop"),
+                                ("learned", "learned-two-way-stop-no-floor"),
+                                ("rule", "learned-two-way-stop-no-floor"))
     assert not POLICIES["learned-no-emergency"].in_default_benchmark
 
 

@@ -27,7 +27,7 @@ from preempt_cli import main
 @pytest.mark.parametrize(("policy", "added"), [
     ("move-over-0.5", MoveOverGenerator), ("move-over-1-slow-4", MoveOverGenerator),
     ("learned-phantom", OnTwoWayRoads), ("learned-two-way", OnTwoWayRoads),
-    ("learned-two-way-stop", OnTwoWayRoads),
+    ("learned-two-way-stop", OnTwoWayRoads), ("learned-two-way-stop-no-floor", OnTwoWayRoads),
 ])
 def test_each_policy_adds_its_generator_before_the_emergency_generator(policy, added):
     generators = make_policy(policy).generators
@@ -54,13 +54,26 @@ def test_the_two_way_policy_moves_the_corridor_and_the_allowance_together():
 
 
 @pytest.mark.parametrize(("policy", "walk_credit_mps"),
-                         [("learned-two-way", 1.7), ("learned-two-way-stop", 0.0)])
+                         [("learned-two-way", 1.7), ("learned-two-way-stop", 0.0),
+                          ("learned-two-way-stop-no-floor", 0.0)])
 def test_the_two_way_phantoms_differ_in_walk_credit_only(policy, walk_credit_mps):
     generators = make_policy(policy).generators
     phantom = next(g for g in generators if isinstance(g, OnTwoWayRoads)).inner
     assert phantom.settings.walking_speed_mps == walk_credit_mps
     assert (phantom.settings.decel_mps2, phantom.settings.reaction_time_s) == (5.0, 0.3)
-    assert any(isinstance(g, FreeOncomingLaneGenerator) for g in generators)
+    assert any(isinstance(g, FreeOncomingLaneGenerator) or isinstance(getattr(g, "inner", None),
+                                                                       FreeOncomingLaneGenerator)
+               for g in generators)
+
+
+def test_only_the_no_floor_variant_drops_the_learned_speed_floor():
+    from constraints.two_way import WithoutSpeedFloorOnTwoWayRoads
+
+    wrapped = [g for g in make_policy("learned-two-way-stop-no-floor").generators
+               if isinstance(g, WithoutSpeedFloorOnTwoWayRoads)]
+    assert len(wrapped) == 1 and isinstance(wrapped[0].inner, FreeOncomingLaneGenerator)
+    assert not any(isinstance(g, WithoutSpeedFloorOnTwoWayRoads)
+                   for g in make_policy("learned-two-way-stop").generators)
 
 
 def test_every_tradeoff_policy_is_registered_and_not_in_the_default_benchmark():

@@ -14,6 +14,7 @@ from constraints.two_way import (
     FreeOncomingLaneGenerator,
     FreeOncomingLaneSettings,
     OnTwoWayRoads,
+    WithoutSpeedFloorOnTwoWayRoads,
     free_oncoming_zones,
 )
 from preempt_base import InvalidInputError
@@ -110,6 +111,26 @@ def test_the_gate_applies_its_generator_on_two_way_roads_only():
     assert gate.generate(context("uni")) is None
     envelope = gate.generate(context("bi"))
     assert envelope is not None and np.isfinite(envelope.speed_upper_mps).any()
+
+
+class Floored:
+    """A stand-in for the learned generator with a speed band of 6-9 m/s."""
+
+    name = "learned-hazards"
+
+    def generate(self, context: ConstraintContext) -> Envelope:
+        return Envelope.constant(context.ego_s_m, context.s_end_m, -1.0, 1.0, 6.0, 9.0, self.name)
+
+
+@pytest.mark.parametrize(("road", "floor"), [("uni", 6.0), ("bi", 0.0)])
+def test_the_speed_floor_goes_on_two_way_roads_only(road, floor):
+    kept = Floored().generate(context(road))
+    envelope = WithoutSpeedFloorOnTwoWayRoads(Floored()).generate(context(road))
+    assert envelope.speed_lower_mps == pytest.approx(np.full(envelope.n_knots, floor))
+    # Everything else is the inner generator's.
+    for field in ("s_m", "lateral_lower_m", "lateral_upper_m", "speed_upper_mps"):
+        assert np.array_equal(getattr(envelope, field), getattr(kept, field))
+    assert envelope.source == kept.source
 
 
 @pytest.mark.parametrize(("field", "value"), [
