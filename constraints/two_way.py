@@ -288,6 +288,8 @@ class WithoutSpeedFloorOnTwoWayRoads:
         self.inner = inner
         self.name = inner.name if name is None else name
         self.hard = bool(getattr(inner, "hard", False))
+        # The planner tracks the centre of the generator that declares it: the learned corridor.
+        self.provides_lateral_reference = bool(getattr(inner, "provides_lateral_reference", False))
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """The inner generator's envelope, without its speed floor on a two-way road.

@@ -72,6 +72,8 @@ def test_only_the_no_floor_variant_drops_the_learned_speed_floor():
     wrapped = [g for g in make_policy("learned-two-way-stop-no-floor").generators
                if isinstance(g, WithoutSpeedFloorOnTwoWayRoads)]
     assert len(wrapped) == 1 and isinstance(wrapped[0].inner, FreeOncomingLaneGenerator)
+    # Still the corridor whose centre the planner tracks.
+    assert wrapped[0].provides_lateral_reference is True
     assert not any(isinstance(g, WithoutSpeedFloorOnTwoWayRoads)
                    for g in make_policy("learned-two-way-stop").generators)
 
