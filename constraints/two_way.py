@@ -230,7 +230,26 @@ class FreeOncomingLaneAllowance:
         return _lifted(envelope, zones, (1,), self.settings.extra_offset_m, ramped=False)
 
 
-class OnTwoWayRoads:
+class _Wrapping:
+    """A generator around another: its name (unless given), ``hard`` and ``provides_lateral_reference``.
+
+    Parameters
+    ----------
+    inner
+        The wrapped generator.
+    name
+        Label in the aggregate's source; the inner generator's name when None.
+    """
+
+    def __init__(self, inner: ConstraintGenerator, name: str | None = None) -> None:
+        self.inner = inner
+        self.name = inner.name if name is None else name
+        self.hard = bool(getattr(inner, "hard", False))
+        # The planner tracks the centre of the generator that declares it (the learned corridor).
+        self.provides_lateral_reference = bool(getattr(inner, "provides_lateral_reference", False))
+
+
+class OnTwoWayRoads(_Wrapping):
     """Another generator, applied on two-way roads only.
 
     Parameters
@@ -241,11 +260,6 @@ class OnTwoWayRoads:
     name
         Label in the aggregate's source; the inner generator's name when None.
     """
-
-    def __init__(self, inner: ConstraintGenerator, name: str | None = None) -> None:
-        self.inner = inner
-        self.name = inner.name if name is None else name
-        self.hard = bool(getattr(inner, "hard", False))
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """The inner generator's envelope on a two-way road, None on a one-way road.
@@ -265,7 +279,7 @@ class OnTwoWayRoads:
         return self.inner.generate(context)
 
 
-class WithoutSpeedFloorOnTwoWayRoads:
+class WithoutSpeedFloorOnTwoWayRoads(_Wrapping):
     """Another generator with its lowest admissible speed taken to 0 on two-way roads.
 
     Traced in the trade-off study (``bi-oncoming``, seed 55, time-to-arrival trigger): a stop
@@ -283,13 +297,6 @@ class WithoutSpeedFloorOnTwoWayRoads:
     name
         Label in the aggregate's source; the inner generator's name when None.
     """
-
-    def __init__(self, inner: ConstraintGenerator, name: str | None = None) -> None:
-        self.inner = inner
-        self.name = inner.name if name is None else name
-        self.hard = bool(getattr(inner, "hard", False))
-        # The planner tracks the centre of the generator that declares it: the learned corridor.
-        self.provides_lateral_reference = bool(getattr(inner, "provides_lateral_reference", False))
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
         """The inner generator's envelope, without its speed floor on a two-way road.
