@@ -158,24 +158,7 @@ class OsqpPiqpBackend(QpBackend):
         return self.hand_over(qp, first)
 
     def continue_solve(self, first: QpSolution, max_iter: int) -> QpSolution:
-        """:meth:`refine` (the hook the controller calls).
-
-        Parameters
-        ----------
-        first
-            OSQP's solution to continue.
-        max_iter
-            Most further iterations.
-
-        Returns
-        -------
-        QpSolution
-            The refined solution.
-        """
-        return self.refine(first, max_iter)
-
-    def refine(self, first: QpSolution, max_iter: int) -> QpSolution:
-        """OSQP's ``first`` solution continued at 10x tighter tolerances.
+        """OSQP's ``first`` solution continued at 10x tighter tolerances (the controller's hook).
 
         See :meth:`OsqpBackend.refine`; iterations and times of both are summed, ``detail`` says
         ``refined``.
