@@ -69,6 +69,12 @@ road user, a parked vehicle or the road's edge) and ``"any_collision_or_near_mis
 the pedestrian closer than :data:`NEAR_MISS_M`)."""
 
 
+def _check_event(event: str) -> None:
+    """Raise unless ``event`` is one of :data:`EVENTS` or :data:`ANY_COLLISION_EVENTS`."""
+    if event not in EVENTS + ANY_COLLISION_EVENTS:
+        raise InvalidInputError(f"event must be one of {list(EVENTS + ANY_COLLISION_EVENTS)}, got {event!r}")
+
+
 def episode_event(record: dict[str, Any], event: str) -> bool:
     """Whether an episode record shows ``event``.
 
@@ -85,8 +91,7 @@ def episode_event(record: dict[str, Any], event: str) -> bool:
     bool
         Whether the episode had the event.
     """
-    if event not in EVENTS + ANY_COLLISION_EVENTS:
-        raise InvalidInputError(f"event must be one of {list(EVENTS + ANY_COLLISION_EVENTS)}, got {event!r}")
+    _check_event(event)
     if event in ANY_COLLISION_EVENTS:
         hit = record.get("collision") is not None
     else:
@@ -618,8 +623,7 @@ def paired_event_difference(records: Iterable[dict[str, Any]], baseline: str, ca
     PairedEventDifference
         NaN figures without pairs.
     """
-    if event not in EVENTS + ANY_COLLISION_EVENTS:
-        raise InvalidInputError(f"event must be one of {list(EVENTS + ANY_COLLISION_EVENTS)}, got {event!r}")
+    _check_event(event)
     every_episode = event in ANY_COLLISION_EVENTS
     by_policy: dict[str, dict[str, dict[str, Any]]] = {baseline: {}, candidate: {}}
     for r in records:
