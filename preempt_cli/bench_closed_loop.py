@@ -74,7 +74,11 @@ def register(targets: argparse._SubParsersAction) -> None:
                     "the 8 study scenarios x 3 seeds per planner policy, in this process only.")
     timing.add_argument("--policies", type=comma_list(), default="lane-keeping,rule,learned",
                         help="comma-separated policies")
-    timing.add_argument("--seeds", type=positive_int, default=3, help="seeds per study scenario")
+    timing.add_argument("--seeds", type=positive_int, default=3, help="seeds per scenario")
+    timing.add_argument("--families", type=comma_list(), default=None, metavar="F1,F2",
+                        help="these scenario families instead of the 8 study scenarios (to confirm a "
+                             "choice on scenes it was not made on; the study scenes' seeds mostly "
+                             "repeat the same few episodes)")
     timing.add_argument("--crowd", type=positive_int, default=None, metavar="N",
                         help="instead, time POLICIES[0] on the study episodes side by side with the same "
                              "episodes with N more road users in view (oncoming cars, cyclists, "
@@ -94,6 +98,17 @@ def register(targets: argparse._SubParsersAction) -> None:
                         help="with --baseline: runs per version, the order swapped every round")
     add_json(timing)
     timing.set_defaults(handler=_run_timing)
+
+
+def _check_families(families: list[str] | None) -> None:
+    """``--families``: every name registered."""
+    if families is not None:
+        from preempt_base import InvalidInputError
+        from scenarios.families import FAMILIES
+
+        unknown = [f for f in families if f not in FAMILIES]
+        if unknown:
+            raise InvalidInputError(f"--families: unknown {unknown}; registered: {','.join(FAMILIES)}")
 
 
 def check_sweep_folder(out: str, overwrite: bool) -> None:
@@ -151,12 +166,7 @@ def _run(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
     args.policies = _check_policies(args.policies)
-    if args.families is not None:
-        from scenarios.families import FAMILIES
-
-        unknown = [f for f in args.families if f not in FAMILIES]
-        if unknown:
-            raise InvalidInputError(f"--families: unknown {unknown}; registered: {','.join(FAMILIES)}")
+    _check_families(args.families)
     triggers = ("tta", "aimed") if args.trigger == "both" else (args.trigger,)
     names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
              "emergence": "--emergence", "models_sha256": "the model file (--models)",
@@ -202,6 +212,9 @@ def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
     _check_policies(args.policies)
+    _check_families(args.families)
+    if args.crowd is not None and args.families is not None:
+        raise InvalidInputError("--crowd times the study scenarios: leave out --families")
     if args.crowd is not None:
         from dataclasses import asdict
 
@@ -215,8 +228,9 @@ def _run_timing(args: argparse.Namespace) -> int:
     from benchmarks.cycle_side_by_side import busy_load, format_side_by_side, pinned, time_side_by_side
 
     if args.baseline is not None:
-        if args.variant:
-            raise InvalidInputError("--baseline runs each version's defaults: leave out --variant")
+        if args.variant or args.families is not None:
+            raise InvalidInputError("--baseline runs each version's defaults on the study scenarios: "
+                                    "leave out --variant and --families")
         with as_flag("--baseline"):
             side = time_side_by_side(args.policies, seeds=args.seeds, baseline=args.baseline,
                                      load=args.load, rounds=args.rounds)
@@ -232,7 +246,8 @@ def _run_timing(args: argparse.Namespace) -> int:
         with as_flag("--variant"):
             variants = {"default": {}, **dict(_parse_variant(text) for text in args.variant)}
     with busy_load(args.load) as load, pinned(load.cpu):
-        timings = time_planner_cycles(args.policies, seeds=range(args.seeds), mpc_variants=variants)
+        timings = time_planner_cycles(args.policies, seeds=range(args.seeds), mpc_variants=variants,
+                                      **({} if args.families is None else {"families": args.families}))
     console.say(format_cycle_timing(timings))
     from dataclasses import asdict
 

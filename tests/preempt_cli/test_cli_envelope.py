@@ -77,3 +77,20 @@ def test_closed_loop_refuses_an_unknown_family(tmp_path, capsys):
     assert main(["bench", "closed-loop", "--families", "parked-row,nope", "--out", str(tmp_path / "b"),
                  "--episodes", "1"]) == 2
     assert "--families: unknown ['nope']" in capsys.readouterr().err
+
+
+def test_closed_loop_timing_runs_the_families_asked_for(capsys):
+    assert main(["bench", "closed-loop-timing", "--families", "parked-row", "--seeds", "1",
+                 "--policies", "lane-keeping", "--json"]) == 0
+    (timing,) = json.loads(capsys.readouterr().out)["timings"]
+    assert timing["policy"] == "lane-keeping" and timing["episodes"] == 1
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--families", "parked-row,nope"], "--families: unknown ['nope']"),
+    (["--families", "parked-row", "--baseline", "."], "leave out --variant and --families"),
+    (["--families", "parked-row", "--crowd", "2"], "leave out --families"),
+])
+def test_closed_loop_timing_refuses_families_it_cannot_use(extra, message, capsys):
+    assert main(["bench", "closed-loop-timing", "--policies", "lane-keeping", *extra]) == 2
+    assert message in capsys.readouterr().err
