@@ -216,9 +216,19 @@ class MpcSettings:
         against 2.73 ms at the same median; on 30 random scenarios it was not chosen on, 42 against 53
         hand-overs and 2.38 against 2.80 ms. The plans then stop about twice as far from the exact QP
         solution (study: 90th percentile 0.34 against 0.18 cm laterally).
+
+        OSQP equilibrates with 2 Ruiz passes instead of its 10 (:attr:`osqp_scaling`). OSQP redoes
+        the equilibration whenever the matrices change, which is every cycle here: of the 300 us
+        its matrix update took, about 230 were the ten passes. On the learned closed loop (8 study
+        scenarios x 3 seeds, busy other core, interleaved) the solver's median fell from 0.83 to
+        0.63 ms and the cycle's from 2.13 to 1.91 ms, with the same iterations p99 (56), 170
+        against 167 hand-overs, and no body outside the envelope. It held on 7 other families
+        (the out-of-training scenes, ``parked-row``, ``network``, ``random``; 3 seeds): solver
+        0.58 against 0.78 ms, the same 63 hand-overs and iterations p99. One pass was as fast but
+        doubled the hand-overs there (125) and raised the iterations p99 to 66.
         """
         return cls(polishing=False, backend="osqp-piqp", max_iter=200, check_termination=7,
-                   piqp_eps_abs=1e-6, piqp_eps_rel=1e-7, osqp_corner_row_weight=2.0)
+                   piqp_eps_abs=1e-6, piqp_eps_rel=1e-7, osqp_corner_row_weight=2.0, osqp_scaling=2)
 
     def __post_init__(self) -> None:
         if not isinstance(self.horizon_steps, int) or not 2 <= self.horizon_steps <= 1000:
