@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         bench_closed_loop,
         bench_commonroad,
         bench_concurrency,
+        bench_cycle_instructions,
         bench_envelope,
         bench_episode_hash,
         bench_fuzz,
@@ -35,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     vehicle.set_defaults(handler=_run_vehicle)
     for module in (bench_study, bench_envelope, bench_solver, bench_closed_loop, bench_commonroad,
                    bench_record, bench_startup, bench_concurrency, bench_fuzz,
-                   bench_episode_hash, bench_tradeoff):
+                   bench_episode_hash, bench_tradeoff, bench_cycle_instructions):
         module.register(targets)
 
 

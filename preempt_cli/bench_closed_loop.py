@@ -100,7 +100,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     timing.set_defaults(handler=_run_timing)
 
 
-def _check_families(families: list[str] | None) -> None:
+def check_families(families: list[str] | None) -> None:
     """``--families``: every name registered."""
     if families is not None:
         from preempt_base import InvalidInputError
@@ -122,7 +122,7 @@ def check_sweep_folder(out: str, overwrite: bool) -> None:
     check_output(out, overwrite=overwrite or holds_benchmark_records(out), kind="dir")
 
 
-def _check_policies(names: list[str] | None) -> list[str]:
+def check_policies(names: list[str] | None) -> list[str]:
     """The named policies, checked; without ``--policies``, the registry's default benchmark set."""
     from benchmarks.policies import POLICIES, default_benchmark_policies
     from preempt_base import InvalidInputError
@@ -165,8 +165,8 @@ def _run(args: argparse.Namespace) -> int:
     check_sweep_folder(args.out, args.overwrite)
     from benchmarks.closed_loop_benchmark import run_closed_loop_benchmark
 
-    args.policies = _check_policies(args.policies)
-    _check_families(args.families)
+    args.policies = check_policies(args.policies)
+    check_families(args.families)
     triggers = ("tta", "aimed") if args.trigger == "both" else (args.trigger,)
     names = {"perception_latency_s": "--perception-latency", "base_seed": "--seed",
              "emergence": "--emergence", "models_sha256": "the model file (--models)",
@@ -211,8 +211,8 @@ def _run_timing(args: argparse.Namespace) -> int:
     console = Console(args)
     from benchmarks.closed_loop_benchmark import format_cycle_timing, time_planner_cycles
 
-    _check_policies(args.policies)
-    _check_families(args.families)
+    check_policies(args.policies)
+    check_families(args.families)
     if args.crowd is not None and args.families is not None:
         raise InvalidInputError("--crowd times the study scenarios: leave out --families")
     if args.crowd is not None:
