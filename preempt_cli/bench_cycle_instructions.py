@@ -36,8 +36,6 @@ def _run(args: argparse.Namespace) -> int:
     check_families(args.families)
     extra = {} if args.families is None else {"families": args.families}
     counts = count_cycle_instructions(args.policies, seeds=args.seeds, baseline=args.baseline, **extra)
-    console = Console(args)
-    console.say(format_cycle_instructions(counts))
-    console.summary({"command": "bench cycle-instructions",
-                     "counts": [{**asdict(c), "per_cycle": c.per_cycle} for c in counts]})
+    result = [{**asdict(c), "per_cycle": c.per_cycle} for c in counts]
+    Console(args).table(format_cycle_instructions(counts), "bench cycle-instructions", result)
     return 0

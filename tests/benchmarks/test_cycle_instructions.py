@@ -101,3 +101,15 @@ def test_the_worker_counts_the_planner_calls_of_this_code(tmp_path):
     assert done.returncode == 0, done.stderr[-500:]
     cycles = json.loads(done.stdout.strip().splitlines()[-1])["cycles"]
     assert cycles > 10
+
+
+def test_the_command_refuses_unknown_names_and_says_what_is_missing(monkeypatch, capsys):
+    from preempt_cli import main
+
+    assert main(["bench", "cycle-instructions", "--families", "nope"]) == 2
+    assert "--families: unknown ['nope']" in capsys.readouterr().err
+    assert main(["bench", "cycle-instructions", "--policies", "nope"]) == 2
+    assert "--policies: unknown ['nope']" in capsys.readouterr().err
+    monkeypatch.setattr(ci.shutil, "which", lambda name: None)
+    assert main(["bench", "cycle-instructions", "--families", "van-near-uni"]) == 1
+    assert "needs valgrind" in capsys.readouterr().err
