@@ -2,9 +2,10 @@
 
 Used by ``preempt bench cycle-instructions``. Wall-clock timings of two versions side by side
 (:mod:`benchmarks.cycle_side_by_side`) move by 5-20 % between runs on a shared machine, even for
-code that did not change. Valgrind's callgrind counts the instructions a program executes: the
-same count for the same binaries and inputs, whatever else the machine is doing. So two versions
-can be compared to a fraction of a percent, one run each.
+code that did not change. Valgrind's callgrind counts the instructions a program executes, which
+do not depend on what else the machine is doing: the same code and inputs counted twice differ
+by about a part in a million (514,402,370 and 514,403,096 for lane keeping on one study scene).
+So two versions can be compared to a fraction of a percent, one run each.
 
 What is counted: every instruction inside :meth:`planner.Planner.plan` (the cycle: perception
 input, generators, aggregation, the QP's assembly and solve), and nothing around it (the
@@ -307,8 +308,8 @@ def format_cycle_instructions(counts: Sequence[InstructionCount]) -> str:
     """
     head = "| policy | version | cycles | instructions per cycle [M] | " + " | ".join(
         f"{g} [M]" for g in INSTRUCTION_GROUPS) + " |"
-    lines = ["Instructions inside Planner.plan, counted by callgrind (the same count for the same "
-             "code and inputs, whatever the machine's load).", "", head,
+    lines = ["Instructions inside Planner.plan, counted by callgrind (the same, to about a part in a "
+             "million, for the same code and inputs, whatever the machine's load).", "", head,
              "|---|---|---:|---:|" + "---:|" * len(INSTRUCTION_GROUPS)]
     for c in counts:
         cells = " | ".join(f"{_per_cycle(c, g) / 1e6:.3f}" for g in INSTRUCTION_GROUPS)
