@@ -508,10 +508,12 @@ class MpcController:
         """Whether the previous plan may serve as linearisation point and warm start now.
 
         Not after a fallback (its trajectory is a rollout, not an optimum, and may come from a
-        bad state), nor when the measured state is far from what the plan predicted for now.
+        bad state), nor when the measured state is far from what the plan predicted for now,
+        nor when the plan's body is far outside its corridor (``settings.untrusted_slack_m``):
+        linearised around such a plan, the next QP is as far outside again.
         """
         plan = self._plan
-        if plan is None or plan.fallback:
+        if plan is None or plan.fallback or float(plan.slack.max()) > self.settings.untrusted_slack_m:
             return False
         # Five floats: 3 against 6 us in NumPy. NaN is never within the radius, as in NumPy.
         return all(abs(predicted - measured) <= radius for predicted, measured, radius

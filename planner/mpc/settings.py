@@ -65,6 +65,17 @@ class MpcSettings:
     (8 scenarios x 3 seeds), without this bound: 54 second rounds, all in emergency stops, 51
     of them after a move of more than 1 m; they took the cycle's p99 from 2.8 to 3.8 times
     its median, and after 28 moves of more than 10 m the plan was still outside in 20."""
+    untrusted_slack_m: float = 1.0
+    """A plan whose body is more than this outside its corridor somewhere in the horizon
+    (lateral slack) is no linearisation point for the next cycle, which starts cold instead
+    (a coasting rollout and :attr:`cold_start_sqp_iterations` rounds) [m]. Found on a restart
+    after a stop (``network`` variation 13, seed 136, time-to-arrival trigger, every pedestrian
+    walking out; ``learned-oncoming``): the QP linearised around the standing car gave a plan
+    4.4 m outside, and every later cycle, linearised around the last plan shifted, stayed
+    4-5 m outside for 35 cycles, handed to PIQP each time, until the car swerved into the road's
+    edge at 9.5 m/s. Starting cold after the first such plan, it reaches the goal. A body that
+    fits its corridor needs no slack; where the corridor is narrower than the car the slack is
+    the shortfall, decimetres."""
     lateral_reference: LateralReference = "centre"
     """``centre``: track the middle of the envelope; ``offset``: track ``lateral_offset_m``."""
     lateral_offset_m: float = 0.0
@@ -250,6 +261,7 @@ class MpcSettings:
                       low_inclusive=True, unit="m")
         require_range("relinearize_max_move_m", self.relinearize_max_move_m, 0.0, 1e9,
                       low_inclusive=True, unit="m")
+        require_range("untrusted_slack_m", self.untrusted_slack_m, 0.0, 1e9, unit="m")
         require_range("cold_start_tolerance_m", self.cold_start_tolerance_m, 0.0, 10.0,
                       low_inclusive=True, unit="m")
         if self.lateral_reference not in ("centre", "offset"):
