@@ -209,12 +209,12 @@ def _root_of(folder: str | os.PathLike[str]) -> Path:
     return root
 
 
-def _count_in(root: Path, policy: str, families: Sequence[str], seeds: int, scratch: Path,
+def _count_in(version: str, root: Path, policy: str, families: Sequence[str], seeds: int, scratch: Path,
               library: Path, tools: tuple[str, str, str], timeout_s: float
               ) -> tuple[int, int, dict[str, int]]:
     """(cycles, instructions, groups) of one version and policy."""
     valgrind, annotate, _ = tools
-    out = scratch / f"callgrind-{len(list(scratch.glob('callgrind-*')))}.out"
+    out = scratch / f"callgrind-{version}-{policy}.out"
     worker = scratch / "worker.py"
     env = {**os.environ, "PYTHONPATH": str(root), "PYTHONHASHSEED": "0"}
     command = [valgrind, "--tool=callgrind", "--collect-atstart=no", f"--callgrind-out-file={out}",
@@ -283,7 +283,7 @@ def count_cycle_instructions(policies: Sequence[str], families: Sequence[str] = 
         library = write_worker(scratch, tools[2])
         for version, root in versions.items():
             for policy in policies:
-                cycles, total, groups = _count_in(root, policy, families, seeds, scratch, library,
+                cycles, total, groups = _count_in(version, root, policy, families, seeds, scratch, library,
                                                   tools, timeout_s)
                 counts.append(InstructionCount(version, policy, cycles, total, groups))
     return counts
