@@ -36,6 +36,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmarks.baseline_checkout import baseline_root
 from preempt_base import InvalidInputError, PlannerError
 from scenarios import STUDY_SCENARIO_NAMES
 
@@ -201,14 +202,6 @@ def write_worker(folder: Path, compiler: str) -> Path:
     return library
 
 
-def _root_of(folder: str | os.PathLike[str]) -> Path:
-    root = Path(folder).expanduser().resolve()
-    if not (root / "planner" / "stack.py").is_file() or not (root / "benchmarks").is_dir():
-        raise InvalidInputError(f"baseline {folder} must be a source folder holding the planner and "
-                                "benchmarks packages (a checkout of the project)")
-    return root
-
-
 def _count_in(version: str, root: Path, policy: str, families: Sequence[str], seeds: int, scratch: Path,
               library: Path, tools: tuple[str, str, str], timeout_s: float
               ) -> tuple[int, int, dict[str, int]]:
@@ -273,7 +266,7 @@ def count_cycle_instructions(policies: Sequence[str], families: Sequence[str] = 
         raise InvalidInputError(f"seeds must be an integer of at least 1, got {seeds!r}")
     versions = {"now": Path(__file__).resolve().parents[1]}
     if baseline is not None:
-        versions["before"] = _root_of(baseline)
+        versions["before"] = baseline_root(baseline, ("planner/stack.py", "benchmarks/"))
     tools = _tools()
     counts = []
     # The worker, the client-request library and callgrind's files live in a folder that is

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from benchmarks.baseline_checkout import baseline_root
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["LOADS", "RunningLoad", "SideBySideRun", "SideBySideTiming", "busy_load",
@@ -226,14 +227,6 @@ def _timing_in(root: Path, policies: Sequence[str], seeds: int, cpu: int | None,
     return list(summary["timings"])
 
 
-def _check_root(folder: str | os.PathLike[str]) -> Path:
-    root = Path(folder).expanduser().resolve()
-    if not (root / "planner" / "__init__.py").is_file() or not (root / "preempt_cli").is_dir():
-        raise InvalidInputError(f"baseline {folder} must be a source folder holding the planner and "
-                                "preempt_cli packages (a checkout of the project)")
-    return root
-
-
 def time_side_by_side(policies: Sequence[str], seeds: int = 3, baseline: str | os.PathLike[str] | None = None,
                       load: Load = "none", rounds: int = 1, timeout_s: float = 3600.0) -> SideBySideTiming:
     """Cycle figures of this code (and of ``baseline``) under ``load``, each run a fresh process.
@@ -270,7 +263,7 @@ def time_side_by_side(policies: Sequence[str], seeds: int = 3, baseline: str | o
     current = Path(__file__).resolve().parents[1]
     versions = {"now": current}
     if baseline is not None:
-        versions["before"] = _check_root(baseline)
+        versions["before"] = baseline_root(baseline, ("planner/__init__.py", "preempt_cli/"))
     runs: list[SideBySideRun] = []
     with busy_load(load) as running:
         cpu = running.cpu

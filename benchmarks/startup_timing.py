@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmarks.baseline_checkout import baseline_root
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "time_startup"]
@@ -174,10 +175,7 @@ def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
     current = Path(__file__).resolve().parents[1]
     base = None
     if baseline is not None:
-        base = Path(baseline).expanduser().resolve()
-        if not (base / "planner" / "__init__.py").is_file():
-            raise InvalidInputError(f"baseline {baseline} must be a source folder holding the planner "
-                                    "package (a checkout of the project)")
+        base = baseline_root(baseline, ("planner/__init__.py",))
     roots = {"current": current} if base is None else {"current": current, "baseline": base}
     with tempfile.TemporaryDirectory(prefix="preempt-bench-startup-") as scratch:
         measured = _measure(roots, Path(scratch), repeats, timeout_s)

@@ -14,7 +14,7 @@ from preempt_cli import EXIT_USAGE, main
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"repeats": 0}, "repeats must be a positive integer"),
-    ({"baseline": "/nonexistent/checkout"}, "must be a source folder holding the planner package"),
+    ({"baseline": "/nonexistent/checkout"}, "must be a source folder holding planner/__init__.py"),
 ])
 def test_bad_arguments_are_the_projects_error(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(InvalidInputError, match=message):

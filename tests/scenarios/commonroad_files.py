@@ -51,8 +51,9 @@ def trajectory_obstacle(obstacle_id: int, kind: ObstacleType, shape: object, xy:
     """A dynamic obstacle following ``xy`` (one row per time step, from step 0)."""
     states = [CustomState(time_step=k, position=xy[k].copy(), orientation=heading, velocity=speed)
               for k in range(1, len(xy))]
-    return DynamicObstacle(obstacle_id, kind, shape, initial(*xy[0], heading, speed),
-                           TrajectoryPrediction(Trajectory(1, states), shape))
+    start = initial(float(xy[0, 0]), float(xy[0, 1]), heading, speed)
+    prediction = TrajectoryPrediction(Trajectory(1, states), shape)
+    return DynamicObstacle(obstacle_id, kind, shape, start, prediction)
 
 
 def occupancy_pedestrian(obstacle_id: int, x: float, y0: float, steps: int, rise: float,

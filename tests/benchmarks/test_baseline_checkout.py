@@ -1,0 +1,36 @@
+"""The baseline folder check shared by the side-by-side benchmarks."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks.baseline_checkout import baseline_root
+from preempt_base import InvalidInputError
+
+
+def test_a_folder_holding_what_is_needed_is_returned_resolved(tmp_path: Path) -> None:
+    (tmp_path / "planner").mkdir()
+    (tmp_path / "planner" / "__init__.py").write_text("")
+    (tmp_path / "benchmarks").mkdir()
+    assert baseline_root(tmp_path / "planner" / "..", ("planner/__init__.py", "benchmarks/")) == tmp_path
+
+
+@pytest.mark.parametrize(("files", "folders", "missing"), [
+    ((), (), "planner/__init__.py, benchmarks/$"),
+    ((), ("planner",), "planner/__init__.py, benchmarks/$"),
+    # a file where a folder is needed, and a folder where a file is
+    (("benchmarks",), ("planner/__init__.py",), "planner/__init__.py, benchmarks/$"),
+    ((), ("planner", "benchmarks"), "planner/__init__.py$"),
+    (("planner/__init__.py",), (), "benchmarks/$"),
+])
+def test_what_is_missing_is_named(tmp_path: Path, files: tuple[str, ...], folders: tuple[str, ...],
+                                  missing: str) -> None:
+    for folder in folders:
+        (tmp_path / folder).mkdir(parents=True)
+    for file in files:
+        (tmp_path / file).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / file).write_text("")
+    with pytest.raises(InvalidInputError, match=f"must be a source folder holding planner/__init__.py, "
+                                                f"benchmarks/ .*it lacks {missing}"):
+        baseline_root(tmp_path, ("planner/__init__.py", "benchmarks/"))
