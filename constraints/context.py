@@ -17,7 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Protocol, TypeVar
+from typing import TYPE_CHECKING, Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from constraints._hazard_geometry import hazard_side_sign
 from preempt_base import InvalidInputError
 from preempt_base.validation import require_finite, require_range
 from scenarios import LaneGeometry, Road
+
+if TYPE_CHECKING:  # the track imports nothing of this module; only the annotation needs it
+    from constraints.road_users import RoadUserTrack
 
 __all__ = ["ConstraintContext", "HazardLike", "OncomingLike", "PerceivedObject", "RoadLayout",
            "relevant_hazards"]
@@ -92,7 +95,8 @@ class ConstraintContext:
     """Free slot for generators registered by users (perception outputs and the like). Values
     are whatever their producer puts there, so a reader states the type it relies on: the
     planner's keys (``all_hazards``, ``pedestrians``, ``oncoming``, ``road_users``) are
-    described in ``planner.Planner.context``."""
+    described in ``planner.Planner.context`` and read through :attr:`all_hazards`,
+    :attr:`oncoming` and :attr:`road_users`."""
 
     def __post_init__(self) -> None:
         # One expression for the usual case (a planner builds a context every cycle); anything
@@ -126,6 +130,26 @@ class ConstraintContext:
     def s_end_m(self) -> float:
         """Road position at the end of the distance horizon [m]."""
         return self.ego_s_m + self.horizon_m
+
+    # The planner's keys of ``extras`` (planner.Planner.context fills them), read in one place
+    # with the types the generators rely on.
+    @property
+    def all_hazards(self) -> Sequence[HazardLike]:
+        """Every perceived hazard and standing obstacle, beside the ego lane or not.
+
+        ``extras["all_hazards"]``; :attr:`hazards` when the producer did not set it.
+        """
+        return cast("Sequence[HazardLike]", self.extras.get("all_hazards", self.hazards))
+
+    @property
+    def oncoming(self) -> Sequence[OncomingLike]:
+        """Oncoming cars and vehicles driving against the road (``extras["oncoming"]``, or none)."""
+        return cast("Sequence[OncomingLike]", self.extras.get("oncoming", ()))
+
+    @property
+    def road_users(self) -> Sequence[RoadUserTrack]:
+        """Every road user that is not a standing obstacle (``extras["road_users"]``, or none)."""
+        return cast("Sequence[RoadUserTrack]", self.extras.get("road_users", ()))
 
 
 class HazardLike(Protocol):

@@ -41,9 +41,7 @@ unless :func:`constraints.passing.pass_gap` finds room to pass it (:func:`constr
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 from scipy.optimize import newton
@@ -193,7 +191,7 @@ class FollowingGenerator:
         """
         front = context.ego_s_m + self.body_front_m
         out = []
-        for track in cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ())):
+        for track in context.road_users:
             rear = track.s_m - 0.5 * track.length_m
             if track.name == "pedestrian":
                 continue  # the emergency generator's: it stops for every visible one in the path

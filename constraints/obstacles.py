@@ -31,15 +31,13 @@ the body is in untouched, as the study's near hazards do, bounds nothing the bod
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
 from constraints._body import require_body_dimensions
-from constraints.context import ConstraintContext, HazardLike, OncomingLike
+from constraints.context import ConstraintContext, HazardLike
 from constraints.envelope import Envelope
 from constraints.passing import free_gaps, oncoming_in_zone
 from preempt_base.validation import require_range
@@ -134,7 +132,7 @@ class StaticObstacleGenerator:
         lane_lo, lane_hi = right, layout.own_lane_left_d_m
         ego_front = context.ego_s_m + self.body_front_m
         spans = []
-        for h in cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards)):
+        for h in context.all_hazards:
             d_lo, d_hi = h.d_m - 0.5 * h.width_m, h.d_m + 0.5 * h.width_m
             s_lo, s_hi = h.s_m - 0.5 * h.length_m, h.s_m + 0.5 * h.length_m
             if s_hi < context.ego_s_m - self.rear_overhang_m or s_lo > context.s_end_m + self.body_front_m:
@@ -150,7 +148,7 @@ class StaticObstacleGenerator:
         if not spans:
             return None
         # Hazards of the ego's lane pull in every other hazard standing beside them.
-        for h in cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards)):
+        for h in context.all_hazards:
             d_lo, d_hi = h.d_m - 0.5 * h.width_m, h.d_m + 0.5 * h.width_m
             if d_hi <= right or d_lo >= left:
                 continue
@@ -168,7 +166,7 @@ class StaticObstacleGenerator:
                 groups.append([span])
         s_end = max(context.s_end_m, context.ego_s_m + 1e-3)
         knots = [context.ego_s_m, s_end]
-        oncoming = cast("Sequence[OncomingLike]", context.extras.get("oncoming", ()))
+        oncoming = context.oncoming
         # Per group: its zone, and the gap the body passes through or the stop line before it.
         plans: list[tuple[float, float, tuple[float, float] | None, float, float]] = []
         for group in groups:

@@ -25,9 +25,8 @@ road user instead (it asks :func:`pass_gap` the same question).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
@@ -171,9 +170,7 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
             front + max(track.vs_mps, 0.0) * duration + rear_overhang_m + settings.longitudinal_margin_m)
     clearance = _clearance(track, settings)
     blocked = [(track.d_m - 0.5 * track.width_m - clearance, track.d_m + 0.5 * track.width_m + clearance)]
-    others: tuple[HazardLike | RoadUserTrack, ...] = (
-        *cast("Sequence[HazardLike]", context.extras.get("all_hazards", ())),
-        *cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ())))
+    others: tuple[HazardLike | RoadUserTrack, ...] = (*context.all_hazards, *context.road_users)
     for other in others:
         if other is track:
             continue
@@ -185,7 +182,7 @@ def pass_gap(context: ConstraintContext, track: RoadUserTrack, body_front_m: flo
     gaps = free_gaps(layout.right_edge_d_m + settings.road_margin_m,
                      layout.left_edge_d_m - settings.road_margin_m, blocked)
     until = duration + settings.time_margin_s
-    oncoming = cast("Sequence[OncomingLike]", context.extras.get("oncoming", ()))
+    oncoming = context.oncoming
     for lo, hi in sorted((g for g in gaps if g[1] - g[0] >= width_m), key=lambda g: abs(0.5 * (g[0] + g[1]))):
         needs_opposing = layout.road_type == "bi" and lo + width_m > layout.own_lane_left_d_m
         if needs_opposing and oncoming_in_zone(oncoming, zone, (lo, hi), until):
@@ -228,7 +225,7 @@ class PassingGenerator:
         """
         front = context.ego_s_m + self.body_front_m
         out = []
-        for track in cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ())):
+        for track in context.road_users:
             if track.s_m + 0.5 * track.length_m < context.ego_s_m - self.rear_overhang_m:
                 continue  # behind the ego
             if track.s_m - 0.5 * track.length_m > context.s_end_m + front - context.ego_s_m:

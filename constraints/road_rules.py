@@ -13,14 +13,13 @@ With the learned hazard envelopes (:class:`constraints.LearnedHazardGenerator`) 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
 from constraints._arrays import sorted_unique
-from constraints.context import ConstraintContext, HazardLike
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.obstacles import lane_free_width_m
 from preempt_base.validation import require_range
@@ -112,7 +111,7 @@ class OwnLaneAllowanceGenerator:
         layout = context.layout
         lane_lo, lane_hi = layout.right_edge_d_m, layout.own_lane_left_d_m
         out = []
-        for h in cast("Sequence[HazardLike]", context.extras.get("all_hazards", ())):
+        for h in context.all_hazards:
             if lane_free_width_m(h, lane_lo, lane_hi, self.obstacle_margin_m) >= self.clear_width_m:
                 continue
             out.append((h.s_m - 0.5 * h.length_m - self.release_m, h.s_m + 0.5 * h.length_m + self.release_m))

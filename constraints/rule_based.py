@@ -26,12 +26,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
 from constraints._arrays import even_knots, sorted_unique
-from constraints.context import ConstraintContext, HazardLike
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from preempt_base.validation import require_range
 
@@ -128,7 +127,7 @@ class OcclusionSpeedLimitGenerator:
         front = context.ego_s_m + self.body_front_m
         margin = self.settings.emergence_margin_m
         # Any hazard can hide someone; extras holds what the planner puts there (Planner.context).
-        hazards = cast("Sequence[HazardLike]", context.extras.get("all_hazards", context.hazards))
+        hazards = context.all_hazards
         spans = [(h.s_m - 0.5 * h.length_m, h.s_m + 0.5 * h.length_m, self._lateral_gap(h, context.ego_d_m))
                  for h in hazards if h.s_m + 0.5 * h.length_m + margin > front]
         if not spans:

@@ -26,16 +26,14 @@ The shift's zones are those of :mod:`constraints.move_over` (a trapezoid over th
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
 from constraints._arrays import sorted_unique
 from constraints._body import require_body_dimensions
 from constraints.aggregator import ConstraintGenerator
-from constraints.context import ConstraintContext, OncomingLike
+from constraints.context import ConstraintContext
 from constraints.envelope import Envelope
 from constraints.move_over import PassingZone, passing_zones, zone_weight
 from constraints.passing import oncoming_in_zone
@@ -98,7 +96,7 @@ def free_oncoming_zones(context: ConstraintContext, body_front_m: float, rear_ov
         return []
     ego_s = context.ego_s_m
     speed = max(context.ego_speed_mps, settings.min_pass_speed_mps)
-    oncoming = cast("Sequence[OncomingLike]", context.extras.get("oncoming", ()))
+    oncoming = context.oncoming
     lane = (layout.own_lane_left_d_m, layout.own_lane_left_d_m + layout.lane_width_m)
     out = []
     for zone in passing_zones(context.hazards, body_front_m, rear_overhang_m, settings.margin_m,

@@ -25,9 +25,7 @@ here.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
@@ -173,7 +171,7 @@ class YieldingGenerator:
         context
             The ego, the road's layout, the hazards and ``extras`` of this cycle.
         """
-        users = cast("Sequence[RoadUserTrack]", context.extras.get("road_users", ()))
+        users = context.road_users
         conflicts = self._conflicts(context, tuple(users))
         if not conflicts:
             return None
