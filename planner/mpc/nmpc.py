@@ -1,13 +1,16 @@
 """A full nonlinear MPC of the same problem, solved by IPOPT through CasADi (the usual choice).
 
 It has the QP's cost, the same soft envelope and hard actuator limits, but the nonlinear
-(RK4) dynamics and the exact body corners; envelope bounds and references are looked up along
-the previous plan shifted by one step, exactly as the QP does. Warm-started with the shifted
-primal and dual solution. Used as the reference in the solver-timing benchmark.
+(RK4) dynamics, the exact body corners and the vehicle's speed-dependent limits at the plan's
+own speeds (the QP bounds them at its linearisation's, :mod:`planner.mpc.limits`); envelope
+bounds and references are looked up along the previous plan shifted by one step, exactly as
+the QP does. Warm-started with the shifted primal and dual solution. Used as the reference in
+the solver-timing benchmark.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -77,6 +80,22 @@ class NonlinearMpc:
         v = X[3, 1:].T
         g += [v + EV - vlo, v - EV - vhi]
         self._n_eq = NX * (n + 1)
+        # The speed-dependent limits, exact. The friction circle: v^2 tan(delta) / wheelbase
+        # within the lateral acceleration at knots 1..N. The power limit above the switching
+        # speed: a_k v_k <= friction * v_switch for the input that starts at knot k (below it
+        # the box min(max_accel, friction) is the tighter bound, and braking meets it anyway).
+        limit_lo: list[float] = []
+        limit_hi: list[float] = []
+        if math.isfinite(p.max_lateral_accel_mps2):
+            g.append(v * v * ca.tan(X[4, 1:].T) / p.wheelbase_m)
+            limit_lo.append(-p.max_lateral_accel_mps2)
+            limit_hi.append(p.max_lateral_accel_mps2)
+        accel_box = p.max_accel_mps2
+        if math.isfinite(p.switching_speed_mps):
+            g.append(U[0, :].T * X[3, :n].T)
+            limit_lo.append(-ca.inf)
+            limit_hi.append(p.friction_accel_mps2 * p.switching_speed_mps)
+            accel_box = min(accel_box, p.friction_accel_mps2)
         w_reg = st.weight_position_regularization
         cost = w_reg * ca.sumsqr(X[0, :] - s_lin.T)
         cost += st.weight_lateral * ca.sumsqr(X[1, 1:n] - d_ref[:-1].T)
@@ -105,17 +124,17 @@ class NonlinearMpc:
         lbx_x[0], ubx_x[0] = -inf, inf  # x_0 is fixed by its equality constraint
         self._lbx = np.concatenate([lbx_x.ravel(), np.tile([-decel, -p.max_steer_rate_radps], n),
                                     np.zeros(2 * n)])
-        self._ubx = np.concatenate([ubx_x.ravel(), np.tile([p.max_accel_mps2,
-                                                             p.max_steer_rate_radps], n),
+        self._ubx = np.concatenate([ubx_x.ravel(), np.tile([accel_box, p.max_steer_rate_radps], n),
                                     np.full(2 * n, inf)])
+        self._first_accel = NX * (n + 1)  # index of u_0's acceleration in z (the jerk limit's box)
         self._lbg = np.concatenate([np.zeros(self._n_eq), np.tile(np.r_[np.zeros(n), np.full(n, -inf)], 2),
-                                    np.zeros(n), np.full(n, -inf)])
+                                    np.zeros(n), np.full(n, -inf), np.repeat(limit_lo, n)])
         self._ubg = np.concatenate([np.zeros(self._n_eq), np.tile(np.r_[np.full(n, inf), np.zeros(n)], 2),
-                                    np.full(n, inf), np.zeros(n)])
+                                    np.full(n, inf), np.zeros(n), np.repeat(limit_hi, n)])
         # (start, knots, width) of the blocks of z and g, for shifting multipliers by one step
         self._z_blocks = ((0, n + 1, NX), (NX * (n + 1), n, NU), (NX * (n + 1) + NU * n, n, 1),
                           (NX * (n + 1) + NU * n + n, n, 1))
-        self._g_blocks = ((NX, n, NX), *((self._n_eq + j * n, n, 1) for j in range(6)))
+        self._g_blocks = ((NX, n, NX), *((self._n_eq + j * n, n, 1) for j in range(6 + len(limit_lo))))
         self.reset()
 
     def reset(self) -> None:
@@ -124,6 +143,27 @@ class NonlinearMpc:
         self._z: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
         self._lam_x: np.ndarray | None = None
+
+    def _first_input_box(self, speed_mps: float, previous_accel_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+        """The variable bounds, with the jerk limit on the first input's acceleration.
+
+        As the QP's (:func:`planner.mpc.limits.speed_dependent_bounds`): within
+        ``max_jerk_mps3 * dt`` of the acceleration applied last, under the power limit at the
+        current speed, and never an empty box.
+        """
+        p = self.params
+        if not math.isfinite(p.max_jerk_mps3):
+            return self._lbx, self._ubx
+        step = p.max_jerk_mps3 * self.settings.dt_s
+        upper = float(self._ubx[self._first_accel])
+        if math.isfinite(p.switching_speed_mps):
+            power = p.friction_accel_mps2 * p.switching_speed_mps / max(speed_mps, p.switching_speed_mps)
+            upper = min(upper, power)
+        upper = min(upper, previous_accel_mps2 + step)
+        lower = min(max(float(self._lbx[self._first_accel]), previous_accel_mps2 - step), upper)
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        lbx[self._first_accel], ubx[self._first_accel] = lower, upper
+        return lbx, ubx
 
     def solve(self, state: np.ndarray, envelope: Envelope, curvature: Curvature = 0.0,
               speed_ref_mps: float = 10.0, lateral_ref_m: float | np.ndarray | None = None) -> Plan:
@@ -172,8 +212,8 @@ class NonlinearMpc:
                               s_lin - state[0], previous, terminal.ravel(order="F")])
         z0 = np.concatenate([(x_lin - np.array([state[0], 0, 0, 0, 0])).ravel(), u_lin.ravel(),
                              np.zeros(2 * n)])
-        args = {"x0": z0, "p": par, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,
-                "ubg": self._ubg}
+        lbx, ubx = self._first_input_box(float(state[3]), float(previous[0]))
+        args = {"x0": z0, "p": par, "lbx": lbx, "ubx": ubx, "lbg": self._lbg, "ubg": self._ubg}
         if self._lam_g is not None and self._lam_x is not None:
             args["lam_g0"], args["lam_x0"] = self._lam_g, self._lam_x
         t_solve = time.perf_counter()
