@@ -144,8 +144,7 @@ class EmergencyGenerator:
         layout = context.layout
         return self.envelope(context.ego_s_m, context.ego_d_m, context.ego_speed_mps, context.s_end_m,
                              pedestrians, layout.right_edge_d_m, layout.left_edge_d_m,
-                             context.all_hazards,
-                             context.oncoming)
+                             context.all_hazards, context.oncoming)
 
     def threats(self, ego_s_m: float, pedestrians: Sequence[PedestrianObservation],
                 road_right_m: float, road_left_m: float) -> list[PedestrianObservation]:
