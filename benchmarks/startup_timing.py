@@ -34,8 +34,11 @@ from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "time_startup"]
 
-PACKAGES = ("common", "vehicle", "scenarios", "constraints", "planner", "benchmarks", "cli")
+PACKAGES = ("preempt_base", "vehicle", "scenarios", "study", "constraints", "planner", "benchmarks",
+            "preempt_cli")
 """The public packages, in their import order."""
+_EARLIER_NAMES = {"preempt_base": "common", "preempt_cli": "cli"}
+"""Names a package had in older code, which a baseline checkout may still use."""
 SCENARIO = "van-near-uni"
 """The episode planned and driven."""
 
@@ -113,6 +116,14 @@ def _run(code: Sequence[str], root: Path, env: dict[str, str], timeout_s: float)
     return wall, done.stdout
 
 
+def _package_in(root: Path, package: str) -> str | None:
+    """The name ``package`` has in the checkout ``root`` (its earlier one there), or None."""
+    for name in (package, _EARLIER_NAMES.get(package)):
+        if name is not None and (root / name / "__init__.py").is_file():
+            return name
+    return None
+
+
 def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
              timeout_s: float) -> dict[str, dict[str, float]]:
     """Every figure for each code folder of ``roots``: medians over ``repeats`` fresh processes.
@@ -134,7 +145,10 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                            "MPLBACKEND": "Agg"}
         for package in PACKAGES:
             for label, root in roots.items():
-                _, out = _run(["-c", _IMPORT.format(package=package)], root, envs[label], timeout_s)
+                name = _package_in(root, package)
+                if name is None:  # a package older code does not have (the study, split out later)
+                    continue
+                _, out = _run(["-c", _IMPORT.format(package=name)], root, envs[label], timeout_s)
                 add(label, f"import {package}", float(out))
         for state in ("cold", "warm"):  # the cold run fills the cache the warm one reads
             for label, root in roots.items():
@@ -143,7 +157,8 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                 add(label, f"first Planner(...), {state} cache", figures["planner_s"])
                 add(label, f"first cycle, {state} cache", figures["first_cycle_s"])
         for label, root in roots.items():
-            drive = ["-m", "preempt_cli", "drive", "--scenario", SCENARIO, "--no-plots", "--quiet", "--out",
+            drive = ["-m", _package_in(root, "preempt_cli") or "preempt_cli", "drive", "--scenario", SCENARIO,
+                     "--no-plots", "--quiet", "--out",
                      str(Path(envs[label]["TMPDIR"]) / "drive")]
             wall, _ = _run(drive, root, envs[label], timeout_s)
             add(label, f"preempt drive --scenario {SCENARIO} --no-plots, warm cache", wall)
@@ -179,6 +194,7 @@ def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
     roots = {"current": current} if base is None else {"current": current, "baseline": base}
     with tempfile.TemporaryDirectory(prefix="preempt-bench-startup-") as scratch:
         measured = _measure(roots, Path(scratch), repeats, timeout_s)
+    # Rows in this code's order; a figure the baseline has no package for is "-" there.
     rows = tuple(StartupRow(name, value, measured["baseline"].get(name) if "baseline" in measured else None)
                  for name, value in measured["current"].items())
     return StartupTiming(rows, repeats, str(current), None if base is None else str(base))
