@@ -34,6 +34,13 @@ def test_import_planner_loads_neither_the_study_nor_the_statistics(statement: st
     assert "scenarios.road" in loaded  # the check itself sees the package's modules
 
 
+def test_the_closed_loops_policies_load_the_drivers_without_the_analysis() -> None:
+    """``preempt drive`` and every benchmark import the policies, the human one among them."""
+    loaded = _loaded("import benchmarks.policies, study")
+    assert "study.driver" in loaded
+    assert not {"study.analysis", "study.report", "scipy.stats"} & set(loaded)
+
+
 def test_the_study_loads_what_it_needs_when_it_is_imported() -> None:
     loaded = _loaded("from study import run_study, analyze_demonstrations, DriverParams")
     assert {"study.runner", "study.analysis", "study.driver"} <= set(loaded)
