@@ -58,6 +58,21 @@ _LEVELS = STRETCH_KNOTS.bit_length() - 1  # table levels 0..3: blocks of 1 to 8 
 _LOWER_ROWS = (0, 2)  # lateral lower, speed lower (the rest are upper bounds)
 
 
+def _upper_speed_slope(knots: ca.MX, values: ca.MX, at: ca.MX) -> ca.MX:
+    """The slope of the upper speed bound along the road at positions ``at`` [1/s].
+
+    The segment's slope where ``at`` lies inside it (0 past the last knot, whose segment has an
+    infinite end, and where a value is infinite).
+    """
+    k = CORRIDOR_KNOTS
+    j = ca.low(knots, at)
+    s0, s1 = knots[j], knots[j + 1]
+    v0, v1 = values[3 * k + j], values[3 * k + j + 1]
+    inside = ca.logic_and(ca.logic_and(at >= s0, at <= s1), s1 < ca.inf)
+    finite = ca.logic_and(ca.fabs(v0) < ca.inf, ca.fabs(v1) < ca.inf)
+    return ca.if_else(ca.logic_and(inside, finite), (v1 - v0) / (s1 - s0), 0.0)
+
+
 def _bounds_at(knots: ca.MX, values: ca.MX, at: ca.MX, finite: bool) -> list[ca.MX]:
     """The four bounds at positions ``at``; ``values`` holds the rows one after the other.
 
@@ -101,7 +116,7 @@ def _sparse_table(values: ca.MX) -> tuple[ca.MX, list[int]]:
 
 
 def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float,
-                      max_speed_mps: float, finite: bool = False) -> ca.Function:
+                      max_speed_mps: float, finite: bool = False, slope: bool = False) -> ca.Function:
     """The look-up for horizon ``n`` as a CasADi function (see the module docstring).
 
     Input, one vector: the positions ``s`` of knots 1..N (n), the envelope's knots padded to
@@ -124,6 +139,12 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
         Speed limit of the vehicle [m/s].
     finite
         Build for envelopes without infinite bounds: the rule for infinities is left out.
+    slope
+        A third output: the slopes ``g`` of the speed lower and upper rows along the road at
+        knots 1..N (2n; see ``MpcSettings.speed_band_slope``). The upper row's is the slope of
+        the bound that is the tightest over the body's stretch (its front or rear end; 0 for a
+        knot inside it), where it falls (else 0); the lower row's is the upper row's where the
+        band crossed over the stretch and the lower bound was dropped to the upper one, else 0.
     """
     k = CORRIDOR_KNOTS
     packed = ca.MX.sym("corridor_in", n + k + 4 * k + n + 2)
@@ -160,6 +181,7 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
         else:
             bounds.append(ca.fmin(ca.fmin(at_start[row], at_end[row]), -inside))
     lo, hi, vlo, vhi = bounds
+    crossed = vlo > vhi
     vlo = ca.fmin(vlo, vhi)  # corridor_over_body's rule for a speed band crossed over the body
     # The lateral reference (MpcQp.lateral_reference): the wanted one, or the centre where the
     # corridor is bounded; clipped into the room the half width leaves, that room's centre
@@ -177,5 +199,14 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
                                  ca.if_else(room_bounded, 0.5 * (low + high), reference))
     speed_ref = ca.fmin(ca.fmax(ca.fmin(ca.fmax(speed_wanted, vlo), vhi), 0.0), max_speed_mps)
     dense = ca.mmax(count) > STRETCH_KNOTS
-    return ca.Function(f"mpc_corridor_{n}", [packed],
-                       [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref), dense])
+    outputs = [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref), dense]
+    if slope:
+        row = 3
+        inner_upper = -ca.if_else(count >= 1.0, ca.fmax(table[base + row * k + from_first],
+                                                        table[base + row * k + to_last]), -ca.inf)
+        at_start_v, at_end_v = at_start[row], at_end[row]
+        g = ca.if_else(at_end_v <= ca.fmin(at_start_v, inner_upper), _upper_speed_slope(knots, values, end),
+                       ca.if_else(at_start_v <= inner_upper, _upper_speed_slope(knots, values, start), 0.0))
+        g = ca.fmin(g, 0.0)
+        outputs.append(ca.vertcat(ca.if_else(crossed, g, 0.0), g))
+    return ca.Function(f"mpc_corridor_{n}", [packed], outputs)

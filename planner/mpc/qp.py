@@ -109,7 +109,9 @@ class AssemblyInput:
       the body's stretch;
     * ``lateral_reference``, ``speed_reference``;
     * ``previous_input``: the input applied in the previous cycle (2);
-    * ``terminal``: the terminal weight of (d, psi, v, steer), column-major (16).
+    * ``terminal``: the terminal weight of (d, psi, v, steer), column-major (16);
+    * ``speed_slope``: the slopes of the speed lower and upper rows along the road (2 x N; read
+      only with ``MpcSettings.speed_band_slope``).
     """
 
     horizon_steps: int
@@ -129,7 +131,7 @@ class AssemblyInput:
             raise InvalidInputError(f"horizon_steps must be an integer of at least 2, got {n!r}")
         blocks = (("states", NX * (n + 1)), ("inputs", NU * n), ("curvature", n), ("state", NX),
                   *((name, n) for name in self.REFERENCES), ("previous_input", NU),
-                  ("terminal", (NX - 1) ** 2))
+                  ("terminal", (NX - 1) ** 2), ("speed_slope", 2 * n))
         slices, at = {}, 0
         for name, size in blocks:
             slices[name] = slice(at, at + size)
@@ -540,6 +542,7 @@ class MpcQp:
         self._w_state = inputs.view(self._a_in, "state")
         self._w_previous_input = inputs.view(self._a_in, "previous_input")
         self._w_terminal = inputs.view(self._a_in, "terminal")
+        self._w_speed_slope = inputs.view(self._a_in, "speed_slope")
         self._a_buffer, self._assemble = self._assembly.buffer()
         # CasADi's type stubs ask for a size; the binding takes it from the buffer.
         self._a_buffer.set_arg(0, memoryview(self._a_in))  # type: ignore[call-arg, arg-type]
@@ -576,6 +579,8 @@ class MpcQp:
                 buffer.set_arg(0, memoryview(self._k_in))  # type: ignore[call-arg, arg-type]
                 buffer.set_res(0, memoryview(self._references))  # type: ignore[call-arg, arg-type]
                 buffer.set_res(1, memoryview(self._k_dense))  # type: ignore[call-arg, arg-type]
+                if settings.speed_band_slope:
+                    buffer.set_res(2, memoryview(self._w_speed_slope))  # type: ignore[call-arg, arg-type]
             self._corridor_call, self._corridor_finite_call = (call for _, call in self._k_buffers)
             self._k_s, self._k_knots = self._k_in[:n], self._k_in[n:n + k]
             self._k_values = self._k_in[n + k:n + 5 * k].reshape(4, k)
@@ -614,6 +619,8 @@ class MpcQp:
         pat.add("speed_v", sp_rows, np.broadcast_to(x_k1 + 3, sp_rows.shape), 1.0)
         pat.add("speed_e", sp_rows, np.broadcast_to(lay.ev0 + k[:, None], sp_rows.shape),
                 np.array([1.0, -1.0])[None, :])
+        if self.settings.speed_band_slope:  # -g on s: the band's first-order term (knot-major)
+            pat.add("speed_s", sp_rows, np.broadcast_to(x_k1, sp_rows.shape), 0.0)
         pat.add("input", lay.row_input + np.arange(NU * n), lay.u0 + np.arange(NU * n), 1.0)
         st_rows = lay.row_state + 2 * k[:, None] + np.arange(2)[None, :]
         pat.add("state", st_rows, x_k1 + np.array([4, 3])[None, :], 1.0)
@@ -622,6 +629,7 @@ class MpcQp:
         self._pos_dyn_A = position[pat.slices["dyn_A"]]
         self._pos_dyn_B = position[pat.slices["dyn_B"]]
         self._pos_fp_psi = position[pat.slices["fp_psi"]]
+        self._pos_speed_s = position[pat.slices["speed_s"]] if "speed_s" in pat.slices else None
 
     def _build_cost_pattern(self, lay: QpLayout, n: int) -> None:
         st = self.settings
@@ -716,6 +724,13 @@ class MpcQp:
         slope_vec = ca.vec(ca.horzcat(*slope).T)
         a_values = [(self._pos_dyn_A, ca.vec(a_entries)), (self._pos_dyn_B, ca.vec(b_entries)),
                     (self._pos_fp_psi, slope_vec)]
+        if self._pos_speed_s is not None:
+            # v - g s against the band at the linearisation position minus g times it
+            # (MpcSettings.speed_band_slope); s is relative to the measured state, as here.
+            g_lo, g_hi = ca.vertsplit(parts["speed_slope"], [0, n, 2 * n])
+            s_knots = X[int(_S), 1:].T
+            a_values.append((self._pos_speed_s, -ca.vec(ca.horzcat(g_lo, g_hi).T)))
+            vlo, vhi = vlo - g_lo * s_knots, vhi - g_hi * s_knots
         a_data = _scatter(self.A.data, a_values)
         knots = np.arange(n)
         fp = lay.row_fp + _FP_ROWS * knots
@@ -837,11 +852,12 @@ class MpcQp:
     def _build_corridor(self, finite: bool) -> ca.Function:
         """The compiled :func:`planner.mpc.corridor.corridor_function` of this vehicle and horizon."""
         p = self.params
-        key = (self.N, p.rear_overhang_m, p.body_front_m, p.half_width_m, p.max_speed_mps, finite)
+        slope = self.settings.speed_band_slope
+        key = (self.N, p.rear_overhang_m, p.body_front_m, p.half_width_m, p.max_speed_mps, finite, slope)
         if key not in _CORRIDOR_CACHE:
             function = corridor_function(*key)
             packed = ca.MX.sym("corridor_in", function.size1_in(0))
-            name = f"mpc_corridor_{'finite_' if finite else ''}{self.N}"
+            name = f"mpc_corridor_{'finite_' if finite else ''}{'slope_' if slope else ''}{self.N}"
             _CORRIDOR_CACHE[key] = _compiled(name, [packed], function.call([packed]), jit=True)
         return _CORRIDOR_CACHE[key]
 
@@ -1097,6 +1113,7 @@ class MpcQp:
         if not self._compiled_references(envelope, s_lin[1:], lateral_ref_m, float(speed_ref_mps)):
             self._references.reshape(6, n)[:] = self.references(envelope, s_lin[1:], lateral_ref_m,
                                                                 speed_ref_mps)
+            self._w_speed_slope[:] = 0.0  # the NumPy look-up has no slope (MpcSettings.speed_band_slope)
         key = self._terminal_cache_key(float(self._references[-1]), kappa_terminal)
         # Its block of the input (and of P) is rewritten only when the cost-to-go changes, which
         # is now and then (see _terminal_cache_key).

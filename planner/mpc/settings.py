@@ -203,6 +203,14 @@ class MpcSettings:
     jit: bool = True
     """Compile the fused linearisation function to C (needs a C compiler; falls back to the
     CasADi virtual machine if compiling fails)."""
+    speed_band_slope: bool = False
+    """Linearise the speed band along the road too: each speed row bounds ``v - g s`` by the
+    band at the linearisation position minus ``g`` times it, ``g`` the band's slope there
+    (where it falls, 0 where it rises), so a plan that travels further than the linearisation
+    meets the lower band it reaches. Without it the band is looked up at the linearisation
+    positions only, and an emergency stop's plans alternate between a full and a gentle stop,
+    the gentle one above the band at its own positions (see ``docs/mpc-low-level.md``). The
+    NumPy look-up (envelopes the compiled one does not take) keeps slope 0."""
 
     @classmethod
     def realtime(cls) -> MpcSettings:

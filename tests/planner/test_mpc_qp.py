@@ -439,7 +439,8 @@ def test_the_assembly_input_blocks_tile_the_vector_in_order(horizon: int) -> Non
     for name, size in layout.blocks:
         assert layout.slices[name] == slice(stops[-1], stops[-1] + size)
         stops.append(stops[-1] + size)
-    assert stops[-1] == layout.size == 5 * (horizon + 1) + 2 * horizon + horizon + 5 + 6 * horizon + 2 + 16
+    assert stops[-1] == layout.size == (5 * (horizon + 1) + 2 * horizon + horizon + 5 + 6 * horizon + 2 + 16
+                                        + 2 * horizon)
     assert layout.span("lateral_lower", "speed_reference") == slice(
         layout.slices["lateral_lower"].start, layout.slices["speed_reference"].stop)
 
