@@ -320,7 +320,7 @@ class MpcSettings:
         require_range("piqp_eps_abs", self.piqp_eps_abs, 0.0, 1.0)
         require_range("piqp_eps_rel", self.piqp_eps_rel, 0.0, 1.0, low_inclusive=True)
         for name in ("osqp_adaptive_rho", "osqp_check_dualgap", "polishing", "warm_start",
-                     "terminal_lqr", "use_emergency_braking", "jit"):
+                     "terminal_lqr", "use_emergency_braking", "jit", "speed_band_slope"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidInputError(f"{name} must be True or False, got {getattr(self, name)!r}")
 

@@ -92,3 +92,10 @@ def test_an_emergency_stops_plans_alternate_without_the_slope_and_not_with_it(sl
         assert reversals <= 4 and excess < 0.5 and handovers <= 5
     else:  # measured: 28 reversals in 38 steps, 9.1 m/s above the band, every cycle to PIQP
         assert reversals >= 15 and excess > 3.0 and handovers >= 30
+
+
+def test_the_setting_is_a_bool() -> None:
+    from preempt_base import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="speed_band_slope must be True or False, got 1"):
+        MpcSettings(speed_band_slope=1)  # type: ignore[arg-type]
