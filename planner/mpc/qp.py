@@ -560,7 +560,10 @@ class MpcQp:
         self._c_buffer.set_res(0, memoryview(self._c_gap))  # type: ignore[call-arg, arg-type]
         self._v_out = np.zeros(1)
         self._v_buffer, self._check_speed = self._build_speed_check().buffer()
-        for index, array in enumerate((self.l, self.u, self._c_z)):
+        speed_arrays = [self.l, self.u, self._c_z]
+        if settings.speed_band_slope:
+            speed_arrays.append(self._w_speed_slope)
+        for index, array in enumerate(speed_arrays):
             self._v_buffer.set_arg(index, memoryview(array))  # type: ignore[call-arg, arg-type]
         self._v_buffer.set_res(0, memoryview(self._v_out))  # type: ignore[call-arg, arg-type]
         # The corridor and the references at knots 1..N occupy six consecutive blocks of the
@@ -843,10 +846,18 @@ class MpcQp:
             speeds = z[lay.x0 + NX + int(_V):lay.x0 + NX * n:NX]  # knots 1..N-1
             slack = z[lay.ev0:lay.ev0 + n - 1]
             rows = lay.row_speed + 2 * np.arange(n - 1)
-            violation = ca.fmax(ca.mmax(speeds - slack - upper[(rows + 1).tolist()]),
-                                ca.mmax(lower[rows.tolist()] - speeds - slack))
-            _SPEED_CHECK_CACHE[key] = _compiled(f"mpc_speed_check_{n}", [lower, upper, z],
-                                                [violation], self.settings.jit)
+            inputs = [lower, upper, z]
+            row_lower = row_upper = speeds
+            if self.settings.speed_band_slope:  # the rows hold v - g s (MpcSettings.speed_band_slope)
+                slope = ca.MX.sym("g", 2 * n)
+                positions = z[lay.x0 + NX + int(_S):lay.x0 + NX * n:NX]
+                row_lower = speeds - slope[:n - 1] * positions
+                row_upper = speeds - slope[n:2 * n - 1] * positions
+                inputs.append(slope)
+            violation = ca.fmax(ca.mmax(row_upper - slack - upper[(rows + 1).tolist()]),
+                                ca.mmax(lower[rows.tolist()] - row_lower - slack))
+            _SPEED_CHECK_CACHE[key] = _compiled(f"mpc_speed_check_{n}", inputs, [violation],
+                                                self.settings.jit)
         return _SPEED_CHECK_CACHE[key]
 
     def _build_corridor(self, finite: bool) -> ca.Function:
@@ -957,7 +968,8 @@ class MpcQp:
         """How far ``z`` leaves the last :meth:`update`'s speed band at knots 1..N-1 [m/s].
 
         The speed rows' own measure, ``max(v - e - upper, lower - v - e)`` over those knots
-        with ``z``'s speeds ``v`` and speed slack ``e`` (negative when all are inside). Knot N
+        with ``z``'s speeds ``v`` and speed slack ``e`` (negative when all are inside; with
+        ``MpcSettings.speed_band_slope`` the rows' ``v - g s`` in place of ``v``). Knot N
         is left out: a warm start shifted from the last plan has nothing of its own there.
         One compiled call: about 6 us in the closed loop, copy of ``z`` included, against 16 us
         for the same in NumPy.

@@ -99,3 +99,22 @@ def test_the_setting_is_a_bool() -> None:
 
     with pytest.raises(InvalidInputError, match="speed_band_slope must be True or False, got 1"):
         MpcSettings(speed_band_slope=1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("jit", [True, False])
+def test_the_speed_check_measures_the_rows_the_qp_holds(jit: bool) -> None:
+    """The warm start's check (the direct hand-over's) reads ``v - g s``, as the rows do."""
+    settings = dataclasses.replace(MpcSettings(horizon_steps=20, jit=jit), speed_band_slope=True)
+    qp, lay = MpcQp(PARAMS, settings), QpLayout(20)
+    state = np.array([2.0, 0.0, 0.0, 10.0, 0.0])
+    x_lin = np.tile(state, (21, 1))
+    x_lin[:, 0] = state[0] + 0.9 * np.arange(21)
+    data = qp.update(state, x_lin, np.zeros((20, 2)), 0.0, braking_band(), 10.0, None, np.zeros(2))
+    rng = np.random.default_rng(3)
+    z = rng.normal(size=lay.n_variables)
+    z[lay.x0:lay.u0:5] = 1.1 * np.arange(21) + rng.normal(0.0, 0.3, 21)  # further than linearised
+    rows = lay.row_speed + 2 * np.arange(19)
+    values = data.A.tocsr() @ z
+    expected = max(float(np.max(values[rows + 1] - data.upper[rows + 1])),
+                   float(np.max(data.lower[rows] - values[rows])))
+    assert qp.speed_rows_violation(z) == pytest.approx(expected, abs=1e-9, rel=0.0)
