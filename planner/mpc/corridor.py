@@ -58,14 +58,14 @@ _LEVELS = STRETCH_KNOTS.bit_length() - 1  # table levels 0..3: blocks of 1 to 8 
 _LOWER_ROWS = (0, 2)  # lateral lower, speed lower (the rest are upper bounds)
 
 
-def _upper_speed_slope(knots: ca.MX, values: ca.MX, at: ca.MX) -> ca.MX:
+def _upper_speed_slope(knots: ca.MX, values: ca.MX, at: ca.MX, j: ca.MX) -> ca.MX:
     """The slope of the upper speed bound along the road at positions ``at`` [1/s].
 
-    The segment's slope where ``at`` lies inside it (0 past the last knot, whose segment has an
-    infinite end, and where a value is infinite).
+    ``j`` is ``at``'s segment (``casadi.low``, as the look-up has it). The segment's slope where
+    ``at`` lies inside it (0 past the last knot, whose segment has an infinite end, and where a
+    value is infinite).
     """
     k = CORRIDOR_KNOTS
-    j = ca.low(knots, at)
     s0, s1 = knots[j], knots[j + 1]
     v0, v1 = values[3 * k + j], values[3 * k + j + 1]
     inside = ca.logic_and(ca.logic_and(at >= s0, at <= s1), s1 < ca.inf)
@@ -171,11 +171,12 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
     signed = ca.vertcat(values[:k], -values[k:2 * k], values[2 * k:3 * k], -values[3 * k:])
     table, starts = _sparse_table(signed)
     base = ca.MX(ca.DM(starts))[level]
-    bounds = []
+    bounds, insides = [], []
     for row in range(4):
         at = base + row * k
         inside = ca.if_else(count >= 1.0, ca.fmax(table[at + from_first], table[at + to_last]),
                             -ca.inf)
+        insides.append(inside)
         if row in _LOWER_ROWS:
             bounds.append(ca.fmax(ca.fmax(at_start[row], at_end[row]), inside))
         else:
@@ -200,13 +201,12 @@ def corridor_function(n: int, rear_m: float, front_m: float, half_width_m: float
     speed_ref = ca.fmin(ca.fmax(ca.fmin(ca.fmax(speed_wanted, vlo), vhi), 0.0), max_speed_mps)
     dense = ca.mmax(count) > STRETCH_KNOTS
     outputs = [ca.vertcat(lo, hi, vlo, vhi, lateral_ref, speed_ref), dense]
-    if slope:
-        row = 3
-        inner_upper = -ca.if_else(count >= 1.0, ca.fmax(table[base + row * k + from_first],
-                                                        table[base + row * k + to_last]), -ca.inf)
-        at_start_v, at_end_v = at_start[row], at_end[row]
-        g = ca.if_else(at_end_v <= ca.fmin(at_start_v, inner_upper), _upper_speed_slope(knots, values, end),
-                       ca.if_else(at_start_v <= inner_upper, _upper_speed_slope(knots, values, start), 0.0))
+    if slope:  # the upper speed row's: which of the stretch's ends, or a knot inside, is the bound
+        at_start_v, at_end_v, inner_upper = at_start[3], at_end[3], -insides[3]
+        at_end_slope = _upper_speed_slope(knots, values, end, j_end)
+        at_start_slope = _upper_speed_slope(knots, values, start, j_start)
+        g = ca.if_else(at_end_v <= ca.fmin(at_start_v, inner_upper), at_end_slope,
+                       ca.if_else(at_start_v <= inner_upper, at_start_slope, 0.0))
         g = ca.fmin(g, 0.0)
         outputs.append(ca.vertcat(ca.if_else(crossed, g, 0.0), g))
     return ca.Function(f"mpc_corridor_{n}", [packed], outputs)

@@ -155,11 +155,8 @@ class NonlinearMpc:
         if not math.isfinite(p.max_jerk_mps3):
             return self._lbx, self._ubx
         step = p.max_jerk_mps3 * self.settings.dt_s
-        upper = float(self._ubx[self._first_accel])
-        if math.isfinite(p.switching_speed_mps):
-            power = p.friction_accel_mps2 * p.switching_speed_mps / max(speed_mps, p.switching_speed_mps)
-            upper = min(upper, power)
-        upper = min(upper, previous_accel_mps2 + step)
+        upper = min(float(self._ubx[self._first_accel]), p.accel_limit_mps2(speed_mps),
+                    previous_accel_mps2 + step)
         lower = min(max(float(self._lbx[self._first_accel]), previous_accel_mps2 - step), upper)
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         lbx[self._first_accel], ubx[self._first_accel] = lower, upper
