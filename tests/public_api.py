@@ -25,8 +25,8 @@ def is_own(obj: object, package: str) -> bool:
     return root.split(".")[0] == package.split(".")[0]
 
 
-def public_objects(module: types.ModuleType,
-                   skip_modules: AbstractSet[str] = frozenset()) -> Iterator[tuple[str, object]]:
+def public_objects(module: types.ModuleType, skip_modules: AbstractSet[str] = frozenset()
+                   ) -> Iterator[tuple[str, type | Callable[..., object]]]:
     """``(label, object)`` for each class or function of ``module.__all__`` the project defines.
 
     Objects defined in a module of ``skip_modules`` are left out, whichever package exports them.

@@ -51,4 +51,4 @@ def test_the_world_holds_none_of_the_studys_names() -> None:
     import scenarios
 
     with pytest.raises(AttributeError, match="module 'scenarios' has no attribute 'run_study'"):
-        scenarios.run_study  # noqa: B018
+        scenarios.run_study  # type: ignore[attr-defined]  # noqa: B018

@@ -41,7 +41,7 @@ class TramCaution:
     name = "tram-caution"
 
     def generate(self, context: ConstraintContext) -> Envelope | None:
-        ahead = [u for u in context.extras["road_users"]
+        ahead = [u for u in context.road_users
                  if u.kind.name == "train" and 0.0 < u.s_m - context.ego_s_m < 60.0]
         if not ahead:
             return None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tracemalloc
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,10 +43,11 @@ def long_log(spec):
                    fallback_flags=short.fallback_flags[old], objects=objects)
 
 
-def gif_frames(path) -> int:
-    from PIL import Image
+def gif_frames(path: Path) -> int:
+    from PIL import GifImagePlugin, Image
 
     with Image.open(path) as gif:
+        assert isinstance(gif, GifImagePlugin.GifImageFile)
         return gif.n_frames
 
 

@@ -14,7 +14,16 @@ from hypothesis import strategies as st
 from scipy.sparse.linalg import spsolve_triangular
 
 from constraints import Envelope
-from planner.mpc import MpcController, MpcQp, MpcSettings, QpData, QpLayout, shift_blocks
+from planner.mpc import (
+    MpcController,
+    MpcQp,
+    MpcSettings,
+    QpBackend,
+    QpData,
+    QpLayout,
+    QpSolution,
+    shift_blocks,
+)
 from preempt_base import InvalidInputError
 from vehicle import VehicleParams
 
@@ -182,7 +191,6 @@ def test_lateral_reference_matches_a_knot_by_knot_reference(
 @pytest.mark.parametrize("refine", [0, 25])
 def test_solutions_failing_the_check_are_refined_or_handed_to_piqp(refine: int) -> None:
     """Every plan passes the check: OSQP refined within the cap, else PIQP's (never refined at 0)."""
-    from planner.mpc.backends import OsqpPiqpBackend
     from vehicle import KinematicBicycle, Plant, PlantSettings
 
     mpc_settings = MpcSettings(horizon_steps=30, backend="osqp-piqp", polishing=False, max_iter=200,
@@ -191,7 +199,7 @@ def test_solutions_failing_the_check_are_refined_or_handed_to_piqp(refine: int) 
     passed: list[tuple[str, float]] = []
     inner = mpc._consistent
 
-    def recorded(backend: OsqpPiqpBackend, qp, solution):
+    def recorded(backend: QpBackend, qp: QpData, solution: QpSolution) -> QpSolution:
         out = inner(backend, qp, solution)
         passed.append((out.detail, mpc._dynamics_gap(out.x) if out.x is not None else np.nan))
         return out

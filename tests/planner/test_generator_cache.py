@@ -106,7 +106,9 @@ def test_any_other_change_asks_the_generator() -> None:
     # Equal by value counts as the same: a rebuilt hazard tuple and extras dict.
     cached.clear()
     cached.generate(first)
-    again = replace(first, hazards=tuple(replace(h) for h in first.hazards), extras=dict(first.extras))
+    # first's hazards are the scenario's own (scenarios.Hazard, a dataclass replace rebuilds).
+    rebuilt = tuple(replace(h) for h in SCENARIOS["van-near-uni"].hazards)
+    again = replace(first, hazards=rebuilt, extras=dict(first.extras))
     assert cached.generate(again) is cached.generate(again)
     assert cached.hits == 2
 

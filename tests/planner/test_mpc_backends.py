@@ -8,7 +8,7 @@ import pytest
 from benchmarks.solver_timing import benchmark_curvature, hazard_envelope
 from constraints import Envelope
 from planner import MpcController, MpcSettings, available_backends
-from planner.mpc import BACKENDS, QpData, exact_qp_solution, make_backend
+from planner.mpc import BACKENDS, PiqpBackend, QpData, exact_qp_solution, make_backend
 from preempt_base import InvalidInputError
 from tests.conftest import require_extra
 from vehicle import KinematicBicycle, Plant, PlantSettings, VehicleParams
@@ -55,6 +55,7 @@ def test_piqp_and_clarabel_agree_at_tight_tolerance(manoeuvre_qp: QpData) -> Non
     """Two independent interior-point solvers as each other's reference."""
     a = exact_qp_solution(manoeuvre_qp, "piqp")
     b = exact_qp_solution(manoeuvre_qp, "clarabel")
+    assert a.x is not None and b.x is not None
     np.testing.assert_allclose(a.x, b.x, atol=1e-5)
 
 
@@ -136,6 +137,7 @@ def test_piqp_takes_the_tightest_of_several_bound_rows_on_a_variable(manoeuvre_q
     import scipy.sparse as sp
 
     free = exact_qp_solution(manoeuvre_qp, "clarabel").x
+    assert free is not None
     column = int(np.argmax(np.abs(free)))
     unit = sp.csc_matrix(([1.0, 1.0], ([0, 1], [column, column])),
                          shape=(2, manoeuvre_qp.A.shape[1]))
@@ -144,6 +146,7 @@ def test_piqp_takes_the_tightest_of_several_bound_rows_on_a_variable(manoeuvre_q
                 lower=np.concatenate([manoeuvre_qp.lower, [-tight, -1e3]]),
                 upper=np.concatenate([manoeuvre_qp.upper, [tight, 1e3]]), P_changed=True)
     exact = exact_qp_solution(qp, "clarabel")
+    assert exact.x is not None
     solution = make_backend("piqp", MpcSettings(horizon_steps=N, backend="piqp"), qp).solve(qp)
     assert solution.status == "solved" and solution.x is not None
     assert abs(solution.x[column]) == pytest.approx(tight, abs=1e-6)
@@ -158,12 +161,13 @@ def test_piqp_stops_at_the_tolerances_it_is_given(manoeuvre_qp: QpData, eps_abs:
     uses take fewer iterations and stay within a millimetre of an exact solve."""
     settings = MpcSettings(horizon_steps=N, backend="piqp", piqp_eps_abs=eps_abs, piqp_eps_rel=eps_rel)
     backend = make_backend("piqp", settings, manoeuvre_qp)
+    assert isinstance(backend, PiqpBackend)
     chosen = backend._solver.settings
     assert (chosen.eps_abs, chosen.eps_duality_gap_abs) == (eps_abs, eps_abs)
     assert (chosen.eps_rel, chosen.eps_duality_gap_rel) == (eps_rel, eps_rel)
     solution = backend.solve(manoeuvre_qp)
     exact = exact_qp_solution(manoeuvre_qp, "clarabel")
-    assert solution.status == "solved" and solution.x is not None
+    assert solution.status == "solved" and solution.x is not None and exact.x is not None
     np.testing.assert_allclose(solution.x[:NX_STATES], exact.x[:NX_STATES], atol=within_m)
     tight = make_backend("piqp", MpcSettings(horizon_steps=N, backend="piqp"), manoeuvre_qp)
     assert solution.iterations <= tight.solve(manoeuvre_qp).iterations
@@ -173,7 +177,7 @@ def test_piqp_stops_at_the_tolerances_it_is_given(manoeuvre_qp: QpData, eps_abs:
                                               ("piqp_eps_rel", -1e-9), ("piqp_eps_rel", float("nan"))])
 def test_piqp_tolerances_are_checked(field: str, value: float) -> None:
     with pytest.raises(InvalidInputError, match=field):
-        MpcSettings(**{field: value})
+        MpcSettings(**{field: value})  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("weight", [0.0, -1.0, float("nan"), 1e4])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TypedDict, Unpack
 
 import numpy as np
 import pytest
@@ -85,8 +86,8 @@ def body_outside_corridor_m(states: np.ndarray, envelope: Envelope, params: Vehi
 
 def test_the_shapely_footprint_check_sees_a_body_across_a_bound() -> None:
     """The reference itself: 0 inside, the overhang when the body crosses a bound."""
-    envelope = Envelope(np.array([0.0, 100.0]), [-1.75, -1.75], [1.75, 1.75], [0.0, 0.0],
-                        [20.0, 20.0])
+    envelope = Envelope(np.array([0.0, 100.0]), np.array([-1.75, -1.75]), np.array([1.75, 1.75]),
+                        np.array([0.0, 0.0]), np.array([20.0, 20.0]))
     inside = np.array([[50.0, 0.0, 0.0, 10.0, 0.0]])
     across = np.array([[50.0, 1.0, 0.0, 10.0, 0.0]])
     turned = np.array([[50.0, 0.0, 0.3, 10.0, 0.0]])
@@ -175,7 +176,8 @@ def test_more_sqp_iterations_agree_with_one_on_a_gentle_manoeuvre() -> None:
 def test_unreachable_envelope_gives_the_least_violation_not_an_exception() -> None:
     """A corridor 1 m wide for a 1.85 m car: the best is to overhang 0.425 m on each side."""
     s = np.array([0.0, 300.0])
-    envelope = Envelope(s, [-0.5, -0.5], [0.5, 0.5], [0.0, 0.0], [np.inf, np.inf])
+    envelope = Envelope(s, np.array([-0.5, -0.5]), np.array([0.5, 0.5]), np.array([0.0, 0.0]),
+                        np.array([np.inf, np.inf]))
     mpc = MpcController(PARAMS, MpcSettings(horizon_steps=20))
     plan = None
     for _ in range(5):
@@ -188,8 +190,8 @@ def test_unreachable_envelope_gives_the_least_violation_not_an_exception() -> No
 
 def test_crossed_envelope_is_repaired_and_flagged() -> None:
     s = np.array([0.0, 40.0, 60.0, 300.0])
-    envelope = Envelope(s, [-1.75, 2.0, 2.0, -1.75], [1.75, 1.0, 1.0, 1.75], [0.0, 9.0, 9.0, 0.0],
-                        [20.0, 5.0, 5.0, 20.0])
+    envelope = Envelope(s, np.array([-1.75, 2.0, 2.0, -1.75]), np.array([1.75, 1.0, 1.0, 1.75]),
+                        np.array([0.0, 9.0, 9.0, 0.0]), np.array([20.0, 5.0, 5.0, 20.0]))
     assert not envelope.is_valid()
     mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30))
     plan = mpc.solve(np.array([20.0, 0.0, 0.0, 10.0, 0.0]), envelope, 0.0, 10.0)
@@ -240,8 +242,8 @@ def test_a_plan_copies_the_arrays_it_is_given_unless_they_are_its_own_already() 
     view = np.zeros(2 * (n + 1))[::2]
     view.setflags(write=False)
     plan = Plan(states=states, inputs=inputs, envelope=Envelope.unbounded(0.0, 10.0), slack=owned,
-                speed_slack=view, status="solved", iterations=1, solve_time_s=0.0,
-                total_time_s=0.0, backend="osqp", fallback=False)
+                speed_slack=view, iterations=1, solve_time_s=0.0, total_time_s=0.0, backend="osqp",
+                fallback=False, status="solved")  # type: ignore[arg-type]  # Plan converts the str
     assert plan.slack is owned and plan.status is SolverStatus.SOLVED
     assert plan.states is not states and plan.speed_slack is not view
     states[0, 0] = 1.0
@@ -485,7 +487,10 @@ def test_dynamics_gap_matches_a_sparse_triangular_solve(rate_error: float, jit: 
     plan = mpc.solve(state, envelope, 0.0, 10.0)
     qp = mpc.qp.update(state, np.asarray(plan.states), np.asarray(plan.inputs), 0.0, envelope,
                        10.0, None, np.zeros(2))
-    z = mpc._backend.solve(qp).x.copy()
+    assert mpc._backend is not None  # the first solve made it
+    x = mpc._backend.solve(qp).x
+    assert x is not None
+    z = x.copy()
     lay = mpc.layout
     lay.inputs(z)[:, 1] += rate_error
     rows = qp.A[:lay.row_fp]
@@ -559,7 +564,14 @@ def _band(upper_after_25_m: float) -> Envelope:
                     np.zeros_like(_CRUISE.s_m), np.where(_CRUISE.s_m > 25.0, upper_after_25_m, 12.0))
 
 
-def _cruising(**settings: float) -> tuple[MpcController, np.ndarray]:
+class _HandoverSpeeds(TypedDict, total=False):
+    """The hand-over thresholds :func:`_cruising` may set (fields of :class:`MpcSettings`)."""
+
+    direct_handover_speed_mps: float
+    direct_handover_speed_after_handover_mps: float
+
+
+def _cruising(**settings: Unpack[_HandoverSpeeds]) -> tuple[MpcController, np.ndarray]:
     """An ``osqp-piqp`` controller (N = 30) after five cycles at 10 m/s, and the state it reached."""
     mpc = MpcController(PARAMS, MpcSettings(horizon_steps=30, backend="osqp-piqp", **settings))
     state = np.array([0.0, 0.0, 0.0, 10.0, 0.0])
@@ -585,7 +597,7 @@ def test_a_speed_band_dropping_under_the_plan_goes_to_piqp_at_once() -> None:
 @require_extra("piqp")
 def test_right_after_a_hand_over_a_small_move_of_the_speed_band_goes_to_piqp_at_once() -> None:
     """While a manoeuvre goes on (OSQP on its short limit), 0.2 m/s is enough; before, it is not."""
-    outcomes = {}
+    outcomes: dict[str, tuple[Plan, int, int]] = {}
     for label, threshold in (("at once", 0.01), ("osqp first", 1e9)):
         mpc, state = _cruising(direct_handover_speed_after_handover_mps=threshold)
         backend = mpc._backend
@@ -647,7 +659,7 @@ def test_a_cold_start_stops_re_linearising_once_a_solve_barely_moves_the_plan(
 @pytest.mark.parametrize("value", [-0.01, float("nan")])
 def test_the_re_linearisation_tolerances_are_validated(name: str, value: float) -> None:
     with pytest.raises(InvalidInputError, match=name):
-        MpcSettings(**{name: value})
+        MpcSettings(**{name: value})  # type: ignore[arg-type]
 
 
 def test_a_plan_that_moved_along_the_road_and_left_the_corridor_there_is_solved_again() -> None:

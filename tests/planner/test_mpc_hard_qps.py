@@ -15,7 +15,7 @@ import pytest
 
 from benchmarks.solver_timing import CapturedQp, read_qp_set, write_qp_set
 from planner import PlannerSettings
-from planner.mpc import QpLayout, exact_qp_solution, make_backend
+from planner.mpc import OsqpPiqpBackend, QpLayout, exact_qp_solution, make_backend
 
 FIXTURE = Path(__file__).parent / "data" / "hard_qps.npz"
 HARD = read_qp_set(FIXTURE)
@@ -126,6 +126,7 @@ def test_piqp_after_skipped_cycles_uses_the_current_hessian() -> None:
 def test_after_a_hand_over_osqp_gets_the_short_limit_until_it_solves_again() -> None:
     item = HARD[0]
     hybrid = make_backend("osqp-piqp", SETTINGS, item.qp)
+    assert isinstance(hybrid, OsqpPiqpBackend)
     handed = hybrid.solve(item.qp, item.warm_x, item.warm_y)
     assert handed.detail == "piqp" and handed.iterations >= SETTINGS.max_iter
     assert hybrid._osqp._max_iter == SETTINGS.max_iter_after_handover
@@ -144,6 +145,7 @@ def test_osqp_after_a_direct_hand_over_takes_the_hessian_it_did_not_see() -> Non
     """A QP solved by PIQP alone may change the Hessian; OSQP's next update must carry it."""
     item = HARD[0]
     hybrid = make_backend("osqp-piqp", SETTINGS, item.qp)
+    assert isinstance(hybrid, OsqpPiqpBackend)
     hybrid.solve(item.qp, item.warm_x, item.warm_y)
     heavier = item.qp.P.copy()
     heavier.data *= 3.0

@@ -16,6 +16,7 @@ from planner.mpc import (
     CORRIDOR_KNOTS,
     STRETCH_KNOTS,
     AssemblyInput,
+    LateralReference,
     MpcQp,
     MpcSettings,
     QpLayout,
@@ -55,8 +56,9 @@ def envelopes(draw: st.DrawFn) -> Envelope:
     count = draw(st.integers(1, 12))
     s = np.cumsum(draw(st.lists(st.floats(0.2, 8.0), min_size=count, max_size=count)))
     bound = st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf]))
-    arrays = [np.array(draw(st.lists(bound, min_size=count, max_size=count))) for _ in range(4)]
-    return Envelope(s, *arrays)
+    lat_lo, lat_hi, v_lo, v_hi = (np.array(draw(st.lists(bound, min_size=count, max_size=count)))
+                                  for _ in range(4))
+    return Envelope(s, lat_lo, lat_hi, v_lo, v_hi)
 
 
 @settings(max_examples=60, deadline=None)
@@ -142,7 +144,7 @@ def test_hessian_is_positive_definite() -> None:
 ])
 def test_settings_reject_bad_values(field: str, value: object, match: str) -> None:
     with pytest.raises(InvalidInputError, match=match):
-        MpcSettings(**{field: value})
+        MpcSettings(**{field: value})  # type: ignore[arg-type]
 
 
 def test_compiled_assembly_matches_a_numpy_reference() -> None:
@@ -209,7 +211,7 @@ def test_compiled_assembly_matches_a_numpy_reference() -> None:
 _REFERENCE_QPS: dict[str, MpcQp] = {}
 
 
-def _reference_qp(rule: str) -> MpcQp:
+def _reference_qp(rule: LateralReference) -> MpcQp:
     if rule not in _REFERENCE_QPS:  # compiling takes a few seconds: once per rule
         _REFERENCE_QPS[rule] = MpcQp(PARAMS, MpcSettings(horizon_steps=12, lateral_reference=rule))
     return _REFERENCE_QPS[rule]
@@ -221,8 +223,9 @@ def long_envelopes(draw: st.DrawFn, infinities: bool = True) -> Envelope:
     s = np.cumsum(draw(st.lists(st.floats(0.05, 6.0), min_size=count, max_size=count)))
     bound = (st.one_of(st.floats(-5, 5), st.sampled_from([np.inf, -np.inf])) if infinities
              else st.floats(-5, 5))
-    return Envelope(s, *(np.array(draw(st.lists(bound, min_size=count, max_size=count)))
-                         for _ in range(4)))
+    lat_lo, lat_hi, v_lo, v_hi = (np.array(draw(st.lists(bound, min_size=count, max_size=count)))
+                                  for _ in range(4))
+    return Envelope(s, lat_lo, lat_hi, v_lo, v_hi)
 
 
 @settings(max_examples=80, deadline=None)
@@ -371,8 +374,9 @@ def test_the_builders_finite_flag_matches_an_element_wise_check(jit: bool, case:
         # rows' lower bounds and nothing else, as the lateral reference is not taken from it.
         numpy_references = builder.references
 
-        def references(*args: object) -> np.ndarray:
-            rows = numpy_references(*args)  # type: ignore[arg-type]
+        def references(envelope: Envelope, s_m: np.ndarray, lateral_ref_m: float | np.ndarray | None,
+                       speed_ref_mps: float) -> np.ndarray:
+            rows = numpy_references(envelope, s_m, lateral_ref_m, speed_ref_mps)
             rows[0, 3] = np.nan
             return rows
 
@@ -409,8 +413,8 @@ def test_speed_rows_violation_is_the_speed_rows_measure_at_knots_1_to_n_minus_1(
     x[:, 3] = rng.uniform(0.0, 15.0, n + 1)
     x[:, 0] = np.cumsum(x[:, 3]) * 0.1
     low, high = min(band), max(band)
-    envelope = Envelope([0.0, 40.0, 400.0], [-2.0, -1.0, -2.0], [2.0, 2.0, 2.0],
-                        [low, 0.5 * low, low], [high, high + 1.0, high])
+    envelope = Envelope(np.array([0.0, 40.0, 400.0]), np.array([-2.0, -1.0, -2.0]), np.array([2.0, 2.0, 2.0]),
+                        np.array([low, 0.5 * low, low]), np.array([high, high + 1.0, high]))
     qp.update(x[0], x, np.zeros((n, 2)), 0.0, envelope, 10.0, None, np.zeros(2))
     z = rng.normal(0.0, 3.0, lay.n_variables)
     z[lay.ev0 + n - 1] = rng.choice([-1e6, 1e6])  # knot N's slack: never read

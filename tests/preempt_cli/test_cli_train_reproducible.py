@@ -16,10 +16,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def study_path(tmp_path_factory) -> Path:
+def study_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from study import run_study
 
-    return run_study(tmp_path_factory.mktemp("train") / "data", n_drivers=2, seed=3).path
+    path = run_study(tmp_path_factory.mktemp("train") / "data", n_drivers=2, seed=3).path
+    assert path is not None  # a study given a directory writes its data there
+    return path
 
 
 def train_in_a_new_process(data: Path, out: Path, hash_seed: str) -> bytes:

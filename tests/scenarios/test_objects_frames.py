@@ -78,8 +78,8 @@ def test_hazard_frame_is_vectorised():
 @pytest.mark.parametrize(
     ("make", "match"),
     [
-        (lambda: Hazard(10.0, 0.0, closeness="close"), "closeness"),
-        (lambda: Hazard(10.0, 0.0, side="middle"), "side"),
+        (lambda: Hazard(10.0, 0.0, closeness="close"), "closeness"),  # type: ignore[arg-type]
+        (lambda: Hazard(10.0, 0.0, side="middle"), "side"),  # type: ignore[arg-type]
         (lambda: Hazard(10.0, 0.0, length_m=-1.0), "length_m"),
         (lambda: Hazard(float("nan"), 0.0), "s_m"),
         (lambda: Hazard.parked(ROAD, 10.0, kind="bus"), "no default size"),

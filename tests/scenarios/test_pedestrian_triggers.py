@@ -11,15 +11,16 @@ from hypothesis import strategies as st
 
 from preempt_base import InvalidInputError
 from scenarios import Pedestrian, World, study_scenario
+from scenarios.objects import PedestrianTrigger
 from vehicle import VehicleParams
 
 PARAMS = VehicleParams()
 
 
-def _spec(trigger: str, walking: float = 1.4, aim: float = 0.5, name: str = "van-near-uni"):
+def _spec(trigger: PedestrianTrigger, walking: float = 1.4, aim: float = 0.5, name: str = "van-near-uni"):
     spec = study_scenario(name)
     ped = Pedestrian(hazard_index=0, emergence_probability=1.0, walking_speed_mps=walking,
-                     trigger=trigger, aim_fraction=aim)  # type: ignore[arg-type]
+                     trigger=trigger, aim_fraction=aim)
     return dataclasses.replace(spec, pedestrians=(ped,))
 
 
@@ -30,13 +31,14 @@ def _drive_straight(spec, speed: float, d_ego: float, dt: float = 0.1):
     path = spec.road.reference_path
     ped_s = world.pedestrians[0].s_m
     s = ped_s - 60.0
-    previous = None
+    previous: tuple[float, float] | None = None
     while True:
         x, y = path.to_cartesian(s, d_ego)
         state = np.array([float(x), float(y), float(path.heading(s)), speed, 0.0])
         front = s + PARAMS.body_front_m
         d_ped = world.pedestrians[0].d_m
         if front >= ped_s:
+            assert previous is not None  # the loop starts 60 m short of the pedestrian
             f_prev, d_prev = previous
             w = (ped_s - f_prev) / (front - f_prev)
             return d_prev + w * (d_ped - d_prev), world.pedestrians[0].emerged_at_s

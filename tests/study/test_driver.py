@@ -7,6 +7,7 @@ import pytest
 
 from preempt_base import InvalidInputError
 from scenarios import Hazard, Pedestrian, ReferencePath, Road, ScenarioSpec, study_scenario
+from scenarios.road import Traffic
 from study import DriverParams, SimulatedDriver, drive_episode, estimate_onset_distance_m
 
 CALM = DriverParams(steering_noise_radps=0.0)
@@ -124,7 +125,7 @@ def test_driver_needs_a_road():
         SimulatedDriver(CALM, "street")  # type: ignore[arg-type]
 
 
-def _row_of_cars(gaps_m: list[float], traffic: str = "uni") -> ScenarioSpec:
+def _row_of_cars(gaps_m: list[float], traffic: Traffic = "uni") -> ScenarioSpec:
     road = Road(ReferencePath.straight(300.0), traffic=traffic)
     hazards, rear = [], 100.0
     for gap in [0.0, *gaps_m]:
