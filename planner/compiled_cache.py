@@ -35,6 +35,7 @@ import contextlib
 import functools
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -56,6 +57,7 @@ from preempt_base.scratch import process_alive
 __all__ = [
     "CACHE_DIR_ENV",
     "COMPILER_ENV",
+    "CacheEntry",
     "CacheInfo",
     "CacheSettings",
     "CompiledCache",
@@ -121,6 +123,26 @@ class CacheSettings:
 
 
 @dataclass(frozen=True)
+class CacheEntry:
+    """One compiled function in the cache (a line of ``preempt cache info``)."""
+
+    name: str
+    """The function's name (the MPC's functions carry their horizon in it)."""
+    entry_id: str
+    """The entry's folder name: the SHA-1 of its key (CasADi version, generated source,
+    compiler, flags, instruction set), so entries of one name differ in one of those."""
+    size_bytes: int
+    """Size of the entry's files [bytes]."""
+    built_unix_s: float
+    """When it was built [s since the epoch]; NaN when its metadata does not say."""
+    last_used_unix_s: float
+    """When a process last loaded or built it [s since the epoch]: the size cap drops the
+    least recently used first."""
+    casadi: str
+    """The CasADi version that generated its code ("" when its metadata does not say)."""
+
+
+@dataclass(frozen=True)
 class CacheInfo:
     """What the cache holds (``preempt cache info``)."""
 
@@ -138,6 +160,8 @@ class CacheInfo:
     """Private build folders present (running builders, or dead ones not yet cleaned)."""
     names: tuple[str, ...]
     """The functions' names, one per entry, sorted."""
+    entry_list: tuple[CacheEntry, ...] = ()
+    """Every entry, the most recently used first."""
 
 
 @dataclass(frozen=True)
@@ -310,17 +334,29 @@ class CompiledCache:
 
     def info(self) -> CacheInfo:
         """What the cache holds now."""
-        entries = self._entries()
+        listed = [self._entry(entry) for entry in self._entries()]
+        listed.sort(key=lambda e: (-(0.0 if math.isnan(e.last_used_unix_s) else e.last_used_unix_s),
+                                   e.name, e.entry_id))
         compiler = find_compiler()
-        names = []
-        for entry in entries:
-            meta = self._metadata(entry)
-            names.append(str(meta.get("name", "?")) if meta else "?")
         builds = len(list(self._tmp.glob(f"{_BUILD_PREFIX}*"))) if self._tmp.is_dir() else 0
-        return CacheInfo(str(self.settings.directory), len(entries), sum(_folder_bytes(e) for e in entries),
+        return CacheInfo(str(self.settings.directory), len(listed), sum(e.size_bytes for e in listed),
                          self.settings.max_bytes,
                          None if compiler is None else f"{compiler.path} ({compiler.version})",
-                         builds, tuple(sorted(names)))
+                         builds, tuple(sorted(e.name for e in listed)), tuple(listed))
+
+    def _entry(self, entry: Path) -> CacheEntry:
+        """What ``info`` says of one entry; a field its metadata lacks reads "?", "" or NaN."""
+        meta = self._metadata(entry) or {}
+        key = meta.get("key")
+        casadi = key.get("casadi", "") if isinstance(key, dict) else ""
+        built = meta.get("built_unix_s")
+        try:
+            last_used = (entry / _METADATA).stat().st_mtime  # touched on every load (_load)
+        except OSError:
+            last_used = math.nan
+        return CacheEntry(str(meta.get("name", "?")), entry.name, _folder_bytes(entry),
+                          float(built) if isinstance(built, int | float) else math.nan,
+                          last_used, str(casadi))
 
     def clear(self) -> int:
         """Remove every entry, stored array and stale build folder; returns how many entries and arrays.

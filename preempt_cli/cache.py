@@ -8,6 +8,7 @@ planning in about a second (see :mod:`planner.compiled_cache`).
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 from preempt_cli._common import Console, add_json
@@ -47,6 +48,13 @@ def _format_bytes(count: int) -> str:
     return f"{count / 1024 ** 2:.1f} MiB"
 
 
+def _local_time(unix_s: float) -> str:
+    """A time of the epoch as the machine's local date and minute, or "?" when unknown."""
+    if not math.isfinite(unix_s):
+        return "?"
+    return time.strftime("%Y-%m-%d %H:%M", time.localtime(unix_s))
+
+
 def _info(args: argparse.Namespace) -> int:
     from planner.compiled_cache import default_cache
 
@@ -58,8 +66,12 @@ def _info(args: argparse.Namespace) -> int:
     console.say(f"compiler:  {info.compiler or 'none found (the MPC runs interpreted)'}")
     if info.builds_in_progress:
         console.say(f"builds:    {info.builds_in_progress} in progress (or left by a killed process)")
-    for name in info.names:
-        console.say(f"  {name}")
+    if info.entry_list:
+        console.say(f"  {'last used':<17} {'built':<17} {'size':>9}  {'CasADi':<7} {'name':<22} id")
+    for entry in info.entry_list:
+        console.say(f"  {_local_time(entry.last_used_unix_s):<17} {_local_time(entry.built_unix_s):<17} "
+                    f"{entry.size_bytes / 1024:>6.0f} kB  {entry.casadi or '?':<7} {entry.name:<22} "
+                    f"{entry.entry_id[:12]}")
     console.summary({"command": "cache info", "result": info})
     return 0
 
