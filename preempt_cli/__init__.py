@@ -12,10 +12,12 @@ Exit codes: 0 success, 1 run-time failure (a solver, the file system, an unexpec
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from collections.abc import Iterator, Sequence
 
-from preempt_cli.exit_codes import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+from preempt_cli.exit_codes import EXIT_BROKEN_PIPE, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 __all__ = ["EXIT_FAILURE", "EXIT_OK", "EXIT_USAGE", "build_parser", "main", "version"]
 
@@ -99,6 +101,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv
         The arguments after the program name; ``sys.argv[1:]`` when None.
     """
+    try:
+        code = _run(argv)
+        sys.stdout.flush()  # here, so that a reader gone before the last buffer is caught below
+        return code
+    except BrokenPipeError:
+        # The reader closed the pipe (`preempt cache info | head`): nothing is wrong with the
+        # command, so no message. Standard output goes to /dev/null, or the interpreter's own
+        # flush at exit fails again and prints a traceback.
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    """:func:`main` without the broken-pipe handling: parse, run the handler, map errors to codes."""
     from preempt_cli._common import configure_logging
 
     parser = build_parser()
@@ -124,6 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"preempt {name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        raise  # not a file-system failure: main() ends quietly
     except OSError as error:  # a file-system failure a writer did not name (should not happen)
         from preempt_base.atomic import describe_os_error
 
