@@ -129,8 +129,9 @@ class CacheEntry:
     name: str
     """The function's name (the MPC's functions carry their horizon in it)."""
     entry_id: str
-    """The entry's folder name: the SHA-1 of its key (CasADi version, generated source,
-    compiler, flags, instruction set), so entries of one name differ in one of those."""
+    """The entry's folder name: 40 hex digits of the SHA-256 of its key (CasADi version,
+    generated source, compiler, flags, instruction set), so entries of one name differ in one
+    of those."""
     size_bytes: int
     """Size of the entry's files [bytes]."""
     built_unix_s: float

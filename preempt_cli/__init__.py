@@ -6,7 +6,8 @@ heavy imports (CasADi, SciPy, python-control, matplotlib) happen inside the hand
 ``--quiet``/``--verbose``, progress bars, list style) is in :mod:`preempt_cli._common`.
 
 Exit codes: 0 success, 1 run-time failure (a solver, the file system, an unexpected error),
-2 usage or bad input (arguments, scenario/model/data files), 130 interrupted (Ctrl-C).
+2 usage or bad input (arguments, scenario/model/data files), 130 interrupted (Ctrl-C), 141 the
+reader of standard output went away (``| head``).
 """
 
 from __future__ import annotations
