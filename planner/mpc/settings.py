@@ -210,7 +210,9 @@ class MpcSettings:
     meets the lower band it reaches. Without it the band is looked up at the linearisation
     positions only, and an emergency stop's plans alternate between a full and a gentle stop,
     the gentle one above the band at its own positions (see ``docs/mpc-low-level.md``). The
-    NumPy look-up (envelopes the compiled one does not take) keeps slope 0."""
+    NumPy look-up (envelopes the compiled one does not take) keeps slope 0. Off by default: on
+    two of the nine real CommonRoad streets the ego then brakes harder and is hit from behind,
+    or a contact becomes the ego's (``docs/mpc-low-level.md``)."""
 
     @classmethod
     def realtime(cls) -> MpcSettings:
