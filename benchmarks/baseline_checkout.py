@@ -7,7 +7,10 @@ from pathlib import Path
 
 from preempt_base import InvalidInputError
 
-__all__ = ["baseline_root"]
+EARLIER_PACKAGE_NAMES = {"preempt_base": "common", "preempt_cli": "cli"}
+"""Names a package had in older code, which a baseline checkout may still use."""
+
+__all__ = ["EARLIER_PACKAGE_NAMES", "baseline_root", "package_in"]
 
 
 def baseline_root(folder: str | os.PathLike[str], needs: Sequence[str]) -> Path:
@@ -42,3 +45,25 @@ def baseline_root(folder: str | os.PathLike[str], needs: Sequence[str]) -> Path:
                                 f"{', '.join(needs)} (a checkout of the project); it lacks "
                                 f"{', '.join(missing)}")
     return root
+
+
+def package_in(root: Path, package: str) -> str | None:
+    """The name ``package`` has in the checkout ``root`` (its earlier one there), or None.
+
+    Parameters
+    ----------
+    root
+        A baseline's source folder.
+    package
+        A package's name in this code (``"preempt_cli"``).
+
+    Returns
+    -------
+    str or None
+        ``package``, or its name in :data:`EARLIER_PACKAGE_NAMES` (``"cli"``), whichever is a
+        package in ``root``; None when neither is.
+    """
+    for name in (package, EARLIER_PACKAGE_NAMES.get(package)):
+        if name is not None and (root / name / "__init__.py").is_file():
+            return name
+    return None

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from benchmarks.baseline_checkout import baseline_root
+from benchmarks.baseline_checkout import baseline_root, package_in
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["LOADS", "RunningLoad", "SideBySideRun", "SideBySideTiming", "busy_load",
@@ -214,9 +214,14 @@ def _runs_of(timings: Sequence[dict[str, object]], version: str, round_: int) ->
 
 def _timing_in(root: Path, policies: Sequence[str], seeds: int, cpu: int | None,
                timeout_s: float) -> list[dict[str, object]]:
-    """``preempt bench closed-loop-timing --json`` of the code in ``root``, in a fresh interpreter."""
+    """``preempt bench closed-loop-timing --json`` of the code in ``root``, in a fresh interpreter.
+
+    The command runs as ``root``'s own command-line package, under the name it has there
+    (``cli`` in checkouts from before the rename).
+    """
     env = {**os.environ, "PYTHONPATH": str(root)}
-    command = [sys.executable, "-m", "preempt_cli", "bench", "closed-loop-timing", "--policies",
+    command = [sys.executable, "-m", package_in(root, "preempt_cli") or "preempt_cli", "bench",
+               "closed-loop-timing", "--policies",
                ",".join(policies), "--seeds", str(seeds), "--json"]
     done = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, timeout=timeout_s,
                           preexec_fn=None if cpu is None else lambda: os.sched_setaffinity(0, {cpu}))
@@ -263,7 +268,11 @@ def time_side_by_side(policies: Sequence[str], seeds: int = 3, baseline: str | o
     current = Path(__file__).resolve().parents[1]
     versions = {"now": current}
     if baseline is not None:
-        versions["before"] = baseline_root(baseline, ("planner/__init__.py", "preempt_cli/"))
+        root = baseline_root(baseline, ("planner/__init__.py",))
+        if package_in(root, "preempt_cli") is None:
+            raise InvalidInputError(f"baseline {baseline} must be a source folder holding preempt_cli/ "
+                                    "(or cli/, its earlier name): a checkout of the project")
+        versions["before"] = root
     runs: list[SideBySideRun] = []
     with busy_load(load) as running:
         cpu = running.cpu

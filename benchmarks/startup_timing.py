@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmarks.baseline_checkout import baseline_root
+from benchmarks.baseline_checkout import baseline_root, package_in
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "time_startup"]
@@ -37,8 +37,6 @@ __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "
 PACKAGES = ("preempt_base", "vehicle", "scenarios", "study", "constraints", "planner", "benchmarks",
             "preempt_cli")
 """The public packages, in their import order."""
-_EARLIER_NAMES = {"preempt_base": "common", "preempt_cli": "cli"}
-"""Names a package had in older code, which a baseline checkout may still use."""
 SCENARIO = "van-near-uni"
 """The episode planned and driven."""
 
@@ -116,14 +114,6 @@ def _run(code: Sequence[str], root: Path, env: dict[str, str], timeout_s: float)
     return wall, done.stdout
 
 
-def _package_in(root: Path, package: str) -> str | None:
-    """The name ``package`` has in the checkout ``root`` (its earlier one there), or None."""
-    for name in (package, _EARLIER_NAMES.get(package)):
-        if name is not None and (root / name / "__init__.py").is_file():
-            return name
-    return None
-
-
 def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
              timeout_s: float) -> dict[str, dict[str, float]]:
     """Every figure for each code folder of ``roots``: medians over ``repeats`` fresh processes.
@@ -145,7 +135,7 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                            "MPLBACKEND": "Agg"}
         for package in PACKAGES:
             for label, root in roots.items():
-                name = _package_in(root, package)
+                name = package_in(root, package)
                 if name is None:  # a package older code does not have (the study, split out later)
                     continue
                 _, out = _run(["-c", _IMPORT.format(package=name)], root, envs[label], timeout_s)
@@ -157,7 +147,7 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                 add(label, f"first Planner(...), {state} cache", figures["planner_s"])
                 add(label, f"first cycle, {state} cache", figures["first_cycle_s"])
         for label, root in roots.items():
-            drive = ["-m", _package_in(root, "preempt_cli") or "preempt_cli", "drive", "--scenario", SCENARIO,
+            drive = ["-m", package_in(root, "preempt_cli") or "preempt_cli", "drive", "--scenario", SCENARIO,
                      "--no-plots", "--quiet", "--out",
                      str(Path(envs[label]["TMPDIR"]) / "drive")]
             wall, _ = _run(drive, root, envs[label], timeout_s)

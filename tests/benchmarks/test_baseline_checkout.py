@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.baseline_checkout import baseline_root
+from benchmarks.baseline_checkout import baseline_root, package_in
 from preempt_base import InvalidInputError
 
 
@@ -34,3 +34,14 @@ def test_what_is_missing_is_named(tmp_path: Path, files: tuple[str, ...], folder
     with pytest.raises(InvalidInputError, match=f"must be a source folder holding planner/__init__.py, "
                                                 f"benchmarks/ .*it lacks {missing}"):
         baseline_root(tmp_path, ("planner/__init__.py", "benchmarks/"))
+
+
+def test_a_baseline_package_is_found_under_the_name_it_had(tmp_path: Path) -> None:
+    for name in ("common", "planner", "cli"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("")
+    (tmp_path / "study").mkdir()  # a folder that is not a package
+    assert package_in(tmp_path, "preempt_base") == "common"
+    assert package_in(tmp_path, "preempt_cli") == "cli"
+    assert package_in(tmp_path, "planner") == "planner"
+    assert package_in(tmp_path, "study") is None  # split out later: no figure there

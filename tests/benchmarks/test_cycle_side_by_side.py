@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -112,6 +114,7 @@ def test_the_versions_take_turns_and_the_ratios_are_per_round(monkeypatch: pytes
     (baseline / "planner").mkdir(parents=True)
     (baseline / "planner" / "__init__.py").write_text("")
     (baseline / "preempt_cli").mkdir()
+    (baseline / "preempt_cli" / "__init__.py").write_text("")
     order: list[str] = []
     figures = {"now": iter([(1.0, 2.0), (0.8, 2.4)]), "before": iter([(2.0, 3.0), (1.0, 2.0)])}
 
@@ -150,3 +153,34 @@ def test_bad_arguments_are_refused_before_any_run(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(sbs, "_timing_in", lambda *args: pytest.fail("nothing may run"))
     with pytest.raises(InvalidInputError, match=message):
         sbs.time_side_by_side(["learned"], **kwargs)  # type: ignore[arg-type]
+
+
+def _checkout(root: Path, *packages: str) -> Path:
+    for package in packages:
+        (root / package).mkdir(parents=True)
+        (root / package / "__init__.py").write_text("")
+    return root
+
+
+@pytest.mark.parametrize(("cli", "module"), [("preempt_cli", "preempt_cli"), ("cli", "cli")])
+def test_a_baseline_runs_its_own_command_package(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                                 cli: str, module: str) -> None:
+    root = _checkout(tmp_path / "old", "planner", cli)
+    commands: list[list[str]] = []
+
+    def fake_run(command: list[str], **kwargs: object) -> subprocess.CompletedProcess[str]:
+        commands.append(command)
+        assert kwargs["env"]["PYTHONPATH"] == str(root)  # type: ignore[index]
+        return subprocess.CompletedProcess(command, 0, json.dumps({"timings": _summary(1.0, 2.0)}), "")
+
+    monkeypatch.setattr(sbs.subprocess, "run", fake_run)
+    assert sbs._timing_in(root, ["learned"], 1, None, 60.0) == _summary(1.0, 2.0)
+    assert commands[0][1:4] == ["-m", module, "bench"]
+
+
+def test_a_baseline_without_a_command_package_is_refused(monkeypatch: pytest.MonkeyPatch,
+                                                         tmp_path: Path) -> None:
+    root = _checkout(tmp_path / "old", "planner")
+    monkeypatch.setattr(sbs, "_timing_in", lambda *args: pytest.fail("nothing may run"))
+    with pytest.raises(InvalidInputError, match=r"must be a source folder holding preempt_cli/ \(or cli/"):
+        sbs.time_side_by_side(["learned"], seeds=1, baseline=root)

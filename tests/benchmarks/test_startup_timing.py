@@ -8,6 +8,7 @@ import pytest
 
 import benchmarks.startup_timing as startup
 from benchmarks import StartupRow, StartupTiming, format_startup_timing, time_startup
+from benchmarks.baseline_checkout import package_in
 from preempt_base import InvalidInputError, PlannerError
 from preempt_cli import EXIT_USAGE, main
 
@@ -51,14 +52,4 @@ def test_a_failing_subprocess_names_the_code_and_the_error(tmp_path: Path) -> No
 
 def test_every_package_timed_is_one_of_this_checkout() -> None:
     root = Path(startup.__file__).resolve().parents[1]
-    assert [startup._package_in(root, package) for package in startup.PACKAGES] == list(startup.PACKAGES)
-
-
-def test_a_baseline_is_timed_under_the_names_its_packages_had(tmp_path: Path) -> None:
-    for name in ("common", "planner", "cli"):
-        (tmp_path / name).mkdir()
-        (tmp_path / name / "__init__.py").write_text("")
-    assert startup._package_in(tmp_path, "preempt_base") == "common"
-    assert startup._package_in(tmp_path, "preempt_cli") == "cli"
-    assert startup._package_in(tmp_path, "planner") == "planner"
-    assert startup._package_in(tmp_path, "study") is None  # split out later: no figure there
+    assert [package_in(root, package) for package in startup.PACKAGES] == list(startup.PACKAGES)
