@@ -10,7 +10,7 @@ from preempt_base import InvalidInputError
 EARLIER_PACKAGE_NAMES = {"preempt_base": "common", "preempt_cli": "cli"}
 """Names a package had in older code, which a baseline checkout may still use."""
 
-__all__ = ["EARLIER_PACKAGE_NAMES", "baseline_root", "package_in"]
+__all__ = ["EARLIER_PACKAGE_NAMES", "baseline_root", "package_in", "require_package"]
 
 
 def baseline_root(folder: str | os.PathLike[str], needs: Sequence[str]) -> Path:
@@ -67,3 +67,34 @@ def package_in(root: Path, package: str) -> str | None:
         if name is not None and (root / name / "__init__.py").is_file():
             return name
     return None
+
+
+def require_package(root: Path, package: str) -> str:
+    """:func:`package_in`, for a package the benchmark runs (``-m``): its name in ``root``.
+
+    A checkout without it would run the installed package instead, and time this code.
+
+    Parameters
+    ----------
+    root
+        A source folder (this code's or a baseline's).
+    package
+        A package's name in this code (``"preempt_cli"``).
+
+    Returns
+    -------
+    str
+        Its name in ``root``.
+
+    Raises
+    ------
+    InvalidInputError
+        ``root`` holds the package under neither name.
+    """
+    name = package_in(root, package)
+    if name is None:
+        earlier = EARLIER_PACKAGE_NAMES.get(package)
+        also = f" (or {earlier}/, its earlier name)" if earlier else ""
+        raise InvalidInputError(f"baseline {root} must be a source folder holding {package}/{also}: "
+                                "a checkout of the project")
+    return name

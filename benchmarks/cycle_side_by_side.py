@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from benchmarks.baseline_checkout import baseline_root, package_in
+from benchmarks.baseline_checkout import baseline_root, require_package
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["LOADS", "RunningLoad", "SideBySideRun", "SideBySideTiming", "busy_load",
@@ -220,7 +220,7 @@ def _timing_in(root: Path, policies: Sequence[str], seeds: int, cpu: int | None,
     (``cli`` in checkouts from before the rename).
     """
     env = {**os.environ, "PYTHONPATH": str(root)}
-    command = [sys.executable, "-m", package_in(root, "preempt_cli") or "preempt_cli", "bench",
+    command = [sys.executable, "-m", require_package(root, "preempt_cli"), "bench",
                "closed-loop-timing", "--policies",
                ",".join(policies), "--seeds", str(seeds), "--json"]
     done = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, timeout=timeout_s,
@@ -269,9 +269,7 @@ def time_side_by_side(policies: Sequence[str], seeds: int = 3, baseline: str | o
     versions = {"now": current}
     if baseline is not None:
         root = baseline_root(baseline, ("planner/__init__.py",))
-        if package_in(root, "preempt_cli") is None:
-            raise InvalidInputError(f"baseline {baseline} must be a source folder holding preempt_cli/ "
-                                    "(or cli/, its earlier name): a checkout of the project")
+        require_package(root, "preempt_cli")  # before any run
         versions["before"] = root
     runs: list[SideBySideRun] = []
     with busy_load(load) as running:

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmarks.baseline_checkout import baseline_root, package_in
+from benchmarks.baseline_checkout import baseline_root, package_in, require_package
 from preempt_base import InvalidInputError, PlannerError
 
 __all__ = ["PACKAGES", "StartupRow", "StartupTiming", "format_startup_timing", "time_startup"]
@@ -147,7 +147,7 @@ def _measure(roots: dict[str, Path], scratch: Path, repeats: int,
                 add(label, f"first Planner(...), {state} cache", figures["planner_s"])
                 add(label, f"first cycle, {state} cache", figures["first_cycle_s"])
         for label, root in roots.items():
-            drive = ["-m", package_in(root, "preempt_cli") or "preempt_cli", "drive", "--scenario", SCENARIO,
+            drive = ["-m", require_package(root, "preempt_cli"), "drive", "--scenario", SCENARIO,
                      "--no-plots", "--quiet", "--out",
                      str(Path(envs[label]["TMPDIR"]) / "drive")]
             wall, _ = _run(drive, root, envs[label], timeout_s)
@@ -181,6 +181,7 @@ def time_startup(baseline: str | os.PathLike | None = None, repeats: int = 3,
     base = None
     if baseline is not None:
         base = baseline_root(baseline, ("planner/__init__.py",))
+        require_package(base, "preempt_cli")  # the drive runs it: refused before any run
     roots = {"current": current} if base is None else {"current": current, "baseline": base}
     with tempfile.TemporaryDirectory(prefix="preempt-bench-startup-") as scratch:
         measured = _measure(roots, Path(scratch), repeats, timeout_s)

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.baseline_checkout import baseline_root, package_in
+from benchmarks.baseline_checkout import baseline_root, package_in, require_package
 from preempt_base import InvalidInputError
 
 
@@ -45,3 +45,13 @@ def test_a_baseline_package_is_found_under_the_name_it_had(tmp_path: Path) -> No
     assert package_in(tmp_path, "preempt_cli") == "cli"
     assert package_in(tmp_path, "planner") == "planner"
     assert package_in(tmp_path, "study") is None  # split out later: no figure there
+
+
+def test_a_package_a_benchmark_runs_is_required(tmp_path: Path) -> None:
+    (tmp_path / "cli").mkdir()
+    (tmp_path / "cli" / "__init__.py").write_text("")
+    assert require_package(tmp_path, "preempt_cli") == "cli"
+    with pytest.raises(InvalidInputError, match=r"holding benchmarks/: a checkout of the project$"):
+        require_package(tmp_path, "benchmarks")
+    with pytest.raises(InvalidInputError, match=r"holding preempt_base/ \(or common/, its earlier name\)"):
+        require_package(tmp_path, "preempt_base")

@@ -22,6 +22,15 @@ def test_bad_arguments_are_the_projects_error(kwargs: dict[str, object], message
         time_startup(**kwargs)  # type: ignore[arg-type]
 
 
+def test_a_baseline_without_a_command_package_is_refused_before_any_run(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "planner").mkdir()
+    (tmp_path / "planner" / "__init__.py").write_text("")
+    monkeypatch.setattr(startup, "_measure", lambda *args: pytest.fail("nothing may run"))
+    with pytest.raises(InvalidInputError, match=r"holding preempt_cli/ \(or cli/, its earlier name\)"):
+        time_startup(baseline=tmp_path)
+
+
 def test_a_bad_baseline_is_a_usage_error_naming_the_flag(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "startup", "--baseline", str(tmp_path)]) == EXIT_USAGE
