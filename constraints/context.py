@@ -118,9 +118,13 @@ class ConstraintContext:
         if not isinstance(self.layout, RoadLayout):
             raise InvalidInputError("layout must be a RoadLayout (use RoadLayout.from_road(road))")
         object.__setattr__(self, "hazards", tuple(self.hazards))
+        # Worked out once per context (its fields are frozen): every generator and the
+        # aggregator ask for the horizon's end, a dozen times a cycle. Stored here rather than
+        # on first use: Python 3.11's cached_property takes a lock on that first use (3 us).
+        horizon = max(self.ego_speed_mps * self.horizon_s, self.min_horizon_m)
+        self.__dict__["horizon_m"] = horizon
+        self.__dict__["s_end_m"] = self.ego_s_m + horizon
 
-    # Worked out once per context (its fields are frozen): every generator and the aggregator
-    # ask for the horizon's end, a dozen times a cycle.
     @cached_property
     def horizon_m(self) -> float:
         """Distance horizon: speed times the time horizon, at least ``min_horizon_m`` [m]."""

@@ -314,6 +314,10 @@ class _HazardPlan:
     guards: _Guards | None = None
     """What the corridor must keep beside and between the hazards
     (:meth:`EnvelopeGenerator._guard`); None for the plan of a hazard inside another plan."""
+    boxes_clear_reference: bool = False
+    """True when no hazard's box reaches into the reference-point corridor anywhere (one hazard,
+    its lane-side flank on the far side of the corridor's nearest bound at every position, with
+    a margin of :data:`_CLEAR_MARGIN_M`): the guard's stopping test then needs no profile."""
 
 
 @dataclass(frozen=True)
@@ -363,6 +367,9 @@ _WIDEN_SIGN = np.array([[-1.0], [1.0], [-1.0], [1.0]])
 
 _PLAN_CACHE_SIZE = 32
 """Hazard configurations whose plans a generator keeps (a scene rarely has more in view)."""
+_CLEAR_MARGIN_M = 1e-6
+"""How far a box's flank must stay from the reference corridor for the guard's shortcut
+(:attr:`_HazardPlan.boxes_clear_reference`) [m]: far above the rounding of metres (1e-15 m)."""
 
 
 class EnvelopeGenerator:
@@ -542,10 +549,22 @@ class EnvelopeGenerator:
         """
         s0 = require_finite("ego_s_m", ego_s_m)
         d0 = require_finite("ego_d_m", ego_d_m)
-        require_finite("ego_heading_rad", ego_heading_rad)
+        heading = require_finite("ego_heading_rad", ego_heading_rad)
         v0 = require_range("ego_speed_mps", ego_speed_mps, 0.0, 100.0, low_inclusive=True, unit="m/s")
         if road_type not in ("uni", "bi"):
             raise InvalidInputError(f"road_type must be 'uni' or 'bi', got {road_type!r}")
+        if horizon_m is not None:
+            require_range("horizon_m", horizon_m, 0.0, 1e4, unit="m")
+        return self._generate_checked(s0, d0, heading, v0, hazards, road_type, road, horizon_m)
+
+    def _generate_checked(self, s0: float, d0: float, ego_heading_rad: float, v0: float,
+                          hazards: Sequence[HazardLike], road_type: str, road: LaneGeometry | None,
+                          horizon_m: float | None) -> Envelope:
+        """:meth:`generate` for arguments already checked (floats in their ranges).
+
+        :class:`LearnedHazardGenerator` calls it with a context's values, which the context
+        checked when it was made.
+        """
         if road is not None:
             lane_width = float(road.lane_width_m)
             right_edge, left_edge = float(road.right_edge_d_m), float(road.left_edge_d_m)
@@ -553,8 +572,6 @@ class EnvelopeGenerator:
             lane_width = self.settings.lane_width_m
             right_edge = -0.5 * lane_width
             left_edge = right_edge + self.settings.n_lanes * lane_width
-        if horizon_m is not None:
-            require_range("horizon_m", horizon_m, 0.0, 1e4, unit="m")
         s = self.grid(s0, v0, horizon_m)
         plan = self._plan(hazards, road_type, lane_width)
         # Rows: knots, lateral lower, lateral upper, speed lower, speed upper. Unbounded outside
@@ -712,8 +729,34 @@ class EnvelopeGenerator:
             raw_lo = d_mu - st.k_sigma * d_sd - right
             raw_hi = d_mu + st.k_sigma * d_sd + left
             lower, upper = np.append(raw_lo, raw_lo[-1]), np.append(raw_hi, raw_hi[-1])
+        clear = (len(ordered) == 1 and guards is not None and not guards.own
+                 and self._boxes_clear_reference(ordered[0], choices[0], guards, half))
         return _HazardPlan(choices, frozenset(flags), float(start), float(end), profile, speeds, half,
-                           path, lower, upper, guards)
+                           path, lower, upper, guards, clear)
+
+    def _boxes_clear_reference(self, hazard: HazardLike, choice: ModelChoice, guards: _Guards,
+                               half_width_m: float) -> bool:
+        """Whether the guards' boxes stay out of one hazard's reference-point corridor everywhere.
+
+        The corridor is ``mean +/- (k * std + w)`` of :meth:`_single`'s profile, which takes the
+        model's values at distances held to ``[-D_thresh, last key-frame]``. Those are linear
+        between the model's look-up nodes, and so is the corridor (affine in them): its values at
+        the nodes inside that interval and at its two ends bound it at any road position. The
+        margin covers the rounding of the interpolation and of the sums.
+        """
+        model = choice.model
+        low, high = -model.d_thresh_m, float(model.keyframe_y_m[-1])
+        nodes = model.tabulated_y_m
+        y = np.concatenate([[low], nodes[(nodes > low) & (nodes < high)], [high]])
+        x_mu, x_sd, _, _ = model.evaluate(y)
+        d_mu = hazard.d_m + choice.sign * (x_mu + choice.lateral_shift_m)
+        k = self.settings.k_sigma
+        lowest_upper = float((d_mu + k * x_sd + half_width_m).min())
+        highest_lower = float((d_mu - k * x_sd - half_width_m).max())
+        right = guards.flank_m[guards.right]
+        left = guards.flank_m[~guards.right]
+        return ((right.size == 0 or float(right.max()) <= lowest_upper - _CLEAR_MARGIN_M)
+                and (left.size == 0 or float(left.min()) >= highest_lower + _CLEAR_MARGIN_M))
 
     def _guards(self, ordered: Sequence[HazardLike], road_type: str, lane_width_m: float) -> _Guards:
         """The guards of the hazards ``ordered`` along the road, with their own plans when several."""
@@ -893,7 +936,13 @@ class EnvelopeGenerator:
             return lateral[0] > lateral[1]
 
         crossed = hold(lateral, self.settings.body_corridor)
-        if self.settings.body_corridor:
+        if self.settings.body_corridor and plan.boxes_clear_reference:
+            # Every box on the far side of the reference corridor's bound: holding that corridor
+            # crosses it exactly where the boxes themselves cross (a floor above a ceiling), so
+            # the profile is not sampled (the caller samples the speed half alone).
+            stopped = box_floor > box_ceiling
+            crossed |= stopped
+        elif self.settings.body_corridor:
             # The numbers the generator takes without the body corridor, term by term.
             profile = plan.profile(inside)
             d_mu, d_sd = profile[0], profile[1]
@@ -1041,6 +1090,9 @@ class LearnedHazardGenerator:
         """
         if not context.hazards:
             return None
-        return self.generator.generate(context.ego_s_m, context.ego_d_m, context.ego_heading_rad,
-                                       context.ego_speed_mps, context.hazards, context.layout.road_type,
-                                       road=context.road, horizon_m=context.horizon_m)
+        # The context checked its ego values, road type and horizon when it was made (a horizon
+        # of at most 100 m/s times 60 s): the generator's own checks would repeat them.
+        return self.generator._generate_checked(
+            float(context.ego_s_m), float(context.ego_d_m), float(context.ego_heading_rad),
+            float(context.ego_speed_mps), context.hazards, context.layout.road_type, context.road,
+            context.horizon_m)

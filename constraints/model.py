@@ -180,6 +180,15 @@ class ScenarioModel:
         """Half the demonstration car's width [m]."""
         return 0.5 * self.demo_vehicle_width_m
 
+    @property
+    def tabulated_y_m(self) -> np.ndarray:
+        """Where :meth:`evaluate`'s look-up has its nodes [m] (read-only).
+
+        Between two of them every value is linear, so the values at these and at an interval's
+        ends bound the values over the interval.
+        """
+        return self._table[0]
+
     def evaluate(self, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Spline values at hazard-relative distances ``y_m`` [m].
 

@@ -65,6 +65,21 @@ class YieldingSettings:
         require_range("dt_s", self.dt_s, 0.0, 5.0, unit="s")
 
 
+def _may_enter(track: RoadUserTrack, t_last_s: float, lo_m: float, hi_m: float) -> bool:
+    """Whether ``track`` may enter the strip ``(lo_m, hi_m)`` [m] within ``t_last_s`` [s].
+
+    False when, at constant velocity, it stays beside the strip on one side at both ends of a
+    prediction from 0 to ``t_last_s``.
+    The same expressions as the arrays of :meth:`YieldingGenerator._conflicts` at those times,
+    so False only where those find the footprint outside the strip at every step (True for a
+    track that crosses it, even between two steps: the arrays decide those).
+    """
+    half = 0.5 * track.width_m
+    start = track.d_m + track.vd_mps * 0.0
+    end = track.d_m + track.vd_mps * t_last_s
+    return max(start, end) + half > lo_m and min(start, end) - half < hi_m
+
+
 class YieldingGenerator:
     """Speed bound that stops short of predicted conflicts (module docstring).
 
@@ -113,7 +128,14 @@ class YieldingGenerator:
         speed = max(context.ego_speed_mps, st.min_speed_mps)
         body = self.body_front_m + self.rear_overhang_m
         t = np.arange(0.0, context.horizon_s + 0.5 * st.dt_s, st.dt_s)
-        tracks = tuple(tr for tr in tracks if not (tr.name == "pedestrian" and tr.predicted is None))
+        # A track at constant velocity whose footprint is beside the strip on the same side at
+        # both ends of the prediction is beside it throughout (its offset d + vd t is monotone in
+        # t, in floating point too: a rounded product and a rounded sum), so it can be no
+        # conflict: left out before the arrays (the oncoming cars of a two-way road, every cycle).
+        t_last = float(t[-1])
+        tracks = tuple(tr for tr in tracks
+                       if tr.predicted is not None
+                       or (tr.name != "pedestrian" and _may_enter(tr, t_last, lo, hi)))
         if not tracks:
             return []
         # Every track at once on the prediction's time grid (rows: tracks).

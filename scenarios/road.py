@@ -88,6 +88,8 @@ class ReferencePath:
         self._y0 = np.zeros(n)
         self._h0 = np.zeros(n)
         self._k = np.array([seg.curvature_1pm for seg in self.segments])
+        # Asked every cycle (the lateral-acceleration generator, the planner's curvature).
+        self._straight = not bool(np.any(self._k))
         self._len = np.array([seg.length_m for seg in self.segments])
         s, x, y, h = 0.0, self.start_xy_m[0], self.start_xy_m[1], self.start_heading_rad
         for i, seg in enumerate(self.segments):
@@ -211,7 +213,7 @@ class ReferencePath:
     @property
     def is_straight(self) -> bool:
         """True when the curvature is zero everywhere (every piece straight)."""
-        return not bool(np.any(self._k))
+        return self._straight
 
     def _index(self, s: np.ndarray) -> np.ndarray:
         index = np.searchsorted(self._s0, s, side="right") - 1

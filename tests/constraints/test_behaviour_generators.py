@@ -82,6 +82,70 @@ def test_what_is_yielded_to(track, applies):
     assert (env is not None) == applies
 
 
+def _reference_conflicts(context, tracks, gen):
+    """The yielding rule step by step in plain Python (the module docstring), for constant velocity."""
+    st_ = gen.settings
+    hi = 0.5 * gen.width_m + st_.lateral_margin_m
+    front = context.ego_s_m + gen.body_front_m
+    speed = max(context.ego_speed_mps, st_.min_speed_mps)
+    body = gen.body_front_m + gen.rear_overhang_m
+    steps = [k * st_.dt_s for k in range(round(context.horizon_s / st_.dt_s) + 1)]
+    out = []
+    for tr in tracks:
+        if tr.name == "pedestrian":
+            continue
+        at = [(tr.s_m + tr.vs_mps * t, tr.d_m + tr.vd_mps * t) for t in steps]
+        inside = [d + 0.5 * tr.width_m > -hi and d - 0.5 * tr.width_m < hi for _, d in at]
+        heading_out = tr.vs_mps > 2.0 * abs(tr.vd_mps) and tr.vs_mps >= context.ego_speed_mps
+        lead = inside[0] and tr.vs_mps >= -0.2 and (all(inside) or heading_out)
+        ahead = [i and s + 0.5 * tr.length_m > front and not lead
+                 for i, (s, _) in zip(inside, at, strict=True)]
+        if not any(ahead):
+            continue
+        near = min(s - 0.5 * tr.length_m for a, (s, _) in zip(ahead, at, strict=True) if a)
+        far = max(s + 0.5 * tr.length_m for a, (s, _) in zip(ahead, at, strict=True) if a)
+        t_in = min(t for a, t in zip(ahead, steps, strict=True) if a)
+        t_out = max(t for a, t in zip(ahead, steps, strict=True) if a)
+        ego_in, ego_out = max(near - front, 0.0) / speed, (far + body - front) / speed
+        if not (ego_out + st_.time_margin_s < t_in or ego_in - st_.time_margin_s > t_out):
+            out.append(near)
+    return out
+
+
+_TRACK = st.tuples(st.sampled_from(["car", "bicycle", "truck"]), st.floats(30.0, 140.0),
+                   st.floats(-12.0, 12.0), st.floats(-15.0, 15.0), st.floats(-6.0, 6.0),
+                   st.floats(0.5, 12.0), st.floats(0.5, 3.0))
+
+
+@settings(max_examples=150, deadline=None)
+@given(tracks=st.lists(_TRACK, min_size=1, max_size=5), speed=st.floats(0.0, 15.0))
+def test_yielding_conflicts_match_a_step_by_step_reference(tracks, speed):
+    """Tracks beside the strip, oncoming, crossing and ahead: the same conflicts as the rule stepped
+    through in Python. Those left out before the arrays (beside the strip at both ends of the
+    prediction) are among them, so leaving them out changes nothing."""
+    users = tuple(_user(kind, s, d, vs=vs, vd=vd, size=(length, width))
+                  for kind, s, d, vs, vd, length, width in tracks)
+    gen = YieldingGenerator(BODY_FRONT, REAR, WIDTH)
+    context = _context(*users, speed=speed)
+    found = gen._conflicts(context, users)
+    assert found == pytest.approx(_reference_conflicts(context, users, gen), abs=1e-9)
+
+
+def test_yielding_leaves_out_only_tracks_beside_the_strip_throughout():
+    """An oncoming car in its own lane is left out; one drifting across the strip between two
+    steps of the prediction, or entering it at the last, is not."""
+    gen = YieldingGenerator(BODY_FRONT, REAR, WIDTH)
+    hi = 0.5 * WIDTH + gen.settings.lateral_margin_m
+    t_last = 5.0
+    from constraints.yielding import _may_enter
+    assert not _may_enter(_user("car", 90.0, 3.5, vs=-9.0), t_last, -hi, hi)
+    # Enters the strip only at the last step: kept.
+    edge = hi + 0.9 - 1e-3
+    assert _may_enter(_user("car", 90.0, edge + 0.4 * t_last, vd=-0.4), t_last, -hi, hi)
+    # From beside the strip on the right to beside it on the left: kept (it may cross it).
+    assert _may_enter(_user("car", 90.0, -6.0, vd=3.0), t_last, -hi, hi)
+
+
 def test_a_pass_keeps_its_clearance_and_none_against_oncoming_traffic():
     bike = _user("bicycle", 70.0, -1.0, vs=3.0, size=(1.8, 0.6))
     env = PassingGenerator(BODY_FRONT, REAR, WIDTH).generate(_context(bike))

@@ -601,3 +601,67 @@ def test_the_speed_band_is_the_full_profiles_with_or_without_the_body_corridor(
         speeds = plan.speeds(x)
         np.testing.assert_array_equal(speeds[0], v_mu)
         np.testing.assert_array_equal(speeds[1], v_sd)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hazard=hazard_strategy,
+       ego=st.lists(st.tuples(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-0.4, 0.4),
+                              st.floats(0.0, 15.0)), min_size=1, max_size=3),
+       road_type=st.sampled_from(["uni", "bi"]))
+@example(hazard=Hazard(s_m=60.0, d_m=-2.55), ego=[(45.0, 0.0, 0.0, 8.0), (58.0, 0.3, 0.05, 6.0)],
+         road_type="uni")  # beside the van: the guard's test runs
+def test_the_guards_shortcut_gives_what_the_full_stopping_test_gives(trained, hazard, ego, road_type):
+    """A plan whose box stays clear of the reference corridor skips sampling the profile in the
+    guard: the envelopes are those of the same plan with the full test, to the last bit."""
+    from dataclasses import replace
+
+    shortcut = EnvelopeGenerator(trained)
+    full = EnvelopeGenerator(trained)
+    plan = full._plan((hazard,), road_type, 3.5)
+    if plan is None:
+        return
+    # The full generator's kept plan without the shortcut (the key is the one it just stored).
+    key = next(iter(full._plans))
+    full._plans[key] = replace(plan, boxes_clear_reference=False)
+    full._last_plan = None
+    for s, d, heading, speed in ego:
+        _same_envelope(shortcut.generate(s, d, heading, speed, (hazard,), road_type),
+                       full.generate(s, d, heading, speed, (hazard,), road_type))
+
+
+def test_the_guards_shortcut_applies_beside_a_parked_van_and_not_to_a_box_in_the_corridor(trained):
+    from dataclasses import replace
+
+    from constraints import default_models
+
+    generator = EnvelopeGenerator(default_models())
+    van = Hazard(s_m=60.0, d_m=-2.55)
+    plan = generator._plan((van,), "uni", 3.5)
+    assert plan.boxes_clear_reference
+    # Two hazards are held to each one's own envelope: no shortcut.
+    assert not generator._plan((van, Hazard(s_m=75.0, d_m=-2.55)), "uni", 3.5).boxes_clear_reference
+    # The same van with its flank moved past the corridor's upper bound: the full test runs.
+    deep = replace(plan.guards, flank_m=np.array([[4.0]]))
+    assert not generator._boxes_clear_reference(van, plan.choices[0], deep, plan.half_width_m)
+
+
+def test_a_single_box_in_the_reference_corridor_stops_the_car_with_the_full_test(trained):
+    """Models whose mean path runs along the hazard's centre line (through its box): the guard
+    takes the full test, which finds no room beside it, and the speed band is zero there, as
+    the knot-by-knot reference has it."""
+    from dataclasses import replace
+
+    from constraints import ScenarioModelSet
+
+    through = ScenarioModelSet(tuple(replace(m, lateral_mean_m=np.zeros_like(m.lateral_mean_m),
+                                             lateral_std_m=np.full_like(m.lateral_std_m, 0.05))
+                                     for m in trained))
+    generator = EnvelopeGenerator(through)
+    van = Hazard(s_m=60.0, d_m=-1.0, length_m=5.0, width_m=2.0)
+    plan = generator._plan((van,), "uni", 3.5)
+    assert plan is not None and not plan.boxes_clear_reference
+    envelope = generator.generate(50.0, 0.0, 0.0, 6.0, (van,), "uni")
+    _, rows = _reference_envelope(generator, 50.0, 0.0, 0.0, 6.0, (van,), "uni")
+    np.testing.assert_array_equal(envelope.stacked_bounds, rows)
+    beside = (envelope.s_m > van.rear_s_m) & (envelope.s_m < van.front_s_m)
+    assert beside.any() and (envelope.speed_upper_mps[beside] == 0.0).all()
