@@ -629,7 +629,7 @@ def test_the_guards_shortcut_gives_what_the_full_stopping_test_gives(trained, ha
                        full.generate(s, d, heading, speed, (hazard,), road_type))
 
 
-def test_the_guards_shortcut_applies_beside_a_parked_van_and_not_to_a_box_in_the_corridor(trained):
+def test_the_guards_shortcut_applies_beside_a_parked_van_and_not_to_a_box_in_the_corridor():
     from dataclasses import replace
 
     from constraints import default_models
