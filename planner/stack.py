@@ -24,8 +24,10 @@ protocol.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -94,29 +96,75 @@ def validate_objects(perceived_objects: object) -> tuple[PerceivedObject, ...]:
                                     "each object needs a kind (a name of scenarios.ROAD_USER_KINDS), "
                                     "s_m, d_m and its footprint (e.g. scenarios.ObservedObject)")
         kind = road_user_kind(obj.kind).name
-        label = obj.kind if isinstance(obj.kind, str) else repr(obj.kind)
         needed = OBJECT_FIELDS.get(kind, OBJECT_FIELDS["default"])
         if kind == "pedestrian":
             needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
-        for name in (*needed, *_OPTIONAL_FIELDS):
-            value = getattr(obj, name, None)
-            if type(value) is float and value - value == 0.0:
-                continue  # a finite float, the usual case (inf - inf and NaN - NaN are NaN)
-            if value is None and name not in needed:
-                continue  # an optional field left out
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
-                                        f"got {'nothing' if value is None else repr(value)}")
-            if not math.isfinite(float(value)):
-                raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be finite, "
-                                        f"got {value!r}")
         parked = getattr(obj, "parked", None)
-        if parked is not None and not isinstance(parked, bool | np.bool_):
-            raise InvalidInputError(f"perceived_objects[{index}] ({label}): parked must be True or False "
-                                    f"when given, got {parked!r}")
-        check_object_ranges(index, kind, obj)
+        if (parked is None or type(parked) is bool) and _plainly_valid(obj, _field_checks(needed)):
+            continue
+        _check_object(index, kind, obj, needed)
     # Each one now has a kind and the numbers its kind needs (the checks above).
     return cast("tuple[PerceivedObject, ...]", tuple(perceived_objects))
+
+
+_FieldCheck = tuple[str, bool, float, float, bool]
+"""A field's name, whether it is required, its range (low, high) and whether low is excluded."""
+
+
+@functools.cache
+def _field_checks(needed: tuple[str, ...]) -> tuple[_FieldCheck, ...]:
+    """Every field :func:`validate_objects` reads of an object that needs ``needed``, with its range.
+
+    A field without a range gets the largest finite floats as one: finite is what is asked of it.
+    """
+    checks = []
+    for name in dict.fromkeys((*needed, *_OPTIONAL_FIELDS, *OBJECT_RANGES)):
+        low, high, _ = OBJECT_RANGES.get(name, (-sys.float_info.max, sys.float_info.max, ""))
+        checks.append((name, name in needed, low, high, name in _SIZES))
+    return tuple(checks)
+
+
+def _plainly_valid(obj: object, checks: tuple[_FieldCheck, ...]) -> bool:
+    """True when every field of ``checks`` is a float in its range, or absent where allowed.
+
+    The usual object (a perception stack's floats). Such an object passes every check of
+    :func:`_check_object` (a NaN or an infinity is outside every range); anything else goes
+    through those, which say what is wrong, or accept what is only unusual (an integer, a
+    NumPy number). One pass over the fields instead of the checks' two.
+    """
+    for name, required, low, high, open_low in checks:
+        value = getattr(obj, name, None)
+        if type(value) is float:
+            if (low < value if open_low else low <= value) and value <= high:
+                continue
+            return False
+        if value is None and not required:
+            continue
+        return False
+    return True
+
+
+def _check_object(index: int, kind: str, obj: object, needed: tuple[str, ...]) -> None:
+    """The checks of :func:`validate_objects` for one object, with their messages."""
+    raw_kind = getattr(obj, "kind", None)
+    label = raw_kind if isinstance(raw_kind, str) else repr(raw_kind)
+    for name in (*needed, *_OPTIONAL_FIELDS):
+        value = getattr(obj, name, None)
+        if type(value) is float and value - value == 0.0:
+            continue  # a finite float (inf - inf and NaN - NaN are NaN)
+        if value is None and name not in needed:
+            continue  # an optional field left out
+        if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+            raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be a number, "
+                                    f"got {'nothing' if value is None else repr(value)}")
+        if not math.isfinite(float(value)):
+            raise InvalidInputError(f"perceived_objects[{index}] ({label}): {name} must be finite, "
+                                    f"got {value!r}")
+    parked = getattr(obj, "parked", None)
+    if parked is not None and not isinstance(parked, bool | np.bool_):
+        raise InvalidInputError(f"perceived_objects[{index}] ({label}): parked must be True or False "
+                                f"when given, got {parked!r}")
+    check_object_ranges(index, kind, obj)
 
 
 OBJECT_RANGES: dict[str, tuple[float, float, str]] = {

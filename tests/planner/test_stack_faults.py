@@ -163,6 +163,46 @@ def test_object_range_check_accepts_exactly_its_interval(name, value):
             check_object_ranges(0, "any", obj)
 
 
+_FIELDS = ("s_m", "d_m", "length_m", "width_m", "radius_m", "vs_mps", "vd_mps", "heading_rad")
+# Every range's ends and just outside them, far outside, NaN and the infinities, and what is not
+# a float: an integer, a bool, a NumPy number, a string, nothing.
+_ODD_VALUE = st.one_of(
+    st.sampled_from([v for low, high, _ in OBJECT_RANGES.values()
+                     for v in (low, high, np.nextafter(low, -np.inf), np.nextafter(high, np.inf))]),
+    st.floats(-2e6, 2e6), st.floats(allow_nan=True, allow_infinity=True), st.none(),
+    st.integers(-5, 5), st.booleans(), st.floats(-10.0, 10.0).map(np.float64), st.just("1.0"))
+
+
+@settings(max_examples=400, deadline=None)
+@given(kind=st.sampled_from(["car", "pedestrian", "hazard", "oncoming", "bus", "wall-of-text"]),
+       plain=st.fixed_dictionaries({name: st.floats(0.1, 1.9) for name in _FIELDS}),
+       odd=st.dictionaries(st.sampled_from(_FIELDS), _ODD_VALUE, max_size=2),
+       parked=st.sampled_from([None, True, False, np.bool_(True), "yes"]),
+       absent=st.sets(st.sampled_from(["radius_m", "width_m", "length_m", "heading_rad"])))
+def test_the_quick_pass_over_an_objects_fields_accepts_only_what_the_full_checks_accept(
+        kind, plain, odd, parked, absent):
+    """Objects of plain floats (in every range) with up to two odd fields, some fields absent, of
+    any kind: validate_objects accepts them exactly when the full checks do, and refuses them with
+    the full checks' message."""
+    from planner.stack import OBJECT_FIELDS, _check_object, validate_objects
+    from scenarios import road_user_kind
+
+    fields = {name: value for name, value in {**plain, **odd}.items() if name not in absent}
+    obj = SimpleNamespace(kind=kind, parked=parked, **fields)
+    name = road_user_kind(kind).name
+    needed = OBJECT_FIELDS.get(name, OBJECT_FIELDS["default"])
+    if name == "pedestrian":
+        needed = (*needed, "radius_m" if hasattr(obj, "radius_m") else "width_m")
+    try:
+        _check_object(0, name, obj, needed)
+    except InvalidInputError as error:
+        with pytest.raises(InvalidInputError) as refused:
+            validate_objects([obj])
+        assert str(refused.value) == str(error)
+    else:
+        assert validate_objects([obj]) == (obj,)
+
+
 # Off the road's frame or the corridor: brake with the steering held, and say why (issue 34, row 9)
 @pytest.mark.parametrize(("x", "y"), [(20.0, 1000.0), (20.0, 1e7), (20.0, -60.0), (1e6, 0.0), (-100.0, 0.0)])
 def test_an_ego_off_the_road_brakes_and_says_why(planner, caplog, x, y):
